@@ -1,0 +1,60 @@
+"""The ``workbench`` command line: argparse subcommands contributed by the modules.
+
+Each module listed in :data:`COMMAND_MODULES` exposes ``add_subcommand(subparsers)``
+which adds its parser and sets ``func`` to a callable taking the parsed
+arguments and returning an exit code. Those modules import nothing heavy at
+import time, so ``workbench --help`` stays fast.
+
+A :class:`~workbench.errors.WorkbenchError` raised by a command is printed as one
+line on stderr and the process exits with status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from workbench import __version__
+from workbench.errors import WorkbenchError
+
+__all__ = ["COMMAND_MODULES", "build_parser", "main"]
+
+#: Modules that contribute subcommands, in the order ``--help`` lists them.
+COMMAND_MODULES = [
+    "workbench.robot.selfcheck",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level parser with every contributed subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="workbench",
+        description="Virtual prototyping workbench for model-based control of the 3-PRS parallel robot.",
+    )
+    parser.add_argument("--version", action="version", version=f"workbench {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).add_subcommand(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line and return its exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 1
+    try:
+        return int(args.func(args) or 0)
+    except WorkbenchError as exc:
+        print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"workbench {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -40,11 +40,18 @@ def linear_friction(dq, Fc, Fv, v_eps: float) -> np.ndarray:
 def stribeck_friction(dq, Fc, Fv, Fs, vs, ds, v_eps: float) -> np.ndarray:
     """Stribeck friction, eq. (14) with its minus sign restored.
 
-    ``(Fc + (Fs - Fc) exp(-|dq/vs|^ds)) sign(dq) + Fv dq``
+    ``(Fc + (Fs - Fc) exp(-|dq/vs|^ds)) sign(dq) + Fv dq`` for ``|dq| >= v_eps``;
+    below ``v_eps`` the dry part ramps linearly to zero from its value at ``v_eps``.
     """
     dq = np.asarray(dq, dtype=float)
     Fc, Fs = np.asarray(Fc), np.asarray(Fs)
-    level = Fc + (Fs - Fc) * np.exp(-np.abs(dq / np.asarray(vs)) ** np.asarray(ds))
+    # Inside the regularisation zone |dq| < v_eps the Stribeck level is frozen at
+    # its value at |dq| = v_eps, so the dry part is the straight ramp
+    # level(v_eps) * dq / v_eps. Outside the zone this is exactly eq. (14). The
+    # ramp is the law of Exudyn's ObjectConnectorCoordinateSpringDamperExt
+    # (frictionProportionalZone = v_eps), so the plant applies this model exactly.
+    speed = np.maximum(np.abs(dq), v_eps)
+    level = Fc + (Fs - Fc) * np.exp(-((speed / np.asarray(vs)) ** np.asarray(ds)))
     return level * smooth_sign(dq, v_eps) + np.asarray(Fv) * dq
 
 

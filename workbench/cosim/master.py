@@ -1,0 +1,500 @@
+"""The co-simulation master: load FMUs, initialise, step with a fixed communication step, record.
+
+:func:`run_scenario` takes a validated :class:`~workbench.cosim.scenario.Scenario`,
+builds the workbench FMUs it names (if missing or outdated), reads every
+model description, checks the scenario against them, and only then
+instantiates. A :class:`System` holds the running instances.
+
+Signals live in one float64 buffer ``y``: after each ``doStep`` every FMU's
+needed real variables (connection sources, recorded and metric variables)
+are read straight into its slice of ``y`` with a raw ``fmi2GetReal``; the
+inputs of an FMU are gathered from ``y`` with ``numpy.take`` into a fixed
+buffer, scaled (``to = gain * from + offset``) and written with one raw
+``fmi2SetReal``. Recorded samples go into a preallocated array. The step loop
+does no name lookups, builds no dicts or strings, and allocates nothing
+(integer and boolean signals take a slower per-value path).
+
+Algorithms:
+
+* Gauss-Seidel (default): FMUs in declared order; FMU k's inputs are set from
+  the latest outputs (those of FMUs before it in the sweep are already at
+  ``t + h``), then it steps and its outputs are read.
+* Jacobi: every input is set from the outputs at ``t``, then all FMUs step,
+  then all outputs are read.
+
+An ``FMUError`` (discard, error or fatal from any FMU) stops the run cleanly:
+the samples up to the last completed communication point are kept and the
+result says ``status="failed"`` with the FMU's own messages.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time as _time
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from workbench.cosim.scenario import Scenario, check_against_models, expand_record, n_steps
+from workbench.errors import FMUError, ScenarioError
+
+__all__ = ["MasterOptions", "RunResult", "System", "run_scenario", "resolve_fmu_paths", "read_models", "derived_seed"]
+
+
+@dataclass(frozen=True)
+class MasterOptions:
+    """How the master runs (the scenario says what it runs).
+
+    Attributes
+    ----------
+    fmu_dir : Path or None
+        Where the workbench's own FMUs are built; default
+        :func:`workbench.fmu.build.default_fmu_dir`.
+    build_missing : bool
+        Build workbench FMUs that are missing or outdated before the run.
+    logging_on : bool
+        Instantiate FMUs with logging on, so their messages reach errors.
+    progress : callable or None
+        ``progress(t, stop, wall_elapsed_s)``, called every ``progress_every`` steps.
+    progress_every : int
+        Steps between progress calls.
+    """
+
+    fmu_dir: Path | None = None
+    build_missing: bool = True
+    logging_on: bool = True
+    progress: Callable[[float, float, float], None] | None = None
+    progress_every: int = 200
+
+
+@dataclass
+class RunResult:
+    """Outcome of one run.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    time : numpy.ndarray
+        Recorded communication points, s.
+    names : tuple of str
+        Recorded variables, ``"fmu.var"``, in column order.
+    data : numpy.ndarray
+        Shape (len(time), len(names)).
+    status : str
+        ``"ok"`` or ``"failed"``.
+    error : str or None
+        One-line reason when failed.
+    wall_time_s : float
+        Wall time of initialisation plus the step loop.
+    simulated_time_s : float
+        Simulated time reached.
+    real_time_factor : float
+        ``simulated_time_s / loop wall time`` (> 1: faster than real time).
+    steps : int
+        Communication steps completed.
+    do_step_time_s : float
+        Wall time spent inside the FMUs' doStep calls.
+    loop_time_s : float
+        Wall time of the step loop.
+    """
+
+    scenario: Scenario
+    time: np.ndarray
+    names: tuple[str, ...]
+    data: np.ndarray
+    status: str = "ok"
+    error: str | None = None
+    wall_time_s: float = 0.0
+    simulated_time_s: float = 0.0
+    real_time_factor: float = 0.0
+    steps: int = 0
+    do_step_time_s: float = 0.0
+    loop_time_s: float = 0.0
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True when the run reached the stop time."""
+        return self.status == "ok"
+
+    @property
+    def overhead_share(self) -> float:
+        """Share of the step loop spent outside the FMUs' doStep (the master's overhead)."""
+        return 1.0 - self.do_step_time_s / self.loop_time_s if self.loop_time_s > 0 else 0.0
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Recorded values of ``"fmu.var"``."""
+        try:
+            return self.data[:, self.names.index(name)]
+        except ValueError:
+            raise KeyError(name) from None
+
+    @property
+    def values(self) -> dict[str, np.ndarray]:
+        """``"fmu.var"`` -> recorded values (column views)."""
+        return {n: self.data[:, j] for j, n in enumerate(self.names)}
+
+
+def derived_seed(seed: int, fmu_name: str) -> int:
+    """Seed given to an FMU's ``seed`` parameter when the scenario does not set it.
+
+    Deterministic in (scenario seed, FMU name), different for two FMUs of one run.
+    """
+    return int((seed * 1_000_003 + zlib.crc32(fmu_name.encode())) % 2**31)
+
+
+def resolve_fmu_paths(scenario: Scenario, options: MasterOptions = MasterOptions()) -> dict[str, Path]:
+    """Return FMU name -> .fmu path, building the workbench's own FMUs as needed."""
+    from workbench.fmu import build
+
+    out: dict[str, Path] = {}
+    for spec in scenario.fmus:
+        if not spec.builtin:
+            out[spec.name] = Path(spec.source)
+            continue
+        if options.build_missing:
+            try:
+                out[spec.name] = build.build_fmu(spec.source, options.fmu_dir)
+            except FMUError as exc:
+                raise ScenarioError(f"{scenario.path}: fmus.{spec.name}.fmu: a workbench FMU that builds ({exc})") from None
+        else:
+            p = build.fmu_path(spec.source, options.fmu_dir)
+            if not p.is_file():
+                raise ScenarioError(f"{scenario.path}: fmus.{spec.name}.fmu: a built FMU at {p} (run 'workbench build')")
+            out[spec.name] = p
+    return out
+
+
+def read_models(scenario: Scenario, paths: dict[str, Path]) -> dict[str, Any]:
+    """Read every model description; a bad FMU file is a scenario error naming the key."""
+    from workbench.cosim.fmi import read_model
+
+    models = {}
+    for spec in scenario.fmus:
+        try:
+            models[spec.name] = read_model(paths[spec.name])
+        except FMUError as exc:
+            raise ScenarioError(f"{scenario.path}: fmus.{spec.name}.fmu: a valid co-simulation FMU ({exc})") from None
+    return models
+
+
+class _Plan:
+    """Pre-bound calls and buffers of one FMU for the step loop."""
+
+    __slots__ = ("inst", "step", "reader", "writer", "idx", "u", "gain", "offset", "scaled",
+                 "slow_in", "slow_out")
+
+
+class System:
+    """Loaded, connected FMU instances of one scenario, ready to run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    paths : dict of str to Path
+        The .fmu file of every FMU (see :func:`resolve_fmu_paths`).
+    options : MasterOptions
+    models : dict, optional
+        Model descriptions already read (see :func:`read_models`).
+    """
+
+    def __init__(self, scenario: Scenario, paths: dict[str, Path], options: MasterOptions = MasterOptions(),
+                 models: dict[str, Any] | None = None):
+        self.scenario = scenario
+        self.options = options
+        self.models = models if models is not None else read_models(scenario, paths)
+        check_against_models(scenario, self.models)
+        self.record_names = tuple(expand_record(scenario, self.models))
+        self.paths = paths
+        self.instances: dict[str, Any] = {}
+        self._tmp: str | None = None
+        self._plans: list[_Plan] = []
+
+    # -- set-up ------------------------------------------------------------------
+
+    def instantiate(self) -> None:
+        """Extract, load and instantiate every FMU; set parameters; build the signal plan."""
+        from workbench.cosim.fmi import FMUInstance
+
+        sc = self.scenario
+        self._tmp = tempfile.mkdtemp(prefix="wb_cosim_")
+        unzip: dict[Path, Path] = {}
+        for i, spec in enumerate(sc.fmus):
+            p = Path(self.paths[spec.name]).resolve()
+            if p not in unzip:
+                unzip[p] = Path(self._tmp) / f"fmu{len(unzip)}"
+            inst = FMUInstance(self.models[spec.name], spec.name, unzip_dir=unzip[p])
+            self.instances[spec.name] = inst
+            inst.load()
+            inst.instantiate(logging_on=self.options.logging_on)
+            params = spec.parameter_dict()
+            seed_var = inst.model.variable("seed")
+            if "seed" not in params and seed_var is not None and seed_var.kind == "integer" and seed_var.settable:
+                params["seed"] = derived_seed(sc.seed, spec.name)
+            for name, value in params.items():
+                inst.set(inst.model.variable(name), value)
+        self._build_plan()
+
+    def _build_plan(self) -> None:
+        sc = self.scenario
+        # which variables each FMU must deliver into y
+        needed: dict[str, list] = {s.name: [] for s in sc.fmus}
+
+        def need(fmu: str, var: str) -> None:
+            v = self.models[fmu].variable(var)
+            if v not in needed[fmu]:
+                needed[fmu].append(v)
+
+        for c in sc.connections:
+            need(c.src_fmu, c.src_var)
+        for ref in self.record_names:
+            f, _, v = ref.partition(".")
+            need(f, v)
+        n_real = sum(1 for vs in needed.values() for v in vs if v.kind == "real")
+        n_slow = sum(1 for vs in needed.values() for v in vs if v.kind != "real")
+        self.y = np.zeros(n_real + n_slow)
+        self.index: dict[str, int] = {}
+        off = 0
+        plans = []
+        for spec in sc.fmus:
+            inst = self.instances[spec.name]
+            pl = _Plan()
+            pl.inst = inst
+            pl.step = inst.stepper()
+            reals = [v for v in needed[spec.name] if v.kind == "real"]
+            if reals:
+                view = self.y[off:off + len(reals)]
+                pl.reader = inst.real_reader([v.value_reference for v in reals], view)
+            else:
+                pl.reader = None
+            for j, v in enumerate(reals):
+                self.index[f"{spec.name}.{v.name}"] = off + j
+            off += len(reals)
+            plans.append(pl)
+        # slow (integer / boolean) outputs after the reals
+        for spec, pl in zip(sc.fmus, plans):
+            slow = [v for v in needed[spec.name] if v.kind != "real"]
+            pl.slow_out = []
+            for v in slow:
+                self.index[f"{spec.name}.{v.name}"] = off
+                pl.slow_out.append((v, off))
+                off += 1
+        # inputs
+        for spec, pl in zip(sc.fmus, plans):
+            conns = [c for c in sc.connections if c.dst_fmu == spec.name]
+            model = self.models[spec.name]
+            real_in = [c for c in conns if model.variable(c.dst_var).kind == "real"]
+            pl.slow_in = [(model.variable(c.dst_var), self.index[c.src]) for c in conns
+                          if model.variable(c.dst_var).kind != "real"]
+            if real_in:
+                pl.idx = np.array([self.index[c.src] for c in real_in], dtype=np.intp)
+                pl.u = np.zeros(len(real_in))
+                pl.gain = np.array([c.gain for c in real_in])
+                pl.offset = np.array([c.offset for c in real_in])
+                pl.scaled = bool(np.any(pl.gain != 1.0) or np.any(pl.offset != 0.0))
+                pl.writer = pl.inst.real_writer([model.variable(c.dst_var).value_reference for c in real_in], pl.u)
+            else:
+                pl.idx = pl.u = pl.gain = pl.offset = None
+                pl.scaled = False
+                pl.writer = None
+        self._plans = plans
+        self.record_index = np.array([self.index[n] for n in self.record_names], dtype=np.intp)
+
+    # -- signal exchange (also used outside the hot loop) ---------------------------
+
+    def _set_inputs(self, pl: _Plan) -> None:
+        if pl.writer is not None:
+            np.take(self.y, pl.idx, out=pl.u)
+            if pl.scaled:
+                np.multiply(pl.u, pl.gain, out=pl.u)
+                np.add(pl.u, pl.offset, out=pl.u)
+            pl.inst.check(pl.writer(), "setReal")
+        for v, i in pl.slow_in:
+            value = self.y[i]
+            if v.kind == "integer":
+                pl.inst.set_integer([v.value_reference], [int(value)])
+            else:
+                pl.inst.set_boolean([v.value_reference], [bool(value)])
+
+    def _get_outputs(self, pl: _Plan) -> None:
+        if pl.reader is not None:
+            pl.inst.check(pl.reader(), "getReal")
+        for v, i in pl.slow_out:
+            self.y[i] = float(pl.inst.get(v))
+
+    def initialize(self) -> None:
+        """Set up the experiment, run initialisation mode and propagate initial values."""
+        sc = self.scenario
+        for pl in self._plans:
+            pl.inst.setup_experiment(sc.start, sc.stop)
+        for pl in self._plans:
+            pl.inst.enter_initialization_mode()
+        for pl in self._plans:
+            self._get_outputs(pl)
+        for pl in self._plans:  # one sweep in declared order
+            self._set_inputs(pl)
+            self._get_outputs(pl)
+        for pl in self._plans:
+            pl.inst.exit_initialization_mode()
+        for pl in self._plans:
+            self._get_outputs(pl)
+        for pl in self._plans:
+            self._set_inputs(pl)
+            self._get_outputs(pl)
+
+    # -- the loop -----------------------------------------------------------------
+
+    def run(self) -> RunResult:
+        """Initialise and step to the stop time; never raises FMUError (it ends the run)."""
+        sc = self.scenario
+        n = n_steps(sc.start, sc.stop, sc.step)
+        every = sc.record_every
+        n_rec = n // every + 1
+        rec = np.full((n_rec, len(self.record_names)), np.nan)
+        rec_t = sc.start + np.arange(n_rec) * (every * sc.step)
+        rows = list(rec)
+        ridx = self.record_index
+        y = self.y
+        take = np.take
+        mul, add = np.multiply, np.add
+        pc = _time.perf_counter
+        progress, pevery = self.options.progress, max(1, int(self.options.progress_every))
+        start, h = sc.start, sc.step
+        plans = self._plans
+        # per-FMU tuples for the loop (attribute access is slower than unpacking)
+        gs = [(p.writer, p.idx, p.u, p.gain, p.offset, p.scaled, p.step, p.reader, p.slow_in, p.slow_out, p)
+              for p in plans]
+        jacobi = sc.algorithm == "jacobi"
+        status, error = "ok", None
+        done = 0
+        filled = 0
+        t_step = 0.0
+        w0 = pc()
+        loop_start = w0
+        try:
+            self.initialize()
+            take(y, ridx, out=rows[0])
+            filled = 1
+            loop_start = pc()
+            for i in range(n):
+                t = start + i * h
+                if jacobi:
+                    for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
+                        if wr is not None:
+                            take(y, idx, out=u)
+                            if scaled:
+                                mul(u, g, out=u)
+                                add(u, o, out=u)
+                            st = wr()
+                            if st > 1:
+                                p.inst.check(st, "setReal")
+                        if slow_in:
+                            self._set_inputs(p)
+                    for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
+                        t1 = pc()
+                        st = step(t, h, 1)
+                        t_step += pc() - t1
+                        if st > 1:
+                            p.inst.check(st, f"doStep at t={t:.9g}")
+                    for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
+                        if rd is not None:
+                            st = rd()
+                            if st > 1:
+                                p.inst.check(st, "getReal")
+                        if slow_out:
+                            self._get_outputs(p)
+                else:
+                    for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
+                        if wr is not None:
+                            take(y, idx, out=u)
+                            if scaled:
+                                mul(u, g, out=u)
+                                add(u, o, out=u)
+                            st = wr()
+                            if st > 1:
+                                p.inst.check(st, "setReal")
+                        if slow_in:
+                            self._set_inputs(p)
+                        t1 = pc()
+                        st = step(t, h, 1)
+                        t_step += pc() - t1
+                        if st > 1:
+                            p.inst.check(st, f"doStep at t={t:.9g}")
+                        if rd is not None:
+                            st = rd()
+                            if st > 1:
+                                p.inst.check(st, "getReal")
+                        if slow_out:
+                            self._get_outputs(p)
+                done = i + 1
+                if done % every == 0:
+                    take(y, ridx, out=rows[filled])
+                    filled += 1
+                if progress is not None and done % pevery == 0:
+                    progress(start + done * h, sc.stop, pc() - w0)
+        except FMUError as exc:
+            status, error = "failed", str(exc)
+        finally:
+            w1 = pc()
+            self.close(failed=status != "ok")
+        loop = max(w1 - loop_start, 1e-12)
+        sim = done * h
+        if progress is not None:
+            progress(start + sim, sc.stop, w1 - w0)
+        return RunResult(
+            scenario=sc, time=rec_t[:filled].copy(), names=self.record_names, data=rec[:filled].copy(),
+            status=status, error=error, wall_time_s=w1 - w0, simulated_time_s=sim,
+            real_time_factor=sim / loop if done else 0.0, steps=done,
+            do_step_time_s=t_step, loop_time_s=loop if done else 0.0,
+        )
+
+    def close(self, failed: bool = False) -> None:
+        """Terminate and free every instance (errors while closing are ignored)."""
+        for inst in self.instances.values():
+            try:
+                inst.terminate()
+            except FMUError:
+                pass
+            inst.free()
+        self.instances = {}
+        self._plans = []
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
+
+
+def run_scenario(scenario: Scenario, options: MasterOptions = MasterOptions()) -> RunResult:
+    """Run a scenario end to end: build, read, check, instantiate, initialise, step, free.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`~workbench.cosim.scenario.load_scenario`.
+    options : MasterOptions
+
+    Returns
+    -------
+    RunResult
+        ``status="failed"`` (with ``error``) when an FMU failed during
+        instantiation, initialisation or a step; the samples up to then are kept.
+
+    Raises
+    ------
+    ScenarioError
+        When the scenario does not fit its FMUs (checked before instantiating).
+    """
+    paths = resolve_fmu_paths(scenario, options)
+    system = System(scenario, paths, options)
+    w0 = _time.perf_counter()
+    try:
+        system.instantiate()
+    except FMUError as exc:
+        system.close(failed=True)
+        return RunResult(scenario=scenario, time=np.zeros(0), names=system.record_names,
+                         data=np.zeros((0, len(system.record_names))), status="failed", error=str(exc),
+                         wall_time_s=_time.perf_counter() - w0)
+    return system.run()

@@ -1,0 +1,164 @@
+"""Results of a run on disk: ``results.csv``, ``summary.json`` and the tracking-error metrics of eq. (16).
+
+``results.csv`` has a header ``time,fmu.var,...`` and one row per recorded
+communication point, written with ``repr``-exact floats (17 significant
+digits) so that the same run gives a byte-identical file and fmpy's
+``read_csv`` or pandas read it back exactly.
+
+``summary.json`` holds the fields of DESIGN.md: ``scenario``, ``status``,
+``error`` (when failed), ``rms_error_mm``, ``max_error_mm`` (when the scenario
+has ``[metrics]``), ``wall_time_s``, ``real_time_factor``, ``seed`` and the
+versions of the workbench, fmpy and numpy, plus any metrics a hook adds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+__all__ = [
+    "tracking_error_metrics",
+    "summarize",
+    "write_csv",
+    "write_summary",
+    "write_results",
+    "versions",
+    "MetricsHook",
+]
+
+#: A metrics hook takes a RunResult and returns extra summary fields.
+MetricsHook = Callable[[Any], dict]
+
+
+def tracking_error_metrics(actual: np.ndarray, reference: np.ndarray) -> dict[str, float]:
+    """RMS and maximum tracking error of eq. (16), in mm.
+
+    Parameters
+    ----------
+    actual, reference : numpy.ndarray
+        Shape (n_samples, n_joints), in m.
+
+    Returns
+    -------
+    dict
+        ``rms_error_mm = 1000 * sqrt(mean over samples and joints of (actual - reference)^2)``,
+        ``max_error_mm = 1000 * max |actual - reference|`` and
+        ``rms_error_mm_per_joint`` (list). NaN when there are no samples.
+    """
+    actual = np.asarray(actual, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    if actual.shape != reference.shape:
+        raise ValueError(f"actual {actual.shape} and reference {reference.shape} differ in shape")
+    if actual.size == 0:
+        return {"rms_error_mm": math.nan, "max_error_mm": math.nan, "rms_error_mm_per_joint": []}
+    e = actual - reference
+    return {
+        "rms_error_mm": float(np.sqrt(np.mean(e**2)) * 1000.0),
+        "max_error_mm": float(np.max(np.abs(e)) * 1000.0),
+        "rms_error_mm_per_joint": [float(x) for x in np.sqrt(np.mean(e**2, axis=0)) * 1000.0],
+    }
+
+
+def versions() -> dict[str, str]:
+    """Versions of the workbench, fmpy and numpy (and Python)."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    import workbench
+
+    out = {"workbench": workbench.__version__, "numpy": np.__version__, "python": platform.python_version()}
+    for pkg in ("fmpy", "pythonfmu"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:  # pragma: no cover
+            out[pkg] = "unknown"
+    return out
+
+
+def _finite(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def summarize(result, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
+    """Return the summary of a :class:`~workbench.cosim.master.RunResult` as a JSON-ready dict."""
+    sc = result.scenario
+    summary: dict[str, Any] = {
+        "scenario": sc.name,
+        "scenario_file": str(sc.path),
+        "status": result.status,
+    }
+    if result.error:
+        summary["error"] = result.error
+    summary.update(
+        {
+            "start": sc.start,
+            "stop": sc.stop,
+            "step": sc.step,
+            "algorithm": sc.algorithm,
+            "seed": sc.seed,
+            "simulated_time_s": result.simulated_time_s,
+            "steps": result.steps,
+            "wall_time_s": result.wall_time_s,
+            "real_time_factor": _finite(result.real_time_factor),
+            "master_overhead_share": _finite(result.overhead_share),
+            "samples": int(len(result.time)),
+        }
+    )
+    if sc.metrics is not None and all(n in result.names for n in (*sc.metrics.reference, *sc.metrics.actual)):
+        ref = np.column_stack([result[n] for n in sc.metrics.reference]) if len(result.time) else np.zeros((0, len(sc.metrics.reference)))
+        act = np.column_stack([result[n] for n in sc.metrics.actual]) if len(result.time) else np.zeros((0, len(sc.metrics.actual)))
+        m = tracking_error_metrics(act, ref)
+        summary.update({k: (_finite(v) if isinstance(v, float) else v) for k, v in m.items()})
+        summary["metrics_reference"] = list(sc.metrics.reference)
+        summary["metrics_actual"] = list(sc.metrics.actual)
+    summary.update(result.metrics)
+    for hook in hooks:
+        summary.update(hook(result))
+    summary["versions"] = versions()
+    return summary
+
+
+def write_csv(path: str | os.PathLike, time: np.ndarray, names: Sequence[str], data: np.ndarray) -> Path:
+    """Write ``time`` and the columns of ``data`` as CSV with header ``time,<names>``."""
+    path = Path(path)
+    header = ",".join(["time", *names])
+    table = np.column_stack([np.asarray(time, dtype=float), np.asarray(data, dtype=float).reshape(len(time), -1)])
+    with open(path, "w", newline="\n") as fh:
+        fh.write(header + "\n")
+        if len(table):
+            np.savetxt(fh, table, delimiter=",", fmt="%.17g")
+    return path
+
+
+def write_summary(path: str | os.PathLike, summary: dict[str, Any]) -> Path:
+    """Write a summary dict as indented JSON (NaN written as null)."""
+    path = Path(path)
+
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if isinstance(v, np.generic):
+            return clean(v.item())
+        return v
+
+    path.write_text(json.dumps(clean(summary), indent=2) + "\n")
+    return path
+
+
+def write_results(result, out_dir: str | os.PathLike, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
+    """Write ``out_dir/results.csv`` and ``out_dir/summary.json``; return the summary."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "results.csv", result.time, result.names, result.data)
+    summary = summarize(result, hooks)
+    write_summary(out / "summary.json", summary)
+    return summary

@@ -1,0 +1,614 @@
+"""Scenario files: read, merge (``extends``) and validate a TOML scenario into an immutable spec.
+
+A scenario says which FMUs take part, with which parameters, how their
+variables are connected, what is recorded, and the time grid. :func:`load_scenario`
+reads it into a frozen :class:`Scenario` before anything is loaded;
+:func:`check_against_models` then checks it against the FMUs' model
+descriptions (unknown variables, output-to-output links, inputs connected
+twice, incompatible types) before anything is instantiated. Every problem is a
+:class:`~workbench.errors.ScenarioError` with one line
+``"<file>: <key>: <what was expected>"``.
+
+File format (all times in s)::
+
+    name = "pd-baseline"          # optional, default: the file's stem
+    extends = "base.toml"         # optional, relative to this file; keys here override
+    start = 0.0                   # optional, default 0
+    stop = 2.0                    # required, > start
+    step = 0.001                  # required, > 0: the communication step
+    algorithm = "gauss-seidel"    # or "jacobi"
+    seed = 0                      # int >= 0
+    record = ["plant.q1", "traj.*"]   # "fmu.*" = every output of that FMU
+    record_every = 1              # keep every n-th communication point
+
+    [fmus.traj]
+    fmu = "trajectory"            # a workbench FMU name, or a path to any .fmu
+    order = 1                     # optional position in the Gauss-Seidel sweep
+    [fmus.traj.parameters]
+    trajectory_file = "file:../trajectories/slow1.toml"   # "file:" = path relative to this file
+
+    [[connections]]
+    from = "traj.qd1"
+    to = "ctrl.qd1"
+    gain = 1.0                    # optional; to = gain * from + offset
+    offset = 0.0                  # optional
+
+    [metrics]                     # optional: RMS error of eq. (16)
+    reference = ["traj.qd1", "traj.qd2", "traj.qd3"]
+    actual = ["plant.q1", "plant.q2", "plant.q3"]
+
+Tables merge deeply across ``extends``; any other value (lists included) is
+replaced by the extending file's value.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from workbench.errors import ScenarioError
+
+__all__ = [
+    "ALGORITHMS",
+    "FMUSpec",
+    "Connection",
+    "Metrics",
+    "Scenario",
+    "load_scenario",
+    "check_against_models",
+    "expand_record",
+    "n_steps",
+]
+
+#: Master algorithms a scenario may name.
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+_TOP_KEYS = ("name", "extends", "start", "stop", "step", "algorithm", "seed",
+             "fmus", "connections", "record", "record_every", "metrics", "description")
+_FMU_KEYS = ("fmu", "parameters", "order")
+_CONN_KEYS = ("from", "to", "gain", "offset")
+_METRIC_KEYS = ("reference", "actual")
+
+
+@dataclass(frozen=True)
+class FMUSpec:
+    """One FMU of a scenario.
+
+    Attributes
+    ----------
+    name : str
+        Instance name (the key under ``[fmus]``).
+    source : str
+        A workbench FMU name when ``builtin`` is True, else an absolute ``.fmu`` path.
+    builtin : bool
+        Whether ``source`` names one of the workbench's own FMUs.
+    parameters : tuple of (str, value)
+        Start values to set before initialisation; ``file:`` strings resolved to
+        absolute paths (without the prefix).
+    order : float
+        Position in the sweep (ties keep file order).
+    """
+
+    name: str
+    source: str
+    builtin: bool
+    parameters: tuple[tuple[str, Any], ...] = ()
+    order: float = math.inf
+
+    def parameter_dict(self) -> dict[str, Any]:
+        """Return the parameters as a new dict."""
+        return dict(self.parameters)
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``to = gain * from + offset`` between two FMU variables."""
+
+    src_fmu: str
+    src_var: str
+    dst_fmu: str
+    dst_var: str
+    gain: float = 1.0
+    offset: float = 0.0
+    key: str = "connections"
+
+    @property
+    def src(self) -> str:
+        """``"fmu.var"`` of the source."""
+        return f"{self.src_fmu}.{self.src_var}"
+
+    @property
+    def dst(self) -> str:
+        """``"fmu.var"`` of the destination."""
+        return f"{self.dst_fmu}.{self.dst_var}"
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Reference and actual variables whose RMS difference is reported (eq. 16)."""
+
+    reference: tuple[str, ...]
+    actual: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated, immutable scenario spec (not yet bound to loaded FMUs).
+
+    Attributes
+    ----------
+    path : Path
+        The scenario file.
+    name : str
+    start, stop, step : float
+        Time grid, s.
+    algorithm : str
+        One of :data:`ALGORITHMS`.
+    seed : int
+    fmus : tuple of FMUSpec
+        In sweep order.
+    connections : tuple of Connection
+    record : tuple of str
+        ``"fmu.var"`` or ``"fmu.*"`` patterns.
+    record_every : int
+    metrics : Metrics or None
+    files : tuple of Path
+        Every file merged into this spec, the extended ones first.
+    """
+
+    path: Path
+    name: str
+    start: float
+    stop: float
+    step: float
+    algorithm: str
+    seed: int
+    fmus: tuple[FMUSpec, ...]
+    connections: tuple[Connection, ...] = ()
+    record: tuple[str, ...] = ()
+    record_every: int = 1
+    metrics: Metrics | None = None
+    files: tuple[Path, ...] = ()
+
+    def fmu(self, name: str) -> FMUSpec:
+        """Return the FMU spec called ``name``."""
+        for f in self.fmus:
+            if f.name == name:
+                return f
+        raise KeyError(name)
+
+
+def n_steps(start: float, stop: float, step: float) -> int:
+    """Number of communication steps from ``start`` to ``stop``.
+
+    ``(stop - start) / step`` rounded to the nearest integer when within 1e-9
+    of it (so 1.0 / 0.001 gives 1000, not 999), else rounded down: the run
+    ends at ``start + n * step <= stop``.
+    """
+    r = (stop - start) / step
+    n = round(r)
+    return int(n) if abs(r - n) <= 1e-9 * max(1.0, abs(r)) else int(math.floor(r))
+
+
+# -- reading and merging -----------------------------------------------------------
+
+
+class _Src:
+    """Provenance: which file set each dotted key (for error messages)."""
+
+    def __init__(self, top: Path):
+        self.top = top
+        self.where: dict[str, Path] = {}
+
+    def file(self, key: str) -> Path:
+        k = key
+        while k:
+            if k in self.where:
+                return self.where[k]
+            k = k.rpartition(".")[0]
+        return self.top
+
+    def fail(self, key: str, expected: str) -> None:
+        raise ScenarioError(f"{self.file(key)}: {key}: {expected}")
+
+
+def _read_toml(path: Path, key: str, referrer: Path | None) -> dict:
+    if not path.is_file():
+        where = referrer if referrer is not None else path
+        raise ScenarioError(f"{where}: {key}: an existing scenario file ({path})")
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: (file): valid TOML ({exc})") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: (file): a readable file ({exc.strerror})") from None
+
+
+class _PathValue:
+    """A relative path string together with the directory it is relative to."""
+
+    __slots__ = ("text", "base", "origin")
+
+    def __init__(self, text: str, base: Path, origin: Path):
+        self.text, self.base, self.origin = text, base, origin
+
+    def resolve(self) -> Path:
+        p = Path(self.text).expanduser()
+        return (p if p.is_absolute() else self.base / p).resolve()
+
+
+def _annotate_paths(data: dict, path: Path) -> None:
+    """Wrap strings that are paths (FMU files, ``file:`` parameters) with their base dir."""
+    fmus = data.get("fmus")
+    if not isinstance(fmus, dict):
+        return
+    for spec in fmus.values():
+        if not isinstance(spec, dict):
+            continue
+        fmu = spec.get("fmu")
+        if isinstance(fmu, str) and _looks_like_path(fmu):
+            spec["fmu"] = _PathValue(fmu, path.parent, path)
+        params = spec.get("parameters")
+        if isinstance(params, dict):
+            for k, v in params.items():
+                if isinstance(v, str) and v.startswith("file:"):
+                    params[k] = _PathValue(v[5:], path.parent, path)
+
+
+def _looks_like_path(text: str) -> bool:
+    return text.endswith(".fmu") or "/" in text or "\\" in text
+
+
+def _merge(base: dict, over: dict, src: _Src, origin: Path, prefix: str = "") -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v, src, origin, key + ".")
+        else:
+            out[k] = v
+            for stale in [s for s in src.where if s.startswith(key + ".")]:
+                del src.where[stale]
+        src.where[key] = origin
+    return out
+
+
+def _load_merged(path: Path, src: _Src, chain: tuple[Path, ...], referrer: Path | None) -> tuple[dict, list[Path]]:
+    data = _read_toml(path, "extends", referrer)
+    _annotate_paths(data, path)
+    files: list[Path] = []
+    merged: dict = {}
+    ext = data.pop("extends", None)
+    if ext is not None:
+        if not isinstance(ext, str) or not ext:
+            raise ScenarioError(f"{path}: extends: a path (string) to another scenario file")
+        target = (path.parent / ext).resolve()
+        if target in chain or target == path:
+            cycle = " -> ".join(p.name for p in (*chain, path, target))
+            raise ScenarioError(f"{path}: extends: a scenario that does not extend itself (cycle {cycle})")
+        merged, files = _load_merged(target, src, (*chain, path), path)
+    merged = _merge(merged, data, src, path)
+    return merged, [*files, path]
+
+
+# -- validation of the file's own content --------------------------------------------
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _number(d: dict, key: str, src: _Src, default: float | None = None, required: bool = False) -> float:
+    if key not in d:
+        if required:
+            src.fail(key, "a number (required key is missing)")
+        return default  # type: ignore[return-value]
+    v = d[key]
+    if not _is_number(v):
+        src.fail(key, f"a finite number, got {v!r}")
+    return float(v)
+
+
+def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = None) -> Scenario:
+    """Read and validate a scenario file (and the files it extends).
+
+    Parameters
+    ----------
+    path : path-like
+        The scenario TOML file.
+    builtin_names : iterable of str, optional
+        Names of the workbench's own FMUs; defaults to the registry of
+        :mod:`workbench.fmu.build`.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        On the first problem found, naming file, key and what was expected.
+    """
+    path = Path(path).resolve()
+    if builtin_names is None:
+        from workbench.fmu.build import registry_names
+
+        builtin_names = registry_names()
+    builtin = tuple(builtin_names)
+    src = _Src(path)
+    if not path.is_file():
+        raise ScenarioError(f"{path}: (file): an existing scenario file")
+    data, files = _load_merged(path, src, (), None)
+
+    for k in data:
+        if k not in _TOP_KEYS:
+            src.fail(k, f"a known key ({', '.join(_TOP_KEYS)})")
+
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name.strip():
+        src.fail("name", "a non-empty string")
+    start = _number(data, "start", src, default=0.0)
+    stop = _number(data, "stop", src, required=True)
+    step = _number(data, "step", src, required=True)
+    if step <= 0:
+        src.fail("step", f"a communication step > 0 s, got {step:g}")
+    if stop <= start:
+        src.fail("stop", f"a stop time after start ({start:g} s), got {stop:g}")
+    if n_steps(start, stop, step) < 1:
+        src.fail("step", f"a step no longer than stop - start ({stop - start:g} s), got {step:g}")
+    algorithm = data.get("algorithm", "gauss-seidel")
+    if algorithm not in ALGORITHMS:
+        src.fail("algorithm", f"one of {', '.join(repr(a) for a in ALGORITHMS)}, got {algorithm!r}")
+    seed = data.get("seed", 0)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        src.fail("seed", f"an integer >= 0, got {seed!r}")
+    record_every = data.get("record_every", 1)
+    if not isinstance(record_every, int) or isinstance(record_every, bool) or record_every < 1:
+        src.fail("record_every", f"an integer >= 1, got {record_every!r}")
+
+    fmus = _parse_fmus(data, src, builtin)
+    names = {f.name for f in fmus}
+    connections = _parse_connections(data, src, names)
+    record = _parse_refs(data, "record", src, names, allow_star=True)
+    metrics = None
+    if "metrics" in data:
+        m = data["metrics"]
+        if not isinstance(m, dict):
+            src.fail("metrics", "a table with 'reference' and 'actual' lists")
+        for k in m:
+            if k not in _METRIC_KEYS:
+                src.fail(f"metrics.{k}", "a known key (reference, actual)")
+        ref = _parse_refs(m, "reference", src, names, prefix="metrics.", required=True)
+        act = _parse_refs(m, "actual", src, names, prefix="metrics.", required=True)
+        if len(ref) != len(act) or not ref:
+            src.fail("metrics.actual", f"as many variables as metrics.reference ({len(ref)}), got {len(act)}")
+        metrics = Metrics(ref, act)
+
+    return Scenario(
+        path=path, name=name, start=start, stop=stop, step=step, algorithm=algorithm,
+        seed=seed, fmus=fmus, connections=connections, record=record,
+        record_every=record_every, metrics=metrics, files=tuple(files),
+    )
+
+
+def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpec, ...]:
+    fmus = data.get("fmus")
+    if fmus is None:
+        src.fail("fmus", "a table of FMUs ([fmus.NAME] with fmu = ...) (required key is missing)")
+    if not isinstance(fmus, dict) or not fmus:
+        src.fail("fmus", "a non-empty table of FMUs ([fmus.NAME] with fmu = ...)")
+    specs = []
+    for i, (name, spec) in enumerate(fmus.items()):
+        key = f"fmus.{name}"
+        if not name.isidentifier():
+            src.fail(key, "an FMU name made of letters, digits and underscores")
+        if not isinstance(spec, dict):
+            src.fail(key, "a table with fmu = NAME or PATH")
+        for k in spec:
+            if k not in _FMU_KEYS:
+                src.fail(f"{key}.{k}", f"a known key ({', '.join(_FMU_KEYS)})")
+        if "fmu" not in spec:
+            src.fail(f"{key}.fmu", "a workbench FMU name or a path to a .fmu file (required key is missing)")
+        fmu = spec["fmu"]
+        if isinstance(fmu, _PathValue):
+            p = fmu.resolve()
+            if not p.is_file():
+                raise ScenarioError(f"{fmu.origin}: {key}.fmu: an existing .fmu file, {p} does not exist")
+            source, is_builtin = str(p), False
+        elif isinstance(fmu, str):
+            if fmu not in builtin:
+                src.fail(f"{key}.fmu", f"a workbench FMU name ({', '.join(builtin) or 'none registered'}) "
+                                       f"or a path to a .fmu file, got {fmu!r}")
+            source, is_builtin = fmu, True
+        else:
+            src.fail(f"{key}.fmu", f"a string (workbench FMU name or path), got {fmu!r}")
+        order = spec.get("order", math.inf)
+        if "order" in spec and not _is_number(order):
+            src.fail(f"{key}.order", f"a number, got {order!r}")
+        params = spec.get("parameters", {})
+        if not isinstance(params, dict):
+            src.fail(f"{key}.parameters", "a table of name = value")
+        resolved = []
+        for pname, value in params.items():
+            pkey = f"{key}.parameters.{pname}"
+            if isinstance(value, _PathValue):
+                p = value.resolve()
+                if not p.exists():
+                    raise ScenarioError(f"{value.origin}: {pkey}: an existing file, {p} does not exist")
+                value = str(p)
+            elif isinstance(value, dict) or isinstance(value, list):
+                src.fail(pkey, f"a number, boolean or string, got {type(value).__name__}")
+            elif isinstance(value, float) and not math.isfinite(value):
+                src.fail(pkey, f"a finite number, got {value!r}")
+            elif not isinstance(value, (int, float, bool, str)):
+                src.fail(pkey, f"a number, boolean or string, got {type(value).__name__}")
+            resolved.append((pname, value))
+        specs.append((float(order), i, FMUSpec(name, source, is_builtin, tuple(resolved), float(order))))
+    specs.sort(key=lambda t: (t[0], t[1]))
+    return tuple(s for _, _, s in specs)
+
+
+def _split_ref(text: Any, key: str, src: _Src, names: set[str], allow_star: bool = False) -> tuple[str, str]:
+    if not isinstance(text, str) or "." not in text:
+        src.fail(key, f"a string 'fmu.variable', got {text!r}")
+    fmu, _, var = text.partition(".")
+    if fmu not in names:
+        src.fail(key, f"a variable of a declared FMU ({', '.join(sorted(names))}), got {text!r}")
+    if not var or (var == "*" and not allow_star):
+        src.fail(key, f"a string 'fmu.variable', got {text!r}")
+    return fmu, var
+
+
+def _parse_refs(d: dict, name: str, src: _Src, names: set[str], prefix: str = "",
+                allow_star: bool = False, required: bool = False) -> tuple[str, ...]:
+    key = prefix + name
+    if name not in d:
+        if required:
+            src.fail(key, "a list of 'fmu.variable' strings (required key is missing)")
+        return ()
+    v = d[name]
+    if not isinstance(v, list):
+        src.fail(key, f"a list of 'fmu.variable' strings, got {type(v).__name__}")
+    for i, item in enumerate(v):
+        _split_ref(item, f"{key}[{i}]", src, names, allow_star)
+    return tuple(v)
+
+
+def _parse_connections(data: dict, src: _Src, names: set[str]) -> tuple[Connection, ...]:
+    conns = data.get("connections", [])
+    if not isinstance(conns, list):
+        src.fail("connections", "a list of tables {from = 'fmu.var', to = 'fmu.var'}")
+    out = []
+    for i, c in enumerate(conns):
+        key = f"connections[{i}]"
+        if not isinstance(c, dict):
+            src.fail(key, "a table {from = 'fmu.var', to = 'fmu.var', gain = 1.0, offset = 0.0}")
+        for k in c:
+            if k not in _CONN_KEYS:
+                src.fail(f"{key}.{k}", f"a known key ({', '.join(_CONN_KEYS)})")
+        for k in ("from", "to"):
+            if k not in c:
+                src.fail(f"{key}.{k}", "a string 'fmu.variable' (required key is missing)")
+        sf, sv = _split_ref(c["from"], f"{key}.from", src, names)
+        df, dv = _split_ref(c["to"], f"{key}.to", src, names)
+        gain = _number(c, "gain", _Prefixed(src, key), default=1.0)
+        offset = _number(c, "offset", _Prefixed(src, key), default=0.0)
+        out.append(Connection(sf, sv, df, dv, gain, offset, key))
+    return tuple(out)
+
+
+class _Prefixed:
+    """A :class:`_Src` view that prefixes keys (for nested tables)."""
+
+    def __init__(self, src: _Src, prefix: str):
+        self.src, self.prefix = src, prefix
+
+    def fail(self, key: str, expected: str) -> None:
+        self.src.fail(f"{self.prefix}.{key}", expected)
+
+
+# -- validation against model descriptions ---------------------------------------------
+
+
+def _compatible(src_kind: str, dst_kind: str) -> bool:
+    return src_kind == dst_kind and src_kind in ("real", "integer", "boolean") or (
+        src_kind in ("integer", "boolean") and dst_kind == "real")
+
+
+def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
+    """Check a scenario against its FMUs' model descriptions.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    models : mapping of str to :class:`~workbench.cosim.fmi.ModelInfo`
+        One entry per FMU of the scenario.
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown variable, a parameter of the wrong type or that cannot
+        be set, a connection whose source is not an output or whose target is
+        not an input, an input connected twice, or incompatible types.
+    """
+    f = scenario.path
+
+    def var(ref_fmu: str, ref_var: str, key: str):
+        v = models[ref_fmu].variable(ref_var)
+        if v is None:
+            known = ", ".join(x.name for x in models[ref_fmu].variables[:12])
+            raise ScenarioError(f"{f}: {key}: a variable of FMU '{ref_fmu}' ({known}...), "
+                                f"got {ref_fmu}.{ref_var!s}")
+        return v
+
+    for spec in scenario.fmus:
+        for pname, value in spec.parameters:
+            key = f"fmus.{spec.name}.parameters.{pname}"
+            v = var(spec.name, pname, key)
+            if not v.settable:
+                raise ScenarioError(f"{f}: {key}: a parameter or input of '{spec.name}', "
+                                    f"got a {v.causality} {v.variability} variable")
+            ok = {
+                "real": isinstance(value, (int, float)) and not isinstance(value, bool),
+                "integer": isinstance(value, int) and not isinstance(value, bool),
+                "boolean": isinstance(value, bool),
+                "string": isinstance(value, str),
+            }.get(v.kind, False)
+            if not ok:
+                raise ScenarioError(f"{f}: {key}: a {v.kind} value for {v.type} variable '{pname}', "
+                                    f"got {type(value).__name__} {value!r}")
+
+    targets: dict[str, str] = {}
+    for c in scenario.connections:
+        s = var(c.src_fmu, c.src_var, f"{c.key}.from")
+        d = var(c.dst_fmu, c.dst_var, f"{c.key}.to")
+        if s.causality != "output":
+            raise ScenarioError(f"{f}: {c.key}.from: an output variable, {c.src} is a {s.causality}")
+        if d.causality != "input":
+            raise ScenarioError(f"{f}: {c.key}.to: an input variable, {c.dst} is a {d.causality}")
+        if c.dst in targets:
+            raise ScenarioError(f"{f}: {c.key}.to: an input connected once, {c.dst} is already "
+                                f"connected by {targets[c.dst]}")
+        targets[c.dst] = c.key
+        if not _compatible(s.kind, d.kind):
+            raise ScenarioError(f"{f}: {c.key}: compatible types, {c.src} is {s.type} and {c.dst} is {d.type}")
+        if (c.gain != 1.0 or c.offset != 0.0) and d.kind != "real":
+            raise ScenarioError(f"{f}: {c.key}.gain: gain 1 and offset 0 for a non-real input {c.dst}")
+
+    for i, ref in enumerate(scenario.record):
+        fmu, _, name = ref.partition(".")
+        if name != "*":
+            v = var(fmu, name, f"record[{i}]")
+            if v.kind not in ("real", "integer", "boolean"):
+                raise ScenarioError(f"{f}: record[{i}]: a real, integer or boolean variable, {ref} is {v.type}")
+    if scenario.metrics is not None:
+        for key, refs in (("reference", scenario.metrics.reference), ("actual", scenario.metrics.actual)):
+            for i, ref in enumerate(refs):
+                fmu, _, name = ref.partition(".")
+                v = var(fmu, name, f"metrics.{key}[{i}]")
+                if v.kind != "real":
+                    raise ScenarioError(f"{f}: metrics.{key}[{i}]: a real variable, {ref} is {v.type}")
+
+
+def expand_record(scenario: Scenario, models: Mapping[str, Any]) -> list[str]:
+    """Return the recorded ``"fmu.var"`` names, ``fmu.*`` expanded to that FMU's outputs.
+
+    Metric variables are appended when not recorded already, so that the RMS
+    error can be computed from the results. Order: as written, duplicates dropped.
+    """
+    out: list[str] = []
+    for ref in scenario.record:
+        fmu, _, name = ref.partition(".")
+        if name == "*":
+            out.extend(f"{fmu}.{v.name}" for v in models[fmu].outputs() if v.kind in ("real", "integer", "boolean"))
+        else:
+            out.append(ref)
+    if scenario.metrics is not None:
+        out.extend(scenario.metrics.reference)
+        out.extend(scenario.metrics.actual)
+    seen: set[str] = set()
+    return [r for r in out if not (r in seen or seen.add(r))]

@@ -1,0 +1,3 @@
+"""The workbench's own FMUs: pythonfmu slave scripts and the code that builds them (:mod:`workbench.fmu.build`)."""
+
+__all__: list[str] = []

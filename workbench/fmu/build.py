@@ -1,0 +1,220 @@
+"""Registry and builder of the workbench's own FMUs; the ``workbench build`` subcommand.
+
+Each registered FMU is a pythonfmu slave script in ``workbench/fmu/`` (a .py
+file defining one ``Fmi2Slave`` subclass) plus optional project files.
+:func:`build_fmu` builds ``OUT/NAME.fmu`` with pythonfmu's ``FmuBuilder`` and
+rebuilds only when the hash of its sources changed: the script, its project
+files and every ``workbench/**/*.py`` (the slaves import the workbench at run
+time, so any change of the package may change their behaviour). The hash is
+stored beside the FMU in ``OUT/NAME.fmu.hash``.
+
+To add an FMU, add one line to the registry block below::
+
+    register("controller", "controller_slave.py", description="PD / PD+ / computed torque")
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from workbench.errors import FMUError
+
+__all__ = [
+    "FMUEntry",
+    "REGISTRY",
+    "register",
+    "registry_names",
+    "default_fmu_dir",
+    "source_hash",
+    "build_fmu",
+    "build_all",
+    "fmu_path",
+    "add_subcommand",
+]
+
+_FMU_DIR = Path(__file__).resolve().parent
+_PACKAGE_DIR = _FMU_DIR.parent
+
+
+@dataclass(frozen=True)
+class FMUEntry:
+    """One of the workbench's own FMUs.
+
+    Attributes
+    ----------
+    name : str
+        Registry name, as used in scenario files (``fmu = "trajectory"``).
+    script : Path
+        The pythonfmu slave script.
+    project_files : tuple of Path
+        Extra files or folders packed into the FMU's resources.
+    description : str
+    """
+
+    name: str
+    script: Path
+    project_files: tuple[Path, ...] = ()
+    description: str = ""
+
+
+#: name -> entry, in registration order.
+REGISTRY: dict[str, FMUEntry] = {}
+
+
+def register(name: str, script: str, *project_files: str, description: str = "") -> FMUEntry:
+    """Register an FMU; paths are relative to ``workbench/fmu/``."""
+    entry = FMUEntry(name, _FMU_DIR / script, tuple(_FMU_DIR / p for p in project_files), description)
+    REGISTRY[name] = entry
+    return entry
+
+
+# -- the registry: one line per FMU -------------------------------------------------
+register("trajectory", "trajectory_slave.py", description="reference trajectories of eq. (15)")
+register("sensor", "sensor_slave.py", description="seeded Gaussian noise and encoder quantisation")
+register("plant", "plant_slave.py", description="Exudyn virtual prototype of the 3-PRS")
+# -----------------------------------------------------------------------------------
+
+
+def registry_names() -> tuple[str, ...]:
+    """Names of every registered FMU (whether or not its script exists yet)."""
+    return tuple(REGISTRY)
+
+
+def default_fmu_dir() -> Path:
+    """Where built FMUs go: ``$WORKBENCH_FMU_DIR`` or the repository's ``fmus/``."""
+    env = os.environ.get("WORKBENCH_FMU_DIR")
+    return Path(env) if env else _PACKAGE_DIR.parent / "fmus"
+
+
+def fmu_path(name: str, out_dir: str | os.PathLike | None = None) -> Path:
+    """Path of the built FMU ``name`` in ``out_dir`` (default :func:`default_fmu_dir`)."""
+    return Path(out_dir or default_fmu_dir()) / f"{name}.fmu"
+
+
+def _entry(name: str) -> FMUEntry:
+    try:
+        entry = REGISTRY[name]
+    except KeyError:
+        raise FMUError(f"fmu: {name}: a registered workbench FMU ({', '.join(REGISTRY)})") from None
+    if not entry.script.is_file():
+        raise FMUError(f"{entry.script}: {name}: a slave script (this FMU is registered but not written yet)")
+    return entry
+
+
+def source_hash(name: str) -> str:
+    """SHA-256 over the FMU's script, project files, the workbench's .py files and pythonfmu's version."""
+    entry = _entry(name)
+    from importlib.metadata import version
+
+    h = hashlib.sha256()
+    h.update(f"pythonfmu {version('pythonfmu')}\n".encode())
+    files = [entry.script, *sorted(_PACKAGE_DIR.rglob("*.py"))]
+    for p in entry.project_files:
+        files.extend(sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p])
+    for f in files:
+        h.update(str(f.relative_to(_PACKAGE_DIR.parent) if f.is_relative_to(_PACKAGE_DIR.parent) else f).encode())
+        h.update(b"\0")
+        h.update(f.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def build_fmu(name: str, out_dir: str | os.PathLike | None = None, force: bool = False) -> Path:
+    """Build the workbench FMU ``name`` into ``out_dir/NAME.fmu`` unless it is up to date.
+
+    Parameters
+    ----------
+    name : str
+        A registered name (see :data:`REGISTRY`).
+    out_dir : path-like, optional
+        Destination folder; default :func:`default_fmu_dir`.
+    force : bool
+        Rebuild even when the stored source hash matches.
+
+    Returns
+    -------
+    Path
+        The FMU file.
+
+    Raises
+    ------
+    FMUError
+        If the name is unknown, the script missing, or pythonfmu fails.
+    """
+    entry = _entry(name)
+    out = Path(out_dir or default_fmu_dir())
+    out.mkdir(parents=True, exist_ok=True)
+    target = out / f"{name}.fmu"
+    hash_file = out / f"{name}.fmu.hash"
+    digest = source_hash(name)
+    if not force and target.is_file() and hash_file.is_file() and hash_file.read_text().strip() == digest:
+        return target
+    from pythonfmu import FmuBuilder
+
+    with tempfile.TemporaryDirectory(prefix=f"wb_build_{name}_", dir=out) as tmp:
+        tmp_target = Path(tmp) / f"{name}.fmu"
+        try:
+            built = FmuBuilder.build_FMU(entry.script, dest=tmp_target,
+                                         project_files=[str(p) for p in entry.project_files])
+        except Exception as exc:
+            msg = " | ".join(str(exc).splitlines()) or type(exc).__name__
+            raise FMUError(f"{entry.script}: {name}: a pythonfmu slave script that builds ({msg})") from None
+        os.replace(built, target)  # atomic: a concurrent reader never sees half an FMU
+    tmp_hash = hash_file.with_suffix(f".hash.{os.getpid()}")
+    tmp_hash.write_text(digest + "\n")
+    os.replace(tmp_hash, hash_file)
+    return target
+
+
+def build_all(out_dir: str | os.PathLike | None = None, force: bool = False) -> dict[str, Path | FMUError]:
+    """Build every registered FMU whose script exists.
+
+    Returns
+    -------
+    dict
+        name -> built path, or the :class:`FMUError` that stopped it.
+    """
+    results: dict[str, Path | FMUError] = {}
+    for name, entry in REGISTRY.items():
+        if not entry.script.is_file():
+            continue
+        try:
+            results[name] = build_fmu(name, out_dir, force)
+        except FMUError as exc:
+            results[name] = exc
+    return results
+
+
+def add_subcommand(subparsers) -> None:
+    """Add ``workbench build [-o DIR] [--force] [NAME ...]``."""
+    p = subparsers.add_parser("build", help="build every FMU the workbench ships",
+                              description="Build the workbench's own FMUs (only those whose sources changed).")
+    p.add_argument("names", nargs="*", metavar="NAME", help=f"FMUs to build (default: all of {', '.join(REGISTRY)})")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: the repository's fmus/)")
+    p.add_argument("--force", action="store_true", help="rebuild even when up to date")
+    p.set_defaults(func=_main)
+
+
+def _main(args) -> int:
+    if args.names:
+        results: dict[str, Path | FMUError] = {}
+        for n in args.names:
+            try:
+                results[n] = build_fmu(n, args.output, args.force)
+            except FMUError as exc:
+                results[n] = exc
+    else:
+        results = build_all(args.output, args.force)
+    failed = 0
+    for name, res in results.items():
+        if isinstance(res, FMUError):
+            failed += 1
+            print(f"workbench build: error: {res}", file=sys.stderr)
+        else:
+            print(f"{name}: {res}")
+    return 2 if failed else 0

@@ -1,0 +1,73 @@
+"""The sensor FMU: seeded Gaussian noise and encoder quantisation on measured signals.
+
+A pythonfmu co-simulation slave with ``N_CHANNELS`` channels: inputs
+``u1..uN``, outputs ``yk = res_k * round((u_k + n_k) / res_k)`` where ``n_k`` is
+drawn from N(0, sigma_k^2) once per communication step (from a numpy PCG64
+generator seeded with parameter ``seed``), and quantisation is skipped when
+``resolution_k`` is 0. Parameters ``sigma_k`` and ``resolution_k`` are in the
+signal's units. The output is computed from the inputs set before the step,
+at the end of ``doStep`` (and at initialisation), so in a Gauss-Seidel sweep
+placed after the plant it adds no delay.
+"""
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Initial
+
+__all__ = ["Sensor", "N_CHANNELS"]
+
+#: Number of measured channels (three slider positions and three velocities).
+N_CHANNELS = 6
+
+
+class Sensor(Fmi2Slave):
+    """Gaussian noise plus encoder quantisation on N_CHANNELS real signals."""
+
+    author = "3-PRS workbench"
+    description = "Seeded Gaussian noise and encoder quantisation on measured signals"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.seed = 0
+        self._rng = None
+        self.register_variable(Integer("seed", causality=Fmi2Causality.parameter,
+                                       variability=Fmi2Variability.fixed,
+                                       description="seed of the noise generator"))
+        for k in range(1, N_CHANNELS + 1):
+            setattr(self, f"u{k}", 0.0)
+            setattr(self, f"y{k}", 0.0)
+            setattr(self, f"sigma{k}", 0.0)
+            setattr(self, f"resolution{k}", 0.0)
+            self.register_variable(Real(f"u{k}", causality=Fmi2Causality.input,
+                                        variability=Fmi2Variability.continuous,
+                                        description=f"true signal {k}"))
+            self.register_variable(Real(f"y{k}", causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.continuous,
+                                        initial=Fmi2Initial.exact,
+                                        description=f"measured signal {k}"))
+            self.register_variable(Real(f"sigma{k}", causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.tunable,
+                                        description=f"noise standard deviation of channel {k}"))
+            self.register_variable(Real(f"resolution{k}", causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.tunable,
+                                        description=f"quantisation step of channel {k} (0: none)"))
+
+    def _measure(self):
+        if self._rng is None:
+            import numpy as np
+
+            self._rng = np.random.Generator(np.random.PCG64(int(self.seed)))
+        noise = self._rng.standard_normal(N_CHANNELS)
+        for k in range(1, N_CHANNELS + 1):
+            value = getattr(self, f"u{k}") + getattr(self, f"sigma{k}") * float(noise[k - 1])
+            res = getattr(self, f"resolution{k}")
+            if res > 0.0:
+                value = res * round(value / res)
+            setattr(self, f"y{k}", value)
+
+    def exit_initialization_mode(self):
+        self._rng = None
+        self._measure()
+
+    def do_step(self, current_time, step_size):
+        self._measure()
+        return True

@@ -1,0 +1,73 @@
+"""The trajectory FMU: reference slider positions, velocities and accelerations of eq. (15).
+
+A pythonfmu co-simulation slave. Parameter ``trajectory_file`` (string) names a
+trajectory TOML file (format in :mod:`workbench.robot.trajectory`); outputs
+``qd1..qd3`` (m), ``dqd1..dqd3`` (m/s), ``ddqd1..ddqd3`` (m/s^2) are the exact
+values of the Fourier series at the end of each communication step (and at
+the start time during initialisation). The maths lives in
+:mod:`workbench.robot.trajectory`; this file only maps it onto FMI variables.
+"""
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu.enums import Fmi2Initial
+
+__all__ = ["Trajectory"]
+
+_JOINTS = (1, 2, 3)
+
+
+class Trajectory(Fmi2Slave):
+    """Fourier-series reference of eq. (15) for the three sliders."""
+
+    author = "3-PRS workbench"
+    description = "Reference slider trajectories, Fourier series of eq. (15)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.trajectory_file = ""
+        self._loaded_file = None
+        self._traj = None
+        self._t0 = 0.0
+        self.register_variable(String("trajectory_file", causality=Fmi2Causality.parameter,
+                                      variability=Fmi2Variability.fixed,
+                                      description="trajectory TOML file (absolute path)"))
+        for prefix, unit, what in (("qd", "m", "position"), ("dqd", "m/s", "velocity"),
+                                   ("ddqd", "m/s2", "acceleration")):
+            for i in _JOINTS:
+                name = f"{prefix}{i}"
+                setattr(self, name, 0.0)
+                self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                            variability=Fmi2Variability.continuous,
+                                            initial=Fmi2Initial.exact,
+                                            description=f"reference {what} of slider {i}, {unit}"))
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._t0 = float(start_time)
+
+    def _update(self, t):
+        if self._traj is None or self._loaded_file != self.trajectory_file:
+            from workbench.robot.trajectory import load_trajectory
+
+            if not self.trajectory_file:
+                raise ValueError("trajectory_file: a trajectory TOML file (parameter not set)")
+            self._traj = load_trajectory(self.trajectory_file)
+            self._loaded_file = self.trajectory_file
+            if self._traj.n_joints != len(_JOINTS):
+                raise ValueError(f"{self.trajectory_file}: q0: {len(_JOINTS)} joints, "
+                                 f"got {self._traj.n_joints}")
+        q, dq, ddq = self._traj.evaluate(t)
+        for k, i in enumerate(_JOINTS):
+            setattr(self, f"qd{i}", float(q[k]))
+            setattr(self, f"dqd{i}", float(dq[k]))
+            setattr(self, f"ddqd{i}", float(ddq[k]))
+
+    def enter_initialization_mode(self):
+        if self.trajectory_file:
+            self._update(self._t0)
+
+    def exit_initialization_mode(self):
+        self._update(self._t0)
+
+    def do_step(self, current_time, step_size):
+        self._update(current_time + step_size)
+        return True

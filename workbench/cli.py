@@ -23,6 +23,8 @@ __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 #: Modules that contribute subcommands, in the order ``--help`` lists them.
 COMMAND_MODULES = [
     "workbench.robot.selfcheck",
+    "workbench.fmu.build",
+    "workbench.cosim.run",
 ]
 
 

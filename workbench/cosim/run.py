@@ -1,0 +1,189 @@
+"""The ``workbench run SCENARIO -o DIR`` subcommand: one co-simulation with results, summary and plots.
+
+Builds the workbench FMUs the scenario names (when missing or outdated), runs
+the master, writes ``DIR/results.csv``, ``DIR/summary.json`` and PNG plots,
+and shows a progress bar (simulated time, real-time factor) when stderr is a
+terminal. Exits non-zero with one line on stderr when the scenario is invalid
+(status 2) or the run failed (status 1; results up to the failure are kept).
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_subcommand", "run_file", "write_plots"]
+
+
+def add_subcommand(subparsers) -> None:
+    """Add the ``run`` subcommand."""
+    p = subparsers.add_parser("run", help="run one co-simulation scenario",
+                              description="Run a scenario file: DIR/results.csv, DIR/summary.json and plots.")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: runs/<scenario name>)")
+    p.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
+    p.add_argument("--no-build", action="store_true", help="do not build missing workbench FMUs")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
+                   help="progress bar (auto: only on a terminal)")
+    p.set_defaults(func=_main)
+
+
+def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fmu_dir: str | Path | None = None,
+             build: bool = True, plots: bool = True, progress=None) -> dict[str, Any]:
+    """Run a scenario file and write its outputs; return the summary dict.
+
+    Raises
+    ------
+    ScenarioError
+        If the scenario is invalid (nothing is run or written).
+    """
+    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.results import write_results
+    from workbench.cosim.scenario import load_scenario
+
+    scenario = load_scenario(scenario_file)
+    out = Path(out_dir) if out_dir else Path("runs") / scenario.name
+    options = MasterOptions(fmu_dir=Path(fmu_dir) if fmu_dir else None, build_missing=build, progress=progress)
+    result = run_scenario(scenario, options)
+    summary = write_results(result, out)
+    if plots and len(result.time) > 1:
+        try:
+            summary["plots"] = [p.name for p in write_plots(result, out)]
+        except Exception as exc:  # a plotting problem must not hide the run's outcome
+            summary["plots_error"] = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    summary["output_dir"] = str(out)
+    return summary
+
+
+def _main(args) -> int:
+    bar = _ProgressBar(args.progress)
+    try:
+        summary = run_file(args.scenario, args.output, fmu_dir=args.fmu_dir, build=not args.no_build,
+                           plots=not args.no_plots, progress=bar.update if bar.enabled else None)
+    finally:
+        bar.close()
+    out = summary["output_dir"]
+    if summary["status"] != "ok":
+        print(f"workbench run: error: run failed at t={summary['simulated_time_s'] + summary['start']:.6g} s: "
+              f"{summary.get('error', 'unknown error')} (partial results in {out})", file=sys.stderr)
+        return 1
+    line = (f"{summary['scenario']}: ok, {summary['simulated_time_s']:.6g} s simulated in "
+            f"{summary['wall_time_s']:.3g} s (real-time factor {summary['real_time_factor'] or 0:.3g})")
+    if summary.get("rms_error_mm") is not None:
+        line += f", RMS error {summary['rms_error_mm']:.4g} mm, max {summary['max_error_mm']:.4g} mm"
+    print(line)
+    print(f"results: {out}/results.csv, {out}/summary.json")
+    return 0
+
+
+class _ProgressBar:
+    """A rich progress bar with simulated time and real-time factor; a no-op when off."""
+
+    def __init__(self, mode: str):
+        self.enabled = mode == "on" or (mode == "auto" and sys.stderr.isatty())
+        self._progress = None
+        self._task = None
+
+    def update(self, t: float, stop: float, wall: float) -> None:
+        if self._progress is None:
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._progress = Progress(
+                TextColumn("[bold]cosim"), BarColumn(),
+                TextColumn("t = {task.fields[t]:.3f} / {task.fields[stop]:.3f} s"),
+                TextColumn("RTF {task.fields[rtf]:.2f}"), TimeElapsedColumn(),
+                console=Console(stderr=True), transient=True,
+            )
+            self._progress.start()
+            self._t0 = t
+            self._task = self._progress.add_task("run", total=1.0, t=t, stop=stop, rtf=0.0)
+        span = max(stop - self._t0, 1e-12)
+        rtf = (t - self._t0) / wall if wall > 0 else 0.0
+        self._progress.update(self._task, completed=(t - self._t0) / span, t=t, stop=stop, rtf=rtf)
+
+    def close(self) -> None:
+        if self._progress is not None:
+            self._progress.stop()
+            self._progress = None
+
+
+_TAU = re.compile(r"^(tau|F|force)_?\d+$")
+
+
+def write_plots(result, out_dir: str | Path) -> list[Path]:
+    """Write PNG plots of a run into ``out_dir``; return their paths.
+
+    With ``[metrics]`` (robot scenarios): reference vs actual positions per
+    joint, tracking error per joint (mm) and, if recorded, actuator forces
+    (variables named ``tauN``). Always: every recorded variable over time,
+    one figure per FMU.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    out = Path(out_dir)
+    written: list[Path] = []
+    t = result.time
+    sc = result.scenario
+
+    def save(fig, name: str) -> None:
+        p = out / name
+        fig.tight_layout()
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+
+    if sc.metrics is not None:
+        ref, act = sc.metrics.reference, sc.metrics.actual
+        n = len(ref)
+        fig, axes = plt.subplots(n, 1, figsize=(8, 2.2 * n), sharex=True, squeeze=False)
+        for k in range(n):
+            ax = axes[k, 0]
+            ax.plot(t, result[ref[k]] * 1000, label=f"reference {ref[k]}")
+            ax.plot(t, result[act[k]] * 1000, "--", label=f"actual {act[k]}")
+            ax.set_ylabel("mm")
+            ax.legend(loc="best", fontsize=8)
+        axes[-1, 0].set_xlabel("time (s)")
+        fig.suptitle(f"{sc.name}: reference and actual positions")
+        save(fig, "positions.png")
+
+        fig, ax = plt.subplots(figsize=(8, 3.5))
+        for k in range(n):
+            ax.plot(t, (result[act[k]] - result[ref[k]]) * 1000, label=f"{act[k]} - {ref[k]}")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("tracking error (mm)")
+        ax.legend(loc="best", fontsize=8)
+        ax.set_title(f"{sc.name}: tracking error per joint")
+        save(fig, "tracking_error.png")
+
+        forces = [nm for nm in result.names if _TAU.match(nm.partition(".")[2])]
+        if forces:
+            fig, ax = plt.subplots(figsize=(8, 3.5))
+            for nm in forces:
+                ax.plot(t, result[nm], label=nm)
+            ax.set_xlabel("time (s)")
+            ax.set_ylabel("force (N)")
+            ax.legend(loc="best", fontsize=8)
+            ax.set_title(f"{sc.name}: actuator forces")
+            save(fig, "forces.png")
+
+    by_fmu: dict[str, list[str]] = {}
+    for nm in result.names:
+        by_fmu.setdefault(nm.partition(".")[0], []).append(nm)
+    for fmu, names in by_fmu.items():
+        names = names[:12]  # a readable figure; every column is in results.csv
+        fig, axes = plt.subplots(len(names), 1, figsize=(8, 1.8 * len(names) + 0.6), sharex=True, squeeze=False)
+        for ax, nm in zip(axes[:, 0], names):
+            ax.plot(t, np.asarray(result[nm]))
+            ax.set_ylabel(nm.partition(".")[2], fontsize=8)
+        axes[-1, 0].set_xlabel("time (s)")
+        fig.suptitle(f"{sc.name}: {fmu}")
+        save(fig, f"signals_{fmu}.png")
+    return written

@@ -1,0 +1,405 @@
+"""The virtual prototype as a steppable plant: reset to a pose, apply forces, advance by h.
+
+A :class:`Plant` holds an immutable :class:`~workbench.robot.prototype.Prototype`
+and :class:`PlantOptions` (what to simulate and how) apart from the running
+Exudyn instance it creates on :meth:`Plant.reset`. Stepping is incremental, as
+co-simulation needs: one persistent ``exudyn.MainSolverImplicitSecondOrder``
+(generalized-alpha), initialised once per reset; each :meth:`Plant.step` sets
+the actuator forces, moves the solver's end time to ``t + h`` and calls
+``SolveSteps``, which takes internal steps of ``options.internal_step`` (the
+last one shortened when ``h`` is no multiple of it). The actuator forces are
+held constant over a communication step (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from workbench.errors import WorkbenchError, WorkspaceError
+from workbench.robot import geometry as geo
+from workbench.robot import kinematics as kin
+from workbench.robot.prototype import Prototype
+
+__all__ = ["PlantOptions", "PlantOutputs", "BodyStates", "Plant", "PlantError", "PlantInputError", "PlantSolverError"]
+
+
+class PlantError(WorkbenchError):
+    """The plant cannot go on: bad input or a failed step."""
+
+
+class PlantInputError(PlantError):
+    """An input to the plant (force, step, option) is not what it needs."""
+
+
+class PlantSolverError(PlantError):
+    """The Exudyn solver failed to advance the plant (no convergence, non-finite state)."""
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """How the plant is simulated.
+
+    Attributes
+    ----------
+    internal_step : float
+        Step of the implicit integrator (s).
+    spectral_radius : float
+        Generalized-alpha spectral radius at infinite frequency (1: no
+        numerical damping, energy-conserving trapezoidal rule for the
+        unconstrained part; lower values damp high-frequency noise).
+    newton_relative_tolerance : float
+        Relative tolerance of the Newton iteration of each step.
+    newton_absolute_tolerance : float
+        Absolute tolerance of the Newton iteration.
+    check_stroke : bool
+        Raise :class:`~workbench.errors.WorkspaceError` when a slider leaves
+        its stroke (the model has no end stops).
+    stroke_margin : float
+        How far past the stroke (m) a slider may go before that error.
+    python_friction : bool
+        Evaluate friction with a Python user function instead of the built-in
+        C++ law (for cross-checks and benchmarks; same result).
+    """
+
+    internal_step: float = 1e-3
+    spectral_radius: float = 0.9
+    newton_relative_tolerance: float = 1e-8
+    newton_absolute_tolerance: float = 1e-10
+    check_stroke: bool = True
+    stroke_margin: float = 0.0
+    python_friction: bool = False
+
+    def __post_init__(self):
+        for name in ("internal_step", "newton_relative_tolerance", "newton_absolute_tolerance"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise PlantInputError(f"plant option {name}: expected a positive finite number, got {value!r}")
+        if not 0.0 <= self.spectral_radius <= 1.0:
+            raise PlantInputError(f"plant option spectral_radius: expected a number in [0, 1], got {self.spectral_radius!r}")
+
+
+@dataclass(frozen=True)
+class PlantOutputs:
+    """The plant's state and outputs at time ``t``.
+
+    Attributes
+    ----------
+    t : float
+        Simulation time (s).
+    q, dq, ddq : ndarray, shape (3,)
+        Slider positions (m), velocities (m/s) and accelerations (m/s^2).
+    phi, dphi : ndarray, shape (3,)
+        Revolute angles of the rods from the vertical (rad) and their rates.
+    pose : ndarray, shape (6,)
+        Platform pose ``x, y, z, roll, pitch, yaw`` (m, rad), conventions of
+        :mod:`workbench.robot.geometry`.
+    tau : ndarray, shape (3,)
+        Actuator forces applied over the last step (N), along ``+z``.
+    """
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    phi: np.ndarray
+    dphi: np.ndarray
+    pose: np.ndarray
+    tau: np.ndarray
+
+
+@dataclass(frozen=True)
+class BodyStates:
+    """Position and motion of the 7 bodies as Exudyn computes them (world frame).
+
+    Body order is the paper's numbering minus one
+    (:data:`workbench.robot.geometry.BODY_NAMES`); positions and velocities are
+    of each body frame's origin.
+
+    Attributes
+    ----------
+    origins, velocities, angular_velocities : ndarray, shape (7, 3)
+    rotations : ndarray, shape (7, 3, 3)
+        Columns are the body axes in world coordinates.
+    """
+
+    origins: np.ndarray
+    rotations: np.ndarray
+    velocities: np.ndarray
+    angular_velocities: np.ndarray
+
+
+@dataclass
+class _Running:
+    model: object
+    solver: object
+    settings: object
+    platform_index: int = 6
+    platform_reference: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    t: float = 0.0
+    tau: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    failed: str | None = None
+    initialized: bool = False
+
+
+class Plant:
+    """The Exudyn virtual prototype of the 3-PRS, steppable for co-simulation.
+
+    Parameters
+    ----------
+    prototype : Prototype
+        Robot data (see :func:`workbench.robot.load_prototype`).
+    options : PlantOptions, optional
+
+    Examples
+    --------
+    >>> plant = Plant(load_prototype(1))            # doctest: +SKIP
+    >>> out = plant.reset(pose=(0.9, 0.0, 0.05))    # z, roll, pitch  # doctest: +SKIP
+    >>> out = plant.step([130.0, 130.0, 130.0], 1e-3)  # doctest: +SKIP
+    """
+
+    def __init__(self, prototype: Prototype, options: PlantOptions | None = None):
+        self.prototype = prototype
+        self.options = options if options is not None else PlantOptions()
+        self._run: _Running | None = None
+        self._centroid_local = geo.platform_centroid(prototype.geometry.lm)
+
+    # -- life cycle ----------------------------------------------------------
+
+    def reset(self, q0=None, pose=None) -> PlantOutputs:
+        """Build the model at rest at an initial pose and initialise the solver.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (3,), optional
+            Initial slider positions (m).
+        pose : array_like, optional
+            Initial ``(z, roll, pitch)`` of the platform (m, rad) instead of
+            ``q0``. With neither, the level home pose.
+
+        Returns
+        -------
+        PlantOutputs
+            The outputs at ``t = 0`` (``tau`` zero).
+
+        Raises
+        ------
+        WorkspaceError
+            When the pose is out of reach or a slider is past its stroke.
+        """
+        import exudyn as exu
+
+        from workbench.plant.model import build_model
+
+        self.close()
+        g = self.prototype.geometry
+        if q0 is not None and pose is not None:
+            raise PlantInputError("plant reset: give either q0 or pose, not both")
+        if pose is not None:
+            pose = np.asarray(pose, dtype=float).reshape(-1)
+            if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+                raise PlantInputError(f"plant reset: pose must be three finite numbers (z, roll, pitch), got {pose.tolist()}")
+            config = kin.inverse_kinematics(g, pose[0], pose[1], pose[2])
+        else:
+            q = np.full(3, g.home) if q0 is None else np.asarray(q0, dtype=float).reshape(-1)
+            if q.shape != (3,) or not np.all(np.isfinite(q)):
+                raise PlantInputError(f"plant reset: q0 must be three finite numbers, got {np.asarray(q0).tolist()}")
+            config = kin.forward_kinematics(g, q)
+        model = build_model(self.prototype, config, force_python_friction=self.options.python_friction)
+        settings = exu.SimulationSettings()
+        ti = settings.timeIntegration
+        ti.numberOfSteps = 1
+        ti.endTime = self.options.internal_step
+        ti.verboseMode = 0
+        ti.stepInformation = 0
+        ti.generalizedAlpha.spectralRadius = self.options.spectral_radius
+        ti.newton.relativeTolerance = self.options.newton_relative_tolerance
+        ti.newton.absoluteTolerance = self.options.newton_absolute_tolerance
+        ti.adaptiveStep = True
+        settings.solution.file.write = False
+        settings.solution.sensors.active = False
+        settings.linearSolver.solverType = exu.LinearSolverType.EXUdense
+        settings.displayComputationTime = False
+        settings.displayStatistics = False
+        solver = exu.MainSolverImplicitSecondOrder()
+        sd = model.mbs.systemData
+        i0 = model.mbs.GetNodeODE2Index(model.platform_node)
+        ref = np.asarray(sd.GetODE2Coordinates(exu.ConfigurationType.Reference))[i0:i0 + 7]
+        self._run = _Running(model, solver, settings, platform_index=i0, platform_reference=ref)
+        return self.outputs()
+
+    def close(self) -> None:
+        """Finalise the solver and drop the running instance (idempotent)."""
+        run, self._run = self._run, None
+        if run is not None and run.initialized:
+            try:
+                run.solver.FinalizeSolver(run.model.mbs, run.settings)
+            except Exception:  # noqa: BLE001 - the instance is dropped anyway
+                pass
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001
+            pass
+
+    # -- stepping ------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Current simulation time (s)."""
+        return self._require().t
+
+    def step(self, tau, h: float) -> PlantOutputs:
+        """Advance from ``t`` to ``t + h`` with constant actuator forces.
+
+        Parameters
+        ----------
+        tau : array_like, shape (3,)
+            Actuator forces (N) along ``+z`` on the sliders.
+        h : float
+            Communication step (s).
+
+        Returns
+        -------
+        PlantOutputs
+
+        Raises
+        ------
+        PlantInputError
+            Non-finite forces or a non-positive step.
+        PlantSolverError
+            The solver did not converge or the state became non-finite; the
+            plant must be reset before it steps again.
+        WorkspaceError
+            A slider left its stroke (with ``options.check_stroke``).
+        """
+        run = self._require()
+        tau = np.asarray(tau, dtype=float).reshape(-1)
+        if tau.shape != (3,):
+            raise PlantInputError(f"plant step: expected 3 actuator forces, got shape {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            raise PlantInputError(f"plant step at t = {run.t:.6g} s: actuator forces must be finite, got {tau.tolist()}")
+        if not (math.isfinite(h) and h > 0):
+            raise PlantInputError(f"plant step at t = {run.t:.6g} s: step must be positive and finite, got {h!r}")
+        mbs = run.model.mbs
+        mbs.SetObjectParameter(run.model.tree, "jointForceVector", [tau[0], 0.0, tau[1], 0.0, tau[2], 0.0])
+        run.tau = tau.copy()
+        t_new = run.t + h
+        try:
+            if not run.initialized:
+                # Initialise with the first forces applied, so that the initial
+                # accelerations (generalized-alpha's start values) match them.
+                run.initialized = True
+                if run.solver.InitializeSolver(mbs, run.settings) is False:
+                    raise PlantSolverError("the solver could not be initialised at the initial pose")
+            run.solver.it.endTime = t_new
+            ok = run.solver.SolveSteps(mbs, run.settings)
+        except Exception as exc:  # Exudyn raises on internal failures
+            ok = False
+            detail = f": {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+        else:
+            detail = ""
+        if not ok:
+            run.failed = f"the Exudyn solver did not converge between t = {run.t:.6g} s and {t_new:.6g} s{detail}"
+            raise PlantSolverError(
+                f"plant step: {run.failed} (forces {tau.tolist()} N); reset the plant"
+            )
+        run.t = t_new
+        out = self.outputs()
+        if not (np.all(np.isfinite(out.q)) and np.all(np.isfinite(out.dq)) and np.all(np.isfinite(out.pose))):
+            run.failed = f"the state became non-finite at t = {t_new:.6g} s"
+            raise PlantSolverError(f"plant step: {run.failed}; reset the plant")
+        if self.options.check_stroke:
+            lo, hi = self.prototype.geometry.stroke
+            m = self.options.stroke_margin
+            bad = np.flatnonzero((out.q < lo - m) | (out.q > hi + m))
+            if bad.size:
+                leg = int(bad[0])
+                run.failed = f"slider {leg + 1} left its stroke"
+                raise WorkspaceError(
+                    f"plant step at t = {t_new:.6g} s: slider position q{leg + 1} = {out.q[leg]:.6g} m is outside the "
+                    f"stroke [{lo:g}, {hi:g}] m (forces {tau.tolist()} N); reset the plant"
+                )
+        return out
+
+    # -- reading -------------------------------------------------------------
+
+    def outputs(self) -> PlantOutputs:
+        """The current outputs without stepping (``ddq`` is zero before the first step)."""
+        run = self._require(allow_failed=True)
+        sd = run.model.mbs.systemData
+        c = sd.GetODE2Coordinates()
+        v = sd.GetODE2Coordinates_t()
+        a = sd.GetODE2Coordinates_tt() if run.initialized else np.zeros_like(v)
+        i = run.platform_index
+        x = run.platform_reference + c[i:i + 7]  # coordinates are relative to the reference
+        origin = x[:3]
+        rot = _ep_rotation(x[3], x[4], x[5], x[6])
+        centroid = origin + rot @ self._centroid_local
+        pose = np.empty(6)
+        pose[:3] = centroid
+        pose[3] = math.atan2(rot[2, 1], rot[2, 2])
+        pose[4] = math.asin(min(1.0, max(-1.0, -rot[2, 0])))
+        pose[5] = math.atan2(rot[1, 0], rot[0, 0])
+        return PlantOutputs(
+            t=run.t, q=c[0:6:2], dq=v[0:6:2], ddq=a[0:6:2], phi=c[1:6:2], dphi=v[1:6:2], pose=pose, tau=run.tau.copy()
+        )
+
+    def body_states(self) -> BodyStates:
+        """Position, orientation and velocity of the 7 bodies, read from Exudyn."""
+        import exudyn as exu
+
+        run = self._require(allow_failed=True)
+        mbs = run.model.mbs
+        ovt = exu.OutputVariableType
+        origins = np.empty((7, 3))
+        rotations = np.empty((7, 3, 3))
+        vel = np.empty((7, 3))
+        omega = np.empty((7, 3))
+        links = [b for leg in range(3) for b in (geo.SLIDER_BODIES[leg], geo.ROD_BODIES[leg])]
+        for k, body in enumerate(links):
+            marker = run.model.link_markers[k]
+            origins[body] = mbs.GetMarkerOutput(marker, ovt.Position)
+            rotations[body] = np.asarray(mbs.GetMarkerOutput(marker, ovt.RotationMatrix)).reshape(3, 3)
+            vel[body] = mbs.GetMarkerOutput(marker, ovt.Velocity)
+            omega[body] = mbs.GetMarkerOutput(marker, ovt.AngularVelocity)
+        n, pb = run.model.platform_node, geo.PLATFORM_BODY
+        origins[pb] = mbs.GetNodeOutput(n, ovt.Position)
+        rotations[pb] = np.asarray(mbs.GetNodeOutput(n, ovt.RotationMatrix)).reshape(3, 3)
+        vel[pb] = mbs.GetNodeOutput(n, ovt.Velocity)
+        omega[pb] = mbs.GetNodeOutput(n, ovt.AngularVelocity)
+        return BodyStates(origins, rotations, vel, omega)
+
+    def degrees_of_freedom(self) -> dict:
+        """Exudyn's count of degrees of freedom and redundant constraints."""
+        run = self._require(allow_failed=True)
+        return dict(run.model.mbs.ComputeSystemDegreeOfFreedom(verbose=False))
+
+    @property
+    def friction_mechanism(self) -> str:
+        """How friction is evaluated: ``"none"``, ``"builtin"`` (C++ law) or ``"python"``."""
+        return self._require(allow_failed=True).model.friction_mechanism
+
+    @property
+    def exudyn_model(self):
+        """The :class:`~workbench.plant.model.ExudynModel` of the running instance."""
+        return self._require(allow_failed=True).model
+
+    def _require(self, allow_failed: bool = False) -> _Running:
+        if self._run is None:
+            raise PlantError("plant: call reset() before stepping or reading it")
+        if self._run.failed and not allow_failed:
+            raise PlantError(f"plant: {self._run.failed}; call reset() before stepping again")
+        return self._run
+
+
+def _ep_rotation(e0: float, e1: float, e2: float, e3: float) -> np.ndarray:
+    """Rotation matrix of Euler parameters ``(e0, e1, e2, e3)``, ``e0`` the scalar part (Exudyn's order)."""
+    return np.array([
+        [e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3, 2.0 * (e1 * e2 - e0 * e3), 2.0 * (e1 * e3 + e0 * e2)],
+        [2.0 * (e1 * e2 + e0 * e3), e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3, 2.0 * (e2 * e3 - e0 * e1)],
+        [2.0 * (e1 * e3 - e0 * e2), 2.0 * (e2 * e3 + e0 * e1), e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3],
+    ])

@@ -1,0 +1,134 @@
+"""The plant FMU: the Exudyn virtual prototype of the 3-PRS as an FMI 2.0 co-simulation slave.
+
+A pythonfmu slave around :class:`workbench.plant.Plant` (the physics lives
+there; this file only maps it onto FMI variables).
+
+* Inputs ``tau1..tau3`` (N): actuator forces on the sliders along ``+z``, held
+  constant over each communication step.
+* Outputs ``q1..q3`` (m), ``dq1..dq3`` (m/s), the platform pose ``x, y, z``
+  (m) and ``roll, pitch, yaw`` (rad), and ``f1..f3`` (N), the actuator forces
+  applied over the last step. All ``initial="exact"``: they hold the rest
+  state at the initial pose from the end of initialisation on.
+* Parameters: ``prototype`` ("1", "2", "3" or the path of a prototype
+  .toml), ``internal_step`` (s, the integrator step; the communication step
+  is the master's), and the initial pose as ``z0`` (m), ``roll0``, ``pitch0``
+  (rad) of the platform (the paper's three independent pose coordinates;
+  x, y, yaw follow from the mechanism). ``z0 <= 0`` (the default) means the
+  prototype's level home pose.
+
+Faults (an unknown prototype or a bad file, a pose outside the workspace, a
+NaN or infinite input, a solver that does not converge, a slider driven off
+its stroke) are logged with status error through the FMU's logger, with the
+workbench's one-line message. pythonfmu 0.7.0 cannot return ``fmi2Error``
+from Python: a ``do_step`` that returns False gives ``fmi2Discard`` and a
+Python exception gives ``fmi2Fatal`` (after logging "Fatal py exception").
+So a faulty step returns ``fmi2Discard`` (the instance stays alive, and every
+further step is refused the same way), and a fault found in
+``exitInitializationMode`` (bad prototype, pose outside the workspace), where
+a return value is ignored, raises and gives ``fmi2Fatal``. Neither hangs or
+crashes the host; the master reads the reason from the logged message.
+"""
+
+import math
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+__all__ = ["Plant3PRS"]
+
+_LEGS = (1, 2, 3)
+_POSE = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+class Plant3PRS(Fmi2Slave):
+    """Exudyn virtual prototype of the 3-PRS (Prototypes 1-3 of the paper)."""
+
+    author = "3-PRS workbench"
+    description = "Exudyn virtual prototype of the 3-PRS parallel robot (co-simulation)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.prototype = "1"
+        self.internal_step = 1e-3
+        self.z0 = 0.0
+        self.roll0 = 0.0
+        self.pitch0 = 0.0
+        self._plant = None
+        self._failed = None
+        self._y = [0.0] * 15  # q(3), dq(3), pose(6), f(3)
+        par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
+        self.register_variable(String("prototype", causality=par, variability=fixed,
+                                      description='prototype: "1", "2", "3" or the path of a prototype .toml'))
+        self.register_variable(Real("internal_step", causality=par, variability=fixed,
+                                    description="integrator step (s)"))
+        self.register_variable(Real("z0", causality=par, variability=fixed,
+                                    description="initial platform height (m); <= 0: the level home pose"))
+        self.register_variable(Real("roll0", causality=par, variability=fixed, description="initial roll (rad)"))
+        self.register_variable(Real("pitch0", causality=par, variability=fixed, description="initial pitch (rad)"))
+        for i in _LEGS:
+            setattr(self, f"tau{i}", 0.0)
+            self.register_variable(Real(f"tau{i}", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                        start=0.0, description=f"actuator force on slider {i} along +z (N)"))
+        names = ([(f"q{i}", f"position of slider {i} (m)") for i in _LEGS]
+                 + [(f"dq{i}", f"velocity of slider {i} (m/s)") for i in _LEGS]
+                 + [(n, f"platform pose: {n} ({'m' if n in 'xyz' else 'rad'})") for n in _POSE]
+                 + [(f"f{i}", f"actuator force applied to slider {i} (N)") for i in _LEGS])
+        for k, (name, text) in enumerate(names):
+            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                        initial=Fmi2Initial.exact, description=text,
+                                        getter=(lambda k=k: self._y[k])))
+
+    # -- helpers -------------------------------------------------------------
+
+    def _fail(self, message: str) -> None:
+        self._failed = message
+        self.log(message, Fmi2Status.error)
+
+    def _publish(self, out) -> None:
+        y = self._y
+        y[0:3] = out.q.tolist()
+        y[3:6] = out.dq.tolist()
+        y[6:12] = out.pose.tolist()
+        y[12:15] = out.tau.tolist()
+
+    # -- FMI -----------------------------------------------------------------
+
+    def exit_initialization_mode(self):
+        from workbench.errors import WorkbenchError
+        from workbench.plant import Plant, PlantOptions
+        from workbench.robot import load_prototype
+
+        try:
+            prototype = load_prototype(str(self.prototype).strip())
+            plant = Plant(prototype, PlantOptions(internal_step=float(self.internal_step)))
+            if self.z0 > 0.0:
+                out = plant.reset(pose=(self.z0, self.roll0, self.pitch0))
+            else:
+                out = plant.reset()
+        except WorkbenchError as exc:
+            self._fail(f"plant FMU initialisation: {exc}")
+            raise RuntimeError(self._failed) from None  # pythonfmu: fmi2Fatal, the only non-OK status here
+        self._plant = plant
+        self._publish(out)
+
+    def do_step(self, current_time, step_size):
+        if self._failed is not None:
+            self.log(f"plant FMU: cannot step after an error: {self._failed}", Fmi2Status.error)
+            return False
+        from workbench.errors import WorkbenchError
+
+        tau = (self.tau1, self.tau2, self.tau3)
+        if not all(math.isfinite(t) for t in tau):
+            self._fail(f"plant FMU at t = {current_time:.6g} s: inputs tau1..tau3 must be finite, got {list(tau)}")
+            return False
+        try:
+            out = self._plant.step(tau, step_size)
+        except WorkbenchError as exc:
+            self._fail(f"plant FMU: {exc}")
+            return False
+        self._publish(out)
+        return True
+
+    def terminate(self):
+        if self._plant is not None:
+            self._plant.close()

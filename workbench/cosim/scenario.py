@@ -540,8 +540,9 @@ def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
     def var(ref_fmu: str, ref_var: str, key: str):
         v = models[ref_fmu].variable(ref_var)
         if v is None:
-            known = ", ".join(x.name for x in models[ref_fmu].variables[:12])
-            raise ScenarioError(f"{f}: {key}: a variable of FMU '{ref_fmu}' ({known}...), "
+            names = [x.name for x in models[ref_fmu].variables]
+            known = ", ".join(names[:12]) + (", ..." if len(names) > 12 else "")
+            raise ScenarioError(f"{f}: {key}: a variable of FMU '{ref_fmu}' ({known}), "
                                 f"got {ref_fmu}.{ref_var!s}")
         return v
 
@@ -567,9 +568,9 @@ def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
         s = var(c.src_fmu, c.src_var, f"{c.key}.from")
         d = var(c.dst_fmu, c.dst_var, f"{c.key}.to")
         if s.causality != "output":
-            raise ScenarioError(f"{f}: {c.key}.from: an output variable, {c.src} is a {s.causality}")
+            raise ScenarioError(f"{f}: {c.key}.from: an output variable, {c.src} has causality {s.causality}")
         if d.causality != "input":
-            raise ScenarioError(f"{f}: {c.key}.to: an input variable, {c.dst} is a {d.causality}")
+            raise ScenarioError(f"{f}: {c.key}.to: an input variable, {c.dst} has causality {d.causality}")
         if c.dst in targets:
             raise ScenarioError(f"{f}: {c.key}.to: an input connected once, {c.dst} is already "
                                 f"connected by {targets[c.dst]}")

@@ -221,8 +221,6 @@ class Plant:
         settings.solution.file.write = False
         settings.solution.sensors.active = False
         settings.linearSolver.solverType = exu.LinearSolverType.EXUdense
-        settings.displayComputationTime = False
-        settings.displayStatistics = False
         solver = exu.MainSolverImplicitSecondOrder()
         sd = model.mbs.systemData
         i0 = model.mbs.GetNodeODE2Index(model.platform_node)

@@ -1,0 +1,133 @@
+"""The plant FMU: builds, validates, equals direct use of the Plant, and reports faults."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("exudyn")
+pytest.importorskip("pythonfmu")
+fmpy = pytest.importorskip("fmpy")
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+
+from workbench.plant import Plant, PlantOptions
+from workbench.robot import load_prototype
+
+
+@pytest.fixture(scope="module")
+def plant_fmu(tmp_path_factory):
+    from workbench.fmu.build import build_fmu
+
+    path = build_fmu("plant", out_dir=tmp_path_factory.mktemp("fmus"), force=True)
+    md = read_model_description(str(path))
+    return path, md, extract(str(path))
+
+
+class _Instance:
+    """One FMU2Slave instance with a message-collecting logger."""
+
+    def __init__(self, plant_fmu, params):
+        path, md, unzip = plant_fmu
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.messages = []
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName="plant")
+        self.fmu.instantiate(loggingOn=True)
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for k, v in params.items():
+            if isinstance(v, str):
+                self.fmu.setString([self.vr[k]], [v])
+            else:
+                self.fmu.setReal([self.vr[k]], [float(v)])
+        self.t = 0.0
+
+    def outputs(self, names):
+        return np.array(self.fmu.getReal([self.vr[n] for n in names]))
+
+
+OUT = ["q1", "q2", "q3", "dq1", "dq2", "dq3", "x", "y", "z", "roll", "pitch", "yaw", "f1", "f2", "f3"]
+
+
+def test_fmu_validates(plant_fmu):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(plant_fmu[0])) == []
+
+
+def test_fmu_interface(plant_fmu):
+    md = plant_fmu[1]
+    by = {v.name: v for v in md.modelVariables}
+    for n in ("tau1", "tau2", "tau3"):
+        assert by[n].causality == "input"
+    for n in OUT:
+        assert by[n].causality == "output" and by[n].initial == "exact"
+    for n in ("prototype", "internal_step", "z0", "roll0", "pitch0"):
+        assert by[n].causality == "parameter"
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_fmu_equals_direct_use(plant_fmu, n):
+    """Same code, same inputs, same floating-point operations: equal to 1e-12 (measured: exactly equal)."""
+    params = {"prototype": str(n), "internal_step": 5e-4, "z0": 0.93, "roll0": 0.03, "pitch0": -0.02}
+    inst = _Instance(plant_fmu, params)
+    inst.fmu.exitInitializationMode()
+    plant = Plant(load_prototype(n), PlantOptions(internal_step=5e-4))
+    out = plant.reset(pose=(0.93, 0.03, -0.02))
+    y0 = inst.outputs(OUT)
+    assert np.abs(y0[:3] - out.q).max() < 1e-12 and np.all(y0[3:6] == 0.0)
+    h = 1e-3
+    worst = 0.0
+    for k in range(300):
+        tau = 130.0 + 300.0 * np.sin(2 * np.pi * 2.0 * k * h + np.array([0.0, 2.0, 4.0]))
+        inst.fmu.setReal([inst.vr[f"tau{i}"] for i in (1, 2, 3)], list(tau))
+        inst.fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+        out = plant.step(tau, h)
+        y = inst.outputs(OUT)
+        want = np.concatenate([out.q, out.dq, out.pose, out.tau])
+        worst = max(worst, np.abs(y - want).max())
+    inst.fmu.terminate()
+    inst.fmu.freeInstance()
+    assert worst < 1e-12
+
+
+
+
+def test_fmu_nan_input_is_refused_with_a_message(plant_fmu, capfd):
+    inst = _Instance(plant_fmu, {"prototype": "2"})
+    inst.fmu.exitInitializationMode()
+    inst.fmu.setReal([inst.vr["tau1"]], [math.nan])
+    with pytest.raises(FMICallException) as err:
+        inst.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+    # pythonfmu 0.7.0 maps a do_step returning False to fmi2Discard (it has no
+    # way to return fmi2Error from Python); the message goes to the logger.
+    assert err.value.status == 2
+    assert "tau1..tau3 must be finite" in capfd.readouterr().out
+    inst.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("params, text", [
+    ({"prototype": "7"}, "prototype file not found"),
+    ({"prototype": "1", "z0": 1.6}, "outside the stroke"),
+])
+def test_fmu_bad_parameters_fail_initialisation(plant_fmu, capfd, params, text):
+    inst = _Instance(plant_fmu, params)
+    with pytest.raises(FMICallException):
+        inst.fmu.exitInitializationMode()
+    assert text in capfd.readouterr().out  # the workbench's message reaches the FMU logger
+    inst.fmu.freeInstance()
+
+
+def test_fmu_absurd_forces_fail_cleanly(plant_fmu, capfd):
+    inst = _Instance(plant_fmu, {"prototype": "1"})
+    inst.fmu.exitInitializationMode()
+    inst.fmu.setReal([inst.vr[f"tau{i}"] for i in (1, 2, 3)], [1e12, -1e12, 1e12])
+    with pytest.raises(FMICallException):
+        for k in range(10):
+            inst.fmu.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
+    logged = capfd.readouterr().out
+    assert "stroke" in logged or "converge" in logged
+    inst.fmu.freeInstance()

@@ -62,6 +62,9 @@ class MasterOptions:
         ``progress(t, stop, wall_elapsed_s)``, called every ``progress_every`` steps.
     progress_every : int
         Steps between progress calls.
+    profile : bool
+        Also time the get/set calls (``RunResult.io_time_s``); costs a few
+        clock reads per FMU and step.
     """
 
     fmu_dir: Path | None = None
@@ -69,6 +72,7 @@ class MasterOptions:
     logging_on: bool = True
     progress: Callable[[float, float, float], None] | None = None
     progress_every: int = 200
+    profile: bool = False
 
 
 @dataclass
@@ -100,6 +104,8 @@ class RunResult:
         Wall time spent inside the FMUs' doStep calls.
     loop_time_s : float
         Wall time of the step loop.
+    io_time_s : float or None
+        Wall time inside the FMUs' get/set calls (only with ``MasterOptions.profile``).
     """
 
     scenario: Scenario
@@ -114,6 +120,7 @@ class RunResult:
     steps: int = 0
     do_step_time_s: float = 0.0
     loop_time_s: float = 0.0
+    io_time_s: float | None = None
     metrics: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -125,6 +132,16 @@ class RunResult:
     def overhead_share(self) -> float:
         """Share of the step loop spent outside the FMUs' doStep (the master's overhead)."""
         return 1.0 - self.do_step_time_s / self.loop_time_s if self.loop_time_s > 0 else 0.0
+
+    @property
+    def master_share(self) -> float | None:
+        """Share of the loop outside every FMU call (doStep, get, set): the master's own work.
+
+        Needs ``MasterOptions(profile=True)``; None otherwise.
+        """
+        if self.io_time_s is None or self.loop_time_s <= 0:
+            return None
+        return 1.0 - (self.do_step_time_s + self.io_time_s) / self.loop_time_s
 
     def __getitem__(self, name: str) -> np.ndarray:
         """Recorded values of ``"fmu.var"``."""
@@ -185,7 +202,7 @@ def read_models(scenario: Scenario, paths: dict[str, Path]) -> dict[str, Any]:
 class _Plan:
     """Pre-bound calls and buffers of one FMU for the step loop."""
 
-    __slots__ = ("inst", "step", "reader", "writer", "idx", "u", "gain", "offset", "scaled",
+    __slots__ = ("inst", "step", "reader", "writer", "idx", "u", "gain", "offset", "scaled", "direct",
                  "slow_in", "slow_out")
 
 
@@ -296,8 +313,14 @@ class System:
                 pl.gain = np.array([c.gain for c in real_in])
                 pl.offset = np.array([c.offset for c in real_in])
                 pl.scaled = bool(np.any(pl.gain != 1.0) or np.any(pl.offset != 0.0))
-                pl.writer = pl.inst.real_writer([model.variable(c.dst_var).value_reference for c in real_in], pl.u)
+                vrs = [model.variable(c.dst_var).value_reference for c in real_in]
+                i0 = int(pl.idx[0])
+                pl.direct = not pl.scaled and bool(np.all(pl.idx == np.arange(i0, i0 + len(real_in))))
+                # contiguous, unscaled sources: set the inputs straight from y (no gather)
+                src = self.y[i0:i0 + len(real_in)] if pl.direct else pl.u
+                pl.writer = pl.inst.real_writer(vrs, src)
             else:
+                pl.direct = False
                 pl.idx = pl.u = pl.gain = pl.offset = None
                 pl.scaled = False
                 pl.writer = None
@@ -308,7 +331,7 @@ class System:
 
     def _set_inputs(self, pl: _Plan) -> None:
         if pl.writer is not None:
-            np.take(self.y, pl.idx, out=pl.u)
+            np.take(self.y, pl.idx, out=pl.u)  # harmless when the writer reads y directly
             if pl.scaled:
                 np.multiply(pl.u, pl.gain, out=pl.u)
                 np.add(pl.u, pl.offset, out=pl.u)
@@ -354,47 +377,69 @@ class System:
         n = n_steps(sc.start, sc.stop, sc.step)
         every = sc.record_every
         n_rec = n // every + 1
-        rec = np.full((n_rec, len(self.record_names)), np.nan)
+        # whole signal vector per recorded point (one copyto, no index gather in the loop);
+        # the recorded columns are selected once at the end
+        full = np.full((n_rec, self.y.size), np.nan)
+        rows = list(full)
         rec_t = sc.start + np.arange(n_rec) * (every * sc.step)
-        rows = list(rec)
-        ridx = self.record_index
         y = self.y
-        take = np.take
+        take, copyto = np.take, np.copyto
         mul, add = np.multiply, np.add
         pc = _time.perf_counter
+        prof = self.options.profile
         progress, pevery = self.options.progress, max(1, int(self.options.progress_every))
         start, h = sc.start, sc.step
-        plans = self._plans
-        # per-FMU tuples for the loop (attribute access is slower than unpacking)
-        gs = [(p.writer, p.idx, p.u, p.gain, p.offset, p.scaled, p.step, p.reader, p.slow_in, p.slow_out, p)
-              for p in plans]
+        # per-FMU tuples for the loop (unpacking is cheaper than attribute access)
+        gs = [(p.writer, p.idx if not p.direct else None, p.u, p.gain, p.offset, p.scaled, p.step, p.reader,
+               p.slow_in, p.slow_out, p) for p in self._plans]
         jacobi = sc.algorithm == "jacobi"
         status, error = "ok", None
-        done = 0
-        filled = 0
-        t_step = 0.0
+        done = filled = 0
+        t_step = t_io = 0.0
         w0 = pc()
         loop_start = w0
         try:
             self.initialize()
-            take(y, ridx, out=rows[0])
+            copyto(rows[0], y)
             filled = 1
             loop_start = pc()
             for i in range(n):
                 t = start + i * h
+                for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
+                    if wr is not None:
+                        if idx is not None:
+                            take(y, idx, out=u)
+                            if scaled:
+                                mul(u, g, out=u)
+                                add(u, o, out=u)
+                        if prof:
+                            t1 = pc()
+                            st = wr()
+                            t_io += pc() - t1
+                        else:
+                            st = wr()
+                        if st > 1:
+                            p.inst.check(st, "setReal")
+                    if slow_in:
+                        self._set_inputs(p)
+                    if jacobi:
+                        continue
+                    t1 = pc()
+                    st = step(t, h, 1)
+                    t2 = pc()
+                    t_step += t2 - t1
+                    if st > 1:
+                        p.inst.check(st, f"doStep at t={t:.9g}")
+                    if rd is not None:
+                        st = rd()
+                        if prof:
+                            t_io += pc() - t2
+                        if st > 1:
+                            p.inst.check(st, "getReal")
+                    if slow_out:
+                        self._get_outputs(p)
                 if jacobi:
                     for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
-                        if wr is not None:
-                            take(y, idx, out=u)
-                            if scaled:
-                                mul(u, g, out=u)
-                                add(u, o, out=u)
-                            st = wr()
-                            if st > 1:
-                                p.inst.check(st, "setReal")
-                        if slow_in:
-                            self._set_inputs(p)
-                    for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
                         t1 = pc()
                         st = step(t, h, 1)
                         t_step += pc() - t1
@@ -402,37 +447,19 @@ class System:
                             p.inst.check(st, f"doStep at t={t:.9g}")
                     for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
                         if rd is not None:
-                            st = rd()
-                            if st > 1:
-                                p.inst.check(st, "getReal")
-                        if slow_out:
-                            self._get_outputs(p)
-                else:
-                    for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
-                        if wr is not None:
-                            take(y, idx, out=u)
-                            if scaled:
-                                mul(u, g, out=u)
-                                add(u, o, out=u)
-                            st = wr()
-                            if st > 1:
-                                p.inst.check(st, "setReal")
-                        if slow_in:
-                            self._set_inputs(p)
-                        t1 = pc()
-                        st = step(t, h, 1)
-                        t_step += pc() - t1
-                        if st > 1:
-                            p.inst.check(st, f"doStep at t={t:.9g}")
-                        if rd is not None:
-                            st = rd()
+                            if prof:
+                                t1 = pc()
+                                st = rd()
+                                t_io += pc() - t1
+                            else:
+                                st = rd()
                             if st > 1:
                                 p.inst.check(st, "getReal")
                         if slow_out:
                             self._get_outputs(p)
                 done = i + 1
                 if done % every == 0:
-                    take(y, ridx, out=rows[filled])
+                    copyto(rows[filled], y)
                     filled += 1
                 if progress is not None and done % pevery == 0:
                     progress(start + done * h, sc.stop, pc() - w0)
@@ -446,10 +473,11 @@ class System:
         if progress is not None:
             progress(start + sim, sc.stop, w1 - w0)
         return RunResult(
-            scenario=sc, time=rec_t[:filled].copy(), names=self.record_names, data=rec[:filled].copy(),
-            status=status, error=error, wall_time_s=w1 - w0, simulated_time_s=sim,
-            real_time_factor=sim / loop if done else 0.0, steps=done,
-            do_step_time_s=t_step, loop_time_s=loop if done else 0.0,
+            scenario=sc, time=rec_t[:filled].copy(), names=self.record_names,
+            data=full[:filled][:, self.record_index], status=status, error=error,
+            wall_time_s=w1 - w0, simulated_time_s=sim, real_time_factor=sim / loop if done else 0.0,
+            steps=done, do_step_time_s=t_step, io_time_s=t_io if prof else None,
+            loop_time_s=loop if done else 0.0,
         )
 
     def close(self, failed: bool = False) -> None:

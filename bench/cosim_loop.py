@@ -1,0 +1,209 @@
+"""Benchmark of the co-simulation master: real-time factor, master overhead, and libcosim side by side.
+
+Prints, for each scenario, the workbench master's real-time factor, wall time
+per communication step, the share of the step loop spent outside the FMUs'
+doStep (the master's overhead: input gathering, get/set, recording, loop), and
+the same FMUs run by libcosim (libcosimpy, the Open Simulation Platform's
+master) when it is installed. Asserts nothing.
+
+Usage::
+
+    python bench/cosim_loop.py                         # the test FMUs (C and pythonfmu loops)
+    python bench/cosim_loop.py --scenario FILE [...]   # any scenario, e.g. the robot loop
+    python bench/cosim_loop.py --stop 10 --repeat 3
+
+The robot loop (trajectory + PD+ controller + plant, Prototype 3, 1 kHz) is a
+scenario file: pass it with ``--scenario`` once those FMUs exist.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))  # the independent test FMUs live with the tests
+
+__all__ = ["run_workbench", "run_libcosim", "main"]
+
+
+def _loop_scenario(tmp: Path, dahl: Path, gain: Path, name: str, stop: float, algorithm: str) -> Path:
+    text = f"""
+name = "{name}"
+stop = {stop}
+step = 0.001
+algorithm = "{algorithm}"
+record = ["dahl.x", "gain.y"]
+[fmus.dahl]
+fmu = "{dahl}"
+parameters = {{ k = -1.0, x0 = 1.0 }}
+[fmus.gain]
+fmu = "{gain}"
+parameters = {{ g = -0.5 }}
+[[connections]]
+from = "dahl.x"
+to = "gain.u"
+[[connections]]
+from = "gain.y"
+to = "dahl.u"
+"""
+    p = tmp / f"{name}.toml"
+    p.write_text(text)
+    return p
+
+
+def run_workbench(scenario_path: Path, stop: float | None, repeat: int) -> dict:
+    """Run a scenario ``repeat`` times with the workbench master; return the best figures."""
+    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.scenario import load_scenario
+
+    sc = load_scenario(scenario_path)
+    if stop is not None:
+        sc = replace(sc, stop=sc.start + stop)
+    runs = []
+    for _ in range(repeat):
+        r = run_scenario(sc, MasterOptions())
+        if r.status != "ok":
+            raise SystemExit(f"{scenario_path}: run failed: {r.error}")
+        runs.append(r)
+    best = max(runs, key=lambda r: r.real_time_factor)
+    prof = run_scenario(sc, MasterOptions(profile=True))  # one more run timing get/set as well
+    return {
+        "master_share": prof.master_share,
+        "io_us_per_step": prof.io_time_s / prof.steps * 1e6,
+        "rtf": best.real_time_factor,
+        "rtf_median": statistics.median(r.real_time_factor for r in runs),
+        "us_per_step": best.loop_time_s / best.steps * 1e6,
+        "overhead": best.overhead_share,
+        "overhead_us_per_step": (best.loop_time_s - best.do_step_time_s) / best.steps * 1e6,
+        "final": {n: float(best[n][-1]) for n in best.names[:4]},
+        "scenario": sc,
+    }
+
+
+def run_libcosim(sc, repeat: int) -> dict | None:
+    """Run the same FMUs, parameters and connections in libcosim; None if unavailable.
+
+    libcosim's fixed-step algorithm transfers outputs after all FMUs stepped (a
+    Jacobi scheme); connection gains and offsets other than 1 and 0 are not
+    expressible with its plain connections, so such scenarios are skipped.
+    """
+    try:
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimObserver import CosimObserver
+        from libcosimpy.CosimSlave import CosimLocalSlave
+    except ImportError:
+        return None
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.ERROR)
+    from workbench.cosim.master import read_models, resolve_fmu_paths, MasterOptions
+
+    if any(c.gain != 1.0 or c.offset != 0.0 for c in sc.connections):
+        return {"skipped": "connection gain/offset"}
+    paths = resolve_fmu_paths(sc, MasterOptions())
+    models = read_models(sc, paths)
+    ns = 1e9
+    best = None
+    for _ in range(repeat):
+        ex = CosimExecution.from_step_size(step_size=int(round(sc.step * ns)))
+        obs = CosimObserver.create_last_value()
+        ex.add_observer(obs)
+        idx = {}
+        for spec in sc.fmus:
+            slave = CosimLocalSlave(fmu_path=str(paths[spec.name]), instance_name=spec.name)
+            idx[spec.name] = ex.add_local_slave(local_slave=slave)
+            for pname, value in spec.parameters:
+                v = models[spec.name].variable(pname)
+                setter = {"real": ex.real_initial_value, "integer": ex.integer_initial_value,
+                          "boolean": ex.boolean_initial_value, "string": ex.string_initial_value}[v.kind]
+                setter(idx[spec.name], v.value_reference, value)
+        for c in sc.connections:
+            s = models[c.src_fmu].variable(c.src_var)
+            d = models[c.dst_fmu].variable(c.dst_var)
+            connect = {"real": ex.connect_real_variables, "integer": ex.connect_integer_variables,
+                       "boolean": ex.connect_boolean_variables}[s.kind]
+            connect(idx[c.src_fmu], s.value_reference, idx[c.dst_fmu], d.value_reference)
+        t0 = time.perf_counter()
+        ok = ex.simulate_until(target_time=int(round((sc.stop - sc.start) * ns)))
+        wall = time.perf_counter() - t0
+        if not ok:
+            return {"skipped": "libcosim run failed"}
+        final = {}
+        for ref in (sc.record or ())[:4]:
+            f, _, v = ref.partition(".")
+            var = models[f].variable(v)
+            if var is not None and var.kind == "real":
+                final[ref] = obs.last_real_values(slave_index=idx[f], variable_references=[var.value_reference])[0]
+        res = {"rtf": (sc.stop - sc.start) / wall, "us_per_step": wall / round((sc.stop - sc.start) / sc.step) * 1e6,
+               "final": final}
+        if best is None or res["rtf"] > best["rtf"]:
+            best = res
+        del ex
+    return best
+
+
+def _print(label: str, wb: dict, lc: dict | None) -> None:
+    print(f"\n== {label}")
+    print(f"  workbench : real-time factor {wb['rtf']:8.1f} (median {wb['rtf_median']:.1f}), "
+          f"{wb['us_per_step']:7.2f} us/step, master overhead {100 * wb['overhead']:5.1f} % "
+          f"({wb['overhead_us_per_step']:.2f} us/step outside doStep)")
+    print(f"              of which FMU get/set calls {wb['io_us_per_step']:.2f} us/step; "
+          f"outside every FMU call (the master's own work) {100 * wb['master_share']:5.1f} %")
+    if lc is None:
+        print("  libcosim  : not installed (pip install libcosimpy)")
+    elif "skipped" in lc:
+        print(f"  libcosim  : skipped ({lc['skipped']})")
+    else:
+        print(f"  libcosim  : real-time factor {lc['rtf']:8.1f}, {lc['us_per_step']:7.2f} us/step "
+              f"-> workbench/libcosim speed ratio {wb['rtf'] / lc['rtf']:.2f}")
+        for k, v in lc["final"].items():
+            if k in wb["final"]:
+                print(f"    final {k}: workbench {wb['final'][k]:.12g}, libcosim {v:.12g}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print its figures."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", nargs="*", default=[], help="scenario files to benchmark instead of the test loops")
+    ap.add_argument("--stop", type=float, default=None, help="override the simulated duration, s")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per case (the best is reported)")
+    ap.add_argument("--no-libcosim", action="store_true")
+    args = ap.parse_args(argv)
+
+    cases: list[tuple[str, Path]] = []
+    with tempfile.TemporaryDirectory(prefix="wb_bench_") as tmp:
+        tmp = Path(tmp)
+        if args.scenario:
+            cases = [(p, Path(p)) for p in args.scenario]
+        else:
+            from cosim_testfmus import build_test_fmus
+
+            f = build_test_fmus(tmp / "fmus")
+            stop = args.stop or 10.0
+            for impl in ("C", "Py"):
+                for algo in ("jacobi", "gauss-seidel"):
+                    name = f"{impl}-loop-{algo}"
+                    cases.append((f"Dahlquist + gain, {impl} FMUs, {algo}, 1 kHz, {stop:g} s",
+                                  _loop_scenario(tmp, f[f"{impl}Dahlquist"], f[f"{impl}Gain"], name, stop, algo)))
+            args.stop = None
+        for label, path in cases:
+            wb = run_workbench(path, args.stop, args.repeat)
+            lc = None
+            if not args.no_libcosim and wb["scenario"].algorithm == "jacobi":
+                lc = run_libcosim(wb["scenario"], args.repeat)
+            elif not args.no_libcosim:
+                lc = {"skipped": "libcosim runs a Jacobi-type scheme; compare the jacobi cases"}
+            _print(label, wb, lc)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,63 @@
+"""Benchmark of the robot model: microseconds per FK solve and per regressor evaluation.
+
+Prints figures; asserts nothing. Run: ``python bench/robot_model.py``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from workbench.robot import load_prototype
+from workbench.robot.dynamics import mass_matrix, parameter_vector, regressor
+from workbench.robot.kinematics import forward_kinematics, inverse_kinematics
+
+
+def per_call_us(fn, n: int) -> float:
+    """Best of five runs of ``n`` calls, in microseconds per call."""
+    best = np.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best * 1e6
+
+
+def main() -> None:
+    proto = load_prototype(1)
+    g = proto.geometry
+    phi = parameter_vector(proto)
+    path = inverse_kinematics(g, 0.9, np.linspace(0, 0.2, 1001), np.linspace(0, -0.15, 1001))
+    q = path.q
+    prev = forward_kinematics(g, q[0])
+    dq, ddq = np.array([0.1, -0.2, 0.15]), np.array([1.0, 0.5, -2.0])
+
+    state = {"k": 0, "prev": prev}
+
+    def fk_warm():
+        state["k"] = (state["k"] + 1) % 1000
+        state["prev"] = forward_kinematics(g, q[state["k"]], guess=state["prev"])
+
+    cfg = forward_kinematics(g, q[500])
+    fk_us = per_call_us(fk_warm, 2000)
+    w_us = per_call_us(lambda: regressor(g, q[500], dq, ddq, cfg), 2000)
+    both_us = per_call_us(lambda: regressor(g, q[500], dq, ddq, forward_kinematics(g, q[500], guess=cfg)), 2000)
+    m_us = per_call_us(lambda: mass_matrix(g, phi, q[500], cfg), 1000)
+    n = 10000
+    qb = np.repeat(q[:1000], 10, axis=0)
+    t0 = time.perf_counter()
+    cb = forward_kinematics(g, qb)
+    regressor(g, qb, np.tile(dq, (n, 1)), np.tile(ddq, (n, 1)), cb)
+    batch_us = (time.perf_counter() - t0) / n * 1e6
+    print("robot model, plain numpy, one sample per call")
+    print(f"  forward kinematics (warm start, 1 kHz path): {fk_us:8.1f} us")
+    print(f"  regressor W(q, dq, ddq), FK given:           {w_us:8.1f} us")
+    print(f"  FK solve + regressor:                        {both_us:8.1f} us   (target < 150 us)")
+    print(f"  mass matrix M(q), FK given:                  {m_us:8.1f} us")
+    print(f"  batched FK + W over {n} samples:          {batch_us:8.2f} us per sample")
+
+
+if __name__ == "__main__":
+    main()

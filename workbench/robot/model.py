@@ -1,0 +1,269 @@
+"""Dynamic models as parameter sets on the regressor: true, complete (Model 1), reduced (Model 2).
+
+A :class:`DynamicModel` is a list of parameters, each multiplying one column of
+the regressor of :mod:`workbench.robot.dynamics` and each defined as a linear
+combination of the physical parameters (a base parameter, as Table VIII writes
+them). The actuator forces it predicts are
+
+    tau = sum_j W[:, column_j] * value_j.
+
+The true model of a prototype uses every physical parameter with its file's
+value; identification writes complete and reduced models to
+``models/identified/<prototype>/{complete,reduced}.toml``.
+
+Model file format (TOML, SI units)::
+
+    name = "prototype1-reduced"
+    kind = "reduced"                 # "complete", "reduced" or "true"
+    prototype = "prototype1"
+    smoothing_velocity = 0.001       # regularisation of sign() in Fc columns, m/s
+
+    [provenance]                     # free-form: trajectories, noise, seed, versions
+
+    [parameters.b11]                 # one table per parameter, keyed by a short name
+    column = "my3"                   # the regressor column it multiplies
+    definition = "my3 - 0.45*(m1 + m2)"   # human-readable linear combination
+    combination = { my3 = 1.0, m1 = -0.45, m2 = -0.45 }
+    value = -16.32
+    std = 1.96                       # standard deviation of the estimate (optional)
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from workbench.errors import ModelFileError
+from workbench.robot import dynamics as dyn
+from workbench.robot.kinematics import Configuration, forward_kinematics
+from workbench.robot.prototype import Geometry, Prototype
+
+__all__ = ["MODEL_KINDS", "DynamicModel", "true_model", "load_model", "save_model", "format_combination"]
+
+MODEL_KINDS = ("true", "complete", "reduced")
+
+
+def format_combination(combination: Mapping[str, float], digits: int = 6) -> str:
+    """Human-readable form of a linear combination of physical parameters."""
+    parts = []
+    for name, coef in combination.items():
+        if coef == 0:
+            continue
+        mag = abs(coef)
+        term = name if math.isclose(mag, 1.0, rel_tol=1e-12) else f"{mag:.{digits}g}*{name}"
+        parts.append(("-" if coef < 0 else "+") + " " + term)
+    text = " ".join(parts) or "0"
+    return text[2:] if text.startswith("+ ") else "-" + text[2:] if text.startswith("- ") else text
+
+
+@dataclass(frozen=True)
+class DynamicModel:
+    """A dynamic model linear in its parameters.
+
+    Attributes
+    ----------
+    name, kind : str
+        ``kind`` is ``"true"``, ``"complete"`` (Model 1) or ``"reduced"`` (Model 2).
+    keys : tuple of str
+        Short names of the parameters.
+    columns : tuple of str
+        Regressor column (a name of :data:`~workbench.robot.dynamics.PARAMETER_NAMES`)
+        each parameter multiplies.
+    values : ndarray
+    std : ndarray or None
+        Standard deviations of identified values.
+    combinations : tuple of dict
+        Each parameter as a linear combination of physical parameters.
+    smoothing_velocity : float
+        Regularisation of ``sign(dq)`` in the Coulomb columns (m/s).
+    prototype : str
+    provenance : dict
+    """
+
+    name: str
+    kind: str
+    keys: tuple[str, ...]
+    columns: tuple[str, ...]
+    values: np.ndarray
+    std: np.ndarray | None
+    combinations: tuple[dict, ...]
+    smoothing_velocity: float = 1e-3
+    prototype: str = ""
+    provenance: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def column_indices(self) -> np.ndarray:
+        """Indices of the columns in the full regressor."""
+        return np.array([dyn.PARAMETER_NAMES.index(c) for c in self.columns], dtype=int)
+
+    @property
+    def size(self) -> int:
+        """Number of parameters."""
+        return len(self.values)
+
+    def equivalent_vector(self) -> np.ndarray:
+        """A full 79-vector that predicts the same forces (values at their columns)."""
+        phi = np.zeros(dyn.N_PARAMETERS)
+        np.add.at(phi, self.column_indices, self.values)
+        return phi
+
+    def regressor(self, geometry: Geometry, q, dq, ddq, config: Configuration | None = None) -> np.ndarray:
+        """The model's own regressor, shape (N, 3, size)."""
+        w = dyn.regressor(geometry, q, dq, ddq, config, smoothing_velocity=self.smoothing_velocity)
+        return w[..., self.column_indices]
+
+    def forces(self, geometry: Geometry, q, dq, ddq, config: Configuration | None = None) -> np.ndarray:
+        """Predicted actuator forces, shape (N, 3)."""
+        return self.regressor(geometry, q, dq, ddq, config) @ self.values
+
+    def mass_matrix(self, geometry: Geometry, q, config: Configuration | None = None) -> np.ndarray:
+        """``M(q)`` of the model, shape (N, 3, 3)."""
+        return dyn.mass_matrix(geometry, self.equivalent_vector(), q, config)
+
+    def coriolis_vector(self, geometry: Geometry, q, dq, config: Configuration | None = None) -> np.ndarray:
+        """``C(q, dq)`` of the model, shape (N, 3)."""
+        return dyn.coriolis_vector(geometry, self.equivalent_vector(), q, dq, config)
+
+    def gravity_vector(self, geometry: Geometry, q, config: Configuration | None = None) -> np.ndarray:
+        """``G(q)`` of the model, shape (N, 3)."""
+        return dyn.gravity_vector(geometry, self.equivalent_vector(), q, config)
+
+    def friction_force(self, dq) -> np.ndarray:
+        """The model's linear friction ``Fc sign(dq) + Fv dq``, shape (N, 3)."""
+        return dyn.friction_force(self.equivalent_vector(), dq, self.smoothing_velocity)
+
+    def true_values(self, prototype: Prototype) -> np.ndarray:
+        """Each parameter's value computed from a prototype's physical parameters."""
+        phi = dict(zip(dyn.PARAMETER_NAMES, dyn.parameter_vector(prototype)))
+        return np.array([sum(c * phi[k] for k, c in comb.items()) for comb in self.combinations])
+
+
+def true_model(prototype: Prototype, friction: bool = True) -> DynamicModel:
+    """The prototype's own parameters as a model over all 79 regressor columns.
+
+    For a Stribeck prototype the linear friction columns carry ``Fc`` and ``Fv``
+    (the high-speed asymptote of eq. 14); ``friction=False`` leaves them out.
+    """
+    names = dyn.PARAMETER_NAMES if friction else dyn.PARAMETER_NAMES[:73]
+    values = dyn.parameter_vector(prototype, friction=friction)[: len(names)]
+    keep = [i for i, v in enumerate(values) if v != 0.0]
+    return DynamicModel(
+        name=f"{prototype.name}-true",
+        kind="true",
+        keys=tuple(names[i] for i in keep),
+        columns=tuple(names[i] for i in keep),
+        values=values[keep],
+        std=None,
+        combinations=tuple({names[i]: 1.0} for i in keep),
+        smoothing_velocity=prototype.friction.smoothing_velocity,
+        prototype=prototype.name,
+    )
+
+
+def load_model(path: str | Path) -> DynamicModel:
+    """Load and validate a model file.
+
+    Raises
+    ------
+    ModelFileError
+        When the file is missing or a key is invalid.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ModelFileError(path, None, "model file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelFileError(path, None, f"not valid TOML ({exc})") from None
+    kind = data.get("kind")
+    if kind not in MODEL_KINDS:
+        raise ModelFileError(path, "kind", f"expected one of {', '.join(MODEL_KINDS)}, got {kind!r}")
+    params = data.get("parameters")
+    if not isinstance(params, dict) or not params:
+        raise ModelFileError(path, "parameters", "expected a [parameters] table with at least one parameter")
+    keys, columns, values, stds, combos = [], [], [], [], []
+    for key, entry in params.items():
+        where = f"parameters.{key}"
+        if not isinstance(entry, dict):
+            raise ModelFileError(path, where, "expected a table with column, combination and value")
+        col = entry.get("column")
+        if col not in dyn.PARAMETER_NAMES:
+            raise ModelFileError(path, f"{where}.column", f"expected a regressor column name such as 'my3', got {col!r}")
+        val = entry.get("value")
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+            raise ModelFileError(path, f"{where}.value", f"expected a finite number, got {val!r}")
+        comb = entry.get("combination", {col: 1.0})
+        if not isinstance(comb, dict) or not all(k in dyn.PARAMETER_NAMES and isinstance(v, (int, float)) for k, v in comb.items()):
+            raise ModelFileError(path, f"{where}.combination", "expected a table of physical parameter names to coefficients")
+        std = entry.get("std", math.nan)
+        keys.append(key)
+        columns.append(col)
+        values.append(float(val))
+        stds.append(float(std))
+        combos.append({k: float(v) for k, v in comb.items()})
+    sv = data.get("smoothing_velocity", 1e-3)
+    if isinstance(sv, bool) or not isinstance(sv, (int, float)) or not sv > 0:
+        raise ModelFileError(path, "smoothing_velocity", f"expected a positive number, got {sv!r}")
+    stds_arr = np.array(stds)
+    return DynamicModel(
+        name=str(data.get("name", path.stem)),
+        kind=kind,
+        keys=tuple(keys),
+        columns=tuple(columns),
+        values=np.array(values),
+        std=None if np.all(np.isnan(stds_arr)) else stds_arr,
+        combinations=tuple(combos),
+        smoothing_velocity=float(sv),
+        prototype=str(data.get("prototype", "")),
+        provenance=dict(data.get("provenance", {})),
+    )
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def save_model(model: DynamicModel, path: str | Path, header: str = "") -> Path:
+    """Write a model file that :func:`load_model` reads back exactly."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = [f"# {line}" for line in header.splitlines()] if header else []
+    lines += [
+        f"name = {_toml_value(model.name)}",
+        f"kind = {_toml_value(model.kind)}",
+        f"prototype = {_toml_value(model.prototype)}",
+        f"smoothing_velocity = {_toml_value(model.smoothing_velocity)}",
+        "",
+        "[provenance]",
+    ]
+    lines += [f"{k} = {_toml_value(v)}" for k, v in model.provenance.items()]
+    for j, key in enumerate(model.keys):
+        lines += [
+            "",
+            f"[parameters.{key}]",
+            f"column = {_toml_value(model.columns[j])}",
+            f"definition = {_toml_value(format_combination(model.combinations[j]))}",
+            f"combination = {_toml_value(model.combinations[j])}",
+            f"value = {_toml_value(model.values[j])}",
+        ]
+        if model.std is not None and math.isfinite(model.std[j]):
+            lines.append(f"std = {_toml_value(model.std[j])}")
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -21,6 +21,7 @@ from workbench.robot.dynamics import (
 from workbench.robot.friction import smooth_sign, stribeck_friction
 from workbench.robot.kinematics import body_motion, forward_kinematics, inverse_kinematics
 from workbench.robot.prototype import BodyInertia
+from workbench.robot.selfcheck import energy_from_positions
 
 from conftest import random_task_poses
 
@@ -43,40 +44,6 @@ def _weight_power_check_trajectory(t):
     return (0.25 + a * np.sin(w * t + ph), a * w * np.cos(w * t + ph), -a * w**2 * np.sin(w * t + ph))
 
 
-def _energy(proto, q, h=1e-5):
-    """Kinetic plus potential energy from body positions only (finite differences).
-
-    Independent of the velocity kinematics: each body's centre-of-mass velocity
-    and angular velocity come from forward kinematics at ``q(t -+ h)``.
-    """
-    g = proto.geometry
-    bodies = {s: proto.slider for s in geo.SLIDER_BODIES}
-    bodies.update({r: proto.rod for r in geo.ROD_BODIES})
-    bodies[geo.PLATFORM_BODY] = proto.platform
-
-    def frames(t):
-        return forward_kinematics(g, q(t)[0]).body_frames(g)
-
-    def energy(t):
-        om, rm = frames(t - h)
-        op, rp = frames(t + h)
-        o0, r0 = frames(t)
-        e = 0.0
-        for b, inert in bodies.items():
-            c = np.asarray(inert.com)
-            com_m, com_p = om[0, b] + rm[0, b] @ c, op[0, b] + rp[0, b] @ c
-            vc = (com_p - com_m) / (2 * h)
-            s = ((rp[0, b] - rm[0, b]) / (2 * h)) @ r0[0, b].T
-            w = np.array([s[2, 1] - s[1, 2], s[0, 2] - s[2, 0], s[1, 0] - s[0, 1]]) / 2
-            w_body = r0[0, b].T @ w
-            e += 0.5 * inert.mass * vc @ vc + 0.5 * w_body @ inert.inertia_matrix @ w_body
-            e += inert.mass * g.gravity * (o0[0, b] + r0[0, b] @ c)[2]
-        dq = (q(t + h)[0] - q(t - h)[0]) / (2 * h)
-        return e + 0.5 * np.dot(proto.J, dq**2)
-
-    return energy
-
-
 def test_actuator_power_equals_energy_rate(proto1):
     # P = dq . tau (regressor, true parameters, no friction) against dE/dt,
     # E from positions only. dE/dt by the fourth-order central difference with
@@ -86,7 +53,9 @@ def test_actuator_power_equals_energy_rate(proto1):
     # mx or Izz changes it by 1.4e-5 W and 9e-7 W, so 5e-7 W catches both.
     g = proto1.geometry
     phi = parameter_vector(proto1, friction=False)
-    energy = _energy(proto1, _weight_power_check_trajectory)
+    def energy(t):
+        return energy_from_positions(proto1, lambda s: _weight_power_check_trajectory(s)[0], t)
+
     H = 1e-3
     worst = 0.0
     peak = 0.0

@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from workbench.robot import load_prototype
+from workbench.robot.codegen import SampleModel, regressor_program
 from workbench.robot.dynamics import mass_matrix, parameter_vector, regressor
 from workbench.robot.kinematics import forward_kinematics, inverse_kinematics
 
@@ -57,6 +58,31 @@ def main() -> None:
     print(f"  FK solve + regressor:                        {both_us:8.1f} us   (target < 150 us)")
     print(f"  mass matrix M(q), FK given:                  {m_us:8.1f} us")
     print(f"  batched FK + W over {n} samples:          {batch_us:8.2f} us per sample")
+
+    cols = [i for i in range(phi.size) if phi[i] != 0.0]
+    sample = SampleModel(g, cols, phi[cols])
+    path_q = [tuple(v) for v in q.tolist()]
+    dqt, ddqt = tuple(dq), tuple(ddq)
+    state["k"] = 0
+
+    def fast_fk():
+        state["k"] = (state["k"] + 1) % 1000
+        sample.forward(path_q[state["k"]])
+
+    def fast_both():
+        state["k"] = (state["k"] + 1) % 1000
+        sample.regressor(path_q[state["k"]], dqt, ddqt)
+
+    def fast_tau():
+        state["k"] = (state["k"] + 1) % 1000
+        sample.forces(path_q[state["k"]], dqt, ddqt)
+
+    print("generated straight-line Python (workbench.robot.codegen), one sample per call")
+    print(f"  forward kinematics (warm start):             {per_call_us(fast_fk, 5000):8.1f} us")
+    print(f"  FK solve + regressor W (3 x 79):             {per_call_us(fast_both, 5000):8.1f} us   (target < 150 us)")
+    print(f"  FK solve + true model's forces W @ Phi:      {per_call_us(fast_tau, 5000):8.1f} us")
+    count = regressor_program(g).count()
+    print(f"  operations of W: {count.additions} +/-, {count.multiplications} x/div, {count.functions} sin/cos")
 
 
 if __name__ == "__main__":

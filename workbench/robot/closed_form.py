@@ -11,8 +11,9 @@ velocity follows from its frame axes as ``w = 1/2 sum_k a_k x da_k``.
 
 The functions are generic in the number type: called with floats (and the
 :mod:`math` module as ``fn``) they are the fast path; called with sympy
-symbols (``fn = sympy``) they trace the expression graph from which
-operation counts and C code are generated. Tests hold them equal to the numpy
+tracer variables of :mod:`workbench.robot.codegen` they record the
+straight-line program from which fast Python, C code and operation counts
+are generated. Tests hold them equal to the numpy
 model to round-off.
 """
 
@@ -29,6 +30,7 @@ from workbench.robot.prototype import Geometry
 __all__ = ["Constants", "constants", "fk_newton_step", "forward_kinematics_scalar", "regressor_scalar"]
 
 _PAIRS = ((0, 1), (1, 2), (2, 0))
+_HALF_SQRT3 = math.sqrt(3.0) / 2.0
 
 
 @dataclass(frozen=True)
@@ -117,18 +119,18 @@ def fk_newton_step(c: Constants, q, phi, fn: ModuleType = math):
     -------
     phi_new : tuple
         Updated rod angles.
-    residual : object
-        Largest ``| |S_i - S_j|^2 - lm^2 |`` before the step.
+    residuals : tuple
+        ``(|S_i - S_j|^2 - lm^2) / 2`` for the three edges, before the step.
     """
     s, t, _ = _legs(c, q, phi, fn)
     edges, rows = _constraint_rows(s, t)
-    f = [(_dot(e, e) - c.lm * c.lm) / 2 for e in edges]
+    f = tuple((_dot(e, e) - c.lm * c.lm) / 2 for e in edges)
     (step,), _ = _solve3(rows, [f])
-    return (phi[0] - step[0], phi[1] - step[1], phi[2] - step[2]), max(abs(v) for v in f)
+    return (phi[0] - step[0], phi[1] - step[1], phi[2] - step[2]), f
 
 
 def forward_kinematics_scalar(
-    c: Constants, q, phi_guess, tol: float = 1e-13, max_iter: int = 25
+    c: Constants, q, phi_guess, tol: float = 1e-13, max_iter: int = 25, step=None
 ) -> tuple[tuple[float, float, float], int]:
     """Rod angles from the slider positions by Newton-Raphson (floats only).
 
@@ -140,6 +142,10 @@ def forward_kinematics_scalar(
         Previous solution (warm start).
     tol : float
         Threshold on the squared-edge residual, relative to ``lm**2``.
+    step : callable, optional
+        A compiled Newton step ``step(q0, q1, q2, phi0, phi1, phi2) -> (phi0..2,
+        f0..2)`` from :func:`workbench.robot.codegen.compiled_fk_step`; the
+        generic :func:`fk_newton_step` by default.
 
     Returns
     -------
@@ -153,12 +159,17 @@ def forward_kinematics_scalar(
     """
     phi = tuple(phi_guess)
     lim = tol * c.lm * c.lm / 2
+    q0, q1, q2 = (float(v) for v in q)
     for it in range(1, max_iter + 1):
         try:
-            new, res = fk_newton_step(c, q, phi)
+            if step is None:
+                new, res = fk_newton_step(c, q, phi)
+            else:
+                out = step(q0, q1, q2, *phi)
+                new, res = out[:3], out[3:]
         except ZeroDivisionError:
             break
-        if res < lim:
+        if max(abs(res[0]), abs(res[1]), abs(res[2])) < lim:
             if all(abs(p) < 1.5 for p in phi):
                 return phi, it
             break
@@ -192,7 +203,7 @@ def regressor_scalar(c: Constants, q, phi, dq, ddq, v_eps=1e-3, fn: ModuleType =
     v_eps : float
         Regularisation of ``sign(dq)`` in the Coulomb columns.
     fn : module
-        Provides ``sin`` and ``cos`` (:mod:`math` or ``sympy``).
+        Provides ``sin`` and ``cos`` (:mod:`math`, or a tracer's functions).
     sign : callable, optional
         Regularised sign for the Coulomb columns; ``clip(v / v_eps, -1, 1)`` by default.
 
@@ -234,7 +245,7 @@ def regressor_scalar(c: Constants, q, phi, dq, ddq, v_eps=1e-3, fn: ModuleType =
     ]
     # platform frame and its rates
     lm = c.lm
-    kappa = lm * lm * 3 ** 0.5 / 2 if not hasattr(lm, "free_symbols") else lm * lm * fn.sqrt(3) / 2
+    kappa = lm * lm * _HALF_SQRT3
     ea, eb = _sub(s[1], s[0]), _sub(s[2], s[0])
     x, y, z = _platform_axes(ea, eb, lm, kappa)
 

@@ -42,6 +42,13 @@ _W = geo.tangential_axes()
 _PAIRS = ((0, 1), (1, 2), (2, 0))
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis, broadcasting (np.cross costs ~20 us a call)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 @dataclass(frozen=True)
 class Configuration:
     """Position of every body for a batch of ``N`` poses.
@@ -104,7 +111,7 @@ class Configuration:
             origins[:, r] = b[:, leg]
             rotations[:, s] = np.eye(3)
             rotations[:, r, :, 0] = d[:, leg]
-            rotations[:, r, :, 1] = np.cross(_W[leg], d[:, leg])
+            rotations[:, r, :, 1] = _cross(_W[leg], d[:, leg])
             rotations[:, r, :, 2] = _W[leg]
         origins[:, geo.PLATFORM_BODY] = self.joints[:, 0]
         rotations[:, geo.PLATFORM_BODY] = self.rotation
@@ -137,9 +144,9 @@ def _platform_from_joints(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Platform rotation and centroid from the three joint positions (N, 3, 3)."""
     ex = s[:, 1] - s[:, 0]
     ex /= np.linalg.norm(ex, axis=1, keepdims=True)
-    ez = np.cross(s[:, 1] - s[:, 0], s[:, 2] - s[:, 0])
+    ez = _cross(s[:, 1] - s[:, 0], s[:, 2] - s[:, 0])
     ez /= np.linalg.norm(ez, axis=1, keepdims=True)
-    ey = np.cross(ez, ex)
+    ey = _cross(ez, ex)
     rot = np.stack([ex, ey, ez], axis=2)
     return rot, s.mean(axis=1)
 
@@ -286,7 +293,7 @@ def inverse_kinematics(
         jac = np.empty((n, 3, 3))
         jac[:, :, 0] = _W[:, 0]
         jac[:, :, 1] = _W[:, 1]
-        jac[:, :, 2] = np.einsum("li,nli->nl", _W, np.cross(_EZ, rr))
+        jac[:, :, 2] = np.einsum("li,nli->nl", _W, _cross(_EZ, rr))
         step = np.linalg.solve(jac, -f[:, :, None])[:, :, 0]
         x, y, yaw = x + step[:, 0], y + step[:, 1], yaw + step[:, 2]
     else:
@@ -326,9 +333,9 @@ def constraint_matrix(geometry: Geometry, config: Configuration) -> tuple[np.nda
     d = s - b
     a = np.empty((n, 6, 6))
     a[:, :3, :3] = _W[None]
-    a[:, :3, 3:] = np.cross(r, _W[None])
+    a[:, :3, 3:] = _cross(r, _W[None])
     a[:, 3:, :3] = d
-    a[:, 3:, 3:] = np.cross(r, d)
+    a[:, 3:, 3:] = _cross(r, d)
     bmat = np.zeros((n, 6, 3))
     idx = np.arange(3)
     bmat[:, 3 + idx, idx] = d[:, :, 2]
@@ -407,8 +414,8 @@ def body_motion(geometry: Geometry, config: Configuration, dq, ddq) -> BodyMotio
     t = np.einsum("nij,nj->ni", jp, dq)
     v_p, w_p = t[:, :3], t[:, 3:]
     # acceleration bias from the velocity-squared terms
-    wwr = np.cross(w_p[:, None], np.cross(w_p[:, None], r))  # (n, leg, 3)
-    ds = v_p[:, None] + np.cross(w_p[:, None], r)
+    wwr = _cross(w_p[:, None], _cross(w_p[:, None], r))  # (n, leg, 3)
+    ds = v_p[:, None] + _cross(w_p[:, None], r)
     dd = ds - dq[:, :, None] * _EZ
     c = np.empty((n, 6))
     c[:, :3] = np.einsum("li,nli->nl", _W, wwr)
@@ -416,16 +423,16 @@ def body_motion(geometry: Geometry, config: Configuration, dq, ddq) -> BodyMotio
     acc = np.einsum("nij,nj->ni", jp, ddq) - np.linalg.solve(a_mat, c[:, :, None])[:, :, 0]
     a_p, al_p = acc[:, :3], acc[:, 3:]
     # rods: phi rate from the spherical joint's velocity relative to the slider
-    wxd = np.cross(_W[None], d)  # (n, leg, 3)
+    wxd = _cross(_W[None], d)  # (n, leg, 3)
     lr2 = geometry.lr**2
     jv_p, jw_p = jp[:, :3], jp[:, 3:]
     # velocity Jacobian of each joint S_i: jv_p - [r_i]x jw_p
-    js = jv_p[:, None] - np.cross(r[:, :, :, None], jw_p[:, None], axis=2)  # (n, leg, 3, 3)
+    js = jv_p[:, None] - np.swapaxes(_cross(r[:, :, None, :], np.swapaxes(jw_p, 1, 2)[:, None]), 2, 3)  # (n, leg, 3, 3)
     eye = np.eye(3)
     jdd = js - _EZ[None, None, :, None] * eye[None, :, None, :]  # d(d_i)/d(dq)
     jphi = np.einsum("nli,nlij->nlj", wxd, jdd) / lr2
     dphi = np.einsum("nlj,nj->nl", jphi, dq)
-    dds = a_p[:, None] + np.cross(al_p[:, None], r) + wwr
+    dds = a_p[:, None] + _cross(al_p[:, None], r) + wwr
     ddd = dds - ddq[:, :, None] * _EZ
     ddphi = np.einsum("nli,nli->nl", wxd, ddd) / lr2
 

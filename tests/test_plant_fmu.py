@@ -94,40 +94,95 @@ def test_fmu_equals_direct_use(plant_fmu, n):
     assert worst < 1e-12
 
 
+# Fault tests go through the workbench's own FMU layer (workbench.cosim.fmi):
+# it installs a logger callback per instance, collects the FMU's messages and
+# raises FMUError carrying them, so the check does not depend on what fmpy's
+# default logger printed to stdout (which other tests in the same process
+# change). pythonfmu 0.7.0 cannot return fmi2Error (see the slave's
+# docstring): a refused step is fmi2Discard, a failed initialisation
+# fmi2Fatal; FMUInstance raises FMUError for both.
+
+def _wb_instance(plant_fmu, params, name):
+    from workbench.cosim.fmi import FMUInstance, read_model
+
+    path, _, unzip = plant_fmu
+    model = read_model(path)
+    inst = FMUInstance(model, name, unzip_dir=unzip)
+    inst.load()
+    inst.instantiate(logging_on=True)
+    inst.setup_experiment(0.0)
+    inst.enter_initialization_mode()
+    for k, v in params.items():
+        inst.set(model.variable(k), v if isinstance(v, str) else float(v))
+    return inst, model
 
 
-def test_fmu_nan_input_is_refused_with_a_message(plant_fmu, capfd):
-    inst = _Instance(plant_fmu, {"prototype": "2"})
-    inst.fmu.exitInitializationMode()
-    inst.fmu.setReal([inst.vr["tau1"]], [math.nan])
-    with pytest.raises(FMICallException) as err:
-        inst.fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
-    # pythonfmu 0.7.0 maps a do_step returning False to fmi2Discard (it has no
-    # way to return fmi2Error from Python); the message goes to the logger.
-    assert err.value.status == 2
-    assert "tau1..tau3 must be finite" in capfd.readouterr().out
-    inst.fmu.freeInstance()
+def test_fmu_nan_input_is_refused_with_a_message(plant_fmu):
+    from workbench.errors import FMUError
+
+    inst, model = _wb_instance(plant_fmu, {"prototype": "2"}, "plant_nan")
+    try:
+        inst.exit_initialization_mode()
+        inst.set(model.variable("tau1"), math.nan)
+        with pytest.raises(FMUError, match="returned discard") as err:
+            inst.do_step(0.0, 1e-3)
+        assert "tau1..tau3 must be finite" in str(err.value)
+        # The instance stays alive and refuses every further step the same way.
+        with pytest.raises(FMUError, match="cannot step after an error"):
+            inst.do_step(0.0, 1e-3)
+    finally:
+        inst.free()
 
 
 @pytest.mark.parametrize("params, text", [
     ({"prototype": "7"}, "prototype file not found"),
     ({"prototype": "1", "z0": 1.6}, "outside the stroke"),
 ])
-def test_fmu_bad_parameters_fail_initialisation(plant_fmu, capfd, params, text):
-    inst = _Instance(plant_fmu, params)
-    with pytest.raises(FMICallException):
-        inst.fmu.exitInitializationMode()
-    assert text in capfd.readouterr().out  # the workbench's message reaches the FMU logger
-    inst.fmu.freeInstance()
+def test_fmu_bad_parameters_fail_initialisation(plant_fmu, params, text):
+    from workbench.errors import FMUError
+
+    inst, _ = _wb_instance(plant_fmu, params, "plant_bad_params")
+    try:
+        with pytest.raises(FMUError, match="exitInitializationMode: returned fatal") as err:
+            inst.exit_initialization_mode()
+        assert text in str(err.value)  # the workbench's message, carried by the FMU's logger
+    finally:
+        inst.free()
 
 
-def test_fmu_absurd_forces_fail_cleanly(plant_fmu, capfd):
-    inst = _Instance(plant_fmu, {"prototype": "1"})
-    inst.fmu.exitInitializationMode()
-    inst.fmu.setReal([inst.vr[f"tau{i}"] for i in (1, 2, 3)], [1e12, -1e12, 1e12])
-    with pytest.raises(FMICallException):
-        for k in range(10):
-            inst.fmu.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
-    logged = capfd.readouterr().out
-    assert "stroke" in logged or "converge" in logged
-    inst.fmu.freeInstance()
+def test_fmu_absurd_forces_fail_cleanly(plant_fmu):
+    from workbench.errors import FMUError
+
+    inst, model = _wb_instance(plant_fmu, {"prototype": "1"}, "plant_absurd")
+    try:
+        inst.exit_initialization_mode()
+        for i, f in zip((1, 2, 3), (1e12, -1e12, 1e12)):
+            inst.set(model.variable(f"tau{i}"), f)
+        with pytest.raises(FMUError, match="returned discard") as err:
+            for k in range(10):
+                inst.do_step(k * 1e-3, 1e-3)
+        assert "stroke" in str(err.value) or "converge" in str(err.value)
+    finally:
+        inst.free()
+
+
+@pytest.mark.parametrize("params, text", [
+    ('prototype = "7"', "prototype file not found"),
+    ('prototype = "1"\nz0 = 1.6', "outside the stroke"),
+])
+def test_workbench_run_shows_the_plant_message(plant_fmu, tmp_path, capsys, params, text):
+    """`workbench run` with a plant that cannot start: exit 1 and one line on stderr with the FMU's message."""
+    from workbench.cli import main
+
+    scenario = tmp_path / "bad_plant.toml"
+    scenario.write_text(
+        "stop = 0.01\nstep = 0.001\nrecord = [\"plant.q1\"]\n"
+        "[fmus.plant]\nfmu = \"plant\"\n[fmus.plant.parameters]\n" + params + "\n"
+    )
+    fmu_dir = plant_fmu[0].parent  # the module's freshly built plant.fmu
+    code = main(["run", str(scenario), "-o", str(tmp_path / "out"), "--fmu-dir", str(fmu_dir),
+                 "--no-build", "--no-plots", "--progress", "off"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code != 0
+    assert len(err) == 1 and err[0].startswith("workbench run: error:")
+    assert text in err[0]

@@ -19,14 +19,31 @@ there; this file only maps it onto FMI variables).
 Faults (an unknown prototype or a bad file, a pose outside the workspace, a
 NaN or infinite input, a solver that does not converge, a slider driven off
 its stroke) are logged with status error through the FMU's logger, with the
-workbench's one-line message. pythonfmu 0.7.0 cannot return ``fmi2Error``
-from Python: a ``do_step`` that returns False gives ``fmi2Discard`` and a
-Python exception gives ``fmi2Fatal`` (after logging "Fatal py exception").
-So a faulty step returns ``fmi2Discard`` (the instance stays alive, and every
-further step is refused the same way), and a fault found in
-``exitInitializationMode`` (bad prototype, pose outside the workspace), where
-a return value is ignored, raises and gives ``fmi2Fatal``. Neither hangs or
-crashes the host; the master reads the reason from the logged message.
+workbench's one-line message.
+
+Why ``fmi2Discard`` / ``fmi2Fatal`` and not the ``fmi2Error`` the issue asks
+for: pythonfmu 0.7.0 cannot return ``fmi2Error`` for a Python slave. Its C++
+wrapper (``pythonfmu-export``: ``fmi2.cpp`` and ``PySlaveInstance.cpp``;
+only the built ``libpythonfmu-export.so`` ships in the wheel) maps a
+``do_step`` that returns False to ``fmi2Discard``; every Python exception,
+in any FMI call, goes through ``handle_py_exception``, which throws
+``cppfmu::FatalError``, i.e. ``fmi2Fatal`` (after logging "Fatal py
+exception"). ``fmi2Error`` is returned only for C++ exceptions other than
+that one, which Python code cannot raise. So a faulty step returns
+``fmi2Discard`` (the instance stays alive, and every further step is refused
+the same way), and a fault found in ``exitInitializationMode`` (bad
+prototype, pose outside the workspace), where a return value is ignored,
+raises and gives ``fmi2Fatal``. Neither hangs or crashes the host; the
+workbench's master treats discard, error and fatal alike as a failed FMU and
+shows the logged message (:class:`workbench.cosim.fmi.FMUInstance` collects
+it and raises :class:`~workbench.errors.FMUError` carrying it).
+
+Per-step cost: pythonfmu calls ``set_real``/``get_real`` with Python lists of
+value references; the default implementations look up every variable and
+call a getter closure per value. This slave overrides both with a lookup in
+a dictionary built once (inputs and outputs; anything else falls back to
+pythonfmu's implementation), and keeps its outputs in one list of floats
+filled once per step.
 """
 
 import math
@@ -77,6 +94,10 @@ class Plant3PRS(Fmi2Slave):
             self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.exact, description=text,
                                         getter=(lambda k=k: self._y[k])))
+        # Fast paths of get_real / set_real: value reference -> output index / input name.
+        self._out_index = {v.value_reference: k for k, v in enumerate(
+            v for v in self.vars.values() if v.causality == Fmi2Causality.output)}
+        self._in_name = {v.value_reference: v.name for v in self.vars.values() if v.causality == Fmi2Causality.input}
 
     # -- helpers -------------------------------------------------------------
 
@@ -92,6 +113,21 @@ class Plant3PRS(Fmi2Slave):
         y[12:15] = out.tau.tolist()
 
     # -- FMI -----------------------------------------------------------------
+
+    def get_real(self, vrs):
+        index, y = self._out_index, self._y
+        try:
+            return [y[index[vr]] for vr in vrs]
+        except KeyError:  # not only outputs: pythonfmu's general path
+            return super().get_real(vrs)
+
+    def set_real(self, vrs, values):
+        names = self._in_name
+        if all(vr in names for vr in vrs):
+            for vr, value in zip(vrs, values):
+                setattr(self, names[vr], value)
+        else:
+            super().set_real(vrs, values)
 
     def exit_initialization_mode(self):
         from workbench.errors import WorkbenchError

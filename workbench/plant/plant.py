@@ -142,6 +142,7 @@ class _Running:
     tau: np.ndarray = field(default_factory=lambda: np.zeros(3))
     failed: str | None = None
     initialized: bool = False
+    force_vector: list = field(default_factory=lambda: [0.0] * 6)
 
 
 class Plant:
@@ -164,7 +165,7 @@ class Plant:
         self.prototype = prototype
         self.options = options if options is not None else PlantOptions()
         self._run: _Running | None = None
-        self._centroid_local = geo.platform_centroid(prototype.geometry.lm)
+        self._centroid_local = tuple(float(x) for x in geo.platform_centroid(prototype.geometry.lm))
 
     # -- life cycle ----------------------------------------------------------
 
@@ -274,17 +275,26 @@ class Plant:
         WorkspaceError
             A slider left its stroke (with ``options.check_stroke``).
         """
-        run = self._require()
-        tau = np.asarray(tau, dtype=float).reshape(-1)
-        if tau.shape != (3,):
-            raise PlantInputError(f"plant step: expected 3 actuator forces, got shape {tau.shape}")
-        if not np.all(np.isfinite(tau)):
-            raise PlantInputError(f"plant step at t = {run.t:.6g} s: actuator forces must be finite, got {tau.tolist()}")
+        run = self._run
+        if run is None or run.failed:
+            run = self._require()
+        try:
+            t1, t2, t3 = tau
+            t1, t2, t3 = float(t1), float(t2), float(t3)
+        except (TypeError, ValueError):
+            raise PlantInputError(
+                f"plant step: expected 3 actuator forces, got shape {np.shape(tau)}"
+            ) from None
+        if not (math.isfinite(t1) and math.isfinite(t2) and math.isfinite(t3)):
+            raise PlantInputError(f"plant step at t = {run.t:.6g} s: actuator forces must be finite, got {[t1, t2, t3]}")
         if not (math.isfinite(h) and h > 0):
             raise PlantInputError(f"plant step at t = {run.t:.6g} s: step must be positive and finite, got {h!r}")
         mbs = run.model.mbs
-        mbs.SetObjectParameter(run.model.tree, "jointForceVector", [tau[0], 0.0, tau[1], 0.0, tau[2], 0.0])
-        run.tau = tau.copy()
+        force = run.force_vector
+        force[0], force[2], force[4] = t1, t2, t3
+        mbs.SetObjectParameter(run.model.tree, "jointForceVector", force)
+        run.tau = np.array((t1, t2, t3))
+        tau = run.tau
         t_new = run.t + h
         try:
             if not run.initialized:
@@ -307,18 +317,19 @@ class Plant:
             )
         run.t = t_new
         out = self.outputs()
-        if not (np.all(np.isfinite(out.q)) and np.all(np.isfinite(out.dq)) and np.all(np.isfinite(out.pose))):
+        q, dq, pose = out.q, out.dq, out.pose
+        if not math.isfinite(float(q.sum() + dq.sum() + pose.sum())):  # any NaN or inf makes the sum non-finite
             run.failed = f"the state became non-finite at t = {t_new:.6g} s"
             raise PlantSolverError(f"plant step: {run.failed}; reset the plant")
         if self.options.check_stroke:
             lo, hi = self.prototype.geometry.stroke
             m = self.options.stroke_margin
-            bad = np.flatnonzero((out.q < lo - m) | (out.q > hi + m))
-            if bad.size:
-                leg = int(bad[0])
+            q1, q2, q3 = q
+            if not (lo - m <= q1 <= hi + m and lo - m <= q2 <= hi + m and lo - m <= q3 <= hi + m):
+                leg = int(np.flatnonzero((q < lo - m) | (q > hi + m))[0])
                 run.failed = f"slider {leg + 1} left its stroke"
                 raise WorkspaceError(
-                    f"plant step at t = {t_new:.6g} s: slider position q{leg + 1} = {out.q[leg]:.6g} m is outside the "
+                    f"plant step at t = {t_new:.6g} s: slider position q{leg + 1} = {q[leg]:.6g} m is outside the "
                     f"stroke [{lo:g}, {hi:g}] m (forces {tau.tolist()} N); reset the plant"
                 )
         return out
@@ -333,15 +344,31 @@ class Plant:
         v = sd.GetODE2Coordinates_t()
         a = sd.GetODE2Coordinates_tt() if run.initialized else np.zeros_like(v)
         i = run.platform_index
-        x = run.platform_reference + c[i:i + 7]  # coordinates are relative to the reference
-        origin = x[:3]
-        rot = _ep_rotation(x[3], x[4], x[5], x[6])
-        centroid = origin + rot @ self._centroid_local
-        pose = np.empty(6)
-        pose[:3] = centroid
-        pose[3] = math.atan2(rot[2, 1], rot[2, 2])
-        pose[4] = math.asin(min(1.0, max(-1.0, -rot[2, 0])))
-        pose[5] = math.atan2(rot[1, 0], rot[0, 0])
+        # Platform: coordinates are displacements from the reference; Euler
+        # parameters (e0 scalar) give the rotation. Scalar arithmetic: this
+        # runs every communication step, and 3x3 numpy temporaries cost more
+        # than the formulas.
+        ref = run.platform_reference
+        x0, y0, z0 = ref[0] + c[i], ref[1] + c[i + 1], ref[2] + c[i + 2]
+        e0, e1, e2, e3 = ref[3] + c[i + 3], ref[4] + c[i + 4], ref[5] + c[i + 5], ref[6] + c[i + 6]
+        r00 = e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3
+        r01 = 2.0 * (e1 * e2 - e0 * e3)
+        r02 = 2.0 * (e1 * e3 + e0 * e2)
+        r10 = 2.0 * (e1 * e2 + e0 * e3)
+        r11 = e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3
+        r12 = 2.0 * (e2 * e3 - e0 * e1)
+        r20 = 2.0 * (e1 * e3 - e0 * e2)
+        r21 = 2.0 * (e2 * e3 + e0 * e1)
+        r22 = e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3
+        cx, cy, cz = self._centroid_local
+        pose = np.array((
+            x0 + r00 * cx + r01 * cy + r02 * cz,
+            y0 + r10 * cx + r11 * cy + r12 * cz,
+            z0 + r20 * cx + r21 * cy + r22 * cz,
+            math.atan2(r21, r22),
+            math.asin(min(1.0, max(-1.0, -r20))),
+            math.atan2(r10, r00),
+        ))
         return PlantOutputs(
             t=run.t, q=c[0:6:2], dq=v[0:6:2], ddq=a[0:6:2], phi=c[1:6:2], dphi=v[1:6:2], pose=pose, tau=run.tau.copy()
         )
@@ -393,11 +420,3 @@ class Plant:
             raise PlantError(f"plant: {self._run.failed}; call reset() before stepping again")
         return self._run
 
-
-def _ep_rotation(e0: float, e1: float, e2: float, e3: float) -> np.ndarray:
-    """Rotation matrix of Euler parameters ``(e0, e1, e2, e3)``, ``e0`` the scalar part (Exudyn's order)."""
-    return np.array([
-        [e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3, 2.0 * (e1 * e2 - e0 * e3), 2.0 * (e1 * e3 + e0 * e2)],
-        [2.0 * (e1 * e2 + e0 * e3), e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3, 2.0 * (e2 * e3 - e0 * e1)],
-        [2.0 * (e1 * e3 - e0 * e2), 2.0 * (e2 * e3 + e0 * e1), e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3],
-    ])

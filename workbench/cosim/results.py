@@ -127,7 +127,7 @@ def write_csv(path: str | os.PathLike, time: np.ndarray, names: Sequence[str], d
     """Write ``time`` and the columns of ``data`` as CSV with header ``time,<names>``."""
     path = Path(path)
     header = ",".join(["time", *names])
-    table = np.column_stack([np.asarray(time, dtype=float), np.asarray(data, dtype=float).reshape(len(time), -1)])
+    table = np.column_stack([np.asarray(time, dtype=float), np.asarray(data, dtype=float).reshape(len(time), len(names))])
     with open(path, "w", newline="\n") as fh:
         fh.write(header + "\n")
         if len(table):

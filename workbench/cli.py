@@ -25,6 +25,8 @@ COMMAND_MODULES = [
     "workbench.robot.selfcheck",
     "workbench.fmu.build",
     "workbench.cosim.run",
+    "workbench.fmu.export",
+    "workbench.fmu.validate",
 ]
 
 

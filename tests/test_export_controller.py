@@ -1,0 +1,179 @@
+"""Tests of ``workbench export controller``: the portable FMU in a clean venv, its description, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from workbench.errors import WorkbenchError
+from workbench.fmu.controller_core import ControllerCore
+from workbench.fmu.export import ControllerExport, controller_spec, export_controller
+from workbench.robot import load_prototype
+from workbench.robot.model import save_model, true_model
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Runs in the clean venv: numpy and fmpy only. Steps the FMU over recorded inputs, writes tau.
+RUNNER = textwrap.dedent('''
+    import importlib.util, sys
+    import numpy as np
+    for banned in ("workbench", "pythonfmu", "exudyn"):
+        assert importlib.util.find_spec(banned) is None, f"{banned} importable in the clean venv"
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    fmu, inputs, out = sys.argv[1:4]
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    names = [f"{p}{i}" for p in ("qd", "dqd", "ddqd", "q", "dq") for i in (1, 2, 3)]
+    u = np.load(inputs)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="ctrl")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr[n] for n in names], list(u[0]))
+    s.exitInitializationMode()
+    taus = [s.getReal([vr["tau1"], vr["tau2"], vr["tau3"]])]
+    for k in range(len(u)):
+        s.setReal([vr[n] for n in names], list(u[k]))
+        s.doStep(k * 1e-3, 1e-3)
+        taus.append(s.getReal([vr["tau1"], vr["tau2"], vr["tau3"]]))
+    s.terminate()
+    s.freeInstance()
+    np.save(out, np.array(taus))
+''')
+
+
+@pytest.fixture(scope="session")
+def clean_venv(tmp_path_factory) -> Path:
+    """A venv with only numpy and fmpy, cached across sessions beside pytest's temporary folders."""
+    base = tmp_path_factory.getbasetemp().parent / f"wb-clean-venv-py{sys.version_info[0]}{sys.version_info[1]}"
+    py = base / "bin" / "python"
+    ok = py.is_file() and subprocess.run([str(py), "-c", "import numpy, fmpy"], capture_output=True).returncode == 0
+    if not ok:
+        subprocess.run([sys.executable, "-m", "venv", "--clear", str(base)], check=True)
+        r = subprocess.run([str(py), "-m", "pip", "install", "-q", "numpy", "fmpy"], capture_output=True, text=True)
+        if r.returncode != 0:
+            pytest.skip(f"cannot install numpy and fmpy into a clean venv: {r.stderr.strip().splitlines()[-1:]}")
+    return py
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory) -> Path:
+    # the true model of Prototype 2 until identified models land in models/identified/
+    return save_model(true_model(load_prototype(2)), tmp_path_factory.mktemp("model") / "prototype2-true.toml")
+
+
+def recorded_inputs(n: int = 60, seed: int = 3) -> np.ndarray:
+    """Reference and measured signals near the home pose: rows (qd, dqd, ddqd, q, dq) x 3 joints."""
+    g = load_prototype(2).geometry
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 1e-3
+    w = np.array([3.0, 4.0, 5.0])
+    qd = g.home + 0.02 * np.sin(w * t[:, None])
+    dqd = 0.02 * w * np.cos(w * t[:, None])
+    ddqd = -0.02 * w**2 * np.sin(w * t[:, None])
+    q = qd + rng.normal(0, 2e-4, qd.shape)
+    dq = dqd + rng.normal(0, 2e-3, qd.shape)
+    return np.hstack([qd, dqd, ddqd, q, dq])
+
+
+def in_process(spec: dict, u: np.ndarray) -> np.ndarray:
+    """The workbench's own controller on the same inputs, in the same order as the FMU sees them."""
+    vals = {p["name"]: p["value"] for p in spec["parameters"]}
+    core = ControllerCore(spec["variant"], vals["lb"], vals["lm"], vals["lr"], vals["gravity"],
+                          tuple(spec["column_index"]), tuple(vals[n] for n in spec["model_parameters"]),
+                          vals["smoothing_velocity"], tuple(vals[f"Kp{i}"] for i in (1, 2, 3)),
+                          tuple(vals[f"Kd{i}"] for i in (1, 2, 3)))
+
+    def step(row):
+        qd, dqd, ddqd, q, dq = row.reshape(5, 3)
+        return core.step(list(q), list(dq), list(qd), list(dqd), list(ddqd))
+
+    return np.array([step(u[0])] + [step(r) for r in u])
+
+
+@pytest.mark.parametrize("variant", ["pdplus", "pd"])
+def test_portable_fmu_in_clean_venv_matches_workbench(variant, clean_venv, model_file, tmp_path):
+    exp = ControllerExport(variant, model_file if variant != "pd" else None)
+    fmu = export_controller(exp, tmp_path / "ctrl.fmu")
+    u = recorded_inputs()
+    np.save(tmp_path / "u.npy", u)
+    (tmp_path / "runner.py").write_text(RUNNER)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    r = subprocess.run([str(clean_venv), str(tmp_path / "runner.py"), str(fmu), str(tmp_path / "u.npy"),
+                        str(tmp_path / "tau.npy")], cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    tau_fmu = np.load(tmp_path / "tau.npy")
+    spec = controller_spec(exp, "unused")
+    tau_wb = in_process(spec, u)
+    assert tau_fmu.shape == tau_wb.shape == (len(u) + 1, 3)
+    assert np.abs(tau_wb).max() > 10.0 and np.ptp(tau_wb) > 10.0  # tens to hundreds of N: not 0 == 0
+    # the same code runs on the same doubles; only numpy builds may differ in the last bit of a few
+    # operations, so 1e-12 relative (forces ~1e2 N: ~1e-10 N) holds with a wide margin
+    assert_allclose(tau_fmu, tau_wb, rtol=1e-12, atol=1e-12 * np.abs(tau_wb).max())
+
+
+def test_model_description_units_and_exact_starts(model_file, tmp_path):
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    fmu = export_controller(ControllerExport("pdplus", model_file, (1e5, 2e5, 3e5), (1e4,)), tmp_path / "c.fmu")
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu))
+    by = {v.name: v for v in md.modelVariables}
+    assert by["Kp2"].unit == "N/m" and float(by["Kp2"].start) == 2e5 and float(by["Kd3"].start) == 1e4
+    assert by["tau1"].unit == "N" and by["dq2"].unit == "m/s" and by["lr"].unit == "m"
+    model = true_model(load_prototype(2))
+    for key, col, val in zip(model.keys, model.columns, model.values):
+        v = by[f"theta_{key}"]
+        assert float(v.start) == val  # bit-exact: written with 17 significant digits
+        assert v.unit and col in v.description and v.description
+    assert by["theta_m1"].unit == "kg" and by["theta_Fv2"].unit == "N.s/m"
+
+
+def test_validate_command_passes_on_exported_fmu(model_file, tmp_path):
+    from workbench.fmu.validate import validate
+
+    fmu = export_controller(ControllerExport("pdplus", model_file), tmp_path / "c.fmu")
+    report = validate(fmu)
+    assert report.problems == [], report.problems
+
+
+@pytest.mark.parametrize("kwargs, output, message", [
+    (dict(variant="pd", model="MODEL"), "c.fmu", "no model for variant pd"),
+    (dict(variant="pdplus"), "c.fmu", "--model: a dynamic model file"),
+    (dict(variant="pdplus", model="PROTO"), "c.fmu", "kind"),
+    (dict(variant="pdplus", model="MODEL", kp=(0.0,)), "c.fmu", "--kp: positive finite gains"),
+    (dict(variant="pdplus", model="MODEL", kd=(1.0, -2.0, 3.0)), "c.fmu", "--kd: positive finite gains"),
+    (dict(variant="pdplus", model="MODEL"), "missing/dir/c.fmu", "existing folder"),
+    (dict(variant="pdplus", model="MODEL"), "c.zip", "ending in .fmu"),
+    (dict(variant="lqr", model="MODEL"), "c.fmu", "--variant: one of"),
+    (dict(variant="pdplus", model="MODEL"), "adir.fmu", "a writable output file"),
+])
+def test_bad_input_one_line(kwargs, output, message, model_file, tmp_path):
+    model = {"MODEL": model_file, "PROTO": ROOT / "models" / "prototypes" / "prototype2.toml"}.get(kwargs.get("model"))
+    kwargs = {**kwargs, "model": model}
+    (tmp_path / "adir.fmu").mkdir()
+    with pytest.raises(WorkbenchError) as exc:
+        export_controller(ControllerExport(**kwargs), tmp_path / output)
+    assert message in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_unwritable_output_via_cli(model_file, tmp_path):
+    out = tmp_path / "taken.fmu"
+    out.mkdir()  # a folder where the FMU should go: cannot be written (also as root, unlike chmod)
+    r = subprocess.run([sys.executable, "-m", "workbench", "export", "controller", "--variant", "pdplus",
+                        "--model", str(model_file), "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "a writable output file" in lines[0], r.stderr

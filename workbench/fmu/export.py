@@ -1,0 +1,435 @@
+"""Export of controller FMUs for other tools; the ``workbench export controller|ssp`` subcommands.
+
+:func:`export_controller` builds a portable pythonfmu FMI 2.0 co-simulation
+FMU of a control law (``pd``, ``pdplus``, ``computed_torque``) and a dynamic
+model file. It carries everything it needs except numpy: the law module and
+the workbench modules it imports (found by reading their import statements)
+are copied into the FMU's resources as a package named ``wb3prs_<hash>``
+(imports rewritten; the hash keeps two exported FMUs with different code
+apart in one process, and apart from an installed workbench). The model's
+values, the geometry and the gains are FMU parameters with units and
+descriptions; units are added to the model description after pythonfmu
+built it (pythonfmu writes none) and start values are written with 17
+significant digits so that they round-trip exactly.
+
+``workbench export ssp`` is :func:`workbench.fmu.ssp.export_ssp`.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from workbench.errors import FMUError, ModelFileError, WorkbenchError
+
+__all__ = [
+    "DEFAULT_GAINS",
+    "ControllerExport",
+    "bundle_modules",
+    "controller_spec",
+    "export_controller",
+    "add_subcommand",
+]
+
+_PACKAGE_DIR = Path(__file__).resolve().parents[1]  # .../workbench
+_SLAVE = Path(__file__).resolve().parent / "portable_controller_slave.py"
+
+#: The law module bundled into the FMU (switch to workbench.control's when it lands).
+LAW_MODULE = "workbench.fmu.controller_core"
+
+#: Default gains (Kp, Kd) per variant: the paper's 250 N/mm and 25 N s/mm for PD and PD+;
+#: per unit mass (1/s^2, 1/s) for computed torque (a critically damped 50 rad/s).
+DEFAULT_GAINS = {"pd": (2.5e5, 2.5e4), "pdplus": (2.5e5, 2.5e4), "computed_torque": (2500.0, 100.0)}
+
+_BASE_UNITS = {  # FMI 2 BaseUnit exponents
+    "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2},
+    "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}, "kg": {"kg": 1}, "kg.m": {"kg": 1, "m": 1},
+    "kg.m2": {"kg": 1, "m": 2}, "1/s2": {"s": -2}, "1/s": {"s": -1},
+}
+
+_INPUT_TEXT = {
+    "qd": ("m", "reference position of slider {i} (m)"),
+    "dqd": ("m/s", "reference velocity of slider {i} (m/s)"),
+    "ddqd": ("m/s2", "reference acceleration of slider {i} (m/s2)"),
+    "q": ("m", "measured position of slider {i} (m)"),
+    "dq": ("m/s", "measured velocity of slider {i} (m/s)"),
+}
+
+
+@dataclass(frozen=True)
+class ControllerExport:
+    """What to export.
+
+    Attributes
+    ----------
+    variant : str
+        ``pd``, ``pdplus`` or ``computed_torque``.
+    model : Path or None
+        Dynamic model file (required except for ``pd``, which uses none).
+    kp, kd : tuple of 3 floats or None
+        Gains per joint; None: :data:`DEFAULT_GAINS`.
+    prototype : str or None
+        Prototype whose geometry the controller uses; default: the model's ``prototype``
+        (``pd``: prototype 1's geometry, unused by the law but exposed).
+    """
+
+    variant: str
+    model: Path | None = None
+    kp: tuple[float, float, float] | None = None
+    kd: tuple[float, float, float] | None = None
+    prototype: str | None = None
+
+
+# -- bundling ----------------------------------------------------------------------
+
+
+def _module_file(name: str) -> Path | None:
+    parts = name.split(".")
+    if parts[0] != "workbench":
+        return None
+    base = _PACKAGE_DIR.joinpath(*parts[1:])
+    if (base / "__init__.py").is_file():
+        return base / "__init__.py"
+    f = base.with_suffix(".py")
+    return f if f.is_file() else None
+
+
+def _imports(path: Path, module: str) -> set[str]:
+    tree = ast.parse(path.read_text(), str(path))
+    pkg = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg.split(".")
+                base = base[: len(base) - node.level + 1]
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            found.add(mod)
+            found.update(f"{mod}.{a.name}" for a in node.names)
+    return {m for m in found if m.split(".")[0] == "workbench" and _module_file(m) is not None}
+
+
+def bundle_modules(root_module: str) -> dict[str, Path]:
+    """The workbench modules ``root_module`` needs: itself, what it imports (transitively), their packages.
+
+    Returns
+    -------
+    dict
+        Module name -> source file.
+    """
+    todo, out = [root_module], {}
+    while todo:
+        m = todo.pop()
+        if m in out:
+            continue
+        f = _module_file(m)
+        if f is None:
+            raise FMUError(f"{root_module}: import {m}: a module of the workbench package")
+        out[m] = f
+        parts = m.split(".")
+        todo.extend(".".join(parts[:k]) for k in range(1, len(parts)))
+        todo.extend(_imports(f, m))
+    return dict(sorted(out.items()))
+
+
+_IMPORT_WORD = re.compile(r"(?<![\w.])workbench(?=\.|\s|$|,)")
+
+
+def _rewrite(source: str, new_name: str) -> str:
+    tree = ast.parse(source)
+    lines = source.splitlines(keepends=True)
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Import, ast.ImportFrom)) and not getattr(node, "level", 0):
+            for ln in range(node.lineno - 1, node.end_lineno):
+                lines[ln] = _IMPORT_WORD.sub(new_name, lines[ln])
+    return "".join(lines)
+
+
+def _write_bundle(modules: dict[str, Path], dest: Path, new_name: str) -> None:
+    for name, f in modules.items():
+        rel = Path(*name.split(".")[1:])
+        target = dest / new_name / (rel / "__init__.py" if f.name == "__init__.py" else rel.with_suffix(".py"))
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(_rewrite(f.read_text(), new_name))
+
+
+# -- the spec --------------------------------------------------------------------------
+
+
+def _positive_gains(values, name: str, n: int = 3) -> tuple[float, ...]:
+    vals = tuple(float(v) for v in values)
+    if len(vals) == 1:
+        vals = vals * n
+    if len(vals) != n:
+        raise WorkbenchError(f"--{name}: {n} gains (one per joint) or one for all, got {len(vals)}")
+    for v in vals:
+        if not (math.isfinite(v) and v > 0):
+            raise WorkbenchError(f"--{name}: positive finite gains, got {v!r}")
+    return vals
+
+
+def controller_spec(export: ControllerExport, law_module: str) -> dict:
+    """The JSON spec the portable slave reads: variant, parameters with units and values, columns.
+
+    Raises
+    ------
+    WorkbenchError
+        For a model that does not fit the variant, or gains that are not positive.
+    """
+    from workbench.fmu.controller_core import VARIANTS, column_unit
+    from workbench.robot import load_prototype
+    from workbench.robot import dynamics as dyn
+    from workbench.robot.model import load_model
+
+    v = export.variant
+    if v not in VARIANTS:
+        raise WorkbenchError(f"--variant: one of {', '.join(VARIANTS)}, got {v!r}")
+    model = None
+    if v == "pd":
+        if export.model is not None:
+            raise WorkbenchError(f"{export.model}: --model: no model for variant pd (PD uses none); "
+                                 "leave --model out or choose pdplus or computed_torque")
+    else:
+        if export.model is None:
+            raise WorkbenchError(f"--model: a dynamic model file (models/identified/...) for variant {v}")
+        model = load_model(export.model)
+        if not model.prototype and export.prototype is None:
+            raise ModelFileError(export.model, "prototype", "the prototype whose geometry the model is for "
+                                 "(or give --prototype)")
+    dk, dd = DEFAULT_GAINS[v]
+    kp = _positive_gains(export.kp if export.kp is not None else (dk,), "kp")
+    kd = _positive_gains(export.kd if export.kd is not None else (dd,), "kd")
+    proto_name = export.prototype or (model.prototype if model is not None else "1")
+    try:
+        proto = load_prototype(proto_name)
+    except WorkbenchError as exc:
+        where = f"{export.model}: prototype" if model is not None and export.prototype is None else "--prototype"
+        raise WorkbenchError(f"{where}: a prototype whose geometry the controller uses ({exc})") from None
+    g = proto.geometry
+    gain_unit = ("1/s2", "1/s") if v == "computed_torque" else ("N/m", "N.s/m")
+    params = []
+    for i in (1, 2, 3):
+        params.append({"name": f"Kp{i}", "value": kp[i - 1], "unit": gain_unit[0],
+                       "description": f"proportional gain of joint {i} ({gain_unit[0]}), > 0"})
+    for i in (1, 2, 3):
+        params.append({"name": f"Kd{i}", "value": kd[i - 1], "unit": gain_unit[1],
+                       "description": f"derivative gain of joint {i} ({gain_unit[1]}), > 0"})
+    params += [
+        {"name": "lb", "value": g.lb, "unit": "m", "description": "side of the base triangle of rails (m)"},
+        {"name": "lm", "value": g.lm, "unit": "m", "description": "side of the platform's joint triangle (m)"},
+        {"name": "lr", "value": g.lr, "unit": "m", "description": "rod length (m)"},
+        {"name": "gravity", "value": g.gravity, "unit": "m/s2", "description": "gravity along -z (m/s2)"},
+        {"name": "smoothing_velocity",
+         "value": model.smoothing_velocity if model is not None else 1e-3, "unit": "m/s",
+         "description": "regularisation of sign(dq) in the Coulomb friction columns (m/s)"},
+    ]
+    model_params, columns = [], []
+    if model is not None:
+        from workbench.robot.model import format_combination
+
+        for key, col, val, comb in zip(model.keys, model.columns, model.values, model.combinations):
+            name = f"theta_{key}"
+            unit = column_unit(col)
+            model_params.append(name)
+            columns.append(dyn.PARAMETER_NAMES.index(col))
+            params.append({"name": name, "value": float(val), "unit": unit,
+                           "description": f"{model.kind} model parameter {key} = {format_combination(comb)} "
+                                          f"({unit}), multiplies regressor column {col}"})
+    return {
+        "variant": v,
+        "variants": ["pd"] if model is None else list(VARIANTS),
+        "law_module": law_module,
+        "model_name": model.name if model is not None else "",
+        "model_kind": model.kind if model is not None else "",
+        "prototype": proto.name,
+        "parameters": params,
+        "model_parameters": model_params,
+        "column_index": columns,
+        "input_descriptions": {k: t for k, (_, t) in _INPUT_TEXT.items()},
+        # a valid pose (the level home pose) by default, so that the FMU initialises as it is
+        "input_starts": {"qd": g.home, "q": g.home, "dqd": 0.0, "dq": 0.0, "ddqd": 0.0},
+        "units": {**{p["name"]: p["unit"] for p in params},
+                  **{f"{k}{i}": u for k, (u, _) in _INPUT_TEXT.items() for i in (1, 2, 3)},
+                  **{f"tau{i}": "N" for i in (1, 2, 3)}},
+    }
+
+
+def _check_output(path: Path) -> Path:
+    path = Path(path)
+    if path.suffix != ".fmu":
+        raise WorkbenchError(f"{path}: -o: an output file name ending in .fmu")
+    parent = path.resolve().parent
+    if not parent.is_dir():
+        raise WorkbenchError(f"{path}: -o: an output path in an existing folder ({parent} does not exist)")
+    if path.is_dir() or not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise WorkbenchError(f"{path}: -o: a writable output file")
+    return path
+
+
+def _fix_model_description(xml: bytes, spec: dict) -> bytes:
+    """Add unit definitions and units; write start values of parameters with 17 digits."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(xml)
+    units = spec["units"]
+    starts = {p["name"]: p["value"] for p in spec["parameters"]}
+    starts.update({f"{k}{i}": v for k, v in spec["input_starts"].items() for i in (1, 2, 3)})
+    used = sorted(set(units.values()))
+    ud = ET.Element("UnitDefinitions")
+    for u in used:
+        e = ET.SubElement(ud, "Unit", {"name": u})
+        ET.SubElement(e, "BaseUnit", {k: str(x) for k, x in _BASE_UNITS[u].items()})
+    children = list(root)
+    pos = next(i for i, c in enumerate(children) if c.tag in ("CoSimulation", "ModelExchange")) + 1
+    while pos < len(children) and children[pos].tag in ("CoSimulation", "ModelExchange"):
+        pos += 1
+    root.insert(pos, ud)
+    for sv in root.iter("ScalarVariable"):
+        name = sv.get("name")
+        real = sv.find("Real")
+        if real is None:
+            continue
+        if name in units:
+            real.set("unit", units[name])
+        if name in starts:
+            real.set("start", repr(float(starts[name])))
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def export_controller(export: ControllerExport, output: str | os.PathLike,
+                      law_module: str = LAW_MODULE) -> Path:
+    """Build the portable controller FMU.
+
+    Parameters
+    ----------
+    export : ControllerExport
+    output : path-like
+        The ``.fmu`` file to write (replaced atomically).
+    law_module : str
+        The workbench module providing ``ControllerCore`` (bundled with its imports).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    WorkbenchError
+        For a model that does not fit the variant, bad gains, or an output that cannot be written;
+        :class:`FMUError` when pythonfmu fails.
+    """
+    out = _check_output(Path(output))
+    modules = bundle_modules(law_module)
+    h = hashlib.sha256()
+    for name, f in modules.items():
+        h.update(name.encode() + b"\0" + f.read_bytes() + b"\0")
+    h.update(_SLAVE.read_bytes())
+    tag = h.hexdigest()[:10]
+    pkg = f"wb3prs_{tag}"
+    spec = controller_spec(export, pkg + law_module[len("workbench"):])
+    spec["bundle_hash"] = tag
+    from pythonfmu import FmuBuilder
+
+    with tempfile.TemporaryDirectory(prefix="wb_export_") as tmp:
+        tmp = Path(tmp)
+        stage = tmp / "stage"
+        stage.mkdir()
+        _write_bundle(modules, stage, pkg)
+        (stage / "controller_spec.json").write_text(json.dumps(spec, indent=1))
+        script = tmp / f"wb3prs_controller_{tag}.py"
+        shutil.copy2(_SLAVE, script)
+        built_dir = tmp / "built"
+        sys.modules.pop(script.stem, None)
+        try:
+            built = FmuBuilder.build_FMU(script, dest=built_dir / "ctrl.fmu",
+                                         project_files=[stage / pkg, stage / "controller_spec.json"])
+        except Exception as exc:
+            msg = " | ".join(str(exc).splitlines()) or type(exc).__name__
+            raise FMUError(f"{_SLAVE}: export controller: a pythonfmu slave that builds ({msg})") from None
+        finally:
+            sys.modules.pop(script.stem, None)
+            for m in [m for m in sys.modules if m == pkg or m.startswith(pkg + ".")]:
+                del sys.modules[m]
+        final = tmp / "final.fmu"
+        with zipfile.ZipFile(built) as zin, zipfile.ZipFile(final, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                data = zin.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    data = _fix_model_description(data, spec)
+                zout.writestr(item, data)
+        try:
+            shutil.move(str(final), str(out))
+        except OSError as exc:
+            raise WorkbenchError(f"{out}: -o: a writable output file ({exc.strerror})") from None
+    return out
+
+
+# -- command line ------------------------------------------------------------------------
+
+
+def add_subcommand(subparsers) -> None:
+    """Add ``workbench export controller ...`` and ``workbench export ssp ...``."""
+    p = subparsers.add_parser("export", help="export a controller FMU or a scenario as SSP for other tools",
+                              description="Export the workbench's controller as a portable FMU, or a scenario as SSP.")
+    sub = p.add_subparsers(dest="what", metavar="WHAT")
+    c = sub.add_parser("controller", help="a portable FMI 2.0 co-simulation controller FMU (numpy only at run time)")
+    c.add_argument("--variant", required=True, help="pd | pdplus | computed_torque")
+    c.add_argument("--model", default=None, help="dynamic model file (e.g. models/identified/prototype2/reduced.toml)")
+    c.add_argument("--gains", nargs=2, type=float, metavar=("KP", "KD"), default=None,
+                   help="Kp and Kd for every joint (default: the paper's 2.5e5 N/m, 2.5e4 N s/m; "
+                        "computed_torque: 2500 1/s2, 100 1/s)")
+    c.add_argument("--kp", default=None, help="per-joint Kp, comma separated (overrides --gains)")
+    c.add_argument("--kd", default=None, help="per-joint Kd, comma separated (overrides --gains)")
+    c.add_argument("--prototype", default=None, help="prototype geometry (default: the model's prototype)")
+    c.add_argument("--native", action="store_true", help="a native C FMU (not available yet)")
+    c.add_argument("-o", "--output", required=True, help="the .fmu file to write")
+    c.set_defaults(func=_main_controller)
+    s = sub.add_parser("ssp", help="a scenario as an SSP 1.0 archive (FMUs and files inside)")
+    s.add_argument("scenario", help="scenario TOML file")
+    s.add_argument("-o", "--output", required=True, help="the .ssp file to write")
+    s.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
+    s.set_defaults(func=_main_ssp)
+    p.set_defaults(func=lambda args: (p.print_help(), 1)[1])
+
+
+def _floats(text: str | None, name: str) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        return tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise WorkbenchError(f"--{name}: comma-separated numbers, got {text!r}") from None
+
+
+def _main_controller(args) -> int:
+    if args.native:
+        raise WorkbenchError("--native: the native C controller FMU is not available yet (use the portable one)")
+    kp = _floats(args.kp, "kp") or (None if args.gains is None else (args.gains[0],))
+    kd = _floats(args.kd, "kd") or (None if args.gains is None else (args.gains[1],))
+    exp = ControllerExport(args.variant, Path(args.model) if args.model else None, kp, kd, args.prototype)
+    out = export_controller(exp, args.output)
+    print(f"controller FMU ({args.variant}): {out}")
+    return 0
+
+
+def _main_ssp(args) -> int:
+    from workbench.fmu.ssp import export_ssp
+
+    out = export_ssp(args.scenario, args.output, fmu_dir=args.fmu_dir)
+    print(f"SSP archive: {out}")
+    return 0

@@ -467,6 +467,7 @@ class System:
             status, error = "failed", str(exc)
         finally:
             w1 = pc()
+            final = self.final_discrete_outputs()
             self.close(failed=status != "ok")
         loop = max(w1 - loop_start, 1e-12)
         sim = done * h
@@ -478,7 +479,28 @@ class System:
             wall_time_s=w1 - w0, simulated_time_s=sim, real_time_factor=sim / loop if done else 0.0,
             steps=done, do_step_time_s=t_step, io_time_s=t_io if prof else None,
             loop_time_s=loop if done else 0.0,
+            metrics={"final_outputs": final} if final else {},
         )
+
+    def final_discrete_outputs(self) -> dict[str, dict[str, Any]]:
+        """Current values of every FMU's discrete real, integer and boolean outputs (reports such as gains used).
+
+        Read once at the end of a run; an FMU that cannot answer is left out.
+        """
+        out: dict[str, dict[str, Any]] = {}
+        for name, inst in self.instances.items():
+            vals: dict[str, Any] = {}
+            for v in self.models[name].outputs():
+                if v.variability != "discrete" or v.kind not in ("real", "integer", "boolean"):
+                    continue
+                try:
+                    vals[v.name] = inst.get(v)
+                except FMUError:
+                    vals = {}
+                    break
+            if vals:
+                out[name] = vals
+        return out
 
     def close(self, failed: bool = False) -> None:
         """Terminate and free every instance (errors while closing are ignored)."""

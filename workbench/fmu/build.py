@@ -77,6 +77,7 @@ def register(name: str, script: str, *project_files: str, description: str = "")
 register("trajectory", "trajectory_slave.py", description="reference trajectories of eq. (15)")
 register("sensor", "sensor_slave.py", description="seeded Gaussian noise and encoder quantisation")
 register("plant", "plant_slave.py", description="Exudyn virtual prototype of the 3-PRS")
+register("controller", "controller_slave.py", description="PD / PD+ (eq. 13) / computed torque")
 # -----------------------------------------------------------------------------------
 
 

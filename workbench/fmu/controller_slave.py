@@ -1,0 +1,190 @@
+"""The controller FMU: PD, PD+ (eq. 13) or computed torque as an FMI 2.0 co-simulation slave.
+
+A pythonfmu slave around :mod:`workbench.control` (the laws, the model
+evaluation and the gain design live there; this file maps them onto FMI
+variables).
+
+* Inputs ``q1..q3``, ``dq1..dq3`` (measured slider positions, m, and
+  velocities, m/s) and ``qd1..qd3``, ``dqd1..dqd3``, ``ddqd1..ddqd3`` (the
+  reference).
+* Outputs ``tau1..tau3`` (N, ``initial="exact"``, 0 until the first step):
+  each ``doStep(t, h)`` computes the law from the inputs set before it (the
+  samples at ``t``) and holds the force over ``[t, t + h]``; place the
+  controller before the plant in a Gauss-Seidel sweep, and the trajectory
+  after both so that its outputs are the samples at ``t`` too.
+* Parameters: ``variant`` ("pd", "pdplus", "computed_torque"), ``Kp1..Kp3``,
+  ``Kd1..Kd3`` (N/m and N s/m; 1/s^2 and 1/s for computed torque), ``model``
+  ("true" or the path of a model TOML file), ``prototype`` ("1", "2", "3" or a
+  path: geometry and the true model), ``friction_compensation``,
+  ``bandwidth_hz`` and ``damping`` (when ``bandwidth_hz > 0`` the gains are
+  designed for that closed-loop bandwidth and damping, overriding Kp, Kd).
+* Report outputs (discrete, 0 until the first step, then constant: the gains
+  are fixed on the model linearised at the measured start pose, the margins
+  are of the loop sampled at the communication step): ``Kp_used1..3``, ``Kd_used1..3``,
+  ``loop_mass1..3``, ``gain_margin1..3``, ``phase_margin_deg1..3``,
+  ``crossover_hz1..3``, ``loop_stable`` and the counters ``steps`` and
+  ``fk_iterations`` (these two count on). The workbench's master reads the
+  final values of discrete outputs into summary.json (``final_outputs``).
+
+Faults (unknown variant, non-positive gains, a missing prototype or model
+file) found at ``exitInitializationMode`` are logged with the workbench's
+one-line message and raise (pythonfmu then returns ``fmi2Fatal``; it cannot
+return ``fmi2Error`` from Python); faults in a step (forward kinematics
+fails, non-finite inputs) are logged and the step returns ``fmi2Discard``,
+as are all later steps.
+"""
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+__all__ = ["Controller3PRS"]
+
+_J = (1, 2, 3)
+
+
+class Controller3PRS(Fmi2Slave):
+    """PD / PD+ / computed-torque controller of the 3-PRS."""
+
+    author = "3-PRS workbench"
+    description = "PD, passivity-based PD+ (eq. 13) and computed-torque control of the 3-PRS"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
+        self.variant = "pdplus"
+        self.model = "true"
+        self.prototype = "1"
+        self.friction_compensation = True
+        self.bandwidth_hz = 0.0
+        self.damping = 1.0
+        self.register_variable(String("variant", causality=par, variability=fixed,
+                                      description='control law: "pd", "pdplus" or "computed_torque"'))
+        self.register_variable(String("model", causality=par, variability=fixed,
+                                      description='dynamic model: "true" or the path of a model TOML file'))
+        self.register_variable(String("prototype", causality=par, variability=fixed,
+                                      description='prototype: "1", "2", "3" or the path of a prototype TOML file'))
+        self.register_variable(Boolean("friction_compensation", causality=par, variability=fixed,
+                                       description="compensate friction (the model's Fc, Fv; the prototype's law for 'true')"))
+        self.register_variable(Real("bandwidth_hz", causality=par, variability=fixed,
+                                    description="> 0: design Kp, Kd for this closed-loop bandwidth (Hz)"))
+        self.register_variable(Real("damping", causality=par, variability=fixed,
+                                    description="damping ratio of the designed gains"))
+        for i in _J:
+            setattr(self, f"Kp{i}", 2.5e5)
+            setattr(self, f"Kd{i}", 2.5e4)
+            self.register_variable(Real(f"Kp{i}", causality=par, variability=fixed,
+                                        description=f"proportional gain of joint {i} (N/m; 1/s2 for computed_torque)"))
+            self.register_variable(Real(f"Kd{i}", causality=par, variability=fixed,
+                                        description=f"derivative gain of joint {i} (N s/m; 1/s for computed_torque)"))
+        self._u = [0.0] * 15  # q, dq, qd, dqd, ddqd
+        k = 0
+        for prefix, what in (("q", "measured position (m)"), ("dq", "measured velocity (m/s)"),
+                             ("qd", "reference position (m)"), ("dqd", "reference velocity (m/s)"),
+                             ("ddqd", "reference acceleration (m/s2)")):
+            for i in _J:
+                self.register_variable(Real(f"{prefix}{i}", causality=Fmi2Causality.input,
+                                            variability=Fmi2Variability.continuous, start=0.0,
+                                            description=f"slider {i}: {what}",
+                                            getter=(lambda k=k: self._u[k]),
+                                            setter=(lambda v, k=k: self._u.__setitem__(k, v))))
+                k += 1
+        self._tau = [0.0, 0.0, 0.0]
+        for j, i in enumerate(_J):
+            self.register_variable(Real(f"tau{i}", causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
+                                        start=0.0, description=f"actuator force on slider {i} (N)",
+                                        getter=(lambda j=j: self._tau[j])))
+        self._calc = {}
+        # report values: discrete outputs (pythonfmu leaves calculatedParameters out of
+        # InitialUnknowns, which fmpy validate rejects), set at the first step
+        out, disc, exact = Fmi2Causality.output, Fmi2Variability.discrete, Fmi2Initial.exact
+        for name, text in (("Kp_used", "proportional gain used"), ("Kd_used", "derivative gain used"),
+                           ("loop_mass", "mass of the linearised joint loop (kg; 1 for computed_torque)"),
+                           ("gain_margin", "gain margin (factor) of the sampled joint loop"),
+                           ("phase_margin_deg", "phase margin (deg) of the sampled joint loop"),
+                           ("crossover_hz", "gain crossover frequency (Hz) of the joint loop")):
+            for i in _J:
+                key = f"{name}{i}"
+                self._calc[key] = 0.0
+                self.register_variable(Real(key, causality=out, variability=disc, initial=exact, start=0.0,
+                                            description=f"joint {i}: {text}",
+                                            getter=(lambda key=key: self._calc[key])))
+        self._stable = False
+        self.register_variable(Boolean("loop_stable", causality=out, variability=disc, initial=exact, start=False,
+                                       description="every sampled linearised joint loop is stable",
+                                       getter=lambda: self._stable))
+        self._steps = 0
+        self._fk_iter = 0
+        self.register_variable(Integer("steps", causality=out, variability=disc, initial=exact, start=0,
+                                       description="control steps computed", getter=lambda: self._steps))
+        self.register_variable(Integer("fk_iterations", causality=out, variability=disc, initial=exact, start=0,
+                                       description="Newton iterations of forward kinematics, all steps",
+                                       getter=lambda: self._fk_iter))
+        self._prepared = None
+        self._controller = None
+        self._failed = None
+
+    # -- helpers -------------------------------------------------------------
+
+    def _fail(self, message: str) -> None:
+        self._failed = message
+        self.log(message, Fmi2Status.error)
+
+    def _settings(self):
+        from workbench.control.configure import ControllerSettings
+
+        return ControllerSettings(
+            variant=str(self.variant).strip(),
+            kp=tuple(float(getattr(self, f"Kp{i}")) for i in _J),
+            kd=tuple(float(getattr(self, f"Kd{i}")) for i in _J),
+            model=str(self.model), prototype=str(self.prototype),
+            friction_compensation=bool(self.friction_compensation),
+            bandwidth_hz=float(self.bandwidth_hz), damping=float(self.damping),
+        )
+
+    def _setup(self, step_size: float) -> None:
+        from workbench.control.configure import linearise
+
+        setup = linearise(self._prepared, self._u[0:3], step_size)
+        self._controller = setup.controller
+        for j, i in enumerate(_J):
+            self._calc[f"Kp_used{i}"] = setup.spec.kp[j]
+            self._calc[f"Kd_used{i}"] = setup.spec.kd[j]
+            self._calc[f"loop_mass{i}"] = setup.masses[j]
+            m = setup.margins[j]
+            self._calc[f"gain_margin{i}"] = m.gain_margin
+            self._calc[f"phase_margin_deg{i}"] = m.phase_margin_deg
+            self._calc[f"crossover_hz{i}"] = m.crossover_hz
+        self._stable = all(m.stable for m in setup.margins)
+
+    # -- FMI -----------------------------------------------------------------
+
+    def exit_initialization_mode(self):
+        from workbench.control.configure import prepare
+        from workbench.errors import WorkbenchError
+
+        try:
+            self._prepared = prepare(self._settings())
+        except WorkbenchError as exc:
+            self._fail(f"controller FMU initialisation: {exc}")
+            raise RuntimeError(self._failed) from None  # pythonfmu: fmi2Fatal, the only non-OK status here
+
+    def do_step(self, current_time, step_size):
+        if self._failed is not None:
+            self.log(f"controller FMU: cannot step after an error: {self._failed}", Fmi2Status.error)
+            return False
+        from workbench.errors import WorkbenchError
+
+        u = self._u
+        try:
+            if self._controller is None:
+                self._setup(step_size)
+            self._tau = self._controller.torque(u[0:3], u[3:6], u[6:9], u[9:12], u[12:15])
+        except WorkbenchError as exc:
+            self._fail(f"controller FMU at t = {current_time:.6g} s: {exc}")
+            return False
+        self._steps = self._controller.steps
+        ev = self._controller.evaluator
+        if ev is not None:
+            self._fk_iter = ev.stats.fk_iterations
+        return True

@@ -334,6 +334,10 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
         On the first problem found, naming file, key and what was expected.
     """
     path = Path(path).resolve()
+    if path.suffix in (".ssp", ".ssd") or (path / "SystemStructure.ssd").is_file():  # an SSP (workbench.fmu.ssp)
+        from workbench.fmu.ssp import load_ssp
+
+        return load_ssp(path)
     if builtin_names is None:
         from workbench.fmu.build import registry_names
 

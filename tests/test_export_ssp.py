@@ -1,0 +1,224 @@
+"""Tests of SSP export/import: round trip, libcosim runs the exported archive, broken archives."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from cosim_testfmus import build_test_fmus
+from workbench.cosim.master import MasterOptions, run_scenario
+from workbench.cosim.scenario import load_scenario
+from workbench.errors import ScenarioError
+from workbench.fmu.ssp import export_ssp, extract_ssp, load_ssp
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def test_fmus(tmp_path_factory):
+    return build_test_fmus(tmp_path_factory.mktemp("fmus"))
+
+
+def loop_scenario(tmp: Path, fmus: dict, impl: str = "C") -> Path:
+    p = tmp / "loop.toml"
+    p.write_text(f"""
+name = "dahl-loop"
+stop = 0.5
+step = 0.001
+algorithm = "jacobi"
+record = ["dahl.x", "gain.y"]
+[fmus.dahl]
+fmu = "{fmus[impl + 'Dahlquist']}"
+parameters = {{ k = -2.0, x0 = 1.0 }}
+[fmus.gain]
+fmu = "{fmus[impl + 'Gain']}"
+parameters = {{ g = -0.5 }}
+[[connections]]
+from = "dahl.x"
+to = "gain.u"
+gain = 3.0
+offset = 0.25
+[[connections]]
+from = "gain.y"
+to = "dahl.u"
+""")
+    return p
+
+
+def robot_scenario(tmp: Path) -> Path:
+    """Plant (Prototype 2) driven open loop by the trajectory FMU: tau = 400 kg * ddqd + weight share."""
+    from workbench.robot.prototype import load_prototype
+    from workbench.robot.trajectory import FourierTrajectory, trajectory_to_toml
+
+    home = load_prototype(2).geometry.home
+    a = np.zeros((3, 2))
+    a[:, 0] = [0.02, -0.015, 0.01]
+    traj = FourierTrajectory(f=2.0, q0=np.full(3, home), a=a, b=np.zeros((3, 2)), description="test")
+    (tmp / "traj.toml").write_text(trajectory_to_toml(traj))
+    conns = "".join(f"""
+[[connections]]
+from = "traj.ddqd{i}"
+to = "plant.tau{i}"
+gain = 400.0
+offset = 128.478
+""" for i in (1, 2, 3))
+    p = tmp / "robot.toml"
+    p.write_text(f"""
+name = "robot-open-loop"
+stop = 0.1
+step = 0.001
+algorithm = "jacobi"
+record = ["plant.q1", "plant.q2", "plant.q3", "traj.ddqd1"]
+[fmus.traj]
+fmu = "trajectory"
+parameters = {{ trajectory_file = "file:traj.toml" }}
+[fmus.plant]
+fmu = "plant"
+parameters = {{ prototype = "file:{ROOT / 'models' / 'prototypes' / 'prototype2.toml'}" }}
+{conns}
+""")
+    return p
+
+
+def run_libcosim(ssp: Path, names: list[str], tmp: Path) -> np.ndarray:
+    """Run the exported archive in libcosim, from the extracted archive's root; values at every step."""
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    root = tmp / "extracted"
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(root)
+    here = os.getcwd()
+    os.chdir(root)  # file parameters are paths relative to the SSP root (see workbench.fmu.ssp)
+    try:
+        ex = CosimExecution.from_ssp_file(str(root))
+        obs = CosimObserver.create_last_value()
+        ex.add_observer(obs)
+        infos = {s.name.decode(): s.index for s in ex.slave_infos()}
+        vrs = {}
+        for inst, idx in infos.items():
+            for v in ex.slave_variables(idx):
+                vrs[(inst, v.name.decode())] = v.reference
+        sc = load_ssp(ssp)
+        n = round((sc.stop - sc.start) / sc.step)
+        rows = []
+        for k in range(n):
+            assert ex.step(), f"libcosim step {k} failed"
+            row = []
+            for nm in names:
+                f, _, v = nm.partition(".")
+                row.append(obs.last_real_values(slave_index=infos[f], variable_references=[vrs[(f, v)]])[0])
+            rows.append(row)
+        del ex
+    finally:
+        os.chdir(here)
+    return np.array(rows)
+
+
+def test_round_trip_keeps_the_scenario(test_fmus, tmp_path):
+    sc = load_scenario(loop_scenario(tmp_path, test_fmus))
+    ssp = export_ssp(sc.path, tmp_path / "loop.ssp")
+    back = load_scenario(ssp)  # load_scenario hands .ssp files to load_ssp
+    assert (back.start, back.stop, back.step, back.algorithm, back.seed) == (sc.start, sc.stop, sc.step, sc.algorithm, sc.seed)
+    assert [f.name for f in back.fmus] == [f.name for f in sc.fmus]
+    assert [dict(f.parameters) for f in back.fmus] == [dict(f.parameters) for f in sc.fmus]
+    assert [(c.src, c.dst, c.gain, c.offset) for c in back.connections] == \
+           [(c.src, c.dst, c.gain, c.offset) for c in sc.connections]
+    assert back.record == sc.record
+    a, b = run_scenario(sc), run_scenario(back)
+    assert a.ok and b.ok
+    assert_allclose(b.data, a.data, rtol=0, atol=0)  # same FMUs, same schedule: bit-identical
+
+
+@pytest.mark.parametrize("impl", ["C", "Py"])
+def test_libcosim_runs_exported_loop_like_the_workbench(impl, test_fmus, tmp_path):
+    sc = load_scenario(loop_scenario(tmp_path, test_fmus, impl))
+    ssp = export_ssp(sc.path, tmp_path / "loop.ssp")
+    wb = run_scenario(sc)
+    assert wb.ok
+    names = list(sc.record)
+    lc = run_libcosim(ssp, names, tmp_path)
+    ours = np.column_stack([wb[n][1:] for n in names])
+    assert np.ptp(ours[:, 0]) > 0.1  # the loop moves: not comparing constants
+    # both are Jacobi schemes on exact (ZOH) steps with the gain/offset as ssc:LinearTransformation:
+    # they differ only by round-off
+    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
+
+
+def test_libcosim_runs_exported_robot_loop_like_the_workbench(tmp_path):
+    sc = load_scenario(robot_scenario(tmp_path))
+    ssp = export_ssp(sc.path, tmp_path / "robot.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        names = z.namelist()
+    assert "resources/plant.fmu" in names and "resources/trajectory.fmu" in names
+    assert any(n.startswith("resources/files/") and n.endswith("traj.toml") for n in names)
+    assert any(n.endswith("prototype2.toml") for n in names)
+    wb = run_scenario(sc)
+    assert wb.ok, wb.error
+    q = ["plant.q1", "plant.q2", "plant.q3"]
+    lc = run_libcosim(ssp, q, tmp_path)
+    ours = np.column_stack([wb[n][1:] for n in q])
+    assert np.ptp(ours) > 1e-4  # the sliders move (m)
+    print("RMS libcosim - workbench, m:", np.sqrt(np.mean((lc - ours) ** 2)))
+    # same FMUs, same Jacobi schedule, same parameters (applied by libcosim from the SSD):
+    # the slider positions agree to the solver's round-off, far below 1e-6 m
+    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
+
+
+def test_run_cli_accepts_ssp(test_fmus, tmp_path):
+    ssp = export_ssp(loop_scenario(tmp_path, test_fmus), tmp_path / "loop.ssp")
+    r = subprocess.run([sys.executable, "-m", "workbench", "run", str(ssp), "-o", str(tmp_path / "out"),
+                        "--no-plots", "--progress", "off"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "results.csv").is_file()
+
+
+def _broken(ssp: Path, tmp: Path, edit) -> Path:
+    root = tmp / "broken"
+    shutil.copytree(extract_ssp(ssp), root)
+    edit(root)
+    return root
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda r: (r / "resources" / "CGain.fmu").unlink(), "an FMU inside the archive, resources/CGain.fmu is missing"),
+    (lambda r: (r / "SystemStructure.ssd").write_text(
+        (r / "SystemStructure.ssd").read_text().replace('startElement="gain"', 'startElement="gian"')),
+     "Connections.Connection[1].startElement: a declared component"),
+    (lambda r: (r / "SystemStructure.ssd").write_text(
+        (r / "SystemStructure.ssd").read_text().replace('endConnector="u"', 'endConnector="nope"', 1)),
+     "Connections.Connection[0].endConnector: a connector of component 'gain'"),
+    (lambda r: (r / "SystemStructure.ssd").write_text("<not-xml"), "valid XML"),
+])
+def test_broken_ssp_gives_one_clear_error(edit, message, test_fmus, tmp_path):
+    ssp = export_ssp(loop_scenario(tmp_path, test_fmus), tmp_path / "loop.ssp")
+    root = _broken(ssp, tmp_path, edit)
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(root)
+    assert message in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_broken_ssp_cli_one_line(test_fmus, tmp_path):
+    ssp = export_ssp(loop_scenario(tmp_path, test_fmus), tmp_path / "loop.ssp")
+    bad = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            if not item.filename.endswith("CDahlquist.fmu"):
+                zout.writestr(item, zin.read(item.filename))
+    r = subprocess.run([sys.executable, "-m", "workbench", "run", str(bad), "-o", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "resources/CDahlquist.fmu is missing" in lines[0], r.stderr

@@ -1,0 +1,438 @@
+"""SSP 1.0 export and import of scenarios: ``workbench export ssp`` and ``workbench run X.ssp``.
+
+:func:`export_ssp` writes a scenario as an SSP archive (a zip)::
+
+    SystemStructure.ssd            components, connectors, connections, parameter values
+    resources/<name>.fmu           every FMU (the workbench's own ones built first)
+    resources/files/<k>_<name>     every "file:" parameter's file (prototype, trajectory, model)
+
+* Connections with a gain or offset carry ``ssc:LinearTransformation``
+  (``to = factor * from + offset``).
+* Parameters are inline ``ssv:ParameterSet`` values in each component's
+  ``ssd:ParameterBindings`` (fmpy's ``simulate_ssp`` ignores them; libcosim
+  applies them). An FMU with an integer ``seed`` parameter that the scenario
+  does not set gets the seed the workbench's master would derive, so another
+  tool draws the same noise.
+* The time grid is ``ssd:DefaultExperiment`` plus the Open Simulation
+  Platform's ``osp:FixedStepAlgorithm baseStepSize`` annotation (read by
+  libcosim); the sweep algorithm, seed, recorded variables and metrics are a
+  ``org.3prs-workbench.scenario`` annotation that other tools ignore.
+
+**Model files inside the archive.** A pythonfmu FMU receives a file
+parameter as a path string, so the archive cannot embed the file's content in
+the parameter. The file is copied to ``resources/files/`` and the string
+parameter holds its path *relative to the folder that holds
+SystemStructure.ssd*; the annotation lists those parameters. The workbench's
+importer resolves them to absolute paths in the extracted archive. Another
+tool passes the string verbatim to the FMU, which opens it relative to the
+process's working directory: run the other tool from the extracted archive's
+root (libcosim: extract the .ssp, ``chdir`` there, load the folder). That is
+how the tests run libcosim.
+
+:func:`load_ssp` reads an ``.ssp`` (extracted once into a cache folder keyed
+by the archive's hash), a folder holding ``SystemStructure.ssd``, or an
+``.ssd`` file into a :class:`~workbench.cosim.scenario.Scenario`. A
+connection to an undeclared component or connector, or an FMU missing from
+the archive, is one :class:`~workbench.errors.ScenarioError` line. An SSD
+without the workbench annotation runs Jacobi (the fixed-step scheme of other
+SSP tools) and records every output.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from workbench.errors import ScenarioError, WorkbenchError
+
+__all__ = ["NS", "WB_ANNOTATION", "export_ssp", "load_ssp", "extract_ssp"]
+
+#: XML namespaces of SSP 1.0, the OSP annotations and the workbench's annotation.
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "wb": "https://github.com/3prs-workbench/ssp-annotation",
+}
+#: Type of the workbench's annotation.
+WB_ANNOTATION = "org.3prs-workbench.scenario"
+
+for _p, _u in NS.items():
+    ET.register_namespace(_p, _u)
+
+
+def _q(tag: str) -> str:
+    p, _, t = tag.partition(":")
+    return f"{{{NS[p]}}}{t}"
+
+
+_KIND_TAG = {"real": "Real", "integer": "Integer", "boolean": "Boolean", "string": "String"}
+
+
+def _fmt(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | Path | None = None) -> Path:
+    """Write a scenario as an SSP 1.0 archive.
+
+    Parameters
+    ----------
+    scenario_file : path-like
+        Scenario TOML file.
+    output : path-like
+        The ``.ssp`` file to write.
+    fmu_dir : path-like, optional
+        Where the workbench's own FMUs are built.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ScenarioError
+        For an invalid scenario; :class:`WorkbenchError` for an output that cannot be written.
+    """
+    from workbench.cosim.master import MasterOptions, derived_seed, read_models, resolve_fmu_paths
+    from workbench.cosim.scenario import check_against_models, load_scenario
+
+    out = Path(output)
+    if out.suffix != ".ssp":
+        raise WorkbenchError(f"{out}: -o: an output file name ending in .ssp")
+    if not out.resolve().parent.is_dir() or out.is_dir():
+        raise WorkbenchError(f"{out}: -o: a writable output file in an existing folder")
+    sc = load_scenario(scenario_file)
+    paths = resolve_fmu_paths(sc, MasterOptions(fmu_dir=Path(fmu_dir) if fmu_dir else None))
+    models = read_models(sc, paths)
+    check_against_models(sc, models)
+
+    members: dict[str, Path] = {}  # archive name -> source
+    fmu_names: dict[Path, str] = {}
+    for spec in sc.fmus:
+        p = Path(paths[spec.name]).resolve()
+        if p not in fmu_names:
+            stem = spec.source if spec.builtin else p.stem
+            name, k = f"resources/{stem}.fmu", 1
+            while name in members:
+                k += 1
+                name = f"resources/{stem}_{k}.fmu"
+            fmu_names[p] = name
+            members[name] = p
+    file_names: dict[Path, str] = {}
+    connected = {c.dst for c in sc.connections} | {c.src for c in sc.connections}
+
+    root = ET.Element(_q("ssd:SystemStructureDescription"), {"name": sc.name, "version": "1.0"})
+    system = ET.SubElement(root, _q("ssd:System"), {"name": sc.name})
+    elements = ET.SubElement(system, _q("ssd:Elements"))
+    file_params: list[tuple[str, str]] = []
+    for spec in sc.fmus:
+        model = models[spec.name]
+        comp = ET.SubElement(elements, _q("ssd:Component"), {
+            "name": spec.name, "source": fmu_names[Path(paths[spec.name]).resolve()],
+            "type": "application/x-fmu-sharedlibrary"})
+        conns = ET.SubElement(comp, _q("ssd:Connectors"))
+        for v in model.variables:
+            if v.causality not in ("input", "output", "parameter") or v.kind not in _KIND_TAG:
+                continue
+            kind = {"input": "input", "output": "output", "parameter": "parameter"}[v.causality]
+            c = ET.SubElement(conns, _q("ssd:Connector"), {"name": v.name, "kind": kind})
+            ET.SubElement(c, _q(f"ssc:{_KIND_TAG[v.kind]}"), {"unit": v.unit} if v.unit and v.kind == "real" else {})
+        params = spec.parameter_dict()
+        seed_var = model.variable("seed")
+        if "seed" not in params and seed_var is not None and seed_var.kind == "integer" and seed_var.settable:
+            params["seed"] = derived_seed(sc.seed, spec.name)
+        if params:
+            pb = ET.SubElement(ET.SubElement(comp, _q("ssd:ParameterBindings")), _q("ssd:ParameterBinding"))
+            pv = ET.SubElement(pb, _q("ssd:ParameterValues"))
+            pset = ET.SubElement(pv, _q("ssv:ParameterSet"), {"version": "1.0", "name": f"{spec.name}-parameters"})
+            plist = ET.SubElement(pset, _q("ssv:Parameters"))
+            file_values = {n for n, _ in (spec.parameters or ())}
+            for pname, value in params.items():
+                v = model.variable(pname)
+                if v.kind == "string" and pname in file_values and _is_file_param(sc, spec.name, pname):
+                    src = Path(value)
+                    if src not in file_names:
+                        file_names[src] = f"resources/files/{len(file_names)}_{src.name}"
+                        members[file_names[src]] = src
+                    value = file_names[src]
+                    file_params.append((spec.name, pname))
+                if v.kind == "real":
+                    value = float(value)
+                e = ET.SubElement(plist, _q("ssv:Parameter"), {"name": pname})
+                ET.SubElement(e, _q(f"ssv:{_KIND_TAG[v.kind]}"), {"value": _fmt(value)})
+    cons = ET.SubElement(system, _q("ssd:Connections"))
+    for c in sc.connections:
+        e = ET.SubElement(cons, _q("ssd:Connection"), {"startElement": c.src_fmu, "startConnector": c.src_var,
+                                                        "endElement": c.dst_fmu, "endConnector": c.dst_var})
+        if c.gain != 1.0 or c.offset != 0.0:
+            ET.SubElement(e, _q("ssc:LinearTransformation"), {"factor": repr(c.gain), "offset": repr(c.offset)})
+    de = ET.SubElement(root, _q("ssd:DefaultExperiment"), {"startTime": repr(sc.start), "stopTime": repr(sc.stop)})
+    ann = ET.SubElement(ET.SubElement(de, _q("ssd:Annotations")), _q("ssc:Annotation"),
+                        {"type": "com.opensimulationplatform"})
+    ET.SubElement(ET.SubElement(ann, _q("osp:Algorithm")), _q("osp:FixedStepAlgorithm"), {"baseStepSize": repr(sc.step)})
+    top = ET.SubElement(ET.SubElement(root, _q("ssd:Annotations")), _q("ssc:Annotation"), {"type": WB_ANNOTATION})
+    wb = ET.SubElement(top, _q("wb:Scenario"), {"algorithm": sc.algorithm, "seed": str(sc.seed), "step": repr(sc.step),
+                                               "recordEvery": str(sc.record_every)})
+    for r in sc.record:
+        ET.SubElement(wb, _q("wb:Record"), {"variable": r})
+    if sc.metrics is not None:
+        m = ET.SubElement(wb, _q("wb:Metrics"))
+        for ref, act in zip(sc.metrics.reference, sc.metrics.actual):
+            ET.SubElement(m, _q("wb:Pair"), {"reference": ref, "actual": act})
+    for comp, pname in file_params:
+        ET.SubElement(wb, _q("wb:FileParameter"), {"component": comp, "parameter": pname})
+    ET.indent(root)
+    ssd = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+    fd, tmp = tempfile.mkstemp(prefix=".wb_ssp_", suffix=".ssp", dir=out.resolve().parent)
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", ssd)
+            for name, src in members.items():
+                if src.is_dir():
+                    for f in sorted(src.rglob("*")):
+                        if f.is_file():
+                            z.write(f, f"{name}/{f.relative_to(src).as_posix()}")
+                else:
+                    z.write(src, name)
+        os.replace(tmp, out)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise WorkbenchError(f"{out}: -o: a writable output file ({exc.strerror})") from None
+    return out
+
+
+def _is_file_param(sc, fmu: str, pname: str) -> bool:
+    """Whether a string parameter was given as ``file:`` (it is then an existing absolute path)."""
+    value = dict(sc.fmu(fmu).parameters)[pname]
+    return isinstance(value, str) and os.path.isabs(value) and os.path.exists(value)
+
+
+# -- import ------------------------------------------------------------------------------
+
+
+def extract_ssp(path: str | Path) -> Path:
+    """Extract an ``.ssp`` archive once into a cache folder keyed by its hash; return the folder."""
+    path = Path(path)
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    dest = Path(tempfile.gettempdir()) / f"wb_ssp_{digest}"
+    if (dest / "SystemStructure.ssd").is_file():
+        return dest
+    tmp = Path(tempfile.mkdtemp(prefix=f".wb_ssp_{digest}_", dir=tempfile.gettempdir()))
+    try:
+        with zipfile.ZipFile(path) as z:
+            for n in z.namelist():
+                target = (tmp / n).resolve()
+                if not target.is_relative_to(tmp.resolve()):
+                    raise ScenarioError(f"{path}: {n}: archive members inside the archive")
+            z.extractall(tmp)
+    except zipfile.BadZipFile:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise ScenarioError(f"{path}: (file): an SSP archive (a zip file)") from None
+    if not (tmp / "SystemStructure.ssd").is_file():
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise ScenarioError(f"{path}: SystemStructure.ssd: an SSP archive with a SystemStructure.ssd at its root")
+    try:
+        os.replace(tmp, dest)
+    except OSError:  # extracted concurrently by another process
+        shutil.rmtree(tmp, ignore_errors=True)
+    return dest
+
+
+def _float_attr(e, name: str, where: str, file: Path, default: float | None = None) -> float:
+    text = e.get(name) if e is not None else None
+    if text is None:
+        if default is None:
+            raise ScenarioError(f"{file}: {where}.{name}: a number (attribute is missing)")
+        return default
+    try:
+        x = float(text)
+    except ValueError:
+        raise ScenarioError(f"{file}: {where}.{name}: a number, got {text!r}") from None
+    if not math.isfinite(x):
+        raise ScenarioError(f"{file}: {where}.{name}: a finite number, got {text!r}")
+    return x
+
+
+def _parameters(comp, root_dir: Path, file: Path, where: str) -> list[tuple[str, object]]:
+    out: list[tuple[str, object]] = []
+    for k, pb in enumerate(comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)):
+        src = pb.get("source")
+        if src is not None:
+            ssv = root_dir / src
+            if not ssv.is_file():
+                raise ScenarioError(f"{file}: {where}.ParameterBinding[{k}].source: an existing .ssv file, "
+                                    f"{src} is missing")
+            try:
+                pset = ET.parse(ssv).getroot()
+            except ET.ParseError as exc:
+                raise ScenarioError(f"{file}: {src}: a valid parameter-values file ({exc})") from None
+        else:
+            pset = pb.find("ssd:ParameterValues/ssv:ParameterSet", NS)
+            if pset is None:
+                continue
+        for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
+            name = p.get("name")
+            for tag in ("Real", "Integer", "Boolean", "String"):
+                e = p.find(f"ssv:{tag}", NS)
+                if e is None:
+                    continue
+                text = e.get("value", "")
+                try:
+                    value = {"Real": float, "Integer": int, "String": str,
+                             "Boolean": lambda s: {"true": True, "false": False, "1": True, "0": False}[s]}[tag](text)
+                except (ValueError, KeyError):
+                    raise ScenarioError(f"{file}: {where}.parameters.{name}: a {tag} value, got {text!r}") from None
+                out.append((name, value))
+                break
+            else:
+                raise ScenarioError(f"{file}: {where}.parameters.{name}: a Real, Integer, Boolean or String value")
+    return out
+
+
+def load_ssp(path: str | Path):
+    """Read an SSP archive, an extracted SSP folder or an ``.ssd`` file into a Scenario.
+
+    Returns
+    -------
+    workbench.cosim.scenario.Scenario
+        With absolute FMU paths (in the extracted archive) and file parameters
+        resolved to absolute paths.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file, the element and what was expected.
+    """
+    from workbench.cosim.scenario import ALGORITHMS, Connection, FMUSpec, Metrics, Scenario, n_steps
+
+    path = Path(path).resolve()
+    if not path.exists():
+        raise ScenarioError(f"{path}: (file): an existing .ssp archive, SSP folder or .ssd file")
+    if path.is_dir():
+        root_dir, ssd = path, path / "SystemStructure.ssd"
+    elif path.suffix == ".ssd":
+        root_dir, ssd = path.parent, path
+    else:
+        root_dir = extract_ssp(path)
+        ssd = root_dir / "SystemStructure.ssd"
+    if not ssd.is_file():
+        raise ScenarioError(f"{path}: SystemStructure.ssd: an SSP with a SystemStructure.ssd")
+    try:
+        root = ET.parse(ssd).getroot()
+    except ET.ParseError as exc:
+        raise ScenarioError(f"{path}: SystemStructure.ssd: valid XML ({exc})") from None
+    if root.tag != _q("ssd:SystemStructureDescription"):
+        raise ScenarioError(f"{path}: SystemStructure.ssd: an ssd:SystemStructureDescription root element")
+    system = root.find("ssd:System", NS)
+    if system is None:
+        raise ScenarioError(f"{path}: System: an ssd:System element")
+    name = root.get("name") or system.get("name") or path.stem
+
+    wb = root.find(f"ssd:Annotations/ssc:Annotation[@type='{WB_ANNOTATION}']/wb:Scenario", NS)
+    de = root.find("ssd:DefaultExperiment", NS)
+    start = _float_attr(de, "startTime", "DefaultExperiment", path, 0.0)
+    if de is None or de.get("stopTime") is None:
+        raise ScenarioError(f"{path}: DefaultExperiment.stopTime: a stop time (attribute is missing)")
+    stop = _float_attr(de, "stopTime", "DefaultExperiment", path)
+    fixed = de.find("ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+    if wb is not None and wb.get("step") is not None:
+        step = _float_attr(wb, "step", "Annotations.wb:Scenario", path)
+    elif fixed is not None:
+        step = _float_attr(fixed, "baseStepSize", "DefaultExperiment.osp:FixedStepAlgorithm", path)
+    else:
+        raise ScenarioError(f"{path}: DefaultExperiment: a communication step "
+                            "(osp:FixedStepAlgorithm baseStepSize annotation)")
+    if step <= 0 or stop <= start or n_steps(start, stop, step) < 1:
+        raise ScenarioError(f"{path}: DefaultExperiment: start < stop and a step in (0, stop - start], "
+                            f"got start {start:g}, stop {stop:g}, step {step:g}")
+    algorithm = wb.get("algorithm", "jacobi") if wb is not None else "jacobi"
+    if algorithm not in ALGORITHMS:
+        raise ScenarioError(f"{path}: Annotations.wb:Scenario.algorithm: one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+    try:
+        seed = int(wb.get("seed", "0")) if wb is not None else 0
+        record_every = int(wb.get("recordEvery", "1")) if wb is not None else 1
+    except ValueError:
+        raise ScenarioError(f"{path}: Annotations.wb:Scenario: integer seed and recordEvery") from None
+    file_params = {(e.get("component"), e.get("parameter")) for e in wb.findall("wb:FileParameter", NS)} if wb is not None else set()
+
+    fmus, connectors = [], {}
+    for i, comp in enumerate(system.findall("ssd:Elements/ssd:Component", NS)):
+        cname = comp.get("name")
+        where = f"Elements.Component[{i}]"
+        if not cname or not cname.isidentifier():
+            raise ScenarioError(f"{path}: {where}.name: a component name made of letters, digits and underscores, "
+                                f"got {cname!r}")
+        where = f"Elements.Component[{cname}]"
+        if any(f.name == cname for f in fmus):
+            raise ScenarioError(f"{path}: {where}.name: unique component names, {cname!r} appears twice")
+        source = comp.get("source")
+        if not source:
+            raise ScenarioError(f"{path}: {where}.source: the FMU's path in the archive (attribute is missing)")
+        fmu = (root_dir / source).resolve()
+        if not fmu.is_file():
+            raise ScenarioError(f"{path}: {where}.source: an FMU inside the archive, {source} is missing")
+        connectors[cname] = {c.get("name") for c in comp.findall("ssd:Connectors/ssd:Connector", NS)}
+        params = []
+        for pname, value in _parameters(comp, root_dir, path, where):
+            if (cname, pname) in file_params:
+                f = (root_dir / str(value)).resolve()
+                if not f.exists():
+                    raise ScenarioError(f"{path}: {where}.parameters.{pname}: a file inside the archive, "
+                                        f"{value} is missing")
+                value = str(f)
+            params.append((pname, value))
+        fmus.append(FMUSpec(cname, str(fmu), False, tuple(params), float(i)))
+    if not fmus:
+        raise ScenarioError(f"{path}: Elements: at least one ssd:Component")
+
+    conns = []
+    for k, c in enumerate(system.findall("ssd:Connections/ssd:Connection", NS)):
+        key = f"Connections.Connection[{k}]"
+        ends = []
+        for side in ("start", "end"):
+            el, co = c.get(f"{side}Element"), c.get(f"{side}Connector")
+            if el is None or el not in connectors:
+                raise ScenarioError(f"{path}: {key}.{side}Element: a declared component "
+                                    f"({', '.join(sorted(connectors))}), got {el!r}")
+            if co is None or (connectors[el] and co not in connectors[el]):
+                raise ScenarioError(f"{path}: {key}.{side}Connector: a connector of component '{el}', got {co!r}")
+            ends.append((el, co))
+        lt = c.find("ssc:LinearTransformation", NS)
+        gain = _float_attr(lt, "factor", f"{key}.LinearTransformation", path, 1.0) if lt is not None else 1.0
+        offset = _float_attr(lt, "offset", f"{key}.LinearTransformation", path, 0.0) if lt is not None else 0.0
+        conns.append(Connection(ends[0][0], ends[0][1], ends[1][0], ends[1][1], gain, offset, key))
+
+    names = {f.name for f in fmus}
+
+    def ref(text: str | None, where: str) -> str:
+        fmu, _, var = (text or "").partition(".")
+        if fmu not in names or not var:
+            raise ScenarioError(f"{path}: {where}: 'component.variable' of a declared component, got {text!r}")
+        return text
+
+    if wb is not None and wb.findall("wb:Record", NS):
+        record = tuple(ref(e.get("variable"), "Annotations.wb:Record") for e in wb.findall("wb:Record", NS))
+    else:
+        record = tuple(f"{f.name}.*" for f in fmus)
+    metrics = None
+    pairs = wb.findall("wb:Metrics/wb:Pair", NS) if wb is not None else []
+    if pairs:
+        metrics = Metrics(tuple(ref(p.get("reference"), "Annotations.wb:Metrics") for p in pairs),
+                          tuple(ref(p.get("actual"), "Annotations.wb:Metrics") for p in pairs))
+    return Scenario(path=path, name=name, start=start, stop=stop, step=step, algorithm=algorithm, seed=seed,
+                    fmus=tuple(fmus), connections=tuple(conns), record=record, record_every=max(1, record_every),
+                    metrics=metrics, files=(ssd,))

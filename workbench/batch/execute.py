@@ -1,0 +1,407 @@
+"""Running a matrix's runs: local worker processes or a Dask cluster, with resume and per-run failures.
+
+:func:`run_batch` loads and validates the whole matrix (every run's scenario
+against its FMUs' model descriptions) before anything runs, builds the
+workbench FMUs once in the calling process, skips runs whose results exist
+for the same scenario content, and hands the others to an executor:
+
+* local: a :class:`concurrent.futures.ProcessPoolExecutor` with ``workers``
+  processes (spawned, so each starts clean);
+* Dask: a ``dask.distributed.Client`` connected to ``scheduler``; an
+  unreachable scheduler is one :class:`~workbench.errors.WorkbenchError` line
+  after ``connect_timeout`` seconds.
+
+Each run writes ``DIR/runs/<run_id>/results.csv``, ``summary.json`` and, last,
+``run.json`` (run id, coordinates, content hash, status, error, metrics):
+a run counts as done only when ``run.json`` says ``ok`` for the same hash. A
+run that fails (an FMU error, an exception in the worker, a crashed worker)
+is recorded with its reason and the others go on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+from workbench.errors import ScenarioError, WorkbenchError
+
+__all__ = ["BatchOptions", "RunTask", "RunOutcome", "BatchResult", "prepare_batch", "run_batch", "execute_run",
+           "read_outcome"]
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    """How a batch runs.
+
+    Attributes
+    ----------
+    workers : int
+        Local worker processes (ignored with ``scheduler``).
+    scheduler : str or None
+        Address of a Dask distributed scheduler (``tcp://host:8786``).
+    fmu_dir : Path or None
+        Where the workbench's FMUs are built (default: the repository's ``fmus/``).
+    force : bool
+        Rerun every run, even those with results for the same content.
+    progress : str
+        ``"auto"`` (a rich progress bar when stderr is a terminal), ``"on"`` or ``"off"``.
+    connect_timeout : float
+        Seconds to wait for a Dask scheduler.
+    """
+
+    workers: int = 2
+    scheduler: str | None = None
+    fmu_dir: Path | None = None
+    force: bool = False
+    progress: str = "auto"
+    connect_timeout: float = 5.0
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """What a worker needs to run one run (picklable, paths absolute)."""
+
+    run_id: str
+    scenario_file: str
+    out_dir: str
+    fmu_dir: str
+    coords: tuple[tuple[str, str], ...]
+    scenario_hash: str
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """The outcome of one run, as recorded in its ``run.json``.
+
+    Attributes
+    ----------
+    run_id : str
+    coords : dict
+        Axis name -> value name.
+    scenario_hash : str
+    status : str
+        ``"ok"`` or ``"failed"``.
+    error : str
+        The reason when failed, else ``""``.
+    rms_error_mm, max_error_mm : float or None
+        Eq. (16) over the run, mm.
+    wall_time_s, real_time_factor : float or None
+    skipped : bool
+        Reused from an earlier call (not run now).
+    """
+
+    run_id: str
+    coords: dict
+    scenario_hash: str
+    status: str
+    error: str = ""
+    rms_error_mm: float | None = None
+    max_error_mm: float | None = None
+    wall_time_s: float | None = None
+    real_time_factor: float | None = None
+    skipped: bool = False
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Outcomes of every run of a matrix, in matrix order.
+
+    Attributes
+    ----------
+    matrix : Matrix
+    out_dir : Path
+    outcomes : tuple of RunOutcome
+    wall_time_s : float
+        Wall time of the whole call (validation, build and runs).
+    """
+
+    matrix: object
+    out_dir: Path
+    outcomes: tuple[RunOutcome, ...]
+    wall_time_s: float
+
+    @property
+    def n_failed(self) -> int:
+        """Number of failed runs."""
+        return sum(o.status != "ok" for o in self.outcomes)
+
+    @property
+    def n_skipped(self) -> int:
+        """Number of runs reused from an earlier call."""
+        return sum(o.skipped for o in self.outcomes)
+
+
+def _one_line(text: str) -> str:
+    lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
+    return " | ".join(lines)[:2000] if lines else ""
+
+
+def _write_outcome(out_dir: Path, outcome: RunOutcome) -> None:
+    d = asdict(outcome)
+    d.pop("skipped")
+    tmp = out_dir / f"run.json.{os.getpid()}"
+    tmp.write_text(json.dumps(d, indent=2) + "\n")
+    os.replace(tmp, out_dir / "run.json")
+
+
+def read_outcome(out_dir: str | Path) -> RunOutcome | None:
+    """The outcome recorded in ``out_dir/run.json``, or None when there is none."""
+    p = Path(out_dir) / "run.json"
+    try:
+        d = json.loads(p.read_text())
+        return RunOutcome(**d)
+    except (OSError, ValueError, TypeError):
+        return None
+
+
+def execute_run(task: RunTask) -> RunOutcome:
+    """Run one run in this process and record it; never raises (a failure is an outcome).
+
+    Parameters
+    ----------
+    task : RunTask
+
+    Returns
+    -------
+    RunOutcome
+    """
+    out = Path(task.out_dir)
+    coords = dict(task.coords)
+    for stale in ("run.json", "results.csv", "summary.json"):
+        (out / stale).unlink(missing_ok=True)
+    try:
+        from workbench.cosim.master import MasterOptions, run_scenario
+        from workbench.cosim.results import write_results
+        from workbench.cosim.scenario import load_scenario
+
+        scenario = load_scenario(task.scenario_file)
+        result = run_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False))
+        summary = write_results(result, out)
+        outcome = RunOutcome(
+            task.run_id, coords, task.scenario_hash, summary["status"],
+            _one_line(summary.get("error", "")) if summary["status"] != "ok" else "",
+            summary.get("rms_error_mm"), summary.get("max_error_mm"), summary.get("wall_time_s"),
+            summary.get("real_time_factor"),
+        )
+    except WorkbenchError as exc:
+        outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed", _one_line(str(exc)))
+    except Exception as exc:  # a bug or a crash inside an FMU must not stop the other runs
+        tb = traceback.extract_tb(exc.__traceback__)
+        where = f" (at {tb[-1].filename}:{tb[-1].lineno})" if tb else ""
+        outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed",
+                             _one_line(f"{type(exc).__name__}: {exc}{where}"))
+    out.mkdir(parents=True, exist_ok=True)
+    _write_outcome(out, outcome)
+    return outcome
+
+
+def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None):
+    """Load and expand a matrix, write and validate every run's scenario, build the FMUs.
+
+    Returns
+    -------
+    matrix : Matrix
+    tasks : list of RunTask
+        In matrix order.
+
+    Raises
+    ------
+    ScenarioError
+        For any problem of the matrix or of a run's scenario (nothing has run).
+    """
+    from workbench.batch.matrix import load_matrix, write_run_scenarios
+    from workbench.cosim.fmi import read_model
+    from workbench.cosim.master import MasterOptions, resolve_fmu_paths
+    from workbench.cosim.scenario import check_against_models
+    from workbench.fmu.build import default_fmu_dir
+
+    matrix = load_matrix(matrix_file)
+    out = Path(out_dir).resolve()
+    fdir = Path(fmu_dir).resolve() if fmu_dir else default_fmu_dir().resolve()
+    written = write_run_scenarios(matrix, out / "runs")
+    built: dict[str, Path] = {}
+    model_cache: dict[Path, object] = {}
+    opts = MasterOptions(fmu_dir=fdir, build_missing=True)
+    tasks = []
+    for run in matrix.runs:
+        f, sc, digest = written[run.run_id]
+        try:
+            need = [s.source for s in sc.fmus if s.builtin and s.source not in built]
+            if need:
+                paths = resolve_fmu_paths(sc, opts)
+                for s in sc.fmus:
+                    if s.builtin:
+                        built[s.source] = paths[s.name]
+            paths = {s.name: (built[s.source] if s.builtin else Path(s.source)) for s in sc.fmus}
+            models = {}
+            for s in sc.fmus:
+                p = paths[s.name]
+                if p not in model_cache:
+                    try:
+                        model_cache[p] = read_model(p)
+                    except WorkbenchError as exc:
+                        raise ScenarioError(f"{sc.path}: fmus.{s.name}.fmu: a valid co-simulation FMU ({exc})") from None
+                models[s.name] = model_cache[p]
+            check_against_models(sc, models)
+        except WorkbenchError as exc:
+            raise ScenarioError(f"{matrix.path}: run {run.run_id}: {exc}") from None
+        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(fdir), run.coords, digest))
+    return matrix, tasks
+
+
+class _Progress:
+    """A rich progress bar over runs on stderr; a no-op when off."""
+
+    def __init__(self, mode: str, total: int, label: str):
+        self.enabled = mode == "on" or (mode == "auto" and sys.stderr.isatty())
+        self._p = None
+        if self.enabled and total:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._p = Progress(TextColumn(f"[bold]{label}"), BarColumn(), MofNCompleteColumn(),
+                               TextColumn("{task.fields[failed]} failed"), TextColumn("{task.fields[last]}"),
+                               TimeElapsedColumn(), console=Console(stderr=True), transient=False)
+            self._p.start()
+            self._task = self._p.add_task("runs", total=total, failed=0, last="")
+            self._failed = 0
+
+    def advance(self, outcome: RunOutcome) -> None:
+        if self._p is not None:
+            self._failed += outcome.status != "ok"
+            self._p.update(self._task, advance=1, failed=self._failed, last=outcome.run_id)
+
+    def close(self) -> None:
+        if self._p is not None:
+            self._p.stop()
+
+
+def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], None]) -> None:
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = mp.get_context("spawn")  # a clean interpreter per worker: no inherited FMU or thread state
+    lost: list[RunTask] = []
+    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx) as pool:
+        futures = {pool.submit(execute_run, t): t for t in tasks}
+        for fut in as_completed(futures):
+            try:
+                done(fut.result())
+            except BrokenProcessPool:
+                lost.append(futures[fut])
+    # A worker died (a crash inside an FMU, or killed): the pool lost every unfinished run. Run those
+    # again one at a time, so the run that kills its worker is the one recorded as failed.
+    order = {t.run_id: i for i, t in enumerate(tasks)}
+    pool = None
+    try:
+        for t in sorted(lost, key=lambda t: order[t.run_id]):
+            if pool is None:
+                pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+            try:
+                done(pool.submit(execute_run, t).result())
+            except BrokenProcessPool:
+                pool.shutdown(wait=False, cancel_futures=True)
+                pool = None
+                out = RunOutcome(t.run_id, dict(t.coords), t.scenario_hash, "failed",
+                                 "the worker process died while running this run (a crash inside an FMU?)")
+                _write_outcome(Path(t.out_dir), out)
+                done(out)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
+def _connect(scheduler: str, timeout: float):
+    try:
+        from distributed import Client
+    except ImportError:  # pragma: no cover
+        raise WorkbenchError("--scheduler: dask.distributed is not installed (pip install 'dask[distributed]')") from None
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    try:
+        return Client(scheduler, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        reason = _one_line(str(exc)) or type(exc).__name__
+        raise WorkbenchError(f"--scheduler {scheduler}: a reachable Dask scheduler, none answered within "
+                             f"{timeout:g} s ({reason})") from None
+
+
+def _run_dask(tasks: list[RunTask], scheduler: str, timeout: float, done: Callable[[RunOutcome], None]) -> None:
+    client = _connect(scheduler, timeout)
+    try:
+        from distributed import as_completed
+
+        futures = client.map(execute_run, tasks, pure=False, key=[f"wb-{t.run_id}-{t.scenario_hash[:8]}-{time.time_ns()}"
+                                                                   for t in tasks])
+        by_key = {f.key: t for f, t in zip(futures, tasks)}
+        for fut in as_completed(futures):
+            t = by_key[fut.key]
+            try:
+                done(fut.result())
+            except Exception as exc:  # a worker that died (KilledWorker) or lost connection
+                out = RunOutcome(t.run_id, dict(t.coords), t.scenario_hash, "failed",
+                                 _one_line(f"Dask: {type(exc).__name__}: {exc}"))
+                _write_outcome(Path(t.out_dir), out)
+                done(out)
+    finally:
+        client.close()
+
+
+def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOptions = BatchOptions()) -> BatchResult:
+    """Run every run of a matrix that has no results yet; return all outcomes.
+
+    Parameters
+    ----------
+    matrix_file : path-like
+    out_dir : path-like
+        The batch folder: runs go to ``out_dir/runs/<run_id>/``.
+    options : BatchOptions
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    ScenarioError
+        When the matrix or a run's scenario is invalid (before anything runs).
+    WorkbenchError
+        When the Dask scheduler cannot be reached.
+    """
+    t0 = time.perf_counter()
+    if options.scheduler:
+        _connect(options.scheduler, options.connect_timeout).close()  # fail fast, before validation work
+    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir)
+    outcomes: dict[str, RunOutcome] = {}
+    todo = []
+    for t in tasks:
+        prev = None if options.force else read_outcome(t.out_dir)
+        if (prev is not None and prev.status == "ok" and prev.scenario_hash == t.scenario_hash
+                and (Path(t.out_dir) / "results.csv").is_file()):
+            outcomes[t.run_id] = RunOutcome(**{**asdict(prev), "skipped": True})
+        else:
+            todo.append(t)
+    bar = _Progress(options.progress, len(todo), f"batch {matrix.name}")
+
+    def done(o: RunOutcome) -> None:
+        outcomes[o.run_id] = o
+        bar.advance(o)
+
+    try:
+        if todo:
+            if options.scheduler:
+                _run_dask(todo, options.scheduler, options.connect_timeout, done)
+            else:
+                _run_local(todo, options.workers, done)
+    finally:
+        bar.close()
+    ordered = tuple(outcomes[t.run_id] for t in tasks)
+    return BatchResult(matrix, Path(out_dir).resolve(), ordered, time.perf_counter() - t0)

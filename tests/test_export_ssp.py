@@ -222,3 +222,22 @@ def test_broken_ssp_cli_one_line(test_fmus, tmp_path):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "resources/CDahlquist.fmu is missing" in lines[0], r.stderr
+
+
+def test_libcosim_runs_exported_paper_loop_like_the_workbench(tmp_path):
+    """The paper's loop (trajectory, PD+ controller FMU, plant; Prototype 2), short and Jacobi for libcosim."""
+    base = ROOT / "scenarios" / "examples" / "pdplus_prototype2.toml"
+    if not base.is_file():
+        pytest.skip("the paper's loop scenario is not there")
+    p = tmp_path / "paper.toml"
+    p.write_text(f'extends = "{base}"\nname = "paper-loop-short"\nstop = 0.05\nalgorithm = "jacobi"\n')
+    sc = load_scenario(p)
+    ssp = export_ssp(sc.path, tmp_path / "paper.ssp")
+    wb = run_scenario(sc)
+    assert wb.ok, wb.error
+    q = ["plant.q1", "plant.q2", "plant.q3"]
+    lc = run_libcosim(ssp, q, tmp_path)
+    ours = np.column_stack([wb[n][1:] for n in q])
+    assert np.all(np.isfinite(lc))
+    # same FMUs, Jacobi schedule and parameters in both masters: slider positions to round-off
+    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6

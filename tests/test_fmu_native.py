@@ -1,0 +1,131 @@
+"""Native controller FMUs: generated C equals the Python controller, needs no Python, fails cleanly."""
+
+import re
+import subprocess
+import zipfile
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from workbench.control.controller import Controller
+from workbench.control.spec import ControllerSpec
+from workbench.errors import FMUError
+from workbench.fmu.c_host import build_c_host
+from workbench.fmu.native import native_controller_source, write_native_controller
+from workbench.robot.kinematics import inverse_kinematics
+from workbench.robot.model import true_model
+
+GAINS = {"pd": (2.5e5, 2.5e4), "pdplus": (2.5e5, 2.5e4), "computed_torque": (900.0, 60.0)}
+
+
+def _inputs(proto, n=400):
+    # recorded-like inputs along a tilting path: measured q, dq near the reference
+    g = proto.geometry
+    t = np.arange(n) * 1e-3
+    cfg = inverse_kinematics(g, 0.9 + 0.02 * np.sin(3 * t), 0.15 * np.sin(2 * t), -0.1 * np.sin(1.5 * t))
+    qd = cfg.q
+    dqd = np.gradient(qd, t, axis=0)
+    ddqd = np.gradient(dqd, t, axis=0)
+    rng = np.random.default_rng(3)
+    q = qd + rng.normal(0, 2e-5, qd.shape)
+    dq = dqd + rng.normal(0, 1e-3, qd.shape)
+    return np.hstack([q, dq, qd, dqd, ddqd])
+
+
+def _python_forces(spec, proto, u):
+    ctrl = Controller(spec, proto.geometry, proto)
+    return np.array([ctrl.torque(*(tuple(row[3 * k:3 * k + 3]) for k in range(5))) for row in u])
+
+
+def _fmpy_forces(path, u, params=None):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="native")
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    for name, value in (params or {}).items():
+        fmu.setReal([vr[name]], [value])
+    fmu.exitInitializationMode()
+    names = [f"{n}{i}" for n in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
+    out = []
+    for k, row in enumerate(u):
+        fmu.setReal([vr[n] for n in names], list(row))
+        fmu.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
+        out.append(fmu.getReal([vr["tau1"], vr["tau2"], vr["tau3"]]))
+    fmu.terminate()
+    fmu.freeInstance()
+    return np.array(out)
+
+
+@pytest.mark.parametrize("variant", ["pd", "pdplus", "computed_torque"])
+def test_native_equals_python_controller(proto1, tmp_path, variant):
+    # Same model and law, different operation order (generated C vs the
+    # Python evaluator): forces of ~1e2-1e3 N agree to round-off; the issue
+    # asks 1e-9 relative.
+    spec = ControllerSpec(variant, *GAINS[variant], None if variant == "pd" else true_model(proto1), "model")
+    path = write_native_controller(spec, proto1.geometry, tmp_path / f"{variant}.fmu")
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(path)) == []
+    u = _inputs(proto1)
+    want = _python_forces(spec, proto1, u)
+    got = _fmpy_forces(path, u)
+    assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+
+
+def test_native_runs_from_a_plain_c_host_without_python(proto1, tmp_path):
+    spec = ControllerSpec("pdplus", *GAINS["pdplus"], true_model(proto1), "model")
+    fmu = write_native_controller(spec, proto1.geometry, tmp_path / "ctrl.fmu")
+    unz = tmp_path / "unz"
+    zipfile.ZipFile(fmu).extractall(unz)
+    guid = re.search(r'guid="([^"]+)"', (unz / "modelDescription.xml").read_text()).group(1)
+    lib = unz / "binaries" / "linux64" / "NativeController.so"
+    # the binary links no libpython: its dynamic dependencies are libc and libm only
+    needed = subprocess.run(["ldd", str(lib)], capture_output=True, text=True).stdout
+    assert "python" not in needed.lower()
+    u = _inputs(proto1, 200)
+    np.savetxt(tmp_path / "in.csv", u, delimiter=",", fmt="%.17g")
+    host = build_c_host(tmp_path / "host")
+    run = subprocess.run([str(host), str(lib), guid, (unz / "resources").as_uri(), str(tmp_path / "in.csv"),
+                          str(tmp_path / "out.csv")], capture_output=True, text=True, env={})
+    assert run.returncode == 0, run.stderr
+    got = np.loadtxt(tmp_path / "out.csv", delimiter=",")
+    want = _python_forces(spec, proto1, u)
+    assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+
+
+def test_native_faults_return_error_with_message(proto1, tmp_path):
+    from fmpy.fmi1 import FMICallException
+
+    spec = ControllerSpec("pdplus", *GAINS["pdplus"], true_model(proto1), "model")
+    path = write_native_controller(spec, proto1.geometry, tmp_path / "ctrl.fmu")
+    u = _inputs(proto1, 3)
+    u[2, 0] = 1.5  # a slider far past the workspace: forward kinematics cannot converge
+    with pytest.raises(FMICallException):
+        _fmpy_forces(path, u)
+    with pytest.raises(FMICallException):
+        _fmpy_forces(path, u[:1], params={"Kp1": -1.0})
+
+
+def test_native_refuses_prototype_friction(proto1):
+    spec = ControllerSpec("pdplus", *GAINS["pdplus"], true_model(proto1), "prototype")
+    with pytest.raises(FMUError, match="no native form"):
+        native_controller_source(spec, proto1.geometry)
+
+
+def test_reduced_model_generates_less_code(proto1):
+    full = true_model(proto1)
+    few = [full.keys.index(k) for k in ("m3", "my3", "Izz3", "J1", "J2", "J3")]
+    from dataclasses import replace
+
+    small = replace(full, keys=tuple(full.keys[j] for j in few), columns=tuple(full.columns[j] for j in few),
+                    values=full.values[few], combinations=tuple(full.combinations[j] for j in few))
+    big_ops = native_controller_source(ControllerSpec("pdplus", 1.0, 1.0, full), proto1.geometry).operations
+    small_ops = native_controller_source(ControllerSpec("pdplus", 1.0, 1.0, small), proto1.geometry).operations
+    assert small_ops.multiplications < big_ops.multiplications

@@ -6,12 +6,16 @@ Newton iteration sees changing forces every step). "direct" is
 :class:`workbench.plant.Plant`; "fmu" is the built plant FMU through fmpy's
 low-level ``FMU2Slave`` (setReal + doStep + getReal of every output per step).
 The friction rows compare the built-in C++ connector with the Python user
-function fallback. Figures only; nothing here is asserted.
+function fallback. Each row shows wall time and this process's CPU time
+per step (CPU time is less disturbed by other load on the shared 2-core
+machine); the 1-minute load average is printed first. Figures only;
+nothing here is asserted.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 
@@ -28,21 +32,21 @@ def _tau(t, q, dq, home):
     return 2.5e5 * (qd - q) - 2.5e4 * dq + 130.0
 
 
-def bench_direct(prototype, steps: int, python_friction: bool = False) -> float:
-    """Seconds of wall time per step of the Plant used directly."""
+def bench_direct(prototype, steps: int, python_friction: bool = False) -> tuple[float, float]:
+    """Seconds of wall and CPU time per step of the Plant used directly."""
     from workbench.plant import Plant, PlantOptions
 
     plant = Plant(prototype, PlantOptions(internal_step=H, python_friction=python_friction))
     out = plant.reset()
     home = prototype.geometry.home
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         out = plant.step(_tau(out.t, out.q, out.dq, home), H)
-    return (time.perf_counter() - t0) / steps
+    return (time.perf_counter() - t0) / steps, (time.process_time() - c0) / steps
 
 
-def bench_fmu(fmu_path, prototype: str, home: float, steps: int) -> float:
-    """Seconds of wall time per step through fmpy's FMU2Slave."""
+def bench_fmu(fmu_path, prototype: str, home: float, steps: int) -> tuple[float, float]:
+    """Seconds of wall and CPU time per step through fmpy's FMU2Slave."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -61,21 +65,23 @@ def bench_fmu(fmu_path, prototype: str, home: float, steps: int) -> float:
     out_vr = [vr[n] for n in OUT]
     y = fmu.getReal(out_vr)
     t = 0.0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         tau = _tau(t, np.array(y[0:3]), np.array(y[3:6]), home)
         fmu.setReal(tau_vr, list(tau))
         fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
         t += H
         y = fmu.getReal(out_vr)
-    wall = (time.perf_counter() - t0) / steps
+    wall, cpu = (time.perf_counter() - t0) / steps, (time.process_time() - c0) / steps
     fmu.terminate()
     fmu.freeInstance()
-    return wall
+    return wall, cpu
 
 
-def _row(label: str, seconds: float) -> None:
-    print(f"{label:<42s} {seconds * 1e6:9.1f} us/step   {H / seconds:6.2f} x real time")
+def _row(label: str, seconds: tuple[float, float]) -> None:
+    wall, cpu = seconds
+    print(f"{label:<48s} wall {wall * 1e6:7.1f} us/step {H / wall:6.2f} x real time | "
+          f"cpu {cpu * 1e6:7.1f} us/step {H / cpu:6.2f} x")
 
 
 def main(argv=None) -> None:
@@ -87,7 +93,8 @@ def main(argv=None) -> None:
     from workbench.fmu.build import build_fmu
     from workbench.robot import load_prototype
 
-    print(f"1 ms communication step = 1 ms internal step, {args.steps} steps per case")
+    print(f"1 ms communication step = 1 ms internal step, {args.steps} steps per case, "
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     _row("prototype 1 without friction, direct", bench_direct(load_prototype(1).without_friction(), args.steps))
     for n in (1, 2, 3):
         _row(f"prototype {n}, direct (C++ friction connector)", bench_direct(load_prototype(n), args.steps))

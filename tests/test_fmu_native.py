@@ -101,16 +101,34 @@ def test_native_runs_from_a_plain_c_host_without_python(proto1, tmp_path):
 
 
 def test_native_faults_return_error_with_message(proto1, tmp_path):
-    from fmpy.fmi1 import FMICallException
+    # Through the workbench's FMU layer, which collects the FMU's log messages:
+    # fmi2Error comes back as an FMUError that carries the FMU's own words.
+    from workbench.cosim.fmi import FMUInstance, read_model
 
     spec = ControllerSpec("pdplus", *GAINS["pdplus"], true_model(proto1), "model")
     path = write_native_controller(spec, proto1.geometry, tmp_path / "ctrl.fmu")
-    u = _inputs(proto1, 3)
-    u[2, 0] = 1.5  # a slider far past the workspace: forward kinematics cannot converge
-    with pytest.raises(FMICallException):
-        _fmpy_forces(path, u)
-    with pytest.raises(FMICallException):
-        _fmpy_forces(path, u[:1], params={"Kp1": -1.0})
+    model = read_model(path)
+    vr = {v.name: v.value_reference for v in model.variables}
+
+    def started(kp1=2.5e5):
+        inst = FMUInstance(model, "ctrl")
+        inst.load()
+        inst.instantiate()
+        inst.setup_experiment(0.0)
+        inst.enter_initialization_mode()
+        inst.set_real([vr["Kp1"]], [kp1])
+        return inst
+
+    inst = started()
+    inst.exit_initialization_mode()
+    u = _inputs(proto1, 3)[0]
+    u[0] = 1.5  # a slider far past the workspace: forward kinematics cannot converge
+    inst.set_real([vr[f"{n}{i}"] for n in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)], list(u))
+    with pytest.raises(FMUError, match="forward kinematics did not converge"):
+        inst.do_step(0.0, 1e-3)
+    inst = started(kp1=-1.0)
+    with pytest.raises(FMUError, match="Kp1 must be a positive finite gain"):
+        inst.exit_initialization_mode()
 
 
 def test_native_refuses_prototype_friction(proto1):

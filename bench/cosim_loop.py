@@ -11,9 +11,13 @@ Usage::
     python bench/cosim_loop.py                         # the test FMUs (C and pythonfmu loops)
     python bench/cosim_loop.py --scenario FILE [...]   # any scenario, e.g. the robot loop
     python bench/cosim_loop.py --stop 10 --repeat 3
+    python bench/cosim_loop.py --robot-only --stop 2   # only the full robot loop
 
-The robot loop (trajectory + PD+ controller + plant, Prototype 3, 1 kHz) is a
-scenario file: pass it with ``--scenario`` once those FMUs exist.
+The full robot loop (trajectory + PD+ controller + plant, Prototype 3, 1 kHz)
+is ``scenarios/examples/pdplus_prototype3.toml``; it runs by default after the
+test loops: Gauss-Seidel (the scenario as written) and Jacobi (the scheme
+libcosim uses, so the two masters run the same FMUs the same way), plus the
+cost of the control law alone (``Controller.torque``, in-process, no FMU).
 """
 
 from __future__ import annotations
@@ -31,7 +35,47 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the independent test FMUs live with the tests
 
-__all__ = ["run_workbench", "run_libcosim", "main"]
+__all__ = ["run_workbench", "run_libcosim", "robot_cases", "control_law_cost", "main"]
+
+ROBOT_SCENARIO = ROOT / "scenarios" / "examples" / "pdplus_prototype3.toml"
+
+
+def robot_cases(tmp: Path, stop: float) -> list[tuple[str, Path]]:
+    """The full robot loop as written (Gauss-Seidel) and as a Jacobi variant, ``stop`` s each."""
+    cases = []
+    for algo in ("gauss-seidel", "jacobi"):
+        p = tmp / f"robot_{algo}.toml"
+        p.write_text(f'extends = "{ROBOT_SCENARIO}"\nname = "robot-loop-{algo}"\n'
+                     f'algorithm = "{algo}"\nstop = {stop}\n')
+        cases.append((f"robot loop: trajectory + PD+ (true model) + plant, Prototype 3, 1 kHz, {algo}, {stop:g} s", p))
+    return cases
+
+
+def control_law_cost(n: int = 2000) -> dict:
+    """Microseconds per call of the PD+ law alone (FK warm start + one scalar regressor), Prototype 3."""
+    from workbench.control.configure import ControllerSettings, linearise, prepare
+    from workbench.robot.trajectory import load_trajectory
+
+    setup = linearise(prepare(ControllerSettings(variant="pdplus", prototype="3")), (0.25,) * 3, 1e-3)
+    ctrl, ev = setup.controller, setup.controller.evaluator
+    tr = load_trajectory(ROOT / "scenarios" / "trajectories" / "demo_slow.toml")
+    q, dq, ddq = (np.asarray(x).T.tolist() for x in tr.evaluate(np.arange(n) * 1e-3))
+    best = {"law": np.inf, "fk": np.inf, "regressor": np.inf}
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for k in range(n):
+            ctrl.torque(q[k], dq[k], q[k], dq[k], ddq[k])
+        best["law"] = min(best["law"], (time.perf_counter() - t0) / n * 1e6)
+        t0 = time.perf_counter()
+        for k in range(n):
+            ev.solve_fk(q[k])
+        best["fk"] = min(best["fk"], (time.perf_counter() - t0) / n * 1e6)
+        phi = ev.phi
+        t0 = time.perf_counter()
+        for k in range(n):
+            ev.forces(q[k], dq[k], ddq[k], phi)
+        best["regressor"] = min(best["regressor"], (time.perf_counter() - t0) / n * 1e6)
+    return best
 
 
 def _loop_scenario(tmp: Path, dahl: Path, gain: Path, name: str, stop: float, algorithm: str) -> Path:
@@ -84,8 +128,21 @@ def run_workbench(scenario_path: Path, stop: float | None, repeat: int) -> dict:
         "overhead": best.overhead_share,
         "overhead_us_per_step": (best.loop_time_s - best.do_step_time_s) / best.steps * 1e6,
         "final": {n: float(best[n][-1]) for n in best.names[:4]},
+        "rms_error_mm": _rms_mm(best),
         "scenario": sc,
     }
+
+
+def _rms_mm(result) -> float:
+    """RMS tracking error of eq. (16) when the scenario has [metrics], else nan."""
+    m = result.scenario.metrics
+    if m is None or not len(result.time):
+        return float("nan")
+    from workbench.cosim.results import tracking_error_metrics
+
+    act = np.column_stack([result[n] for n in m.actual])
+    ref = np.column_stack([result[n] for n in m.reference])
+    return tracking_error_metrics(act, ref)["rms_error_mm"]
 
 
 def run_libcosim(sc, repeat: int) -> dict | None:
@@ -176,6 +233,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stop", type=float, default=None, help="override the simulated duration, s")
     ap.add_argument("--repeat", type=int, default=3, help="runs per case (the best is reported)")
     ap.add_argument("--no-libcosim", action="store_true")
+    ap.add_argument("--no-robot", action="store_true", help="skip the full robot loop")
+    ap.add_argument("--robot-only", action="store_true", help="only the full robot loop")
     args = ap.parse_args(argv)
 
     cases: list[tuple[str, Path]] = []
@@ -183,6 +242,8 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp)
         if args.scenario:
             cases = [(p, Path(p)) for p in args.scenario]
+        elif args.robot_only:
+            cases = []
         else:
             from cosim_testfmus import build_test_fmus
 
@@ -193,7 +254,11 @@ def main(argv: list[str] | None = None) -> int:
                     name = f"{impl}-loop-{algo}"
                     cases.append((f"Dahlquist + gain, {impl} FMUs, {algo}, 1 kHz, {stop:g} s",
                                   _loop_scenario(tmp, f[f"{impl}Dahlquist"], f[f"{impl}Gain"], name, stop, algo)))
+        robot_stop = args.stop or 2.0
+        if not args.scenario:
             args.stop = None
+            if not args.no_robot:
+                cases += robot_cases(tmp, robot_stop)
         for label, path in cases:
             wb = run_workbench(path, args.stop, args.repeat)
             lc = None
@@ -202,6 +267,13 @@ def main(argv: list[str] | None = None) -> int:
             elif not args.no_libcosim:
                 lc = {"skipped": "libcosim runs a Jacobi-type scheme; compare the jacobi cases"}
             _print(label, wb, lc)
+            if label.startswith("robot loop"):
+                print(f"    tracking RMS error (eq. 16): {wb['rms_error_mm']:.4g} mm")
+        if not args.scenario and not args.no_robot:
+            c = control_law_cost()
+            print("\n== PD+ control law alone (in-process, no FMU), Prototype 3, one sample per call")
+            print(f"  whole law {c['law']:.1f} us/step = forward kinematics (warm start) {c['fk']:.1f} us "
+                  f"+ model forces (scalar regressor + friction) {c['regressor']:.1f} us")
     return 0
 
 

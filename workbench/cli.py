@@ -25,6 +25,7 @@ COMMAND_MODULES = [
     "workbench.robot.selfcheck",
     "workbench.fmu.build",
     "workbench.cosim.run",
+    "workbench.identification.command",
     "workbench.fmu.export",
     "workbench.fmu.validate",
 ]

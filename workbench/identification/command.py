@@ -1,0 +1,87 @@
+"""The ``workbench identify`` subcommand: simulate, identify Model 1 and Model 2, write models and report.
+
+``workbench identify --prototype N -o DIR`` writes ``DIR/data/*.npz`` (the
+simulated runs), ``DIR/complete.toml`` and ``DIR/reduced.toml`` (model files
+of :mod:`workbench.robot.model`), ``DIR/report.md``, ``DIR/parameters.csv``
+and ``DIR/fig8.png``. ``--reuse-data`` identifies from the runs already in
+``DIR/data``; ``--install`` also writes the two models to
+``models/identified/prototypeN/``, where the controllers find them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+__all__ = ["add_subcommand", "run_identify"]
+
+
+def add_subcommand(subparsers) -> None:
+    """Add ``identify`` to the CLI."""
+    p = subparsers.add_parser("identify", help="identify Model 1 and Model 2 of a prototype, with a report",
+                              description="Simulate the identification runs on the virtual prototype, identify the base "
+                                          "parameters (Model 1) and reduce them to a feasible set (Model 2).")
+    p.add_argument("--prototype", required=True, help="1, 2, 3 or a prototype file")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: identify-<prototype>)")
+    p.add_argument("--reuse-data", action="store_true", help="identify from DIR/data instead of simulating again")
+    p.add_argument("--noise-free", action="store_true", help="identify from the plant's exact states and forces")
+    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
+    p.add_argument("--install", action="store_true", help="also write the models to models/identified/<prototype>/")
+    p.set_defaults(func=run_identify)
+
+
+def run_identify(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit status."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from workbench.identification.pipeline import IdentificationOptions, identify, load_data, simulate_data
+    from workbench.identification.report import write_report
+    from workbench.robot.model import save_model
+    from workbench.robot.prototype import load_prototype, models_dir
+
+    proto = load_prototype(args.prototype)
+    out = Path(args.output or f"identify-{proto.name}")
+    data_dir = out / "data"
+    options = IdentificationOptions(noise_free=args.noise_free)
+    options = replace(options, noise=replace(options.noise, seed=args.seed))
+    console = Console(stderr=True)
+    t0 = time.perf_counter()
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                  TimeElapsedColumn(), console=console, transient=False) as progress:
+        if args.reuse_data:
+            records = load_data(proto, options, data_dir)
+        else:
+            names = (*options.trajectories, options.validation)
+            task = progress.add_task(f"simulating {proto.name}", total=len(names))
+            done = set()
+
+            def on_sim(name, frac):
+                progress.update(task, description=f"simulating {name}", completed=len(done) + min(frac, 0.999))
+                if frac >= 1.0:
+                    done.add(name)
+                    progress.update(task, completed=len(done))
+
+            records = simulate_data(proto, options, data_dir, progress=on_sim)
+        t_sim = time.perf_counter() - t0
+        task2 = progress.add_task("identifying", total=None)
+        result = identify(proto, records, options, progress=lambda msg: progress.update(task2, description=msg))
+        progress.update(task2, total=1, completed=1, description="identified")
+    t_id = time.perf_counter() - t0 - t_sim
+    header = (f"Identified by `workbench identify --prototype {args.prototype}`"
+              f"{' --noise-free' if args.noise_free else ''} (seed {args.seed}); see the report of that run.")
+    save_model(result.complete, out / "complete.toml", header=header)
+    save_model(result.reduced, out / "reduced.toml", header=header)
+    if args.install:
+        dest = models_dir() / "identified" / proto.name
+        save_model(result.complete, dest / "complete.toml", header=header)
+        save_model(result.reduced, dest / "reduced.toml", header=header)
+    report = write_report(result, out)
+    red = result.reduction
+    print(f"{proto.name}: Model 1 {result.complete.size} parameters, held-out force error {100 * result.validation_error[0]:.3g} %; "
+          f"Model 2 {result.reduced.size} parameters ({', '.join(result.reduced.keys)}), {100 * result.validation_error[red.reduced_index]:.3g} %")
+    print(f"report: {report}   (simulation {t_sim:.1f} s, identification {t_id:.1f} s)")
+    return 0

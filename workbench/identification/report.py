@@ -1,0 +1,166 @@
+"""The identification report of one prototype: Table VIII analogue, Fig. 8 analogue and a Markdown summary.
+
+:func:`write_report` writes into a folder ``fig8.png`` (relative error of the
+predicted forces on the held-out trajectory against the number of parameters,
+as each is removed), ``parameters.csv`` (every base parameter: definition,
+Model 1 value, std, true value) and ``report.md``, which also compares the
+reduced set with the paper's (a platform first moment, the total moving
+mass, and an ``Izz + lr^2 * mass`` term).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from workbench.identification.pipeline import Identification
+from workbench.identification.reduction import sign_kind
+
+__all__ = ["paper_comparison", "write_report", "fig8"]
+
+
+def _kinds(comb: dict) -> set[str]:
+    out = set()
+    for name in comb:
+        i = len(name)
+        while name[i - 1].isdigit():
+            i -= 1
+        out.add(name[:i])
+    return out
+
+
+def paper_comparison(result: Identification) -> list[str]:
+    """Sentences comparing the reduced rigid-body set with Table VIII's three parameters."""
+    base = result.base
+    kept = result.reduction.reduced.kept
+    combos = [base.combinations[i] for i in kept]
+    keys = [base.keys[i] for i in kept]
+    first_moment = [k for k, c in zip(keys, combos) if next(iter(c)) in ("mx3", "my3")]
+    mass_terms = [k for k, c in zip(keys, combos) if next(iter(c)).startswith("m") and next(iter(c))[1:].isdigit()]
+    izz_terms = [k for k, c in zip(keys, combos) if any(n.startswith("Izz") for n in c) and any(n.startswith("m") and n[1:].isdigit() for n in c)]
+    rigid = [k for k, c in zip(keys, combos) if not _kinds(c) <= {"J", "Fc", "Fv"}]
+    lines = [
+        f"- Reduced rigid-body parameters: {len(rigid)} ({', '.join(rigid) or 'none'}); "
+        f"the paper's Model 2 has 3 (Table VIII) plus actuator and friction terms.",
+        f"- Platform first moment (paper: my3 - sin(2pi/3) lm sum m): "
+        + (f"kept as {', '.join(first_moment)}." if first_moment else "not kept."),
+        f"- Total moving mass (paper: sum of the 7 masses): our base parameters carry the masses in "
+        f"{', '.join(mass_terms) or 'no kept parameter'}; without grouping the legs, the gravity of each leg is a "
+        f"parameter of its own (b11, b14, b17 are leg masses minus Izz/lr^2, b01 is the platform mass plus the "
+        f"rods' Izz/lr^2), so the total mass is their sum rather than one parameter.",
+        f"- Izz + lr^2 * mass (paper: Izz7 + lr^2 sum m): the same combination divided by lr^2 appears in "
+        + (f"{', '.join(izz_terms)}." if izz_terms else "no kept parameter."),
+        "- Why the sets differ: the paper grouped the three identical legs and identified on the real robot "
+        "with its own noise and excitation; here every leg keeps its parameters and the virtual prototype's "
+        "data determine more of them, so the first feasible set is larger.",
+    ]
+    return lines
+
+
+def fig8(result: Identification, path: str | Path) -> Path:
+    """Plot the held-out relative force error against the number of parameters (Fig. 8 analogue)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sizes = [len(s.kept) for s in result.reduction.steps]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.semilogy(sizes, 100 * result.validation_error, "o-", label="held-out, measured (noisy, filtered)")
+    ax.semilogy(sizes, 100 * result.validation_error_exact, "s--", ms=4, label="held-out, exact plant states")
+    red = len(result.reduction.reduced.kept)
+    ax.axvline(red, color="k", lw=0.8, ls=":")
+    ax.text(red, ax.get_ylim()[1], f" Model 2 ({red})", va="top", fontsize=8)
+    ax.set_xlabel("number of parameters in the model")
+    ax.set_ylabel("relative RMS error of predicted forces (%)")
+    ax.set_title(f"{result.prototype.name}: force prediction vs model size")
+    ax.invert_xaxis()
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def write_report(result: Identification, out_dir: str | Path) -> Path:
+    """Write ``report.md``, ``parameters.csv`` and ``fig8.png`` into ``out_dir``; return the report's path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    base = result.base
+    red = result.reduction
+    comp, rdc = red.complete, red.reduced
+    fig8(result, out / "fig8.png")
+    tv = result.true_base
+    with open(out / "parameters.csv", "w") as fh:
+        fh.write("key,definition,model1_value,model1_std,model1_rel_std_pct,true_value,in_model2\n")
+        for i, key in enumerate(base.keys):
+            fh.write(f"{key},\"{base.definitions[i]}\",{comp.result.values[i]!r},{comp.result.std[i]!r},"
+                     f"{comp.result.rel_std[i]!r},{tv[i]!r},{int(i in rdc.kept)}\n")
+    opts = result.options
+    lines = [
+        f"# Identification of {result.prototype.name}",
+        "",
+        f"Data: {len(opts.trajectories)} excitation trajectories ({', '.join(opts.trajectories)}), held-out "
+        f"`{opts.validation}`; {'noise-free plant states' if opts.noise_free else f'noise sigma_q = {opts.noise.sigma_q:g} m, sigma_tau = {100 * opts.noise.sigma_tau_rel:g} % of RMS force (seed {opts.noise.seed}); Butterworth {opts.filter.cutoff:g} Hz filtfilt, central differences, decimation by {opts.filter.decimate}'}; "
+        f"{result.n_samples} samples, equations below {opts.filter.min_speed} m/s left out.",
+        f"Base parameters: rank {base.rank} of 79 (pivoted QR, tolerance {base.tolerance:g}); condition number of the "
+        f"weighted, normalised Model 1 regressor {comp.result.condition:.4g}.",
+        "",
+        "## Model 1 (complete) against the true base values",
+        "",
+        "| key | definition | value | std | rel std % | true | (value-true)/std |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for i, key in enumerate(base.keys):
+        v, s = comp.result.values[i], comp.result.std[i]
+        lines.append(f"| {key} | {base.definitions[i]} | {_fmt(v)} | {_fmt(s)} | {comp.result.rel_std[i]:.3g} | {_fmt(tv[i])} | {(v - tv[i]) / s:.2f} |")
+    z = (comp.result.values - tv) / comp.result.std
+    outside = [base.keys[i] for i in np.flatnonzero(np.abs(z) > 3)]
+    lines += ["", f"Outside 3 std: {', '.join(outside) if outside else 'none'}.", ""]
+    lines += [
+        "## Model 2 (reduced): the Table VIII analogue",
+        "",
+        "| key | definition | value | std | rel std % | true | sign rule |",
+        "|---|---|---:|---:|---:|---:|---|",
+    ]
+    for j, i in enumerate(rdc.kept):
+        lines.append(f"| {base.keys[i]} | {base.definitions[i]} | {_fmt(rdc.result.values[j])} | {_fmt(rdc.result.std[j])} | "
+                     f"{rdc.result.rel_std[j]:.3g} | {_fmt(tv[i])} | {sign_kind(base.combinations[i])} |")
+    lines += ["", "## Feasibility", ""]
+    for label, step, c3 in (("Model 1", comp, result.sdp_3std[0]), ("Model 2", rdc, result.sdp_3std[1])):
+        checks = "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible (' + ', '.join(c.violations) + ')'}" for c in step.checks)
+        lines.append(f"- {label} ({len(step.kept)} parameters): {checks}; SDP within 3 std: {'feasible' if c3.feasible else 'infeasible'}.")
+    lines += [
+        "",
+        "## Reduction path (Fig. 1) and held-out force prediction (Fig. 8)",
+        "",
+        "![Fig. 8 analogue](fig8.png)",
+        "",
+        "| parameters | removed next | worst rel std % | feasible | held-out error % (measured) | held-out error % (exact) |",
+        "|---:|---|---:|---|---:|---:|",
+    ]
+    for k, step in enumerate(red.steps):
+        worst = float(np.max(step.result.rel_std))
+        feas = "yes" if step.feasible else ("no" if step.checks else "-")
+        rem = base.keys[step.removed] if step.removed is not None else ""
+        lines.append(f"| {len(step.kept)} | {rem} | {worst:.3g} | {feas} | {100 * result.validation_error[k]:.4g} | {100 * result.validation_error_exact[k]:.4g} |")
+    lines += [
+        "",
+        f"Held-out relative RMS force error: Model 1 {100 * result.validation_error[0]:.4g} % (exact data {100 * result.validation_error_exact[0]:.4g} %), "
+        f"Model 2 {100 * result.validation_error[red.reduced_index]:.4g} % (exact data {100 * result.validation_error_exact[red.reduced_index]:.4g} %).",
+        "",
+        "## Comparison with the paper's relevant parameters",
+        "",
+        *paper_comparison(result),
+        "",
+    ]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from workbench.control.controller import Controller
+from workbench.control.spec import ControllerSpec
 from workbench.errors import WorkbenchError
-from workbench.fmu.controller_core import ControllerCore
-from workbench.fmu.export import ControllerExport, controller_spec, export_controller
+from workbench.fmu.export import DEFAULT_GAINS, ControllerExport, bundle_modules, export_controller
 from workbench.robot import load_prototype
-from workbench.robot.model import save_model, true_model
+from workbench.robot.model import load_model, save_model, true_model
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -86,17 +87,18 @@ def recorded_inputs(n: int = 60, seed: int = 3) -> np.ndarray:
     return np.hstack([qd, dqd, ddqd, q, dq])
 
 
-def in_process(spec: dict, u: np.ndarray) -> np.ndarray:
-    """The workbench's own controller on the same inputs, in the same order as the FMU sees them."""
-    vals = {p["name"]: p["value"] for p in spec["parameters"]}
-    core = ControllerCore(spec["variant"], vals["lb"], vals["lm"], vals["lr"], vals["gravity"],
-                          tuple(spec["column_index"]), tuple(vals[n] for n in spec["model_parameters"]),
-                          vals["smoothing_velocity"], tuple(vals[f"Kp{i}"] for i in (1, 2, 3)),
-                          tuple(vals[f"Kd{i}"] for i in (1, 2, 3)))
+def in_process(variant: str, model_file: Path | None, u: np.ndarray) -> np.ndarray:
+    """workbench.control.Controller on the same inputs, in the same order as the FMU sees them.
+
+    Built here from the files (not through the exporter), so the comparison checks the export too.
+    """
+    kp, kd = DEFAULT_GAINS[variant]
+    model = load_model(model_file) if model_file is not None else None
+    ctrl = Controller(ControllerSpec(variant, kp, kd, model, "model"), load_prototype(2).geometry)
 
     def step(row):
         qd, dqd, ddqd, q, dq = row.reshape(5, 3)
-        return core.step(list(q), list(dq), list(qd), list(dqd), list(ddqd))
+        return ctrl.torque(list(q), list(dq), list(qd), list(dqd), list(ddqd))
 
     return np.array([step(u[0])] + [step(r) for r in u])
 
@@ -114,13 +116,22 @@ def test_portable_fmu_in_clean_venv_matches_workbench(variant, clean_venv, model
                        timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     tau_fmu = np.load(tmp_path / "tau.npy")
-    spec = controller_spec(exp, "unused")
-    tau_wb = in_process(spec, u)
+    tau_wb = in_process(variant, model_file if variant != "pd" else None, u)
     assert tau_fmu.shape == tau_wb.shape == (len(u) + 1, 3)
     assert np.abs(tau_wb).max() > 10.0 and np.ptp(tau_wb) > 10.0  # tens to hundreds of N: not 0 == 0
-    # the same code runs on the same doubles; only numpy builds may differ in the last bit of a few
+    # the same code (a bundled copy of workbench.control and workbench.robot) runs on the same doubles
+    # (parameters written with 17 digits); only numpy builds may differ in the last bit of a few
     # operations, so 1e-12 relative (forces ~1e2 N: ~1e-10 N) holds with a wide margin
     assert_allclose(tau_fmu, tau_wb, rtol=1e-12, atol=1e-12 * np.abs(tau_wb).max())
+
+
+def test_bundle_is_the_workbench_law_and_its_imports_only():
+    mods = bundle_modules("workbench.control.controller", "workbench.robot.model")
+    assert {"workbench.control.controller", "workbench.control.evaluation", "workbench.control.spec",
+            "workbench.robot.closed_form", "workbench.robot.model", "workbench.errors"} <= set(mods)
+    # nothing heavy and nothing that is not imported: no FMU, plant, co-simulation or gain design code
+    assert not [m for m in mods if m.split(".")[1:2] in (["fmu"], ["plant"], ["cosim"], ["batch"])]
+    assert "workbench.control.gains" not in mods and "workbench.control.configure" not in mods
 
 
 def test_model_description_units_and_exact_starts(model_file, tmp_path):

@@ -2,8 +2,11 @@
 
 :func:`export_controller` builds a portable pythonfmu FMI 2.0 co-simulation
 FMU of a control law (``pd``, ``pdplus``, ``computed_torque``) and a dynamic
-model file. It carries everything it needs except numpy: the law module and
-the workbench modules it imports (found by reading their import statements)
+model file. It runs the workbench's own law,
+:class:`workbench.control.controller.Controller` with its
+:class:`~workbench.control.evaluation.ModelEvaluator`, and carries everything
+it needs except numpy: the modules of :data:`LAW_MODULES` and the workbench
+modules they import (found by reading their import statements, transitively)
 are copied into the FMU's resources as a package named ``wb3prs_<hash>``
 (imports rewritten; the hash keeps two exported FMUs with different code
 apart in one process, and apart from an installed workbench). The model's
@@ -11,6 +14,9 @@ values, the geometry and the gains are FMU parameters with units and
 descriptions; units are added to the model description after pythonfmu
 built it (pythonfmu writes none) and start values are written with 17
 significant digits so that they round-trip exactly.
+
+:func:`export_native_controller` (``--native``) writes the same law as a
+native C FMU with :func:`workbench.fmu.native.write_native_controller`.
 
 ``workbench export ssp`` is :func:`workbench.fmu.ssp.export_ssp`.
 """
@@ -34,18 +40,40 @@ from workbench.errors import FMUError, ModelFileError, WorkbenchError
 
 __all__ = [
     "DEFAULT_GAINS",
+    "LAW_MODULES",
     "ControllerExport",
+    "NativeExport",
     "bundle_modules",
+    "column_unit",
     "controller_spec",
     "export_controller",
+    "export_native_controller",
+    "workbench_controller",
     "add_subcommand",
 ]
 
 _PACKAGE_DIR = Path(__file__).resolve().parents[1]  # .../workbench
 _SLAVE = Path(__file__).resolve().parent / "portable_controller_slave.py"
 
-#: The law module bundled into the FMU (switch to workbench.control's when it lands).
-LAW_MODULE = "workbench.fmu.controller_core"
+#: The workbench modules the portable slave imports (bundled with everything they import).
+LAW_MODULES = ("workbench.control.controller", "workbench.control.spec", "workbench.robot.model",
+               "workbench.robot.prototype")
+
+_INERTIA_UNITS = ("kg", "kg.m", "kg.m", "kg.m", "kg.m2", "kg.m2", "kg.m2", "kg.m2", "kg.m2", "kg.m2")
+
+
+def column_unit(column: str) -> str:
+    """SI unit (FMI unit name) of a regressor column's parameter (``m1`` -> ``kg``, ``Fv2`` -> ``N.s/m``)."""
+    if column.startswith("Fc"):
+        return "N"
+    if column.startswith("Fv"):
+        return "N.s/m"
+    if column.startswith("J"):
+        return "kg"
+    for k, prefix in enumerate(("m", "mx", "my", "mz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")):
+        if column[: len(prefix)] == prefix and column[len(prefix):].isdigit():
+            return _INERTIA_UNITS[k]
+    raise ValueError(f"unknown regressor column {column!r}")
 
 #: Default gains (Kp, Kd) per variant: the paper's 250 N/mm and 25 N s/mm for PD and PD+;
 #: per unit mass (1/s^2, 1/s) for computed torque (a critically damped 50 rad/s).
@@ -81,6 +109,9 @@ class ControllerExport:
     prototype : str or None
         Prototype whose geometry the controller uses; default: the model's ``prototype``
         (``pd``: prototype 1's geometry, unused by the law but exposed).
+    friction : str
+        Friction compensation: ``"model"`` (the model's ``Fc, Fv`` columns) or ``"none"``;
+        the prototype's own law (``"prototype"``) is not exported.
     """
 
     variant: str
@@ -88,6 +119,7 @@ class ControllerExport:
     kp: tuple[float, float, float] | None = None
     kd: tuple[float, float, float] | None = None
     prototype: str | None = None
+    friction: str = "model"
 
 
 # -- bundling ----------------------------------------------------------------------
@@ -123,15 +155,16 @@ def _imports(path: Path, module: str) -> set[str]:
     return {m for m in found if m.split(".")[0] == "workbench" and _module_file(m) is not None}
 
 
-def bundle_modules(root_module: str) -> dict[str, Path]:
-    """The workbench modules ``root_module`` needs: itself, what it imports (transitively), their packages.
+def bundle_modules(*root_modules: str) -> dict[str, Path]:
+    """The workbench modules ``root_modules`` need: themselves, what they import (transitively), their packages.
 
     Returns
     -------
     dict
         Module name -> source file.
     """
-    todo, out = [root_module], {}
+    todo, out = list(root_modules), {}
+    root_module = ", ".join(root_modules)
     while todo:
         m = todo.pop()
         if m in out:
@@ -182,22 +215,41 @@ def _positive_gains(values, name: str, n: int = 3) -> tuple[float, ...]:
     return vals
 
 
-def controller_spec(export: ControllerExport, law_module: str) -> dict:
-    """The JSON spec the portable slave reads: variant, parameters with units and values, columns.
+@dataclass(frozen=True)
+class ResolvedExport:
+    """An export request checked and loaded: the workbench's controller spec and the prototype.
+
+    Attributes
+    ----------
+    spec : ControllerSpec
+        Variant, gains, the loaded model and the friction compensation.
+    prototype : Prototype
+        The prototype whose geometry the controller uses.
+    """
+
+    spec: object
+    prototype: object
+
+
+def resolve_export(export: ControllerExport) -> ResolvedExport:
+    """Check an export request and load its model and prototype.
 
     Raises
     ------
     WorkbenchError
-        For a model that does not fit the variant, or gains that are not positive.
+        For a model that does not fit the variant, gains that are not positive, or a friction
+        compensation that cannot be exported; one line each.
     """
-    from workbench.fmu.controller_core import VARIANTS, column_unit
+    from workbench.control.spec import VARIANTS, ControllerSpec
     from workbench.robot import load_prototype
-    from workbench.robot import dynamics as dyn
     from workbench.robot.model import load_model
 
     v = export.variant
     if v not in VARIANTS:
         raise WorkbenchError(f"--variant: one of {', '.join(VARIANTS)}, got {v!r}")
+    if export.friction not in ("model", "none"):
+        raise WorkbenchError(f"--friction: 'model' (the model's Fc, Fv columns) or 'none', got {export.friction!r} "
+                             "(the prototype's own friction law is not exported)")
     model = None
     if v == "pd":
         if export.model is not None:
@@ -219,46 +271,77 @@ def controller_spec(export: ControllerExport, law_module: str) -> dict:
     except WorkbenchError as exc:
         where = f"{export.model}: prototype" if model is not None and export.prototype is None else "--prototype"
         raise WorkbenchError(f"{where}: a prototype whose geometry the controller uses ({exc})") from None
+    return ResolvedExport(ControllerSpec(v, kp, kd, model, export.friction), proto)
+
+
+def workbench_controller(export: ControllerExport):
+    """The workbench's own :class:`~workbench.control.controller.Controller` an export runs (for comparisons)."""
+    from workbench.control.controller import Controller
+
+    r = resolve_export(export)
+    return Controller(r.spec, r.prototype.geometry)
+
+
+def controller_spec(export: ControllerExport, package: str) -> dict:
+    """The JSON spec the portable slave reads: variant, parameters with units and values, the model's columns.
+
+    Parameters
+    ----------
+    export : ControllerExport
+    package : str
+        Name of the bundled copy of the workbench package inside the FMU.
+
+    Raises
+    ------
+    WorkbenchError
+        See :func:`resolve_export`.
+    """
+    from workbench.control.spec import VARIANTS
+    from workbench.robot.model import format_combination
+
+    r = resolve_export(export)
+    spec, proto = r.spec, r.prototype
+    model = spec.model
     g = proto.geometry
-    gain_unit = ("1/s2", "1/s") if v == "computed_torque" else ("N/m", "N.s/m")
+    gain_unit = ("1/s2", "1/s") if spec.variant == "computed_torque" else ("N/m", "N.s/m")
     params = []
     for i in (1, 2, 3):
-        params.append({"name": f"Kp{i}", "value": kp[i - 1], "unit": gain_unit[0],
+        params.append({"name": f"Kp{i}", "value": spec.kp[i - 1], "unit": gain_unit[0],
                        "description": f"proportional gain of joint {i} ({gain_unit[0]}), > 0"})
     for i in (1, 2, 3):
-        params.append({"name": f"Kd{i}", "value": kd[i - 1], "unit": gain_unit[1],
+        params.append({"name": f"Kd{i}", "value": spec.kd[i - 1], "unit": gain_unit[1],
                        "description": f"derivative gain of joint {i} ({gain_unit[1]}), > 0"})
     params += [
         {"name": "lb", "value": g.lb, "unit": "m", "description": "side of the base triangle of rails (m)"},
         {"name": "lm", "value": g.lm, "unit": "m", "description": "side of the platform's joint triangle (m)"},
         {"name": "lr", "value": g.lr, "unit": "m", "description": "rod length (m)"},
+        {"name": "stroke_min", "value": float(g.stroke[0]), "unit": "m",
+         "description": "lower end of the sliders' stroke (m): forward kinematics refuses q below it"},
+        {"name": "stroke_max", "value": float(g.stroke[1]), "unit": "m",
+         "description": "upper end of the sliders' stroke (m): forward kinematics refuses q above it"},
         {"name": "gravity", "value": g.gravity, "unit": "m/s2", "description": "gravity along -z (m/s2)"},
         {"name": "smoothing_velocity",
          "value": model.smoothing_velocity if model is not None else 1e-3, "unit": "m/s",
          "description": "regularisation of sign(dq) in the Coulomb friction columns (m/s)"},
     ]
-    model_params, columns = [], []
+    model_json = None
     if model is not None:
-        from workbench.robot.model import format_combination
-
         for key, col, val, comb in zip(model.keys, model.columns, model.values, model.combinations):
-            name = f"theta_{key}"
             unit = column_unit(col)
-            model_params.append(name)
-            columns.append(dyn.PARAMETER_NAMES.index(col))
-            params.append({"name": name, "value": float(val), "unit": unit,
+            params.append({"name": f"theta_{key}", "value": float(val), "unit": unit,
                            "description": f"{model.kind} model parameter {key} = {format_combination(comb)} "
                                           f"({unit}), multiplies regressor column {col}"})
+        model_json = {"name": model.name, "kind": model.kind, "keys": list(model.keys),
+                      "columns": list(model.columns), "prototype": model.prototype}
     return {
-        "variant": v,
+        "variant": spec.variant,
         "variants": ["pd"] if model is None else list(VARIANTS),
-        "law_module": law_module,
-        "model_name": model.name if model is not None else "",
-        "model_kind": model.kind if model is not None else "",
+        "friction": spec.friction,
+        "package": package,
+        "model": model_json,
         "prototype": proto.name,
+        "home": float(g.home),
         "parameters": params,
-        "model_parameters": model_params,
-        "column_index": columns,
         "input_descriptions": {k: t for k, (_, t) in _INPUT_TEXT.items()},
         # a valid pose (the level home pose) by default, so that the FMU initialises as it is
         "input_starts": {"qd": g.home, "q": g.home, "dqd": 0.0, "dq": 0.0, "ddqd": 0.0},
@@ -311,8 +394,7 @@ def _fix_model_description(xml: bytes, spec: dict) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
-def export_controller(export: ControllerExport, output: str | os.PathLike,
-                      law_module: str = LAW_MODULE) -> Path:
+def export_controller(export: ControllerExport, output: str | os.PathLike) -> Path:
     """Build the portable controller FMU.
 
     Parameters
@@ -320,8 +402,6 @@ def export_controller(export: ControllerExport, output: str | os.PathLike,
     export : ControllerExport
     output : path-like
         The ``.fmu`` file to write (replaced atomically).
-    law_module : str
-        The workbench module providing ``ControllerCore`` (bundled with its imports).
 
     Returns
     -------
@@ -334,14 +414,15 @@ def export_controller(export: ControllerExport, output: str | os.PathLike,
         :class:`FMUError` when pythonfmu fails.
     """
     out = _check_output(Path(output))
-    modules = bundle_modules(law_module)
+    resolve_export(export)  # bad input first, before any bundling
+    modules = bundle_modules(*LAW_MODULES)
     h = hashlib.sha256()
     for name, f in modules.items():
         h.update(name.encode() + b"\0" + f.read_bytes() + b"\0")
     h.update(_SLAVE.read_bytes())
     tag = h.hexdigest()[:10]
     pkg = f"wb3prs_{tag}"
-    spec = controller_spec(export, pkg + law_module[len("workbench"):])
+    spec = controller_spec(export, pkg)
     spec["bundle_hash"] = tag
     from pythonfmu import FmuBuilder
 
@@ -379,6 +460,48 @@ def export_controller(export: ControllerExport, output: str | os.PathLike,
     return out
 
 
+@dataclass(frozen=True)
+class NativeExport:
+    """A written native controller FMU and what its generated code costs.
+
+    Attributes
+    ----------
+    path : Path
+    columns : tuple of str
+        Regressor columns of the model parameters the C code evaluates.
+    operations : OperationCount
+        Operations of the generated model forces (``W[:, columns] p``: M ddq + C + G + friction).
+    fk_operations : OperationCount
+        Operations of one Newton step of forward kinematics.
+    """
+
+    path: Path
+    columns: tuple
+    operations: object
+    fk_operations: object
+
+
+def export_native_controller(export: ControllerExport, output: str | os.PathLike) -> NativeExport:
+    """Build the native C controller FMU (:func:`workbench.fmu.native.write_native_controller`).
+
+    Raises
+    ------
+    WorkbenchError
+        For the bad inputs of :func:`resolve_export`, friction ``"prototype"`` (no native form),
+        or an output that cannot be written; :class:`FMUError` when the C compiler fails.
+    """
+    from workbench.fmu.native import native_controller_source, write_native_controller
+
+    out = _check_output(Path(output))
+    if export.friction == "prototype":
+        raise WorkbenchError("--friction: 'prototype' (the prototype's own nonlinear law) has no native form; "
+                             "use 'model' or 'none'")
+    r = resolve_export(export)
+    gen = native_controller_source(r.spec, r.prototype.geometry)
+    write_native_controller(r.spec, r.prototype.geometry, out)
+    return NativeExport(out, gen.columns, gen.operations, gen.fk_operations)
+
+
 # -- command line ------------------------------------------------------------------------
 
 
@@ -396,7 +519,10 @@ def add_subcommand(subparsers) -> None:
     c.add_argument("--kp", default=None, help="per-joint Kp, comma separated (overrides --gains)")
     c.add_argument("--kd", default=None, help="per-joint Kd, comma separated (overrides --gains)")
     c.add_argument("--prototype", default=None, help="prototype geometry (default: the model's prototype)")
-    c.add_argument("--native", action="store_true", help="a native C FMU (not available yet)")
+    c.add_argument("--friction", default="model",
+                   help="friction compensation: model (the model's Fc, Fv columns) | none (default: model)")
+    c.add_argument("--native", action="store_true",
+                   help="a native C FMU (generated from the model, compiled with gcc; no Python at run time)")
     c.add_argument("-o", "--output", required=True, help="the .fmu file to write")
     c.set_defaults(func=_main_controller)
     s = sub.add_parser("ssp", help="a scenario as an SSP 1.0 archive (FMUs and files inside)")
@@ -417,11 +543,17 @@ def _floats(text: str | None, name: str) -> tuple[float, ...] | None:
 
 
 def _main_controller(args) -> int:
-    if args.native:
-        raise WorkbenchError("--native: the native C controller FMU is not available yet (use the portable one)")
     kp = _floats(args.kp, "kp") or (None if args.gains is None else (args.gains[0],))
     kd = _floats(args.kd, "kd") or (None if args.gains is None else (args.gains[1],))
-    exp = ControllerExport(args.variant, Path(args.model) if args.model else None, kp, kd, args.prototype)
+    exp = ControllerExport(args.variant, Path(args.model) if args.model else None, kp, kd, args.prototype,
+                           args.friction)
+    if args.native:
+        res = export_native_controller(exp, args.output)
+        ops, fk = res.operations, res.fk_operations
+        print(f"native controller FMU ({args.variant}, {len(res.columns)} model parameters): {res.path}")
+        print(f"  model forces: {ops.additions} +/-, {ops.multiplications} x/div, {ops.functions} functions; "
+              f"FK Newton step: {fk.additions} +/-, {fk.multiplications} x/div, {fk.functions} functions")
+        return 0
     out = export_controller(exp, args.output)
     print(f"controller FMU ({args.variant}): {out}")
     return 0

@@ -1,11 +1,20 @@
-"""The portable controller FMU's slave: PD / PD+ / computed torque with the model baked in as parameters.
+"""The portable controller FMU's slave: the workbench's own control law, bundled, with the model as parameters.
 
 This script is copied into an exported FMU by :mod:`workbench.fmu.export`
 (under a name carrying the bundle's hash) beside ``controller_spec.json`` and
-the bundled law package; it does not import the workbench. It reads the spec
-(variant, the law's module, parameter names, units, descriptions and default
-values) from its resources folder, so the variables it declares follow the
-exported model.
+a copy of the workbench modules the law needs (``workbench.control.*``, the
+robot model, the errors), renamed to a package ``wb3prs_<hash>``; it does not
+import an installed workbench. It reads the spec (variant, friction
+compensation, the bundled package's name, parameter names, units,
+descriptions and default values) from its resources folder, so the variables
+it declares follow the exported model.
+
+At the end of initialisation it builds, from its parameter values, the
+geometry (:class:`~workbench.robot.prototype.Geometry`), the dynamic model
+(:class:`~workbench.robot.model.DynamicModel`), the
+:class:`~workbench.control.spec.ControllerSpec` and the running
+:class:`~workbench.control.controller.Controller`; each step is one
+:meth:`~workbench.control.controller.Controller.torque`.
 
 Inputs ``qd1..3`` (m), ``dqd1..3`` (m/s), ``ddqd1..3`` (m/s2), ``q1..3`` (m),
 ``dq1..3`` (m/s); output ``tau1..3`` (N), computed from the inputs held at
@@ -16,7 +25,6 @@ logged with status error and the step returns discard.
 
 import importlib
 import json
-import math
 import os
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
@@ -38,13 +46,21 @@ class WorkbenchController(Fmi2Slave):
         res = self.resources or os.path.dirname(os.path.abspath(__file__))
         with open(os.path.join(res, "controller_spec.json")) as fh:
             self._spec = json.load(fh)
-        self._law_module = importlib.import_module(self._spec["law_module"])
-        self._core = None
+        pkg = self._spec["package"]
+        self._m_controller = importlib.import_module(pkg + ".control.controller")
+        self._m_spec = importlib.import_module(pkg + ".control.spec")
+        self._m_model = importlib.import_module(pkg + ".robot.model")
+        self._m_proto = importlib.import_module(pkg + ".robot.prototype")
+        self._controller = None
         self._failed = None
         self.variant = self._spec["variant"]
+        self.friction_compensation = self._spec["friction"]
         self.register_variable(String("variant", causality=Fmi2Causality.parameter,
                                       variability=Fmi2Variability.fixed,
-                                      description="control law: " + " | ".join(self._spec["variants"])))
+                                      description="control law (dimensionless): " + " | ".join(self._spec["variants"])))
+        self.register_variable(String("friction_compensation", causality=Fmi2Causality.parameter,
+                                      variability=Fmi2Variability.fixed,
+                                      description="friction compensation: model (the model's Fc, Fv columns) | none"))
         for p in self._spec["parameters"]:
             setattr(self, p["name"], float(p["value"]))
             self.register_variable(Real(p["name"], causality=Fmi2Causality.parameter,
@@ -65,29 +81,38 @@ class WorkbenchController(Fmi2Slave):
                                         getter=(lambda k=i - 1: self._tau[k])))
 
     def _build(self):
+        """The workbench's Controller from the current parameter values (raises the workbench's errors)."""
+        import numpy as np
+
         s = self._spec
-        values = tuple(float(getattr(self, n)) for n in s["model_parameters"])
-        kp = tuple(float(getattr(self, f"Kp{i}")) for i in (1, 2, 3))
-        kd = tuple(float(getattr(self, f"Kd{i}")) for i in (1, 2, 3))
-        for name, v in zip(("Kp1", "Kp2", "Kp3", "Kd1", "Kd2", "Kd3"), kp + kd):
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name}: a positive gain, got {v!r}")
         if self.variant not in s["variants"]:
             raise ValueError(f"variant: one of {', '.join(s['variants'])}, got {self.variant!r}")
-        return self._law_module.ControllerCore(
-            self.variant, float(self.lb), float(self.lm), float(self.lr), float(self.gravity),
-            tuple(s["column_index"]), values, float(self.smoothing_velocity), kp, kd)
+        if self.friction_compensation not in ("model", "none"):
+            raise ValueError(f"friction_compensation: model or none, got {self.friction_compensation!r}")
+        geometry = self._m_proto.Geometry(
+            lm=float(self.lm), lb=float(self.lb), lr=float(self.lr),
+            stroke=(float(self.stroke_min), float(self.stroke_max)), home=float(s["home"]),
+            gravity=float(self.gravity))
+        model = None
+        m = s["model"]
+        if m is not None:
+            values = np.array([float(getattr(self, f"theta_{k}")) for k in m["keys"]])
+            model = self._m_model.DynamicModel(
+                name=m["name"], kind=m["kind"], keys=tuple(m["keys"]), columns=tuple(m["columns"]),
+                values=values, std=None, combinations=tuple({c: 1.0} for c in m["columns"]),
+                smoothing_velocity=float(self.smoothing_velocity), prototype=m["prototype"])
+        kp = tuple(float(getattr(self, f"Kp{i}")) for i in (1, 2, 3))
+        kd = tuple(float(getattr(self, f"Kd{i}")) for i in (1, 2, 3))
+        spec = self._m_spec.ControllerSpec(self.variant, kp, kd, model, self.friction_compensation)
+        return self._m_controller.Controller(spec, geometry)
 
     def _compute(self):
-        x = [[float(getattr(self, f"{p}{i}")) for i in (1, 2, 3)] for p in _INPUTS]
-        if not all(math.isfinite(v) for row in x for v in row):
-            raise ValueError("inputs: finite numbers")
-        qd, dqd, ddqd, q, dq = x
-        self._tau = list(self._core.step(q, dq, qd, dqd, ddqd))
+        qd, dqd, ddqd, q, dq = ([float(getattr(self, f"{p}{i}")) for i in (1, 2, 3)] for p in _INPUTS)
+        self._tau = self._controller.torque(q, dq, qd, dqd, ddqd)
 
     def exit_initialization_mode(self):
         try:
-            self._core = self._build()
+            self._controller = self._build()
             self._compute()
         except Exception as exc:  # log the cause: pythonfmu only says "Fatal py exception"
             self.log(f"controller initialisation: {exc}", Fmi2Status.error)

@@ -4,8 +4,9 @@ A :class:`ModelEvaluator` holds a model's non-zero rigid-body and actuator
 parameters (regressor columns 0..72) as plain Python floats and the last
 rod angles (the warm start of forward kinematics). :meth:`ModelEvaluator.forces`
 solves forward kinematics from the previous step's solution, evaluates the
-straight-line scalar regressor of :mod:`workbench.robot.closed_form` once and
-returns ``W_rb(q, dq, ddq) . theta + F(dq)``, which is
+model's forces once as generated straight-line code
+(:func:`workbench.robot.codegen.compiled_regressor`, the model's values folded
+in) and returns ``W_rb(q, dq, ddq) . theta + F(dq)``, which is
 ``M(q) ddq + C(q, dq) + G(q) + F(dq)``. Friction ``F`` is computed apart from
 the regressor (see :mod:`workbench.control.spec`): the model's linear
 ``Fc, Fv`` columns, or the prototype's own law, or nothing.
@@ -22,55 +23,21 @@ from dataclasses import dataclass
 from workbench.control.spec import FRICTION_LAWS, ControllerError
 from workbench.errors import WorkspaceError
 from workbench.robot import closed_form as cf
+from workbench.robot.codegen import compiled_fk_step, compiled_regressor, compiled_rod_jacobian
 from workbench.robot import dynamics as dyn
 from workbench.robot.model import DynamicModel
 from workbench.robot.prototype import Geometry, Prototype
 
 __all__ = ["ModelEvaluator", "EvaluatorStats", "rod_angle_jacobian"]
 
+rod_angle_jacobian = cf.rod_angle_jacobian
+
 _N_MODEL = dyn.FRICTION_SLICE.start  # columns 0..72: rigid bodies and actuators
-_PAIRS = ((0, 1), (1, 2), (2, 0))
 
 
 def _clip_sign(v: float, eps: float) -> float:
     x = v / eps
     return 1.0 if x > 1.0 else -1.0 if x < -1.0 else x
-
-
-def rod_angle_jacobian(c: cf.Constants, q, phi) -> tuple[tuple[float, float, float], ...]:
-    """``d phi / d q`` of the rods (rows: rods, columns: sliders) from the edge constraints.
-
-    With ``S_i = (rho_i u_i, q_i + lr cos phi_i)``, ``rho_i = rb + lr sin phi_i``
-    and the constraints ``|S_i - S_j|^2 = lm^2``, ``A dphi = -B dq`` where
-    ``A[k, i] = e_k . dS_i/dphi_i``, ``A[k, j] = -e_k . dS_j/dphi_j``,
-    ``B[k, i] = e_k . z``, ``B[k, j] = -e_k . z`` for edge ``k = (i, j)``.
-    """
-    s, t = [], []
-    for i in range(3):
-        sp, cp = math.sin(phi[i]), math.cos(phi[i])
-        rho = c.rb + c.lr * sp
-        s.append((rho * c.ux[i], rho * c.uy[i], q[i] + c.lr * cp))
-        t.append((c.lr * cp * c.ux[i], c.lr * cp * c.uy[i], -c.lr * sp))
-    a = [[0.0] * 3 for _ in range(3)]
-    b = [[0.0] * 3 for _ in range(3)]
-    for k, (i, j) in enumerate(_PAIRS):
-        e = (s[i][0] - s[j][0], s[i][1] - s[j][1], s[i][2] - s[j][2])
-        a[k][i] = e[0] * t[i][0] + e[1] * t[i][1] + e[2] * t[i][2]
-        a[k][j] = -(e[0] * t[j][0] + e[1] * t[j][1] + e[2] * t[j][2])
-        b[k][i] = -e[2]
-        b[k][j] = e[2]
-    # solve A X = b (3x3) by cofactors
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
-    c00, c01, c02 = a11 * a22 - a12 * a21, a12 * a20 - a10 * a22, a10 * a21 - a11 * a20
-    det = a00 * c00 + a01 * c01 + a02 * c02
-    inv = (
-        (c00 / det, (a02 * a21 - a01 * a22) / det, (a01 * a12 - a02 * a11) / det),
-        (c01 / det, (a00 * a22 - a02 * a20) / det, (a02 * a10 - a00 * a12) / det),
-        (c02 / det, (a01 * a20 - a00 * a21) / det, (a00 * a11 - a01 * a10) / det),
-    )
-    return tuple(
-        tuple(inv[r][0] * b[0][m] + inv[r][1] * b[1][m] + inv[r][2] * b[2][m] for m in range(3)) for r in range(3)
-    )
 
 
 @dataclass
@@ -107,7 +74,10 @@ class ModelEvaluator:
         self.constants = cf.constants(geometry)
         self.v_eps = float(model.smoothing_velocity)
         phi = model.equivalent_vector()
-        self._terms = tuple((int(i), float(phi[i])) for i in range(_N_MODEL) if phi[i] != 0.0)
+        terms = [(int(i), float(phi[i])) for i in range(_N_MODEL) if phi[i] != 0.0]
+        self._tau = compiled_regressor(geometry, [i for i, _ in terms], [v for _, v in terms])
+        self._fk_step = compiled_fk_step(geometry)
+        self._jphi = compiled_rod_jacobian(geometry)
         self._fc = tuple(float(v) for v in phi[73::2])
         self._fv = tuple(float(v) for v in phi[74::2])
         self._prototype = prototype
@@ -149,10 +119,10 @@ class ModelEvaluator:
                 raise ControllerError(f"controller: forward kinematics: slider {i + 1} at q{i + 1} = {v:.6g} m "
                                       f"is outside the stroke [{lo:g}, {hi:g}] m")
         try:
-            phi, it = cf.forward_kinematics_scalar(self.constants, q, self.phi)
+            phi, it = cf.forward_kinematics_scalar(self.constants, q, self.phi, step=self._fk_step)
         except WorkspaceError:
             try:  # a large jump since the last step: retry from the level pose
-                phi, it = cf.forward_kinematics_scalar(self.constants, q, self._phi0)
+                phi, it = cf.forward_kinematics_scalar(self.constants, q, self._phi0, step=self._fk_step)
             except WorkspaceError as exc:
                 raise ControllerError(f"controller: {exc}") from None
         self.phi = phi
@@ -181,7 +151,8 @@ class ModelEvaluator:
                     level = level + (self._p_fs[i] - level) * math.exp(-((speed / self._p_vs[i]) ** self._p_ds[i]))
                 out[i] = level * _clip_sign(dq[i], eps) + self._p_fv[i] * dq[i]
         if self._p_fr is not None:
-            jphi = rod_angle_jacobian(self.constants, q, phi)
+            j = self._jphi(q[0], q[1], q[2], phi[0], phi[1], phi[2])
+            jphi = (j[0:3], j[3:6], j[6:9])
             for r in range(3):
                 dphi = jphi[r][0] * dq[0] + jphi[r][1] * dq[1] + jphi[r][2] * dq[2]
                 torque = self._p_fr[r] * _clip_sign(dphi, self._p_reps)
@@ -200,13 +171,9 @@ class ModelEvaluator:
         """
         if phi is None:
             phi = self.solve_fk(q)
-        w = cf.regressor_scalar(self.constants, q, phi, dq, ddq, self.v_eps)
-        w0, w1, w2 = w
-        t0 = t1 = t2 = 0.0
-        for j, v in self._terms:
-            t0 += w0[j] * v
-            t1 += w1[j] * v
-            t2 += w2[j] * v
+        # the rigid-body and actuator columns only: the signs are not used
+        t0, t1, t2 = self._tau(q[0], q[1], q[2], phi[0], phi[1], phi[2], dq[0], dq[1], dq[2],
+                               ddq[0], ddq[1], ddq[2], 0.0, 0.0, 0.0)
         f = self.friction_force(q, phi, dq)
         self.stats.evaluations += 1
         return [t0 + f[0], t1 + f[1], t2 + f[2]]

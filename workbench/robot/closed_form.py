@@ -27,7 +27,7 @@ from workbench.errors import WorkspaceError
 from workbench.robot import geometry as geo
 from workbench.robot.prototype import Geometry
 
-__all__ = ["Constants", "constants", "fk_newton_step", "forward_kinematics_scalar", "regressor_scalar"]
+__all__ = ["Constants", "constants", "fk_newton_step", "forward_kinematics_scalar", "rod_angle_jacobian", "regressor_scalar"]
 
 _PAIRS = ((0, 1), (1, 2), (2, 0))
 _HALF_SQRT3 = math.sqrt(3.0) / 2.0
@@ -182,6 +182,23 @@ def forward_kinematics_scalar(
     )
 
 
+def _rod_jacobian(edges, rows):
+    """``d phi_i / d q_m`` from ``A dphi = -Bq dq``, ``Bq[k, i] = e_k.z``, ``Bq[k, j] = -e_k.z``."""
+    bq = [[0, 0, 0] for _ in range(3)]
+    for k, (i, j) in enumerate(_PAIRS):
+        bq[k][i] = edges[k][2]
+        bq[k][j] = -edges[k][2]
+    cols, _ = _solve3(rows, [tuple(-bq[k][m] for k in range(3)) for m in range(3)])
+    return [[cols[m][i] for m in range(3)] for i in range(3)], bq
+
+
+def rod_angle_jacobian(c: Constants, q, phi, fn: ModuleType = math) -> list[list]:
+    """``d phi / d q``: rows are the rods, columns the sliders (3 x 3 nested lists)."""
+    s, t, _ = _legs(c, q, phi, fn)
+    edges, rows = _constraint_rows(s, t)
+    return _rod_jacobian(edges, rows)[0]
+
+
 def _platform_axes(ea, eb, lm, kappa):
     x = tuple(v / lm for v in ea)
     n = _cross(ea, eb)
@@ -217,13 +234,7 @@ def regressor_scalar(c: Constants, q, phi, dq, ddq, v_eps=1e-3, fn: ModuleType =
     s, t, d = _legs(c, q, phi, fn)
     edges, rows = _constraint_rows(s, t)
     ez = (0, 0, 1)
-    # rod-angle Jacobian: A dphi = -Bq dq with Bq[k, i] = e_k.z, Bq[k, j] = -e_k.z
-    bq = [[0, 0, 0] for _ in range(3)]
-    for k, (i, j) in enumerate(_PAIRS):
-        bq[k][i] = edges[k][2]
-        bq[k][j] = -edges[k][2]
-    cols, _ = _solve3(rows, [tuple(-bq[k][m] for k in range(3)) for m in range(3)])
-    jphi = [[cols[m][i] for m in range(3)] for i in range(3)]  # jphi[i][m] = d phi_i / d q_m
+    jphi, bq = _rod_jacobian(edges, rows)
     dphi = [sum(jphi[i][m] * dq[m] for m in range(3)) for i in range(3)]
 
     def point_velocity(i, dqv, dphiv):

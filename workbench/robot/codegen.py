@@ -37,8 +37,10 @@ __all__ = [
     "regressor_program",
     "model_terms_programs",
     "fk_step_program",
+    "rod_jacobian_program",
     "compiled_regressor",
     "compiled_fk_step",
+    "compiled_rod_jacobian",
     "SampleModel",
 ]
 
@@ -377,10 +379,20 @@ def fk_step_program(geometry: Geometry) -> Program:
     return tape.program([*new, *res], [*q, *phi])
 
 
+def rod_jacobian_program(geometry: Geometry) -> Program:
+    """Program of ``d phi / d q`` (inputs ``q0..2, phi0..2``; 9 outputs, row-major by rod)."""
+    tape = Tape()
+    q, phi = tape.inputs("q", 3), tape.inputs("phi", 3)
+    jac = cf.rod_angle_jacobian(_constants(geometry), q, phi, fn=tape)
+    return tape.program([e for row in jac for e in row], [*q, *phi])
+
+
 @lru_cache(maxsize=16)
 def _compiled(geometry: Geometry, columns, values, kind: str):
     if kind == "fk":
         return fk_step_program(geometry).compile("fk_step")
+    if kind == "jphi":
+        return rod_jacobian_program(geometry).compile("rod_jacobian")
     return regressor_program(geometry, columns, values).compile("regressor")
 
 
@@ -394,6 +406,11 @@ def compiled_regressor(geometry: Geometry, columns: Sequence[int] | None = None,
 def compiled_fk_step(geometry: Geometry) -> Callable:
     """Fast Python function of :func:`fk_step_program` (cached per geometry)."""
     return _compiled(geometry, None, None, "fk")
+
+
+def compiled_rod_jacobian(geometry: Geometry) -> Callable:
+    """Fast Python function of :func:`rod_jacobian_program` (cached per geometry)."""
+    return _compiled(geometry, None, None, "jphi")
 
 
 class SampleModel:

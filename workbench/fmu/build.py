@@ -15,6 +15,7 @@ To add an FMU, add one line to the registry block below::
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import sys
@@ -153,8 +154,26 @@ def build_fmu(name: str, out_dir: str | os.PathLike | None = None, force: bool =
     target = out / f"{name}.fmu"
     hash_file = out / f"{name}.fmu.hash"
     digest = source_hash(name)
-    if not force and target.is_file() and hash_file.is_file() and hash_file.read_text().strip() == digest:
+
+    def up_to_date() -> bool:
+        return not force and target.is_file() and hash_file.is_file() and hash_file.read_text().strip() == digest
+
+    if up_to_date():
         return target
+    # one builder at a time per FMU, across processes (batch workers, a test run
+    # beside a CLI run): the others wait, then find it up to date
+    with open(out / f"{name}.fmu.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            if up_to_date():
+                return target
+            _build(entry, name, out, target, hash_file, digest)
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+    return target
+
+
+def _build(entry, name: str, out: Path, target: Path, hash_file: Path, digest: str) -> None:
     from pythonfmu import FmuBuilder
 
     with tempfile.TemporaryDirectory(prefix=f"wb_build_{name}_", dir=out) as tmp:
@@ -169,7 +188,6 @@ def build_fmu(name: str, out_dir: str | os.PathLike | None = None, force: bool =
     tmp_hash = hash_file.with_suffix(f".hash.{os.getpid()}")
     tmp_hash.write_text(digest + "\n")
     os.replace(tmp_hash, hash_file)
-    return target
 
 
 def build_all(out_dir: str | os.PathLike | None = None, force: bool = False) -> dict[str, Path | FMUError]:

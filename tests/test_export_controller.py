@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -100,7 +101,7 @@ def in_process(variant: str, model_file: Path | None, u: np.ndarray) -> np.ndarr
         qd, dqd, ddqd, q, dq = row.reshape(5, 3)
         return ctrl.torque(list(q), list(dq), list(qd), list(dqd), list(ddqd))
 
-    return np.array([step(u[0])] + [step(r) for r in u])
+    return np.array([step(u[0])] + [step(r) for r in u])  # the first: at the end of initialisation
 
 
 @pytest.mark.parametrize("variant", ["pdplus", "pd"])
@@ -188,3 +189,58 @@ def test_unwritable_output_via_cli(model_file, tmp_path):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "a writable output file" in lines[0], r.stderr
+
+
+def _fmpy_taus(fmu: Path, u: np.ndarray) -> np.ndarray:
+    """Step an FMU through fmpy over rows (qd, dqd, ddqd, q, dq); forces after each step."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    names = [vr[f"{p}{i}"] for p in ("qd", "dqd", "ddqd", "q", "dq") for i in (1, 2, 3)]
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="ctrl")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    out = []
+    for k, row in enumerate(u):
+        s.setReal(names, list(row))
+        s.doStep(k * 1e-3, 1e-3)
+        out.append(s.getReal([vr["tau1"], vr["tau2"], vr["tau3"]]))
+    s.terminate()
+    s.freeInstance()
+    return np.array(out)
+
+
+@pytest.mark.parametrize("variant", ["pdplus", "computed_torque"])
+def test_native_export_cli_counts_validates_and_matches_workbench(variant, model_file, tmp_path):
+    from workbench.fmu.validate import validate
+
+    out = tmp_path / "native.fmu"
+    r = subprocess.run([sys.executable, "-m", "workbench", "export", "controller", "--variant", variant,
+                        "--model", str(model_file), "--native", "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    m = re.search(r"model forces: (\d+) \+/-, (\d+) x/div", r.stdout)
+    assert m and int(m.group(1)) > 0 and int(m.group(2)) > 0, r.stdout
+    report = validate(out)
+    assert report.problems == [], report.problems  # units on every parameter, incl. the model's p1..
+    u = recorded_inputs()
+    got = _fmpy_taus(out, u)
+    want = in_process(variant, model_file, u)[1:]
+    assert np.abs(want).max() > 10.0
+    # generated C vs the Python evaluator: same model, different operation order; round-off only,
+    # the issue asks 1e-9 relative
+    assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+
+
+def test_native_export_refuses_prototype_friction_in_one_line(model_file, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "workbench", "export", "controller", "--variant", "pdplus",
+                        "--model", str(model_file), "--native", "--friction", "prototype",
+                        "-o", str(tmp_path / "n.fmu")], capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no native form" in lines[0], r.stderr
+    assert not (tmp_path / "n.fmu").exists()

@@ -498,8 +498,39 @@ def export_native_controller(export: ControllerExport, output: str | os.PathLike
                              "use 'model' or 'none'")
     r = resolve_export(export)
     gen = native_controller_source(r.spec, r.prototype.geometry)
-    write_native_controller(r.spec, r.prototype.geometry, out)
+    with tempfile.TemporaryDirectory(prefix="wb_export_native_") as tmp:
+        built = write_native_controller(r.spec, r.prototype.geometry, Path(tmp) / "native.fmu")
+        final = Path(tmp) / "final.fmu"
+        with zipfile.ZipFile(built) as zin, zipfile.ZipFile(final, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                data = zin.read(item.filename)
+                if item.filename == "modelDescription.xml":
+                    data = _native_units(data, gen.columns)
+                zout.writestr(item, data)
+        try:
+            shutil.move(str(final), str(out))
+        except OSError as exc:
+            raise WorkbenchError(f"{out}: -o: a writable output file ({exc.strerror})") from None
     return NativeExport(out, gen.columns, gen.operations, gen.fk_operations)
+
+
+def _native_units(xml: bytes, columns: tuple) -> bytes:
+    """Units of the native FMU's model parameters ``p1..`` (kg, kg.m, kg.m2, N, N.s/m per column)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(xml)
+    units = {f"p{j}": column_unit(col) for j, col in enumerate(columns, 1)}
+    ud = root.find("UnitDefinitions")
+    have = {u.get("name") for u in ud.iter("Unit")}
+    for u in sorted(set(units.values()) - have):
+        e = ET.SubElement(ud, "Unit", {"name": u})
+        ET.SubElement(e, "BaseUnit", {k: str(x) for k, x in _BASE_UNITS[u].items()})
+    for sv in root.iter("ScalarVariable"):
+        real = sv.find("Real")
+        if real is not None and sv.get("name") in units:
+            real.set("unit", units[sv.get("name")])
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
 # -- command line ------------------------------------------------------------------------

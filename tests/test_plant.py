@@ -163,7 +163,7 @@ def test_friction_connector_reproduces_friction_module():
         mbs = model.mbs
         for v in speeds:
             vel = np.zeros(mbs.systemData.GetODE2Coordinates_t().size)
-            vel[0:6] = v  # every slider and rod coordinate at speed v
+            vel[model.friction_coordinates] = v  # every slider and revolute coordinate at speed v
             mbs.systemData.SetODE2Coordinates_t(vel, exu.ConfigurationType.Current)
             got = [mbs.GetObjectOutput(c, exu.OutputVariableType.Force) for c in model.friction_connectors]
             want = list(fr.prismatic_friction(p.friction, np.full(3, v)))

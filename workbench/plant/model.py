@@ -1,32 +1,45 @@
 """The Exudyn multibody model of the 3-PRS: bodies, joints, actuator inertia and friction.
 
-Structure (one Exudyn ``MainSystem``):
+Structure (one Exudyn ``MainSystem``, 24 coordinates, 21 constraints, 3 DOF):
 
-* One ``ObjectKinematicTree`` with six links in minimal coordinates
-  ``[q1, phi1, q2, phi2, q3, phi3]``: per leg a slider on a ``PrismaticZ`` joint
-  (vertical rail through ``rb * u_i``, link frame = the slider frame of
-  :mod:`workbench.robot.geometry`) and a rod on a ``RevoluteZ`` joint about
-  ``w_i`` (link frame = the rod frame of geometry.py: ``x`` along the rod, ``z``
-  along ``w_i``; the joint angle is the revolute angle ``phi_i``). The tree
-  carries gravity and the actuator forces (``jointForceVector``) along ``+z``.
-* The platform as an ``ObjectRigidBody`` (Euler parameters) in the platform
-  frame of geometry.py, joined to the end of each rod (``x = lr``) by an
-  ``ObjectJointSpherical``: 13 coordinates, 10 constraints, 3 DOF.
-* The actuator equivalent mass ``J``: an ``ObjectGenericODE2`` on the tree's
-  node whose constant mass matrix is ``diag(J1, 0, J2, 0, J3, 0)``. It adds
-  inertia along each rail and, being no body, no weight.
+* Each rod (with its slider) as an ``ObjectRigidBody`` on a ``NodeRigidBodyRxyz``
+  (Tait-Bryan angles ``Rx(a) Ry(b) Rz(c)``, 6 coordinates), its node at the
+  revolute joint ``B_i``. Four of its coordinates are fixed to the ground by
+  ``ObjectConnectorCoordinate`` constraints: ``x, y`` (the rail) and the two
+  angles that do not turn about the revolute axis ``w_i``. What is left is
+  the node's ``z`` coordinate, which *is* the slider position ``q_i``, and one
+  angle that *is* (up to a sign) the revolute angle ``phi_i``: the node frame
+  is chosen per leg so that one Tait-Bryan angle rotates about ``w_i``
+  (legs 1, 2: ``a = 90 deg``, ``b = atan2(w_x, -w_y)``, turning ``c``; leg 3,
+  whose axis is ``-x`` and would put ``b`` at the singular -90 deg: ``R0 = I``,
+  turning ``a = -phi``). The rod's inertia and centre of mass of Table III
+  are transformed from geometry.py's rod frame into that node frame.
+* The sliders only translate along ``z``, with the rod's node: their mass
+  ``m_s`` plus the actuator's equivalent mass ``J`` sit on the ``z``
+  coordinates of the rod nodes as the constant mass matrix of one
+  ``ObjectGenericODE2``, whose constant force vector carries the sliders'
+  weight ``-m_s g`` (``J`` gets no weight) and the actuator forces.
+* The platform as an ``ObjectRigidBody`` (Tait-Bryan node; singular only at
+  a pitch of 90 deg, far outside the workspace) in the platform frame of
+  geometry.py, joined to the end of each rod by an ``ObjectJointSpherical``.
 * Friction: one ``ObjectConnectorCoordinateSpringDamperExt`` per prismatic
-  joint (between a ground coordinate and ``q_i``) and, for Prototype 3, per
-  revolute joint (on ``phi_i``: the rod's rotation relative to its slider).
+  joint (between a ground coordinate and the rod node's ``z``) and, for
+  Prototype 3, per revolute joint (on the turning angle; the slider does not
+  rotate, so that angle's rate is the relative rate ``dphi_i``, and the law
+  being odd, the sign of leg 3's angle does not matter).
 
-Why a kinematic tree instead of seven rigid bodies with prismatic and revolute
-joint objects: both build the same mechanism (both were built and gave 3 DOF
-without redundant constraints), but the tree has 13 instead of 49 coordinates
-and 10 instead of 46 constraints, so a step costs about half as much, and its
-joint coordinates are exactly the coordinates the friction laws need. On
-rigid bodies the revolute rate is no coordinate, so revolute friction there
-needs a Python user function, which costs several times more than the
-built-in connector.
+Why this formulation: the same mechanism was first built as one
+``ObjectKinematicTree`` (minimal leg coordinates) plus the platform, which
+has fewer coordinates (13) but whose markers and joint-reaction terms are
+costly to evaluate: a 1 ms step of Prototype 3 cost ~390 us CPU there, of
+which ~280 us in the solver (Jacobian ~70 us, joint reactions ~50 us,
+constraint equations ~40 us per Newton iteration). Rigid bodies with
+coordinate constraints, whose Jacobians Exudyn evaluates analytically and
+cheaply, cost about half of that per step for the same physics (the
+cross-check tests are unchanged). Seven rigid bodies with prismatic and
+revolute joint objects (49 coordinates, 46 constraints) also work but leave
+no coordinate equal to the revolute rate, so revolute friction would need a
+Python user function.
 
 Why the built-in friction connector: with ``frictionProportionalZone = v_eps``
 its law (Exudyn docs, CoordinateSpringDamperExt, "CASE 1") is, with
@@ -58,7 +71,7 @@ from workbench.robot import geometry as geo
 from workbench.robot.kinematics import Configuration
 from workbench.robot.prototype import Prototype
 
-__all__ = ["ExudynModel", "build_model", "connector_friction_parameters", "tree_coordinates"]
+__all__ = ["ExudynModel", "build_model", "connector_friction_parameters", "rod_node_frames"]
 
 _EZ = np.array([0.0, 0.0, 1.0])
 
@@ -71,40 +84,89 @@ class ExudynModel:
     ----------
     system_container, mbs
         The Exudyn ``SystemContainer`` and its ``MainSystem``.
-    tree : int
-        Object index of the kinematic tree (links 0..5: slider1, rod1, ...).
-    tree_node : int
-        Node index of the tree's six coordinates ``[q1, phi1, q2, phi2, q3, phi3]``.
+    rod_nodes : list of int
+        Node index of each leg's rod (``NodeRigidBodyRxyz`` at ``B_i``).
+    rod_offsets : list of int
+        Index of each rod node's first coordinate in the system's ODE2 vector;
+        ``q_i`` is at ``offset + 2``, the turning angle at ``offset + angle_index``.
+    angle_index : list of int
+        Per leg, which node coordinate turns about ``w_i`` (3: ``a``, 5: ``c``).
+    angle_sign : list of float
+        ``phi_i = angle_sign * (angle - angle at reference)``.
+    angle_reference : list of float
+        The turning angle's reference value (``phi_i = 0``).
+    rod_frame_offsets : ndarray, shape (3, 3, 3)
+        ``C_i``: geometry.py's rod frame is ``R_node C_i``.
+    rods : list of int
+        Object indices of the rod bodies.
+    slider_masses : int
+        Object index of the ``ObjectGenericODE2`` with the slider masses, ``J``
+        and the actuator forces.
+    slider_force : list of float
+        Its constant force vector (18 entries) without actuator forces: the
+        sliders' weight on each rod node's ``z``.
     platform : int
         Object index of the platform body.
     platform_node : int
-        Node index of the platform's rigid-body node.
-    link_markers : list of int
-        One ``MarkerKinematicTreeRigid`` per tree link at the link frame origin
-        (used to read the bodies' motion, not connected to anything).
+        Node index of the platform's rigid-body node (Tait-Bryan).
+    platform_offset : int
+        Index of the platform node's first coordinate in the ODE2 vector.
     friction_connectors : list of int
         Object indices of the friction connectors.
+    friction_coordinates : list of int
+        ODE2 index of the coordinate each friction connector acts on.
     friction_mechanism : str
         ``"none"``, ``"builtin"`` or ``"python"``.
     """
 
     system_container: object
     mbs: object
-    tree: int
-    tree_node: int
+    rod_nodes: list
+    rod_offsets: list
+    angle_index: list
+    angle_sign: list
+    angle_reference: list
+    rod_frame_offsets: np.ndarray
+    rods: list
+    slider_masses: int
+    slider_force: list
     platform: int
     platform_node: int
-    link_markers: list
+    platform_offset: int
     friction_connectors: list
+    friction_coordinates: list
     friction_mechanism: str
 
 
-def tree_coordinates(config: Configuration, index: int = 0) -> np.ndarray:
-    """Tree coordinates ``[q1, phi1, q2, phi2, q3, phi3]`` of pose ``index`` of a configuration."""
-    c = np.empty(6)
-    c[0::2] = config.q[index]
-    c[1::2] = config.phi[index]
-    return c
+def _rx(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _ry(b: float) -> np.ndarray:
+    c, s = math.cos(b), math.sin(b)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rod_node_frames() -> list[tuple[np.ndarray, int, float]]:
+    """Per leg: the rod node's frame at ``phi = 0`` as Tait-Bryan angles, the turning angle and its sign.
+
+    Returns
+    -------
+    list of (angles0, index, sign)
+        ``angles0`` (3,) are ``a, b, c`` of the node frame ``R0`` at ``phi = 0``;
+        varying node coordinate ``index`` (3 = ``a``, 5 = ``c``) by ``sign * phi``
+        rotates the node about ``w_i`` by ``phi``.
+    """
+    frames = []
+    for w in geo.tangential_axes():
+        if abs(w[0]) > 0.9:
+            # Axis along +-x: R = Rx(a) with R0 = I turns about x; a = w_x * phi.
+            frames.append((np.zeros(3), 3, float(np.sign(w[0]))))
+        else:
+            # R = Rx(90deg) Ry(b0) Rz(c) turns about Rx(90deg) Ry(b0) e_z = (sin b0, -cos b0, 0) = w.
+            frames.append((np.array([0.5 * math.pi, math.atan2(w[0], -w[1]), 0.0]), 5, 1.0))
+    return frames
 
 
 def connector_friction_parameters(Fc: float, Fv: float, Fs: float, vs: float, v_eps: float) -> dict:
@@ -133,8 +195,8 @@ def connector_friction_parameters(Fc: float, Fv: float, Fs: float, vs: float, v_
     )
 
 
-def _friction_laws(prototype: Prototype) -> list[tuple[int, dict | None, object]]:
-    """Per friction connector: (tree coordinate, built-in parameters or None, Python law)."""
+def _friction_laws(prototype: Prototype) -> list[tuple[int, str, dict | None, object]]:
+    """Per friction connector: (leg, "prismatic" or "revolute", built-in parameters or None, Python law)."""
     laws = []
     f = prototype.friction
     if f.model != "none":
@@ -148,7 +210,7 @@ def _friction_laws(prototype: Prototype) -> list[tuple[int, dict | None, object]
             def law(v, leg=leg):
                 return float(fr.prismatic_friction(f, np.array([v if i == leg else 0.0 for i in range(3)]))[leg])
 
-            laws.append((2 * leg, params, law))
+            laws.append((leg, "prismatic", params, law))
     r = prototype.revolute_friction
     if r is not None:
         for leg in range(3):
@@ -157,7 +219,7 @@ def _friction_laws(prototype: Prototype) -> list[tuple[int, dict | None, object]
             def law(v, leg=leg):
                 return float(r.Fr[leg] * fr.smooth_sign(v, r.smoothing_velocity))
 
-            laws.append((2 * leg + 1, params, law))
+            laws.append((leg, "revolute", params, law))
     return laws
 
 
@@ -187,66 +249,77 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
     g = prototype.geometry
     origins, rotations = config.body_frames(g)
     origins, rotations = origins[0], rotations[0]
-    u, w = geo.radial_axes(), geo.tangential_axes()
+    u = geo.radial_axes()
     gravity = [0.0, 0.0, -g.gravity]
 
     sc = exu.SystemContainer()
     mbs = sc.AddSystem()
+    ground = mbs.AddNode(ei.NodePointGround())
+    m_ground = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
 
-    joint_types, parents, transforms, offsets, inertias, coms, masses = [], [], [], [], [], [], []
+    rod_nodes, rods, angle_index, angle_sign, angle_ref, offsets_c = [], [], [], [], [], []
+    rb = prototype.rod
+    for leg, (angles0, index, sign) in enumerate(rod_node_frames()):
+        r0 = _rx(angles0[0]) @ _ry(angles0[1])  # c0 = 0
+        # geometry.py's rod frame at phi = 0 (vertical rod): x = e_z, y = u_i, z = w_i.
+        rod0 = np.stack([_EZ, u[leg], geo.tangential_axes()[leg]], axis=1)
+        c = r0.T @ rod0
+        ref = [float(g.rb * u[leg][0]), float(g.rb * u[leg][1]), 0.0, *angles0.tolist()]
+        init = [0.0, 0.0, float(config.q[0, leg]), 0.0, 0.0, 0.0]
+        init[index] = sign * float(config.phi[0, leg])
+        node = mbs.AddNode(ei.NodeRigidBodyRxyz(referenceCoordinates=ref, initialCoordinates=init,
+                                                 initialVelocities=[0.0] * 6))
+        inertia = RigidBodyInertia(mass=rb.mass, inertiaTensor=c @ rb.inertia_matrix @ c.T,
+                                   com=(c @ np.asarray(rb.com, float)).tolist(), inertiaTensorAtCOM=True)
+        body = mbs.AddObject(ei.ObjectRigidBody(
+            nodeNumber=node, mass=inertia.mass, inertia=inertia.GetInertia6D(),
+            centerOfMass=inertia.com))
+        m_body = mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=body))
+        mbs.AddLoad(ei.LoadMassProportional(markerNumber=m_body, loadVector=gravity))
+        for k in (0, 1, 3, 4, 5):
+            if k == index:
+                continue
+            m_k = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=node, coordinate=k))
+            mbs.AddObject(ei.ObjectConnectorCoordinate(markerNumbers=[m_ground, m_k]))
+        rod_nodes.append(node)
+        rods.append(body)
+        angle_index.append(index)
+        angle_sign.append(sign)
+        angle_ref.append(float(ref[index]))
+        offsets_c.append(c)
+
+    # Sliders (translation with the rod node only) and actuator inertia J on the rod nodes' z.
+    mass = np.zeros((18, 18))
+    force = [0.0] * 18
     for leg in range(3):
-        joint_types += [exu.JointType.PrismaticZ, exu.JointType.RevoluteZ]
-        parents += [-1, 2 * leg]
-        # Rod joint frame at phi = 0: x = e_z (vertical rod), y = u_i, z = w_i;
-        # the link frame A_i Rz(phi) is then geometry.py's rod frame.
-        transforms += [np.eye(3), np.stack([_EZ, u[leg], w[leg]], axis=1)]
-        offsets += [g.rb * u[leg], np.zeros(3)]
-        inertias += [prototype.slider.inertia_matrix, prototype.rod.inertia_matrix]
-        coms += [np.asarray(prototype.slider.com, float), np.asarray(prototype.rod.com, float)]
-        masses += [prototype.slider.mass, prototype.rod.mass]
-    q_tree = tree_coordinates(config)
-    tree_node = mbs.AddNode(ei.NodeGenericODE2(
-        referenceCoordinates=[0.0] * 6, initialCoordinates=q_tree.tolist(),
-        initialCoordinates_t=[0.0] * 6, numberOfODE2Coordinates=6,
-    ))
-    tree = mbs.AddObject(ei.ObjectKinematicTree(
-        nodeNumber=tree_node, jointTypes=joint_types, linkParents=parents,
-        jointTransformations=exu.Matrix3DList(transforms), jointOffsets=exu.Vector3DList(offsets),
-        linkInertiasCOM=exu.Matrix3DList(inertias), linkCOMs=exu.Vector3DList(coms), linkMasses=masses,
-        baseOffset=[0.0, 0.0, 0.0], gravity=gravity, jointForceVector=[0.0] * 6,
-    ))
-    mass_j = np.zeros((6, 6))
-    for leg in range(3):
-        mass_j[2 * leg, 2 * leg] = prototype.J[leg]
-    mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=[tree_node], massMatrix=exu.MatrixContainer(mass_j)))
+        mass[6 * leg + 2, 6 * leg + 2] = prototype.slider.mass + prototype.J[leg]
+        force[6 * leg + 2] = -prototype.slider.mass * g.gravity
+    sliders = mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=rod_nodes, massMatrix=exu.MatrixContainer(mass),
+                                                 forceVector=force))
 
     p = prototype.platform
     inertia = RigidBodyInertia(mass=p.mass, inertiaTensor=p.inertia_matrix, com=list(p.com), inertiaTensorAtCOM=True)
     pb = geo.PLATFORM_BODY
     platform = mbs.CreateRigidBody(
         inertia=inertia, referencePosition=origins[pb].tolist(), referenceRotationMatrix=rotations[pb],
-        gravity=gravity, nodeType=exu.NodeType.RotationEulerParameters,
+        gravity=gravity, nodeType=exu.NodeType.RotationRxyz,
     )
     platform_node = mbs.GetObject(platform)["nodeNumber"]
     local_joints = geo.platform_joints(g.lm)
     for leg in range(3):
-        m_rod = mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=2 * leg + 1, localPosition=[g.lr, 0.0, 0.0]))
+        tip = offsets_c[leg] @ np.array([g.lr, 0.0, 0.0])
+        m_rod = mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=rods[leg], localPosition=tip.tolist()))
         m_plat = mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=platform, localPosition=local_joints[leg].tolist()))
         mbs.AddObject(ei.ObjectJointSpherical(markerNumbers=[m_rod, m_plat], constrainedAxes=[1, 1, 1]))
-    link_markers = [
-        mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=tree, linkNumber=k, localPosition=[0.0, 0.0, 0.0]))
-        for k in range(6)
-    ]
 
-    connectors = []
+    connectors, coords = [], []
     mechanism = "none"
     laws = _friction_laws(prototype)
     if laws:
-        ground = mbs.AddNode(ei.NodePointGround())
-        m_ground = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
         mechanisms = set()
-        for coordinate, params, law in laws:
-            m_coord = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=tree_node, coordinate=coordinate))
+        for leg, kind, params, law in laws:
+            coordinate = 2 if kind == "prismatic" else angle_index[leg]
+            m_coord = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=rod_nodes[leg], coordinate=coordinate))
             if params is None or force_python_friction:
                 def user(mbs_, t, item, disp, vel, *args, law=law):
                     return law(vel)
@@ -262,6 +335,13 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
                 connectors.append(mbs.AddObject(obj))
             finally:
                 exu.special.exceptions.parameterRangeChecks = checks
+            coords.append((leg, coordinate))
         mechanism = "python" if "python" in mechanisms else "builtin"
     mbs.Assemble()
-    return ExudynModel(sc, mbs, tree, tree_node, platform, platform_node, link_markers, connectors, mechanism)
+    rod_offsets = [int(mbs.GetNodeODE2Index(n)) for n in rod_nodes]
+    friction_coordinates = [rod_offsets[leg] + k for leg, k in coords]
+    return ExudynModel(
+        sc, mbs, rod_nodes, rod_offsets, angle_index, angle_sign, angle_ref, np.array(offsets_c), rods,
+        sliders, force, platform, platform_node, int(mbs.GetNodeODE2Index(platform_node)), connectors,
+        friction_coordinates, mechanism,
+    )

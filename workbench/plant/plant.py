@@ -142,7 +142,7 @@ class _Running:
     tau: np.ndarray = field(default_factory=lambda: np.zeros(3))
     failed: str | None = None
     initialized: bool = False
-    force_vector: list = field(default_factory=lambda: [0.0] * 6)
+    force_vector: list = field(default_factory=list)
 
 
 class Plant:
@@ -224,9 +224,10 @@ class Plant:
         settings.linearSolver.solverType = exu.LinearSolverType.EXUdense
         solver = exu.MainSolverImplicitSecondOrder()
         sd = model.mbs.systemData
-        i0 = model.mbs.GetNodeODE2Index(model.platform_node)
-        ref = np.asarray(sd.GetODE2Coordinates(exu.ConfigurationType.Reference))[i0:i0 + 7]
-        self._run = _Running(model, solver, settings, platform_index=i0, platform_reference=ref)
+        i0 = model.platform_offset
+        ref = np.asarray(sd.GetODE2Coordinates(exu.ConfigurationType.Reference))[i0:i0 + 6]
+        self._run = _Running(model, solver, settings, platform_index=i0, platform_reference=ref,
+                             force_vector=list(model.slider_force))
         return self.outputs()
 
     def close(self) -> None:
@@ -290,9 +291,10 @@ class Plant:
         if not (math.isfinite(h) and h > 0):
             raise PlantInputError(f"plant step at t = {run.t:.6g} s: step must be positive and finite, got {h!r}")
         mbs = run.model.mbs
-        force = run.force_vector
-        force[0], force[2], force[4] = t1, t2, t3
-        mbs.SetObjectParameter(run.model.tree, "jointForceVector", force)
+        model = run.model
+        force, weight = run.force_vector, model.slider_force
+        force[2], force[8], force[14] = weight[2] + t1, weight[8] + t2, weight[14] + t3
+        mbs.SetObjectParameter(model.slider_masses, "forceVector", force)
         run.tau = np.array((t1, t2, t3))
         tau = run.tau
         t_new = run.t + h
@@ -342,35 +344,38 @@ class Plant:
         sd = run.model.mbs.systemData
         c = sd.GetODE2Coordinates()
         v = sd.GetODE2Coordinates_t()
-        a = sd.GetODE2Coordinates_tt() if run.initialized else np.zeros_like(v)
+        a_ = sd.GetODE2Coordinates_tt() if run.initialized else np.zeros_like(v)
         i = run.platform_index
-        # Platform: coordinates are displacements from the reference; Euler
-        # parameters (e0 scalar) give the rotation. Scalar arithmetic: this
-        # runs every communication step, and 3x3 numpy temporaries cost more
-        # than the formulas.
+        # Platform: node coordinates are displacements from the reference;
+        # Tait-Bryan angles R = Rx(a) Ry(b) Rz(c). Scalar arithmetic: this runs
+        # every communication step, and 3x3 numpy temporaries cost more than
+        # the formulas.
         ref = run.platform_reference
         x0, y0, z0 = ref[0] + c[i], ref[1] + c[i + 1], ref[2] + c[i + 2]
-        e0, e1, e2, e3 = ref[3] + c[i + 3], ref[4] + c[i + 4], ref[5] + c[i + 5], ref[6] + c[i + 6]
-        r00 = e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3
-        r01 = 2.0 * (e1 * e2 - e0 * e3)
-        r02 = 2.0 * (e1 * e3 + e0 * e2)
-        r10 = 2.0 * (e1 * e2 + e0 * e3)
-        r11 = e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3
-        r12 = 2.0 * (e2 * e3 - e0 * e1)
-        r20 = 2.0 * (e1 * e3 - e0 * e2)
-        r21 = 2.0 * (e2 * e3 + e0 * e1)
-        r22 = e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3
+        a, b, g = ref[3] + c[i + 3], ref[4] + c[i + 4], ref[5] + c[i + 5]
+        ca, sa, cb, sb, cg, sg = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g), math.sin(g)
+        r00, r01, r02 = cb * cg, -cb * sg, sb
+        r10, r11 = ca * sg + sa * sb * cg, ca * cg - sa * sb * sg
+        r20, r21, r22 = sa * sg - ca * sb * cg, sa * cg + ca * sb * sg, ca * cb
         cx, cy, cz = self._centroid_local
         pose = np.array((
             x0 + r00 * cx + r01 * cy + r02 * cz,
-            y0 + r10 * cx + r11 * cy + r12 * cz,
+            y0 + r10 * cx + r11 * cy - sa * cb * cz,
             z0 + r20 * cx + r21 * cy + r22 * cz,
             math.atan2(r21, r22),
             math.asin(min(1.0, max(-1.0, -r20))),
             math.atan2(r10, r00),
         ))
+        m = run.model
+        o1, o2, o3 = m.rod_offsets
+        k1, k2, k3 = m.angle_index
+        s1, s2, s3 = m.angle_sign
         return PlantOutputs(
-            t=run.t, q=c[0:6:2], dq=v[0:6:2], ddq=a[0:6:2], phi=c[1:6:2], dphi=v[1:6:2], pose=pose, tau=run.tau.copy()
+            t=run.t, q=np.array((c[o1 + 2], c[o2 + 2], c[o3 + 2])), dq=np.array((v[o1 + 2], v[o2 + 2], v[o3 + 2])),
+            ddq=np.array((a_[o1 + 2], a_[o2 + 2], a_[o3 + 2])),
+            phi=np.array((s1 * c[o1 + k1], s2 * c[o2 + k2], s3 * c[o3 + k3])),
+            dphi=np.array((s1 * v[o1 + k1], s2 * v[o2 + k2], s3 * v[o3 + k3])),
+            pose=pose, tau=run.tau.copy(),
         )
 
     def body_states(self) -> BodyStates:
@@ -384,13 +389,15 @@ class Plant:
         rotations = np.empty((7, 3, 3))
         vel = np.empty((7, 3))
         omega = np.empty((7, 3))
-        links = [b for leg in range(3) for b in (geo.SLIDER_BODIES[leg], geo.ROD_BODIES[leg])]
-        for k, body in enumerate(links):
-            marker = run.model.link_markers[k]
-            origins[body] = mbs.GetMarkerOutput(marker, ovt.Position)
-            rotations[body] = np.asarray(mbs.GetMarkerOutput(marker, ovt.RotationMatrix)).reshape(3, 3)
-            vel[body] = mbs.GetMarkerOutput(marker, ovt.Velocity)
-            omega[body] = mbs.GetMarkerOutput(marker, ovt.AngularVelocity)
+        model = run.model
+        for leg in range(3):
+            n = model.rod_nodes[leg]
+            s, r = geo.SLIDER_BODIES[leg], geo.ROD_BODIES[leg]
+            origins[s] = origins[r] = mbs.GetNodeOutput(n, ovt.Position)
+            vel[s] = vel[r] = mbs.GetNodeOutput(n, ovt.Velocity)
+            rotations[s], omega[s] = np.eye(3), 0.0
+            rotations[r] = np.asarray(mbs.GetNodeOutput(n, ovt.RotationMatrix)).reshape(3, 3) @ model.rod_frame_offsets[leg]
+            omega[r] = mbs.GetNodeOutput(n, ovt.AngularVelocity)
         n, pb = run.model.platform_node, geo.PLATFORM_BODY
         origins[pb] = mbs.GetNodeOutput(n, ovt.Position)
         rotations[pb] = np.asarray(mbs.GetNodeOutput(n, ovt.RotationMatrix)).reshape(3, 3)

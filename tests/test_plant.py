@@ -228,3 +228,30 @@ def test_absurd_forces_fail_cleanly(p1):
         plant.step([0.0, 0.0, 0.0], 1e-3)
     plant.reset()  # and it can start again
     assert plant.step([130.0, 130.0, 130.0], 1e-3).t == pytest.approx(1e-3)
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_kept_jacobian_gives_the_same_motion(n):
+    """Keeping the Newton Jacobian across steps (the default) vs a new one every step: same motion.
+
+    Both iterate to the same Newton tolerance, so they differ only by that
+    tolerance's effect on the state: measured 3e-12 m in q and 2-4e-7 m/s^2
+    in ddq (accelerations of several m/s^2, i.e. the relative Newton tolerance
+    1e-8 on forces of ~1e3 N) after 300 steps of a stiff PD loop; the bounds
+    leave a factor of ~30.
+    """
+    p = load_prototype(n)
+    outs = []
+    for age in (1, 20):
+        plant = Plant(p, PlantOptions(jacobian_max_age=age))
+        out = plant.reset()
+        g = p.geometry
+        for _ in range(300):
+            qd = g.home + 0.04 * np.sin(2 * np.pi * 2.0 * out.t + np.array([0.0, 2.1, 4.2]))
+            out = plant.step(2.5e5 * (qd - out.q) - 2.5e4 * out.dq + 130.0, 1e-3)
+        outs.append(out)
+    dq_err = np.abs(outs[0].q - outs[1].q).max()
+    ddq_err = np.abs(outs[0].ddq - outs[1].ddq).max()
+    print(f"\nprototype {n}: |dq| {dq_err:.2e} m, |dddq| {ddq_err:.2e} m/s^2")
+    assert dq_err < 1e-10
+    assert ddq_err < 1e-5

@@ -62,6 +62,12 @@ class PlantOptions:
     python_friction : bool
         Evaluate friction with a Python user function instead of the built-in
         C++ law (for cross-checks and benchmarks; same result).
+    jacobian_max_age : int
+        Keep the factorised Newton Jacobian across internal steps for at most
+        this many steps (1: a new one every step). See :class:`_JacobianPolicy`.
+    jacobian_update_iterations : int
+        Also compute a new Jacobian when the previous internal step needed at
+        least this many Newton iterations (the old one has gone stale).
     """
 
     internal_step: float = 1e-3
@@ -71,12 +77,18 @@ class PlantOptions:
     check_stroke: bool = True
     stroke_margin: float = 0.0
     python_friction: bool = False
+    jacobian_max_age: int = 20
+    jacobian_update_iterations: int = 4
 
     def __post_init__(self):
         for name in ("internal_step", "newton_relative_tolerance", "newton_absolute_tolerance"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise PlantInputError(f"plant option {name}: expected a positive finite number, got {value!r}")
+        for name in ("jacobian_max_age", "jacobian_update_iterations"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise PlantInputError(f"plant option {name}: expected an integer >= 1, got {value!r}")
         if not 0.0 <= self.spectral_radius <= 1.0:
             raise PlantInputError(f"plant option spectral_radius: expected a number in [0, 1], got {self.spectral_radius!r}")
 
@@ -143,6 +155,59 @@ class _Running:
     failed: str | None = None
     initialized: bool = False
     force_vector: list = field(default_factory=list)
+
+
+class _JacobianPolicy:
+    """When the Newton iteration of an internal step gets a new Jacobian (Exudyn ``InitializeStep`` user function).
+
+    Exudyn's ``SolveSteps`` requests a new Jacobian at the start of every call,
+    that is every communication step, and keeps it (modified Newton) for the
+    internal steps within that call. With a 1 ms communication step that means
+    a new Jacobian and factorisation every step, the largest single cost of a
+    step (Jacobian ~65 us, factorisation ~50 us, against ~22 us per Newton
+    iteration, Prototype 3). This replaces the solver's ``InitializeStep``
+    (which only advances the time, sets it in the system and, for features
+    the plant does not use, runs pre-step functions and the renderer) and
+    decides itself, independently of where communication steps fall:
+
+    * a new Jacobian at the first step, when the last one is
+      ``max_age`` internal steps old, or when the previous step needed
+      ``update_iterations`` or more Newton iterations;
+    * otherwise the last factorised Jacobian is kept.
+
+    The answer stays the converged Newton solution to the same tolerances (a
+    stale Jacobian only costs iterations; Exudyn's modified Newton still
+    recomputes it when the contraction is poor), so the results agree with a
+    new Jacobian per step to the Newton tolerance, and results do not depend
+    on the communication step. Measured (Prototype 3, 1 ms): 2.4 Newton
+    iterations per step with a new Jacobian every step, 3.1 with this policy
+    (max_age 20, update_iterations 4), one Jacobian every ~8 steps.
+    """
+
+    __slots__ = ("max_age", "update_iterations", "age", "last_count", "first")
+
+    def __init__(self, max_age: int, update_iterations: int):
+        self.max_age = max_age
+        self.update_iterations = update_iterations
+        self.age = 0
+        self.last_count = -1
+        self.first = True
+
+    def __call__(self, solver, mbs, settings) -> bool:
+        solver.UpdateCurrentTime(mbs, settings)
+        it = solver.it
+        mbs.systemData.SetTime(it.currentTime)
+        count = it.newtonJacobiCount
+        if count != self.last_count:  # a Jacobian was computed during the last step
+            self.age = 0
+        self.age += 1
+        update = self.first or self.age > self.max_age or it.newtonSteps >= self.update_iterations
+        self.first = False
+        if update:
+            self.age = 0
+        solver.conv.jacobianUpdateRequested = update
+        self.last_count = count + 1 if update else count
+        return True
 
 
 class Plant:
@@ -223,6 +288,9 @@ class Plant:
         settings.solution.sensors.active = False
         settings.linearSolver.solverType = exu.LinearSolverType.EXUdense
         solver = exu.MainSolverImplicitSecondOrder()
+        if self.options.jacobian_max_age > 1:
+            solver.SetUserFunctionInitializeStep(
+                model.mbs, _JacobianPolicy(self.options.jacobian_max_age, self.options.jacobian_update_iterations))
         sd = model.mbs.systemData
         i0 = model.platform_offset
         ref = np.asarray(sd.GetODE2Coordinates(exu.ConfigurationType.Reference))[i0:i0 + 6]

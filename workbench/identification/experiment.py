@@ -237,11 +237,23 @@ def measure(record: Record, noise: NoiseOptions = NoiseOptions(), filt: FilterOp
     return _trim_decimate(record.t, qf, dq, ddq, tf, h, filt)
 
 
-def exact_samples(record: Record, filt: FilterOptions = FilterOptions()) -> Samples:
-    """Noise-free samples: the plant's own ``q, dq, ddq`` and the applied forces, decimated."""
+def exact_samples(record: Record, filt: FilterOptions = FilterOptions(), filtered: bool = False) -> Samples:
+    """Noise-free samples: the plant's own ``q, dq, ddq`` and the applied forces, decimated.
+
+    With ``filtered`` all four pass through the zero-phase low-pass filter
+    (parallel filtering): it removes the plant's small step-to-step chatter
+    (about 1 N, alternating at the step rate) near velocity reversals, which
+    the rigid-body model does not describe.
+    """
     _check_record(record)
     h = float(record.meta.get("step", record.t[1] - record.t[0]))
-    return _trim_decimate(record.t, record.q, record.dq, record.ddq, record.tau, h, filt)
+    sig = [record.q, record.dq, record.ddq, record.tau]
+    if filtered:
+        from scipy.signal import butter, filtfilt
+
+        b, a = butter(filt.order, filt.cutoff / (0.5 / h))
+        sig = [filtfilt(b, a, x, axis=0) for x in sig]
+    return _trim_decimate(record.t, *sig, h, filt)
 
 
 def _trim_decimate(t, q, dq, ddq, tau, h, filt: FilterOptions) -> Samples:

@@ -85,7 +85,9 @@ class IdentificationOptions:
     trajectories_dir : str or None
         Folder of the trajectory files (default: ``scenarios/trajectories``).
     noise_free : bool
-        Identify from the plant's exact states and forces (no noise, no filter).
+        Identify from the plant's exact states and forces (no noise; the
+        same zero-phase filter on all of them, see
+        :func:`~workbench.identification.experiment.exact_samples`).
     """
 
     trajectories: tuple[str, ...] = IDENT_TRAJECTORIES
@@ -190,7 +192,7 @@ def relative_error(pred: np.ndarray, tau: np.ndarray) -> float:
 
 def _samples(record: Record, options: IdentificationOptions, stream: int) -> Samples:
     if options.noise_free:
-        return exact_samples(record, options.filter)
+        return exact_samples(record, options.filter, filtered=True)
     return measure(record, options.noise, options.filter, stream=stream)
 
 

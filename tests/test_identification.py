@@ -1,0 +1,170 @@
+"""Identification without the plant: base parameters, WLS, reduction loop, feasibility checks, excitation."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from workbench.errors import IdentificationError
+from workbench.identification import base as bp
+from workbench.identification import excitation as ex
+from workbench.identification.pipeline import IDENT_TRAJECTORIES, VALIDATION_TRAJECTORY, trajectory_dir
+from workbench.identification.reduction import (
+    FeasibilityCheck,
+    ReductionOptions,
+    SDPOptions,
+    reduce_parameters,
+    sdp_check,
+    sign_check,
+    sign_kind,
+)
+from workbench.identification.wls import weighted_least_squares
+from workbench.robot import dynamics as dyn
+from workbench.robot.trajectory import load_trajectory
+
+
+@pytest.fixture(scope="module")
+def base1(proto1):
+    return bp.base_parameters(proto1.geometry, bp.BaseOptions(n_samples=150))
+
+
+def test_base_rank_and_forces(proto1, base1):
+    # 28 base parameters: 9 platform + 3x3 rod/leg + 3 J + 6 friction (Fig. 8 of the paper also ends at 28)
+    assert base1.rank == 28
+    q, dq, ddq = bp.random_samples(proto1.geometry, bp.BaseOptions(n_samples=40, seed=7))
+    w = dyn.regressor(proto1.geometry, q, dq, ddq)
+    full = w @ dyn.parameter_vector(proto1)
+    reduced = base1.regressor(w) @ base1.true_values(proto1)
+    # the base model is an exact reparametrisation: only rounding of the 12-digit coefficients remains
+    assert_allclose(reduced, full, rtol=0, atol=1e-8 * np.abs(full).max())
+    assert base1.combinations[base1.columns.index("J1")] == {"J1": 1.0}
+
+
+def test_base_synthetic_dependency():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(50, 2))
+    w = np.column_stack([a[:, 0], a[:, 1], a[:, 0] + 2 * a[:, 1], np.zeros(50)])
+    b = bp.find_base_parameters(w, names=("p", "q", "r", "z"), order=[2, 0, 1, 3])
+    assert b.rank == 2
+    assert b.columns == ("r", "p")
+    # beta_r = r + q/2 ... : q's column is (r - p)/2, so q splits over both kept columns
+    assert_allclose(b.mapping @ np.array([1.0, 1.0, 1.0, 5.0]), [1.5, 0.5], atol=1e-12)
+
+
+def _synthetic(seed, n=400):
+    """y = X theta + noise; theta5 is negative (infeasible for a 'positive' parameter) and poorly excited."""
+    rng = np.random.default_rng(seed)
+    scales = np.array([1.0, 1.0, 0.5, 0.05, 0.002])
+    theta = np.array([10.0, 5.0, 2.0, 1.0, -1.0])
+    x = rng.normal(size=(n, 1, 5)) * scales
+    y = x @ theta + rng.normal(0, 0.05, (n, 1))
+    return x, y, theta
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_reduction_loop_known_answer(seed):
+    x, y, theta = _synthetic(seed)
+    names = ("a", "b", "c", "d", "e")
+
+    def check(kept, res):
+        bad = [names[i] for i, v in zip(kept, res.values) if v <= 0]
+        return [FeasibilityCheck("sign", not bad, tuple(bad))]
+
+    red = reduce_parameters(x, y, names, check, ReductionOptions(full_path=True))
+    # e has by far the largest relative std (|theta|/std ~ 1*0.002*sqrt(400)/0.05 < 1): removed first,
+    # after which every estimate is positive: the reduced set is {a, b, c, d}
+    assert red.steps[0].removed == 4
+    assert red.reduced.kept == (0, 1, 2, 3)
+    assert red.reduced_index == 1
+    assert [len(s.kept) for s in red.steps] == [5, 4, 3, 2, 1]
+    # d's column scale 0.05 gives std ~ 0.05/(0.05*20) = 0.05: within 5 std of the truth
+    assert np.all(np.abs(red.reduced.result.values - theta[:4]) <= 5 * red.reduced.result.std)
+
+
+def test_reduction_no_feasible_set():
+    x, y, _ = _synthetic(0)
+    with pytest.raises(IdentificationError, match="no feasible"):
+        reduce_parameters(x, y, "abcde", lambda k, r: [FeasibilityCheck("never", False, ("x",))])
+
+
+def test_wls_weights_and_std():
+    rng = np.random.default_rng(3)
+    n, p = 2000, 3
+    x = rng.normal(size=(n, 2, p))
+    theta = np.array([1.0, -2.0, 0.5])
+    sig = np.array([0.1, 1.0])
+    y = x @ theta + rng.normal(size=(n, 2)) * sig
+    res = weighted_least_squares(x, y)
+    # residual std per joint from 2000 samples: within 5 % (chi-square spread ~ 1.6 %)
+    assert_allclose(res.joint_sigma, sig, rtol=0.05)
+    # std of the weighted estimate ~ 1/sqrt(sum 1/sigma^2 * n) = 0.0022; estimate within 4 std
+    assert_allclose(res.values, theta, atol=4 * res.std.max())
+    assert_allclose(res.std, 1 / np.sqrt(n * (1 / sig**2).sum()), rtol=0.1)
+    assert_allclose(res.rel_std, 100 * res.std / np.abs(res.values), rtol=1e-12)
+
+
+@pytest.mark.parametrize("case", ["too_few", "rank", "zero", "shape"])
+def test_wls_bad_input(case):
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(50, 3, 4))
+    y = rng.normal(size=(50, 3))
+    if case == "too_few":
+        x, y, match = x[:2], y[:2], "samples"
+    elif case == "rank":
+        x[:, :, 3] = x[:, :, 0] * 2.0
+        match = "rank-deficient"
+    elif case == "zero":
+        x[:, :, 2] = 0.0
+        match = "zero column"
+    else:
+        y, match = y[:, :2], "does not match"
+    with pytest.raises(IdentificationError, match=match):
+        weighted_least_squares(x, y, names=["a", "b", "c", "d"])
+
+
+def test_sign_rules():
+    assert sign_kind({"m3": 1.0, "Izz2": 2.2}) == "positive"
+    assert sign_kind({"J1": 1.0}) == "nonnegative"
+    assert sign_kind({"m2": 1.0, "Izz2": -2.2}) == "free"
+    assert sign_kind({"mx3": 1.0}) == "free"
+    chk = sign_check(np.array([-1.0, 2.0]), [{"m3": 1.0}, {"Fc1": 1.0}], ["b01", "b23"])
+    assert not chk.feasible and "b01" in chk.violations[0]
+
+
+def test_sdp_true_values_feasible(proto1, base1):
+    beta = base1.true_values(proto1)
+    all_idx = list(range(base1.rank))
+    assert sdp_check(base1.mapping, all_idx, beta).feasible
+    bad = beta.copy()
+    bad[base1.columns.index("m3")] = -5.0  # platform mass + rods' Izz/lr^2 cannot be negative
+    assert not sdp_check(base1.mapping, all_idx, bad).feasible
+    # within 3 std it becomes feasible again if the std is large enough
+    std = np.full(base1.rank, 1e-6)
+    std[base1.columns.index("m3")] = 10.0
+    assert sdp_check(base1.mapping, all_idx, bad, std, SDPOptions(n_std=3.0)).feasible
+
+
+def test_excitation_starts_at_rest(proto1):
+    opts = ex.ExcitationOptions()
+    x = np.random.default_rng(0).uniform(-0.05, 0.05, 24)
+    traj = ex.trajectory_from_free(x, proto1.geometry, opts)
+    q, dq, ddq = traj.evaluate(0.0)
+    assert_allclose(q, proto1.geometry.home, atol=1e-12)
+    assert_allclose(dq, 0.0, atol=1e-12)
+    assert_allclose(ddq, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", [*IDENT_TRAJECTORIES, VALIDATION_TRAJECTORY])
+def test_committed_trajectories_valid(proto1, name):
+    traj = load_trajectory(trajectory_dir() / f"{name}.toml")
+    res = ex.check_trajectory(traj, proto1.geometry)
+    assert res.peak_speed <= 0.4 and 0.0 <= res.q_range[0] and res.q_range[1] <= 0.5
+    assert_allclose(traj.evaluate(0.0)[1], 0.0, atol=1e-12)
+
+
+def test_trajectory_outside_workspace(proto1):
+    from dataclasses import replace
+
+    traj = load_trajectory(trajectory_dir() / "ident_1.toml")
+    moved = replace(traj, q0=traj.q0 + 0.3)
+    with pytest.raises(IdentificationError, match="outside the stroke"):
+        ex.check_trajectory(moved, proto1.geometry, name="moved")

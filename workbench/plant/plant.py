@@ -121,6 +121,14 @@ class PlantOutputs:
     pose: np.ndarray
     tau: np.ndarray
 
+    @classmethod
+    def _make(cls, t, q, dq, ddq, phi, dphi, pose, tau) -> "PlantOutputs":
+        """Build without the frozen dataclass ``__init__`` (one ``object.__setattr__`` per field);
+        the plant makes one of these every communication step."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(t=t, q=q, dq=dq, ddq=ddq, phi=phi, dphi=dphi, pose=pose, tau=tau)
+        return obj
+
 
 @dataclass(frozen=True)
 class BodyStates:
@@ -152,6 +160,7 @@ class _Running:
     platform_reference: np.ndarray = field(default_factory=lambda: np.zeros(3))
     t: float = 0.0
     tau: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    tau_values: tuple = (0.0, 0.0, 0.0)
     failed: str | None = None
     initialized: bool = False
     force_vector: list = field(default_factory=list)
@@ -294,7 +303,7 @@ class Plant:
         sd = model.mbs.systemData
         i0 = model.platform_offset
         ref = np.asarray(sd.GetODE2Coordinates(exu.ConfigurationType.Reference))[i0:i0 + 6]
-        self._run = _Running(model, solver, settings, platform_index=i0, platform_reference=ref,
+        self._run = _Running(model, solver, settings, platform_index=i0, platform_reference=ref.tolist(),
                              force_vector=list(model.slider_force))
         return self.outputs()
 
@@ -364,6 +373,7 @@ class Plant:
         force[2], force[8], force[14] = weight[2] + t1, weight[8] + t2, weight[14] + t3
         mbs.SetObjectParameter(model.slider_masses, "forceVector", force)
         run.tau = np.array((t1, t2, t3))
+        run.tau_values = (t1, t2, t3)
         tau = run.tau
         t_new = run.t + h
         try:
@@ -386,15 +396,15 @@ class Plant:
                 f"plant step: {run.failed} (forces {tau.tolist()} N); reset the plant"
             )
         run.t = t_new
-        out = self.outputs()
-        q, dq, pose = out.q, out.dq, out.pose
-        if not math.isfinite(float(q.sum() + dq.sum() + pose.sum())):  # any NaN or inf makes the sum non-finite
+        out, total = self._read(run)
+        q = out.q
+        if not math.isfinite(total):  # any NaN or inf makes the sum non-finite
             run.failed = f"the state became non-finite at t = {t_new:.6g} s"
             raise PlantSolverError(f"plant step: {run.failed}; reset the plant")
         if self.options.check_stroke:
             lo, hi = self.prototype.geometry.stroke
             m = self.options.stroke_margin
-            q1, q2, q3 = q
+            q1, q2, q3 = q.tolist()
             if not (lo - m <= q1 <= hi + m and lo - m <= q2 <= hi + m and lo - m <= q3 <= hi + m):
                 leg = int(np.flatnonzero((q < lo - m) | (q > hi + m))[0])
                 run.failed = f"slider {leg + 1} left its stroke"
@@ -408,16 +418,19 @@ class Plant:
 
     def outputs(self) -> PlantOutputs:
         """The current outputs without stepping (``ddq`` is zero before the first step)."""
-        run = self._require(allow_failed=True)
+        return self._read(self._require(allow_failed=True))[0]
+
+    def _read(self, run: _Running) -> tuple[PlantOutputs, float]:
+        """The outputs and the sum of ``q, dq, pose`` (not finite when any of them is not)."""
         sd = run.model.mbs.systemData
-        c = sd.GetODE2Coordinates()
-        v = sd.GetODE2Coordinates_t()
-        a_ = sd.GetODE2Coordinates_tt() if run.initialized else np.zeros_like(v)
+        # Python floats, not numpy scalars: this runs every communication step,
+        # and scalar arithmetic on numpy float64 costs several times more.
+        c = sd.GetODE2Coordinates().tolist()
+        v = sd.GetODE2Coordinates_t().tolist()
+        a_ = sd.GetODE2Coordinates_tt().tolist() if run.initialized else [0.0] * len(v)
         i = run.platform_index
         # Platform: node coordinates are displacements from the reference;
-        # Tait-Bryan angles R = Rx(a) Ry(b) Rz(c). Scalar arithmetic: this runs
-        # every communication step, and 3x3 numpy temporaries cost more than
-        # the formulas.
+        # Tait-Bryan angles R = Rx(a) Ry(b) Rz(c).
         ref = run.platform_reference
         x0, y0, z0 = ref[0] + c[i], ref[1] + c[i + 1], ref[2] + c[i + 2]
         a, b, g = ref[3] + c[i + 3], ref[4] + c[i + 4], ref[5] + c[i + 5]
@@ -426,25 +439,26 @@ class Plant:
         r10, r11 = ca * sg + sa * sb * cg, ca * cg - sa * sb * sg
         r20, r21, r22 = sa * sg - ca * sb * cg, sa * cg + ca * sb * sg, ca * cb
         cx, cy, cz = self._centroid_local
-        pose = np.array((
+        pose = (
             x0 + r00 * cx + r01 * cy + r02 * cz,
             y0 + r10 * cx + r11 * cy - sa * cb * cz,
             z0 + r20 * cx + r21 * cy + r22 * cz,
             math.atan2(r21, r22),
             math.asin(min(1.0, max(-1.0, -r20))),
             math.atan2(r10, r00),
-        ))
+        )
         m = run.model
         o1, o2, o3 = m.rod_offsets
         k1, k2, k3 = m.angle_index
         s1, s2, s3 = m.angle_sign
-        return PlantOutputs(
-            t=run.t, q=np.array((c[o1 + 2], c[o2 + 2], c[o3 + 2])), dq=np.array((v[o1 + 2], v[o2 + 2], v[o3 + 2])),
-            ddq=np.array((a_[o1 + 2], a_[o2 + 2], a_[o3 + 2])),
-            phi=np.array((s1 * c[o1 + k1], s2 * c[o2 + k2], s3 * c[o3 + k3])),
-            dphi=np.array((s1 * v[o1 + k1], s2 * v[o2 + k2], s3 * v[o3 + k3])),
-            pose=pose, tau=run.tau.copy(),
-        )
+        q = (c[o1 + 2], c[o2 + 2], c[o3 + 2])
+        dq = (v[o1 + 2], v[o2 + 2], v[o3 + 2])
+        total = sum(q) + sum(dq) + sum(pose)
+        # One array for all outputs, handed out as views (one allocation, not six).
+        y = np.array((*q, *dq, a_[o1 + 2], a_[o2 + 2], a_[o3 + 2], s1 * c[o1 + k1], s2 * c[o2 + k2], s3 * c[o3 + k3],
+                      s1 * v[o1 + k1], s2 * v[o2 + k2], s3 * v[o3 + k3], *pose, *run.tau_values))
+        out = PlantOutputs._make(run.t, y[0:3], y[3:6], y[6:9], y[9:12], y[12:15], y[15:21], y[21:24])
+        return out, total
 
     def body_states(self) -> BodyStates:
         """Position, orientation and velocity of the 7 bodies, read from Exudyn."""

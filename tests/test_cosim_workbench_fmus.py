@@ -108,16 +108,18 @@ def test_trajectory_fmu_and_sensor_fmu_in_a_run(tmp_path, fmu_dir):
     np.testing.assert_array_equal(r["sens.y4"], 0.0)  # unconnected channel
 
 
-def test_trajectory_fmu_without_file_fails_with_its_message(tmp_path, fmu_dir):
+def test_trajectory_fmu_with_missing_file_fails_with_its_message(tmp_path, fmu_dir):
+    # (without a trajectory_file the FMU stands at the home pose: tests/test_export_validate.py)
     scen = write(tmp_path / "s.toml", """
         stop = 0.1
         step = 0.01
         [fmus.traj]
         fmu = "trajectory"
+        parameters = { trajectory_file = "/nonexistent/traj.toml" }
     """)
     r = run_scenario(load_scenario(scen), MasterOptions(fmu_dir=fmu_dir))
     assert r.status == "failed"
-    assert "trajectory_file" in r.error
+    assert "/nonexistent/traj.toml" in r.error
 
 
 def test_build_subcommand(tmp_path):

@@ -39,3 +39,44 @@ def test_cli_one_line_per_problem_and_exit_status(test_fmus, tmp_path):
 def test_missing_file_raises():
     with pytest.raises(FMUError):
         validate("/nonexistent/x.fmu")
+
+
+@pytest.fixture(scope="module")
+def built_fmus(tmp_path_factory):
+    """Every FMU ``workbench build`` makes, built fresh into a temporary folder."""
+    from workbench.fmu.build import build_all
+
+    d = tmp_path_factory.mktemp("built")
+    build_all(d)
+    return d
+
+
+@pytest.mark.parametrize("name", ["trajectory", "sensor", "controller", "plant"])
+def test_every_built_fmu_validates_clean(name, built_fmus):
+    # fmpy's checks, a unit on every real input/output/parameter, start values, and one step with the
+    # FMU's default parameters (the trajectory FMU stands at the home pose without a trajectory file)
+    from workbench.fmu.build import registry_names
+
+    assert name in registry_names()
+    report = validate(built_fmus / f"{name}.fmu")
+    assert report.problems == [], report.problems
+
+
+def test_trajectory_fmu_without_file_stands_at_home(built_fmus):
+    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.robot import load_prototype
+
+    model = read_model(built_fmus / "trajectory.fmu")
+    inst = FMUInstance(model, "traj")
+    inst.load()
+    inst.instantiate()
+    inst.setup_experiment(0.0)
+    inst.enter_initialization_mode()
+    inst.exit_initialization_mode()
+    inst.do_step(0.0, 1e-3)
+    by = {v.name: v for v in model.variables}
+    home = load_prototype(1).geometry.home
+    assert [inst.get(by[f"qd{i}"]) for i in (1, 2, 3)] == [home] * 3  # exact: the file's value, copied
+    assert [inst.get(by[f"{p}{i}"]) for p in ("dqd", "ddqd") for i in (1, 2, 3)] == [0.0] * 6
+    inst.terminate()
+    inst.free()

@@ -34,15 +34,17 @@ fails, non-finite inputs) are logged and the step returns ``fmi2Discard``,
 as are all later steps.
 """
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Controller3PRS"]
 
 _J = (1, 2, 3)
 
 
-class Controller3PRS(Fmi2Slave):
+class Controller3PRS(UnitsMixin, Fmi2Slave):
     """PD / PD+ / computed-torque controller of the 3-PRS."""
 
     author = "3-PRS workbench"
@@ -65,24 +67,25 @@ class Controller3PRS(Fmi2Slave):
                                       description='prototype: "1", "2", "3" or the path of a prototype TOML file'))
         self.register_variable(Boolean("friction_compensation", causality=par, variability=fixed,
                                        description="compensate friction (the model's Fc, Fv; the prototype's law for 'true')"))
-        self.register_variable(Real("bandwidth_hz", causality=par, variability=fixed,
+        self.register_variable(UnitReal("bandwidth_hz", "Hz", causality=par, variability=fixed,
                                     description="> 0: design Kp, Kd for this closed-loop bandwidth (Hz)"))
-        self.register_variable(Real("damping", causality=par, variability=fixed,
-                                    description="damping ratio of the designed gains"))
+        self.register_variable(UnitReal("damping", "1", causality=par, variability=fixed,
+                                        description="damping ratio of the designed gains (dimensionless)"))
         for i in _J:
             setattr(self, f"Kp{i}", 2.5e5)
             setattr(self, f"Kd{i}", 2.5e4)
-            self.register_variable(Real(f"Kp{i}", causality=par, variability=fixed,
+            # one declared unit: the default variant's (pd, pdplus); computed_torque reads them per unit mass
+            self.register_variable(UnitReal(f"Kp{i}", "N/m", causality=par, variability=fixed,
                                         description=f"proportional gain of joint {i} (N/m; 1/s2 for computed_torque)"))
-            self.register_variable(Real(f"Kd{i}", causality=par, variability=fixed,
+            self.register_variable(UnitReal(f"Kd{i}", "N.s/m", causality=par, variability=fixed,
                                         description=f"derivative gain of joint {i} (N s/m; 1/s for computed_torque)"))
         self._u = [0.0] * 15  # q, dq, qd, dqd, ddqd
         k = 0
-        for prefix, what in (("q", "measured position (m)"), ("dq", "measured velocity (m/s)"),
-                             ("qd", "reference position (m)"), ("dqd", "reference velocity (m/s)"),
-                             ("ddqd", "reference acceleration (m/s2)")):
+        for prefix, what, unit in (("q", "measured position (m)", "m"), ("dq", "measured velocity (m/s)", "m/s"),
+                                   ("qd", "reference position (m)", "m"), ("dqd", "reference velocity (m/s)", "m/s"),
+                                   ("ddqd", "reference acceleration (m/s2)", "m/s2")):
             for i in _J:
-                self.register_variable(Real(f"{prefix}{i}", causality=Fmi2Causality.input,
+                self.register_variable(UnitReal(f"{prefix}{i}", unit, causality=Fmi2Causality.input,
                                             variability=Fmi2Variability.continuous, start=0.0,
                                             description=f"slider {i}: {what}",
                                             getter=(lambda k=k: self._u[k]),
@@ -90,7 +93,7 @@ class Controller3PRS(Fmi2Slave):
                 k += 1
         self._tau = [0.0, 0.0, 0.0]
         for j, i in enumerate(_J):
-            self.register_variable(Real(f"tau{i}", causality=Fmi2Causality.output,
+            self.register_variable(UnitReal(f"tau{i}", "N", causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
                                         start=0.0, description=f"actuator force on slider {i} (N)",
                                         getter=(lambda j=j: self._tau[j])))
@@ -98,15 +101,17 @@ class Controller3PRS(Fmi2Slave):
         # report values: discrete outputs (pythonfmu leaves calculatedParameters out of
         # InitialUnknowns, which fmpy validate rejects), set at the first step
         out, disc, exact = Fmi2Causality.output, Fmi2Variability.discrete, Fmi2Initial.exact
-        for name, text in (("Kp_used", "proportional gain used"), ("Kd_used", "derivative gain used"),
-                           ("loop_mass", "mass of the linearised joint loop (kg; 1 for computed_torque)"),
-                           ("gain_margin", "gain margin (factor) of the sampled joint loop"),
-                           ("phase_margin_deg", "phase margin (deg) of the sampled joint loop"),
-                           ("crossover_hz", "gain crossover frequency (Hz) of the joint loop")):
+        for name, text, unit in (
+                ("Kp_used", "proportional gain used (N/m; 1/s2 for computed_torque)", "N/m"),
+                ("Kd_used", "derivative gain used (N s/m; 1/s for computed_torque)", "N.s/m"),
+                ("loop_mass", "mass of the linearised joint loop (kg; 1 for computed_torque)", "kg"),
+                ("gain_margin", "gain margin (factor, dimensionless) of the sampled joint loop", "1"),
+                ("phase_margin_deg", "phase margin (deg) of the sampled joint loop", "deg"),
+                ("crossover_hz", "gain crossover frequency (Hz) of the joint loop", "Hz")):
             for i in _J:
                 key = f"{name}{i}"
                 self._calc[key] = 0.0
-                self.register_variable(Real(key, causality=out, variability=disc, initial=exact, start=0.0,
+                self.register_variable(UnitReal(key, unit, causality=out, variability=disc, initial=exact, start=0.0,
                                             description=f"joint {i}: {text}",
                                             getter=(lambda key=key: self._calc[key])))
         self._stable = False

@@ -5,21 +5,26 @@ A pythonfmu co-simulation slave with ``N_CHANNELS`` channels: inputs
 drawn from N(0, sigma_k^2) once per communication step (from a numpy PCG64
 generator seeded with parameter ``seed``), and quantisation is skipped when
 ``resolution_k`` is 0. Parameters ``sigma_k`` and ``resolution_k`` are in the
-signal's units. The output is computed from the inputs set before the step,
-at the end of ``doStep`` (and at initialisation), so in a Gauss-Seidel sweep
+signal's units: channels 1-3 are slider positions (m), 4-6 slider velocities
+(m/s). The output is computed from the inputs set before the step, at the end of ``doStep`` (and at initialisation), so in a Gauss-Seidel sweep
 placed after the plant it adds no delay.
 """
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer
 from pythonfmu.enums import Fmi2Initial
 
-__all__ = ["Sensor", "N_CHANNELS"]
+from workbench.fmu.units import UnitReal, UnitsMixin
+
+__all__ = ["Sensor", "N_CHANNELS", "CHANNEL_UNITS"]
 
 #: Number of measured channels (three slider positions and three velocities).
 N_CHANNELS = 6
 
+#: Unit of each channel (and of its sigma and resolution).
+CHANNEL_UNITS = ("m", "m", "m", "m/s", "m/s", "m/s")
 
-class Sensor(Fmi2Slave):
+
+class Sensor(UnitsMixin, Fmi2Slave):
     """Gaussian noise plus encoder quantisation on N_CHANNELS real signals."""
 
     author = "3-PRS workbench"
@@ -33,21 +38,22 @@ class Sensor(Fmi2Slave):
                                        variability=Fmi2Variability.fixed,
                                        description="seed of the noise generator"))
         for k in range(1, N_CHANNELS + 1):
+            unit = CHANNEL_UNITS[k - 1]
             setattr(self, f"u{k}", 0.0)
             setattr(self, f"y{k}", 0.0)
             setattr(self, f"sigma{k}", 0.0)
             setattr(self, f"resolution{k}", 0.0)
-            self.register_variable(Real(f"u{k}", causality=Fmi2Causality.input,
+            self.register_variable(UnitReal(f"u{k}", unit, causality=Fmi2Causality.input,
                                         variability=Fmi2Variability.continuous,
                                         description=f"true signal {k}"))
-            self.register_variable(Real(f"y{k}", causality=Fmi2Causality.output,
+            self.register_variable(UnitReal(f"y{k}", unit, causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.exact,
                                         description=f"measured signal {k}"))
-            self.register_variable(Real(f"sigma{k}", causality=Fmi2Causality.parameter,
+            self.register_variable(UnitReal(f"sigma{k}", unit, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.tunable,
                                         description=f"noise standard deviation of channel {k}"))
-            self.register_variable(Real(f"resolution{k}", causality=Fmi2Causality.parameter,
+            self.register_variable(UnitReal(f"resolution{k}", unit, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.tunable,
                                         description=f"quantisation step of channel {k} (0: none)"))
 

@@ -4,19 +4,23 @@ A pythonfmu co-simulation slave. Parameter ``trajectory_file`` (string) names a
 trajectory TOML file (format in :mod:`workbench.robot.trajectory`); outputs
 ``qd1..qd3`` (m), ``dqd1..dqd3`` (m/s), ``ddqd1..ddqd3`` (m/s^2) are the exact
 values of the Fourier series at the end of each communication step (and at
-the start time during initialisation). The maths lives in
+the start time during initialisation). Without a ``trajectory_file`` the
+reference stands still at Prototype 1's level home pose (``qd = home``, zero
+velocity and acceleration), so the FMU initialises with its defaults. The maths lives in
 :mod:`workbench.robot.trajectory`; this file only maps it onto FMI variables.
 """
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Initial
+
+from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Trajectory"]
 
 _JOINTS = (1, 2, 3)
 
 
-class Trajectory(Fmi2Slave):
+class Trajectory(UnitsMixin, Fmi2Slave):
     """Fourier-series reference of eq. (15) for the three sliders."""
 
     author = "3-PRS workbench"
@@ -28,15 +32,17 @@ class Trajectory(Fmi2Slave):
         self._loaded_file = None
         self._traj = None
         self._t0 = 0.0
+        self._home = None
         self.register_variable(String("trajectory_file", causality=Fmi2Causality.parameter,
                                       variability=Fmi2Variability.fixed,
-                                      description="trajectory TOML file (absolute path)"))
+                                      description="trajectory TOML file (absolute path); empty: stand still "
+                                                  "at Prototype 1's home pose"))
         for prefix, unit, what in (("qd", "m", "position"), ("dqd", "m/s", "velocity"),
                                    ("ddqd", "m/s2", "acceleration")):
             for i in _JOINTS:
                 name = f"{prefix}{i}"
                 setattr(self, name, 0.0)
-                self.register_variable(Real(name, causality=Fmi2Causality.output,
+                self.register_variable(UnitReal(name, unit, causality=Fmi2Causality.output,
                                             variability=Fmi2Variability.continuous,
                                             initial=Fmi2Initial.exact,
                                             description=f"reference {what} of slider {i}, {unit}"))
@@ -49,7 +55,16 @@ class Trajectory(Fmi2Slave):
             from workbench.robot.trajectory import load_trajectory
 
             if not self.trajectory_file:
-                raise ValueError("trajectory_file: a trajectory TOML file (parameter not set)")
+                if self._home is None:
+                    from workbench.robot.prototype import load_prototype
+
+                    self._home = float(load_prototype(1).geometry.home)
+                home = self._home
+                for i in _JOINTS:
+                    setattr(self, f"qd{i}", home)
+                    setattr(self, f"dqd{i}", 0.0)
+                    setattr(self, f"ddqd{i}", 0.0)
+                return
             self._traj = load_trajectory(self.trajectory_file)
             self._loaded_file = self.trajectory_file
             if self._traj.n_joints != len(_JOINTS):

@@ -49,8 +49,10 @@ def paper_comparison(result: Identification) -> list[str]:
         f"{', '.join(mass_terms) or 'no kept parameter'}; without grouping the legs, the gravity of each leg is a "
         f"parameter of its own (b11, b14, b17 are leg masses minus Izz/lr^2, b01 is the platform mass plus the "
         f"rods' Izz/lr^2), so the total mass is their sum rather than one parameter.",
-        f"- Izz + lr^2 * mass (paper: Izz7 + lr^2 sum m): the same combination divided by lr^2 appears in "
-        + (f"{', '.join(izz_terms)}." if izz_terms else "no kept parameter."),
+        f"- Izz + lr^2 * mass (paper: Izz7 + lr^2 sum m): masses and rod Izz/lr^2 combine in "
+        + (f"{', '.join(izz_terms)}" if izz_terms else "no kept parameter")
+        + " (ours are written on the mass column, so the rod inertia appears divided by lr^2; b01, on the platform "
+        "mass column, is the paper's form divided by lr^2).",
         "- Why the sets differ: the paper grouped the three identical legs and identified on the real robot "
         "with its own noise and excitation; here every leg keeps its parameters and the virtual prototype's "
         "data determine more of them, so the first feasible set is larger.",

@@ -1,0 +1,64 @@
+"""Benchmark of the identification: time of the data simulation and of the full identification of one prototype.
+
+Usage: ``python bench/identification.py [--prototype N] [--data DIR]``. With
+``--data`` pointing at a folder of runs already simulated
+(``workbench identify ... -o X`` leaves them in ``X/data``) only the
+identification is timed; otherwise the seven runs are simulated first (about
+a minute or two on this machine) into a temporary folder. The machine is
+shared: timings are noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+from workbench.identification.pipeline import IdentificationOptions, identify, load_data, simulate_data
+from workbench.robot.prototype import load_prototype
+
+__all__ = ["main"]
+
+
+def main() -> None:
+    """Print the simulation and identification times."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--prototype", default="1")
+    ap.add_argument("--data", default=None, help="folder of simulated runs (skips the simulation)")
+    args = ap.parse_args()
+    proto = load_prototype(args.prototype)
+    opts = IdentificationOptions()
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.data:
+            t0 = time.perf_counter()
+            records = load_data(proto, opts, args.data)
+            print(f"loading the data: {time.perf_counter() - t0:.2f} s")
+        else:
+            t0 = time.perf_counter()
+            records = simulate_data(proto, opts, tmp)
+            sim = time.perf_counter() - t0
+            steps = sum(r.t.shape[0] for r in records.values())
+            print(f"data simulation ({len(records)} runs, {steps} plant steps): {sim:.1f} s ({1e6 * sim / steps:.0f} us/step)")
+        stages = {}
+        last = [time.perf_counter(), "start"]
+
+        def mark(msg):
+            now = time.perf_counter()
+            key = last[1].split(":")[0]
+            stages[key] = stages.get(key, 0.0) + now - last[0]
+            last[:] = [now, msg]
+
+        t0 = time.perf_counter()
+        res = identify(proto, records, opts, progress=mark)
+        mark("end")
+        total = time.perf_counter() - t0
+    print(f"identification of {proto.name} (data simulated): {total:.1f} s (target < 60 s)")
+    for k, v in stages.items():
+        if k != "start":
+            print(f"  {k:<16s} {v:6.2f} s")
+    print(f"Model 1: {res.complete.size} parameters, held-out error {100 * res.validation_error[0]:.3f} %; "
+          f"Model 2: {res.reduced.size} parameters, {100 * res.validation_error[res.reduction.reduced_index]:.3f} %")
+
+
+if __name__ == "__main__":
+    main()

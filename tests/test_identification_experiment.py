@@ -1,0 +1,114 @@
+"""Identification experiments on the plant (short runs), data files, bad input, committed models, CLI."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from workbench.cli import main as cli_main
+from workbench.errors import IdentificationError
+from workbench.identification import experiment as exp
+from workbench.identification.pipeline import IdentificationOptions, identify, trajectory_dir
+from workbench.robot import dynamics as dyn
+from workbench.robot import load_prototype
+from workbench.robot.model import load_model
+from workbench.robot.prototype import models_dir
+from workbench.robot.trajectory import load_trajectory
+
+
+@pytest.fixture(scope="module")
+def traj():
+    return load_trajectory(trajectory_dir() / "ident_4.toml")
+
+
+@pytest.fixture(scope="module")
+def record(proto1, traj):
+    # 2 s of the fastest identification trajectory: enough to exercise the loop and the filters
+    return exp.simulate(proto1, traj, exp.ExperimentOptions(periods=0.2), name="ident_4")
+
+
+def test_record_tracks_and_obeys_model(proto1, record):
+    assert record.t.shape[0] == 2000
+    # stiff PD + feed-forward: tracking within 0.1 mm
+    assert np.abs(record.q - record.qd).max() < 1e-4
+    x = exp.exact_samples(record)
+    pred = dyn.inverse_dynamics(proto1, x.q, x.dq, x.ddq)
+    # the plant's states satisfy the model with the force of the step that led to them: 1e-3 of the
+    # force scale (the rest is the plant's step-to-step chatter near velocity reversals, about 1 N)
+    assert np.sqrt(np.mean((pred - x.tau) ** 2)) < 1e-3 * np.sqrt(np.mean(x.tau**2))
+
+
+def test_measurement_noise_seeded_and_filters(record):
+    a = exp.measure(record, exp.NoiseOptions(seed=3))
+    b = exp.measure(record, exp.NoiseOptions(seed=3))
+    c = exp.measure(record, exp.NoiseOptions(seed=4))
+    assert_allclose(a.tau, b.tau, rtol=0, atol=0)
+    assert not np.allclose(a.tau, c.tau)
+    x = exp.exact_samples(record)
+    # 1e-5 m noise, 15 Hz filter: velocity error ~5e-5 m/s, acceleration ~5e-3 m/s^2 (RMS); 5x margin
+    assert np.sqrt(np.mean((a.dq - x.dq) ** 2)) < 2.5e-4
+    assert np.sqrt(np.mean((a.ddq - x.ddq) ** 2)) < 2.5e-2
+    assert a.size == x.size == len(range(200, 1800, 10))
+
+
+def test_data_file_round_trip_and_mismatch(tmp_path, record, traj):
+    path = exp.save_record(record, tmp_path / "ident_4.npz")
+    back = exp.load_record(path, load_prototype(1), traj)
+    assert_allclose(back.tau, record.tau, rtol=0, atol=0)
+    with pytest.raises(IdentificationError, match="meta.prototype"):
+        exp.load_record(path, load_prototype(2), traj)
+    with pytest.raises(IdentificationError, match="meta.trajectory"):
+        exp.load_record(path, load_prototype(1), replace(traj, q0=traj.q0 + 0.01))
+    with pytest.raises(IdentificationError, match="not found"):
+        exp.load_record(tmp_path / "missing.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(IdentificationError, match="not a workbench"):
+        exp.load_record(tmp_path / "junk.npz")
+
+
+def _records(record, n):
+    opts = IdentificationOptions()
+    out = {}
+    for name in (*opts.trajectories, opts.validation):
+        out[name] = replace(record, name=name, t=record.t[:n], q=record.q[:n], dq=record.dq[:n], ddq=record.ddq[:n],
+                            tau=record.tau[:n], qd=record.qd[:n])
+    return out
+
+
+def test_identify_bad_data(proto1, record):
+    opts = IdentificationOptions(noise_free=True)
+    # 0.45 s per run: after the 0.2 s trims, 6 x 5 samples for 28 parameters
+    with pytest.raises(IdentificationError, match="samples"):
+        identify(proto1, _records(record, 450), opts)
+    # the same short runs repeated: 2 s of one trajectory cannot separate 28 parameters
+    with pytest.raises(IdentificationError, match="rank-deficient regressor"):
+        identify(proto1, _records(record, 2000), opts)
+    # data of another prototype
+    other = {k: replace(v, meta={**v.meta, "prototype": "prototype2"}) for k, v in _records(record, 2000).items()}
+    with pytest.raises(IdentificationError, match="prototype2"):
+        identify(proto1, other, opts)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_committed_models(n):
+    proto = load_prototype(n)
+    folder = models_dir() / "identified" / f"prototype{n}"
+    complete, reduced = load_model(folder / "complete.toml"), load_model(folder / "reduced.toml")
+    assert complete.kind == "complete" and reduced.kind == "reduced"
+    assert set(reduced.keys) < set(complete.keys) or reduced.keys == complete.keys
+    assert reduced.provenance["feasibility"] == "sign: feasible; sdp: feasible"
+    # a physically feasible model has a positive definite mass matrix everywhere in the workspace
+    from tests.conftest import random_task_poses
+    from workbench.robot.kinematics import inverse_kinematics
+
+    cfg = inverse_kinematics(proto.geometry, *random_task_poses(50, seed=n))
+    m = reduced.mass_matrix(proto.geometry, cfg.q, cfg)
+    assert np.linalg.eigvalsh(m).min() > 0
+
+
+def test_cli_reuse_without_data(tmp_path, capsys):
+    code = cli_main(["identify", "--prototype", "1", "--reuse-data", "-o", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "data file not found" in err and len(err.strip().splitlines()) == 1

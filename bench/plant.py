@@ -6,7 +6,9 @@ Newton iteration sees changing forces every step). "direct" is
 :class:`workbench.plant.Plant`; "fmu" is the built plant FMU through fmpy's
 low-level ``FMU2Slave`` (setReal + doStep + getReal of every output per step).
 The friction rows compare the built-in C++ connector with the Python user
-function fallback. Each row shows wall time and this process's CPU time
+function fallback; one row shows the cost of a new Newton Jacobian every
+step (Exudyn's behaviour per ``SolveSteps`` call) against the plant's
+default of keeping it. Each row shows wall time and this process's CPU time
 per step (CPU time is less disturbed by other load on the shared 2-core
 machine); the 1-minute load average is printed first. Figures only;
 nothing here is asserted.
@@ -32,11 +34,17 @@ def _tau(t, q, dq, home):
     return 2.5e5 * (qd - q) - 2.5e4 * dq + 130.0
 
 
-def bench_direct(prototype, steps: int, python_friction: bool = False) -> tuple[float, float]:
-    """Seconds of wall and CPU time per step of the Plant used directly."""
+def bench_direct(prototype, steps: int, python_friction: bool = False, jacobian_max_age: int | None = None
+                 ) -> tuple[float, float]:
+    """Seconds of wall and CPU time per step of the Plant used directly.
+
+    ``jacobian_max_age=1`` gives a new Newton Jacobian every step (what
+    Exudyn's ``SolveSteps`` does per communication step); None: the plant's default.
+    """
     from workbench.plant import Plant, PlantOptions
 
-    plant = Plant(prototype, PlantOptions(internal_step=H, python_friction=python_friction))
+    extra = {} if jacobian_max_age is None else {"jacobian_max_age": jacobian_max_age}
+    plant = Plant(prototype, PlantOptions(internal_step=H, python_friction=python_friction, **extra))
     out = plant.reset()
     home = prototype.geometry.home
     t0, c0 = time.perf_counter(), time.process_time()
@@ -98,6 +106,7 @@ def main(argv=None) -> None:
     _row("prototype 1 without friction, direct", bench_direct(load_prototype(1).without_friction(), args.steps))
     for n in (1, 2, 3):
         _row(f"prototype {n}, direct (C++ friction connector)", bench_direct(load_prototype(n), args.steps))
+    _row("prototype 3, direct, new Jacobian every step", bench_direct(load_prototype(3), args.steps, jacobian_max_age=1))
     _row("prototype 3, direct (Python friction function)", bench_direct(load_prototype(3), args.steps, True))
     with tempfile.TemporaryDirectory() as tmp:
         path = build_fmu("plant", out_dir=tmp, force=True)

@@ -8,7 +8,15 @@ co-simulation needs: one persistent ``exudyn.MainSolverImplicitSecondOrder``
 the actuator forces, moves the solver's end time to ``t + h`` and calls
 ``SolveSteps``, which takes internal steps of ``options.internal_step`` (the
 last one shortened when ``h`` is no multiple of it). The actuator forces are
-held constant over a communication step (zero-order hold).
+held constant over a communication step (zero-order hold). The factorised
+Newton Jacobian is kept across steps (:class:`_JacobianPolicy`) instead of
+being rebuilt at every ``SolveSteps`` call, the largest saving per step.
+
+Cost (Prototype 3, 1 ms step, CPU time on the shared 2-core machine under a
+load average of ~5): ~190-200 us per step directly, of which ~130 us in
+Exudyn's solver (about 3 Newton iterations of ~22 us each, plus a Jacobian
+(~65 us) and its factorisation every ~8 steps) and ~50 us in Python
+(setting the forces, reading the state, checks).
 """
 
 from __future__ import annotations

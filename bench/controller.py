@@ -20,9 +20,10 @@ several repeats is shown).
 
 Usage::
 
-    python bench/controller.py [--steps 400] [--repeat 3]
+    python bench/controller.py [--steps 400] [--repeat 3] [--models DIR]
 
-Model 1 and Model 2 are read from models/identified/prototype2/{complete,reduced}.toml
+Model 1 and Model 2 are read from DIR/{complete,reduced}.toml (default
+models/identified/prototype2/, or the output folder of ``workbench identify --prototype 2``)
 when present; otherwise those rows are skipped.
 """
 
@@ -166,6 +167,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--models", type=Path, default=ROOT / "models" / "identified" / "prototype2",
+                    help="folder with complete.toml (Model 1) and reduced.toml (Model 2)")
     args = ap.parse_args(argv)
     from workbench.fmu.c_host import build_c_host
     from workbench.fmu.export import ControllerExport, export_controller, export_native_controller
@@ -178,16 +181,17 @@ def main(argv: list[str] | None = None) -> int:
         host = build_c_host(tmp / "host")
         models = {"true model": save_model(true_model(load_prototype(2)), tmp / "true.toml")}
         for kind, label in (("complete", "Model 1"), ("reduced", "Model 2")):
-            f = ROOT / "models" / "identified" / "prototype2" / f"{kind}.toml"
+            f = args.models / f"{kind}.toml"
             models[label] = f if f.is_file() else None
         print(f"PD+ controller step (FK warm start + model forces + PD), Prototype 2, us per step "
               f"(best of {args.repeat} x {args.steps} steps; shared 2-core machine, noisy)")
         print(f"  {'model':12s} {'params':>6s} {'Python':>8s} {'pythonfmu':>10s} {'native':>8s} {'native':>8s}")
         print(f"  {'':12s} {'':6s} {'in-proc':>8s} {'via fmpy':>10s} {'via fmpy':>8s} {'C host':>8s}")
         counts = {}
+        kind_of = {"Model 1": "complete", "Model 2": "reduced"}
         for label, f in models.items():
             if f is None:
-                print(f"  {label:12s} (no models/identified/prototype2 file yet)")
+                print(f"  {label:12s} (no {args.models / (kind_of[label] + '.toml')} yet)")
                 continue
             exp = ControllerExport("pdplus", f)
             py = bench_python(f, u, args.repeat)

@@ -241,3 +241,57 @@ def test_libcosim_runs_exported_paper_loop_like_the_workbench(tmp_path):
     assert np.all(np.isfinite(lc))
     # same FMUs, Jacobi schedule and parameters in both masters: slider positions to round-off
     assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
+
+
+def native_loop_scenario(tmp: Path) -> tuple[Path, Path]:
+    """The paper's loop on Prototype 2 with the NATIVE PD+ controller FMU (Model 2 when identified), by path."""
+    from workbench.fmu.export import ControllerExport, export_native_controller
+    from workbench.robot import load_prototype
+    from workbench.robot.model import save_model, true_model
+
+    model = ROOT / "models" / "identified" / "prototype2" / "reduced.toml"
+    if not model.is_file():
+        model = save_model(true_model(load_prototype(2)), tmp / "prototype2-true.toml")
+    fmu = export_native_controller(ControllerExport("pdplus", model), tmp / "ctrl_native.fmu").path
+    conns = [("traj", f"{p}{i}", "ctrl", f"{p}{i}") for p in ("qd", "dqd", "ddqd") for i in (1, 2, 3)]
+    conns += [("plant", f"{p}{i}", "ctrl", f"{p}{i}") for p in ("q", "dq") for i in (1, 2, 3)]
+    conns += [("ctrl", f"tau{i}", "plant", f"tau{i}") for i in (1, 2, 3)]
+    text = f"""
+name = "paper-loop-native"
+stop = 0.05
+step = 0.001
+algorithm = "jacobi"
+record = ["plant.q1", "plant.q2", "plant.q3", "ctrl.tau1"]
+[fmus.ctrl]
+fmu = "{fmu}"
+parameters = {{ Kp1 = 2.5e5, Kp2 = 2.5e5, Kp3 = 2.5e5, Kd1 = 2.5e4, Kd2 = 2.5e4, Kd3 = 2.5e4 }}
+[fmus.plant]
+fmu = "plant"
+parameters = {{ prototype = "2", internal_step = 0.001, z0 = 0.0 }}
+[fmus.traj]
+fmu = "trajectory"
+parameters = {{ trajectory_file = "file:{ROOT / 'scenarios' / 'trajectories' / 'demo_slow.toml'}" }}
+""" + "".join(f'[[connections]]\nfrom = "{a}.{x}"\nto = "{b}.{y}"\n' for a, x, b, y in conns)
+    p = tmp / "native_loop.toml"
+    p.write_text(text)
+    return p, fmu
+
+
+def test_libcosim_runs_exported_paper_loop_with_native_controller(tmp_path):
+    """Trajectory, native C PD+ controller (a .fmu by path), plant of Prototype 2: libcosim vs the workbench."""
+    sc = load_scenario(native_loop_scenario(tmp_path)[0])
+    ssp = export_ssp(sc.path, tmp_path / "native.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        assert "resources/ctrl_native.fmu" in z.namelist()
+    wb = run_scenario(sc)
+    assert wb.ok, wb.error
+    assert np.abs(wb["ctrl.tau1"]).max() > 50.0  # the controller carries the robot (~130 N per slider)
+    assert np.ptp(np.column_stack([wb[n] for n in ("plant.q1", "plant.q2", "plant.q3")])) > 1e-4  # sliders move (m)
+    q = ["plant.q1", "plant.q2", "plant.q3"]
+    lc = run_libcosim(ssp, q, tmp_path)
+    ours = np.column_stack([wb[n][1:] for n in q])
+    assert np.all(np.isfinite(lc))
+    print("RMS libcosim - workbench (native controller), m:", np.sqrt(np.mean((lc - ours) ** 2)))
+    # same FMUs (the C controller is deterministic), Jacobi schedule and parameters in both masters:
+    # slider positions agree to round-off, far below 1e-6 m
+    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6

@@ -1,6 +1,6 @@
 """Dynamics cross-check: the plant's applied forces vs the robot model's inverse dynamics.
 
-The plant (Exudyn, kinematic tree + rigid platform + constraints) and the
+The plant (Exudyn rigid bodies + coordinate and spherical-joint constraints) and the
 robot model (numpy regressor, virtual power over the body Jacobians) are two
 independent formulations. A stiff PD loop drives the plant along a smooth
 trajectory; at the end of every step the force that was applied over it must

@@ -27,6 +27,7 @@ Two feasibility checks for the 3-PRS:
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -241,7 +242,9 @@ def sdp_check(
     status = "error"
     for solver in dict.fromkeys((options.solver, "SCS")):  # SCS when Clarabel stalls
         try:
-            sdp.problem.solve(solver=solver)
+            with warnings.catch_warnings():  # "solution may be inaccurate": the status says so
+                warnings.simplefilter("ignore", UserWarning)
+                sdp.problem.solve(solver=solver)
         except cp.error.SolverError:
             continue
         status = sdp.problem.status

@@ -28,6 +28,7 @@ COMMAND_MODULES = [
     "workbench.identification.command",
     "workbench.fmu.export",
     "workbench.fmu.validate",
+    "workbench.batch.command",
 ]
 
 

@@ -201,7 +201,8 @@ def execute_run(task: RunTask) -> RunOutcome:
     return outcome
 
 
-def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None):
+def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None,
+                  only: dict | None = None):
     """Load and expand a matrix, write and validate every run's scenario, build the FMUs.
 
     Returns
@@ -221,7 +222,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     from workbench.cosim.scenario import check_against_models
     from workbench.fmu.build import default_fmu_dir
 
-    matrix = load_matrix(matrix_file)
+    matrix = load_matrix(matrix_file, only=only)
     out = Path(out_dir).resolve()
     fdir = Path(fmu_dir).resolve() if fmu_dir else default_fmu_dir().resolve()
     written = write_run_scenarios(matrix, out / "runs")
@@ -355,7 +356,8 @@ def _run_dask(tasks: list[RunTask], scheduler: str, timeout: float, done: Callab
         client.close()
 
 
-def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOptions = BatchOptions()) -> BatchResult:
+def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOptions = BatchOptions(),
+              only: dict | None = None) -> BatchResult:
     """Run every run of a matrix that has no results yet; return all outcomes.
 
     Parameters
@@ -364,6 +366,8 @@ def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOption
     out_dir : path-like
         The batch folder: runs go to ``out_dir/runs/<run_id>/``.
     options : BatchOptions
+    only : dict, optional
+        Axis name -> value names to keep (see :func:`~workbench.batch.matrix.load_matrix`).
 
     Returns
     -------
@@ -379,7 +383,7 @@ def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOption
     t0 = time.perf_counter()
     if options.scheduler:
         _connect(options.scheduler, options.connect_timeout).close()  # fail fast, before validation work
-    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir)
+    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only)
     outcomes: dict[str, RunOutcome] = {}
     todo = []
     for t in tasks:

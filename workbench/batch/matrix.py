@@ -278,8 +278,14 @@ def _substitute(path: Path, run_where: str, value: Any, coords: dict[str, str]) 
     return out
 
 
-def load_matrix(path: str | Path) -> Matrix:
+def load_matrix(path: str | Path, only: dict | None = None) -> Matrix:
     """Read a matrix file and expand it into runs (not yet validated as scenarios).
+
+    Parameters
+    ----------
+    path : path-like
+    only : dict, optional
+        Axis name -> value names to keep (``{"seed": ["0"]}``: one seed).
 
     Raises
     ------
@@ -318,6 +324,18 @@ def load_matrix(path: str | Path) -> Matrix:
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", aname):
             raise ScenarioError(f"{path}: axes.{aname}: an axis name of letters, digits and underscores")
         axes.append(_parse_axis(path, aname, spec, base, base_path))
+    for aname, keep in (only or {}).items():
+        hit = [a for a in axes if a.name == aname]
+        if not hit:
+            raise ScenarioError(f"{path}: axes.{aname}: an axis of the matrix ({', '.join(a.name for a in axes)}) "
+                                "for the selection")
+        a = hit[0]
+        missing = [v for v in keep if v not in a.names]
+        if missing or not keep:
+            raise ScenarioError(f"{path}: axes.{aname}.values: values of the axis ({', '.join(a.names)}), "
+                                f"got {', '.join(missing) or 'none'}")
+        idx = [a.names.index(v) for v in a.names if v in keep]
+        axes[axes.index(a)] = Axis(a.name, tuple(a.names[i] for i in idx), tuple(a.overrides[i] for i in idx))
     runs = []
     for combo in itertools.product(*(range(len(a.names)) for a in axes)):
         coords = tuple((a.name, a.names[i]) for a, i in zip(axes, combo))

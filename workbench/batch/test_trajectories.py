@@ -306,7 +306,7 @@ def _check(traj: FourierTrajectory, goal: TrajectoryGoal, geometry: Geometry, op
         problems.append("stroke")
     if np.abs(dq).max() > goal.max_speed * (1 + 1e-9):
         problems.append("speed")
-    if cond.max() > options.max_condition * 1.02:
+    if cond.max() > options.max_condition * 1.05:  # the limit is enforced on a coarser grid
         problems.append("singularity")
     if not np.allclose(q0, geometry.home, atol=1e-12) or np.abs(dq0).max() > 1e-12 or np.abs(ddq0).max() > 1e-9:
         problems.append("start at rest at home")

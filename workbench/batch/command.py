@@ -1,0 +1,104 @@
+"""The ``workbench batch`` and ``workbench study`` subcommands: run a matrix of scenarios and write its report.
+
+``workbench batch MATRIX -o DIR [--workers N] [--scheduler ADDRESS]`` runs a
+matrix file (format in :mod:`workbench.batch.matrix`) and writes
+``DIR/index.html``, ``DIR/summary.csv`` and the tables. ``workbench study``
+runs the paper's study (``scenarios/paper/matrix.toml``) on the committed
+identified models, or identifies them again first with ``--reidentify``.
+Exit status: 0 when every run succeeded, 1 when some failed (the report
+lists them), 2 for a bad matrix or an unreachable scheduler.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+__all__ = ["add_subcommand", "batch_main", "study_main", "paper_matrix"]
+
+
+def paper_matrix() -> Path:
+    """The repository's ``scenarios/paper/matrix.toml``."""
+    return Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "matrix.toml"
+
+
+def _common(p) -> None:
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on a Dask distributed cluster at ADDRESS (tcp://host:8786) instead")
+    p.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2",
+                   help="keep only these values of an axis (repeatable), e.g. --only seed=0")
+    p.add_argument("--force", action="store_true", help="rerun runs that already have results")
+    p.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
+    p.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
+
+
+def add_subcommand(subparsers) -> None:
+    """Add ``batch`` and ``study``."""
+    p = subparsers.add_parser("batch", help="run a matrix of scenarios in parallel and write a report",
+                              description="Run every run of a matrix file (local processes or a Dask cluster), "
+                                          "then write DIR/index.html and DIR/summary.csv.")
+    p.add_argument("matrix", help="matrix TOML file")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: runs/<matrix name>)")
+    _common(p)
+    p.set_defaults(func=batch_main)
+    s = subparsers.add_parser("study", help="run the paper's study end to end and write its report",
+                              description="Prototypes 1-3 x test trajectories 1-4 x {Model 1, Model 2, true, PD} "
+                                          "x noise seeds on the committed identified models.")
+    s.add_argument("-o", "--output", default="runs/paper", help="output folder (default: runs/paper)")
+    s.add_argument("--reidentify", action="store_true",
+                   help="identify Model 1 and Model 2 of every prototype again first (installs them in models/identified)")
+    _common(s)
+    s.set_defaults(func=study_main, matrix=None)
+
+
+def _only(args) -> dict[str, list[str]]:
+    from workbench.errors import ScenarioError
+
+    out: dict[str, list[str]] = {}
+    for item in args.only:
+        axis, sep, values = item.partition("=")
+        if not sep or not axis or not values:
+            raise ScenarioError(f"--only {item}: AXIS=VALUE[,VALUE...]")
+        out.setdefault(axis.strip(), []).extend(v.strip() for v in values.split(","))
+    return out
+
+
+def _run(matrix: Path, args) -> int:
+    from workbench.batch.execute import BatchOptions, run_batch
+    from workbench.batch.matrix import load_matrix
+    from workbench.batch.report import write_report
+
+    out = Path(args.output) if args.output else Path("runs") / load_matrix(matrix).name
+    opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,
+                        fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
+                        progress=args.progress)
+    result = run_batch(matrix, out, opts, only=_only(args))
+    index = write_report(result)
+    n = len(result.outcomes)
+    print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "
+          f"{result.n_skipped} reused; {result.wall_time_s:.1f} s")
+    for o in result.outcomes:
+        if o.status != "ok":
+            print(f"  failed: {o.run_id}: {o.error}", file=sys.stderr)
+    print(f"report: {index}")
+    print(f"summary: {index.parent / 'summary.csv'}")
+    return 1 if result.n_failed else 0
+
+
+def batch_main(args) -> int:
+    """``workbench batch``."""
+    return _run(Path(args.matrix), args)
+
+
+def study_main(args) -> int:
+    """``workbench study``."""
+    if args.reidentify:
+        import argparse
+
+        from workbench.identification.command import run_identify
+
+        for p in ("1", "2", "3"):
+            run_identify(argparse.Namespace(prototype=p, output=str(Path(args.output) / "identify" / f"prototype{p}"),
+                                            reuse_data=False, noise_free=False, seed=0, install=True))
+    return _run(paper_matrix(), args)

@@ -1,0 +1,31 @@
+"""The paper's published numbers (Tables II, V-VII, VIII), to print beside the workbench's own.
+
+Values are copied from the paper (Díaz-Rodríguez et al., 2013) as printed;
+Tables V and VI are identical in the paper (DESIGN.md: do not tune to them).
+RMS errors are in mm.
+"""
+
+from __future__ import annotations
+
+__all__ = ["TABLE_II", "RMS_TABLES", "TABLE_VIII"]
+
+#: Table II: (additions/subtractions, multiplications/divisions) per term and model.
+TABLE_II = {
+    "complete": {"M": (639, 838), "C": (1247, 2989), "G": (91, 197), "M+C+G": (1974, 4024)},
+    "reduced": {"M": (46, 140), "C": (59, 222), "G": (31, 76), "M+C+G": (136, 438)},
+}
+
+#: Tables V (Prototype 1), VI (Prototype 2), VII (Prototype 3): RMS error of eq. (16), mm,
+#: per model and test trajectory 1-4.
+RMS_TABLES = {
+    "1": {"complete": (0.05596, 0.09392, 0.08558, 0.12354), "reduced": (0.04988, 0.07933, 0.07021, 0.10225)},
+    "2": {"complete": (0.05596, 0.09392, 0.08558, 0.12354), "reduced": (0.04988, 0.07933, 0.07021, 0.10225)},
+    "3": {"complete": (0.06592, 0.13500, 0.09563, 0.18938), "reduced": (0.06275, 0.10296, 0.09075, 0.13883)},
+}
+
+#: Table VIII: the relevant parameters identified on the actual robot (value, std), SI units.
+TABLE_VIII = (
+    ("my3 - sin(2 pi/3) lm sum_{i=1..5} m_i", -16.32, 1.96),
+    ("sum_{i=1..7} m_i", 53.96, 1.55),
+    ("Izz7 + lr^2 sum_{i=1..5} m_i", 45.99, 11.58),
+)

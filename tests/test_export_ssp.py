@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
+import textwrap
 import zipfile
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cosim_testfmus import build_test_fmus
-from workbench.cosim.master import MasterOptions, run_scenario
+from workbench.cosim.master import run_scenario
 from workbench.cosim.scenario import load_scenario
 from workbench.errors import ScenarioError
 from workbench.fmu.ssp import export_ssp, extract_ssp, load_ssp
@@ -89,42 +88,54 @@ parameters = {{ prototype = "file:{ROOT / 'models' / 'prototypes' / 'prototype2.
     return p
 
 
-def run_libcosim(ssp: Path, names: list[str], tmp: Path) -> np.ndarray:
-    """Run the exported archive in libcosim, from the extracted archive's root; values at every step."""
-    pytest.importorskip("libcosimpy")
+# libcosim runs in a child process: tearing down its pythonfmu instances can corrupt the heap at
+# interpreter exit ("corrupted double-linked list", SIGABRT after every test passed, seen about
+# once in five runs of this file in one process); in a child the parent only reads its results.
+LIBCOSIM_RUNNER = textwrap.dedent('''
+    import os, sys
+    import numpy as np
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
+    root, n, out, names = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:]
+    try:  # load Exudyn in the main thread, as the workbench's own run does, before libcosim's
+        import exudyn  # noqa: F401  (worker threads instantiate the plant FMU, which imports it)
+    except ImportError:
+        pass
     log_output_level(CosimLogLevel.ERROR)
+    os.chdir(root)  # file parameters are paths relative to the SSP root (see workbench.fmu.ssp)
+    ex = CosimExecution.from_ssp_file(root)
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    infos = {s.name.decode(): s.index for s in ex.slave_infos()}
+    vrs = {(inst, v.name.decode()): v.reference for inst, idx in infos.items() for v in ex.slave_variables(idx)}
+    rows = []
+    for k in range(n):
+        if not ex.step():
+            sys.exit(f"libcosim step {k} failed")
+        rows.append([obs.last_real_values(slave_index=infos[f], variable_references=[vrs[(f, v)]])[0]
+                     for f, _, v in (nm.partition(".") for nm in names)])
+    np.save(out, np.array(rows))
+    sys.stdout.flush()
+    os._exit(0)  # skip libcosim's teardown at exit: the results are written
+''')
+
+
+def run_libcosim(ssp: Path, names: list[str], tmp: Path) -> np.ndarray:
+    """Run the exported archive in libcosim (in a child process), from the extracted root; values at every step."""
+    pytest.importorskip("libcosimpy")
     root = tmp / "extracted"
     with zipfile.ZipFile(ssp) as z:
         z.extractall(root)
-    here = os.getcwd()
-    os.chdir(root)  # file parameters are paths relative to the SSP root (see workbench.fmu.ssp)
-    try:
-        ex = CosimExecution.from_ssp_file(str(root))
-        obs = CosimObserver.create_last_value()
-        ex.add_observer(obs)
-        infos = {s.name.decode(): s.index for s in ex.slave_infos()}
-        vrs = {}
-        for inst, idx in infos.items():
-            for v in ex.slave_variables(idx):
-                vrs[(inst, v.name.decode())] = v.reference
-        sc = load_ssp(ssp)
-        n = round((sc.stop - sc.start) / sc.step)
-        rows = []
-        for k in range(n):
-            assert ex.step(), f"libcosim step {k} failed"
-            row = []
-            for nm in names:
-                f, _, v = nm.partition(".")
-                row.append(obs.last_real_values(slave_index=infos[f], variable_references=[vrs[(f, v)]])[0])
-            rows.append(row)
-        del ex
-    finally:
-        os.chdir(here)
-    return np.array(rows)
+    sc = load_ssp(ssp)
+    n = round((sc.stop - sc.start) / sc.step)
+    (tmp / "libcosim_runner.py").write_text(LIBCOSIM_RUNNER)
+    out = tmp / "libcosim.npy"
+    r = subprocess.run([sys.executable, str(tmp / "libcosim_runner.py"), str(root), str(n), str(out), *names],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, f"libcosim run failed ({r.returncode}): {r.stderr[-2000:]}"
+    return np.load(out)
 
 
 def test_round_trip_keeps_the_scenario(test_fmus, tmp_path):

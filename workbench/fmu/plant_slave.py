@@ -48,8 +48,10 @@ filled once per step.
 
 import math
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Plant3PRS"]
 
@@ -57,7 +59,7 @@ _LEGS = (1, 2, 3)
 _POSE = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
-class Plant3PRS(Fmi2Slave):
+class Plant3PRS(UnitsMixin, Fmi2Slave):
     """Exudyn virtual prototype of the 3-PRS (Prototypes 1-3 of the paper)."""
 
     author = "3-PRS workbench"
@@ -76,22 +78,23 @@ class Plant3PRS(Fmi2Slave):
         par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
         self.register_variable(String("prototype", causality=par, variability=fixed,
                                       description='prototype: "1", "2", "3" or the path of a prototype .toml'))
-        self.register_variable(Real("internal_step", causality=par, variability=fixed,
+        self.register_variable(UnitReal("internal_step", "s", causality=par, variability=fixed,
                                     description="integrator step (s)"))
-        self.register_variable(Real("z0", causality=par, variability=fixed,
+        self.register_variable(UnitReal("z0", "m", causality=par, variability=fixed,
                                     description="initial platform height (m); <= 0: the level home pose"))
-        self.register_variable(Real("roll0", causality=par, variability=fixed, description="initial roll (rad)"))
-        self.register_variable(Real("pitch0", causality=par, variability=fixed, description="initial pitch (rad)"))
+        self.register_variable(UnitReal("roll0", "rad", causality=par, variability=fixed, description="initial roll (rad)"))
+        self.register_variable(UnitReal("pitch0", "rad", causality=par, variability=fixed, description="initial pitch (rad)"))
         for i in _LEGS:
             setattr(self, f"tau{i}", 0.0)
-            self.register_variable(Real(f"tau{i}", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+            self.register_variable(UnitReal(f"tau{i}", "N", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                         start=0.0, description=f"actuator force on slider {i} along +z (N)"))
-        names = ([(f"q{i}", f"position of slider {i} (m)") for i in _LEGS]
-                 + [(f"dq{i}", f"velocity of slider {i} (m/s)") for i in _LEGS]
-                 + [(n, f"platform pose: {n} ({'m' if n in 'xyz' else 'rad'})") for n in _POSE]
-                 + [(f"f{i}", f"actuator force applied to slider {i} (N)") for i in _LEGS])
-        for k, (name, text) in enumerate(names):
-            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+        names = ([(f"q{i}", f"position of slider {i} (m)", "m") for i in _LEGS]
+                 + [(f"dq{i}", f"velocity of slider {i} (m/s)", "m/s") for i in _LEGS]
+                 + [(n, f"platform pose: {n} ({'m' if n in 'xyz' else 'rad'})", "m" if n in "xyz" else "rad")
+                    for n in _POSE]
+                 + [(f"f{i}", f"actuator force applied to slider {i} (N)", "N") for i in _LEGS])
+        for k, (name, text, unit) in enumerate(names):
+            self.register_variable(UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.exact, description=text,
                                         getter=(lambda k=k: self._y[k])))
         # Fast paths of get_real / set_real: value reference -> output index / input name.

@@ -70,7 +70,10 @@ def clean_venv(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def model_file(tmp_path_factory) -> Path:
-    # the true model of Prototype 2 until identified models land in models/identified/
+    """Model 2 of Prototype 2 (models/identified/), or its true model while none is identified."""
+    reduced = ROOT / "models" / "identified" / "prototype2" / "reduced.toml"
+    if reduced.is_file():
+        return reduced
     return save_model(true_model(load_prototype(2)), tmp_path_factory.mktemp("model") / "prototype2-true.toml")
 
 
@@ -145,12 +148,14 @@ def test_model_description_units_and_exact_starts(model_file, tmp_path):
     by = {v.name: v for v in md.modelVariables}
     assert by["Kp2"].unit == "N/m" and float(by["Kp2"].start) == 2e5 and float(by["Kd3"].start) == 1e4
     assert by["tau1"].unit == "N" and by["dq2"].unit == "m/s" and by["lr"].unit == "m"
-    model = true_model(load_prototype(2))
+    model = load_model(model_file)
     for key, col, val in zip(model.keys, model.columns, model.values):
         v = by[f"theta_{key}"]
         assert float(v.start) == val  # bit-exact: written with 17 significant digits
         assert v.unit and col in v.description and v.description
-    assert by["theta_m1"].unit == "kg" and by["theta_Fv2"].unit == "N.s/m"
+    units = {col: by[f"theta_{key}"].unit for key, col in zip(model.keys, model.columns)}
+    assert all(u == "N.s/m" for c, u in units.items() if c.startswith("Fv"))
+    assert all(u == "kg" for c, u in units.items() if c.startswith("m") and c[1:].isdigit())
 
 
 def test_validate_command_passes_on_exported_fmu(model_file, tmp_path):

@@ -328,7 +328,7 @@ def _connect(scheduler: str, timeout: float):
 
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
     try:
-        return Client(scheduler, timeout=timeout, set_as_default=False)
+        return Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError, ValueError) as exc:
         reason = _one_line(str(exc)) or type(exc).__name__
         raise WorkbenchError(f"--scheduler {scheduler}: a reachable Dask scheduler, none answered within "

@@ -228,6 +228,12 @@ def _fig5(batch) -> tuple[bytes | None, str]:
             m = load_model(f)
             ax.plot(t, m.forces(proto.geometry, q, dq, ddq)[:, 0], style, lw=1.2,
                     label=f"{_MODEL_LABEL[kind]} prediction")
+    # the start-up transient (the loop settling from rest in the first ~0.1 s) would dwarf the rest
+    steady = cols["ctrl.tau1"][t > t[0] + 0.3]
+    if steady.size:
+        lo, hi = np.percentile(steady, [0.5, 99.5])
+        pad = 0.15 * (hi - lo + 1.0)
+        ax.set_ylim(lo - pad, hi + pad)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("actuator 1 force (N)")
     ax.legend(fontsize=8)

@@ -23,20 +23,52 @@ def traj():
 
 
 @pytest.fixture(scope="module")
-def record(proto1, traj):
-    # 2 s of the fastest identification trajectory: enough to exercise the loop and the filters
-    return exp.simulate(proto1, traj, exp.ExperimentOptions(periods=0.2), name="ident_4")
+def fmu_dir(tmp_path_factory):
+    pytest.importorskip("pythonfmu")
+    from workbench.fmu.build import build_fmu
+
+    d = tmp_path_factory.mktemp("identexpfmus")
+    for name in ("controller", "plant", "trajectory"):
+        build_fmu(name, d)
+    return str(d)
+
+
+@pytest.fixture(scope="module")
+def record(proto1, traj, fmu_dir):
+    # 2 s of the fastest identification trajectory through the co-simulation engine (the default:
+    # PD+ with the true model): enough to exercise the loop and the filters
+    return exp.simulate(proto1, traj, exp.ExperimentOptions(periods=0.2, fmu_dir=fmu_dir), name="ident_4")
 
 
 def test_record_tracks_and_obeys_model(proto1, record):
     assert record.t.shape[0] == 2000
-    # stiff PD + feed-forward: tracking within 0.1 mm
+    assert record.meta["engine"] == "cosim" and record.meta["controller"] == "pdplus"
+    # PD+ with the true model: tracking within 0.1 mm (the 1 kHz zero-order hold leaves ~0.01 mm)
     assert np.abs(record.q - record.qd).max() < 1e-4
     x = exp.exact_samples(record)
     pred = dyn.inverse_dynamics(proto1, x.q, x.dq, x.ddq)
     # the plant's states satisfy the model with the force of the step that led to them: 1e-3 of the
     # force scale (the rest is the plant's step-to-step chatter near velocity reversals, about 1 N)
     assert np.sqrt(np.mean((pred - x.tau) ** 2)) < 1e-3 * np.sqrt(np.mean(x.tau**2))
+
+
+def test_direct_plant_path_agrees_with_the_engine(proto1, traj, record):
+    # the first implementation (Plant from Python, PD + inverse-dynamics feed-forward) as a cross-check:
+    # both loops track within ~0.01 mm, so the realised motions agree to well under 0.05 mm
+    direct = exp.simulate(proto1, traj, exp.ExperimentOptions(periods=0.2, engine="direct"), name="ident_4")
+    assert direct.meta["engine"] == "direct"
+    assert_allclose(direct.t, record.t, rtol=0, atol=1e-12)
+    assert np.abs(direct.q - record.q).max() < 5e-5
+    # the forces differ where the laws differ (friction compensated on the measured vs the desired
+    # velocity's sign near reversals), but not on average: RMS difference below 2 % of the RMS force
+    rms = np.sqrt(np.mean(record.tau**2))
+    assert np.sqrt(np.mean((direct.tau - record.tau) ** 2)) < 0.02 * rms
+
+
+@pytest.mark.parametrize("field, value, text", [("engine", "matlab", "engine"), ("controller", "pid", "controller")])
+def test_bad_experiment_options(proto1, traj, field, value, text):
+    with pytest.raises(IdentificationError, match=text):
+        exp.simulate(proto1, traj, replace(exp.ExperimentOptions(periods=0.01), **{field: value}))
 
 
 def test_measurement_noise_seeded_and_filters(record):

@@ -1,19 +1,27 @@
 """Identification experiments on the virtual prototype: tracking runs, measurement noise, filtering, decimation.
 
-Each excitation trajectory is tracked on the Exudyn plant
-(:class:`workbench.plant.Plant`, driven directly from Python: the controller
-FMU of ``workbench/control`` did not exist when this was written; switching
-to the co-simulation engine only replaces :func:`simulate`) by a stiff PD loop
-with feed-forward,
+Each excitation trajectory is run as a co-simulation scenario through the
+workbench's engine (:mod:`workbench.cosim`): trajectory FMU -> controller
+FMU -> plant FMU, the loop of ``scenarios/identification/pdplus.toml``
+(:func:`simulate`, ``engine="cosim"``, the default). The controller is the
+paper's PD+ (eq. 13) with the prototype's own ("true") model and friction
+law and the paper's gains ``Kp = 2.5e5 N/m``, ``Kd = 2.5e4 N s/m``
+(``controller="pd"``: the stiff PD baseline with the same gains, about
+twice as fast to simulate, 1 mm tracking error instead of 0.01 mm). The
+controller's knowledge does not enter the identification: the regression
+uses only what the plant records, ``q`` (plant outputs ``q1..q3``) and the
+forces applied to it (plant outputs ``f1..f3``, its inputs ``tau`` held
+over the step). A recorded row at ``t + h`` pairs the state at ``t + h``
+with the force of the step that led to it. The plant FMU has no
+acceleration output: the records' exact ``ddq`` (used only by the noise-free
+mode and the exact held-out error) is the central difference of the plant's
+``dq``.
 
-    tau = tau_ff(qd, dqd, ddqd) + Kp (qd - q) + Kd (dqd - dq),
-
-``Kp = 2.5e5 N/m``, ``Kd = 2.5e4 N s/m`` (the paper's gains) and ``tau_ff``
-the prototype's own inverse dynamics along the reference. The controller's
-knowledge does not enter the identification: the regression uses only the
-recorded ``q`` and ``tau``. The plant's ``q, dq, ddq`` at the end of a step
-satisfy the equations of motion with the force held over that step, so a
-record pairs each state with the force of the step that led to it.
+``engine="direct"`` keeps the first implementation: :class:`workbench.plant.Plant`
+driven from Python by PD plus the prototype's inverse dynamics along the
+reference as feed-forward (same gains). It is about 3x faster than the
+engine with PD+ (the controller FMU evaluates the model and the forward
+kinematics at the measured state every step) and serves as a cross-check.
 
 Measurements (:func:`measure`), the choices written down:
 
@@ -51,7 +59,10 @@ from workbench.robot.prototype import Prototype
 from workbench.robot.trajectory import FourierTrajectory, trajectory_to_toml
 
 __all__ = [
+    "ENGINES",
+    "CONTROLLERS",
     "ExperimentOptions",
+    "scenario_file",
     "NoiseOptions",
     "FilterOptions",
     "Record",
@@ -67,6 +78,12 @@ __all__ = [
 ]
 
 
+#: Modes of :func:`simulate`.
+ENGINES = ("cosim", "direct")
+#: Controller variants of the engine mode (the controller FMU's ``variant``).
+CONTROLLERS = ("pdplus", "pd")
+
+
 @dataclass(frozen=True)
 class ExperimentOptions:
     """How a trajectory is run on the plant.
@@ -79,15 +96,35 @@ class ExperimentOptions:
         Duration in periods of the trajectory.
     kp, kd : float
         PD gains (N/m, N s/m).
+    engine : str
+        ``"cosim"``: a scenario through :mod:`workbench.cosim` (default);
+        ``"direct"``: the plant driven from Python.
+    controller : str
+        Engine mode: ``"pdplus"`` (PD+ with the prototype's true model) or ``"pd"``.
     feedforward : bool
-        Add the prototype's inverse dynamics along the reference.
+        Direct mode: add the prototype's inverse dynamics along the reference.
+    fmu_dir : str or None
+        Engine mode: where the workbench's FMUs are (built when missing or
+        outdated); default :func:`workbench.fmu.build.default_fmu_dir`.
     """
 
     step: float = 1e-3
     periods: float = 1.0
     kp: float = 2.5e5
     kd: float = 2.5e4
+    engine: str = "cosim"
+    controller: str = "pdplus"
     feedforward: bool = True
+    fmu_dir: str | None = None
+
+    def describe(self) -> str:
+        """One line for the provenance of a model."""
+        if self.engine == "cosim":
+            law = "PD+ (eq. 13) with the prototype's true model" if self.controller == "pdplus" else "PD"
+            return (f"{law}, Kp = {self.kp:g} N/m, Kd = {self.kd:g} N s/m, step {self.step:g} s; "
+                    "co-simulation engine (trajectory, controller and plant FMUs, scenarios/identification/pdplus.toml)")
+        ff = " + inverse-dynamics feed-forward" if self.feedforward else ""
+        return f"PD{ff}, Kp = {self.kp:g} N/m, Kd = {self.kd:g} N s/m, step {self.step:g} s; Plant driven from Python"
 
 
 @dataclass(frozen=True)
@@ -119,13 +156,14 @@ class Record:
     name : str
     t : ndarray, shape (N,)
     q, dq, ddq : ndarray, shape (N, 3)
-        Plant states (exact, no noise).
+        Plant states (exact, no noise; engine mode: ``ddq`` is the central
+        difference of ``dq``).
     tau : ndarray, shape (N, 3)
         Forces applied over the step ending at ``t``.
     qd : ndarray, shape (N, 3)
         Reference.
     meta : dict
-        prototype, trajectory digest, step.
+        prototype, trajectory digest, step, engine, controller.
     """
 
     name: str
@@ -159,8 +197,15 @@ def trajectory_digest(traj: FourierTrajectory) -> str:
     return hashlib.sha256(trajectory_to_toml(traj).encode()).hexdigest()[:16]
 
 
+def scenario_file() -> Path:
+    """The base scenario of an identification experiment, ``scenarios/identification/pdplus.toml``."""
+    from workbench.robot.prototype import models_dir
+
+    return models_dir().parent / "scenarios" / "identification" / "pdplus.toml"
+
+
 def simulate(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions = ExperimentOptions(), name: str = "run", progress=None) -> Record:
-    """Track ``traj`` on the Exudyn plant with the PD + feed-forward loop.
+    """Track ``traj`` on the virtual prototype and record ``q``, ``dq`` and the applied forces.
 
     Parameters
     ----------
@@ -170,8 +215,66 @@ def simulate(prototype: Prototype, traj: FourierTrajectory, options: ExperimentO
     Raises
     ------
     IdentificationError
-        When the plant fails or a slider leaves its stroke.
+        Unknown engine or controller, the plant or an FMU fails, or a slider
+        leaves its stroke.
     """
+    if options.engine not in ENGINES:
+        raise IdentificationError(f"experiment options: engine {options.engine!r}, expected one of {', '.join(ENGINES)}")
+    if options.engine == "direct":
+        return _simulate_direct(prototype, traj, options, name, progress)
+    if options.controller not in CONTROLLERS:
+        raise IdentificationError(f"experiment options: controller {options.controller!r}, expected one of {', '.join(CONTROLLERS)}")
+    return _simulate_cosim(prototype, traj, options, name, progress)
+
+
+def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions, name: str, progress) -> Record:
+    import tempfile
+
+    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.scenario import load_scenario
+
+    h = options.step
+    n = int(round(options.periods * traj.period / h))
+    ref = prototype.source or prototype.name
+    gains = "\n".join(f"fmus.ctrl.parameters.Kp{i} = {options.kp!r}\nfmus.ctrl.parameters.Kd{i} = {options.kd!r}" for i in (1, 2, 3))
+    with tempfile.TemporaryDirectory(prefix="wb-ident-") as tmp:
+        tfile = Path(tmp) / f"{name}.toml"
+        tfile.write_text(trajectory_to_toml(traj))
+        sfile = Path(tmp) / "scenario.toml"
+        sfile.write_text(
+            f"extends = {json.dumps(str(scenario_file()))}\n"
+            f"name = {json.dumps(f'ident-{name}-{prototype.name}')}\n"
+            f"stop = {n * h!r}\nstep = {h!r}\n"
+            f"fmus.ctrl.parameters.variant = {json.dumps(options.controller)}\n"
+            f"fmus.ctrl.parameters.prototype = {json.dumps(ref)}\n"
+            f"fmus.plant.parameters.prototype = {json.dumps(ref)}\n"
+            f"fmus.plant.parameters.internal_step = {h!r}\n"
+            f"fmus.traj.parameters.trajectory_file = {json.dumps('file:' + str(tfile))}\n"
+            f"{gains}\n")
+        try:
+            scenario = load_scenario(sfile)
+            cb = (lambda t, stop, wall: progress(t / stop)) if progress is not None else None
+            mopts = MasterOptions(fmu_dir=Path(options.fmu_dir) if options.fmu_dir else None, progress=cb, progress_every=1000)
+            result = run_scenario(scenario, mopts)
+        except WorkbenchError as exc:
+            raise IdentificationError(f"experiment {name} on {prototype.name}: {exc}") from None
+    if not result.ok:
+        raise IdentificationError(f"experiment {name} on {prototype.name}: the co-simulation failed at "
+                                  f"t = {result.simulated_time_s:.4g} s: {result.error}")
+    col = {nm: j for j, nm in enumerate(result.names)}
+
+    def cols(prefix: str) -> np.ndarray:
+        return result.data[1:, [col[f"{prefix}{i}"] for i in (1, 2, 3)]].copy()
+
+    t = np.asarray(result.time[1:], dtype=float)
+    q, dq, qd = cols("plant.q"), cols("plant.dq"), cols("traj.qd")
+    meta = {"prototype": prototype.name, "trajectory": trajectory_digest(traj), "step": h, "name": name,
+            "engine": "cosim", "controller": options.controller,
+            "tracking_rms_mm": float(1e3 * np.sqrt(np.mean((q - qd) ** 2)))}
+    return Record(name, t, q, dq, np.gradient(dq, h, axis=0), cols("plant.f"), qd, meta)
+
+
+def _simulate_direct(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions, name: str, progress) -> Record:
     from workbench.plant import Plant
     from workbench.robot import dynamics as dyn
 
@@ -197,7 +300,8 @@ def simulate(prototype: Prototype, traj: FourierTrajectory, options: ExperimentO
         raise IdentificationError(f"experiment {name} on {prototype.name}: {exc}") from None
     finally:
         plant.close()
-    meta = {"prototype": prototype.name, "trajectory": trajectory_digest(traj), "step": h, "name": name}
+    meta = {"prototype": prototype.name, "trajectory": trajectory_digest(traj), "step": h, "name": name,
+            "engine": "direct", "controller": "pd+feedforward" if options.feedforward else "pd"}
     return Record(name, t[1:], q, dq, ddq, tau, qd[1:], meta)
 
 

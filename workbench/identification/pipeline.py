@@ -271,8 +271,8 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
         "noise_seed": options.noise.seed,
         "filter": f"Butterworth order {options.filter.order}, cut-off {options.filter.cutoff} Hz, filtfilt; central differences; "
                   f"trim {options.filter.trim} s, decimate by {options.filter.decimate}, equations with |dq| < {options.filter.min_speed} m/s left out",
-        "controller": f"PD + inverse-dynamics feed-forward, Kp = {options.experiment.kp:g} N/m, Kd = {options.experiment.kd:g} N s/m, "
-                      "Plant driven from Python",
+        "controller": options.experiment.describe(),
+        "engines": sorted({str(records[n].meta.get("engine", "direct")) for n in (*options.trajectories, options.validation)}),
         "base_seed": options.base.seed,
         "base_rank": base.rank,
         "samples": int(ident.size),

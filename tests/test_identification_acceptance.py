@@ -1,0 +1,124 @@
+"""Acceptance checks of issue 5 on Prototype 1, with data simulated through the co-simulation engine.
+
+One session-scoped set of runs (trajectory -> controller -> plant FMUs via
+:mod:`workbench.cosim`) feeds every check: the records hold the plant's exact
+states and forces, the noise is added afterwards (seeded), so the noise-free
+and the noisy identifications share the same simulations.
+
+Lean on purpose (the suite's budget): two of the six identification
+trajectories (one period, 10 s each) and half a period (5 s) of the held-out
+one, tracked by the stiff PD loop instead of PD+ (the controller FMU's PD+
+evaluates the model and the forward kinematics every step and costs about
+twice as much). Why the criteria still test the same thing:
+
+* the regression uses only the recorded ``q`` and plant forces; the
+  controller only decides which motion is realised (PD tracks the designed
+  excitation within ~1.3 mm RMS), not what the data mean;
+* 2 x 10 s give 2000 decimated samples, 6000 equations for 28 base
+  parameters; every trajectory was designed alone for a low condition number
+  of the base regressor (log10 about 4), so two of them already make the
+  regressor full rank, and the checks are on the estimate's own standard
+  deviations: with less data fewer parameters fall below 1 % relative std
+  (the first check counts them so it cannot pass empty) and the noisy
+  standard deviations are larger, but "within 3 std" tests the consistency
+  of the estimate and its covariance just the same;
+* the held-out check predicts forces on a trajectory not used for the fit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("exudyn")
+pytest.importorskip("pythonfmu")
+pytest.importorskip("fmpy")
+pytest.importorskip("cvxpy")
+
+from workbench.identification import experiment as exp
+from workbench.identification.pipeline import IdentificationOptions, identify, load_trajectories
+
+TRAJECTORIES = ("ident_1", "ident_2")
+
+
+@pytest.fixture(scope="session")
+def ident_options(tmp_path_factory):
+    from workbench.fmu.build import build_fmu
+
+    fmus = tmp_path_factory.mktemp("identfmus")
+    for name in ("controller", "plant", "trajectory"):
+        build_fmu(name, fmus)
+    return IdentificationOptions(trajectories=TRAJECTORIES,
+                                 experiment=exp.ExperimentOptions(controller="pd", fmu_dir=str(fmus)))
+
+
+@pytest.fixture(scope="session")
+def ident_records(proto1, ident_options):
+    trajs = load_trajectories(ident_options, proto1.geometry)
+    out = {}
+    for name, traj in trajs.items():
+        periods = 0.5 if name == ident_options.validation else 1.0
+        out[name] = exp.simulate(proto1, traj, replace(ident_options.experiment, periods=periods), name=name)
+    return out
+
+
+@pytest.fixture(scope="session")
+def noise_free(proto1, ident_records, ident_options):
+    return identify(proto1, ident_records, replace(ident_options, noise_free=True))
+
+
+@pytest.fixture(scope="session")
+def noisy(proto1, ident_records, ident_options):
+    return identify(proto1, ident_records, ident_options)
+
+
+def test_runs_went_through_the_engine(ident_records):
+    for rec in ident_records.values():
+        assert rec.meta["engine"] == "cosim" and rec.meta["controller"] == "pd"
+        # stiff PD, Kp = 2.5e5 N/m: gravity and friction (a few hundred N per leg) leave ~1 mm;
+        # far below the 0.1 m scale of the excitation, so the designed motion is realised
+        assert 0.2 < rec.meta["tracking_rms_mm"] < 3.0
+
+
+def test_noise_free_base_parameters_within_1_percent(noise_free):
+    m1 = noise_free.reduction.complete.result
+    rel_std = np.abs(m1.std / m1.values)
+    well = rel_std < 0.01
+    # the masses, slider/actuator inertias and friction terms are all well determined (13 measured)
+    assert well.sum() >= 10
+    for key, v, true in zip(np.array(noise_free.base.keys)[well], m1.values[well], noise_free.true_base[well]):
+        # issue's criterion: within 1 % of the true value (measured: at most 0.4 %)
+        np.testing.assert_allclose(v, true, rtol=0.01, err_msg=key)
+
+
+def test_noise_free_model1_predicts_held_out_forces_within_1_percent(noise_free):
+    # relative RMS over all joints and samples of the held-out run (measured ~0.04 %); both against the
+    # samples the regression would use and against the plant's own states and forces
+    assert noise_free.validation_error[0] < 0.01
+    assert noise_free.validation_error_exact[0] < 0.01
+
+
+def test_noisy_true_base_values_within_3_std(noisy):
+    m1 = noisy.reduction.complete.result
+    z = np.abs(m1.values - noisy.true_base) / m1.std
+    # sigma_q = 1e-5 m, sigma_tau = 1 % RMS force, seed 0; the filter makes the residuals coloured,
+    # which WLS's covariance does not model, but decimation by 10 thins that correlation: max |z| ~ 1.9
+    # measured. Deterministic (seeded); with 28 independent normal estimates a |z| > 3 would occur by
+    # chance in ~7 % of seeds, so a failure here after a change is worth a look, not necessarily a bug.
+    bad = [f"{k}: z = {zz:.2f}" for k, zz in zip(noisy.base.keys, z) if zz >= 3.0]
+    assert not bad, bad
+
+
+def test_noisy_reduced_model_feasible_by_both_checks(noisy):
+    red = noisy.reduction
+    checks = {c.name: c.feasible for c in red.reduced.checks}
+    assert checks == {"sign": True, "sdp": True}
+    # the noisy complete set is not feasible (parameters lost in the noise): the loop had to remove some
+    assert not all(c.feasible for c in red.complete.checks)
+    assert len(red.reduced.kept) < len(red.complete.kept)
+    # held-out force error of Model 1 and Model 2 against the plant's exact forces (measured ~0.1 %):
+    # the removed parameters are those the data cannot see, so dropping them costs little
+    assert noisy.validation_error_exact[0] < 0.01
+    assert noisy.validation_error_exact[red.reduced_index] < 0.02

@@ -13,7 +13,9 @@ for the same scenario content, and hands the others to an executor:
 
 Each run writes ``DIR/runs/<run_id>/results.csv``, ``summary.json`` and, last,
 ``run.json`` (run id, coordinates, content hash, status, error, metrics):
-a run counts as done only when ``run.json`` says ``ok`` for the same hash. A
+a run counts as done only when ``run.json`` says ``ok`` for the same hash.
+The workbench FMUs are copied into ``DIR/fmus/`` when the batch starts, so
+that every run of one call uses one build of them. A
 run that fails (an FMU error, an exception in the worker, a crashed worker)
 is recorded with its reason and the others go on.
 """
@@ -226,6 +228,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     out = Path(out_dir).resolve()
     fdir = Path(fmu_dir).resolve() if fmu_dir else default_fmu_dir().resolve()
     written = write_run_scenarios(matrix, out / "runs")
+    snap_dir = out / "fmus"
     built: dict[str, Path] = {}
     model_cache: dict[Path, object] = {}
     opts = MasterOptions(fmu_dir=fdir, build_missing=True)
@@ -237,8 +240,8 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
             if need:
                 paths = resolve_fmu_paths(sc, opts)
                 for s in sc.fmus:
-                    if s.builtin:
-                        built[s.source] = paths[s.name]
+                    if s.builtin and s.source not in built:
+                        built[s.source] = _snapshot(paths[s.name], snap_dir)
             paths = {s.name: (built[s.source] if s.builtin else Path(s.source)) for s in sc.fmus}
             models = {}
             for s in sc.fmus:
@@ -252,8 +255,21 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
             check_against_models(sc, models)
         except WorkbenchError as exc:
             raise ScenarioError(f"{matrix.path}: run {run.run_id}: {exc}") from None
-        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(fdir), run.coords, digest))
+        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(snap_dir), run.coords, digest))
     return matrix, tasks
+
+
+def _snapshot(fmu: Path, snap_dir: Path) -> Path:
+    """Copy a built workbench FMU into the batch folder: every run of the batch uses this one build,
+    even if the shared ``fmus/`` folder is rebuilt meanwhile (its hash covers all of the workbench's code)."""
+    import shutil
+
+    snap_dir.mkdir(parents=True, exist_ok=True)
+    target = snap_dir / fmu.name
+    tmp = snap_dir / f".{fmu.name}.{os.getpid()}"
+    shutil.copy2(fmu, tmp)
+    os.replace(tmp, target)
+    return target
 
 
 class _Progress:

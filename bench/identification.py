@@ -3,9 +3,10 @@
 Usage: ``python bench/identification.py [--prototype N] [--data DIR]``. With
 ``--data`` pointing at a folder of runs already simulated
 (``workbench identify ... -o X`` leaves them in ``X/data``) only the
-identification is timed; otherwise the seven runs are simulated first (about
-a minute or two on this machine) into a temporary folder. The machine is
-shared: timings are noisy.
+identification is timed; otherwise the seven runs are simulated first into a
+temporary folder, by default through the co-simulation engine with PD+
+(``--engine direct`` drives the plant from Python, ``--controller pd`` uses
+the cheaper PD loop). The machine is shared: timings are noisy.
 """
 
 from __future__ import annotations
@@ -14,6 +15,9 @@ import argparse
 import tempfile
 import time
 
+from dataclasses import replace
+
+from workbench.identification.experiment import CONTROLLERS, ENGINES
 from workbench.identification.pipeline import IdentificationOptions, identify, load_data, simulate_data
 from workbench.robot.prototype import load_prototype
 
@@ -25,9 +29,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--prototype", default="1")
     ap.add_argument("--data", default=None, help="folder of simulated runs (skips the simulation)")
+    ap.add_argument("--engine", choices=ENGINES, default="cosim")
+    ap.add_argument("--controller", choices=CONTROLLERS, default="pdplus", help="engine mode: PD+ (true model) or PD")
     args = ap.parse_args()
     proto = load_prototype(args.prototype)
     opts = IdentificationOptions()
+    opts = replace(opts, experiment=replace(opts.experiment, engine=args.engine, controller=args.controller))
     with tempfile.TemporaryDirectory() as tmp:
         if args.data:
             t0 = time.perf_counter()
@@ -38,7 +45,9 @@ def main() -> None:
             records = simulate_data(proto, opts, tmp)
             sim = time.perf_counter() - t0
             steps = sum(r.t.shape[0] for r in records.values())
-            print(f"data simulation ({len(records)} runs, {steps} plant steps): {sim:.1f} s ({1e6 * sim / steps:.0f} us/step)")
+            how = f"engine, {args.controller}" if args.engine == "cosim" else "direct Plant, PD + feed-forward"
+            print(f"data simulation ({how}; {len(records)} runs, {steps} steps): {sim:.1f} s "
+                  f"({1e6 * sim / steps:.0f} us/step, real-time factor {steps * opts.experiment.step / sim:.2f})")
         stages = {}
         last = [time.perf_counter(), "start"]
 

@@ -122,3 +122,23 @@ def test_noisy_reduced_model_feasible_by_both_checks(noisy):
     # the removed parameters are those the data cannot see, so dropping them costs little
     assert noisy.validation_error_exact[0] < 0.01
     assert noisy.validation_error_exact[red.reduced_index] < 0.02
+
+
+def test_report_markdown_and_self_contained_html(noisy, tmp_path):
+    import base64
+    import re
+
+    from workbench.identification.report import html_path, write_report
+
+    md = write_report(noisy, tmp_path)
+    html = html_path(md).read_text()
+    assert md.read_text().startswith("# Identification of prototype1")
+    # self-contained: the only image is Fig. 8, embedded; no external references
+    srcs = re.findall(r'src="([^"]*)"', html)
+    assert len(srcs) == 1 and srcs[0].startswith("data:image/png;base64,")
+    assert base64.b64decode(srcs[0].split(",", 1)[1]) == (tmp_path / "fig8.png").read_bytes()
+    assert "href=" not in html
+    # the Table VIII analogue lists every kept parameter, and the paper comparison is there
+    for i in noisy.reduction.reduced.kept:
+        assert f"<td class=\"l\">{noisy.base.keys[i]}</td>" in html
+    assert "Comparison with the paper" in html and "co-simulation engine" in html

@@ -2,9 +2,12 @@
 
 ``workbench identify --prototype N -o DIR`` writes ``DIR/data/*.npz`` (the
 simulated runs), ``DIR/complete.toml`` and ``DIR/reduced.toml`` (model files
-of :mod:`workbench.robot.model`), ``DIR/report.md``, ``DIR/parameters.csv``
-and ``DIR/fig8.png``. ``--reuse-data`` identifies from the runs already in
-``DIR/data``; ``--install`` also writes the two models to
+of :mod:`workbench.robot.model`), ``DIR/report.md`` and ``DIR/report.html``
+(self-contained, the figure embedded), ``DIR/parameters.csv`` and
+``DIR/fig8.png``, and prints where the reports are. The runs go through the
+co-simulation engine (:mod:`workbench.identification.experiment`).
+``--reuse-data`` identifies from the runs already in ``DIR/data``;
+``--install`` also writes the two models and the report to
 ``models/identified/prototypeN/``, where the controllers find them.
 """
 
@@ -26,7 +29,7 @@ def add_subcommand(subparsers) -> None:
     p.add_argument("--reuse-data", action="store_true", help="identify from DIR/data instead of simulating again")
     p.add_argument("--noise-free", action="store_true", help="identify from the plant's exact states and forces")
     p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
-    p.add_argument("--install", action="store_true", help="also write the models to models/identified/<prototype>/")
+    p.add_argument("--install", action="store_true", help="also write the models and the report to models/identified/<prototype>/")
     p.set_defaults(func=run_identify)
 
 
@@ -39,7 +42,7 @@ def run_identify(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from workbench.identification.pipeline import IdentificationOptions, identify, load_data, simulate_data
-    from workbench.identification.report import write_report
+    from workbench.identification.report import html_path, write_report
     from workbench.robot.model import save_model
     from workbench.robot.prototype import load_prototype, models_dir
 
@@ -75,13 +78,15 @@ def run_identify(args: argparse.Namespace) -> int:
               f"{' --noise-free' if args.noise_free else ''} (seed {args.seed}); see the report of that run.")
     save_model(result.complete, out / "complete.toml", header=header)
     save_model(result.reduced, out / "reduced.toml", header=header)
+    report = write_report(result, out)
     if args.install:
         dest = models_dir() / "identified" / proto.name
         save_model(result.complete, dest / "complete.toml", header=header)
         save_model(result.reduced, dest / "reduced.toml", header=header)
-    report = write_report(result, out)
+        write_report(result, dest)
     red = result.reduction
     print(f"{proto.name}: Model 1 {result.complete.size} parameters, held-out force error {100 * result.validation_error[0]:.3g} %; "
           f"Model 2 {result.reduced.size} parameters ({', '.join(result.reduced.keys)}), {100 * result.validation_error[red.reduced_index]:.3g} %")
-    print(f"report: {report}   (simulation {t_sim:.1f} s, identification {t_id:.1f} s)")
+    what = "loading the data" if args.reuse_data else "simulation"
+    print(f"report: {report} and {html_path(report)}   ({what} {t_sim:.1f} s, identification {t_id:.1f} s)")
     return 0

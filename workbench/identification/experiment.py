@@ -61,6 +61,7 @@ from workbench.robot.trajectory import FourierTrajectory, trajectory_to_toml
 __all__ = [
     "ENGINES",
     "CONTROLLERS",
+    "FMUS",
     "ExperimentOptions",
     "scenario_file",
     "NoiseOptions",
@@ -82,6 +83,8 @@ __all__ = [
 ENGINES = ("cosim", "direct")
 #: Controller variants of the engine mode (the controller FMU's ``variant``).
 CONTROLLERS = ("pdplus", "pd")
+#: The workbench FMUs an experiment scenario uses.
+FMUS = ("controller", "plant", "trajectory")
 
 
 @dataclass(frozen=True)
@@ -104,8 +107,10 @@ class ExperimentOptions:
     feedforward : bool
         Direct mode: add the prototype's inverse dynamics along the reference.
     fmu_dir : str or None
-        Engine mode: where the workbench's FMUs are (built when missing or
-        outdated); default :func:`workbench.fmu.build.default_fmu_dir`.
+        Engine mode: where the workbench's FMUs are; default
+        :func:`workbench.fmu.build.default_fmu_dir`.
+    build : bool
+        Engine mode: build them there when missing or outdated.
     """
 
     step: float = 1e-3
@@ -116,6 +121,7 @@ class ExperimentOptions:
     controller: str = "pdplus"
     feedforward: bool = True
     fmu_dir: str | None = None
+    build: bool = True
 
     def describe(self) -> str:
         """One line for the provenance of a model."""
@@ -254,7 +260,8 @@ def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: Expe
         try:
             scenario = load_scenario(sfile)
             cb = (lambda t, stop, wall: progress(t / stop)) if progress is not None else None
-            mopts = MasterOptions(fmu_dir=Path(options.fmu_dir) if options.fmu_dir else None, progress=cb, progress_every=1000)
+            mopts = MasterOptions(fmu_dir=Path(options.fmu_dir) if options.fmu_dir else None, build_missing=options.build,
+                                  progress=cb, progress_every=1000)
             result = run_scenario(scenario, mopts)
         except WorkbenchError as exc:
             raise IdentificationError(f"experiment {name} on {prototype.name}: {exc}") from None

@@ -165,17 +165,40 @@ def load_trajectories(options: IdentificationOptions, geometry) -> dict[str, Fou
 
 def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path | None = None,
                   progress: Callable[[str, float], None] | None = None) -> dict[str, Record]:
-    """Run every trajectory on the plant; write ``<data_dir>/<name>.npz`` when ``data_dir`` is given."""
+    """Run every trajectory on the plant; write ``<data_dir>/<name>.npz`` when ``data_dir`` is given.
+
+    In engine mode the FMUs are built (when outdated) once, then copied to a
+    private folder for all the runs: the runs use one build, and a rebuild in
+    the shared FMU folder meanwhile (another process, an edited package)
+    cannot swap an FMU under a run.
+    """
+    import shutil
+    import tempfile
+
+    from workbench.identification.experiment import FMUS
+
     trajs = load_trajectories(options, prototype.geometry)
     records = {}
-    for name, traj in trajs.items():
-        cb = (lambda f, n=name: progress(n, f)) if progress else None
-        rec = simulate(prototype, traj, options.experiment, name=name, progress=cb)
-        if data_dir is not None:
-            save_record(rec, Path(data_dir) / f"{name}.npz")
-        records[name] = rec
-        if progress:
-            progress(name, 1.0)
+    with tempfile.TemporaryDirectory(prefix="wb-ident-fmus-") as tmp:
+        xopts = options.experiment
+        if xopts.engine == "cosim":
+            from workbench.fmu.build import build_fmu, fmu_path
+
+            for fmu in FMUS:
+                src = build_fmu(fmu, xopts.fmu_dir) if xopts.build else fmu_path(fmu, xopts.fmu_dir)
+                try:
+                    shutil.copyfile(src, Path(tmp) / src.name)
+                except OSError as exc:
+                    raise IdentificationError(f"{src}: a built {fmu} FMU (run 'workbench build'): {exc.strerror}") from None
+            xopts = replace(xopts, fmu_dir=tmp, build=False)
+        for name, traj in trajs.items():
+            cb = (lambda f, n=name: progress(n, f)) if progress else None
+            rec = simulate(prototype, traj, xopts, name=name, progress=cb)
+            if data_dir is not None:
+                save_record(rec, Path(data_dir) / f"{name}.npz")
+            records[name] = rec
+            if progress:
+                progress(name, 1.0)
     return records
 
 

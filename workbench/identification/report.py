@@ -1,9 +1,10 @@
-"""The identification report of one prototype: Table VIII analogue, Fig. 8 analogue and a Markdown summary.
+"""The identification report of one prototype: Table VIII analogue, Fig. 8 analogue, as Markdown and self-contained HTML.
 
 :func:`write_report` writes into a folder ``fig8.png`` (relative error of the
 predicted forces on the held-out trajectory against the number of parameters,
 as each is removed), ``parameters.csv`` (every base parameter: definition,
-Model 1 value, std, true value) and ``report.md``, which also compares the
+Model 1 value, std, true value), ``report.md`` and ``report.html`` (the same
+content, self-contained: the figure embedded as a data URI), which also compare the
 reduced set with the paper's (a platform first moment, the total moving
 mass, and an ``Izz + lr^2 * mass`` term).
 """
@@ -17,7 +18,7 @@ import numpy as np
 from workbench.identification.pipeline import Identification
 from workbench.identification.reduction import sign_kind
 
-__all__ = ["paper_comparison", "write_report", "fig8"]
+__all__ = ["paper_comparison", "write_report", "html_path", "fig8"]
 
 
 def _kinds(comb: dict) -> set[str]:
@@ -87,17 +88,142 @@ def fig8(result: Identification, path: str | Path) -> Path:
     return path
 
 
+def html_path(report: str | Path) -> Path:
+    """The HTML report beside a Markdown report written by :func:`write_report`."""
+    return Path(report).with_suffix(".html")
+
+
 def _fmt(x: float) -> str:
     return f"{x:.6g}"
 
 
-def write_report(result: Identification, out_dir: str | Path) -> Path:
-    """Write ``report.md``, ``parameters.csv`` and ``fig8.png`` into ``out_dir``; return the report's path."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+def _blocks(result: Identification) -> list[tuple]:
+    """The report as blocks: ("h1"|"h2", text), ("p", text), ("ul", items), ("img", file, alt), ("table", header, align, rows)."""
     base = result.base
     red = result.reduction
     comp, rdc = red.complete, red.reduced
+    tv = result.true_base
+    opts = result.options
+    data = ("noise-free plant states" if opts.noise_free else
+            f"noise sigma_q = {opts.noise.sigma_q:g} m, sigma_tau = {100 * opts.noise.sigma_tau_rel:g} % of RMS force "
+            f"(seed {opts.noise.seed}); Butterworth {opts.filter.cutoff:g} Hz filtfilt, central differences, "
+            f"decimation by {opts.filter.decimate}")
+    b: list[tuple] = [
+        ("h1", f"Identification of {result.prototype.name}"),
+        ("p", f"Data: {len(opts.trajectories)} excitation trajectories ({', '.join(opts.trajectories)}), held-out "
+              f"`{opts.validation}`; {data}; {result.n_samples} samples, equations below {opts.filter.min_speed} m/s left out."),
+        ("p", f"Experiments: {opts.experiment.describe()}."),
+        ("p", f"Base parameters: rank {base.rank} of 79 (pivoted QR, tolerance {base.tolerance:g}); condition number of the "
+              f"weighted, normalised Model 1 regressor {comp.result.condition:.4g}."),
+        ("h2", "Model 1 (complete) against the true base values"),
+    ]
+    rows = []
+    for i, key in enumerate(base.keys):
+        v, sd = comp.result.values[i], comp.result.std[i]
+        rows.append([key, base.definitions[i], _fmt(v), _fmt(sd), f"{comp.result.rel_std[i]:.3g}", _fmt(tv[i]), f"{(v - tv[i]) / sd:.2f}"])
+    b.append(("table", ["key", "definition", "value", "std", "rel std %", "true", "(value-true)/std"], "llrrrrr", rows))
+    z = (comp.result.values - tv) / comp.result.std
+    outside = [base.keys[i] for i in np.flatnonzero(np.abs(z) > 3)]
+    b.append(("p", f"Outside 3 std: {', '.join(outside) if outside else 'none'}."))
+    b.append(("h2", "Model 2 (reduced): the Table VIII analogue"))
+    rows = [[base.keys[i], base.definitions[i], _fmt(rdc.result.values[j]), _fmt(rdc.result.std[j]),
+             f"{rdc.result.rel_std[j]:.3g}", _fmt(tv[i]), sign_kind(base.combinations[i])] for j, i in enumerate(rdc.kept)]
+    b.append(("table", ["key", "definition", "value", "std", "rel std %", "true", "sign rule"], "llrrrrl", rows))
+    b.append(("h2", "Feasibility"))
+    items = []
+    for label, step, c3 in (("Model 1", comp, result.sdp_3std[0]), ("Model 2", rdc, result.sdp_3std[1])):
+        checks = "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible (' + ', '.join(c.violations) + ')'}" for c in step.checks)
+        items.append(f"{label} ({len(step.kept)} parameters): {checks}; SDP within 3 std: {'feasible' if c3.feasible else 'infeasible'}.")
+    b.append(("ul", items))
+    b.append(("h2", "Reduction path (Fig. 1) and held-out force prediction (Fig. 8)"))
+    b.append(("img", "fig8.png", "Fig. 8 analogue"))
+    rows = []
+    for k, step in enumerate(red.steps):
+        worst = float(np.max(step.result.rel_std))
+        feas = "yes" if step.feasible else ("no" if step.checks else "-")
+        rem = base.keys[step.removed] if step.removed is not None else ""
+        rows.append([str(len(step.kept)), rem, f"{worst:.3g}", feas, f"{100 * result.validation_error[k]:.4g}",
+                     f"{100 * result.validation_error_exact[k]:.4g}"])
+    b.append(("table", ["parameters", "removed next", "worst rel std %", "feasible", "held-out error % (measured)",
+                        "held-out error % (exact)"], "rlrlrr", rows))
+    b.append(("p", f"Held-out relative RMS force error: Model 1 {100 * result.validation_error[0]:.4g} % "
+                   f"(exact data {100 * result.validation_error_exact[0]:.4g} %), Model 2 "
+                   f"{100 * result.validation_error[red.reduced_index]:.4g} % (exact data "
+                   f"{100 * result.validation_error_exact[red.reduced_index]:.4g} %)."))
+    b.append(("h2", "Comparison with the paper's relevant parameters"))
+    b.append(("ul", [line[2:] if line.startswith("- ") else line for line in paper_comparison(result)]))
+    return b
+
+
+def _markdown(blocks: list[tuple]) -> str:
+    lines: list[str] = []
+    for kind, *rest in blocks:
+        if kind == "h1":
+            lines += [f"# {rest[0]}", ""]
+        elif kind == "h2":
+            lines += [f"## {rest[0]}", ""]
+        elif kind == "p":
+            lines += [rest[0], ""]
+        elif kind == "ul":
+            lines += [f"- {item}" for item in rest[0]] + [""]
+        elif kind == "img":
+            lines += [f"![{rest[1]}]({rest[0]})", ""]
+        elif kind == "table":
+            header, align, rows = rest
+            lines.append("| " + " | ".join(header) + " |")
+            lines.append("|" + "|".join("---:" if a == "r" else "---" for a in align) + "|")
+            lines += ["| " + " | ".join(r) + " |" for r in rows]
+            lines.append("")
+    return "\n".join(lines)
+
+
+def _inline(text: str) -> str:
+    import html
+    import re
+
+    return re.sub(r"`([^`]*)`", r"<code>\1</code>", html.escape(text, quote=False))
+
+
+_CSS = ("body{font-family:sans-serif;max-width:70em;margin:2em auto;padding:0 1em;color:#222}"
+        "table{border-collapse:collapse;margin:1em 0;font-size:90%}th,td{border:1px solid #bbb;padding:3px 7px}"
+        "th{background:#eee}td.r{text-align:right;font-variant-numeric:tabular-nums}code{background:#f3f3f3}"
+        "img{max-width:100%}")
+
+
+def _html(blocks: list[tuple], folder: Path) -> str:
+    """Self-contained HTML: the figures embedded as base64 data URIs."""
+    import base64
+    import html
+
+    title = next((rest[0] for kind, *rest in blocks if kind == "h1"), "Identification report")
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+             f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>"]
+    for kind, *rest in blocks:
+        if kind in ("h1", "h2"):
+            parts.append(f"<{kind}>{_inline(rest[0])}</{kind}>")
+        elif kind == "p":
+            parts.append(f"<p>{_inline(rest[0])}</p>")
+        elif kind == "ul":
+            parts.append("<ul>" + "".join(f"<li>{_inline(i)}</li>" for i in rest[0]) + "</ul>")
+        elif kind == "img":
+            data = base64.b64encode((folder / rest[0]).read_bytes()).decode("ascii")
+            parts.append(f'<p><img alt="{html.escape(rest[1])}" src="data:image/png;base64,{data}"></p>')
+        elif kind == "table":
+            header, align, rows = rest
+            parts.append("<table><thead><tr>" + "".join(f"<th>{_inline(h)}</th>" for h in header) + "</tr></thead><tbody>")
+            for r in rows:
+                parts.append("<tr>" + "".join(f'<td class="{a}">{_inline(c)}</td>' for a, c in zip(align, r)) + "</tr>")
+            parts.append("</tbody></table>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def write_report(result: Identification, out_dir: str | Path) -> Path:
+    """Write ``report.md``, ``report.html`` (self-contained), ``parameters.csv`` and ``fig8.png``; return the Markdown's path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    base = result.base
+    comp, rdc = result.reduction.complete, result.reduction.reduced
     fig8(result, out / "fig8.png")
     tv = result.true_base
     with open(out / "parameters.csv", "w") as fh:
@@ -105,64 +231,8 @@ def write_report(result: Identification, out_dir: str | Path) -> Path:
         for i, key in enumerate(base.keys):
             fh.write(f"{key},\"{base.definitions[i]}\",{comp.result.values[i]!r},{comp.result.std[i]!r},"
                      f"{comp.result.rel_std[i]!r},{tv[i]!r},{int(i in rdc.kept)}\n")
-    opts = result.options
-    lines = [
-        f"# Identification of {result.prototype.name}",
-        "",
-        f"Data: {len(opts.trajectories)} excitation trajectories ({', '.join(opts.trajectories)}), held-out "
-        f"`{opts.validation}`; {'noise-free plant states' if opts.noise_free else f'noise sigma_q = {opts.noise.sigma_q:g} m, sigma_tau = {100 * opts.noise.sigma_tau_rel:g} % of RMS force (seed {opts.noise.seed}); Butterworth {opts.filter.cutoff:g} Hz filtfilt, central differences, decimation by {opts.filter.decimate}'}; "
-        f"{result.n_samples} samples, equations below {opts.filter.min_speed} m/s left out.",
-        f"Base parameters: rank {base.rank} of 79 (pivoted QR, tolerance {base.tolerance:g}); condition number of the "
-        f"weighted, normalised Model 1 regressor {comp.result.condition:.4g}.",
-        "",
-        "## Model 1 (complete) against the true base values",
-        "",
-        "| key | definition | value | std | rel std % | true | (value-true)/std |",
-        "|---|---|---:|---:|---:|---:|---:|",
-    ]
-    for i, key in enumerate(base.keys):
-        v, s = comp.result.values[i], comp.result.std[i]
-        lines.append(f"| {key} | {base.definitions[i]} | {_fmt(v)} | {_fmt(s)} | {comp.result.rel_std[i]:.3g} | {_fmt(tv[i])} | {(v - tv[i]) / s:.2f} |")
-    z = (comp.result.values - tv) / comp.result.std
-    outside = [base.keys[i] for i in np.flatnonzero(np.abs(z) > 3)]
-    lines += ["", f"Outside 3 std: {', '.join(outside) if outside else 'none'}.", ""]
-    lines += [
-        "## Model 2 (reduced): the Table VIII analogue",
-        "",
-        "| key | definition | value | std | rel std % | true | sign rule |",
-        "|---|---|---:|---:|---:|---:|---|",
-    ]
-    for j, i in enumerate(rdc.kept):
-        lines.append(f"| {base.keys[i]} | {base.definitions[i]} | {_fmt(rdc.result.values[j])} | {_fmt(rdc.result.std[j])} | "
-                     f"{rdc.result.rel_std[j]:.3g} | {_fmt(tv[i])} | {sign_kind(base.combinations[i])} |")
-    lines += ["", "## Feasibility", ""]
-    for label, step, c3 in (("Model 1", comp, result.sdp_3std[0]), ("Model 2", rdc, result.sdp_3std[1])):
-        checks = "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible (' + ', '.join(c.violations) + ')'}" for c in step.checks)
-        lines.append(f"- {label} ({len(step.kept)} parameters): {checks}; SDP within 3 std: {'feasible' if c3.feasible else 'infeasible'}.")
-    lines += [
-        "",
-        "## Reduction path (Fig. 1) and held-out force prediction (Fig. 8)",
-        "",
-        "![Fig. 8 analogue](fig8.png)",
-        "",
-        "| parameters | removed next | worst rel std % | feasible | held-out error % (measured) | held-out error % (exact) |",
-        "|---:|---|---:|---|---:|---:|",
-    ]
-    for k, step in enumerate(red.steps):
-        worst = float(np.max(step.result.rel_std))
-        feas = "yes" if step.feasible else ("no" if step.checks else "-")
-        rem = base.keys[step.removed] if step.removed is not None else ""
-        lines.append(f"| {len(step.kept)} | {rem} | {worst:.3g} | {feas} | {100 * result.validation_error[k]:.4g} | {100 * result.validation_error_exact[k]:.4g} |")
-    lines += [
-        "",
-        f"Held-out relative RMS force error: Model 1 {100 * result.validation_error[0]:.4g} % (exact data {100 * result.validation_error_exact[0]:.4g} %), "
-        f"Model 2 {100 * result.validation_error[red.reduced_index]:.4g} % (exact data {100 * result.validation_error_exact[red.reduced_index]:.4g} %).",
-        "",
-        "## Comparison with the paper's relevant parameters",
-        "",
-        *paper_comparison(result),
-        "",
-    ]
+    blocks = _blocks(result)
     path = out / "report.md"
-    path.write_text("\n".join(lines))
+    path.write_text(_markdown(blocks))
+    (out / "report.html").write_text(_html(blocks, out))
     return path

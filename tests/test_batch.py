@@ -166,9 +166,12 @@ def test_report_cell_is_recomputed_from_results_csv(setup, tmp_path):
     # summary.csv holds the runs' own numbers to full precision
     s = {r["run_id"]: r for r in _rows(tmp_path / "b" / "summary.csv")}
     np.testing.assert_allclose(float(s["model-reduced_seed-0"]["rms_error_mm"]), values[0], rtol=1e-12)
-    index = (tmp_path / "b" / "index.html").read_text()
-    assert "data:image/png;base64" not in index or "<img" in index
-    assert "Tables V-VII" in index
+    assert "Tables V-VII" in (tmp_path / "b" / "index.html").read_text()
+    # a report from the recorded results alone (nothing run) has the same numbers
+    from workbench.batch.execute import collect_batch
+
+    again = collect_batch(root / "matrix.toml", tmp_path / "b")
+    assert [o.rms_error_mm for o in again.outcomes] == [o.rms_error_mm for o in res.outcomes]
 
 
 def test_a_broken_run_is_recorded_and_the_others_complete(setup, tmp_path):

@@ -31,6 +31,8 @@ def _common(p) -> None:
     p.add_argument("--force", action="store_true", help="rerun runs that already have results")
     p.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing: write the report from the results already in the output folder")
 
 
 def add_subcommand(subparsers) -> None:
@@ -73,7 +75,12 @@ def _run(matrix: Path, args) -> int:
     opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
                         progress=args.progress)
-    result = run_batch(matrix, out, opts, only=_only(args))
+    if args.report_only:
+        from workbench.batch.execute import collect_batch
+
+        result = collect_batch(matrix, out, only=_only(args))
+    else:
+        result = run_batch(matrix, out, opts, only=_only(args))
     index = write_report(result)
     n = len(result.outcomes)
     print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "

@@ -34,7 +34,7 @@ from typing import Callable, Iterable
 from workbench.errors import ScenarioError, WorkbenchError
 
 __all__ = ["BatchOptions", "RunTask", "RunOutcome", "BatchResult", "prepare_batch", "run_batch", "execute_run",
-           "read_outcome"]
+           "read_outcome", "collect_batch"]
 
 
 @dataclass(frozen=True)
@@ -370,6 +370,25 @@ def _run_dask(tasks: list[RunTask], scheduler: str, timeout: float, done: Callab
                 done(out)
     finally:
         client.close()
+
+
+def collect_batch(matrix_file: str | Path, out_dir: str | Path, only: dict | None = None) -> BatchResult:
+    """The recorded outcomes of a matrix's runs in ``out_dir``, running nothing (for a report).
+
+    Runs without a ``run.json`` for their current content are left out.
+    """
+    from workbench.batch.matrix import load_matrix, write_run_scenarios
+
+    t0 = time.perf_counter()
+    matrix = load_matrix(matrix_file, only=only)
+    written = write_run_scenarios(matrix, Path(out_dir) / "runs")
+    outcomes = []
+    for run in matrix.runs:
+        f, _, digest = written[run.run_id]
+        prev = read_outcome(f.parent)
+        if prev is not None and prev.scenario_hash == digest:
+            outcomes.append(RunOutcome(**{**asdict(prev), "skipped": True}))
+    return BatchResult(matrix, Path(out_dir).resolve(), tuple(outcomes), time.perf_counter() - t0)
 
 
 def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOptions = BatchOptions(),

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SUMMARY_COLUMNS", "write_summary_csv", "rms_table", "write_report", "read_results_csv"]
+__all__ = ["SUMMARY_COLUMNS", "SETTLE_S", "settled_rms_mm", "write_summary_csv", "rms_table", "write_report", "read_results_csv"]
 
 SUMMARY_COLUMNS = ("prototype", "trajectory", "model", "seed", "status", "rms_error_mm", "max_error_mm",
                    "wall_time_s", "real_time_factor", "error")
@@ -77,6 +77,23 @@ def read_results_csv(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray
     return cols.pop("time"), cols
 
 
+#: Start-up time left out of the "settled" RMS columns, s.
+SETTLE_S = 0.5
+
+
+def settled_rms_mm(run_dir: str | Path, t_skip: float = SETTLE_S) -> float:
+    """Eq. (16) over a run's recorded samples after ``t_skip`` seconds from its start, mm."""
+    import json
+
+    run_dir = Path(run_dir)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    t, cols = read_results_csv(run_dir / "results.csv")
+    keep = t >= t[0] + t_skip - 1e-12
+    e = np.column_stack([cols[a][keep] - cols[r][keep]
+                         for a, r in zip(summary["metrics_actual"], summary["metrics_reference"])])
+    return float(1000.0 * np.sqrt(np.mean(e**2))) if e.size else math.nan
+
+
 @dataclass(frozen=True)
 class RMSCell:
     """Statistics of one prototype x trajectory x model cell over seeds (mm)."""
@@ -97,15 +114,19 @@ def _t975(dof: int) -> float:
     return float(t.ppf(0.975, dof))
 
 
-def rms_table(outcomes) -> list[RMSCell]:
-    """Mean and 95 % interval of the RMS error per prototype x trajectory x model (ok runs only)."""
+def rms_table(outcomes, values: dict | None = None) -> list[RMSCell]:
+    """Mean and 95 % interval of the RMS error per prototype x trajectory x model (ok runs only).
+
+    ``values`` (run_id -> number) replaces each run's ``rms_error_mm`` (e.g. the settled RMS).
+    """
     groups: dict[tuple, list[float]] = {}
     for o in outcomes:
-        if o.status != "ok" or o.rms_error_mm is None:
+        v = o.rms_error_mm if values is None else values.get(o.run_id)
+        if o.status != "ok" or v is None or not math.isfinite(v):
             continue
         c = o.coords
         groups.setdefault((c.get("prototype", ""), c.get("trajectory", ""), c.get("model", "")), []).append(
-            float(o.rms_error_mm))
+            float(v))
     cells = []
     for (p, t, m), v in groups.items():
         a = np.array(v)
@@ -139,21 +160,25 @@ def _write_table(out: Path, stem: str, header: list[str], rows: list[list[str]])
     return md
 
 
-def _rms_rows(cells: list[RMSCell]) -> tuple[list[str], list[list[str]]]:
+def _rms_rows(cells: list[RMSCell], settled: list[RMSCell] | None = None) -> tuple[list[str], list[list[str]]]:
     from workbench.batch.paper_data import RMS_TABLES
 
     by = {(c.prototype, c.trajectory, c.model): c for c in cells}
+    bys = {(c.prototype, c.trajectory, c.model): c for c in (settled or [])}
     protos = sorted({c.prototype for c in cells}, key=_sort_key)
     trajs = sorted({c.trajectory for c in cells}, key=_sort_key)
     models = [m for m in _MODELS if any(c.model == m for c in cells)] + sorted(
         {c.model for c in cells} - set(_MODELS))
     header = ["prototype", "trajectory", "model", "n_seeds", "rms_mean_mm", "ci95_low_mm", "ci95_high_mm",
-              "paper_mm", "model2_vs_model1_percent"]
+              "paper_mm", "model2_vs_model1_percent", f"settled_mean_mm (t >= {SETTLE_S:g} s)", "settled_ci95_low_mm",
+              "settled_ci95_high_mm", "settled_model2_vs_model1_percent"]
     rows = []
     for p in protos:
         for t in trajs:
             c1, c2 = by.get((p, t, "complete")), by.get((p, t, "reduced"))
             rel = 100.0 * (c2.mean - c1.mean) / c1.mean if c1 and c2 and c1.mean else math.nan
+            s1, s2 = bys.get((p, t, "complete")), bys.get((p, t, "reduced"))
+            srel = 100.0 * (s2.mean - s1.mean) / s1.mean if s1 and s2 and s1.mean else math.nan
             for m in models:
                 c = by.get((p, t, m))
                 if c is None:
@@ -163,8 +188,11 @@ def _rms_rows(cells: list[RMSCell]) -> tuple[list[str], list[list[str]]]:
                     paper = RMS_TABLES[p][m][int(t) - 1]
                 except (KeyError, ValueError, IndexError):
                     pass
+                sc = bys.get((p, t, m))
                 rows.append([p, t, m, str(c.n), _fmt(c.mean, 5), _fmt(c.low, 5), _fmt(c.high, 5), _fmt(paper, 5),
-                             _fmt(rel, 3) if m == "reduced" else ""])
+                             _fmt(rel, 3) if m == "reduced" else "",
+                             _fmt(sc.mean, 5) if sc else "", _fmt(sc.low, 5) if sc else "",
+                             _fmt(sc.high, 5) if sc else "", _fmt(srel, 3) if m == "reduced" else ""])
     return header, rows
 
 
@@ -490,7 +518,15 @@ def write_report(batch, options: dict | None = None) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     write_summary_csv(batch, out / "summary.csv")
     cells = rms_table(batch.outcomes)
-    rms_h, rms_r = _rms_rows(cells)
+    settled_v = {}
+    for o in batch.outcomes:
+        if o.status == "ok":
+            try:
+                settled_v[o.run_id] = settled_rms_mm(out / "runs" / o.run_id)
+            except (OSError, KeyError, ValueError):
+                pass
+    settled = rms_table(batch.outcomes, settled_v)
+    rms_h, rms_r = _rms_rows(cells, settled)
     _write_table(out, "table_rms", rms_h, rms_r)
     protos = sorted({o.coords.get("prototype", "") for o in batch.outcomes if o.coords.get("prototype")},
                     key=_sort_key)
@@ -512,8 +548,11 @@ def write_report(batch, options: dict | None = None) -> Path:
                     "<p class='note'>RMS tracking error of eq. (16) in mm over the recorded samples of each run; "
                     "mean over noise seeds with the 95 % interval (Student t); the paper's value beside it "
                     "(Tables V-VII); last column: relative difference of Model 2 against Model 1 "
-                    "(negative: Model 2 tracks better). Also in table_rms.csv / table_rms.md.</p>"
-                    f"<p>{_finding(cells)}</p>" + _html_table(rms_h, rms_r, left=3, group_col=1))
+                    "(negative: Model 2 tracks better). Also in table_rms.csv / table_rms.md. "
+                    f"The settled columns leave out the first {SETTLE_S:g} s of each run (the loop's start-up "
+                    "transient, common to every controller).</p>"
+                    f"<p><b>Whole run:</b> {_finding(cells)}<br><b>Settled:</b> {_finding(settled)}</p>"
+                    + _html_table(rms_h, rms_r, left=3, group_col=1))
     if options.get("op_counts", True) and protos:
         try:
             oh, orows, note = _ops_rows(protos)

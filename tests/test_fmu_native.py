@@ -122,8 +122,15 @@ def test_native_faults_return_error_with_message(proto1, tmp_path):
     inst = started()
     inst.exit_initialization_mode()
     u = _inputs(proto1, 3)[0]
-    u[0] = 1.5  # a slider far past the workspace: forward kinematics cannot converge
-    inst.set_real([vr[f"{n}{i}"] for n in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)], list(u))
+    names = [f"{n}{i}" for n in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
+    u[0] = 0.55  # past the stroke [0, 0.5] m, refused as the Python controller refuses it
+    inst.set_real([vr[n] for n in names], list(u))
+    with pytest.raises(FMUError, match="outside the stroke"):
+        inst.do_step(0.0, 1e-3)
+    inst = started()
+    inst.exit_initialization_mode()
+    u[:3] = (0.0, 0.5, 0.5)  # inside the strokes, but no platform spans them: FK cannot converge
+    inst.set_real([vr[n] for n in names], list(u))
     with pytest.raises(FMUError, match="forward kinematics did not converge"):
         inst.do_step(0.0, 1e-3)
     inst = started(kp1=-1.0)

@@ -142,3 +142,11 @@ def test_report_markdown_and_self_contained_html(noisy, tmp_path):
     for i in noisy.reduction.reduced.kept:
         assert f"<td class=\"l\">{noisy.base.keys[i]}</td>" in html
     assert "Comparison with the paper" in html and "co-simulation engine" in html
+    # parameters.csv holds plain numbers
+    import csv
+
+    with open(tmp_path / "parameters.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == noisy.base.rank
+    for r in rows:
+        float(r["model1_value"]), float(r["model1_std"]), float(r["true_value"])

@@ -229,8 +229,8 @@ def write_report(result: Identification, out_dir: str | Path) -> Path:
     with open(out / "parameters.csv", "w") as fh:
         fh.write("key,definition,model1_value,model1_std,model1_rel_std_pct,true_value,in_model2\n")
         for i, key in enumerate(base.keys):
-            fh.write(f"{key},\"{base.definitions[i]}\",{comp.result.values[i]!r},{comp.result.std[i]!r},"
-                     f"{comp.result.rel_std[i]!r},{tv[i]!r},{int(i in rdc.kept)}\n")
+            fh.write(f"{key},\"{base.definitions[i]}\",{float(comp.result.values[i])!r},{float(comp.result.std[i])!r},"
+                     f"{float(comp.result.rel_std[i])!r},{float(tv[i])!r},{int(i in rdc.kept)}\n")
     blocks = _blocks(result)
     path = out / "report.md"
     path.write_text(_markdown(blocks))

@@ -498,9 +498,11 @@ def _finding(cells: list[RMSCell]) -> str:
                 elif c2.n > 1 and c1.n > 1 and c2.low > c1.high:
                     worse += 1
         if rels:
+            nmin = min(c.n for c in cells if c.prototype == p and c.model in ("complete", "reduced"))
+            spread = (f"95 % intervals separate in favour of Model 2 on {better}, of Model 1 on {worse} of "
+                      f"{len(rels)} trajectories" if nmin > 1 else "one seed per cell: no interval")
             lines.append(f"Prototype {p}: Model 2 vs Model 1 RMS {min(rels):+.1f} % to {max(rels):+.1f} % over the "
-                         f"trajectories (mean {np.mean(rels):+.1f} %); 95 % intervals separate in favour of Model 2 "
-                         f"on {better}, of Model 1 on {worse} of {len(rels)} trajectories.")
+                         f"trajectories (mean {np.mean(rels):+.1f} %); {spread}.")
     return "<br>".join(html.escape(x) for x in lines) or "Model 1 and Model 2 are not both in this batch."
 
 

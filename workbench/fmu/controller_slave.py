@@ -170,6 +170,9 @@ class Controller3PRS(UnitsMixin, Fmi2Slave):
 
         try:
             self._prepared = prepare(self._settings())
+            # python-control (for the loop's stability margins at the first step)
+            # takes seconds to import: do it here, outside the stepping loop
+            import control  # noqa: F401
         except WorkbenchError as exc:
             self._fail(f"controller FMU initialisation: {exc}")
             raise RuntimeError(self._failed) from None  # pythonfmu: fmi2Fatal, the only non-OK status here

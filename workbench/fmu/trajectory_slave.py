@@ -70,11 +70,8 @@ class Trajectory(UnitsMixin, Fmi2Slave):
             if self._traj.n_joints != len(_JOINTS):
                 raise ValueError(f"{self.trajectory_file}: q0: {len(_JOINTS)} joints, "
                                  f"got {self._traj.n_joints}")
-        q, dq, ddq = self._traj.evaluate(t)
-        for k, i in enumerate(_JOINTS):
-            setattr(self, f"qd{i}", float(q[k]))
-            setattr(self, f"dqd{i}", float(dq[k]))
-            setattr(self, f"ddqd{i}", float(ddq[k]))
+        (self.qd1, self.qd2, self.qd3, self.dqd1, self.dqd2, self.dqd3,
+         self.ddqd1, self.ddqd2, self.ddqd3) = self._traj.sample(t)
 
     def enter_initialization_mode(self):
         if self.trajectory_file:

@@ -65,6 +65,15 @@ class FourierTrajectory:
             arr = np.array(getattr(self, name), dtype=float)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        # one stacked matrix for :meth:`sample`: rows q, dq, ddq of every joint,
+        # columns the sines then the cosines of the harmonics
+        if self.a.ndim == 2 and self.a.shape == self.b.shape and self.f > 0:
+            w = 2.0 * math.pi * self.f * np.arange(1, self.a.shape[1] + 1)
+            coef = np.vstack([np.hstack([self.a / w, -self.b / w]), np.hstack([self.b, self.a]),
+                              np.hstack([-self.a * w, self.b * w])])
+            object.__setattr__(self, "_w", w)
+            object.__setattr__(self, "_coef", coef)
+            object.__setattr__(self, "_offset", np.concatenate([self.q0, np.zeros(2 * self.q0.size)]))
 
     @property
     def n_harmonics(self) -> int:
@@ -106,6 +115,15 @@ class FourierTrajectory:
         if scalar:
             return q[:, 0], dq[:, 0], ddq[:, 0]
         return q, dq, ddq
+
+    def sample(self, t: float) -> list[float]:
+        """Position, velocity and acceleration of every joint at one time, as 3 x n_joints floats.
+
+        The same values as :meth:`evaluate`, for one sample per call (a
+        co-simulation step): one matrix product instead of six.
+        """
+        wt = self._w * t
+        return (self._coef @ np.concatenate([np.sin(wt), np.cos(wt)]) + self._offset).tolist()
 
     def peak_speed(self, samples: int = 4000) -> np.ndarray:
         """Largest |dq| per joint over one period, m/s (sampled)."""

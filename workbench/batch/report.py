@@ -170,7 +170,7 @@ def _rms_rows(cells: list[RMSCell], settled: list[RMSCell] | None = None) -> tup
     models = [m for m in _MODELS if any(c.model == m for c in cells)] + sorted(
         {c.model for c in cells} - set(_MODELS))
     header = ["prototype", "trajectory", "model", "n_seeds", "rms_mean_mm", "ci95_low_mm", "ci95_high_mm",
-              "paper_mm", "model2_vs_model1_percent", f"settled_mean_mm (t >= {SETTLE_S:g} s)", "settled_ci95_low_mm",
+              "paper_mm", "model2_vs_model1_percent", "settled_mean_mm", "settled_ci95_low_mm",
               "settled_ci95_high_mm", "settled_model2_vs_model1_percent"]
     rows = []
     for p in protos:
@@ -452,9 +452,10 @@ body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; margin: 24
        color: #222; line-height: 1.4; padding: 0 16px; }
 h1 { font-size: 1.6em; margin-bottom: 0.2em; } h2 { font-size: 1.25em; margin-top: 1.6em;
        border-bottom: 1px solid #ddd; padding-bottom: 4px; }
-table { border-collapse: collapse; margin: 8px 0 12px 0; font-size: 0.88em; }
+table { border-collapse: collapse; margin: 8px 0 12px 0; font-size: 0.8em; }
+.wrap { overflow-x: auto; max-width: 100%; }
 th, td { border: 1px solid #ccc; padding: 3px 8px; text-align: right; }
-th { background: #f0f3f7; } td.l, th.l { text-align: left; }
+th { background: #f0f3f7; white-space: normal; max-width: 7em; } td.l, th.l { text-align: left; }
 tr.sep td { border-top: 2px solid #888; }
 .fail { color: #b00020; } .ok { color: #17702a; } .note { color: #555; font-size: 0.9em; }
 img { max-width: 100%; border: 1px solid #eee; }
@@ -462,7 +463,7 @@ img { max-width: 100%; border: 1px solid #eee; }
 
 
 def _html_table(header: list[str], rows: list[list[str]], left: int = 1, group_col: int | None = None) -> str:
-    out = ["<table><tr>" + "".join(f'<th class="{"l" if k < left else ""}">{html.escape(h)}</th>'
+    out = ['<div class="wrap"><table><tr>' + "".join(f'<th class="{"l" if k < left else ""}">{html.escape(h.replace("_", " "))}</th>'
                                    for k, h in enumerate(header)) + "</tr>"]
     prev = None
     for r in rows:
@@ -470,7 +471,7 @@ def _html_table(header: list[str], rows: list[list[str]], left: int = 1, group_c
         prev = r[group_col] if group_col is not None else None
         out.append(f"<tr{cls}>" + "".join(f'<td class="{"l" if k < left else ""}">{html.escape(v)}</td>'
                                            for k, v in enumerate(r)) + "</tr>")
-    return "\n".join(out) + "</table>"
+    return "\n".join(out) + "</table></div>"
 
 
 def _img(png, caption: str) -> str:

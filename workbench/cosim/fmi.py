@@ -63,6 +63,11 @@ _KIND_OF_TYPE = {
     "String": "string",
 }
 
+#: FMI 3 integer types by name; FMI 3 enumerations are Int64 values.
+_FMI3_INT_TYPES = ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
+_FMI3_ACCESS_TYPE = {**{t: t for t in _FMI3_INT_TYPES}, "Enumeration": "Int64", "Integer": "Int32",
+                     "Float64": "Float64", "Float32": "Float32", "Real": "Float64"}
+
 #: How many log messages each instance keeps (the latest ones).
 _MAX_MESSAGES = 50
 
@@ -191,6 +196,8 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
         unit = v.unit
         if unit is None and v.declaredType is not None:
             unit = getattr(v.declaredType, "unit", None)
+        # FMI 3 arrays are not scalar signals: the master neither reads nor connects them
+        kind = "other" if getattr(v, "dimensions", None) else _KIND_OF_TYPE.get(v.type, "other")
         variables.append(
             VariableInfo(
                 name=v.name,
@@ -198,7 +205,7 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
                 causality=v.causality or "local",
                 variability=v.variability or "continuous",
                 type=v.type,
-                kind=_KIND_OF_TYPE.get(v.type, "other"),
+                kind=kind,
                 unit=unit,
                 start=v.start,
                 initial=v.initial,
@@ -293,6 +300,8 @@ class FMUInstance:
         self._state = "new"
         self.messages: deque = _HUB.queue(instance_name) if not self._fmi3 else deque(maxlen=_MAX_MESSAGES)
         self.messages.clear()
+        # FMI 3 has one get/set function per type: the access type of each value reference
+        self._access = {v.value_reference: _FMI3_ACCESS_TYPE.get(v.type, v.type) for v in model.variables}
 
     # -- life cycle ---------------------------------------------------------------
 
@@ -389,24 +398,49 @@ class FMUInstance:
     # -- values -------------------------------------------------------------------
 
     def get_real(self, vrs: Sequence[int]) -> list[float]:
-        """Return real values of the value references ``vrs``."""
-        f = self._fmu.getFloat64 if self._fmi3 else self._fmu.getReal
-        return self._call("getReal", f, list(vrs))
+        """Return real values of the value references ``vrs`` (FMI 3: Float64 or Float32)."""
+        if self._fmi3:
+            return self._get3("getReal", vrs, "Float64", float)
+        return self._call("getReal", self._fmu.getReal, list(vrs))
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
-        """Set real values."""
-        f = self._fmu.setFloat64 if self._fmi3 else self._fmu.setReal
-        self._call("setReal", f, list(vrs), [float(v) for v in values])
+        """Set real values (FMI 3: Float64 or Float32)."""
+        if self._fmi3:
+            return self._set3("setReal", vrs, [float(v) for v in values], "Float64")
+        self._call("setReal", self._fmu.setReal, list(vrs), [float(v) for v in values])
 
     def get_integer(self, vrs: Sequence[int]) -> list[int]:
-        """Return integer values (FMI 3: Int32)."""
-        f = self._fmu.getInt32 if self._fmi3 else self._fmu.getInteger
-        return self._call("getInteger", f, list(vrs))
+        """Return integer values (FMI 3: each with its own type, Int8 .. UInt64, enumerations Int64)."""
+        if self._fmi3:
+            return self._get3("getInteger", vrs, "Int32", int)
+        return self._call("getInteger", self._fmu.getInteger, list(vrs))
 
     def set_integer(self, vrs: Sequence[int], values: Sequence[int]) -> None:
-        """Set integer values (FMI 3: Int32)."""
-        f = self._fmu.setInt32 if self._fmi3 else self._fmu.setInteger
-        self._call("setInteger", f, list(vrs), [int(v) for v in values])
+        """Set integer values (FMI 3: each with its own type)."""
+        if self._fmi3:
+            return self._set3("setInteger", vrs, [int(v) for v in values], "Int32")
+        self._call("setInteger", self._fmu.setInteger, list(vrs), [int(v) for v in values])
+
+    def _groups3(self, vrs: Sequence[int], default: str) -> dict[str, list[int]]:
+        """Positions in ``vrs`` grouped by FMI 3 access type (``Float64``, ``UInt64``, ...)."""
+        groups: dict[str, list[int]] = {}
+        for i, vr in enumerate(vrs):
+            groups.setdefault(self._access.get(vr, default), []).append(i)
+        return groups
+
+    def _get3(self, what: str, vrs: Sequence[int], default: str, cast: Callable) -> list:
+        vrs = list(vrs)
+        out: list = [None] * len(vrs)
+        for typ, pos in self._groups3(vrs, default).items():
+            values = self._call(what, getattr(self._fmu, f"get{typ}"), [vrs[i] for i in pos])
+            for i, v in zip(pos, values):
+                out[i] = cast(v)
+        return out
+
+    def _set3(self, what: str, vrs: Sequence[int], values: Sequence, default: str) -> None:
+        vrs = list(vrs)
+        for typ, pos in self._groups3(vrs, default).items():
+            self._call(what, getattr(self._fmu, f"set{typ}"), [vrs[i] for i in pos], [values[i] for i in pos])
 
     def get_boolean(self, vrs: Sequence[int]) -> list[bool]:
         """Return boolean values."""
@@ -466,6 +500,8 @@ class FMUInstance:
     def _bind(self, fname: str, vrs: Sequence[int], buf: np.ndarray) -> Callable[[], int]:
         if buf.dtype != np.float64 or not buf.flags["C_CONTIGUOUS"] or buf.size != len(vrs):
             raise ValueError("buffer must be a contiguous float64 array matching the value references")
+        if self._fmi3 and any(self._access.get(vr) == "Float32" for vr in vrs):
+            return self._bind_mixed3(fname, list(vrs), buf)
         n = len(vrs)
         vr_arr = (ctypes.c_uint32 * n)(*vrs)
         ptr = buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
@@ -473,6 +509,38 @@ class FMUInstance:
         args = (self._handle, vr_arr, n, ptr) + ((n,) if self._fmi3 else ())
         call = functools.partial(f, *args)
         call._keep = (vr_arr, buf)  # keep the ctypes array and the numpy buffer alive
+        return call
+
+    def _bind_mixed3(self, fname: str, vrs: list[int], buf: np.ndarray) -> Callable[[], int]:
+        """FMI 3 reader/writer over Float64 and Float32 variables: one raw call per type."""
+        read = "Get" in fname
+        pos64 = [i for i, vr in enumerate(vrs) if self._access.get(vr) != "Float32"]
+        pos32 = np.array([i for i, vr in enumerate(vrs) if self._access.get(vr) == "Float32"], dtype=np.intp)
+        n32 = len(pos32)
+        vr32 = (ctypes.c_uint32 * n32)(*[vrs[i] for i in pos32])
+        b32 = (ctypes.c_float * n32)()
+        a32 = np.ctypeslib.as_array(b32)
+        f32 = functools.partial(self._fmu._functions["fmi3GetFloat32" if read else "fmi3SetFloat32"],
+                                self._handle, vr32, n32, b32, n32)
+        b64 = np.zeros(len(pos64))
+        idx64 = np.array(pos64, dtype=np.intp)
+        f64 = self._bind(fname, [vrs[i] for i in pos64], b64) if pos64 else None
+
+        if read:
+            def call() -> int:
+                st = f64() if f64 is not None else 0
+                st = max(st, f32())
+                buf[idx64] = b64
+                buf[pos32] = a32
+                return st
+        else:
+            def call() -> int:
+                np.take(buf, idx64, out=b64)
+                a32[:] = buf[pos32]
+                st = f64() if f64 is not None else 0
+                return max(st, f32())
+
+        call._keep = (vr32, b32, a32, b64, f64, buf)
         return call
 
     def stepper(self) -> Callable[[float, float, int], int]:
@@ -487,8 +555,16 @@ class FMUInstance:
             refs = [ctypes.byref(o) for o in outs]
             handle = self._handle
 
+            terminate = outs[1]
+            messages = self.messages
+
             def step3(t: float, h: float, flag: int = 1, _f=f, _h=handle, _r=refs) -> int:
-                return _f(_h, t, h, bool(flag), *_r)
+                st = _f(_h, t, h, bool(flag), *_r)
+                if terminate.value and st <= 1:
+                    # the FMU asks to end the simulation: stop the run like a discard, saying why
+                    messages.append((2, f"FMU requested termination (terminateSimulation) at t={t + h:.9g}"))
+                    return 2
+                return st
 
             step3._keep = outs
             return step3

@@ -1,0 +1,104 @@
+"""The master runs FMI 3.0 co-simulation FMUs: an FMI 3 Dahlquist FMU against FMI 2 gains.
+
+``C3Dahlquist`` (:mod:`cosim_testfmus3`, C source against fmpy's FMI 3 headers) is fed back
+through an FMI 2 gain FMU (:mod:`cosim_testfmus`, C source and pythonfmu), the loop of
+``test_cosim_master``: its exact discrete sequences (Gauss-Seidel ``x[n+1] = a x[n] +
+b (c g x[n] + d)``, Jacobi with the gain's output one step late) are reused from there,
+with the same 1e-12 relative tolerance and the same argument: both sides evaluate the
+same double-precision operations, only libm's ``exp`` against Python's may differ by an
+ulp, growing at most linearly over the 1000 steps (~1e-13), while a one-step lag or a
+dropped input changes the answer by ~1e-4 relative.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim_testfmus import build_c_fmu, build_py_fmu, PY_GAIN, write
+from cosim_testfmus3 import build_fmi3_fmu
+from test_cosim_master import G, H, K, STOP, X0, expected
+from workbench.cosim.fmi import read_model
+from workbench.cosim.master import MasterOptions, run_scenario
+from workbench.cosim.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cosim_fmi3")
+    return {"C3Dahlquist": build_fmi3_fmu(d), "CGain": build_c_fmu("CGain", d),
+            "PyGain": build_py_fmu("PyGain", PY_GAIN, d)}
+
+
+def loop_scenario(path: Path, fmus: dict, gain: str, algorithm: str, *, c: float = 1.0, d: float = 0.0,
+                  t_fail: float = 1e300) -> Path:
+    return write(path, f"""
+        name = "loop3"
+        stop = {STOP}
+        step = {H}
+        algorithm = "{algorithm}"
+        record = ["dahl.x", "dahl.steps", "gain.y"]
+
+        [fmus.dahl]
+        fmu = "{fmus['C3Dahlquist']}"
+        parameters = {{ k = {K}, x0 = {X0}, t_fail = {t_fail} }}
+
+        [fmus.gain]
+        fmu = "{fmus[gain]}"
+        parameters = {{ g = {G} }}
+
+        [[connections]]
+        from = "dahl.x"
+        to = "gain.u"
+
+        [[connections]]
+        from = "gain.y"
+        to = "dahl.u"
+        gain = {c}
+        offset = {d}
+    """)
+
+
+def test_fmi3_model_description_is_read(fmus):
+    m = read_model(fmus["C3Dahlquist"])
+    assert m.fmi_version == "3.0"
+    kinds = {v.name: (v.type, v.kind, v.causality) for v in m.variables}
+    assert kinds["x"] == ("Float64", "real", "output")
+    assert kinds["u"] == ("Float64", "real", "input")
+    assert kinds["steps"] == ("UInt64", "integer", "output")
+    assert kinds["time"][2] == "independent"
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("gain", ["CGain", "PyGain"])
+def test_fmi3_feedback_loop_matches_exact_sequence(tmp_path, fmus, gain, algorithm):
+    c, d = 0.5, 0.25  # a connection gain and offset into the FMI 3 input
+    sc = load_scenario(loop_scenario(tmp_path / "loop.toml", fmus, gain, algorithm, c=c, d=d))
+    r = run_scenario(sc, MasterOptions(build_missing=False))
+    assert r.status == "ok", r.error
+    n = round(STOP / H)
+    assert r.steps == n and len(r.time) == n + 1
+    x = expected(algorithm, n, c, d)
+    np.testing.assert_allclose(r["dahl.x"], x, rtol=1e-12, atol=0)
+    # the gain FMU's output is g times the FMI 3 output it was last given: x[n] after a
+    # Gauss-Seidel sweep, x[n-1] in Jacobi (the gain stepped before the new x arrived)
+    y = G * (x if algorithm == "gauss-seidel" else np.concatenate(([X0], x[:-1])))
+    np.testing.assert_allclose(r["gain.y"], y, rtol=1e-12, atol=0)
+    # the UInt64 output (FMI 3 integer type other than Int32) counts completed steps exactly
+    np.testing.assert_array_equal(r["dahl.steps"], np.arange(n + 1))
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_fmi3_step_error_fails_run_with_fmu_message(tmp_path, fmus, algorithm):
+    sc = load_scenario(loop_scenario(tmp_path / "fail.toml", fmus, "CGain", algorithm, t_fail=0.5))
+    r = run_scenario(sc, MasterOptions(build_missing=False))
+    assert r.status == "failed"
+    assert "C3Dahlquist: failure injected at t=0.5" in r.error
+    assert "'dahl'" in r.error and "doStep at t=0.5" in r.error and "error" in r.error
+    # the communication points 0 .. 0.5 completed and are kept, with the right values
+    n_ok = round(0.5 / H)
+    assert r.steps == n_ok and len(r.time) == n_ok + 1
+    assert r.time[-1] == pytest.approx(0.5, abs=1e-12)
+    np.testing.assert_allclose(r["dahl.x"], expected(algorithm, n_ok), rtol=1e-12, atol=0)

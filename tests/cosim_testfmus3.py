@@ -3,10 +3,15 @@
 ``C3Dahlquist`` is the Dahlquist equation of :mod:`cosim_testfmus` (``dx/dt = k x + u``,
 each step integrated exactly for an input held over the step:
 ``x(t+h) = e^{kh} x(t) + (e^{kh} - 1)/k u``) with FMI 3 types: Float64 ``x`` (output),
-``u`` (input), ``k``, ``x0`` and ``t_fail`` (parameters), and a UInt64 output ``steps``
-counting completed steps (so that a non-Int32 integer goes through the engine too).
-From ``t >= t_fail`` its ``fmi3DoStep`` logs ``"C3Dahlquist: failure injected at t=..."``
-with status error and returns ``fmi3Error``.
+``u`` (input), ``k``, ``x0``, ``t_fail`` and ``t_terminate`` (parameters); a Float32 input
+``uf`` added to ``u`` and a Float32 output ``xf = (float) x``; a UInt64 output ``steps``
+counting completed steps (so that FMI 3 types other than Float64 and Int32 go through the
+engine too).
+
+* From ``t >= t_fail`` its ``fmi3DoStep`` logs ``"C3Dahlquist: failure injected at t=..."``
+  with status error and returns ``fmi3Error``.
+* From ``t >= t_terminate`` it completes the step and returns ``fmi3OK`` with
+  ``terminateSimulation = true`` (the FMU asks to end the simulation).
 
 The source is written against fmpy's FMI 3 headers (fmpy/c-code/fmi3Functions.h, which
 ``fmpy compile`` puts on the include path) with a ``sources/buildDescription.xml``, and
@@ -30,12 +35,16 @@ C3_SOURCE = r'''
 #include <stdlib.h>
 #include "fmi3Functions.h"
 
-/* value references: 0 time, 1 x, 2 u, 3 k, 4 x0, 5 t_fail (Float64); 6 steps (UInt64) */
-#define NR 6
-#define VR_STEPS 6
+/* value references: 0 time, 1 x, 2 u, 3 k, 4 x0, 5 t_fail, 6 t_terminate (Float64);
+   7 xf (output), 8 uf (input) (Float32); 9 steps (UInt64) */
+#define NR 7
+#define VR_XF 7
+#define VR_UF 8
+#define VR_STEPS 9
 
 typedef struct {
     double r[NR];
+    fmi3Float32 uf;
     fmi3UInt64 steps;
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
@@ -43,7 +52,7 @@ typedef struct {
 
 static void start_values(Model *m) {
     m->r[0] = 0.0; m->r[1] = 1.0; m->r[2] = 0.0; m->r[3] = -1.0; m->r[4] = 1.0; m->r[5] = 1e300;
-    m->steps = 0;
+    m->r[6] = 1e300; m->uf = 0.0f; m->steps = 0;
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -107,7 +116,22 @@ fmi3Status fmi3Get##N(fmi3Instance c, const fmi3ValueReference vr[], size_t n, T
     { return n ? fmi3Error : fmi3OK; } \
 fmi3Status fmi3Set##N(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const T v[], size_t nv) \
     { return n ? fmi3Error : fmi3OK; }
-NONE(fmi3Float32, Float32)
+fmi3Status fmi3GetFloat32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float32 v[], size_t nv) {
+    Model *m = (Model *)c;
+    if (nv != n) return fmi3Error;
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] == VR_XF) v[i] = (fmi3Float32)m->r[1];
+        else if (vr[i] == VR_UF) v[i] = m->uf;
+        else return fmi3Error;
+    }
+    return fmi3OK;
+}
+fmi3Status fmi3SetFloat32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float32 v[],
+                          size_t nv) {
+    if (nv != n) return fmi3Error;
+    for (size_t i = 0; i < n; i++) { if (vr[i] != VR_UF) return fmi3Error; ((Model *)c)->uf = v[i]; }
+    return fmi3OK;
+}
 NONE(fmi3Int8, Int8)
 NONE(fmi3UInt8, UInt8)
 NONE(fmi3Int16, Int16)
@@ -198,10 +222,11 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean 
     double k = m->r[3];
     double a = exp(k * h);
     double b = k != 0.0 ? (a - 1.0) / k : h;
-    m->r[1] = a * m->r[1] + b * m->r[2];
+    m->r[1] = a * m->r[1] + b * (m->r[2] + (double)m->uf);
     m->r[0] = t + h;
     m->steps += 1;
     *lastTime = t + h;
+    if (t >= m->r[6] - 1e-12) *terminate = fmi3True;
     return fmi3OK;
 }
 fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clock, fmi3Float64 t) { return fmi3Error; }
@@ -223,12 +248,17 @@ _MODEL_DESCRIPTION = f'''<?xml version="1.0" encoding="UTF-8"?>
     <Float64 name="k" valueReference="3" causality="parameter" variability="fixed" start="-1.0"/>
     <Float64 name="x0" valueReference="4" causality="parameter" variability="fixed" start="1.0"/>
     <Float64 name="t_fail" valueReference="5" causality="parameter" variability="fixed" start="1e300"/>
-    <UInt64 name="steps" valueReference="6" causality="output" variability="discrete" initial="exact" start="0"/>
+    <Float64 name="t_terminate" valueReference="6" causality="parameter" variability="fixed" start="1e300"/>
+    <Float32 name="xf" valueReference="7" causality="output" variability="continuous" initial="calculated"/>
+    <Float32 name="uf" valueReference="8" causality="input" variability="continuous" start="0.0"/>
+    <UInt64 name="steps" valueReference="9" causality="output" variability="discrete" initial="exact" start="0"/>
   </ModelVariables>
   <ModelStructure>
     <Output valueReference="1" dependencies=""/>
-    <Output valueReference="6" dependencies=""/>
+    <Output valueReference="7" dependencies=""/>
+    <Output valueReference="9" dependencies=""/>
     <InitialUnknown valueReference="1" dependencies="4"/>
+    <InitialUnknown valueReference="7" dependencies="4"/>
   </ModelStructure>
 </fmiModelDescription>
 '''

@@ -37,6 +37,7 @@ as are all later steps.
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from workbench.fmu.fast_io import FastRealMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Controller3PRS"]
@@ -44,7 +45,7 @@ __all__ = ["Controller3PRS"]
 _J = (1, 2, 3)
 
 
-class Controller3PRS(UnitsMixin, Fmi2Slave):
+class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
     """PD / PD+ / computed-torque controller of the 3-PRS."""
 
     author = "3-PRS workbench"

@@ -13,6 +13,7 @@ placed after the plant it adds no delay.
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer
 from pythonfmu.enums import Fmi2Initial
 
+from workbench.fmu.fast_io import FastRealMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Sensor", "N_CHANNELS", "CHANNEL_UNITS"]
@@ -24,7 +25,7 @@ N_CHANNELS = 6
 CHANNEL_UNITS = ("m", "m", "m", "m/s", "m/s", "m/s")
 
 
-class Sensor(UnitsMixin, Fmi2Slave):
+class Sensor(FastRealMixin, UnitsMixin, Fmi2Slave):
     """Gaussian noise plus encoder quantisation on N_CHANNELS real signals."""
 
     author = "3-PRS workbench"

@@ -13,6 +13,7 @@ velocity and acceleration), so the FMU initialises with its defaults. The maths 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Initial
 
+from workbench.fmu.fast_io import FastRealMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Trajectory"]
@@ -20,7 +21,7 @@ __all__ = ["Trajectory"]
 _JOINTS = (1, 2, 3)
 
 
-class Trajectory(UnitsMixin, Fmi2Slave):
+class Trajectory(FastRealMixin, UnitsMixin, Fmi2Slave):
     """Fourier-series reference of eq. (15) for the three sliders."""
 
     author = "3-PRS workbench"

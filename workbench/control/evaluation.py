@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from workbench.control.spec import FRICTION_LAWS, ControllerError
 from workbench.errors import WorkspaceError
 from workbench.robot import closed_form as cf
-from workbench.robot.codegen import compiled_fk_step, compiled_regressor, compiled_rod_jacobian
+from workbench.robot.codegen import SampleModel, compiled_rod_jacobian
 from workbench.robot import dynamics as dyn
 from workbench.robot.model import DynamicModel
 from workbench.robot.prototype import Geometry, Prototype
@@ -75,8 +75,8 @@ class ModelEvaluator:
         self.v_eps = float(model.smoothing_velocity)
         phi = model.equivalent_vector()
         terms = [(int(i), float(phi[i])) for i in range(_N_MODEL) if phi[i] != 0.0]
-        self._tau = compiled_regressor(geometry, [i for i, _ in terms], [v for _, v in terms])
-        self._fk_step = compiled_fk_step(geometry)
+        # warm-started FK and the rigid-body and actuator forces as generated code
+        self._sample = SampleModel(geometry, [i for i, _ in terms], [v for _, v in terms], self.v_eps)
         self._jphi = compiled_rod_jacobian(geometry)
         self._fc = tuple(float(v) for v in phi[73::2])
         self._fv = tuple(float(v) for v in phi[74::2])
@@ -95,15 +95,18 @@ class ModelEvaluator:
             self._p_reps = float(rf.smoothing_velocity) if rf is not None else 1.0
         lo, hi = geometry.stroke
         self._stroke = (float(lo), float(hi))
-        self._phi0 = (math.asin((geometry.rm - geometry.rb) / geometry.lr),) * 3
-        self.phi = self._phi0
         self.stats = EvaluatorStats()
 
     # -- kinematics ------------------------------------------------------------
 
+    @property
+    def phi(self) -> tuple[float, float, float]:
+        """Rod angles of the last forward kinematics (the next warm start)."""
+        return self._sample.phi
+
     def reset(self, phi=None) -> None:
         """Forget the warm start (back to the level pose's rod angle, or ``phi``)."""
-        self.phi = tuple(float(p) for p in phi) if phi is not None else self._phi0
+        self._sample.phi = tuple(float(p) for p in phi) if phi is not None else self._sample.home_phi
 
     def solve_fk(self, q) -> tuple[float, float, float]:
         """Rod angles at ``q`` by Newton-Raphson from the previous solution.
@@ -118,15 +121,15 @@ class ModelEvaluator:
             if not (lo - 1e-9 <= v <= hi + 1e-9):
                 raise ControllerError(f"controller: forward kinematics: slider {i + 1} at q{i + 1} = {v:.6g} m "
                                       f"is outside the stroke [{lo:g}, {hi:g}] m")
+        sample = self._sample
         try:
-            phi, it = cf.forward_kinematics_scalar(self.constants, q, self.phi, step=self._fk_step)
+            phi = sample.forward(q)
         except WorkspaceError:
             try:  # a large jump since the last step: retry from the level pose
-                phi, it = cf.forward_kinematics_scalar(self.constants, q, self._phi0, step=self._fk_step)
+                phi = sample.forward(q, guess=sample.home_phi)
             except WorkspaceError as exc:
                 raise ControllerError(f"controller: {exc}") from None
-        self.phi = phi
-        self.stats.fk_iterations += it
+        self.stats.fk_iterations += sample.iterations
         return phi
 
     # -- dynamics --------------------------------------------------------------
@@ -171,9 +174,7 @@ class ModelEvaluator:
         """
         if phi is None:
             phi = self.solve_fk(q)
-        # the rigid-body and actuator columns only: the signs are not used
-        t0, t1, t2 = self._tau(q[0], q[1], q[2], phi[0], phi[1], phi[2], dq[0], dq[1], dq[2],
-                               ddq[0], ddq[1], ddq[2], 0.0, 0.0, 0.0)
+        t0, t1, t2 = self._sample.forces(q, dq, ddq, phi)
         f = self.friction_force(q, phi, dq)
         self.stats.evaluations += 1
         return [t0 + f[0], t1 + f[1], t2 + f[2]]

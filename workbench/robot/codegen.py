@@ -439,11 +439,22 @@ class SampleModel:
         self._w = compiled_regressor(geometry)
         self._tau = None if columns is None else compiled_regressor(geometry, columns, values)
         home = math.asin((geometry.rm - geometry.rb) / geometry.lr)
-        self.phi = (home, home, home)
+        self.home_phi = (home, home, home)
+        self.phi = self.home_phi
+        self.iterations = 0
 
-    def forward(self, q) -> tuple[float, float, float]:
-        """Rod angles for slider positions ``q``, warm-started from the last call."""
-        self.phi, _ = cf.forward_kinematics_scalar(self.constants, q, self.phi, step=self._step)
+    def forward(self, q, guess=None) -> tuple[float, float, float]:
+        """Rod angles for slider positions ``q``, warm-started from the last call (or ``guess``).
+
+        ``iterations`` then holds the Newton iterations this call took.
+
+        Raises
+        ------
+        WorkspaceError
+            When Newton does not converge (outside the workspace).
+        """
+        self.phi, self.iterations = cf.forward_kinematics_scalar(
+            self.constants, q, self.phi if guess is None else guess, step=self._step)
         return self.phi
 
     def _signs(self, dq):

@@ -42,8 +42,10 @@ Per-step cost: pythonfmu calls ``set_real``/``get_real`` with Python lists of
 value references; the default implementations look up every variable and
 call a getter closure per value. This slave overrides both with a lookup in
 a dictionary built once (inputs and outputs; anything else falls back to
-pythonfmu's implementation), and keeps its outputs in one list of floats
-filled once per step.
+pythonfmu's implementation), and keeps its outputs in one list of floats:
+slider states and forces are filled after each step through
+:meth:`~workbench.plant.Plant.advance`, the pose (the costliest output:
+trigonometry on the platform node) only when some ``get_real`` asks for it.
 """
 
 import math
@@ -51,6 +53,7 @@ import math
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from workbench.errors import WorkbenchError
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Plant3PRS"]
@@ -75,6 +78,8 @@ class Plant3PRS(UnitsMixin, Fmi2Slave):
         self._plant = None
         self._failed = None
         self._y = [0.0] * 15  # q(3), dq(3), pose(6), f(3)
+        self._pose_stale = False  # y[6:12] not yet computed for the current step
+        self._plans = {}  # value references requested together -> (output indices, needs the pose)
         par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
         self.register_variable(String("prototype", causality=par, variability=fixed,
                                       description='prototype: "1", "2", "3" or the path of a prototype .toml'))
@@ -96,7 +101,7 @@ class Plant3PRS(UnitsMixin, Fmi2Slave):
         for k, (name, text, unit) in enumerate(names):
             self.register_variable(UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.exact, description=text,
-                                        getter=(lambda k=k: self._y[k])))
+                                        getter=(lambda k=k: self._output(k))))
         # Fast paths of get_real / set_real: value reference -> output index / input name.
         self._out_index = {v.value_reference: k for k, v in enumerate(
             v for v in self.vars.values() if v.causality == Fmi2Causality.output)}
@@ -104,25 +109,41 @@ class Plant3PRS(UnitsMixin, Fmi2Slave):
 
     # -- helpers -------------------------------------------------------------
 
+    def _output(self, k: int) -> float:
+        """One output by index (pythonfmu's general path), with the pose brought up to date."""
+        if 6 <= k < 12 and self._pose_stale and self._plant is not None:
+            self._y[6:12] = self._plant.pose()
+            self._pose_stale = False
+        return self._y[k]
+
     def _fail(self, message: str) -> None:
         self._failed = message
         self.log(message, Fmi2Status.error)
 
-    def _publish(self, out) -> None:
-        y = self._y
-        y[0:3] = out.q.tolist()
-        y[3:6] = out.dq.tolist()
-        y[6:12] = out.pose.tolist()
-        y[12:15] = out.tau.tolist()
+    def _publish(self) -> None:
+        """Outputs after a step or the initialisation: sliders and forces now, the pose on request."""
+        plant, y = self._plant, self._y
+        y[0:6] = plant.slider_states()
+        y[12:15] = plant.applied_forces
+        self._pose_stale = True
 
     # -- FMI -----------------------------------------------------------------
 
     def get_real(self, vrs):
-        index, y = self._out_index, self._y
-        try:
-            return [y[index[vr]] for vr in vrs]
-        except KeyError:  # not only outputs: pythonfmu's general path
-            return super().get_real(vrs)
+        key = tuple(vrs)
+        plan = self._plans.get(key)
+        if plan is None:
+            index = self._out_index
+            if not all(vr in index for vr in key):  # not only outputs: pythonfmu's general path
+                return super().get_real(vrs)
+            ks = [index[vr] for vr in key]
+            plan = self._plans[key] = (ks, any(6 <= k < 12 for k in ks))
+        ks, wants_pose = plan
+        y = self._y
+        if wants_pose and self._pose_stale and self._plant is not None:
+            y[6:12] = self._plant.pose()
+            self._pose_stale = False
+        return [y[k] for k in ks]
 
     def set_real(self, vrs, values):
         names = self._in_name
@@ -133,7 +154,6 @@ class Plant3PRS(UnitsMixin, Fmi2Slave):
             super().set_real(vrs, values)
 
     def exit_initialization_mode(self):
-        from workbench.errors import WorkbenchError
         from workbench.plant import Plant, PlantOptions
         from workbench.robot import load_prototype
 
@@ -141,31 +161,29 @@ class Plant3PRS(UnitsMixin, Fmi2Slave):
             prototype = load_prototype(str(self.prototype).strip())
             plant = Plant(prototype, PlantOptions(internal_step=float(self.internal_step)))
             if self.z0 > 0.0:
-                out = plant.reset(pose=(self.z0, self.roll0, self.pitch0))
+                plant.reset(pose=(self.z0, self.roll0, self.pitch0))
             else:
-                out = plant.reset()
+                plant.reset()
         except WorkbenchError as exc:
             self._fail(f"plant FMU initialisation: {exc}")
             raise RuntimeError(self._failed) from None  # pythonfmu: fmi2Fatal, the only non-OK status here
         self._plant = plant
-        self._publish(out)
+        self._publish()
 
     def do_step(self, current_time, step_size):
         if self._failed is not None:
             self.log(f"plant FMU: cannot step after an error: {self._failed}", Fmi2Status.error)
             return False
-        from workbench.errors import WorkbenchError
-
-        tau = (self.tau1, self.tau2, self.tau3)
-        if not all(math.isfinite(t) for t in tau):
-            self._fail(f"plant FMU at t = {current_time:.6g} s: inputs tau1..tau3 must be finite, got {list(tau)}")
+        t1, t2, t3 = self.tau1, self.tau2, self.tau3
+        if not (math.isfinite(t1) and math.isfinite(t2) and math.isfinite(t3)):
+            self._fail(f"plant FMU at t = {current_time:.6g} s: inputs tau1..tau3 must be finite, got {[t1, t2, t3]}")
             return False
         try:
-            out = self._plant.step(tau, step_size)
+            self._plant.advance(t1, t2, t3, step_size)
         except WorkbenchError as exc:
             self._fail(f"plant FMU: {exc}")
             return False
-        self._publish(out)
+        self._publish()
         return True
 
     def terminate(self):

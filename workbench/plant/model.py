@@ -99,12 +99,11 @@ class ExudynModel:
         ``C_i``: geometry.py's rod frame is ``R_node C_i``.
     rods : list of int
         Object indices of the rod bodies.
-    slider_masses : int
-        Object index of the ``ObjectGenericODE2`` with the slider masses, ``J``
-        and the actuator forces.
-    slider_force : list of float
-        Its constant force vector (18 entries) without actuator forces: the
-        sliders' weight on each rod node's ``z``.
+    actuator_loads : list of int
+        Load index of each leg's ``LoadCoordinate`` on ``q_i``; its value is
+        ``load_offsets[i] + tau_i``.
+    load_offsets : list of float
+        ``J_i g``: the weight the point mass ``J_i`` must not have.
     platform : int
         Object index of the platform body.
     platform_node : int
@@ -128,8 +127,8 @@ class ExudynModel:
     angle_reference: list
     rod_frame_offsets: np.ndarray
     rods: list
-    slider_masses: int
-    slider_force: list
+    actuator_loads: list
+    load_offsets: list
     platform: int
     platform_node: int
     platform_offset: int
@@ -257,6 +256,7 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
     ground = mbs.AddNode(ei.NodePointGround())
     m_ground = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
 
+    refs = []
     rod_nodes, rods, angle_index, angle_sign, angle_ref, offsets_c = [], [], [], [], [], []
     rb = prototype.rod
     for leg, (angles0, index, sign) in enumerate(rod_node_frames()):
@@ -269,33 +269,45 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
         init[index] = sign * float(config.phi[0, leg])
         node = mbs.AddNode(ei.NodeRigidBodyRxyz(referenceCoordinates=ref, initialCoordinates=init,
                                                  initialVelocities=[0.0] * 6))
-        inertia = RigidBodyInertia(mass=rb.mass, inertiaTensor=c @ rb.inertia_matrix @ c.T,
-                                   com=(c @ np.asarray(rb.com, float)).tolist(), inertiaTensorAtCOM=True)
+        rod_inertia = RigidBodyInertia(mass=rb.mass, inertiaTensor=c @ rb.inertia_matrix @ c.T,
+                                       com=(c @ np.asarray(rb.com, float)).tolist(), inertiaTensorAtCOM=True)
+        # The slider and the actuator's equivalent mass J as a point mass at the
+        # node (they translate with it and do not rotate): no inertia about it.
+        slider_point = RigidBodyInertia(mass=prototype.slider.mass + prototype.J[leg], inertiaTensor=np.zeros((3, 3)),
+                                        com=[0.0, 0.0, 0.0])
+        inertia = rod_inertia + slider_point
         body = mbs.AddObject(ei.ObjectRigidBody(
             nodeNumber=node, mass=inertia.mass, inertia=inertia.GetInertia6D(),
             centerOfMass=inertia.com))
         m_body = mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=body))
         mbs.AddLoad(ei.LoadMassProportional(markerNumber=m_body, loadVector=gravity))
-        for k in (0, 1, 3, 4, 5):
-            if k == index:
-                continue
-            m_k = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=node, coordinate=k))
-            mbs.AddObject(ei.ObjectConnectorCoordinate(markerNumbers=[m_ground, m_k]))
         rod_nodes.append(node)
+        refs.extend(ref)
         rods.append(body)
         angle_index.append(index)
         angle_sign.append(sign)
         angle_ref.append(float(ref[index]))
         offsets_c.append(c)
 
-    # Sliders (translation with the rod node only) and actuator inertia J on the rod nodes' z.
-    mass = np.zeros((18, 18))
-    force = [0.0] * 18
+    # J's weight taken off again (J is inertia, not weight), at the node where its
+    # point mass sits, and the actuator forces: one coordinate load per leg on q_i.
+    load_offsets, actuator_loads = [], []
     for leg in range(3):
-        mass[6 * leg + 2, 6 * leg + 2] = prototype.slider.mass + prototype.J[leg]
-        force[6 * leg + 2] = -prototype.slider.mass * g.gravity
-    sliders = mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=rod_nodes, massMatrix=exu.MatrixContainer(mass),
-                                                 forceVector=force))
+        m_q = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=rod_nodes[leg], coordinate=2))
+        load_offsets.append(float(prototype.J[leg] * g.gravity))
+        actuator_loads.append(mbs.AddLoad(ei.LoadCoordinate(markerNumber=m_q, load=load_offsets[-1])))
+    # The rails and revolute axes: per rod, one linear constraint object fixing the
+    # node's x, y and the two angles that do not turn (c = -X q_node - offset = 0;
+    # the marker's coordinates include the reference values).
+    m_ground_all = mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=ground))
+    for leg in range(3):
+        fixed = [k for k in (0, 1, 3, 4, 5) if k != angle_index[leg]]
+        selection = np.zeros((len(fixed), 6))
+        selection[np.arange(len(fixed)), fixed] = 1.0
+        m_node = mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=rod_nodes[leg]))
+        mbs.AddObject(ei.ObjectConnectorCoordinateVector(
+            markerNumbers=[m_node, m_ground_all], scalingMarker0=selection,
+            scalingMarker1=np.zeros((len(fixed), 0)), offset=-(selection @ np.asarray(refs[6 * leg:6 * leg + 6]))))
 
     p = prototype.platform
     inertia = RigidBodyInertia(mass=p.mass, inertiaTensor=p.inertia_matrix, com=list(p.com), inertiaTensorAtCOM=True)
@@ -342,6 +354,6 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
     friction_coordinates = [rod_offsets[leg] + k for leg, k in coords]
     return ExudynModel(
         sc, mbs, rod_nodes, rod_offsets, angle_index, angle_sign, angle_ref, np.array(offsets_c), rods,
-        sliders, force, platform, platform_node, int(mbs.GetNodeODE2Index(platform_node)), connectors,
+        actuator_loads, load_offsets, platform, platform_node, int(mbs.GetNodeODE2Index(platform_node)), connectors,
         friction_coordinates, mechanism,
     )

@@ -164,14 +164,17 @@ class _Running:
     model: object
     solver: object
     settings: object
+    iteration: object = None  # solver.it, the wrapper fetched once (pybind makes a new one per access)
+    system_data: object = None  # mbs.systemData, likewise
     platform_index: int = 6
-    platform_reference: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    platform_reference: list = field(default_factory=lambda: [0.0] * 6)
     t: float = 0.0
-    tau: np.ndarray = field(default_factory=lambda: np.zeros(3))
     tau_values: tuple = (0.0, 0.0, 0.0)
     failed: str | None = None
     initialized: bool = False
-    force_vector: list = field(default_factory=list)
+    coordinates: list = field(default_factory=list)  # ODE2 coordinates at t (displacements)
+    velocities: list = field(default_factory=list)
+    pose: tuple | None = None  # computed on first request after a step
 
 
 class _JacobianPolicy:
@@ -201,19 +204,24 @@ class _JacobianPolicy:
     (max_age 20, update_iterations 4), one Jacobian every ~8 steps.
     """
 
-    __slots__ = ("max_age", "update_iterations", "age", "last_count", "first")
+    __slots__ = ("max_age", "update_iterations", "age", "last_count", "first", "it", "conv", "set_time")
 
-    def __init__(self, max_age: int, update_iterations: int):
+    def __init__(self, max_age: int, update_iterations: int, solver, mbs):
         self.max_age = max_age
         self.update_iterations = update_iterations
         self.age = 0
         self.last_count = -1
         self.first = True
+        # The solver's iteration and convergence records and the system time
+        # setter, fetched once: each pybind attribute access builds a new wrapper.
+        self.it = solver.it
+        self.conv = solver.conv
+        self.set_time = mbs.systemData.SetTime
 
     def __call__(self, solver, mbs, settings) -> bool:
         solver.UpdateCurrentTime(mbs, settings)
-        it = solver.it
-        mbs.systemData.SetTime(it.currentTime)
+        it = self.it
+        self.set_time(it.currentTime)
         count = it.newtonJacobiCount
         if count != self.last_count:  # a Jacobian was computed during the last step
             self.age = 0
@@ -222,7 +230,7 @@ class _JacobianPolicy:
         self.first = False
         if update:
             self.age = 0
-        solver.conv.jacobianUpdateRequested = update
+        self.conv.jacobianUpdateRequested = update
         self.last_count = count + 1 if update else count
         return True
 
@@ -307,12 +315,16 @@ class Plant:
         solver = exu.MainSolverImplicitSecondOrder()
         if self.options.jacobian_max_age > 1:
             solver.SetUserFunctionInitializeStep(
-                model.mbs, _JacobianPolicy(self.options.jacobian_max_age, self.options.jacobian_update_iterations))
+                model.mbs, _JacobianPolicy(self.options.jacobian_max_age, self.options.jacobian_update_iterations,
+                                           solver, model.mbs))
         sd = model.mbs.systemData
         i0 = model.platform_offset
         ref = np.asarray(sd.GetODE2Coordinates(exu.ConfigurationType.Reference))[i0:i0 + 6]
-        self._run = _Running(model, solver, settings, platform_index=i0, platform_reference=ref.tolist(),
-                             force_vector=list(model.slider_force))
+        run = _Running(model, solver, settings, iteration=solver.it, system_data=sd, platform_index=i0,
+                       platform_reference=ref.tolist())
+        run.coordinates = sd.GetODE2Coordinates().tolist()
+        run.velocities = sd.GetODE2Coordinates_t().tolist()
+        self._run = run
         return self.outputs()
 
     def close(self) -> None:
@@ -361,28 +373,43 @@ class Plant:
         WorkspaceError
             A slider left its stroke (with ``options.check_stroke``).
         """
+        try:
+            t1, t2, t3 = tau
+        except (TypeError, ValueError):
+            raise PlantInputError(
+                f"plant step: expected 3 actuator forces, got shape {np.shape(tau)}"
+            ) from None
+        self.advance(t1, t2, t3, h)
+        return self.outputs()
+
+    def advance(self, tau1: float, tau2: float, tau3: float, h: float) -> None:
+        """Advance from ``t`` to ``t + h`` like :meth:`step`, without building the outputs.
+
+        The lean form for a caller that reads only some outputs afterwards
+        (the plant FMU: :meth:`slider_states`, :meth:`pose`); the checks and
+        errors are those of :meth:`step`.
+        """
         run = self._run
         if run is None or run.failed:
             run = self._require()
         try:
-            t1, t2, t3 = tau
-            t1, t2, t3 = float(t1), float(t2), float(t3)
+            t1, t2, t3 = float(tau1), float(tau2), float(tau3)
         except (TypeError, ValueError):
             raise PlantInputError(
-                f"plant step: expected 3 actuator forces, got shape {np.shape(tau)}"
+                f"plant step: expected 3 actuator forces (numbers), got {[tau1, tau2, tau3]!r}"
             ) from None
         if not (math.isfinite(t1) and math.isfinite(t2) and math.isfinite(t3)):
             raise PlantInputError(f"plant step at t = {run.t:.6g} s: actuator forces must be finite, got {[t1, t2, t3]}")
         if not (math.isfinite(h) and h > 0):
             raise PlantInputError(f"plant step at t = {run.t:.6g} s: step must be positive and finite, got {h!r}")
-        mbs = run.model.mbs
         model = run.model
-        force, weight = run.force_vector, model.slider_force
-        force[2], force[8], force[14] = weight[2] + t1, weight[8] + t2, weight[14] + t3
-        mbs.SetObjectParameter(model.slider_masses, "forceVector", force)
-        run.tau = np.array((t1, t2, t3))
+        mbs = model.mbs
+        (l1, l2, l3), (w1, w2, w3) = model.actuator_loads, model.load_offsets
+        set_load = mbs.SetLoadParameter
+        set_load(l1, "load", w1 + t1)
+        set_load(l2, "load", w2 + t2)
+        set_load(l3, "load", w3 + t3)
         run.tau_values = (t1, t2, t3)
-        tau = run.tau
         t_new = run.t + h
         try:
             if not run.initialized:
@@ -391,7 +418,7 @@ class Plant:
                 run.initialized = True
                 if run.solver.InitializeSolver(mbs, run.settings) is False:
                     raise PlantSolverError("the solver could not be initialised at the initial pose")
-            run.solver.it.endTime = t_new
+            run.iteration.endTime = t_new
             ok = run.solver.SolveSteps(mbs, run.settings)
         except Exception as exc:  # Exudyn raises on internal failures
             ok = False
@@ -401,45 +428,72 @@ class Plant:
         if not ok:
             run.failed = f"the Exudyn solver did not converge between t = {run.t:.6g} s and {t_new:.6g} s{detail}"
             raise PlantSolverError(
-                f"plant step: {run.failed} (forces {tau.tolist()} N); reset the plant"
+                f"plant step: {run.failed} (forces {[t1, t2, t3]} N); reset the plant"
             )
         run.t = t_new
-        out, total = self._read(run)
-        q = out.q
-        if not math.isfinite(total):  # any NaN or inf makes the sum non-finite
+        sd = run.system_data
+        # Python floats, not numpy scalars: this runs every communication step,
+        # and scalar arithmetic on numpy float64 costs several times more.
+        c = run.coordinates = sd.GetODE2Coordinates().tolist()
+        v = run.velocities = sd.GetODE2Coordinates_t().tolist()
+        run.pose = None
+        if not math.isfinite(sum(c) + sum(v)):  # any NaN or inf makes the sum non-finite
             run.failed = f"the state became non-finite at t = {t_new:.6g} s"
             raise PlantSolverError(f"plant step: {run.failed}; reset the plant")
         if self.options.check_stroke:
             lo, hi = self.prototype.geometry.stroke
             m = self.options.stroke_margin
-            q1, q2, q3 = q.tolist()
-            if not (lo - m <= q1 <= hi + m and lo - m <= q2 <= hi + m and lo - m <= q3 <= hi + m):
-                leg = int(np.flatnonzero((q < lo - m) | (q > hi + m))[0])
-                run.failed = f"slider {leg + 1} left its stroke"
-                raise WorkspaceError(
-                    f"plant step at t = {t_new:.6g} s: slider position q{leg + 1} = {q[leg]:.6g} m is outside the "
-                    f"stroke [{lo:g}, {hi:g}] m (forces {tau.tolist()} N); reset the plant"
-                )
-        return out
+            o1, o2, o3 = model.rod_offsets
+            q = (c[o1 + 2], c[o2 + 2], c[o3 + 2])
+            for leg, qi in enumerate(q):
+                if not lo - m <= qi <= hi + m:
+                    run.failed = f"slider {leg + 1} left its stroke"
+                    raise WorkspaceError(
+                        f"plant step at t = {t_new:.6g} s: slider position q{leg + 1} = {qi:.6g} m is outside the "
+                        f"stroke [{lo:g}, {hi:g}] m (forces {[t1, t2, t3]} N); reset the plant"
+                    )
 
     # -- reading -------------------------------------------------------------
 
     def outputs(self) -> PlantOutputs:
         """The current outputs without stepping (``ddq`` is zero before the first step)."""
-        return self._read(self._require(allow_failed=True))[0]
+        run = self._require(allow_failed=True)
+        c, v = run.coordinates, run.velocities
+        a_ = run.system_data.GetODE2Coordinates_tt().tolist() if run.initialized else [0.0] * len(v)
+        m = run.model
+        o1, o2, o3 = m.rod_offsets
+        k1, k2, k3 = m.angle_index
+        s1, s2, s3 = m.angle_sign
+        # One array for all outputs, handed out as views (one allocation, not six).
+        y = np.array((c[o1 + 2], c[o2 + 2], c[o3 + 2], v[o1 + 2], v[o2 + 2], v[o3 + 2],
+                      a_[o1 + 2], a_[o2 + 2], a_[o3 + 2], s1 * c[o1 + k1], s2 * c[o2 + k2], s3 * c[o3 + k3],
+                      s1 * v[o1 + k1], s2 * v[o2 + k2], s3 * v[o3 + k3], *self.pose(), *run.tau_values))
+        return PlantOutputs._make(run.t, y[0:3], y[3:6], y[6:9], y[9:12], y[12:15], y[15:21], y[21:24])
 
-    def _read(self, run: _Running) -> tuple[PlantOutputs, float]:
-        """The outputs and the sum of ``q, dq, pose`` (not finite when any of them is not)."""
-        sd = run.model.mbs.systemData
-        # Python floats, not numpy scalars: this runs every communication step,
-        # and scalar arithmetic on numpy float64 costs several times more.
-        c = sd.GetODE2Coordinates().tolist()
-        v = sd.GetODE2Coordinates_t().tolist()
-        a_ = sd.GetODE2Coordinates_tt().tolist() if run.initialized else [0.0] * len(v)
-        i = run.platform_index
+    def slider_states(self) -> tuple[float, float, float, float, float, float]:
+        """``q1, q2, q3, dq1, dq2, dq3`` at the current time as Python floats (the cheapest read)."""
+        run = self._run
+        c, v = run.coordinates, run.velocities
+        o1, o2, o3 = run.model.rod_offsets
+        return c[o1 + 2], c[o2 + 2], c[o3 + 2], v[o1 + 2], v[o2 + 2], v[o3 + 2]
+
+    @property
+    def applied_forces(self) -> tuple[float, float, float]:
+        """The actuator forces applied over the last step (N), as Python floats."""
+        return self._require(allow_failed=True).tau_values
+
+    def pose(self) -> tuple[float, float, float, float, float, float]:
+        """Platform pose ``x, y, z, roll, pitch, yaw`` (m, rad) at the current time.
+
+        Computed from the platform node's coordinates on the first request
+        after a step and kept until the next one.
+        """
+        run = self._require(allow_failed=True)
+        if run.pose is not None:
+            return run.pose
+        c, i, ref = run.coordinates, run.platform_index, run.platform_reference
         # Platform: node coordinates are displacements from the reference;
         # Tait-Bryan angles R = Rx(a) Ry(b) Rz(c).
-        ref = run.platform_reference
         x0, y0, z0 = ref[0] + c[i], ref[1] + c[i + 1], ref[2] + c[i + 2]
         a, b, g = ref[3] + c[i + 3], ref[4] + c[i + 4], ref[5] + c[i + 5]
         ca, sa, cb, sb, cg, sg = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(g), math.sin(g)
@@ -447,7 +501,7 @@ class Plant:
         r10, r11 = ca * sg + sa * sb * cg, ca * cg - sa * sb * sg
         r20, r21, r22 = sa * sg - ca * sb * cg, sa * cg + ca * sb * sg, ca * cb
         cx, cy, cz = self._centroid_local
-        pose = (
+        run.pose = (
             x0 + r00 * cx + r01 * cy + r02 * cz,
             y0 + r10 * cx + r11 * cy - sa * cb * cz,
             z0 + r20 * cx + r21 * cy + r22 * cz,
@@ -455,18 +509,7 @@ class Plant:
             math.asin(min(1.0, max(-1.0, -r20))),
             math.atan2(r10, r00),
         )
-        m = run.model
-        o1, o2, o3 = m.rod_offsets
-        k1, k2, k3 = m.angle_index
-        s1, s2, s3 = m.angle_sign
-        q = (c[o1 + 2], c[o2 + 2], c[o3 + 2])
-        dq = (v[o1 + 2], v[o2 + 2], v[o3 + 2])
-        total = sum(q) + sum(dq) + sum(pose)
-        # One array for all outputs, handed out as views (one allocation, not six).
-        y = np.array((*q, *dq, a_[o1 + 2], a_[o2 + 2], a_[o3 + 2], s1 * c[o1 + k1], s2 * c[o2 + k2], s3 * c[o3 + k3],
-                      s1 * v[o1 + k1], s2 * v[o2 + k2], s3 * v[o3 + k3], *pose, *run.tau_values))
-        out = PlantOutputs._make(run.t, y[0:3], y[3:6], y[6:9], y[9:12], y[12:15], y[15:21], y[21:24])
-        return out, total
+        return run.pose
 
     def body_states(self) -> BodyStates:
         """Position, orientation and velocity of the 7 bodies, read from Exudyn."""

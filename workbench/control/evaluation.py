@@ -5,8 +5,8 @@ parameters (regressor columns 0..72) as plain Python floats and the last
 rod angles (the warm start of forward kinematics). :meth:`ModelEvaluator.forces`
 solves forward kinematics from the previous step's solution, evaluates the
 model's forces once as generated straight-line code
-(:func:`workbench.robot.codegen.compiled_regressor`, the model's values folded
-in) and returns ``W_rb(q, dq, ddq) . theta + F(dq)``, which is
+(:func:`workbench.robot.codegen.fast_function`: the model's values folded
+in, as a native kernel when a C compiler is available) and returns ``W_rb(q, dq, ddq) . theta + F(dq)``, which is
 ``M(q) ddq + C(q, dq) + G(q) + F(dq)``. Friction ``F`` is computed apart from
 the regressor (see :mod:`workbench.control.spec`): the model's linear
 ``Fc, Fv`` columns, or the prototype's own law, or nothing.
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from workbench.control.spec import FRICTION_LAWS, ControllerError
 from workbench.errors import WorkspaceError
 from workbench.robot import closed_form as cf
-from workbench.robot.codegen import SampleModel, compiled_rod_jacobian
+from workbench.robot.codegen import SampleModel, fast_function
 from workbench.robot import dynamics as dyn
 from workbench.robot.model import DynamicModel
 from workbench.robot.prototype import Geometry, Prototype
@@ -77,7 +77,7 @@ class ModelEvaluator:
         terms = [(int(i), float(phi[i])) for i in range(_N_MODEL) if phi[i] != 0.0]
         # warm-started FK and the rigid-body and actuator forces as generated code
         self._sample = SampleModel(geometry, [i for i, _ in terms], [v for _, v in terms], self.v_eps)
-        self._jphi = compiled_rod_jacobian(geometry)
+        self._jphi = fast_function(geometry, "jphi")
         self._fc = tuple(float(v) for v in phi[73::2])
         self._fv = tuple(float(v) for v in phi[74::2])
         self._prototype = prototype

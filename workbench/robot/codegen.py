@@ -41,6 +41,7 @@ __all__ = [
     "compiled_regressor",
     "compiled_fk_step",
     "compiled_rod_jacobian",
+    "fast_function",
     "SampleModel",
 ]
 
@@ -413,13 +414,46 @@ def compiled_rod_jacobian(geometry: Geometry) -> Callable:
     return _compiled(geometry, None, None, "jphi")
 
 
+@lru_cache(maxsize=64)
+def _kernel(geometry: Geometry, columns, values, kind: str):
+    from workbench.robot.native import native_kernel
+
+    if kind == "fk":
+        return native_kernel(fk_step_program(geometry), "fk_step")
+    if kind == "jphi":
+        return native_kernel(rod_jacobian_program(geometry), "rod_jacobian")
+    return native_kernel(regressor_program(geometry, columns, values), "regressor" if columns is None else "model_forces")
+
+
+def fast_function(geometry: Geometry, kind: str, columns: Sequence[int] | None = None,
+                  values: Sequence[float] | None = None) -> Callable:
+    """The fastest available single-sample function of a generated program.
+
+    ``kind`` is ``"fk"`` (:func:`fk_step_program`), ``"jphi"``
+    (:func:`rod_jacobian_program`) or ``"w"`` (:func:`regressor_program` with
+    ``columns`` and ``values``). Returns a native kernel's caller
+    (:mod:`workbench.robot.native`: same results bit for bit, ~10 times
+    faster) when a C compiler is available, else the compiled Python
+    function. Each call returns a new caller with its own buffers: keep one
+    per user (thread), do not share it.
+    """
+    cols = None if columns is None else tuple(int(c) for c in columns)
+    vals = None if values is None else tuple(float(v) for v in values)
+    kernel = _kernel(geometry, cols, vals, kind)
+    if kernel is not None:
+        return kernel.caller()
+    return _compiled(geometry, cols, vals, kind)
+
+
 class SampleModel:
     """Fast single-sample evaluation of the robot model with generated Python code.
 
     For a controller or a plant check that evaluates one sample at a time:
     warm-started forward kinematics and the regressor (or one model's forces)
-    as compiled straight-line code, about ten times faster than the batched
-    numpy functions on one sample.
+    as generated straight-line code (native kernels when a C compiler is
+    available, see :func:`fast_function`; compiled Python otherwise), one to
+    two orders of magnitude faster than the batched numpy functions on one
+    sample.
 
     Parameters
     ----------
@@ -435,9 +469,9 @@ class SampleModel:
         self.geometry = geometry
         self.constants = cf.constants(geometry)
         self.v_eps = float(smoothing_velocity)
-        self._step = compiled_fk_step(geometry)
-        self._w = compiled_regressor(geometry)
-        self._tau = None if columns is None else compiled_regressor(geometry, columns, values)
+        self._step = fast_function(geometry, "fk")
+        self._w_function = None  # the full regressor, built on first use (a larger program)
+        self._tau = None if columns is None else fast_function(geometry, "w", columns, values)
         home = math.asin((geometry.rm - geometry.rb) / geometry.lr)
         self.home_phi = (home, home, home)
         self.phi = self.home_phi
@@ -464,7 +498,9 @@ class SampleModel:
     def regressor(self, q, dq, ddq, phi=None) -> tuple:
         """The 3 x 79 regressor, flattened row by row (237 floats)."""
         phi = self.forward(q) if phi is None else phi
-        return self._w(*q, *phi, *dq, *ddq, *self._signs(dq))
+        if self._w_function is None:
+            self._w_function = fast_function(self.geometry, "w")
+        return self._w_function(*q, *phi, *dq, *ddq, *self._signs(dq))
 
     def forces(self, q, dq, ddq, phi=None) -> tuple[float, float, float]:
         """The model's actuator forces ``W[:, columns] @ values``."""

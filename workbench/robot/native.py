@@ -1,0 +1,161 @@
+"""Generated straight-line programs compiled to machine code and called through ctypes.
+
+The single-sample hot paths of a control step (the model's forces, one
+Newton step of forward kinematics, the rod-angle Jacobian) are generated
+code (:mod:`workbench.robot.codegen`). As Python they cost about 40 ns per
+operation, ~56 us for the ~1400 operations of a full model's forces; the
+same program as C, compiled once with the system's C compiler and called
+through :mod:`ctypes`, costs ~2 us per call, most of it the ctypes call.
+
+* :func:`native_kernel` compiles a :class:`~workbench.robot.codegen.Program`
+  into a shared library in a cache directory (keyed by a hash of the C
+  source and the compiler flags, written atomically so that parallel workers
+  can share it) and returns a :class:`NativeKernel`, or ``None`` when no C
+  compiler is available or native kernels are switched off
+  (``WORKBENCH_NATIVE=0``): callers then keep the Python function.
+* :meth:`NativeKernel.caller` returns a function with the signature of the
+  compiled Python one (``f(*inputs) -> tuple``), with its own input and
+  output buffers (one per caller: not shared between threads).
+
+The results are bit-for-bit those of the Python function: the C code does
+the same IEEE double operations in the same order (``-ffp-contract=off``, no
+fast-math), and ``sin``, ``cos``, ``sqrt`` come from the same C math
+library Python's :mod:`math` uses. The tests check this on random samples.
+
+The cache directory is ``$WORKBENCH_CACHE/kernels`` or
+``~/.cache/workbench-3prs/kernels``; the compiler ``$CC`` or ``cc``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Callable
+
+__all__ = ["NativeKernel", "native_kernel", "native_enabled", "kernel_cache_dir"]
+
+_FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+_LOCK = threading.Lock()
+
+
+def native_enabled() -> bool:
+    """Whether native kernels may be used (``WORKBENCH_NATIVE`` unset or not ``0``) and a compiler exists."""
+    if os.environ.get("WORKBENCH_NATIVE", "1").strip().lower() in ("0", "false", "no", "off"):
+        return False
+    return _compiler() is not None
+
+
+def _compiler() -> str | None:
+    cc = os.environ.get("CC", "cc")
+    return shutil.which(cc)
+
+
+def kernel_cache_dir() -> Path:
+    """Where compiled kernels are kept."""
+    base = os.environ.get("WORKBENCH_CACHE")
+    root = Path(base) if base else Path(os.path.expanduser("~")) / ".cache" / "workbench-3prs"
+    return root / "kernels"
+
+
+@dataclass(frozen=True)
+class NativeKernel:
+    """A compiled program: ``void name(const double *in, double *out)`` in a loaded library.
+
+    Attributes
+    ----------
+    name : str
+        Symbol of the function.
+    n_inputs, n_outputs : int
+    path : Path
+        The shared library.
+    function : object
+        The ctypes function (argument types set).
+    """
+
+    name: str
+    n_inputs: int
+    n_outputs: int
+    path: Path
+    function: object
+
+    def caller(self) -> Callable[..., tuple]:
+        """A Python callable ``f(*inputs) -> tuple of outputs`` with its own buffers."""
+        n_in, n_out = self.n_inputs, self.n_outputs
+        inputs = (ctypes.c_double * n_in)()
+        outputs = (ctypes.c_double * n_out)()
+        fn = self.function
+
+        def call(*args):
+            inputs[:] = args
+            fn(inputs, outputs)
+            return tuple(outputs)
+
+        call.kernel = self
+        return call
+
+
+def _library_source(program, name: str) -> str:
+    body = program.c_source(f"{name}_impl")
+    return ("#include <math.h>\n\n" + body +
+            f"\nvoid {name}(const double *in, double *out)\n{{\n    {name}_impl(in, out);\n}}\n")
+
+
+@lru_cache(maxsize=64)
+def _load(path: str, name: str, n_in: int, n_out: int) -> NativeKernel:
+    lib = ctypes.CDLL(path)
+    fn = getattr(lib, name)
+    fn.argtypes = (ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double))
+    fn.restype = None
+    return NativeKernel(name, n_in, n_out, Path(path), fn)
+
+
+def native_kernel(program, name: str) -> NativeKernel | None:
+    """Compile (or find in the cache) and load a program as a native kernel.
+
+    Parameters
+    ----------
+    program : workbench.robot.codegen.Program
+    name : str
+        A C identifier for the exported function.
+
+    Returns
+    -------
+    NativeKernel or None
+        None when native kernels are off, no compiler is found, or compiling
+        fails (the caller keeps its Python function; nothing is raised).
+    """
+    if not native_enabled():
+        return None
+    source = _library_source(program, name)
+    cc = _compiler()
+    digest = hashlib.sha256("\0".join((source, cc, *_FLAGS)).encode()).hexdigest()[:24]
+    directory = kernel_cache_dir()
+    path = directory / f"{name}-{digest}.so"
+    n_in, n_out = len(program.input_names), len(program.outputs)
+    with _LOCK:
+        if not path.exists():
+            try:
+                directory.mkdir(parents=True, exist_ok=True)
+                with tempfile.TemporaryDirectory(dir=directory) as tmp:
+                    src = Path(tmp) / f"{name}.c"
+                    src.write_text(source)
+                    lib = Path(tmp) / f"{name}.so"
+                    run = subprocess.run([cc, *_FLAGS, "-o", str(lib), str(src), "-lm"],
+                                         capture_output=True, text=True, timeout=300)
+                    if run.returncode != 0 or not lib.exists():
+                        return None
+                    os.replace(lib, path)  # atomic: a parallel worker sees the whole file or none
+            except (OSError, subprocess.SubprocessError):
+                return None
+        try:
+            return _load(str(path), name, n_in, n_out)
+        except OSError:
+            return None

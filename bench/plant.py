@@ -1,42 +1,76 @@
 """Benchmark of the plant: microseconds per 1 ms step and real-time factor, direct and through the FMU.
 
-Run ``python bench/plant.py [--steps N]``. Each case drives the plant with a
-PD loop along a sine around the home pose (the load of a real run: the
-Newton iteration sees changing forces every step). "direct" is
-:class:`workbench.plant.Plant`; "fmu" is the built plant FMU through fmpy's
-low-level ``FMU2Slave`` (setReal + doStep + getReal of every output per step).
-The friction rows compare the built-in C++ connector with the Python user
-function fallback; one row shows the cost of a new Newton Jacobian every
-step (Exudyn's behaviour per ``SolveSteps`` call) against the plant's
-default of keeping it. Each row shows wall time and this process's CPU time
-per step (CPU time is less disturbed by other load on the shared 2-core
-machine); the 1-minute load average is printed first. Figures only;
-nothing here is asserted.
+Run ``python bench/plant.py [--steps N] [--chunks K]``. Each case drives the
+plant with a PD loop along a sine around the home pose (the load of a real
+run: the Newton iteration sees changing forces every step); the driving law
+is a few float operations, so that the figures are the plant's.
+
+Rows:
+
+* "direct": :class:`workbench.plant.Plant` used from Python (``step``,
+  which builds all outputs), per prototype; one row with a new Newton
+  Jacobian every step (Exudyn's behaviour per ``SolveSteps`` call) against
+  the plant's default of keeping it; one with the Python friction function
+  instead of the built-in C++ connector.
+* "FMU, engine calls": the built plant FMU through the FMI functions bound
+  once, as the workbench's co-simulation master calls them
+  (:meth:`workbench.cosim.fmi.FMUInstance.real_writer` / ``real_reader`` /
+  ``stepper``: setReal of tau, doStep, getReal), reading q and dq (what a
+  controller needs) or all 15 outputs.
+* "FMU, FMU2Slave": the same through fmpy's ``FMU2Slave`` convenience
+  methods (which build ctypes arrays on every call), all 15 outputs.
+
+The machine is shared and timings are noisy: each case runs ``--chunks``
+chunks of ``steps / chunks`` steps after a warm-up, and the row shows the
+best chunk (the least disturbed, as :mod:`timeit` reports) and the median,
+in CPU time of this process (less disturbed than wall time), and the
+1-minute load average is printed first. Figures only; nothing is asserted.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import statistics
 import tempfile
 import time
 
 import numpy as np
 
-__all__ = ["bench_direct", "bench_fmu", "main"]
+__all__ = ["bench_direct", "bench_fmu_engine", "bench_fmu_slave", "main"]
 
 H = 1e-3
 OUT = ["q1", "q2", "q3", "dq1", "dq2", "dq3", "x", "y", "z", "roll", "pitch", "yaw", "f1", "f2", "f3"]
+_PHASE = (0.0, 2.1, 4.2)
 
 
-def _tau(t, q, dq, home):
-    qd = home + 0.03 * np.sin(2 * np.pi * 1.0 * t + np.array([0.0, 2.1, 4.2]))
-    return 2.5e5 * (qd - q) - 2.5e4 * dq + 130.0
+def _tau(t: float, y, home: float) -> list[float]:
+    """The driving PD law on Python floats: y holds q1..3, dq1..3 first."""
+    out = []
+    for i in range(3):
+        qd = home + 0.03 * math.sin(2.0 * math.pi * t + _PHASE[i])
+        out.append(2.5e5 * (qd - y[i]) - 2.5e4 * y[3 + i] + 130.0)
+    return out
 
 
-def bench_direct(prototype, steps: int, python_friction: bool = False, jacobian_max_age: int | None = None
-                 ) -> tuple[float, float]:
-    """Seconds of wall and CPU time per step of the Plant used directly.
+def _chunked(step_once, steps: int, chunks: int) -> tuple[float, float]:
+    """Best and median CPU seconds per step over ``chunks`` chunks (after one warm-up chunk)."""
+    per = max(1, steps // chunks)
+    for _ in range(per // 4):
+        step_once()
+    times = []
+    for _ in range(chunks):
+        c0 = time.process_time()
+        for _ in range(per):
+            step_once()
+        times.append((time.process_time() - c0) / per)
+    return min(times), statistics.median(times)
+
+
+def bench_direct(prototype, steps: int, chunks: int, python_friction: bool = False,
+                 jacobian_max_age: int | None = None) -> tuple[float, float]:
+    """Best and median CPU seconds per step of the Plant used directly.
 
     ``jacobian_max_age=1`` gives a new Newton Jacobian every step (what
     Exudyn's ``SolveSteps`` does per communication step); None: the plant's default.
@@ -45,16 +79,65 @@ def bench_direct(prototype, steps: int, python_friction: bool = False, jacobian_
 
     extra = {} if jacobian_max_age is None else {"jacobian_max_age": jacobian_max_age}
     plant = Plant(prototype, PlantOptions(internal_step=H, python_friction=python_friction, **extra))
-    out = plant.reset()
+    plant.reset()
     home = prototype.geometry.home
-    t0, c0 = time.perf_counter(), time.process_time()
-    for _ in range(steps):
-        out = plant.step(_tau(out.t, out.q, out.dq, home), H)
-    return (time.perf_counter() - t0) / steps, (time.process_time() - c0) / steps
+    state = {"y": plant.slider_states()}
+
+    def once():
+        out = plant.step(_tau(out_t(), state["y"], home), H)
+        state["y"] = (*out.q.tolist(), *out.dq.tolist())
+
+    def out_t():
+        return plant.time
+
+    return _chunked(once, steps, chunks)
 
 
-def bench_fmu(fmu_path, prototype: str, home: float, steps: int) -> tuple[float, float]:
-    """Seconds of wall and CPU time per step through fmpy's FMU2Slave."""
+def _instance(fmu_path, prototype: str):
+    from workbench.cosim.fmi import FMUInstance, read_model
+
+    model = read_model(fmu_path)
+    inst = FMUInstance(model, "plant")
+    inst.load()
+    inst.instantiate()
+    inst.setup_experiment(0.0)
+    inst.enter_initialization_mode()
+    inst.set_string([model.variable("prototype").value_reference], [prototype])
+    inst.set_real([model.variable("internal_step").value_reference], [H])
+    inst.exit_initialization_mode()
+    return model, inst
+
+
+def bench_fmu_engine(fmu_path, prototype: str, home: float, steps: int, chunks: int,
+                     outputs=OUT[:6]) -> tuple[float, float]:
+    """Best and median CPU seconds per step through FMI calls bound once (the master's way)."""
+    model, inst = _instance(fmu_path, prototype)
+    tau = np.zeros(3)
+    y = np.zeros(len(outputs))
+    write = inst.real_writer([model.variable(f"tau{i}").value_reference for i in (1, 2, 3)], tau)
+    read = inst.real_reader([model.variable(n).value_reference for n in outputs], y)
+    step = inst.stepper()
+    read()
+    clock = {"t": 0.0}
+
+    def once():
+        t = clock["t"]
+        tau[:] = _tau(t, y, home)
+        write()
+        if step(t, H, 1) > 1:
+            raise SystemExit("plant FMU step failed")
+        clock["t"] = t + H
+        read()
+
+    try:
+        return _chunked(once, steps, chunks)
+    finally:
+        inst.terminate()
+        inst.free()
+
+
+def bench_fmu_slave(fmu_path, prototype: str, home: float, steps: int, chunks: int) -> tuple[float, float]:
+    """Best and median CPU seconds per step through fmpy's FMU2Slave convenience methods."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -71,48 +154,54 @@ def bench_fmu(fmu_path, prototype: str, home: float, steps: int) -> tuple[float,
     fmu.exitInitializationMode()
     tau_vr = [vr["tau1"], vr["tau2"], vr["tau3"]]
     out_vr = [vr[n] for n in OUT]
-    y = fmu.getReal(out_vr)
-    t = 0.0
-    t0, c0 = time.perf_counter(), time.process_time()
-    for _ in range(steps):
-        tau = _tau(t, np.array(y[0:3]), np.array(y[3:6]), home)
-        fmu.setReal(tau_vr, list(tau))
+    state = {"y": fmu.getReal(out_vr), "t": 0.0}
+
+    def once():
+        t = state["t"]
+        fmu.setReal(tau_vr, _tau(t, state["y"], home))
         fmu.doStep(currentCommunicationPoint=t, communicationStepSize=H)
-        t += H
-        y = fmu.getReal(out_vr)
-    wall, cpu = (time.perf_counter() - t0) / steps, (time.process_time() - c0) / steps
-    fmu.terminate()
-    fmu.freeInstance()
-    return wall, cpu
+        state["t"] = t + H
+        state["y"] = fmu.getReal(out_vr)
+
+    try:
+        return _chunked(once, steps, chunks)
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
 
 
 def _row(label: str, seconds: tuple[float, float]) -> None:
-    wall, cpu = seconds
-    print(f"{label:<48s} wall {wall * 1e6:7.1f} us/step {H / wall:6.2f} x real time | "
-          f"cpu {cpu * 1e6:7.1f} us/step {H / cpu:6.2f} x")
+    best, median = seconds
+    print(f"{label:<52s} {best * 1e6:7.1f} us/step {H / best:6.2f} x real time | median {median * 1e6:7.1f} us "
+          f"{H / median:6.2f} x")
 
 
 def main(argv=None) -> None:
     """Print the benchmark table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000, help="steps per case (default 2000)")
+    parser.add_argument("--steps", type=int, default=3000, help="steps per case (default 3000)")
+    parser.add_argument("--chunks", type=int, default=6, help="chunks per case (default 6)")
     args = parser.parse_args(argv)
 
     from workbench.fmu.build import build_fmu
     from workbench.robot import load_prototype
 
-    print(f"1 ms communication step = 1 ms internal step, {args.steps} steps per case, "
-          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    _row("prototype 1 without friction, direct", bench_direct(load_prototype(1).without_friction(), args.steps))
-    for n in (1, 2, 3):
-        _row(f"prototype {n}, direct (C++ friction connector)", bench_direct(load_prototype(n), args.steps))
-    _row("prototype 3, direct, new Jacobian every step", bench_direct(load_prototype(3), args.steps, jacobian_max_age=1))
-    _row("prototype 3, direct (Python friction function)", bench_direct(load_prototype(3), args.steps, True))
+    n, k = args.steps, args.chunks
+    print(f"1 ms communication step = 1 ms internal step, {n} steps per case in {k} chunks, CPU time; "
+          f"best chunk and median; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    _row("prototype 1 without friction, direct", bench_direct(load_prototype(1).without_friction(), n, k))
+    for p in (1, 2, 3):
+        _row(f"prototype {p}, direct (C++ friction connector)", bench_direct(load_prototype(p), n, k))
+    _row("prototype 3, direct, new Jacobian every step", bench_direct(load_prototype(3), n, k, jacobian_max_age=1))
+    _row("prototype 3, direct (Python friction function)", bench_direct(load_prototype(3), n // 3, k, True))
     with tempfile.TemporaryDirectory() as tmp:
         path = build_fmu("plant", out_dir=tmp, force=True)
-        for n in (1, 2, 3):
-            home = load_prototype(n).geometry.home
-            _row(f"prototype {n}, FMU (fmpy FMU2Slave)", bench_fmu(path, str(n), home, args.steps))
+        for p in (1, 2, 3):
+            home = load_prototype(p).geometry.home
+            _row(f"prototype {p}, FMU, engine calls, q and dq", bench_fmu_engine(path, str(p), home, n, k))
+        home = load_prototype(3).geometry.home
+        _row("prototype 3, FMU, engine calls, all 15 outputs", bench_fmu_engine(path, "3", home, n, k, OUT))
+        _row("prototype 3, FMU, fmpy FMU2Slave, all 15 outputs", bench_fmu_slave(path, "3", home, n, k))
 
 
 if __name__ == "__main__":

@@ -139,7 +139,7 @@ def prepare(settings: ControllerSettings) -> Prepared:
     return Prepared(s, prototype, model, friction)
 
 
-def linearise(prepared: Prepared, q0, step: float | None) -> ControllerSetup:
+def linearise(prepared: Prepared, q0, step: float | None, margins: bool = True) -> ControllerSetup:
     """Fix the gains at the start pose ``q0`` and build the running controller.
 
     Parameters
@@ -149,6 +149,10 @@ def linearise(prepared: Prepared, q0, step: float | None) -> ControllerSetup:
         Start pose (slider positions, m) where the model is linearised.
     step : float or None
         Communication step (s) of the sampled loop's margins.
+    margins : bool
+        Compute the loops' stability margins (python-control, ~30 ms); with
+        False both margin tuples are empty (a caller that reports them later
+        computes them with :func:`~workbench.control.gains.loop_margins`).
 
     Raises
     ------
@@ -175,6 +179,6 @@ def linearise(prepared: Prepared, q0, step: float | None) -> ControllerSetup:
         controller.evaluator.solve_fk(q0)  # warm start at the start pose
     return ControllerSetup(
         controller=controller, spec=spec, q0=q0, masses=masses, design=design,
-        margins=loop_margins(masses, kp, kd, step) if step else (),
-        margins_continuous=loop_margins(masses, kp, kd, None),
+        margins=loop_margins(masses, kp, kd, step) if step and margins else (),
+        margins_continuous=loop_margins(masses, kp, kd, None) if margins else (),
     )

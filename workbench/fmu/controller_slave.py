@@ -37,6 +37,7 @@ as are all later steps.
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from workbench.errors import WorkbenchError
 from workbench.fmu.fast_io import FastRealMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
@@ -114,11 +115,12 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
                 self._calc[key] = 0.0
                 self.register_variable(UnitReal(key, unit, causality=out, variability=disc, initial=exact, start=0.0,
                                             description=f"joint {i}: {text}",
-                                            getter=(lambda key=key: self._calc[key])))
+                                            getter=(lambda key=key: self._report(key))))
         self._stable = False
+        self._margins_pending = None  # (masses, kp, kd, step) until the margins are first read
         self.register_variable(Boolean("loop_stable", causality=out, variability=disc, initial=exact, start=False,
                                        description="every sampled linearised joint loop is stable",
-                                       getter=lambda: self._stable))
+                                       getter=lambda: self._report("loop_stable")))
         self._steps = 0
         self._fk_iter = 0
         self.register_variable(Integer("steps", causality=out, variability=disc, initial=exact, start=0,
@@ -151,26 +153,44 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
     def _setup(self, step_size: float) -> None:
         from workbench.control.configure import linearise
 
-        setup = linearise(self._prepared, self._u[0:3], step_size)
+        # the margins (python-control, tens of ms) only when first read: not in the step loop
+        setup = linearise(self._prepared, self._u[0:3], step_size, margins=False)
         self._controller = setup.controller
         for j, i in enumerate(_J):
             self._calc[f"Kp_used{i}"] = setup.spec.kp[j]
             self._calc[f"Kd_used{i}"] = setup.spec.kd[j]
             self._calc[f"loop_mass{i}"] = setup.masses[j]
-            m = setup.margins[j]
-            self._calc[f"gain_margin{i}"] = m.gain_margin
-            self._calc[f"phase_margin_deg{i}"] = m.phase_margin_deg
-            self._calc[f"crossover_hz{i}"] = m.crossover_hz
-        self._stable = all(m.stable for m in setup.margins)
+        self._margins_pending = (setup.masses, setup.spec.kp, setup.spec.kd, step_size)
+
+    def _report(self, key: str):
+        """A report output, computing the sampled loops' margins on the first read after the first step."""
+        if self._margins_pending is not None:
+            from workbench.control.gains import loop_margins
+
+            margins = loop_margins(*self._margins_pending)
+            self._margins_pending = None
+            for j, i in enumerate(_J):
+                m = margins[j]
+                self._calc[f"gain_margin{i}"] = m.gain_margin
+                self._calc[f"phase_margin_deg{i}"] = m.phase_margin_deg
+                self._calc[f"crossover_hz{i}"] = m.crossover_hz
+            self._stable = all(m.stable for m in margins)
+        return self._stable if key == "loop_stable" else self._calc[key]
 
     # -- FMI -----------------------------------------------------------------
 
     def exit_initialization_mode(self):
         from workbench.control.configure import prepare
-        from workbench.errors import WorkbenchError
 
         try:
             self._prepared = prepare(self._settings())
+            prepared = self._prepared
+            if prepared.settings.variant != "pd":
+                # build the model's kernels now (generated code, native when a compiler
+                # is available; cached per process), not in the first step
+                from workbench.control.evaluation import ModelEvaluator
+
+                ModelEvaluator(prepared.prototype.geometry, prepared.model, prepared.friction, prepared.prototype)
             # python-control (for the loop's stability margins at the first step)
             # takes seconds to import: do it here, outside the stepping loop
             import control  # noqa: F401
@@ -182,8 +202,6 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
         if self._failed is not None:
             self.log(f"controller FMU: cannot step after an error: {self._failed}", Fmi2Status.error)
             return False
-        from workbench.errors import WorkbenchError
-
         u = self._u
         try:
             if self._controller is None:

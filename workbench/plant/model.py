@@ -1,24 +1,27 @@
 """The Exudyn multibody model of the 3-PRS: bodies, joints, actuator inertia and friction.
 
-Structure (one Exudyn ``MainSystem``, 24 coordinates, 21 constraints, 3 DOF):
+Structure (one Exudyn ``MainSystem``, 24 coordinates, 21 constraint equations, 3 DOF):
 
 * Each rod (with its slider) as an ``ObjectRigidBody`` on a ``NodeRigidBodyRxyz``
   (Tait-Bryan angles ``Rx(a) Ry(b) Rz(c)``, 6 coordinates), its node at the
   revolute joint ``B_i``. Four of its coordinates are fixed to the ground by
-  ``ObjectConnectorCoordinate`` constraints: ``x, y`` (the rail) and the two
-  angles that do not turn about the revolute axis ``w_i``. What is left is
-  the node's ``z`` coordinate, which *is* the slider position ``q_i``, and one
-  angle that *is* (up to a sign) the revolute angle ``phi_i``: the node frame
-  is chosen per leg so that one Tait-Bryan angle rotates about ``w_i``
-  (legs 1, 2: ``a = 90 deg``, ``b = atan2(w_x, -w_y)``, turning ``c``; leg 3,
-  whose axis is ``-x`` and would put ``b`` at the singular -90 deg: ``R0 = I``,
-  turning ``a = -phi``). The rod's inertia and centre of mass of Table III
-  are transformed from geometry.py's rod frame into that node frame.
-* The sliders only translate along ``z``, with the rod's node: their mass
-  ``m_s`` plus the actuator's equivalent mass ``J`` sit on the ``z``
-  coordinates of the rod nodes as the constant mass matrix of one
-  ``ObjectGenericODE2``, whose constant force vector carries the sliders'
-  weight ``-m_s g`` (``J`` gets no weight) and the actuator forces.
+  one linear ``ObjectConnectorCoordinateVector`` per rod (``x, y``: the rail;
+  the two angles that do not turn about the revolute axis ``w_i``). What is
+  left is the node's ``z`` coordinate, which *is* the slider position
+  ``q_i``, and one angle that *is* (up to a sign) the revolute angle
+  ``phi_i``: the node frame is chosen per leg so that one Tait-Bryan angle
+  rotates about ``w_i`` (legs 1, 2: ``a = 90 deg``, ``b = atan2(w_x, -w_y)``,
+  turning ``c``; leg 3, whose axis is ``-x`` and would put ``b`` at the
+  singular -90 deg: ``R0 = I``, turning ``a = -phi``). The rod's inertia and
+  centre of mass of Table III are transformed from geometry.py's rod frame
+  into that node frame.
+* The sliders only translate, with the rod's node: their mass ``m_s`` plus
+  the actuator's equivalent mass ``J`` are a point mass at the node, added to
+  the rod body's inertia (a point mass at the reference point adds no
+  rotational inertia about it; what it adds along ``x, y`` only changes the
+  rail's reaction forces). Gravity acts on the whole body
+  (``LoadMassProportional``); one ``LoadCoordinate`` per leg on ``q_i``
+  carries ``+J g`` (``J`` is inertia, not weight) plus the actuator force.
 * The platform as an ``ObjectRigidBody`` (Tait-Bryan node; singular only at
   a pitch of 90 deg, far outside the workspace) in the platform frame of
   geometry.py, joined to the end of each rod by an ``ObjectJointSpherical``.
@@ -36,10 +39,16 @@ which ~280 us in the solver (Jacobian ~70 us, joint reactions ~50 us,
 constraint equations ~40 us per Newton iteration). Rigid bodies with
 coordinate constraints, whose Jacobians Exudyn evaluates analytically and
 cheaply, cost about half of that per step for the same physics (the
-cross-check tests are unchanged). Seven rigid bodies with prismatic and
-revolute joint objects (49 coordinates, 46 constraints) also work but leave
-no coordinate equal to the revolute rate, so revolute friction would need a
-Python user function.
+cross-check tests are unchanged). Then (same physics, identical results to
+the last digit printed): the twelve scalar ``ObjectConnectorCoordinate``
+constraints became three ``ObjectConnectorCoordinateVector`` (fewer objects
+to visit per Newton iteration: reaction forces and constraint equations
+~20 % cheaper), and the sliders' ``ObjectGenericODE2`` (a dense 18 x 18
+constant mass matrix added in every iteration) became the point masses
+above; together ~10 % of the solver's time per step. Seven rigid bodies
+with prismatic and revolute joint objects (49 coordinates, 46 constraints)
+also work but leave no coordinate equal to the revolute rate, so revolute
+friction would need a Python user function.
 
 Why the built-in friction connector: with ``frictionProportionalZone = v_eps``
 its law (Exudyn docs, CoordinateSpringDamperExt, "CASE 1") is, with

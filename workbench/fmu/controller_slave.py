@@ -93,6 +93,10 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
                                             getter=(lambda k=k: self._u[k]),
                                             setter=(lambda v, k=k: self._u.__setitem__(k, v))))
                 k += 1
+        # set_real of the inputs as item assignment into self._u (see FastRealMixin); the
+        # inputs are registered in the order of self._u
+        inputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.input]
+        self._real_store = (self._u, {v.value_reference: j for j, v in enumerate(inputs)})
         self._tau = [0.0, 0.0, 0.0]
         for j, i in enumerate(_J):
             self.register_variable(UnitReal(f"tau{i}", "N", causality=Fmi2Causality.output,

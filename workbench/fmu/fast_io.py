@@ -4,9 +4,14 @@ pythonfmu 0.7's ``get_real``/``set_real`` look every value reference up and
 check its type with ``isinstance`` on each call; a co-simulation calls them
 every communication step, where that costs tens of microseconds per FMU.
 :class:`FastRealMixin` binds the getters and setters of the Real variables
-once, at the first call, and keeps pythonfmu's behaviour (``float`` of the
-getter's value; other variables go through pythonfmu, which raises as before).
-Mix it in before ``Fmi2Slave``.
+once and keeps, per distinct list of value references a master passes (a
+master passes the same lists every step), a plan of the bound calls. A
+slave that keeps some Real variables in one Python list can declare
+``_real_store = (the_list, {value_reference: index})``: a ``set_real`` on
+those variables is then plain item assignment, with no call per value.
+pythonfmu's behaviour is kept (getters' values as floats; any other
+variable goes through pythonfmu, which raises as before). Mix it in before
+``Fmi2Slave``.
 """
 
 from __future__ import annotations
@@ -17,34 +22,59 @@ __all__ = ["FastRealMixin"]
 
 
 class FastRealMixin:
-    """``get_real``/``set_real`` through getters and setters bound once per instance."""
+    """``get_real``/``set_real`` through getters and setters bound once, planned per value-reference list."""
 
     _real_getters: dict | None = None
     _real_setters: dict | None = None
+    _real_store: tuple | None = None  # (list, {vr: index}) of inputs kept in one list, set by the slave
+    _get_plans: dict | None = None
+    _set_plans: dict | None = None
 
     def _bind_reals(self) -> None:
         reals = {vr: var for vr, var in self.vars.items() if isinstance(var, Real)}
         self._real_getters = {vr: var.getter for vr, var in reals.items()}
         self._real_setters = {vr: var.setter for vr, var in reals.items() if var.setter is not None}
+        self._get_plans = {}
+        self._set_plans = {}
 
     def get_real(self, vrs):
-        getters = self._real_getters
-        if getters is None:
+        if self._get_plans is None:
             self._bind_reals()
+        key = tuple(vrs)
+        plan = self._get_plans.get(key)
+        if plan is None:
             getters = self._real_getters
-        try:
-            return [float(getters[vr]()) for vr in vrs]
-        except KeyError:  # not a Real: pythonfmu's own path and its error
-            return super().get_real(vrs)
+            if not all(vr in getters for vr in key):  # not a Real: pythonfmu's own path and its error
+                return super().get_real(vrs)
+            plan = self._get_plans[key] = [getters[vr] for vr in key]
+        return [float(g()) for g in plan]
 
     def set_real(self, vrs, values):
-        setters = self._real_setters
-        if setters is None:
+        if self._set_plans is None:
             self._bind_reals()
-            setters = self._real_setters
-        try:
-            bound = [setters[vr] for vr in vrs]
-        except KeyError:
-            return super().set_real(vrs, values)
-        for setter, value in zip(bound, values):
-            setter(value)
+        key = tuple(vrs)
+        plan = self._set_plans.get(key)
+        if plan is None:
+            plan = self._plan_set(key)
+            if plan is None:
+                return super().set_real(vrs, values)
+        store, targets = plan
+        if store is not None:
+            for k, value in zip(targets, values):
+                store[k] = value
+        else:
+            for setter, value in zip(targets, values):
+                setter(value)
+
+    def _plan_set(self, key: tuple) -> tuple | None:
+        """``(list, indices)`` when all are in ``_real_store``, ``(None, setters)``, or None (not all settable Reals)."""
+        if self._real_store is not None:
+            store, index = self._real_store
+            if all(vr in index for vr in key):
+                plan = self._set_plans[key] = (store, [index[vr] for vr in key])
+                return plan
+        setters = self._real_setters
+        if not all(vr in setters for vr in key):
+            return None
+        plan = self._set_plans[key] = (None, [setters[vr] for vr in key])
+        return plan

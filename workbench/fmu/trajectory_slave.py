@@ -32,6 +32,7 @@ class Trajectory(FastRealMixin, UnitsMixin, Fmi2Slave):
         self.trajectory_file = ""
         self._loaded_file = None
         self._traj = None
+        self._sample = None
         self._t0 = 0.0
         self._home = None
         self.register_variable(String("trajectory_file", causality=Fmi2Causality.parameter,
@@ -67,12 +68,13 @@ class Trajectory(FastRealMixin, UnitsMixin, Fmi2Slave):
                     setattr(self, f"ddqd{i}", 0.0)
                 return
             self._traj = load_trajectory(self.trajectory_file)
+            self._sample = self._traj.sampler()
             self._loaded_file = self.trajectory_file
             if self._traj.n_joints != len(_JOINTS):
                 raise ValueError(f"{self.trajectory_file}: q0: {len(_JOINTS)} joints, "
                                  f"got {self._traj.n_joints}")
         (self.qd1, self.qd2, self.qd3, self.dqd1, self.dqd2, self.dqd3,
-         self.ddqd1, self.ddqd2, self.ddqd3) = self._traj.sample(t)
+         self.ddqd1, self.ddqd2, self.ddqd3) = self._sample(t)
 
     def enter_initialization_mode(self):
         if self.trajectory_file:

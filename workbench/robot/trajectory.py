@@ -33,7 +33,7 @@ import numpy as np
 
 from workbench.errors import ModelFileError
 
-__all__ = ["FourierTrajectory", "load_trajectory", "parse_trajectory", "trajectory_to_toml", "N_JOINTS"]
+__all__ = ["FourierTrajectory", "FourierSampler", "load_trajectory", "parse_trajectory", "trajectory_to_toml", "N_JOINTS"]
 
 #: Number of actuated joints of the 3-PRS.
 N_JOINTS = 3
@@ -125,10 +125,44 @@ class FourierTrajectory:
         wt = self._w * t
         return (self._coef @ np.concatenate([np.sin(wt), np.cos(wt)]) + self._offset).tolist()
 
+    def sampler(self) -> "FourierSampler":
+        """A :class:`FourierSampler` of this trajectory: :meth:`sample` with buffers kept between calls."""
+        return FourierSampler(self)
+
     def peak_speed(self, samples: int = 4000) -> np.ndarray:
         """Largest |dq| per joint over one period, m/s (sampled)."""
         t = np.linspace(0.0, self.period, samples, endpoint=False)
         return np.abs(self.evaluate(t)[1]).max(axis=1)
+
+
+class FourierSampler:
+    """:meth:`FourierTrajectory.sample` for one sample per call, with its work arrays allocated once.
+
+    The running counterpart of the immutable trajectory (one per user: the
+    buffers are its state), for a co-simulation step: the same values as
+    ``sample(t)``, bit for bit (the same operations), without allocating
+    four arrays per call.
+    """
+
+    __slots__ = ("_w", "_coef", "_offset", "_wt", "_sc", "_s", "_c", "_out")
+
+    def __init__(self, trajectory: FourierTrajectory):
+        self._w, self._coef, self._offset = trajectory._w, trajectory._coef, trajectory._offset
+        n = self._w.size
+        self._wt = np.empty(n)
+        self._sc = np.empty(2 * n)
+        self._s, self._c = self._sc[:n], self._sc[n:]
+        self._out = np.empty(self._coef.shape[0])
+
+    def __call__(self, t: float) -> list[float]:
+        """Position, velocity and acceleration of every joint at ``t`` (3 x n_joints floats)."""
+        np.multiply(self._w, t, out=self._wt)
+        np.sin(self._wt, out=self._s)
+        np.cos(self._wt, out=self._c)
+        out = self._out
+        np.dot(self._coef, self._sc, out=out)
+        np.add(out, self._offset, out=out)
+        return out.tolist()
 
 
 def parse_trajectory(data: Mapping[str, Any], path: str | Path = "<trajectory>") -> FourierTrajectory:

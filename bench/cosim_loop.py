@@ -237,6 +237,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robot-only", action="store_true", help="only the full robot loop")
     args = ap.parse_args(argv)
 
+    from calibrate import calibration_line
+
+    print(calibration_line())
     cases: list[tuple[str, Path]] = []
     with tempfile.TemporaryDirectory(prefix="wb_bench_") as tmp:
         tmp = Path(tmp)

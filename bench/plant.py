@@ -186,7 +186,10 @@ def main(argv=None) -> None:
     from workbench.fmu.build import build_fmu
     from workbench.robot import load_prototype
 
+    from calibrate import calibration_line
+
     n, k = args.steps, args.chunks
+    print(calibration_line())
     print(f"1 ms communication step = 1 ms internal step, {n} steps per case in {k} chunks, CPU time; "
           f"best chunk and median; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     _row("prototype 1 without friction, direct", bench_direct(load_prototype(1).without_friction(), n, k))

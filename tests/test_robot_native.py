@@ -93,3 +93,56 @@ def test_sample_model_same_forces_native_and_python(monkeypatch, cache):
         ddq = tuple(float(v) for v in rng.normal(0.0, 1.0, 3))
         assert native_model.forces(q, dq, ddq) == python_model.forces(q, dq, ddq)
         assert native_model.phi == python_model.phi
+
+
+@needs_cc
+def test_native_fk_solver_equals_python_loop(cache):
+    """The C Newton loop of forward kinematics gives the Python loop's angles and iteration counts exactly."""
+    from workbench.errors import WorkspaceError
+    from workbench.robot import closed_form as cf
+
+    p = load_prototype(1)
+    g = p.geometry
+    kernel = native.compile_kernel(cg.fk_solver_c_source(g), "fk_solve", 6, 4)
+    assert kernel is not None
+    solve = kernel.caller()
+    step = cg.fk_step_program(g).compile("fk")
+    c = cf.constants(g)
+    rng = np.random.default_rng(11)  # seeded samples inside the stroke, warm starts near and far
+    home = cg.SampleModel(g).home_phi
+    for _ in range(200):
+        q = tuple(float(v) for v in rng.uniform(0.15, 0.45, 3))
+        guess = tuple(float(h + d) for h, d in zip(home, rng.normal(0.0, 0.05, 3)))
+        try:
+            phi, it = cf.forward_kinematics_scalar(c, q, guess, step=step)
+        except WorkspaceError:
+            assert solve(*q, *guess)[3] == 0.0
+            continue
+        assert solve(*q, *guess) == (*phi, float(it))
+    # out of reach: both fail, and the sample model raises the Python path's error
+    model = cg.SampleModel(g)
+    assert model._fk_solve is not None
+    with pytest.raises(WorkspaceError, match="did not converge"):
+        model.forward((0.0, 5.0, 0.0))
+
+
+@needs_cc
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_native_prototype_friction_equals_python(n):
+    """The controller's compensation of the prototype's own friction law: C kernel == Python, exactly."""
+    from workbench.control.evaluation import ModelEvaluator
+
+    p = load_prototype(n)
+    ev = ModelEvaluator(p.geometry, true_model(p), "prototype", p)
+    assert ev._native_friction is not None
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        q = tuple(float(v) for v in rng.uniform(0.2, 0.3, 3))
+        phi = ev.solve_fk(q)
+        # speeds inside and beyond the regularisation zone (1e-3 m/s) of every law
+        dq = tuple(float(v) for v in rng.choice([1e-4, 1e-2, 0.3], 3) * rng.choice([-1.0, 1.0], 3))
+        native_f = ev._prototype_friction(q, phi, dq)
+        kernel, ev._native_friction = ev._native_friction, None
+        python_f = ev._prototype_friction(q, phi, dq)
+        ev._native_friction = kernel
+        assert native_f == python_f

@@ -48,6 +48,47 @@ class EvaluatorStats:
     fk_iterations: int = 0
 
 
+def _native_prototype_friction(ev: "ModelEvaluator"):
+    """:meth:`ModelEvaluator._prototype_friction` as a native kernel, or None (no C compiler).
+
+    The C code is that method's arithmetic, operation for operation, with
+    the prototype's constants folded in (``max(|v|, eps)`` as Python's
+    ``max`` picks, ``**`` as C ``pow``), so it returns the same floats; the
+    tests compare the two.
+    """
+    from workbench.robot.codegen import rod_jacobian_program
+    from workbench.robot.native import compile_kernel
+
+    def c(v: float) -> str:
+        return repr(float(v))
+
+    lines = ["#include <math.h>", "", rod_jacobian_program(ev.geometry).c_source("jphi"),
+             "static double clip_sign(double v, double eps) { double x = v / eps; "
+             "return x > 1.0 ? 1.0 : (x < -1.0 ? -1.0 : x); }",
+             "void prototype_friction(const double *in, double *out)", "{",
+             "    const double *dq = in + 6;", "    double j[9], speed, level, dphi, torque;",
+             "    out[0] = 0.0; out[1] = 0.0; out[2] = 0.0;"]
+    eps = ev._p_eps
+    if ev._p_model != "none":
+        for i in range(3):
+            lines.append(f"    level = {c(ev._p_fc[i])};")
+            if ev._p_model == "stribeck":
+                lines.append(f"    speed = {c(eps)} > fabs(dq[{i}]) ? {c(eps)} : fabs(dq[{i}]);")
+                lines.append(f"    level = level + ({c(ev._p_fs[i])} - level) * exp(-(pow(speed / {c(ev._p_vs[i])}, "
+                             f"{c(ev._p_ds[i])})));")
+            lines.append(f"    out[{i}] = level * clip_sign(dq[{i}], {c(eps)}) + {c(ev._p_fv[i])} * dq[{i}];")
+    if ev._p_fr is not None:
+        lines.append("    jphi(in, j);")
+        for r in range(3):
+            lines.append(f"    dphi = j[{3 * r}] * dq[0] + j[{3 * r + 1}] * dq[1] + j[{3 * r + 2}] * dq[2];")
+            lines.append(f"    torque = {c(ev._p_fr[r])} * clip_sign(dphi, {c(ev._p_reps)});")
+            for m in range(3):
+                lines.append(f"    out[{m}] += j[{3 * r + m}] * torque;")
+    lines.append("}")
+    kernel = compile_kernel("\n".join(lines) + "\n", "prototype_friction", 9, 3)
+    return kernel.caller() if kernel is not None else None
+
+
 class ModelEvaluator:
     """Fast ``M ddq + C + G + F`` of one model for one sample per call, with warm-started FK.
 
@@ -81,6 +122,7 @@ class ModelEvaluator:
         self._fc = tuple(float(v) for v in phi[73::2])
         self._fv = tuple(float(v) for v in phi[74::2])
         self._prototype = prototype
+        self._native_friction = None
         if friction == "prototype":
             pf = prototype.friction
             self._p_model = pf.model
@@ -93,6 +135,7 @@ class ModelEvaluator:
             rf = prototype.revolute_friction
             self._p_fr = tuple(map(float, rf.Fr)) if rf is not None else None
             self._p_reps = float(rf.smoothing_velocity) if rf is not None else 1.0
+            self._native_friction = _native_prototype_friction(self)
         lo, hi = geometry.stroke
         self._stroke = (float(lo), float(hi))
         self.stats = EvaluatorStats()
@@ -144,6 +187,8 @@ class ModelEvaluator:
         return self._prototype_friction(q, phi, dq)
 
     def _prototype_friction(self, q, phi, dq) -> list[float]:
+        if self._native_friction is not None:  # the same law in C, see _native_prototype_friction
+            return list(self._native_friction(q[0], q[1], q[2], phi[0], phi[1], phi[2], dq[0], dq[1], dq[2]))
         eps = self._p_eps
         out = [0.0, 0.0, 0.0]
         if self._p_model != "none":

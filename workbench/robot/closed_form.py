@@ -27,7 +27,8 @@ from workbench.errors import WorkspaceError
 from workbench.robot import geometry as geo
 from workbench.robot.prototype import Geometry
 
-__all__ = ["Constants", "constants", "fk_newton_step", "forward_kinematics_scalar", "rod_angle_jacobian", "regressor_scalar"]
+__all__ = ["Constants", "constants", "fk_newton_step", "forward_kinematics_scalar", "fk_failure", "rod_angle_jacobian",
+           "regressor_scalar"]
 
 _PAIRS = ((0, 1), (1, 2), (2, 0))
 _HALF_SQRT3 = math.sqrt(3.0) / 2.0
@@ -176,8 +177,13 @@ def forward_kinematics_scalar(
         phi = new
         if not all(math.isfinite(p) for p in phi):
             break
-    raise WorkspaceError(
-        f"forward kinematics did not converge for q = {[round(v, 6) for v in q]} m: "
+    raise fk_failure(q)
+
+
+def fk_failure(q) -> WorkspaceError:
+    """The error of forward kinematics that did not converge at slider positions ``q``."""
+    return WorkspaceError(
+        f"forward kinematics did not converge for q = {[round(float(v), 6) for v in q]} m: "
         "the slider positions are outside the workspace"
     )
 

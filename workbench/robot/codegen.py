@@ -38,6 +38,7 @@ __all__ = [
     "model_terms_programs",
     "fk_step_program",
     "rod_jacobian_program",
+    "fk_solver_c_source",
     "compiled_regressor",
     "compiled_fk_step",
     "compiled_rod_jacobian",
@@ -380,6 +381,44 @@ def fk_step_program(geometry: Geometry) -> Program:
     return tape.program([*new, *res], [*q, *phi])
 
 
+def fk_solver_c_source(geometry: Geometry, name: str = "fk_solve", tol: float = 1e-13, max_iter: int = 25) -> str:
+    """C source of forward kinematics by Newton-Raphson around :func:`fk_step_program`.
+
+    Exports ``void name(const double *in, double *out)`` with ``in = q0..2,
+    phi0..2`` (the warm start) and ``out = phi0..2, iterations`` (0 when it
+    did not converge). The loop is that of
+    :func:`workbench.robot.closed_form.forward_kinematics_scalar` with the
+    same threshold, operation for operation, so the angles are the same
+    floats.
+    """
+    c = cf.constants(geometry)
+    lim = tol * c.lm * c.lm / 2
+    step = fk_step_program(geometry).c_source(f"{name}_step")
+    return f"""#include <math.h>
+
+{step}
+void {name}(const double *in, double *out)
+{{
+    double x[6], y[6];
+    int it;
+    x[0] = in[0]; x[1] = in[1]; x[2] = in[2];
+    x[3] = in[3]; x[4] = in[4]; x[5] = in[5];
+    out[0] = x[3]; out[1] = x[4]; out[2] = x[5]; out[3] = 0.0;
+    for (it = 1; it <= {int(max_iter)}; it++) {{
+        {name}_step(x, y);
+        if (fabs(y[3]) < {lim!r} && fabs(y[4]) < {lim!r} && fabs(y[5]) < {lim!r}) {{
+            if (fabs(x[3]) < 1.5 && fabs(x[4]) < 1.5 && fabs(x[5]) < 1.5) {{
+                out[0] = x[3]; out[1] = x[4]; out[2] = x[5]; out[3] = (double)it;
+            }}
+            return;
+        }}
+        x[3] = y[0]; x[4] = y[1]; x[5] = y[2];
+        if (!isfinite(x[3]) || !isfinite(x[4]) || !isfinite(x[5])) return;
+    }}
+}}
+"""
+
+
 def rod_jacobian_program(geometry: Geometry) -> Program:
     """Program of ``d phi / d q`` (inputs ``q0..2, phi0..2``; 9 outputs, row-major by rod)."""
     tape = Tape()
@@ -416,8 +455,10 @@ def compiled_rod_jacobian(geometry: Geometry) -> Callable:
 
 @lru_cache(maxsize=64)
 def _kernel(geometry: Geometry, columns, values, kind: str):
-    from workbench.robot.native import native_kernel
+    from workbench.robot.native import compile_kernel, native_kernel
 
+    if kind == "fk_solve":
+        return compile_kernel(fk_solver_c_source(geometry), "fk_solve", 6, 4)
     if kind == "fk":
         return native_kernel(fk_step_program(geometry), "fk_step")
     if kind == "jphi":
@@ -470,6 +511,8 @@ class SampleModel:
         self.constants = cf.constants(geometry)
         self.v_eps = float(smoothing_velocity)
         self._step = fast_function(geometry, "fk")
+        solver = _kernel(geometry, None, None, "fk_solve")
+        self._fk_solve = solver.caller() if solver is not None else None
         self._w_function = None  # the full regressor, built on first use (a larger program)
         self._tau = None if columns is None else fast_function(geometry, "w", columns, values)
         home = math.asin((geometry.rm - geometry.rb) / geometry.lr)
@@ -487,8 +530,14 @@ class SampleModel:
         WorkspaceError
             When Newton does not converge (outside the workspace).
         """
-        self.phi, self.iterations = cf.forward_kinematics_scalar(
-            self.constants, q, self.phi if guess is None else guess, step=self._step)
+        start = self.phi if guess is None else guess
+        if self._fk_solve is not None:  # the same Newton loop in C (fk_solver_c_source)
+            p0, p1, p2, it = self._fk_solve(q[0], q[1], q[2], start[0], start[1], start[2])
+            if it == 0.0:
+                raise cf.fk_failure(q)
+            self.phi, self.iterations = (p0, p1, p2), int(it)
+            return self.phi
+        self.phi, self.iterations = cf.forward_kinematics_scalar(self.constants, q, start, step=self._step)
         return self.phi
 
     def _signs(self, dq):

@@ -40,7 +40,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["NativeKernel", "native_kernel", "native_enabled", "kernel_cache_dir"]
+__all__ = ["NativeKernel", "native_kernel", "compile_kernel", "native_enabled", "kernel_cache_dir"]
 
 _FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 _LOCK = threading.Lock()
@@ -132,14 +132,22 @@ def native_kernel(program, name: str) -> NativeKernel | None:
         None when native kernels are off, no compiler is found, or compiling
         fails (the caller keeps its Python function; nothing is raised).
     """
+    return compile_kernel(_library_source(program, name), name, len(program.input_names), len(program.outputs))
+
+
+def compile_kernel(source: str, name: str, n_inputs: int, n_outputs: int) -> NativeKernel | None:
+    """Compile C source exporting ``void name(const double *in, double *out)`` (cached) and load it.
+
+    The lower level of :func:`native_kernel`, for kernels that are more than
+    one straight-line program (a Newton loop around one, say). Returns None
+    like :func:`native_kernel`.
+    """
     if not native_enabled():
         return None
-    source = _library_source(program, name)
     cc = _compiler()
     digest = hashlib.sha256("\0".join((source, cc, *_FLAGS)).encode()).hexdigest()[:24]
     directory = kernel_cache_dir()
     path = directory / f"{name}-{digest}.so"
-    n_in, n_out = len(program.input_names), len(program.outputs)
     with _LOCK:
         if not path.exists():
             try:
@@ -156,6 +164,6 @@ def native_kernel(program, name: str) -> NativeKernel | None:
             except (OSError, subprocess.SubprocessError):
                 return None
         try:
-            return _load(str(path), name, n_in, n_out)
+            return _load(str(path), name, n_inputs, n_outputs)
         except OSError:
             return None

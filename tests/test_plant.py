@@ -255,3 +255,20 @@ def test_kept_jacobian_gives_the_same_motion(n):
     print(f"\nprototype {n}: |dq| {dq_err:.2e} m, |dddq| {ddq_err:.2e} m/s^2")
     assert dq_err < 1e-10
     assert ddq_err < 1e-5
+
+
+def test_advance_and_lean_reads_equal_step_outputs():
+    """Plant.advance + slider_states/pose (the plant FMU's path) give step()'s outputs exactly."""
+    p = load_prototype(3)
+    a, b = Plant(p), Plant(p)
+    a.reset(pose=(0.95, 0.02, -0.03))
+    b.reset(pose=(0.95, 0.02, -0.03))
+    for k in range(40):
+        tau = [130.0 + 20.0 * k, 140.0 - 5.0 * k, 125.0]
+        out = a.step(tau, 1e-3)
+        b.advance(*tau, 1e-3)
+        q1, q2, q3, dq1, dq2, dq3 = b.slider_states()
+        # the same floats: both read the same solver state through the same arithmetic
+        assert out.q.tolist() == [q1, q2, q3] and out.dq.tolist() == [dq1, dq2, dq3]
+        assert out.pose.tolist() == list(b.pose())
+        assert out.tau.tolist() == list(b.applied_forces)

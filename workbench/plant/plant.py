@@ -12,11 +12,16 @@ held constant over a communication step (zero-order hold). The factorised
 Newton Jacobian is kept across steps (:class:`_JacobianPolicy`) instead of
 being rebuilt at every ``SolveSteps`` call, the largest saving per step.
 
-Cost (Prototype 3, 1 ms step, CPU time on the shared 2-core machine under a
-load average of ~5): ~190-200 us per step directly, of which ~130 us in
-Exudyn's solver (about 3 Newton iterations of ~22 us each, plus a Jacobian
-(~65 us) and its factorisation every ~8 steps) and ~50 us in Python
-(setting the forces, reading the state, checks).
+Cost (Prototype 3, 1 ms step, PD-driven so that the forces change every
+step; CPU time on the shared 2-core machine, whose speed changes about
+twofold over minutes): 70-150 us per step, of which ~75 % in Exudyn's
+solver (about 3.1 Newton iterations per step, each one residual and
+constraint evaluation plus a solve with the kept factorisation, and a
+Jacobian with its factorisation every ~8 steps) and the rest in Python
+(three load updates, the Jacobian-policy callback, reading the state,
+checks). :meth:`Plant.advance` is the lean step for callers that read only
+some outputs (the plant FMU); :meth:`Plant.step` also builds
+:class:`PlantOutputs`. ``bench/plant.py`` measures it.
 """
 
 from __future__ import annotations

@@ -146,3 +146,46 @@ def test_native_prototype_friction_equals_python(n):
         python_f = ev._prototype_friction(q, phi, dq)
         ev._native_friction = kernel
         assert native_f == python_f
+
+
+@needs_cc
+@pytest.mark.parametrize("n, friction", [(1, "model"), (2, "prototype"), (3, "prototype"), (3, "none")])
+def test_native_model_step_equals_python_path(n, friction):
+    """ModelEvaluator.forces in one native call (FK + forces + friction) == its Python path, step by step."""
+    from workbench.control.evaluation import ModelEvaluator
+
+    p = load_prototype(n)
+    model = true_model(p)
+    fast = ModelEvaluator(p.geometry, model, friction, p)
+    slow = ModelEvaluator(p.geometry, model, friction, p)
+    assert fast._native_step is not None
+    slow._native_step = None
+    rng = np.random.default_rng(9)  # a seeded random walk: warm starts carried from step to step
+    q = np.full(3, 0.25)
+    for _ in range(300):
+        q = np.clip(q + rng.normal(0.0, 2e-3, 3), 0.1, 0.4)
+        dq = rng.choice([2e-4, 5e-3, 0.2], 3) * rng.choice([-1.0, 1.0], 3)
+        ddq = rng.normal(0.0, 2.0, 3)
+        args = (tuple(q.tolist()), tuple(dq.tolist()), tuple(ddq.tolist()))
+        assert fast.forces(*args) == slow.forces(*args)
+        assert fast.phi == slow.phi
+    assert fast.stats == slow.stats
+
+
+@pytest.mark.parametrize("native_on", [True, False])
+def test_model_forces_recover_from_a_bad_warm_start_and_fail_cleanly(native_on):
+    """A warm start far from the answer is retried from the level pose; out of reach is a ControllerError."""
+    from workbench.control.evaluation import ModelEvaluator
+    from workbench.control.spec import ControllerError
+
+    p = load_prototype(3)
+    ev = ModelEvaluator(p.geometry, true_model(p), "prototype", p)
+    if not native_on:
+        ev._native_step = None
+    ref = ModelEvaluator(p.geometry, true_model(p), "prototype", p)
+    q, dq, ddq = (0.25, 0.26, 0.24), (0.01, 0.0, -0.01), (0.0, 0.0, 0.0)
+    want = ref.forces(q, dq, ddq)
+    ev.reset(phi=(1.4, -1.4, 1.4))  # nonsense angles: Newton from here does not reach the assembly
+    assert ev.forces(q, dq, ddq) == want
+    with pytest.raises(ControllerError, match="outside the stroke"):
+        ev.forces((0.25, 0.9, 0.25), dq, ddq)

@@ -48,44 +48,105 @@ class EvaluatorStats:
     fk_iterations: int = 0
 
 
-def _native_prototype_friction(ev: "ModelEvaluator"):
-    """:meth:`ModelEvaluator._prototype_friction` as a native kernel, or None (no C compiler).
+def _c(v: float) -> str:
+    return repr(float(v))
 
-    The C code is that method's arithmetic, operation for operation, with
-    the prototype's constants folded in (``max(|v|, eps)`` as Python's
-    ``max`` picks, ``**`` as C ``pow``), so it returns the same floats; the
-    tests compare the two.
+
+def _friction_c_function(ev: "ModelEvaluator", name: str) -> str:
+    """C of ``static void name(const double *in, double *out)``: the compensated friction.
+
+    ``in = q0..2, phi0..2, dq0..2``. It is :meth:`ModelEvaluator.friction_force`'s
+    arithmetic, operation for operation, with the constants folded in
+    (``max(|v|, eps)`` as Python's ``max`` picks, ``**`` as C ``pow``), so it
+    returns the same floats; the tests compare the two.
     """
     from workbench.robot.codegen import rod_jacobian_program
+
+    lines = []
+    if ev.friction == "prototype" and ev._p_fr is not None:
+        lines.append(rod_jacobian_program(ev.geometry).c_source(f"{name}_jphi"))
+    lines += [f"static double {name}_clip(double v, double eps) {{ double x = v / eps; "
+              "return x > 1.0 ? 1.0 : (x < -1.0 ? -1.0 : x); }",
+              f"static void {name}(const double *in, double *out)", "{",
+              "    const double *dq = in + 6;", "    double j[9], speed, level, dphi, torque;",
+              "    (void)j; (void)speed; (void)level; (void)dphi; (void)torque;",
+              "    out[0] = 0.0; out[1] = 0.0; out[2] = 0.0;"]
+    if ev.friction == "model":
+        for i in range(3):
+            lines.append(f"    out[{i}] = {_c(ev._fc[i])} * {name}_clip(dq[{i}], {_c(ev.v_eps)}) + {_c(ev._fv[i])} * dq[{i}];")
+    elif ev.friction == "prototype":
+        eps = ev._p_eps
+        if ev._p_model != "none":
+            for i in range(3):
+                lines.append(f"    level = {_c(ev._p_fc[i])};")
+                if ev._p_model == "stribeck":
+                    lines.append(f"    speed = {_c(eps)} > fabs(dq[{i}]) ? {_c(eps)} : fabs(dq[{i}]);")
+                    lines.append(f"    level = level + ({_c(ev._p_fs[i])} - level) * exp(-(pow(speed / "
+                                 f"{_c(ev._p_vs[i])}, {_c(ev._p_ds[i])})));")
+                lines.append(f"    out[{i}] = level * {name}_clip(dq[{i}], {_c(eps)}) + {_c(ev._p_fv[i])} * dq[{i}];")
+        if ev._p_fr is not None:
+            lines.append(f"    {name}_jphi(in, j);")
+            for r in range(3):
+                lines.append(f"    dphi = j[{3 * r}] * dq[0] + j[{3 * r + 1}] * dq[1] + j[{3 * r + 2}] * dq[2];")
+                lines.append(f"    torque = {_c(ev._p_fr[r])} * {name}_clip(dphi, {_c(ev._p_reps)});")
+                for m in range(3):
+                    lines.append(f"    out[{m}] += j[{3 * r + m}] * torque;")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def _native_prototype_friction(ev: "ModelEvaluator"):
+    """:meth:`ModelEvaluator._prototype_friction` as a native kernel's caller, or None (no C compiler)."""
     from workbench.robot.native import compile_kernel
 
-    def c(v: float) -> str:
-        return repr(float(v))
+    source = ("#include <math.h>\n\n" + _friction_c_function(ev, "friction") +
+              "\nvoid prototype_friction(const double *in, double *out) { friction(in, out); }\n")
+    kernel = compile_kernel(source, "prototype_friction", 9, 3)
+    return kernel.caller() if kernel is not None else None
 
-    lines = ["#include <math.h>", "", rod_jacobian_program(ev.geometry).c_source("jphi"),
-             "static double clip_sign(double v, double eps) { double x = v / eps; "
-             "return x > 1.0 ? 1.0 : (x < -1.0 ? -1.0 : x); }",
-             "void prototype_friction(const double *in, double *out)", "{",
-             "    const double *dq = in + 6;", "    double j[9], speed, level, dphi, torque;",
-             "    out[0] = 0.0; out[1] = 0.0; out[2] = 0.0;"]
-    eps = ev._p_eps
-    if ev._p_model != "none":
-        for i in range(3):
-            lines.append(f"    level = {c(ev._p_fc[i])};")
-            if ev._p_model == "stribeck":
-                lines.append(f"    speed = {c(eps)} > fabs(dq[{i}]) ? {c(eps)} : fabs(dq[{i}]);")
-                lines.append(f"    level = level + ({c(ev._p_fs[i])} - level) * exp(-(pow(speed / {c(ev._p_vs[i])}, "
-                             f"{c(ev._p_ds[i])})));")
-            lines.append(f"    out[{i}] = level * clip_sign(dq[{i}], {c(eps)}) + {c(ev._p_fv[i])} * dq[{i}];")
-    if ev._p_fr is not None:
-        lines.append("    jphi(in, j);")
-        for r in range(3):
-            lines.append(f"    dphi = j[{3 * r}] * dq[0] + j[{3 * r + 1}] * dq[1] + j[{3 * r + 2}] * dq[2];")
-            lines.append(f"    torque = {c(ev._p_fr[r])} * clip_sign(dphi, {c(ev._p_reps)});")
-            for m in range(3):
-                lines.append(f"    out[{m}] += j[{3 * r + m}] * torque;")
-    lines.append("}")
-    kernel = compile_kernel("\n".join(lines) + "\n", "prototype_friction", 9, 3)
+
+def _native_model_step(ev: "ModelEvaluator", columns, values):
+    """The whole of :meth:`ModelEvaluator.forces` (FK, forces, friction) as one native kernel's caller, or None.
+
+    ``in = q0..2, dq0..2, ddq0..2, phi0..2`` (the warm start), ``out =
+    tau0..2, phi0..2, iterations`` (0: FK did not converge, the caller takes
+    the Python path for the retry and the error). The parts are the generated
+    FK loop (:func:`~workbench.robot.codegen.fk_solver_c_source`), the
+    model's forces program and :func:`_friction_c_function`, joined with the
+    Python path's arithmetic (the signs ``max(-1, min(1, dq / v_eps))`` as
+    Python's ``min``/``max`` pick): the same floats, as the tests check.
+    """
+    from workbench.robot.codegen import fk_solver_c_source, regressor_program
+    from workbench.robot.native import compile_kernel, native_enabled
+
+    if not native_enabled():
+        return None
+    e = _c(ev.v_eps)
+    body = [
+        "#include <math.h>", "",
+        fk_solver_c_source(ev.geometry, "ms_fk"),
+        regressor_program(ev.geometry, columns, values).c_source("ms_forces"),
+        _friction_c_function(ev, "ms_friction"),
+        "void model_step(const double *in, double *out)", "{",
+        "    double a[6], b[4], x[15], t[3], f[9], y[3];",
+        "    int i;",
+        "    a[0] = in[0]; a[1] = in[1]; a[2] = in[2]; a[3] = in[9]; a[4] = in[10]; a[5] = in[11];",
+        "    ms_fk(a, b);",
+        "    out[3] = b[0]; out[4] = b[1]; out[5] = b[2]; out[6] = b[3];",
+        "    if (b[3] == 0.0) return;",
+        "    for (i = 0; i < 3; i++) {",
+        "        double s = in[3 + i] / " + e + ";",
+        "        s = s < 1.0 ? s : 1.0;",
+        "        s = s > -1.0 ? s : -1.0;",
+        "        x[i] = in[i]; x[3 + i] = b[i]; x[6 + i] = in[3 + i]; x[9 + i] = in[6 + i]; x[12 + i] = s;",
+        "        f[i] = in[i]; f[3 + i] = b[i]; f[6 + i] = in[3 + i];",
+        "    }",
+        "    ms_forces(x, t);",
+        "    ms_friction(f, y);",
+        "    out[0] = t[0] + y[0]; out[1] = t[1] + y[1]; out[2] = t[2] + y[2];",
+        "}",
+    ]
+    kernel = compile_kernel("\n".join(body) + "\n", "model_step", 12, 7)
     return kernel.caller() if kernel is not None else None
 
 
@@ -139,6 +200,8 @@ class ModelEvaluator:
         lo, hi = geometry.stroke
         self._stroke = (float(lo), float(hi))
         self.stats = EvaluatorStats()
+        # FK, forces and friction in one native call when a C compiler is available
+        self._native_step = _native_model_step(self, [i for i, _ in terms], [v for _, v in terms])
 
     # -- kinematics ------------------------------------------------------------
 
@@ -217,6 +280,20 @@ class ModelEvaluator:
         phi : sequence of 3 floats, optional
             Rod angles at ``q``; solved (warm-started) when not given.
         """
+        if phi is None and self._native_step is not None:
+            lo, hi = self._stroke
+            q0, q1, q2 = q
+            if lo - 1e-9 <= q0 <= hi + 1e-9 and lo - 1e-9 <= q1 <= hi + 1e-9 and lo - 1e-9 <= q2 <= hi + 1e-9:
+                sample = self._sample
+                p = sample.phi
+                t0, t1, t2, p0, p1, p2, it = self._native_step(q0, q1, q2, dq[0], dq[1], dq[2],
+                                                              ddq[0], ddq[1], ddq[2], p[0], p[1], p[2])
+                if it != 0.0:
+                    sample.phi, sample.iterations = (p0, p1, p2), int(it)
+                    self.stats.fk_iterations += sample.iterations
+                    self.stats.evaluations += 1
+                    return [t0, t1, t2]
+            # outside the stroke or no convergence from the warm start: the Python path's retry and errors
         if phi is None:
             phi = self.solve_fk(q)
         t0, t1, t2 = self._sample.forces(q, dq, ddq, phi)

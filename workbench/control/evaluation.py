@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
+from types import SimpleNamespace
 
 from workbench.control.spec import FRICTION_LAWS, ControllerError
 from workbench.errors import WorkspaceError
@@ -95,18 +97,46 @@ def _friction_c_function(ev: "ModelEvaluator", name: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+_KERNEL_FIELDS = ("geometry", "friction", "v_eps", "_fc", "_fv", "_p_model", "_p_fc", "_p_fv", "_p_fs", "_p_vs",
+                  "_p_ds", "_p_eps", "_p_fr", "_p_reps")
+
+
+def _kernel_key(ev: "ModelEvaluator") -> tuple:
+    """What the generated C of an evaluator depends on (hashable: the kernels are cached per process)."""
+    return tuple(getattr(ev, name, None) for name in _KERNEL_FIELDS)
+
+
+@lru_cache(maxsize=32)
+def _cached_kernel(kind: str, key: tuple, columns: tuple = (), values: tuple = ()):
+    """The native kernel of an evaluator's friction (``kind="friction"``) or whole step (``"step"``)."""
+    spec = SimpleNamespace(**dict(zip(_KERNEL_FIELDS, key)))
+    if kind == "friction":
+        from workbench.robot.native import compile_kernel
+
+        source = ("#include <math.h>\n\n" + _friction_c_function(spec, "friction") +
+                  "\nvoid prototype_friction(const double *in, double *out) { friction(in, out); }\n")
+        return compile_kernel(source, "prototype_friction", 9, 3)
+    return _model_step_kernel(spec, list(columns), list(values))
+
+
 def _native_prototype_friction(ev: "ModelEvaluator"):
     """:meth:`ModelEvaluator._prototype_friction` as a native kernel's caller, or None (no C compiler)."""
-    from workbench.robot.native import compile_kernel
-
-    source = ("#include <math.h>\n\n" + _friction_c_function(ev, "friction") +
-              "\nvoid prototype_friction(const double *in, double *out) { friction(in, out); }\n")
-    kernel = compile_kernel(source, "prototype_friction", 9, 3)
+    kernel = _cached_kernel("friction", _kernel_key(ev))
     return kernel.caller() if kernel is not None else None
 
 
 def _native_model_step(ev: "ModelEvaluator", columns, values):
-    """The whole of :meth:`ModelEvaluator.forces` (FK, forces, friction) as one native kernel's caller, or None.
+    """The whole of :meth:`ModelEvaluator.forces` as one native kernel's caller, or None (see :func:`_model_step_kernel`)."""
+    from workbench.robot.native import native_enabled
+
+    if not native_enabled():
+        return None
+    kernel = _cached_kernel("step", _kernel_key(ev), tuple(int(c) for c in columns), tuple(float(v) for v in values))
+    return kernel.caller() if kernel is not None else None
+
+
+def _model_step_kernel(ev, columns, values):
+    """The whole of :meth:`ModelEvaluator.forces` (FK, forces, friction) as one native kernel, or None.
 
     ``in = q0..2, dq0..2, ddq0..2, phi0..2`` (the warm start), ``out =
     tau0..2, phi0..2, iterations`` (0: FK did not converge, the caller takes
@@ -117,10 +147,8 @@ def _native_model_step(ev: "ModelEvaluator", columns, values):
     Python's ``min``/``max`` pick): the same floats, as the tests check.
     """
     from workbench.robot.codegen import fk_solver_c_source, regressor_program
-    from workbench.robot.native import compile_kernel, native_enabled
+    from workbench.robot.native import compile_kernel
 
-    if not native_enabled():
-        return None
     e = _c(ev.v_eps)
     body = [
         "#include <math.h>", "",
@@ -146,8 +174,7 @@ def _native_model_step(ev: "ModelEvaluator", columns, values):
         "    out[0] = t[0] + y[0]; out[1] = t[1] + y[1]; out[2] = t[2] + y[2];",
         "}",
     ]
-    kernel = compile_kernel("\n".join(body) + "\n", "model_step", 12, 7)
-    return kernel.caller() if kernel is not None else None
+    return compile_kernel("\n".join(body) + "\n", "model_step", 12, 7)
 
 
 class ModelEvaluator:

@@ -103,6 +103,9 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
                                         start=0.0, description=f"actuator force on slider {i} (N)",
                                         getter=(lambda j=j: self._tau[j])))
+        # get_real of the forces by index into self._tau, which do_step updates in place (FastRealMixin)
+        by_name = {v.name: v.value_reference for v in self.vars.values()}
+        self._real_outputs = (self._tau, {by_name[f"tau{i}"]: j for j, i in enumerate(_J)})
         self._calc = {}
         # report values: discrete outputs (pythonfmu leaves calculatedParameters out of
         # InitialUnknowns, which fmpy validate rejects), set at the first step
@@ -210,7 +213,7 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
         try:
             if self._controller is None:
                 self._setup(step_size)
-            self._tau = self._controller.torque(u[0:3], u[3:6], u[6:9], u[9:12], u[12:15])
+            self._tau[:] = self._controller.torque(u[0:3], u[3:6], u[6:9], u[9:12], u[12:15])
         except WorkbenchError as exc:
             self._fail(f"controller FMU at t = {current_time:.6g} s: {exc}")
             return False

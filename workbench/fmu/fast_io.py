@@ -8,7 +8,9 @@ once and keeps, per distinct list of value references a master passes (a
 master passes the same lists every step), a plan of the bound calls. A
 slave that keeps some Real variables in one Python list can declare
 ``_real_store = (the_list, {value_reference: index})``: a ``set_real`` on
-those variables is then plain item assignment, with no call per value.
+those variables is then plain item assignment, with no call per value;
+likewise ``_real_outputs`` for outputs kept as floats in one list (read by
+index; the slave updates that list in place).
 pythonfmu's behaviour is kept (getters' values as floats; any other
 variable goes through pythonfmu, which raises as before). Mix it in before
 ``Fmi2Slave``.
@@ -27,6 +29,7 @@ class FastRealMixin:
     _real_getters: dict | None = None
     _real_setters: dict | None = None
     _real_store: tuple | None = None  # (list, {vr: index}) of inputs kept in one list, set by the slave
+    _real_outputs: tuple | None = None  # (list, {vr: index}) of outputs kept in one list, set by the slave
     _get_plans: dict | None = None
     _set_plans: dict | None = None
 
@@ -43,11 +46,26 @@ class FastRealMixin:
         key = tuple(vrs)
         plan = self._get_plans.get(key)
         if plan is None:
-            getters = self._real_getters
-            if not all(vr in getters for vr in key):  # not a Real: pythonfmu's own path and its error
+            plan = self._plan_get(key)
+            if plan is None:  # not a Real: pythonfmu's own path and its error
                 return super().get_real(vrs)
-            plan = self._get_plans[key] = [getters[vr] for vr in key]
-        return [float(g()) for g in plan]
+        store, sources = plan
+        if store is not None:
+            return [store[k] for k in sources]
+        return [float(g()) for g in sources]
+
+    def _plan_get(self, key: tuple) -> tuple | None:
+        """``(list, indices)`` when all are in ``_real_outputs``, ``(None, getters)``, or None (not all Reals)."""
+        if self._real_outputs is not None:
+            store, index = self._real_outputs
+            if all(vr in index for vr in key):
+                plan = self._get_plans[key] = (store, [index[vr] for vr in key])
+                return plan
+        getters = self._real_getters
+        if not all(vr in getters for vr in key):
+            return None
+        plan = self._get_plans[key] = (None, [getters[vr] for vr in key])
+        return plan
 
     def set_real(self, vrs, values):
         if self._set_plans is None:

@@ -39,15 +39,20 @@ class Trajectory(FastRealMixin, UnitsMixin, Fmi2Slave):
                                       variability=Fmi2Variability.fixed,
                                       description="trajectory TOML file (absolute path); empty: stand still "
                                                   "at Prototype 1's home pose"))
+        self._y = [0.0] * (3 * len(_JOINTS))  # qd, dqd, ddqd of every joint, updated in place
+        k = 0
         for prefix, unit, what in (("qd", "m", "position"), ("dqd", "m/s", "velocity"),
                                    ("ddqd", "m/s2", "acceleration")):
             for i in _JOINTS:
                 name = f"{prefix}{i}"
-                setattr(self, name, 0.0)
                 self.register_variable(UnitReal(name, unit, causality=Fmi2Causality.output,
                                             variability=Fmi2Variability.continuous,
                                             initial=Fmi2Initial.exact,
-                                            description=f"reference {what} of slider {i}, {unit}"))
+                                            description=f"reference {what} of slider {i}, {unit}",
+                                            getter=(lambda k=k: self._y[k])))
+                k += 1
+        outputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.output]
+        self._real_outputs = (self._y, {v.value_reference: j for j, v in enumerate(outputs)})
 
     def setup_experiment(self, start_time, stop_time, tolerance):
         self._t0 = float(start_time)
@@ -61,11 +66,8 @@ class Trajectory(FastRealMixin, UnitsMixin, Fmi2Slave):
                     from workbench.robot.prototype import load_prototype
 
                     self._home = float(load_prototype(1).geometry.home)
-                home = self._home
-                for i in _JOINTS:
-                    setattr(self, f"qd{i}", home)
-                    setattr(self, f"dqd{i}", 0.0)
-                    setattr(self, f"ddqd{i}", 0.0)
+                n = len(_JOINTS)
+                self._y[:] = [self._home] * n + [0.0] * (2 * n)
                 return
             self._traj = load_trajectory(self.trajectory_file)
             self._sample = self._traj.sampler()
@@ -73,8 +75,7 @@ class Trajectory(FastRealMixin, UnitsMixin, Fmi2Slave):
             if self._traj.n_joints != len(_JOINTS):
                 raise ValueError(f"{self.trajectory_file}: q0: {len(_JOINTS)} joints, "
                                  f"got {self._traj.n_joints}")
-        (self.qd1, self.qd2, self.qd3, self.dqd1, self.dqd2, self.dqd3,
-         self.ddqd1, self.ddqd2, self.ddqd3) = self._sample(t)
+        self._y[:] = self._sample(t)
 
     def enter_initialization_mode(self):
         if self.trajectory_file:

@@ -40,10 +40,11 @@ it and raises :class:`~workbench.errors.FMUError` carrying it).
 
 Per-step cost: pythonfmu calls ``set_real``/``get_real`` with Python lists of
 value references; the default implementations look up every variable and
-call a getter closure per value. This slave overrides both with a lookup in
-a dictionary built once (inputs and outputs; anything else falls back to
-pythonfmu's implementation), and keeps its outputs in one list of floats:
-slider states and forces are filled after each step through
+call a getter closure per value. Here the inputs are set by item assignment
+into one list (:class:`~workbench.fmu.fast_io.FastRealMixin`), and
+``get_real`` reads the outputs by index from one list of floats, planned
+once per list of value references (anything else falls back to pythonfmu's
+implementation): slider states and forces are filled after each step through
 :meth:`~workbench.plant.Plant.advance`, the pose (the costliest output:
 trigonometry on the platform node) only when some ``get_real`` asks for it.
 """
@@ -54,6 +55,7 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from workbench.errors import WorkbenchError
+from workbench.fmu.fast_io import FastRealMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Plant3PRS"]
@@ -62,7 +64,7 @@ _LEGS = (1, 2, 3)
 _POSE = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
-class Plant3PRS(UnitsMixin, Fmi2Slave):
+class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
     """Exudyn virtual prototype of the 3-PRS (Prototypes 1-3 of the paper)."""
 
     author = "3-PRS workbench"
@@ -89,10 +91,12 @@ class Plant3PRS(UnitsMixin, Fmi2Slave):
                                     description="initial platform height (m); <= 0: the level home pose"))
         self.register_variable(UnitReal("roll0", "rad", causality=par, variability=fixed, description="initial roll (rad)"))
         self.register_variable(UnitReal("pitch0", "rad", causality=par, variability=fixed, description="initial pitch (rad)"))
-        for i in _LEGS:
-            setattr(self, f"tau{i}", 0.0)
+        self._tau = [0.0, 0.0, 0.0]  # the inputs tau1..tau3
+        for j, i in enumerate(_LEGS):
             self.register_variable(UnitReal(f"tau{i}", "N", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                        start=0.0, description=f"actuator force on slider {i} along +z (N)"))
+                                        start=0.0, description=f"actuator force on slider {i} along +z (N)",
+                                        getter=(lambda j=j: self._tau[j]),
+                                        setter=(lambda v, j=j: self._tau.__setitem__(j, v))))
         names = ([(f"q{i}", f"position of slider {i} (m)", "m") for i in _LEGS]
                  + [(f"dq{i}", f"velocity of slider {i} (m/s)", "m/s") for i in _LEGS]
                  + [(n, f"platform pose: {n} ({'m' if n in 'xyz' else 'rad'})", "m" if n in "xyz" else "rad")
@@ -102,10 +106,11 @@ class Plant3PRS(UnitsMixin, Fmi2Slave):
             self.register_variable(UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.exact, description=text,
                                         getter=(lambda k=k: self._output(k))))
-        # Fast paths of get_real / set_real: value reference -> output index / input name.
+        # Fast paths: get_real by output index (below), set_real of tau by item assignment (FastRealMixin).
         self._out_index = {v.value_reference: k for k, v in enumerate(
             v for v in self.vars.values() if v.causality == Fmi2Causality.output)}
-        self._in_name = {v.value_reference: v.name for v in self.vars.values() if v.causality == Fmi2Causality.input}
+        inputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.input]
+        self._real_store = (self._tau, {v.value_reference: j for j, v in enumerate(inputs)})
 
     # -- helpers -------------------------------------------------------------
 
@@ -145,14 +150,6 @@ class Plant3PRS(UnitsMixin, Fmi2Slave):
             self._pose_stale = False
         return [y[k] for k in ks]
 
-    def set_real(self, vrs, values):
-        names = self._in_name
-        if all(vr in names for vr in vrs):
-            for vr, value in zip(vrs, values):
-                setattr(self, names[vr], value)
-        else:
-            super().set_real(vrs, values)
-
     def exit_initialization_mode(self):
         from workbench.plant import Plant, PlantOptions
         from workbench.robot import load_prototype
@@ -174,7 +171,7 @@ class Plant3PRS(UnitsMixin, Fmi2Slave):
         if self._failed is not None:
             self.log(f"plant FMU: cannot step after an error: {self._failed}", Fmi2Status.error)
             return False
-        t1, t2, t3 = self.tau1, self.tau2, self.tau3
+        t1, t2, t3 = self._tau
         if not (math.isfinite(t1) and math.isfinite(t2) and math.isfinite(t3)):
             self._fail(f"plant FMU at t = {current_time:.6g} s: inputs tau1..tau3 must be finite, got {[t1, t2, t3]}")
             return False

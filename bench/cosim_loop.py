@@ -275,8 +275,9 @@ def main(argv: list[str] | None = None) -> int:
         if not args.scenario and not args.no_robot:
             c = control_law_cost()
             print("\n== PD+ control law alone (in-process, no FMU), Prototype 3, one sample per call")
-            print(f"  whole law {c['law']:.1f} us/step = forward kinematics (warm start) {c['fk']:.1f} us "
-                  f"+ model forces (scalar regressor + friction) {c['regressor']:.1f} us")
+            print(f"  whole law {c['law']:.1f} us/step (FK, forces and friction in one native call when a C "
+                  f"compiler is there); the parts called one by one: forward kinematics (warm start) "
+                  f"{c['fk']:.1f} us, model forces at given angles (regressor + friction) {c['regressor']:.1f} us")
     return 0
 
 

@@ -4,12 +4,19 @@ A :class:`ModelEvaluator` holds a model's non-zero rigid-body and actuator
 parameters (regressor columns 0..72) as plain Python floats and the last
 rod angles (the warm start of forward kinematics). :meth:`ModelEvaluator.forces`
 solves forward kinematics from the previous step's solution, evaluates the
-model's forces once as generated straight-line code
-(:func:`workbench.robot.codegen.fast_function`: the model's values folded
-in, as a native kernel when a C compiler is available) and returns ``W_rb(q, dq, ddq) . theta + F(dq)``, which is
+model's forces once as generated straight-line code (the model's values
+folded in) and returns ``W_rb(q, dq, ddq) . theta + F(dq)``, which is
 ``M(q) ddq + C(q, dq) + G(q) + F(dq)``. Friction ``F`` is computed apart from
 the regressor (see :mod:`workbench.control.spec`): the model's linear
 ``Fc, Fv`` columns, or the prototype's own law, or nothing.
+
+With a C compiler (:mod:`workbench.robot.native`) the whole evaluation is
+one native call: the generated FK loop, the forces program and the friction
+law as C, joined with this module's arithmetic, giving the same floats as
+the Python path (the tests compare them step by step). The Python path
+stays for the cases the native call hands back: a slider outside its
+stroke, or FK that does not converge from the warm start (retried from the
+level pose, then an error).
 
 Everything here works on tuples of three floats: one sample per call, no
 numpy in the hot path.

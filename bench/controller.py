@@ -3,7 +3,9 @@
 Per model (Prototype 2's geometry), one PD+ step (warm-started forward
 kinematics, the model's forces, the PD terms) through:
 
-* Python in-process: :meth:`workbench.control.controller.Controller.torque`;
+* in-process: :meth:`workbench.control.controller.Controller.torque` (its
+  FK, forces and friction as one native kernel when a C compiler is
+  available, generated Python otherwise; ``WORKBENCH_NATIVE=0`` for the latter);
 * the portable pythonfmu FMU (``workbench export controller``) through fmpy's
   low-level API: set 15 inputs + doStep + get 3 forces;
 * the native C FMU (``--native``) through fmpy, the same calls;
@@ -185,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             models[label] = f if f.is_file() else None
         print(f"PD+ controller step (FK warm start + model forces + PD), Prototype 2, us per step "
               f"(best of {args.repeat} x {args.steps} steps; shared 2-core machine, noisy)")
-        print(f"  {'model':12s} {'params':>6s} {'Python':>8s} {'pythonfmu':>10s} {'native':>8s} {'native':>8s}")
+        print(f"  {'model':12s} {'params':>6s} {'object':>8s} {'pythonfmu':>10s} {'native':>8s} {'native':>8s}")
         print(f"  {'':12s} {'':6s} {'in-proc':>8s} {'via fmpy':>10s} {'via fmpy':>8s} {'C host':>8s}")
         counts = {}
         kind_of = {"Model 1": "complete", "Model 2": "reduced"}

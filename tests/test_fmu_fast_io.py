@@ -1,0 +1,43 @@
+"""FastRealMixin: planned get/set of Real variables behaves like pythonfmu's own get_real/set_real."""
+
+import pytest
+
+pytest.importorskip("pythonfmu")
+
+from workbench.fmu.controller_slave import Controller3PRS
+from workbench.fmu.trajectory_slave import Trajectory
+
+
+def _vr(slave, name):
+    return next(v.value_reference for v in slave.vars.values() if v.name == name)
+
+
+def test_inputs_by_item_assignment_and_outputs_by_index():
+    c = Controller3PRS(instance_name="ctrl", resources="/tmp", visible=False)
+    names = [f"{p}{i}" for p in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
+    vrs = [_vr(c, n) for n in names]
+    values = [0.1 * k for k in range(15)]
+    c.set_real(vrs, values)
+    assert c._u == values  # the planned path wrote into the input list
+    assert c.get_real(vrs) == values  # read back through the bound getters
+    # the same list again, reversed: another plan, same meaning
+    c.set_real(vrs[::-1], values)
+    assert c._u == values[::-1]
+    c._tau[:] = [1.0, 2.0, 3.0]
+    tau_vrs = [_vr(c, f"tau{i}") for i in (3, 1, 2)]
+    assert c.get_real(tau_vrs) == [3.0, 1.0, 2.0]
+    # a list mixing kept outputs and other Reals goes through the getters
+    assert c.get_real([tau_vrs[0], _vr(c, "Kp1")]) == [3.0, 2.5e5]
+
+
+def test_non_real_variables_keep_pythonfmus_errors():
+    t = Trajectory(instance_name="traj", resources="/tmp", visible=False)
+    t.exit_initialization_mode()
+    string_vr = _vr(t, "trajectory_file")
+    with pytest.raises(TypeError, match="not of type Real"):
+        t.get_real([string_vr])
+    with pytest.raises(TypeError, match="not of type Real"):
+        t.set_real([string_vr], [1.0])
+    outs = [_vr(t, f"qd{i}") for i in (1, 2, 3)]
+    home = t.get_real(outs)
+    assert home[0] == home[1] == home[2] > 0.0  # standing still at the home pose

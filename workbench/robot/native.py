@@ -22,8 +22,9 @@ the same IEEE double operations in the same order (``-ffp-contract=off``, no
 fast-math), and ``sin``, ``cos``, ``sqrt`` come from the same C math
 library Python's :mod:`math` uses. The tests check this on random samples.
 
-The cache directory is ``$WORKBENCH_CACHE/kernels`` or
-``~/.cache/workbench-3prs/kernels``; the compiler ``$CC`` or ``cc``.
+The cache directory is ``$WORKBENCH_CACHE/kernels``, else
+``$XDG_CACHE_HOME/workbench-3prs/kernels`` (``~/.cache`` by default); the
+compiler ``$CC`` or ``cc``.
 """
 
 from __future__ import annotations
@@ -61,8 +62,11 @@ def _compiler() -> str | None:
 def kernel_cache_dir() -> Path:
     """Where compiled kernels are kept."""
     base = os.environ.get("WORKBENCH_CACHE")
-    root = Path(base) if base else Path(os.path.expanduser("~")) / ".cache" / "workbench-3prs"
-    return root / "kernels"
+    if base:
+        return Path(base) / "kernels"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    cache = Path(xdg) if xdg else Path(os.path.expanduser("~")) / ".cache"
+    return cache / "workbench-3prs" / "kernels"
 
 
 @dataclass(frozen=True)

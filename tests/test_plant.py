@@ -272,3 +272,14 @@ def test_advance_and_lean_reads_equal_step_outputs():
         assert out.q.tolist() == [q1, q2, q3] and out.dq.tolist() == [dq1, dq2, dq3]
         assert out.pose.tolist() == list(b.pose())
         assert out.tau.tolist() == list(b.applied_forces)
+
+
+def test_leaving_the_stroke_names_the_slider(p1):
+    """A slider pushed up past the stroke end stops the plant with an error naming it."""
+    plant = Plant(p1.without_friction())
+    plant.reset()
+    with pytest.raises(WorkspaceError, match=r"slider position q2 = .* is outside the stroke \[0, 0.5\] m"):
+        for _ in range(3000):
+            plant.step([130.0, 2000.0, 130.0], 1e-3)  # slider 2 accelerates up; the others roughly hold
+    with pytest.raises(WorkbenchError, match="slider 2 left its stroke"):
+        plant.step([130.0, 130.0, 130.0], 1e-3)

@@ -261,6 +261,8 @@ class Plant:
         self.options = options if options is not None else PlantOptions()
         self._run: _Running | None = None
         self._centroid_local = tuple(float(x) for x in geo.platform_centroid(prototype.geometry.lm))
+        lo, hi = prototype.geometry.stroke
+        self._stroke_limits = (float(lo) - self.options.stroke_margin, float(hi) + self.options.stroke_margin)
 
     # -- life cycle ----------------------------------------------------------
 
@@ -446,17 +448,17 @@ class Plant:
             run.failed = f"the state became non-finite at t = {t_new:.6g} s"
             raise PlantSolverError(f"plant step: {run.failed}; reset the plant")
         if self.options.check_stroke:
-            lo, hi = self.prototype.geometry.stroke
-            m = self.options.stroke_margin
+            low, high = self._stroke_limits
             o1, o2, o3 = model.rod_offsets
-            q = (c[o1 + 2], c[o2 + 2], c[o3 + 2])
-            for leg, qi in enumerate(q):
-                if not lo - m <= qi <= hi + m:
-                    run.failed = f"slider {leg + 1} left its stroke"
-                    raise WorkspaceError(
-                        f"plant step at t = {t_new:.6g} s: slider position q{leg + 1} = {qi:.6g} m is outside the "
-                        f"stroke [{lo:g}, {hi:g}] m (forces {[t1, t2, t3]} N); reset the plant"
-                    )
+            q1, q2, q3 = c[o1 + 2], c[o2 + 2], c[o3 + 2]
+            if not (low <= q1 <= high and low <= q2 <= high and low <= q3 <= high):
+                lo, hi = self.prototype.geometry.stroke
+                leg, qi = next((k, v) for k, v in enumerate((q1, q2, q3)) if not low <= v <= high)
+                run.failed = f"slider {leg + 1} left its stroke"
+                raise WorkspaceError(
+                    f"plant step at t = {t_new:.6g} s: slider position q{leg + 1} = {qi:.6g} m is outside the "
+                    f"stroke [{lo:g}, {hi:g}] m (forces {[t1, t2, t3]} N); reset the plant"
+                )
 
     # -- reading -------------------------------------------------------------
 

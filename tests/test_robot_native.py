@@ -86,6 +86,7 @@ def test_sample_model_same_forces_native_and_python(monkeypatch, cache):
     python_model = cg.SampleModel(p.geometry, cols, vals)
     python_model._tau = cg.regressor_program(p.geometry, cols, vals).compile("forces")
     python_model._step = cg.fk_step_program(p.geometry).compile("fk")
+    python_model._fk_solve = None  # the Python Newton loop around the Python step
     rng = np.random.default_rng(3)
     for _ in range(50):
         q = tuple(float(v) for v in rng.uniform(0.22, 0.28, 3))

@@ -233,11 +233,17 @@ class ModelEvaluator:
             self._native_friction = _native_prototype_friction(self)
         lo, hi = geometry.stroke
         self._stroke = (float(lo), float(hi))
+        self._fk_limits = (float(lo) - 1e-9, float(hi) + 1e-9)
         self.stats = EvaluatorStats()
         # FK, forces and friction in one native call when a C compiler is available
         self._native_step = _native_model_step(self, [i for i, _ in terms], [v for _, v in terms])
 
     # -- kinematics ------------------------------------------------------------
+
+    def _within_stroke(self, q) -> bool:
+        """All three sliders inside the stroke (1 nm of slack for round-off)."""
+        low, high = self._fk_limits
+        return low <= q[0] <= high and low <= q[1] <= high and low <= q[2] <= high
 
     @property
     def phi(self) -> tuple[float, float, float]:
@@ -256,11 +262,11 @@ class ModelEvaluator:
         ControllerError
             When a slider is outside its stroke or FK does not converge.
         """
-        lo, hi = self._stroke
-        for i, v in enumerate(q):
-            if not (lo - 1e-9 <= v <= hi + 1e-9):
-                raise ControllerError(f"controller: forward kinematics: slider {i + 1} at q{i + 1} = {v:.6g} m "
-                                      f"is outside the stroke [{lo:g}, {hi:g}] m")
+        if not self._within_stroke(q):
+            lo, hi = self._stroke
+            i, v = next((i, v) for i, v in enumerate(q) if not lo - 1e-9 <= v <= hi + 1e-9)
+            raise ControllerError(f"controller: forward kinematics: slider {i + 1} at q{i + 1} = {v:.6g} m "
+                                  f"is outside the stroke [{lo:g}, {hi:g}] m")
         sample = self._sample
         try:
             phi = sample.forward(q)
@@ -314,20 +320,18 @@ class ModelEvaluator:
         phi : sequence of 3 floats, optional
             Rod angles at ``q``; solved (warm-started) when not given.
         """
-        if phi is None and self._native_step is not None:
-            lo, hi = self._stroke
-            q0, q1, q2 = q
-            if lo - 1e-9 <= q0 <= hi + 1e-9 and lo - 1e-9 <= q1 <= hi + 1e-9 and lo - 1e-9 <= q2 <= hi + 1e-9:
-                sample = self._sample
-                p = sample.phi
-                t0, t1, t2, p0, p1, p2, it = self._native_step(q0, q1, q2, dq[0], dq[1], dq[2],
-                                                              ddq[0], ddq[1], ddq[2], p[0], p[1], p[2])
-                if it != 0.0:
-                    sample.phi, sample.iterations = (p0, p1, p2), int(it)
-                    self.stats.fk_iterations += sample.iterations
-                    self.stats.evaluations += 1
-                    return [t0, t1, t2]
-            # outside the stroke or no convergence from the warm start: the Python path's retry and errors
+        if phi is None and self._native_step is not None and self._within_stroke(q):
+            sample = self._sample
+            p = sample.phi
+            t0, t1, t2, p0, p1, p2, it = self._native_step(q[0], q[1], q[2], dq[0], dq[1], dq[2],
+                                                          ddq[0], ddq[1], ddq[2], p[0], p[1], p[2])
+            if it != 0.0:
+                sample.phi, sample.iterations = (p0, p1, p2), int(it)
+                self.stats.fk_iterations += sample.iterations
+                self.stats.evaluations += 1
+                return [t0, t1, t2]
+        # no native call, outside the stroke, or no convergence from the warm start: the Python path
+        # (its retry from the level pose and its errors)
         if phi is None:
             phi = self.solve_fk(q)
         t0, t1, t2 = self._sample.forces(q, dq, ddq, phi)

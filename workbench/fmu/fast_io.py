@@ -46,7 +46,7 @@ class FastRealMixin:
         key = tuple(vrs)
         plan = self._get_plans.get(key)
         if plan is None:
-            plan = self._plan_get(key)
+            plan = _plan(self._get_plans, key, self._real_outputs, self._real_getters)
             if plan is None:  # not a Real: pythonfmu's own path and its error
                 return super().get_real(vrs)
         store, sources = plan
@@ -54,27 +54,14 @@ class FastRealMixin:
             return [store[k] for k in sources]
         return [float(g()) for g in sources]
 
-    def _plan_get(self, key: tuple) -> tuple | None:
-        """``(list, indices)`` when all are in ``_real_outputs``, ``(None, getters)``, or None (not all Reals)."""
-        if self._real_outputs is not None:
-            store, index = self._real_outputs
-            if all(vr in index for vr in key):
-                plan = self._get_plans[key] = (store, [index[vr] for vr in key])
-                return plan
-        getters = self._real_getters
-        if not all(vr in getters for vr in key):
-            return None
-        plan = self._get_plans[key] = (None, [getters[vr] for vr in key])
-        return plan
-
     def set_real(self, vrs, values):
         if self._set_plans is None:
             self._bind_reals()
         key = tuple(vrs)
         plan = self._set_plans.get(key)
         if plan is None:
-            plan = self._plan_set(key)
-            if plan is None:
+            plan = _plan(self._set_plans, key, self._real_store, self._real_setters)
+            if plan is None:  # not a settable Real: pythonfmu's own path and its error
                 return super().set_real(vrs, values)
         store, targets = plan
         if store is not None:
@@ -84,15 +71,20 @@ class FastRealMixin:
             for setter, value in zip(targets, values):
                 setter(value)
 
-    def _plan_set(self, key: tuple) -> tuple | None:
-        """``(list, indices)`` when all are in ``_real_store``, ``(None, setters)``, or None (not all settable Reals)."""
-        if self._real_store is not None:
-            store, index = self._real_store
-            if all(vr in index for vr in key):
-                plan = self._set_plans[key] = (store, [index[vr] for vr in key])
-                return plan
-        setters = self._real_setters
-        if not all(vr in setters for vr in key):
-            return None
-        plan = self._set_plans[key] = (None, [setters[vr] for vr in key])
-        return plan
+
+def _plan(plans: dict, key: tuple, kept: tuple | None, bound: dict) -> tuple | None:
+    """The plan for one list of value references, remembered in ``plans``.
+
+    ``(list, indices)`` when all are in the kept list ``kept = (list, {vr:
+    index})``, else ``(None, getters or setters)`` when all have a bound one,
+    else None (pythonfmu's path).
+    """
+    if kept is not None:
+        store, index = kept
+        if all(vr in index for vr in key):
+            plan = plans[key] = (store, [index[vr] for vr in key])
+            return plan
+    if not all(vr in bound for vr in key):
+        return None
+    plan = plans[key] = (None, [bound[vr] for vr in key])
+    return plan

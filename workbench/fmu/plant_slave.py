@@ -116,10 +116,15 @@ class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
 
     def _output(self, k: int) -> float:
         """One output by index (pythonfmu's general path), with the pose brought up to date."""
-        if 6 <= k < 12 and self._pose_stale and self._plant is not None:
+        if 6 <= k < 12:
+            self._refresh_pose()
+        return self._y[k]
+
+    def _refresh_pose(self) -> None:
+        """Compute the pose outputs if they are stale since the last step."""
+        if self._pose_stale and self._plant is not None:
             self._y[6:12] = self._plant.pose()
             self._pose_stale = False
-        return self._y[k]
 
     def _fail(self, message: str) -> None:
         self._failed = message
@@ -144,10 +149,9 @@ class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
             ks = [index[vr] for vr in key]
             plan = self._plans[key] = (ks, any(6 <= k < 12 for k in ks))
         ks, wants_pose = plan
+        if wants_pose:
+            self._refresh_pose()
         y = self._y
-        if wants_pose and self._pose_stale and self._plant is not None:
-            y[6:12] = self._plant.pose()
-            self._pose_stale = False
         return [y[k] for k in ks]
 
     def exit_initialization_mode(self):

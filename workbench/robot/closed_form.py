@@ -145,7 +145,7 @@ def forward_kinematics_scalar(
         Threshold on the squared-edge residual, relative to ``lm**2``.
     step : callable, optional
         A compiled Newton step ``step(q0, q1, q2, phi0, phi1, phi2) -> (phi0..2,
-        f0..2)`` from :func:`workbench.robot.codegen.compiled_fk_step`; the
+        f0..2)`` from :func:`workbench.robot.codegen.fast_function` (``"fk"``); the
         generic :func:`fk_newton_step` by default.
 
     Returns

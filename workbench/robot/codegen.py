@@ -10,8 +10,11 @@ on a :class:`Tape` as single-assignment code, with
 * dead-code elimination from the requested outputs.
 
 From the resulting :class:`Program` come a Python function compiled with
-:func:`exec` (the fast single-sample path), C source (the native controller
-FMU) and the count of additions and multiplications (the paper's Table II).
+:func:`exec`, C source (the native controller FMU and the native kernels of
+:mod:`workbench.robot.native`) and the count of additions and
+multiplications (the paper's Table II). :func:`fast_function` gives the
+fastest single-sample form available: a native kernel, else the Python
+function.
 
 The programs the workbench uses are built by :func:`regressor_program`
 (the 3 x 79 regressor, or a model's forces ``W[:, cols] @ p`` with the
@@ -39,9 +42,6 @@ __all__ = [
     "fk_step_program",
     "rod_jacobian_program",
     "fk_solver_c_source",
-    "compiled_regressor",
-    "compiled_fk_step",
-    "compiled_rod_jacobian",
     "fast_function",
     "SampleModel",
 ]
@@ -436,23 +436,6 @@ def _compiled(geometry: Geometry, columns, values, kind: str):
     return regressor_program(geometry, columns, values).compile("regressor")
 
 
-def compiled_regressor(geometry: Geometry, columns: Sequence[int] | None = None,
-                       values: Sequence[float] | None = None) -> Callable:
-    """Fast Python function of :func:`regressor_program` (cached per geometry and model)."""
-    return _compiled(geometry, None if columns is None else tuple(columns),
-                     None if values is None else tuple(float(v) for v in values), "w")
-
-
-def compiled_fk_step(geometry: Geometry) -> Callable:
-    """Fast Python function of :func:`fk_step_program` (cached per geometry)."""
-    return _compiled(geometry, None, None, "fk")
-
-
-def compiled_rod_jacobian(geometry: Geometry) -> Callable:
-    """Fast Python function of :func:`rod_jacobian_program` (cached per geometry)."""
-    return _compiled(geometry, None, None, "jphi")
-
-
 @lru_cache(maxsize=64)
 def _kernel(geometry: Geometry, columns, values, kind: str):
     from workbench.robot.native import compile_kernel, native_kernel
@@ -510,9 +493,10 @@ class SampleModel:
         self.geometry = geometry
         self.constants = cf.constants(geometry)
         self.v_eps = float(smoothing_velocity)
-        self._step = fast_function(geometry, "fk")
         solver = _kernel(geometry, None, None, "fk_solve")
         self._fk_solve = solver.caller() if solver is not None else None
+        # one Newton step, for the Python loop when the whole loop is not native
+        self._step = fast_function(geometry, "fk") if self._fk_solve is None else None
         self._w_function = None  # the full regressor, built on first use (a larger program)
         self._tau = None if columns is None else fast_function(geometry, "w", columns, values)
         home = math.asin((geometry.rm - geometry.rb) / geometry.lr)

@@ -19,12 +19,15 @@ Structure (one Exudyn ``MainSystem``, 24 coordinates, 21 constraint equations, 3
   the actuator's equivalent mass ``J`` are a point mass at the node, added to
   the rod body's inertia (a point mass at the reference point adds no
   rotational inertia about it; what it adds along ``x, y`` only changes the
-  rail's reaction forces). Gravity acts on the whole body
-  (``LoadMassProportional``); one ``LoadCoordinate`` per leg on ``q_i``
-  carries ``+J g`` (``J`` is inertia, not weight) plus the actuator force.
+  rail's reaction forces). Gravity acts on the whole body, as its weight
+  at its centre of mass (``LoadForceVector``); one ``LoadCoordinate`` per
+  leg on ``q_i`` carries ``+J g`` (``J`` is inertia, not weight) plus the
+  actuator force.
 * The platform as an ``ObjectRigidBody`` (Tait-Bryan node; singular only at
-  a pitch of 90 deg, far outside the workspace) in the platform frame of
-  geometry.py, joined to the end of each rod by an ``ObjectJointSpherical``.
+  a pitch of 90 deg, far outside the workspace) with axes those of the
+  platform frame of geometry.py and its node at the centre of mass, so that
+  its weight is a constant ``LoadCoordinate`` on the node's ``z``; joined to
+  the end of each rod by an ``ObjectJointSpherical``.
 * Friction: one ``ObjectConnectorCoordinateSpringDamperExt`` per prismatic
   joint (between a ground coordinate and the rod node's ``z``) and, for
   Prototype 3, per revolute joint (on the turning angle; the slider does not
@@ -116,7 +119,11 @@ class ExudynModel:
     platform : int
         Object index of the platform body.
     platform_node : int
-        Node index of the platform's rigid-body node (Tait-Bryan).
+        Node index of the platform's rigid-body node (Tait-Bryan), at the
+        platform's centre of mass.
+    platform_com : ndarray, shape (3,)
+        Where that node sits in geometry.py's platform frame: the frame's
+        origin is at ``node position - R com``.
     platform_offset : int
         Index of the platform node's first coordinate in the ODE2 vector.
     friction_connectors : list of int
@@ -140,6 +147,7 @@ class ExudynModel:
     load_offsets: list
     platform: int
     platform_node: int
+    platform_com: np.ndarray
     platform_offset: int
     friction_connectors: list
     friction_coordinates: list
@@ -288,8 +296,10 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
         body = mbs.AddObject(ei.ObjectRigidBody(
             nodeNumber=node, mass=inertia.mass, inertia=inertia.GetInertia6D(),
             centerOfMass=inertia.com))
-        m_body = mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=body))
-        mbs.AddLoad(ei.LoadMassProportional(markerNumber=m_body, loadVector=gravity))
+        # Gravity as one force at the centre of mass (the same generalized force
+        # as a LoadMassProportional, about a third cheaper per evaluation).
+        m_com = mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=body, localPosition=list(inertia.com)))
+        mbs.AddLoad(ei.LoadForceVector(markerNumber=m_com, loadVector=[inertia.mass * a for a in gravity]))
         rod_nodes.append(node)
         refs.extend(ref)
         rods.append(body)
@@ -318,15 +328,21 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
             markerNumbers=[m_node, m_ground_all], scalingMarker0=selection,
             scalingMarker1=np.zeros((len(fixed), 0)), offset=-(selection @ np.asarray(refs[6 * leg:6 * leg + 6]))))
 
+    # The platform's node at its centre of mass: its mass matrix has no coupling
+    # between translation and rotation, and its weight is a constant force on the
+    # node's z coordinate (a LoadCoordinate, the cheapest load).
     p = prototype.platform
-    inertia = RigidBodyInertia(mass=p.mass, inertiaTensor=p.inertia_matrix, com=list(p.com), inertiaTensorAtCOM=True)
+    com = np.asarray(p.com, dtype=float)
+    inertia = RigidBodyInertia(mass=p.mass, inertiaTensor=p.inertia_matrix, com=[0.0, 0.0, 0.0], inertiaTensorAtCOM=True)
     pb = geo.PLATFORM_BODY
     platform = mbs.CreateRigidBody(
-        inertia=inertia, referencePosition=origins[pb].tolist(), referenceRotationMatrix=rotations[pb],
-        gravity=gravity, nodeType=exu.NodeType.RotationRxyz,
+        inertia=inertia, referencePosition=(origins[pb] + rotations[pb] @ com).tolist(),
+        referenceRotationMatrix=rotations[pb], nodeType=exu.NodeType.RotationRxyz,
     )
     platform_node = mbs.GetObject(platform)["nodeNumber"]
-    local_joints = geo.platform_joints(g.lm)
+    m_weight = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=platform_node, coordinate=2))
+    mbs.AddLoad(ei.LoadCoordinate(markerNumber=m_weight, load=-p.mass * g.gravity))
+    local_joints = geo.platform_joints(g.lm) - com
     for leg in range(3):
         tip = offsets_c[leg] @ np.array([g.lr, 0.0, 0.0])
         m_rod = mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=rods[leg], localPosition=tip.tolist()))
@@ -363,6 +379,6 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
     friction_coordinates = [rod_offsets[leg] + k for leg, k in coords]
     return ExudynModel(
         sc, mbs, rod_nodes, rod_offsets, angle_index, angle_sign, angle_ref, np.array(offsets_c), rods,
-        actuator_loads, load_offsets, platform, platform_node, int(mbs.GetNodeODE2Index(platform_node)), connectors,
+        actuator_loads, load_offsets, platform, platform_node, com, int(mbs.GetNodeODE2Index(platform_node)), connectors,
         friction_coordinates, mechanism,
     )

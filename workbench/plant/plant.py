@@ -260,7 +260,10 @@ class Plant:
         self.prototype = prototype
         self.options = options if options is not None else PlantOptions()
         self._run: _Running | None = None
-        self._centroid_local = tuple(float(x) for x in geo.platform_centroid(prototype.geometry.lm))
+        # The platform node sits at the centre of mass (see model.py): the centroid of
+        # the joints seen from it, in the platform frame.
+        centroid = geo.platform_centroid(prototype.geometry.lm) - np.asarray(prototype.platform.com, dtype=float)
+        self._centroid_local = tuple(float(x) for x in centroid)
         lo, hi = prototype.geometry.stroke
         self._stroke_limits = (float(lo) - self.options.stroke_margin, float(hi) + self.options.stroke_margin)
 
@@ -539,10 +542,12 @@ class Plant:
             rotations[r] = np.asarray(mbs.GetNodeOutput(n, ovt.RotationMatrix)).reshape(3, 3) @ model.rod_frame_offsets[leg]
             omega[r] = mbs.GetNodeOutput(n, ovt.AngularVelocity)
         n, pb = run.model.platform_node, geo.PLATFORM_BODY
-        origins[pb] = mbs.GetNodeOutput(n, ovt.Position)
+        # The node is at the centre of mass; report the platform frame's origin.
         rotations[pb] = np.asarray(mbs.GetNodeOutput(n, ovt.RotationMatrix)).reshape(3, 3)
-        vel[pb] = mbs.GetNodeOutput(n, ovt.Velocity)
         omega[pb] = mbs.GetNodeOutput(n, ovt.AngularVelocity)
+        com = rotations[pb] @ model.platform_com
+        origins[pb] = np.asarray(mbs.GetNodeOutput(n, ovt.Position)) - com
+        vel[pb] = np.asarray(mbs.GetNodeOutput(n, ovt.Velocity)) - np.cross(omega[pb], com)
         return BodyStates(origins, rotations, vel, omega)
 
     def degrees_of_freedom(self) -> dict:

@@ -20,9 +20,11 @@ Structure (one Exudyn ``MainSystem``, 24 coordinates, 21 constraint equations, 3
   the rod body's inertia (a point mass at the reference point adds no
   rotational inertia about it; what it adds along ``x, y`` only changes the
   rail's reaction forces). Gravity acts on the whole body, as its weight
-  at its centre of mass (``LoadForceVector``); one ``LoadCoordinate`` per
-  leg on ``q_i`` carries ``+J g`` (``J`` is inertia, not weight) plus the
-  actuator force.
+  at its centre of mass (``LoadForceVector``). ``+J g`` (``J`` is
+  inertia, not weight) plus the actuator force acts on each ``q_i``: all
+  three as the force vector of one ``ObjectGenericODE2`` on the rod nodes
+  (no mass, stiffness or damping of its own), so that a step sets the three
+  forces with one parameter write instead of one per leg.
 * The platform as an ``ObjectRigidBody`` (Tait-Bryan node; singular only at
   a pitch of 90 deg, far outside the workspace) with axes those of the
   platform frame of geometry.py and its node at the centre of mass, so that
@@ -111,9 +113,11 @@ class ExudynModel:
         ``C_i``: geometry.py's rod frame is ``R_node C_i``.
     rods : list of int
         Object indices of the rod bodies.
-    actuator_loads : list of int
-        Load index of each leg's ``LoadCoordinate`` on ``q_i``; its value is
-        ``load_offsets[i] + tau_i``.
+    actuator_forces : int
+        Object index of the ``ObjectGenericODE2`` on the three rod nodes
+        whose ``forceVector`` (18 entries, 6 per node) carries
+        ``load_offsets[i] + tau_i`` at ``q_i`` (entries 2, 8, 14) and zeros
+        elsewhere.
     load_offsets : list of float
         ``J_i g``: the weight the point mass ``J_i`` must not have.
     platform : int
@@ -143,7 +147,7 @@ class ExudynModel:
     angle_reference: list
     rod_frame_offsets: np.ndarray
     rods: list
-    actuator_loads: list
+    actuator_forces: int
     load_offsets: list
     platform: int
     platform_node: int
@@ -309,12 +313,12 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
         offsets_c.append(c)
 
     # J's weight taken off again (J is inertia, not weight), at the node where its
-    # point mass sits, and the actuator forces: one coordinate load per leg on q_i.
-    load_offsets, actuator_loads = [], []
-    for leg in range(3):
-        m_q = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=rod_nodes[leg], coordinate=2))
-        load_offsets.append(float(prototype.J[leg] * g.gravity))
-        actuator_loads.append(mbs.AddLoad(ei.LoadCoordinate(markerNumber=m_q, load=load_offsets[-1])))
+    # point mass sits, and the actuator forces, on each q_i: one generalized force
+    # vector on the three rod nodes (entries 2, 8, 14), written once per step.
+    load_offsets = [float(prototype.J[leg] * g.gravity) for leg in range(3)]
+    forces = np.zeros(18)
+    forces[[2, 8, 14]] = load_offsets
+    actuator_forces = mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=rod_nodes, forceVector=forces.tolist()))
     # The rails and revolute axes: per rod, one linear constraint object fixing the
     # node's x, y and the two angles that do not turn (c = -X q_node - offset = 0;
     # the marker's coordinates include the reference values).
@@ -379,6 +383,6 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
     friction_coordinates = [rod_offsets[leg] + k for leg, k in coords]
     return ExudynModel(
         sc, mbs, rod_nodes, rod_offsets, angle_index, angle_sign, angle_ref, np.array(offsets_c), rods,
-        actuator_loads, load_offsets, platform, platform_node, com, int(mbs.GetNodeODE2Index(platform_node)), connectors,
+        actuator_forces, load_offsets, platform, platform_node, com, int(mbs.GetNodeODE2Index(platform_node)), connectors,
         friction_coordinates, mechanism,
     )

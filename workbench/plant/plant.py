@@ -18,7 +18,7 @@ twofold over minutes): 70-150 us per step, of which ~75 % in Exudyn's
 solver (about 3.1 Newton iterations per step, each one residual and
 constraint evaluation plus a solve with the kept factorisation, and a
 Jacobian with its factorisation every ~8 steps) and the rest in Python
-(three load updates, the Jacobian-policy callback, reading the state,
+(the actuator force update, the Jacobian-policy callback, reading the state,
 checks). :meth:`Plant.advance` is the lean step for callers that read only
 some outputs (the plant FMU); :meth:`Plant.step` also builds
 :class:`PlantOutputs`. ``bench/plant.py`` measures it.
@@ -180,6 +180,7 @@ class _Running:
     coordinates: list = field(default_factory=list)  # ODE2 coordinates at t (displacements)
     velocities: list = field(default_factory=list)
     pose: tuple | None = None  # computed on first request after a step
+    forces: object = None  # numpy buffer of the actuator force vector, written every step
 
 
 class _JacobianPolicy:
@@ -334,6 +335,7 @@ class Plant:
                        platform_reference=ref.tolist())
         run.coordinates = sd.GetODE2Coordinates().tolist()
         run.velocities = sd.GetODE2Coordinates_t().tolist()
+        run.forces = np.zeros(18)
         self._run = run
         return self.outputs()
 
@@ -414,11 +416,10 @@ class Plant:
             raise PlantInputError(f"plant step at t = {run.t:.6g} s: step must be positive and finite, got {h!r}")
         model = run.model
         mbs = model.mbs
-        (l1, l2, l3), (w1, w2, w3) = model.actuator_loads, model.load_offsets
-        set_load = mbs.SetLoadParameter
-        set_load(l1, "load", w1 + t1)
-        set_load(l2, "load", w2 + t2)
-        set_load(l3, "load", w3 + t3)
+        (w1, w2, w3) = model.load_offsets
+        f = run.forces  # the force vector of model.actuator_forces (18 entries, zero but at q_i)
+        f[2], f[8], f[14] = w1 + t1, w2 + t2, w3 + t3
+        mbs.SetObjectParameter(model.actuator_forces, "forceVector", f)
         run.tau_values = (t1, t2, t3)
         t_new = run.t + h
         try:

@@ -505,9 +505,15 @@ class FMUInstance:
         n = len(vrs)
         vr_arr = (ctypes.c_uint32 * n)(*vrs)
         ptr = buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        f = self._fmu._functions[fname]
-        args = (self._handle, vr_arr, n, ptr) + ((n,) if self._fmi3 else ())
-        call = functools.partial(f, *args)
+        # The same symbol as fmpy's bound function, as a second function object
+        # without argtypes, called with ready ctypes arguments: ctypes then
+        # passes them as they are, instead of converting the two pointers
+        # through argtypes on every call (about a fifth of such a call's cost).
+        raw = self._fmu.dll[self._fmu._functions[fname].__name__]
+        raw.restype = ctypes.c_int
+        size = ctypes.c_size_t(n)
+        args = (ctypes.c_void_p(self._handle), vr_arr, size, ptr) + ((size,) if self._fmi3 else ())
+        call = functools.partial(raw, *args)
         call._keep = (vr_arr, buf)  # keep the ctypes array and the numpy buffer alive
         return call
 

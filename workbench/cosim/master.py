@@ -383,7 +383,7 @@ class System:
         rows = list(full)
         rec_t = sc.start + np.arange(n_rec) * (every * sc.step)
         y = self.y
-        take, copyto = np.take, np.copyto
+        take, copyto = y.take, np.copyto  # the bound method: no Python-level dispatch of np.take
         mul, add = np.multiply, np.add
         pc = _time.perf_counter
         prof = self.options.profile
@@ -408,7 +408,7 @@ class System:
                 for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
                     if wr is not None:
                         if idx is not None:
-                            take(y, idx, out=u)
+                            take(idx, None, u)  # y[idx] into u
                             if scaled:
                                 mul(u, g, out=u)
                                 add(u, o, out=u)

@@ -30,6 +30,24 @@ def test_inputs_by_item_assignment_and_outputs_by_index():
     assert c.get_real([tau_vrs[0], _vr(c, "Kp1")]) == [3.0, 2.5e5]
 
 
+def test_consecutive_value_references_copy_a_slice():
+    """In declaration order the kept inputs/outputs are one slice: same values, list length kept."""
+    c = Controller3PRS(instance_name="ctrl", resources="/tmp", visible=False)
+    store, index = c._real_store
+    in_order = sorted(index, key=index.get)
+    part = in_order[3:9]  # six consecutive inputs from the fourth on
+    c.set_real(part, [float(k) for k in range(6)])
+    assert isinstance(c._set_plans[tuple(part)][1], slice)
+    assert len(c._u) == len(index) and c._u[3:9] == [float(k) for k in range(6)]
+    assert c._u[:3] == [0.0] * 3 and all(v == 0.0 for v in c._u[9:])
+    c._tau[:] = [4.0, 5.0, 6.0]
+    outs, out_index = c._real_outputs
+    tau_in_order = sorted(out_index, key=out_index.get)
+    got = c.get_real(tau_in_order)
+    assert got == [4.0, 5.0, 6.0] and got is not c._tau  # a copy, not the slave's own list
+    assert c.get_real([]) == [] and c.set_real([], []) is None  # no value references: nothing to do
+
+
 def test_non_real_variables_keep_pythonfmus_errors():
     t = Trajectory(instance_name="traj", resources="/tmp", visible=False)
     t.exit_initialization_mode()

@@ -304,7 +304,10 @@ class System:
         for spec, pl in zip(sc.fmus, plans):
             conns = [c for c in sc.connections if c.dst_fmu == spec.name]
             model = self.models[spec.name]
-            real_in = [c for c in conns if model.variable(c.dst_var).kind == "real"]
+            # in value-reference order: usually the FMU's own declaration order, which
+            # lets a slave store a run of consecutive inputs at once
+            real_in = sorted((c for c in conns if model.variable(c.dst_var).kind == "real"),
+                             key=lambda c: model.variable(c.dst_var).value_reference)
             pl.slow_in = [(model.variable(c.dst_var), self.index[c.src]) for c in conns
                           if model.variable(c.dst_var).kind != "real"]
             if real_in:

@@ -51,6 +51,8 @@ class FastRealMixin:
                 return super().get_real(vrs)
         store, sources = plan
         if store is not None:
+            if sources.__class__ is slice:
+                return store[sources]
             return [store[k] for k in sources]
         return [float(g()) for g in sources]
 
@@ -65,6 +67,9 @@ class FastRealMixin:
                 return super().set_real(vrs, values)
         store, targets = plan
         if store is not None:
+            if targets.__class__ is slice:
+                store[targets] = values
+                return
             for k, value in zip(targets, values):
                 store[k] = value
         else:
@@ -76,13 +81,19 @@ def _plan(plans: dict, key: tuple, kept: tuple | None, bound: dict) -> tuple | N
     """The plan for one list of value references, remembered in ``plans``.
 
     ``(list, indices)`` when all are in the kept list ``kept = (list, {vr:
-    index})``, else ``(None, getters or setters)`` when all have a bound one,
+    index})`` (``indices`` a slice when they are consecutive, as when a
+    master passes them in declaration order: one slice copy instead of a
+    loop), else ``(None, getters or setters)`` when all have a bound one,
     else None (pythonfmu's path).
     """
     if kept is not None:
         store, index = kept
         if all(vr in index for vr in key):
-            plan = plans[key] = (store, [index[vr] for vr in key])
+            ks = [index[vr] for vr in key]
+            if ks and ks == list(range(ks[0], ks[0] + len(ks))):
+                plan = plans[key] = (store, slice(ks[0], ks[0] + len(ks)))
+            else:
+                plan = plans[key] = (store, ks)
             return plan
     if not all(vr in bound for vr in key):
         return None

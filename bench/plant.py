@@ -38,7 +38,7 @@ import time
 
 import numpy as np
 
-__all__ = ["bench_direct", "bench_fmu_engine", "bench_fmu_slave", "main"]
+__all__ = ["direct_stepper", "fmu_engine_stepper", "bench_direct", "bench_fmu_engine", "bench_fmu_slave", "main"]
 
 H = 1e-3
 OUT = ["q1", "q2", "q3", "dq1", "dq2", "dq3", "x", "y", "z", "roll", "pitch", "yaw", "f1", "f2", "f3"]
@@ -68,13 +68,8 @@ def _chunked(step_once, steps: int, chunks: int) -> tuple[float, float]:
     return min(times), statistics.median(times)
 
 
-def bench_direct(prototype, steps: int, chunks: int, python_friction: bool = False,
-                 jacobian_max_age: int | None = None) -> tuple[float, float]:
-    """Best and median CPU seconds per step of the Plant used directly.
-
-    ``jacobian_max_age=1`` gives a new Newton Jacobian every step (what
-    Exudyn's ``SolveSteps`` does per communication step); None: the plant's default.
-    """
+def direct_stepper(prototype, python_friction: bool = False, jacobian_max_age: int | None = None):
+    """One PD-driven 1 ms step of the Plant used directly, as a no-argument call."""
     from workbench.plant import Plant, PlantOptions
 
     extra = {} if jacobian_max_age is None else {"jacobian_max_age": jacobian_max_age}
@@ -84,13 +79,20 @@ def bench_direct(prototype, steps: int, chunks: int, python_friction: bool = Fal
     state = {"y": plant.slider_states()}
 
     def once():
-        out = plant.step(_tau(out_t(), state["y"], home), H)
+        out = plant.step(_tau(plant.time, state["y"], home), H)
         state["y"] = (*out.q.tolist(), *out.dq.tolist())
 
-    def out_t():
-        return plant.time
+    return once
 
-    return _chunked(once, steps, chunks)
+
+def bench_direct(prototype, steps: int, chunks: int, python_friction: bool = False,
+                 jacobian_max_age: int | None = None) -> tuple[float, float]:
+    """Best and median CPU seconds per step of the Plant used directly.
+
+    ``jacobian_max_age=1`` gives a new Newton Jacobian every step (what
+    Exudyn's ``SolveSteps`` does per communication step); None: the plant's default.
+    """
+    return _chunked(direct_stepper(prototype, python_friction, jacobian_max_age), steps, chunks)
 
 
 def _instance(fmu_path, prototype: str):
@@ -108,9 +110,11 @@ def _instance(fmu_path, prototype: str):
     return model, inst
 
 
-def bench_fmu_engine(fmu_path, prototype: str, home: float, steps: int, chunks: int,
-                     outputs=OUT[:6]) -> tuple[float, float]:
-    """Best and median CPU seconds per step through FMI calls bound once (the master's way)."""
+def fmu_engine_stepper(fmu_path, prototype: str, home: float, outputs=OUT[:6]):
+    """One PD-driven step of the plant FMU through FMI calls bound once (the master's way).
+
+    Returns ``(once, close)``: the step as a no-argument call, and what ends the instance.
+    """
     model, inst = _instance(fmu_path, prototype)
     tau = np.zeros(3)
     y = np.zeros(len(outputs))
@@ -129,11 +133,21 @@ def bench_fmu_engine(fmu_path, prototype: str, home: float, steps: int, chunks: 
         clock["t"] = t + H
         read()
 
+    def close():
+        inst.terminate()
+        inst.free()
+
+    return once, close
+
+
+def bench_fmu_engine(fmu_path, prototype: str, home: float, steps: int, chunks: int,
+                     outputs=OUT[:6]) -> tuple[float, float]:
+    """Best and median CPU seconds per step through FMI calls bound once (the master's way)."""
+    once, close = fmu_engine_stepper(fmu_path, prototype, home, outputs)
     try:
         return _chunked(once, steps, chunks)
     finally:
-        inst.terminate()
-        inst.free()
+        close()
 
 
 def bench_fmu_slave(fmu_path, prototype: str, home: float, steps: int, chunks: int) -> tuple[float, float]:

@@ -65,6 +65,11 @@ class MasterOptions:
     profile : bool
         Also time the get/set calls (``RunResult.io_time_s``); costs a few
         clock reads per FMU and step.
+    loop_hooks : (callable, callable) or None
+        ``(before, after)``, called with no arguments right before the first
+        communication step and right after the last one (or the failed one):
+        for tools that measure the step loop alone (``bench/instructions.py``
+        switches valgrind's instruction counting on and off with them).
     """
 
     fmu_dir: Path | None = None
@@ -73,6 +78,7 @@ class MasterOptions:
     progress: Callable[[float, float, float], None] | None = None
     progress_every: int = 200
     profile: bool = False
+    loop_hooks: tuple[Callable[[], None], Callable[[], None]] | None = None
 
 
 @dataclass
@@ -401,10 +407,14 @@ class System:
         t_step = t_io = 0.0
         w0 = pc()
         loop_start = w0
+        hooks, hooked = self.options.loop_hooks, False
         try:
             self.initialize()
             copyto(rows[0], y)
             filled = 1
+            if hooks is not None:
+                hooks[0]()
+                hooked = True
             loop_start = pc()
             for i in range(n):
                 t = start + i * h
@@ -470,6 +480,8 @@ class System:
             status, error = "failed", str(exc)
         finally:
             w1 = pc()
+            if hooked:
+                hooks[1]()
             final = self.final_discrete_outputs()
             self.close(failed=status != "ok")
         loop = max(w1 - loop_start, 1e-12)

@@ -1,0 +1,199 @@
+"""Instructions per step, counted by valgrind: speed figures that do not depend on how busy the machine is.
+
+Run ``python bench/instructions.py [--steps N] [--loop-seconds S]``.
+
+The shared 2-core machine changes speed about twofold from one minute to the
+next, so a timing alone cannot tell a 3 % gain from noise. This benchmark
+runs the same workloads as ``bench/plant.py`` and ``bench/cosim_loop.py``
+under valgrind's callgrind tool and prints the machine instructions executed
+per 1 ms communication step, which are the same on every run (to well under
+1 %). Instruction counts are not time (cache misses and the processor's
+parallelism differ between code paths), but a change that lowers them by a
+few percent makes the step that much cheaper, which timings on this machine
+cannot show.
+
+Rows:
+
+* the plant used directly (Prototypes 1-3), and Prototype 3 through the
+  plant FMU with the master's bound FMI calls (q and dq read back);
+* the full loop (trajectory + PD+ controller + plant, Prototype 3, 1 kHz,
+  Gauss-Seidel): instructions per step of the whole step loop, and of the
+  FMUs' doStep alone (the inclusive count of pythonfmu's
+  ``PySlaveInstance::Step``, which every doStep of these FMUs runs; the FMU
+  binaries carry no symbol for ``fmi2DoStep`` that valgrind could name);
+  the rest is the share
+  outside doStep (get/set calls, which for pythonfmu slaves run Python, and
+  the master).
+
+Counting starts after the set-up (a small helper library, compiled here with
+``cc``, switches callgrind's counting on and off), so imports, model
+building and FMU initialisation are not in the figures. Needs ``valgrind``
+with its headers (Debian: the valgrind package) and a C compiler; says so and
+stops otherwise. Takes a few minutes (valgrind runs code about 50 times
+slower). Figures only; nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOT_SCENARIO = ROOT / "scenarios" / "examples" / "pdplus_prototype3.toml"
+
+__all__ = ["toggle_library", "count_instructions", "inclusive_instructions", "main"]
+
+_TOGGLE_C = r"""
+#include <valgrind/callgrind.h>
+/* counting on: zero the counters, instrument, collect */
+void wb_count_start(void) { CALLGRIND_ZERO_STATS; CALLGRIND_START_INSTRUMENTATION; CALLGRIND_TOGGLE_COLLECT; }
+void wb_count_stop(void) { CALLGRIND_TOGGLE_COLLECT; CALLGRIND_STOP_INSTRUMENTATION; }
+"""
+
+
+def toggle_library(directory: Path) -> Path:
+    """Compile the helper that switches callgrind's counting from Python; return its path."""
+    src = directory / "wb_count.c"
+    lib = directory / "wb_count.so"
+    src.write_text(_TOGGLE_C)
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise SystemExit("bench/instructions.py: no C compiler (cc) found; it compiles a small valgrind helper")
+    r = subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(lib), str(src)], capture_output=True, text=True)
+    if r.returncode != 0:
+        first = (r.stderr.strip().splitlines() or ["?"])[0]
+        raise SystemExit(f"bench/instructions.py: cannot compile the valgrind helper (valgrind headers missing?): {first}")
+    return lib
+
+
+def count_instructions(case: list[str], lib: Path, out: Path) -> int:
+    """Run ``case`` (child arguments of this script) under callgrind; return the instructions counted."""
+    cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", "--collect-atstart=no",
+           f"--callgrind-out-file={out}"]
+    cmd += [sys.executable, str(Path(__file__).resolve()), "--child", *case, "--library", str(lib)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    m = re.search(r"Collected : (\d+)", r.stderr)
+    if r.returncode != 0 or m is None:
+        tail = [line for line in r.stderr.strip().splitlines() if not line.startswith("==")][-1:] or ["?"]
+        raise SystemExit(f"bench/instructions.py: the counted run {' '.join(case)} failed: {tail[0]}")
+    return int(m.group(1))
+
+
+def inclusive_instructions(callgrind_out: Path, function: str) -> int:
+    """Instructions counted in ``function`` and everything it called (callgrind_annotate's inclusive cost)."""
+    r = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(callgrind_out)],
+                       capture_output=True, text=True)
+    for line in r.stdout.splitlines():
+        m = re.match(r"\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.*)", line)
+        if m and function in m.group(2):
+            return int(m.group(1).replace(",", ""))
+    raise SystemExit(f"bench/instructions.py: {function} not found in {callgrind_out} (not pythonfmu FMUs?)")
+
+
+# -- children: the workloads, run under valgrind ------------------------------------
+
+
+def _child_plant(kind: str, prototype: str, steps: int, lib, fmu: str | None) -> None:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from plant import direct_stepper, fmu_engine_stepper
+
+    from workbench.robot import load_prototype
+
+    p = load_prototype(prototype)
+    if kind == "direct":
+        once, close = direct_stepper(p), (lambda: None)
+    else:
+        once, close = fmu_engine_stepper(fmu, prototype, p.geometry.home)
+    for _ in range(20):  # warm-up: the first steps build the Jacobian and fill caches
+        once()
+    lib.wb_count_start()
+    for _ in range(steps):
+        once()
+    lib.wb_count_stop()
+    close()
+
+
+def _child_loop(seconds: float, lib) -> None:
+    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.scenario import load_scenario
+
+    sc = load_scenario(ROBOT_SCENARIO)
+    sc = replace(sc, stop=sc.start + seconds)
+    r = run_scenario(sc, MasterOptions(loop_hooks=(lib.wb_count_start, lib.wb_count_stop)))
+    if r.status != "ok":
+        raise SystemExit(f"loop failed: {r.error}")
+    print(f"steps={r.steps}")
+
+
+def _child(argv) -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("case", choices=["direct", "fmu", "loop"])
+    parser.add_argument("--prototype", default="3")
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--seconds", type=float, default=1.0)
+    parser.add_argument("--fmu")
+    parser.add_argument("--library", required=True)
+    a = parser.parse_args(argv)
+    lib = ctypes.CDLL(a.library)
+    if a.case in ("direct", "fmu"):
+        _child_plant(a.case, a.prototype, a.steps, lib, a.fmu)
+    else:
+        _child_loop(a.seconds, lib)
+
+
+# -- parent ---------------------------------------------------------------------------
+
+
+def main(argv=None) -> None:
+    """Print instructions per step for the plant and the full loop."""
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--child"]:
+        return _child(argv[1:])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=1000, help="plant steps counted per case (default 1000)")
+    parser.add_argument("--loop-seconds", type=float, default=1.0,
+                        help="simulated seconds of the full loop (default 1.0, i.e. 1000 steps)")
+    parser.add_argument("--skip-loop", action="store_true", help="only the plant rows")
+    args = parser.parse_args(argv)
+    if shutil.which("valgrind") is None:
+        raise SystemExit("bench/instructions.py: valgrind not found (Debian: apt install valgrind)")
+
+    from workbench.fmu.build import build_fmu
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        lib = toggle_library(tmp)
+        print(f"instructions per 1 ms step, counted by valgrind (callgrind) over {args.steps} plant steps "
+              f"and {args.loop_seconds:g} s of loop; deterministic, unlike timings on this shared machine")
+        for p in ("1", "2", "3"):
+            n = count_instructions(["direct", "--prototype", p, "--steps", str(args.steps)], lib, tmp / "c.out")
+            print(f"  plant, prototype {p}, direct                       {n / args.steps / 1e3:9.1f} k")
+        fmu = build_fmu("plant", out_dir=tmp, force=True)
+        n = count_instructions(["fmu", "--prototype", "3", "--steps", str(args.steps), "--fmu", str(fmu)], lib,
+                               tmp / "c.out")
+        print(f"  plant, prototype 3, FMU (engine calls, q and dq)   {n / args.steps / 1e3:9.1f} k")
+        if args.skip_loop:
+            return
+        from workbench.cosim.scenario import load_scenario
+
+        steps = round(args.loop_seconds / load_scenario(ROBOT_SCENARIO).step)
+        out = tmp / "loop.out"
+        total = count_instructions(["loop", "--seconds", str(args.loop_seconds)], lib, out)
+        inside = inclusive_instructions(out, "PySlaveInstance::Step")
+        print(f"  full loop, PD+ P3, Gauss-Seidel: whole step        {total / steps / 1e3:9.1f} k")
+        print(f"                                   in doStep         {inside / steps / 1e3:9.1f} k")
+        print(f"                                   outside doStep    {(total - inside) / steps / 1e3:9.1f} k "
+              f"({100 * (total - inside) / total:.1f} % of the step)")
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONHASHSEED", "0")  # the same dict layouts in every counted run
+    main()

@@ -130,6 +130,30 @@ def test_decimated_recording(tmp_path, fmus):
     np.testing.assert_allclose(r["dahl.x"], expected("gauss-seidel", n)[::10], rtol=1e-12)
 
 
+def test_loop_hooks_bracket_the_step_loop(tmp_path, fmus):
+    """loop_hooks run once each: after initialisation (no step taken yet) and after the last step."""
+    sc = load_scenario(loop_scenario(tmp_path / "loop.toml", fmus, ("C", "C"), "gauss-seidel"))
+    seen = []
+    r = run_scenario(sc, MasterOptions(build_missing=False, loop_hooks=(lambda: seen.append("before"),
+                                                                        lambda: seen.append("after"))))
+    assert r.status == "ok" and seen == ["before", "after"]
+    # the hooks change nothing in the run
+    np.testing.assert_allclose(r["dahl.x"], expected("gauss-seidel", r.steps), rtol=1e-12)
+    # a run that fails in the loop still gets its "after"
+    fail = write(tmp_path / "fail.toml", f"""
+        name = "fail"
+        stop = 1.0
+        step = 0.01
+        [fmus.fail]
+        fmu = "{fmus['PyFail']}"
+        parameters = {{ t_fail = 0.5 }}
+    """)
+    seen.clear()
+    r = run_scenario(load_scenario(fail), MasterOptions(build_missing=False, loop_hooks=(
+        lambda: seen.append("before"), lambda: seen.append("after"))))
+    assert r.status == "failed" and seen == ["before", "after"]
+
+
 def test_cli_run_writes_results_and_summary(tmp_path, fmus):
     from fmpy.util import read_csv
 

@@ -13,15 +13,17 @@ Newton Jacobian is kept across steps (:class:`_JacobianPolicy`) instead of
 being rebuilt at every ``SolveSteps`` call, the largest saving per step.
 
 Cost (Prototype 3, 1 ms step, PD-driven so that the forces change every
-step; CPU time on the shared 2-core machine, whose speed changes about
-twofold over minutes): 70-150 us per step, of which ~75 % in Exudyn's
+step): 70-150 us of CPU time per step on the shared 2-core machine, whose
+speed changes about twofold over minutes; about 0.6 million instructions
+(valgrind's count, the same on every run), of which ~85 % in Exudyn's
 solver (about 3.1 Newton iterations per step, each one residual and
 constraint evaluation plus a solve with the kept factorisation, and a
-Jacobian with its factorisation every ~8 steps) and the rest in Python
-(the actuator force update, the Jacobian-policy callback, reading the state,
-checks). :meth:`Plant.advance` is the lean step for callers that read only
-some outputs (the plant FMU); :meth:`Plant.step` also builds
-:class:`PlantOutputs`. ``bench/plant.py`` measures it.
+Jacobian with its factorisation every ~8 steps) and the rest in Python and
+its calls into Exudyn (the actuator force update, the Jacobian-policy
+callback, reading the state, checks). :meth:`Plant.advance` is the lean
+step for callers that read only some outputs (the plant FMU);
+:meth:`Plant.step` also builds :class:`PlantOutputs`. ``bench/plant.py``
+times it, ``bench/instructions.py`` counts its instructions.
 """
 
 from __future__ import annotations

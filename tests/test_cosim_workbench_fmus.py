@@ -46,6 +46,66 @@ def test_build_is_cached_by_source_hash(fmu_dir):
     assert (fmu_dir / "trajectory.fmu.hash").read_text().strip() == source_hash("trajectory")
 
 
+_LOAD_THEN_BUILD = """
+import sys, zipfile
+from pathlib import Path
+from workbench.cosim.fmi import FMUInstance, read_model
+assert "pythonfmu" not in sys.modules
+m = read_model(sys.argv[1])
+inst = FMUInstance(m, "t")
+inst.load(); inst.instantiate(); inst.setup_experiment(0.0)
+inst.enter_initialization_mode(); inst.exit_initialization_mode(); inst.terminate(); inst.free()
+import pythonfmu
+print("embedded" if "resources" in Path(pythonfmu.__file__).parts else "installed")
+from workbench.fmu.build import build_fmu
+q = build_fmu("trajectory", sys.argv[2], force=True)
+print(sum(n.startswith("binaries/") for n in zipfile.ZipFile(q).namelist()))
+"""
+
+
+def test_build_after_an_fmu_was_loaded_in_the_same_process(fmu_dir, tmp_path):
+    """A process that ran a pythonfmu FMU first holds the FMU's embedded pythonfmu; a build there stays complete.
+
+    (That embedded copy has no FMI binaries: building with it gave an FMU without them.)
+    """
+    import subprocess
+    import sys
+
+    script = tmp_path / "load_then_build.py"
+    script.write_text(_LOAD_THEN_BUILD)
+    r = subprocess.run([sys.executable, str(script), str(fmu_dir / "trajectory.fmu"), str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    which, n_binaries = r.stdout.split()
+    assert which == "embedded"  # the situation this test is about
+    assert int(n_binaries) >= 1
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(tmp_path / "out" / "trajectory.fmu")) == []
+
+
+def test_an_incomplete_build_is_refused_and_nothing_installed(tmp_path, monkeypatch):
+    import zipfile
+
+    from pythonfmu import FmuBuilder
+
+    from workbench.errors import FMUError
+
+    def half_build(script, dest, project_files=()):
+        with zipfile.ZipFile(dest, "w") as z:
+            z.writestr("modelDescription.xml", "<fmiModelDescription/>")
+        return dest
+
+    import re
+
+    from fmpy import platform
+
+    monkeypatch.setattr(FmuBuilder, "build_FMU", staticmethod(half_build))
+    with pytest.raises(FMUError, match=re.escape(f"incomplete FMU, without binaries/{platform}/*, resources/pythonfmu/")):
+        build_fmu("trajectory", tmp_path)
+    assert not (tmp_path / "trajectory.fmu").exists() and not (tmp_path / "trajectory.fmu.hash").exists()
+
+
 def test_trajectory_derivatives_are_consistent():
     # eq. (15) and its analytic derivatives: compare dq, ddq with central differences;
     # with dt = 1e-5 s the truncation error is ~dt^2 |q'''| ~ 1e-10 * (2 pi f nH)^3 a ~ 1e-8.

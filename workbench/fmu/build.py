@@ -18,6 +18,7 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import os
+import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -178,16 +179,52 @@ def _build(entry, name: str, out: Path, target: Path, hash_file: Path, digest: s
 
     with tempfile.TemporaryDirectory(prefix=f"wb_build_{name}_", dir=out) as tmp:
         tmp_target = Path(tmp) / f"{name}.fmu"
-        try:
-            built = FmuBuilder.build_FMU(entry.script, dest=tmp_target,
-                                         project_files=[str(p) for p in entry.project_files])
-        except Exception as exc:
-            msg = " | ".join(str(exc).splitlines()) or type(exc).__name__
-            raise FMUError(f"{entry.script}: {name}: a pythonfmu slave script that builds ({msg})") from None
+        project_files = [str(p) for p in entry.project_files]
+        if FmuBuilder.has_binary():
+            try:
+                built = FmuBuilder.build_FMU(entry.script, dest=tmp_target, project_files=project_files)
+            except Exception as exc:
+                msg = " | ".join(str(exc).splitlines()) or type(exc).__name__
+                raise FMUError(f"{entry.script}: {name}: a pythonfmu slave script that builds ({msg})") from None
+        else:
+            # The pythonfmu this process imported has no FMI binaries next to it:
+            # it is the copy embedded in an FMU that a slave loaded here (a slave
+            # imports pythonfmu from its FMU's resources when the process had not
+            # imported it yet), perhaps already deleted with that FMU's unpacked
+            # folder. Building with it gives an FMU without binaries, so build in
+            # a fresh interpreter, which finds the installed pythonfmu.
+            built = tmp_target
+            r = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(entry.script),
+                                "-d", str(tmp_target), *project_files], capture_output=True, text=True)
+            if r.returncode != 0 or not tmp_target.is_file():
+                lines = [line for line in (r.stderr or r.stdout).strip().splitlines() if line.strip()]
+                raise FMUError(f"{entry.script}: {name}: a pythonfmu slave script that builds "
+                               f"({lines[-1] if lines else 'pythonfmu build failed'})")
+        _check_built(built, entry, name)
         os.replace(built, target)  # atomic: a concurrent reader never sees half an FMU
     tmp_hash = hash_file.with_suffix(f".hash.{os.getpid()}")
     tmp_hash.write_text(digest + "\n")
     os.replace(tmp_hash, hash_file)
+
+
+def _check_built(path: Path, entry, name: str) -> None:
+    """Refuse an archive that lacks what every workbench FMU needs to load (no half-built FMU is installed)."""
+    import zipfile
+
+    from fmpy import platform
+
+    try:
+        names = zipfile.ZipFile(path).namelist()
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise FMUError(f"{entry.script}: {name}: pythonfmu wrote no readable FMU ({exc})") from None
+    missing = [what for what, ok in (
+        ("modelDescription.xml", "modelDescription.xml" in names),
+        (f"binaries/{platform}/*", any(n.startswith(f"binaries/{platform}/") for n in names)),
+        ("resources/pythonfmu/", any(n.startswith("resources/pythonfmu/") for n in names)),
+    ) if not ok]
+    if missing:
+        raise FMUError(f"{entry.script}: {name}: pythonfmu built an incomplete FMU, without {', '.join(missing)}; "
+                       f"nothing was installed")
 
 
 def build_all(out_dir: str | os.PathLike | None = None, force: bool = False) -> dict[str, Path | FMUError]:

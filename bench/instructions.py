@@ -185,6 +185,9 @@ def main(argv=None) -> None:
         from workbench.cosim.scenario import load_scenario
 
         steps = round(args.loop_seconds / load_scenario(ROBOT_SCENARIO).step)
+        from workbench.fmu.build import build_all
+
+        build_all()  # here, not inside the counted (and 50 times slower) run
         out = tmp / "loop.out"
         total = count_instructions(["loop", "--seconds", str(args.loop_seconds)], lib, out)
         inside = inclusive_instructions(out, "PySlaveInstance::Step")

@@ -95,12 +95,16 @@ class NativeKernel:
         n_in, n_out = self.n_inputs, self.n_outputs
         inputs = (ctypes.c_double * n_in)()
         outputs = (ctypes.c_double * n_out)()
-        fn = self.function
+        # The symbol again, without argtypes: the two buffers are passed as the
+        # pointers they are, with no per-call conversion (self.function keeps
+        # the checked signature for other callers).
+        fn = ctypes.CDLL(str(self.path))[self.name]
+        fn.restype = None
 
         def call(*args):
             inputs[:] = args
             fn(inputs, outputs)
-            return tuple(outputs)
+            return tuple(outputs[:])  # the slice is one C-level copy, iterating is one call per item
 
         call.kernel = self
         return call

@@ -59,3 +59,23 @@ def test_non_real_variables_keep_pythonfmus_errors():
     outs = [_vr(t, f"qd{i}") for i in (1, 2, 3)]
     home = t.get_real(outs)
     assert home[0] == home[1] == home[2] > 0.0  # standing still at the home pose
+
+
+def test_lazy_outputs_are_refreshed_only_when_read():
+    """The plant slave's pose (lazy) is computed on a read that includes it, not on reads of q, dq."""
+    pytest.importorskip("exudyn")
+    from workbench.fmu.plant_slave import Plant3PRS
+
+    s = Plant3PRS(instance_name="plant", resources="/tmp", visible=False)
+    s.prototype = "1"
+    s.exit_initialization_mode()
+    s.set_real([_vr(s, f"tau{i}") for i in (1, 2, 3)], [130.0, 125.0, 128.0])
+    assert s.do_step(0.0, 1e-3)
+    q_vrs = [_vr(s, n) for n in ("q1", "q2", "q3", "dq1", "dq2", "dq3")]
+    assert s.get_real(q_vrs) == list(s._plant.slider_states())
+    assert s._pose_stale  # reading the sliders left the pose alone
+    mixed = [_vr(s, "q1"), _vr(s, "z"), _vr(s, "yaw")]
+    pose = s._plant.pose()
+    assert s.get_real(mixed) == [s._plant.slider_states()[0], pose[2], pose[5]]
+    assert not s._pose_stale
+    s.terminate()

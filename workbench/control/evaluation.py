@@ -263,8 +263,8 @@ class ModelEvaluator:
             When a slider is outside its stroke or FK does not converge.
         """
         if not self._within_stroke(q):
-            lo, hi = self._stroke
-            i, v = next((i, v) for i, v in enumerate(q) if not lo - 1e-9 <= v <= hi + 1e-9)
+            (lo, hi), (low, high) = self._stroke, self._fk_limits
+            i, v = next((i, v) for i, v in enumerate(q) if not low <= v <= high)
             raise ControllerError(f"controller: forward kinematics: slider {i + 1} at q{i + 1} = {v:.6g} m "
                                   f"is outside the stroke [{lo:g}, {hi:g}] m")
         sample = self._sample

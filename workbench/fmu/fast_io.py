@@ -10,7 +10,10 @@ slave that keeps some Real variables in one Python list can declare
 ``_real_store = (the_list, {value_reference: index})``: a ``set_real`` on
 those variables is then plain item assignment, with no call per value;
 likewise ``_real_outputs`` for outputs kept as floats in one list (read by
-index; the slave updates that list in place).
+index; the slave updates that list in place). Outputs of that list that are
+costly and computed only when read declare ``_lazy_outputs = (indices,
+refresh)``: a read that includes any of those indices calls ``refresh()``
+first (the slave's getters of them must bring them up to date as well).
 pythonfmu's behaviour is kept (getters' values as floats; any other
 variable goes through pythonfmu, which raises as before). Mix it in before
 ``Fmi2Slave``.
@@ -30,6 +33,7 @@ class FastRealMixin:
     _real_setters: dict | None = None
     _real_store: tuple | None = None  # (list, {vr: index}) of inputs kept in one list, set by the slave
     _real_outputs: tuple | None = None  # (list, {vr: index}) of outputs kept in one list, set by the slave
+    _lazy_outputs: tuple | None = None  # (indices into that list, refresh callable), set by the slave
     _get_plans: dict | None = None
     _set_plans: dict | None = None
 
@@ -40,16 +44,27 @@ class FastRealMixin:
         self._get_plans = {}
         self._set_plans = {}
 
+    def _refresh_for(self, store, sources):
+        """The slave's refresh of its lazy outputs when a read from the kept list includes one, else None."""
+        if store is None or self._lazy_outputs is None:
+            return None  # getters bring their own values up to date
+        lazy, refresh = self._lazy_outputs
+        read = range(len(store))[sources] if sources.__class__ is slice else sources
+        return refresh if any(k in lazy for k in read) else None
+
     def get_real(self, vrs):
         if self._get_plans is None:
             self._bind_reals()
         key = tuple(vrs)
         plan = self._get_plans.get(key)
         if plan is None:
-            plan = _plan(self._get_plans, key, self._real_outputs, self._real_getters)
+            plan = _plan(key, self._real_outputs, self._real_getters)
             if plan is None:  # not a Real: pythonfmu's own path and its error
                 return super().get_real(vrs)
-        store, sources = plan
+            plan = self._get_plans[key] = (*plan, self._refresh_for(*plan))
+        store, sources, refresh = plan
+        if refresh is not None:
+            refresh()
         if store is not None:
             if sources.__class__ is slice:
                 return store[sources]
@@ -62,9 +77,10 @@ class FastRealMixin:
         key = tuple(vrs)
         plan = self._set_plans.get(key)
         if plan is None:
-            plan = _plan(self._set_plans, key, self._real_store, self._real_setters)
+            plan = _plan(key, self._real_store, self._real_setters)
             if plan is None:  # not a settable Real: pythonfmu's own path and its error
                 return super().set_real(vrs, values)
+            self._set_plans[key] = plan
         store, targets = plan
         if store is not None:
             if targets.__class__ is slice:
@@ -77,8 +93,8 @@ class FastRealMixin:
                 setter(value)
 
 
-def _plan(plans: dict, key: tuple, kept: tuple | None, bound: dict) -> tuple | None:
-    """The plan for one list of value references, remembered in ``plans``.
+def _plan(key: tuple, kept: tuple | None, bound: dict) -> tuple | None:
+    """The plan for one list of value references.
 
     ``(list, indices)`` when all are in the kept list ``kept = (list, {vr:
     index})`` (``indices`` a slice when they are consecutive, as when a
@@ -91,11 +107,8 @@ def _plan(plans: dict, key: tuple, kept: tuple | None, bound: dict) -> tuple | N
         if all(vr in index for vr in key):
             ks = [index[vr] for vr in key]
             if ks and ks == list(range(ks[0], ks[0] + len(ks))):
-                plan = plans[key] = (store, slice(ks[0], ks[0] + len(ks)))
-            else:
-                plan = plans[key] = (store, ks)
-            return plan
+                return store, slice(ks[0], ks[0] + len(ks))
+            return store, ks
     if not all(vr in bound for vr in key):
         return None
-    plan = plans[key] = (None, [bound[vr] for vr in key])
-    return plan
+    return None, [bound[vr] for vr in key]

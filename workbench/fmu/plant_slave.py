@@ -40,10 +40,10 @@ it and raises :class:`~workbench.errors.FMUError` carrying it).
 
 Per-step cost: pythonfmu calls ``set_real``/``get_real`` with Python lists of
 value references; the default implementations look up every variable and
-call a getter closure per value. Here the inputs are set by item assignment
-into one list (:class:`~workbench.fmu.fast_io.FastRealMixin`), and
-``get_real`` reads the outputs by index from one list of floats, planned
-once per list of value references (anything else falls back to pythonfmu's
+call a getter closure per value. Here (:class:`~workbench.fmu.fast_io.FastRealMixin`)
+the inputs are set by item assignment into one list, and ``get_real`` reads
+the outputs by index from one list of floats, planned once per list of
+value references (anything else falls back to pythonfmu's
 implementation): slider states and forces are filled after each step through
 :meth:`~workbench.plant.Plant.advance`, the pose (the costliest output:
 trigonometry on the platform node) only when some ``get_real`` asks for it.
@@ -81,7 +81,6 @@ class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
         self._failed = None
         self._y = [0.0] * 15  # q(3), dq(3), pose(6), f(3)
         self._pose_stale = False  # y[6:12] not yet computed for the current step
-        self._plans = {}  # value references requested together -> (output indices, needs the pose)
         par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
         self.register_variable(String("prototype", causality=par, variability=fixed,
                                       description='prototype: "1", "2", "3" or the path of a prototype .toml'))
@@ -106,9 +105,11 @@ class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
             self.register_variable(UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.exact, description=text,
                                         getter=(lambda k=k: self._output(k))))
-        # Fast paths: get_real by output index (below), set_real of tau by item assignment (FastRealMixin).
-        self._out_index = {v.value_reference: k for k, v in enumerate(
-            v for v in self.vars.values() if v.causality == Fmi2Causality.output)}
+        # Fast paths (FastRealMixin): set_real of tau by item assignment, get_real of the outputs
+        # by index into self._y, the pose brought up to date first when a read includes it.
+        outputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.output]
+        self._real_outputs = (self._y, {v.value_reference: k for k, v in enumerate(outputs)})
+        self._lazy_outputs = (range(6, 12), self._refresh_pose)
         inputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.input]
         self._real_store = (self._tau, {v.value_reference: j for j, v in enumerate(inputs)})
 
@@ -138,21 +139,6 @@ class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
         self._pose_stale = True
 
     # -- FMI -----------------------------------------------------------------
-
-    def get_real(self, vrs):
-        key = tuple(vrs)
-        plan = self._plans.get(key)
-        if plan is None:
-            index = self._out_index
-            if not all(vr in index for vr in key):  # not only outputs: pythonfmu's general path
-                return super().get_real(vrs)
-            ks = [index[vr] for vr in key]
-            plan = self._plans[key] = (ks, any(6 <= k < 12 for k in ks))
-        ks, wants_pose = plan
-        if wants_pose:
-            self._refresh_pose()
-        y = self._y
-        return [y[k] for k in ks]
 
     def exit_initialization_mode(self):
         from workbench.plant import Plant, PlantOptions

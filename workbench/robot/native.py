@@ -81,7 +81,9 @@ class NativeKernel:
     path : Path
         The shared library.
     function : object
-        The ctypes function (argument types set).
+        The ctypes function, without argtypes: it is called with two
+        ``c_double`` arrays, which ctypes passes as the pointers they are,
+        with no per-call conversion.
     """
 
     name: str
@@ -95,11 +97,7 @@ class NativeKernel:
         n_in, n_out = self.n_inputs, self.n_outputs
         inputs = (ctypes.c_double * n_in)()
         outputs = (ctypes.c_double * n_out)()
-        # The symbol again, without argtypes: the two buffers are passed as the
-        # pointers they are, with no per-call conversion (self.function keeps
-        # the checked signature for other callers).
-        fn = ctypes.CDLL(str(self.path))[self.name]
-        fn.restype = None
+        fn = self.function
 
         def call(*args):
             inputs[:] = args
@@ -118,9 +116,7 @@ def _library_source(program, name: str) -> str:
 
 @lru_cache(maxsize=64)
 def _load(path: str, name: str, n_in: int, n_out: int) -> NativeKernel:
-    lib = ctypes.CDLL(path)
-    fn = getattr(lib, name)
-    fn.argtypes = (ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double))
+    fn = ctypes.CDLL(path)[name]
     fn.restype = None
     return NativeKernel(name, n_in, n_out, Path(path), fn)
 

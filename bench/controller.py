@@ -154,7 +154,8 @@ def operation_counts(model_file: Path) -> dict:
 
     model = load_model(model_file)
     geometry = load_prototype(model.prototype or 2).geometry
-    progs = model_terms_programs(geometry, [int(c) for c in model.column_indices], [float(v) for v in model.values])
+    flat = model.expanded()
+    progs = model_terms_programs(geometry, [int(c) for c in flat.column_indices], [float(v) for v in flat.values])
     out = {k: (p.count().additions, p.count().multiplications) for k, p in progs.items()}
     out["M+C+G"] = tuple(sum(out[k][i] for k in ("M", "C", "G")) for i in (0, 1))
     gen = native_controller_source(ControllerSpec("pdplus", 1.0, 1.0, model, "model"), geometry)

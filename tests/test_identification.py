@@ -17,6 +17,7 @@ from workbench.identification.reduction import (
     sign_check,
     sign_kind,
 )
+from workbench.identification.simplification import SimplificationOptions, simplification
 from workbench.identification.wls import weighted_least_squares
 from workbench.robot import dynamics as dyn
 from workbench.robot.trajectory import load_trajectory
@@ -141,6 +142,70 @@ def test_sdp_true_values_feasible(proto1, base1):
     std = np.full(base1.rank, 1e-6)
     std[base1.columns.index("m3")] = 10.0
     assert sdp_check(base1.mapping, all_idx, bad, std, SDPOptions(n_std=3.0)).feasible
+
+
+@pytest.mark.parametrize("column", ["m3", "mx3", "Izz3", "m2"])
+def test_strict_check_refuses_what_the_loose_check_accepted(proto1, base1, column):
+    """Known truth: remove one base parameter whose true value cannot be zero for a physical robot.
+
+    The kept values are the true ones (std 0.5 % of each value), so a consistent
+    set exists for them; the loose reading lets the removed parameter take its
+    true value and accepts, the paper's reading sets it to zero, as the
+    controller uses the reduced model, and must refuse.
+    """
+    beta = base1.true_values(proto1)
+    j = base1.columns.index(column)
+    kept = [k for k in range(base1.rank) if k != j]
+    std = 0.005 * np.maximum(np.abs(beta[kept]), 1e-3)
+    loose = sdp_check(base1.mapping, kept, beta[kept], std, SDPOptions(removed="free"))
+    strict = sdp_check(base1.mapping, kept, beta[kept], std)
+    assert loose.feasible and not strict.feasible, (loose, strict)
+
+
+def test_strict_point_is_physical_and_its_image(proto1, base1):
+    """The point the strict check returns is consistent, maps to the kept values within n_std and to zero elsewhere."""
+    from workbench.identification.reduction import pseudo_inertia
+
+    beta = base1.true_values(proto1)
+    j = base1.columns.index("my2")  # true value 0: removing it keeps the true set consistent
+    kept = [k for k in range(base1.rank) if k != j]
+    rng = np.random.default_rng(4)
+    std = 0.01 * np.maximum(np.abs(beta[kept]), 1e-2)
+    est = beta[kept] + rng.normal(0, 1, len(kept)) * std  # an estimate one std from the truth
+    chk = sdp_check(base1.mapping, kept, est, std)
+    assert chk.feasible
+    phi = chk.point.phi
+    for b in range(7):
+        # PSD up to the solver's tolerance (1e-6 relative, SDPOptions.tolerance), masses above 0.1 kg
+        assert np.linalg.eigvalsh(pseudo_inertia(phi[10 * b:10 * b + 10]))[0] > -1e-6 * max(1, np.abs(phi).max())
+        assert phi[10 * b] >= 0.1 * (1 - 1e-6)
+    image = base1.mapping @ phi
+    assert_allclose(image[kept], chk.point.values, rtol=0, atol=1e-12)
+    assert abs(image[j]) < 1e-6 * np.abs(phi).max()
+    assert np.max(np.abs((chk.point.values - est) / std)) <= 3.0 * (1 + 1e-6) + 1e-6
+
+
+@pytest.mark.parametrize("legs, rods, rank", [(False, False, 28), (True, False, 22), (False, True, 25), (True, True, 21)])
+def test_simplification_ties_and_exact_forces(proto1, legs, rods, rank):
+    """Each simplification is an exact reparametrisation for a robot that obeys it (the prototypes do)."""
+    opts = SimplificationOptions(symmetric_legs=legs, straight_rods=rods)
+    simp = simplification(opts)
+    phi = dyn.parameter_vector(proto1)
+    # the prototypes obey the ties: identical legs, rods' centre of mass on their axis
+    assert_allclose(simp.ties @ phi, 0.0, atol=1e-12)
+    assert_allclose(simp.expand @ (simp.sum_matrix @ phi), phi, rtol=0, atol=1e-12)
+    base = bp.base_parameters(proto1.geometry, bp.BaseOptions(n_samples=150), opts)
+    assert base.rank == rank
+    q, dq, ddq = bp.random_samples(proto1.geometry, bp.BaseOptions(n_samples=40, seed=7))
+    w = dyn.regressor(proto1.geometry, q, dq, ddq)
+    full = w @ phi
+    # 12-digit coefficients: only their rounding remains (as for the unsimplified base)
+    assert_allclose(base.regressor(w) @ base.true_values(proto1), full, rtol=0, atol=1e-8 * np.abs(full).max())
+    # a robot whose legs differ breaks the symmetric model: the forces then differ (the tie is real)
+    if legs:
+        other = phi.copy()
+        other[dyn.PARAMETER_NAMES.index("m2")] += 1.0
+        assert np.abs(base.regressor(w) @ (base.mapping @ other) - w @ other).max() > 1.0
 
 
 def test_excitation_starts_at_rest(proto1):

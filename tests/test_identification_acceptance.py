@@ -66,12 +66,23 @@ def ident_records(proto1, ident_options):
 
 @pytest.fixture(scope="session")
 def noise_free(proto1, ident_records, ident_options):
-    return identify(proto1, ident_records, replace(ident_options, noise_free=True))
+    # issue 5's criteria are on the 28 base parameters: without the simplification step
+    from workbench.identification.simplification import SimplificationOptions
+
+    return identify(proto1, ident_records, replace(ident_options, noise_free=True,
+                                                   simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False)))
 
 
 @pytest.fixture(scope="session")
 def noisy(proto1, ident_records, ident_options):
     return identify(proto1, ident_records, ident_options)
+
+
+@pytest.fixture(scope="session")
+def white_noise_only(proto1, ident_records, ident_options):
+    """The drives' chain without the current sensors' offset: quantisation and white noise only."""
+    p = replace(proto1, measurement=replace(proto1.measurement, current_offset=0.0))
+    return identify(p, ident_records, ident_options)
 
 
 def test_runs_went_through_the_engine(ident_records):
@@ -100,28 +111,42 @@ def test_noise_free_model1_predicts_held_out_forces_within_1_percent(noise_free)
     assert noise_free.validation_error_exact[0] < 0.01
 
 
-def test_noisy_true_base_values_within_3_std(noisy):
-    m1 = noisy.reduction.complete.result
-    z = np.abs(m1.values - noisy.true_base) / m1.std
-    # sigma_q = 1e-5 m, sigma_tau = 1 % RMS force, seed 0; the filter makes the residuals coloured,
-    # which WLS's covariance does not model, but decimation by 10 thins that correlation: max |z| ~ 1.9
-    # measured. Deterministic (seeded); with 28 independent normal estimates a |z| > 3 would occur by
-    # chance in ~7 % of seeds, so a failure here after a change is worth a look, not necessarily a bug.
-    bad = [f"{k}: z = {zz:.2f}" for k, zz in zip(noisy.base.keys, z) if zz >= 3.0]
+def test_noisy_true_base_values_within_3_std(white_noise_only):
+    m1 = white_noise_only.reduction.complete.result
+    z = np.abs(m1.values - white_noise_only.true_base) / m1.std
+    # encoder quantisation and white force noise only (the offset is a bias, not noise, and is left out
+    # here); the filter makes the residuals coloured, which WLS's covariance does not model, but
+    # decimation by 10 thins that correlation. Deterministic (seeded); with 21 independent normal
+    # estimates a |z| > 3 would occur by chance in ~5 % of seeds, so a failure here after a change is
+    # worth a look, not necessarily a bug.
+    bad = [f"{k}: z = {zz:.2f}" for k, zz in zip(white_noise_only.base.keys, z) if zz >= 3.0]
     assert not bad, bad
 
 
-def test_noisy_reduced_model_feasible_by_both_checks(noisy):
+def test_reduced_model_is_the_image_of_a_physical_parameter_set(noisy):
+    """Model 2 is feasible in the paper's sense, and its mass matrix without J is positive definite."""
+    from workbench.identification.pipeline import least_rigid_body_eigenvalue
+    from workbench.identification.reduction import pseudo_inertia
+
     red = noisy.reduction
-    checks = {c.name: c.feasible for c in red.reduced.checks}
-    assert checks == {"sign": True, "sdp": True}
-    # the noisy complete set is not feasible (parameters lost in the noise): the loop had to remove some
-    assert not all(c.feasible for c in red.complete.checks)
-    assert len(red.reduced.kept) < len(red.complete.kept)
-    # held-out force error of Model 1 and Model 2 against the plant's exact forces (measured ~0.1 %):
-    # the removed parameters are those the data cannot see, so dropping them costs little
-    assert noisy.validation_error_exact[0] < 0.01
-    assert noisy.validation_error_exact[red.reduced_index] < 0.02
+    sdp = next(c for c in noisy.reduced_checks if c.name == "sdp")
+    assert sdp.feasible and sdp.decides
+    assert "sign" in {c.name for c in noisy.reduced_checks}  # the paper's check is reported beside it
+    phi = sdp.point.phi
+    for b in range(7):  # every body consistent (solver tolerance 1e-6 relative)
+        assert np.linalg.eigvalsh(pseudo_inertia(phi[10 * b:10 * b + 10]))[0] > -1e-6 * np.abs(phi).max()
+    # the model's values are that set's image, its removed base parameters that set's zeros
+    image = noisy.base.mapping @ phi
+    kept = list(red.reduced.kept)
+    np.testing.assert_allclose(noisy.reduced.values, image[kept], rtol=0, atol=1e-9)
+    removed = [k for k in range(noisy.base.rank) if k not in kept]
+    assert np.all(np.abs(image[removed]) < 1e-6 * np.abs(phi).max())
+    # positive definite rigid-body mass matrix at 1000 random poses (the slider masses alone give
+    # at least 3 x 0.1 kg); recomputed here with other poses than the pipeline's
+    assert least_rigid_body_eigenvalue(noisy.reduced, noisy.prototype.geometry, 1000, seed=11) > 0.0
+    assert noisy.least_eigenvalue["reduced"] > 0.0
+    # held-out force error against the plant's exact forces: Model 2 within 1 point of Model 1's
+    assert noisy.validation_error_exact[red.reduced_index] < noisy.validation_error_exact[0] + 0.01
 
 
 def test_report_markdown_and_self_contained_html(noisy, tmp_path):

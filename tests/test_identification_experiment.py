@@ -9,6 +9,7 @@ from numpy.testing import assert_allclose
 from workbench.cli import main as cli_main
 from workbench.errors import IdentificationError
 from workbench.identification import experiment as exp
+from workbench.identification.simplification import SimplificationOptions
 from workbench.identification.pipeline import IdentificationOptions, identify, trajectory_dir
 from workbench.robot import dynamics as dyn
 from workbench.robot import load_prototype
@@ -71,17 +72,49 @@ def test_bad_experiment_options(proto1, traj, field, value, text):
         exp.simulate(proto1, traj, replace(exp.ExperimentOptions(periods=0.01), **{field: value}))
 
 
-def test_measurement_noise_seeded_and_filters(record):
-    a = exp.measure(record, exp.NoiseOptions(seed=3))
-    b = exp.measure(record, exp.NoiseOptions(seed=3))
-    c = exp.measure(record, exp.NoiseOptions(seed=4))
+def test_measurement_noise_seeded_and_filters(proto1, record):
+    chain = proto1.measurement
+    a = exp.measure(record, chain, exp.NoiseOptions(seed=3))
+    b = exp.measure(record, chain, exp.NoiseOptions(seed=3))
+    c = exp.measure(record, chain, exp.NoiseOptions(seed=4))
     assert_allclose(a.tau, b.tau, rtol=0, atol=0)
     assert not np.allclose(a.tau, c.tau)
     x = exp.exact_samples(record)
-    # 1e-5 m noise, 15 Hz filter: velocity error ~5e-5 m/s, acceleration ~5e-3 m/s^2 (RMS); 5x margin
+    # 1.25 um encoder steps, 15 Hz filter: velocity error ~1e-5 m/s, acceleration ~1e-3 m/s^2 (RMS);
+    # bounds as before the chain (when 10 um Gaussian noise gave 5e-5 and 5e-3), 5x above those
     assert np.sqrt(np.mean((a.dq - x.dq) ** 2)) < 2.5e-4
     assert np.sqrt(np.mean((a.ddq - x.ddq) ** 2)) < 2.5e-2
     assert a.size == x.size == len(range(200, 1800, 10))
+
+
+def test_measurement_chain_against_its_definition(proto1, record):
+    """Quantised positions, white noise and a per-drive offset on the force, as the chain defines them."""
+    chain = proto1.measurement
+    assert chain.position_step == pytest.approx(0.005 / 4000, rel=1e-15)
+    assert chain.rated_force == pytest.approx(2 * np.pi * 0.9 * 1.2 / 0.005, rel=1e-15)
+    q, tau = exp.drive_readings(record, chain, exp.NoiseOptions(seed=1))
+    counts = q / chain.position_step
+    assert_allclose(counts, np.round(counts), rtol=0, atol=1e-6)  # whole counts (float rounding of 2e5 counts)
+    assert np.max(np.abs(q - record.q)) <= 0.5 * chain.position_step * (1 + 1e-6)
+    q0, tau0 = exp.drive_readings(record, chain, exp.NoiseOptions(level=0.0))
+    assert_allclose(q0, record.q, rtol=0, atol=0)  # level 0: exact
+    assert_allclose(tau0, record.tau, rtol=0, atol=0)
+    # force error = white noise + a constant offset per drive, the same offset in every run (stream) of a seed
+    level = 4.0
+    e = [exp.drive_readings(record, chain, exp.NoiseOptions(level=level, seed=7), stream=s)[1] - record.tau
+         for s in (0, 1)]
+    offset = [x.mean(axis=0) for x in e]
+    white = level * chain.current_noise * chain.rated_force
+    n = e[0].shape[0]
+    # the two runs' offsets agree within 5 standard errors of the white noise's mean, and each of the
+    # three drawn offsets lies within 4 standard deviations of the chain's offset spread
+    assert np.all(np.abs(offset[0] - offset[1]) < 5 * white * np.sqrt(2.0 / n))
+    assert np.all(np.abs(offset[0]) < 4 * level * chain.current_offset * chain.rated_force)
+    # the white part has the stated standard deviation: a standard deviation estimated from n = 2000
+    # samples has a relative standard error of 1/sqrt(2n) = 1.6 %; 5 % is three of them
+    assert_allclose((e[0] - offset[0]).std(axis=0), white, rtol=0.05)
+    with pytest.raises(IdentificationError, match="level"):
+        exp.measure(record, chain, exp.NoiseOptions(level=-1.0))
 
 
 def test_data_file_round_trip_and_mismatch(tmp_path, record, traj):
@@ -109,7 +142,8 @@ def _records(record, n):
 
 
 def test_identify_bad_data(proto1, record):
-    opts = IdentificationOptions(noise_free=True)
+    # without the simplification: 28 base parameters
+    opts = IdentificationOptions(noise_free=True, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
     # 0.45 s per run: after the 0.2 s trims, 6 x 5 samples for 28 parameters
     with pytest.raises(IdentificationError, match="samples"):
         identify(proto1, _records(record, 450), opts)

@@ -412,7 +412,8 @@ def _ops_rows(protos: list[str]) -> tuple[list[str], list[list[str]], str]:
             if m is None:
                 note = "identified models missing for some prototypes (models/identified/prototypeN/)"
                 continue
-            mc = count_model(kind, load_prototype(p).geometry, m.column_indices, m.values)
+            mx = m.expanded()
+            mc = count_model(kind, load_prototype(p).geometry, mx.column_indices, mx.values)
             for term in TERMS:
                 c = mc.terms[term]
                 pa, pm = TABLE_II[kind][term]

@@ -301,7 +301,7 @@ def controller_spec(export: ControllerExport, package: str) -> dict:
 
     r = resolve_export(export)
     spec, proto = r.spec, r.prototype
-    model = spec.model
+    model = spec.model.expanded() if spec.model is not None else None  # one column per parameter
     g = proto.geometry
     gain_unit = ("1/s2", "1/s") if spec.variant == "computed_torque" else ("N/m", "N.s/m")
     params = []

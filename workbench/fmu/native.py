@@ -307,7 +307,7 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
     if spec.variant == "pd":
         columns, values, names = [], [], ()
     else:
-        model = spec.model
+        model = spec.model.expanded()  # one column per parameter (a simplified model ties several)
         keep = [j for j, col in enumerate(model.columns)
                 if spec.friction == "model" or dyn.PARAMETER_NAMES.index(col) < dyn.FRICTION_SLICE.start]
         columns = [int(model.column_indices[j]) for j in keep]

@@ -16,10 +16,11 @@ a named linear combination of physical parameters; it multiplies column
 :class:`workbench.robot.model.DynamicModel`, and its true value follows from a
 prototype file.
 
-The three legs are identical in the prototypes, but we do not group the legs'
-parameters into shared unknowns: a grouped parameter would multiply a sum of
-columns, which the model file format (one column per parameter) does not
-express; the data decide each leg's value instead.
+With a simplification (:mod:`.simplification`, the step of Fig. 1 after the
+base parameters) the same search runs on the simplified regressor ``W T``:
+a base parameter then multiplies a weighted sum of regressor columns (its
+:attr:`BaseParameters.basis` row), and its combination is written on the
+standard parameters through ``psi = S phi``.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy as np
 import scipy.linalg
 
 from workbench.errors import IdentificationError, WorkspaceError
+from workbench.identification.simplification import SimplificationOptions, simplification
 from workbench.robot import dynamics as dyn
 from workbench.robot import kinematics as kin
 from workbench.robot.model import format_combination
@@ -86,11 +88,18 @@ class BaseParameters:
     combinations : tuple of dict
         ``{physical name: coefficient}`` per base parameter.
     mapping : ndarray, shape (r, 79)
-        ``beta = mapping @ phi``.
+        ``beta = mapping @ phi`` (for a ``phi`` that obeys the simplification).
     rank : int
     tolerance : float
     diagonal : ndarray
         Normalised |diag(R)| of the pivoted QR (the rank decision).
+    basis : ndarray, shape (r, 79), optional
+        Row ``k``: the weights of the regressor columns base parameter ``k``
+        multiplies (a unit row without simplification).
+    ties : ndarray, shape (n, 79), optional
+        The simplification's equalities ``ties @ phi = 0`` (none without).
+    simplification : str
+        What was simplified (:meth:`SimplificationOptions.describe`).
     """
 
     keys: tuple[str, ...]
@@ -101,6 +110,9 @@ class BaseParameters:
     rank: int
     tolerance: float
     diagonal: np.ndarray
+    basis: np.ndarray | None = None
+    ties: np.ndarray | None = None
+    simplification: str = "none"
 
     @property
     def definitions(self) -> tuple[str, ...]:
@@ -111,9 +123,19 @@ class BaseParameters:
         """The base parameters of a prototype (linear friction ``Fc, Fv`` asymptote for Stribeck)."""
         return self.mapping @ dyn.parameter_vector(prototype)
 
+    @property
+    def weights(self) -> tuple[dict, ...]:
+        """Per base parameter, ``{column name: weight}`` of the columns it multiplies (empty: one column each)."""
+        if self.basis is None:
+            return ()
+        names = dyn.PARAMETER_NAMES
+        return tuple({names[j]: float(row[j]) for j in np.flatnonzero(row)} for row in self.basis)
+
     def regressor(self, w_full: np.ndarray) -> np.ndarray:
-        """The base regressor, the independent columns of a full regressor ``(..., 79)``."""
-        return w_full[..., self.indices]
+        """The base regressor from a full regressor ``(..., 79)``: its independent columns, or their weighted sums."""
+        if self.basis is None:
+            return w_full[..., self.indices]
+        return w_full @ self.basis.T
 
 
 def random_samples(geometry: Geometry, options: BaseOptions = BaseOptions()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -254,8 +276,55 @@ def find_base_parameters(
     )
 
 
-def base_parameters(geometry: Geometry, options: BaseOptions = BaseOptions()) -> BaseParameters:
-    """Base parameters of the 3-PRS regressor (79 columns) for a geometry."""
+_BASE_CACHE: dict = {}
+
+
+def base_parameters(geometry: Geometry, options: BaseOptions = BaseOptions(),
+                    simplify: SimplificationOptions = SimplificationOptions(symmetric_legs=False, straight_rods=False),
+                    ) -> BaseParameters:
+    """Base parameters of the 3-PRS regressor (79 columns) for a geometry, optionally simplified first.
+
+    Parameters
+    ----------
+    simplify : SimplificationOptions
+        The ties of Fig. 1's simplification step (none by default here; the
+        identification pipeline applies the paper's).
+
+    The result depends only on the arguments; it is computed once per process.
+    """
+    key = (geometry, options, simplify)
+    if key not in _BASE_CACHE:
+        _BASE_CACHE[key] = _base_parameters(geometry, options, simplify)
+    return _BASE_CACHE[key]
+
+
+def _base_parameters(geometry: Geometry, options: BaseOptions, simplify: SimplificationOptions) -> BaseParameters:
     q, dq, ddq = random_samples(geometry, options)
     w = dyn.regressor(geometry, q, dq, ddq).reshape(-1, dyn.N_PARAMETERS)
-    return find_base_parameters(w, tolerance=options.tolerance, order=preference_order(), digits=options.coefficient_digits)
+    if not simplify.active:
+        return find_base_parameters(w, tolerance=options.tolerance, order=preference_order(),
+                                    digits=options.coefficient_digits)
+    simp = simplification(simplify)
+    rank_of = {j: k for k, j in enumerate(preference_order())}
+    order = sorted(range(simp.size), key=lambda g: rank_of[simp.groups[g][0]])
+    red = find_base_parameters(w @ simp.expand, names=simp.names, tolerance=options.tolerance, order=order,
+                               digits=options.coefficient_digits)
+    chosen = [simp.names.index(c) for c in red.columns]
+    mapping = red.mapping @ simp.sum_matrix
+    names = dyn.PARAMETER_NAMES
+    lead = [simp.groups[g][0] for g in chosen]
+    combos = tuple({names[j]: float(row[j]) for j in sorted(np.flatnonzero(row), key=lambda j: j != lead[k])}
+                   for k, row in enumerate(mapping))
+    return BaseParameters(
+        keys=red.keys,
+        columns=red.columns,
+        indices=np.array(lead, dtype=int),
+        combinations=combos,
+        mapping=mapping,
+        rank=red.rank,
+        tolerance=red.tolerance,
+        diagonal=red.diagonal,
+        basis=simp.expand[:, chosen].T.copy(),
+        ties=simp.ties,
+        simplification=simplify.describe(),
+    )

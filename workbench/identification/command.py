@@ -28,7 +28,11 @@ def add_subcommand(subparsers) -> None:
     p.add_argument("-o", "--output", default=None, help="output folder (default: identify-<prototype>)")
     p.add_argument("--reuse-data", action="store_true", help="identify from DIR/data instead of simulating again")
     p.add_argument("--noise-free", action="store_true", help="identify from the plant's exact states and forces")
-    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise and the drives' offsets (default 0)")
+    p.add_argument("--noise-level", type=float, default=1.0, metavar="X",
+                   help="scale of the prototype's measurement chain (encoder step, current noise and offset; default 1)")
+    p.add_argument("--no-simplify", action="store_true",
+                   help="skip the simplification step of Fig. 1 (symmetric legs, straight rods)")
     p.add_argument("--install", action="store_true", help="also write the models and the report to models/identified/<prototype>/")
     p.set_defaults(func=run_identify)
 
@@ -49,8 +53,15 @@ def run_identify(args: argparse.Namespace) -> int:
     proto = load_prototype(args.prototype)
     out = Path(args.output or f"identify-{proto.name}")
     data_dir = out / "data"
+    from workbench.errors import IdentificationError
+    from workbench.identification.simplification import SimplificationOptions
+
+    if not args.noise_level >= 0 or args.noise_level != args.noise_level or args.noise_level == float("inf"):
+        raise IdentificationError(f"--noise-level {args.noise_level}: expected a finite number >= 0")
     options = IdentificationOptions(noise_free=args.noise_free)
-    options = replace(options, noise=replace(options.noise, seed=args.seed))
+    options = replace(options, noise=replace(options.noise, seed=args.seed, level=args.noise_level))
+    if args.no_simplify:
+        options = replace(options, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
     console = Console(stderr=True)
     t0 = time.perf_counter()
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
@@ -75,7 +86,8 @@ def run_identify(args: argparse.Namespace) -> int:
         progress.update(task2, total=1, completed=1, description="identified")
     t_id = time.perf_counter() - t0 - t_sim
     header = (f"Identified by `workbench identify --prototype {args.prototype}`"
-              f"{' --noise-free' if args.noise_free else ''} (seed {args.seed}); see the report of that run.")
+              f"{' --noise-free' if args.noise_free else ''}{' --no-simplify' if args.no_simplify else ''}"
+              f" (seed {args.seed}, noise level {args.noise_level:g}); see the report of that run.")
     save_model(result.complete, out / "complete.toml", header=header)
     save_model(result.reduced, out / "reduced.toml", header=header)
     report = write_report(result, out)

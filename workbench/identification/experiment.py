@@ -23,11 +23,22 @@ reference as feed-forward (same gains). It is about 3x faster than the
 engine with PD+ (the controller FMU evaluates the model and the forward
 kinematics at the measured state every step) and serves as a cross-check.
 
-Measurements (:func:`measure`), the choices written down:
+Measurements (:func:`measure`), the choices written down: the measurement
+chain of a real drive, its levels from the prototype file's ``[measurement]``
+table (:class:`~workbench.robot.prototype.MeasurementChain`, each value with
+its source there), all scaled by one ``level`` (1: as stated; the noise
+sweep varies it):
 
-* Gaussian noise, seeded: ``sigma_q = 1e-5 m`` on positions (an encoder of a
-  few micrometres), ``sigma_tau = 1 %`` of each joint's RMS force (about 4 N
-  here) on forces.
+* the slider position is the motor encoder's count times the lead per count
+  (1.25 um for the paper's prototypes): the plant's exact position rounded
+  to that step;
+* velocities and accelerations are not measured: they come from filtered
+  differentiation of the quantised position (below);
+* the force is the one the motor current gives: the applied force plus
+  seeded white noise (``current_noise`` of the rated force) plus a constant
+  offset per drive (``current_offset`` of the rated force, standard
+  deviation of a Gaussian draw made once per seed: the same drives run all
+  the experiments of one identification).
 * Zero-phase low-pass filter: 4th-order Butterworth, cut-off 15 Hz, applied
   forwards and backwards (``scipy.signal.filtfilt``) to the positions; ``dq``
   and ``ddq`` by central differences (``numpy.gradient``) of the filtered
@@ -55,7 +66,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.errors import IdentificationError, WorkbenchError
-from workbench.robot.prototype import Prototype
+from workbench.robot.prototype import MeasurementChain, Prototype
 from workbench.robot.trajectory import FourierTrajectory, trajectory_to_toml
 
 __all__ = [
@@ -70,6 +81,7 @@ __all__ = [
     "Samples",
     "simulate",
     "measure",
+    "drive_readings",
     "exact_samples",
     "trajectory_digest",
     "save_record",
@@ -135,10 +147,18 @@ class ExperimentOptions:
 
 @dataclass(frozen=True)
 class NoiseOptions:
-    """Measurement noise: ``sigma_q`` (m) and ``sigma_tau_rel`` (fraction of each joint's RMS force); seeded."""
+    """The measurement chain's scale and seed.
 
-    sigma_q: float = 1e-5
-    sigma_tau_rel: float = 0.01
+    Attributes
+    ----------
+    level : float
+        Multiplier of every level of the prototype's measurement chain (encoder
+        step, current noise, current offset); 0 measures exactly.
+    seed : int
+        Seed of the noise and of the drives' offsets.
+    """
+
+    level: float = 1.0
     seed: int = 0
 
 
@@ -319,22 +339,55 @@ def _check_record(record: Record) -> None:
             raise IdentificationError(f"data {record.name}: {key} has shape {getattr(record, key).shape}, expected ({n}, 3)")
 
 
-def measure(record: Record, noise: NoiseOptions = NoiseOptions(), filt: FilterOptions = FilterOptions(), stream: int = 0) -> Samples:
-    """Noisy measurements of a record, filtered, differentiated and decimated.
+def drive_readings(record: Record, chain: MeasurementChain, noise: NoiseOptions = NoiseOptions(),
+                   stream: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """What the drives read during a run, before any filtering: encoder positions and forces from current.
+
+    Returns
+    -------
+    q : ndarray, shape (N, 3)
+        The plant's positions rounded to whole encoder steps (``level`` times
+        the chain's step; exact at level 0).
+    tau : ndarray, shape (N, 3)
+        The applied forces plus white noise and a constant offset per drive
+        (drawn from the seed alone, so the same in every run of that seed).
+    """
+    _check_record(record)
+    if not noise.level >= 0:
+        raise IdentificationError(f"measurement: level {noise.level!r}, expected a number >= 0")
+    rng = np.random.default_rng([noise.seed, stream])
+    offsets = np.random.default_rng([noise.seed, 1_000_003]).normal(0.0, 1.0, 3)
+    step = noise.level * chain.position_step
+    q = np.round(record.q / step) * step if step > 0 else record.q.copy()
+    f_rated = chain.rated_force
+    tau = (record.tau + rng.normal(0.0, 1.0, record.tau.shape) * (noise.level * chain.current_noise * f_rated)
+           + offsets * (noise.level * chain.current_offset * f_rated))
+    return q, tau
+
+
+def measure(record: Record, chain: MeasurementChain, noise: NoiseOptions = NoiseOptions(),
+            filt: FilterOptions = FilterOptions(), stream: int = 0) -> Samples:
+    """Measurements of a record through a drive's measurement chain, filtered, differentiated and decimated.
 
     Parameters
     ----------
+    chain : MeasurementChain
+        The prototype's encoder and current measurement.
+    noise : NoiseOptions
+        Scale of the chain and seed.
     stream : int
-        Index of the run, mixed into the seed so that each run has its own noise.
+        Index of the run, mixed into the seed so that each run has its own
+        white noise (the drives' offsets are the same for every run of a seed).
+
+    Raises
+    ------
+    IdentificationError
+        A negative level, a cut-off outside the band, or too few samples.
     """
     from scipy.signal import butter, filtfilt
 
-    _check_record(record)
     h = float(record.meta.get("step", record.t[1] - record.t[0]))
-    rng = np.random.default_rng([noise.seed, stream])
-    q = record.q + rng.normal(0.0, noise.sigma_q, record.q.shape)
-    rms = np.sqrt(np.mean(record.tau**2, axis=0))
-    tau = record.tau + rng.normal(0.0, 1.0, record.tau.shape) * (noise.sigma_tau_rel * rms)
+    q, tau = drive_readings(record, chain, noise, stream)
     nyq = 0.5 / h
     if not 0 < filt.cutoff < nyq:
         raise IdentificationError(f"filter cut-off {filt.cutoff} Hz must lie in (0, {nyq:g}) Hz")

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from workbench.errors import IdentificationError, WorkbenchError
-from workbench.identification.base import BaseOptions, BaseParameters, base_parameters
+from workbench.identification.base import BaseOptions, BaseParameters, base_parameters, random_samples
 from workbench.identification.excitation import ExcitationOptions, check_trajectory
 from workbench.identification.experiment import (
     ExperimentOptions,
@@ -42,9 +42,10 @@ from workbench.identification.reduction import (
     sdp_check,
     sign_check,
 )
+from workbench.identification.simplification import SimplificationOptions
 from workbench.identification.wls import WLSOptions
 from workbench.robot import dynamics as dyn
-from workbench.robot.model import DynamicModel
+from workbench.robot.model import DynamicModel, true_model
 from workbench.robot.prototype import Prototype, models_dir
 from workbench.robot.trajectory import FourierTrajectory, load_trajectory
 
@@ -59,6 +60,7 @@ __all__ = [
     "load_data",
     "identify",
     "relative_error",
+    "least_rigid_body_eigenvalue",
 ]
 
 IDENT_TRAJECTORIES = tuple(f"ident_{k}" for k in range(1, 7))
@@ -88,6 +90,14 @@ class IdentificationOptions:
         Identify from the plant's exact states and forces (no noise; the
         same zero-phase filter on all of them, see
         :func:`~workbench.identification.experiment.exact_samples`).
+    noise : NoiseOptions
+        Scale (``level``) of the prototype's measurement chain and the seed.
+    simplify : SimplificationOptions
+        The simplification step of Fig. 1 (symmetric legs, straight rods: on,
+        as in the paper).
+    sdp : SDPOptions
+        Feasibility in the paper's sense: removed parameters at zero, kept
+        ones within 3 standard deviations of a physically consistent set.
     """
 
     trajectories: tuple[str, ...] = IDENT_TRAJECTORIES
@@ -101,7 +111,9 @@ class IdentificationOptions:
     base: BaseOptions = BaseOptions()
     wls: WLSOptions = WLSOptions()
     sdp: SDPOptions = SDPOptions()
-    reduction: ReductionOptions = ReductionOptions()
+    reduction: ReductionOptions = ReductionOptions(allow_infeasible=True)
+    simplify: SimplificationOptions = SimplificationOptions()
+    eigen_poses: int = 1000
 
 
 @dataclass(frozen=True)
@@ -115,6 +127,14 @@ class Identification:
     reduction : ReductionResult
         Its step 0 is Model 1; ``reduction.reduced`` is Model 2.
     complete, reduced : DynamicModel
+        Model 1 (the weighted least-squares estimate) and Model 2 (the
+        nearest physically consistent point within ``sdp.n_std`` standard
+        deviations of its estimate, removed parameters at zero).
+    reduced_estimate : ndarray
+        Model 2's weighted least-squares values before that projection.
+    reduced_checks : tuple of FeasibilityCheck
+        The checks of Model 2's set; the semidefinite one holds the
+        consistent point (``point.phi``) whose image Model 2 is.
     true_base : ndarray
         True values of the base parameters (Fc, Fv: the linear part of the
         prototype's friction law).
@@ -124,8 +144,13 @@ class Identification:
         per reduction step.
     validation_error_exact : ndarray
         The same against the plant's exact states and forces, every sample.
-    sdp_3std : tuple of FeasibilityCheck
-        The semidefinite check within 3 standard deviations (Model 1, Model 2).
+    complete_check : FeasibilityCheck
+        The strict semidefinite check of Model 1 (reported: the paper finds
+        models above 12 parameters infeasible).
+    least_eigenvalue : dict
+        Least eigenvalue of the rigid-body mass matrix ``M - diag(J)`` (kg)
+        over ``eigen_poses`` random workspace poses, for ``complete``,
+        ``reduced`` and ``true``.
     n_samples : int
     """
 
@@ -137,7 +162,10 @@ class Identification:
     true_base: np.ndarray
     validation_error: np.ndarray
     validation_error_exact: np.ndarray
-    sdp_3std: tuple
+    complete_check: FeasibilityCheck
+    least_eigenvalue: dict
+    reduced_estimate: np.ndarray
+    reduced_checks: tuple
     n_samples: int
     options: IdentificationOptions = field(default_factory=IdentificationOptions, compare=False)
 
@@ -213,10 +241,29 @@ def relative_error(pred: np.ndarray, tau: np.ndarray) -> float:
     return float(np.linalg.norm(pred - tau) / np.linalg.norm(tau))
 
 
-def _samples(record: Record, options: IdentificationOptions, stream: int) -> Samples:
+def _samples(record: Record, prototype: Prototype, options: IdentificationOptions, stream: int) -> Samples:
     if options.noise_free:
         return exact_samples(record, options.filter, filtered=True)
-    return measure(record, options.noise, options.filter, stream=stream)
+    if prototype.measurement is None:
+        raise IdentificationError(f"{prototype.source or prototype.name}: measurement: missing table; identification "
+                                  "needs the drives' measurement chain (a [measurement] section, see models/prototypes)")
+    return measure(record, prototype.measurement, options.noise, options.filter, stream=stream)
+
+
+def least_rigid_body_eigenvalue(model: DynamicModel, geometry, n_poses: int = 1000, seed: int = 0) -> float:
+    """Least eigenvalue (kg) of a model's rigid-body mass matrix ``M - diag(J)`` over random workspace poses.
+
+    ``J`` and the friction parameters are set to zero and ``M`` evaluated at
+    ``n_poses`` poses drawn inside the stroke (5 cm from its ends, away from
+    singular poses; :func:`~workbench.identification.base.random_samples`).
+    A physically consistent model has a positive value at every pose.
+    """
+    q, _, _ = random_samples(geometry, BaseOptions(n_samples=n_poses, seed=seed))
+    m = dyn.mass_matrix(geometry, model.equivalent_vector() * _RIGID_BODY, q)
+    return float(np.min(np.linalg.eigvalsh(m)))
+
+
+_RIGID_BODY = np.r_[np.ones(70), np.zeros(dyn.N_PARAMETERS - 70)]
 
 
 def _versions() -> dict:
@@ -249,10 +296,10 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
         if records[name].meta.get("prototype") != prototype.name:
             raise IdentificationError(f"identification data {name}: recorded on {records[name].meta.get('prototype')!r}, not {prototype.name!r}")
     say("base parameters")
-    base = base_parameters(g, options.base)
+    base = base_parameters(g, options.base, options.simplify)
     say("measurements")
-    ident = concatenate([_samples(records[n], options, k) for k, n in enumerate(options.trajectories)])
-    held = _samples(records[options.validation], options, len(options.trajectories))
+    ident = concatenate([_samples(records[n], prototype, options, k) for k, n in enumerate(options.trajectories)])
+    held = _samples(records[options.validation], prototype, options, len(options.trajectories))
     held_exact = exact_samples(records[options.validation], options.filter)
     if ident.size * 3 < 2 * base.rank:
         raise IdentificationError(f"identification data: {ident.size} samples for {base.rank} base parameters; need at least {-(-2 * base.rank // 3)}")
@@ -263,9 +310,11 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
     keys, combos = base.keys, base.combinations
 
     def check(kept, res) -> list[FeasibilityCheck]:
+        # The semidefinite check decides. The paper's sign check is reported beside it: on the raw estimate it
+        # would refuse a value one standard deviation below zero that the 3-std band of the strict check allows.
         return [
-            sign_check(res.values, [combos[i] for i in kept], [keys[i] for i in kept]),
-            sdp_check(base.mapping, kept, res.values, res.std, options.sdp),
+            sign_check(res.values, [combos[i] for i in kept], [keys[i] for i in kept], decides=False),
+            sdp_check(base.mapping, kept, res.values, res.std, options.sdp, ties=base.ties),
         ]
 
     def on_step(step):
@@ -279,19 +328,19 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
         idx = list(step.kept)
         errs.append(relative_error((w_val[:, :, idx] @ step.result.values)[mask_val], held.tau[mask_val]))
         errs_x.append(relative_error(w_val_x[:, :, idx] @ step.result.values, held_exact.tau))
-    sdp3 = tuple(
-        sdp_check(base.mapping, s.kept, s.result.values, s.result.std, replace(options.sdp, n_std=3.0))
-        for s in (red.complete, red.reduced)
-    )
     true_base = base.true_values(prototype)
     provenance = {
         "trajectories": list(options.trajectories),
         "trajectory_digests": [records[n].meta.get("trajectory", "") for n in options.trajectories],
         "validation_trajectory": options.validation,
         "data": "noise-free plant states" if options.noise_free else "noisy, filtered measurements",
-        "sigma_q_m": options.noise.sigma_q,
-        "sigma_tau_rel": options.noise.sigma_tau_rel,
+        "measurement": _describe_chain(prototype, options),
+        "noise_level": options.noise.level,
         "noise_seed": options.noise.seed,
+        "simplification": options.simplify.describe(),
+        "feasibility_rule": (f"removed base parameters {options.sdp.removed}; kept within {options.sdp.n_std:g} std of "
+                             f"a consistent set (pseudo-inertias PSD, masses >= {options.sdp.min_mass:g} kg, "
+                             "J, Fc, Fv >= 0) and the paper's sign check"),
         "filter": f"Butterworth order {options.filter.order}, cut-off {options.filter.cutoff} Hz, filtfilt; central differences; "
                   f"trim {options.filter.trim} s, decimate by {options.filter.decimate}, equations with |dq| < {options.filter.min_speed} m/s left out",
         "controller": options.experiment.describe(),
@@ -302,22 +351,95 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
         "versions": _versions(),
     }
 
-    def model(step, kind: str) -> DynamicModel:
+    weights = base.weights
+
+    def model(step, kind: str, values: np.ndarray, extra: dict) -> DynamicModel:
         idx = list(step.kept)
         prov = dict(provenance)
         prov["held_out_relative_error"] = errs[red.steps.index(step)]
-        prov["feasibility"] = "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible'}" for c in step.checks)
+        prov.update(extra)
         return DynamicModel(
             name=f"{prototype.name}-{kind}", kind=kind,
             keys=tuple(keys[i] for i in idx), columns=tuple(base.columns[i] for i in idx),
-            values=np.array(step.result.values), std=np.array(step.result.std),
+            values=np.array(values), std=np.array(step.result.std),
             combinations=tuple(combos[i] for i in idx), smoothing_velocity=SMOOTHING_VELOCITY,
             prototype=prototype.name, provenance=prov,
+            weights=tuple(weights[i] for i in idx) if weights else (),
         )
 
+    say("feasibility of Model 1")
+    c1 = sdp_check(base.mapping, red.complete.kept, red.complete.result.values, red.complete.result.std, options.sdp,
+                   ties=base.ties)
+    if red.feasible_found:
+        reduced_checks = red.reduced.checks
+    else:
+        red, reduced_checks = _fallback(red, base, options)
+    point = next(c.point for c in reduced_checks if c.name == "sdp")
+    shift = float(np.max(np.abs(point.shift_std))) if point.shift_std.size else 0.0
+    complete = model(red.complete, "complete", red.complete.result.values, {
+        "feasibility": f"strict check: {'feasible' if c1.feasible else 'infeasible'}"
+                       + (f" ({c1.violations[0]})" if c1.violations else ""),
+        "reduction_sizes": [len(s.kept) for s in red.steps],
+        "validation_error": [float(e) for e in errs]})
+    reduced = model(red.reduced, "reduced", point.values, {
+        "feasibility": red.fallback or "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible'}"
+                                                for c in reduced_checks),
+        "feasible_set_found": red.feasible_found,
+        "values": f"the nearest physically consistent point to the least-squares estimate: largest shift "
+                  f"{shift:.3g} std (bound {options.sdp.n_std:g})",
+        "estimate": [float(v) for v in red.reduced.result.values]})
+    say("mass matrices")
+    eig = {kind: least_rigid_body_eigenvalue(m, g, options.eigen_poses)
+           for kind, m in (("complete", complete), ("reduced", reduced), ("true", true_model(prototype)))}
     return Identification(
-        prototype=prototype, base=base, reduction=red,
-        complete=model(red.complete, "complete"), reduced=model(red.reduced, "reduced"),
+        prototype=prototype, base=base, reduction=red, complete=complete, reduced=reduced,
         true_base=true_base, validation_error=np.array(errs), validation_error_exact=np.array(errs_x),
-        sdp_3std=sdp3, n_samples=int(ident.size), options=options,
+        complete_check=c1, least_eigenvalue=eig, reduced_estimate=np.array(red.reduced.result.values),
+        reduced_checks=tuple(reduced_checks),
+        n_samples=int(ident.size), options=options,
     )
+
+
+def _fallback(red: ReductionResult, base: BaseParameters, options: IdentificationOptions):
+    """Model 2 when no set is feasible: the set whose nearest consistent point needs the smallest shift.
+
+    The paper's loop ends with a feasible set; when ours finds none (the
+    strict check fails at every size), the controller still needs a model
+    whose mass matrix is positive definite. The natural extension of the
+    rule is the set that comes closest to feasibility: for every step, the
+    nearest physically consistent point with the removed parameters at zero
+    and no bound on the shift; Model 2 is the step whose largest shift (in
+    standard deviations) is smallest (the larger set on a tie). Model 1
+    always has such a point, so a Model 2 always exists. The model's
+    provenance and the reports say that the paper's rule did not end.
+    """
+    import math
+
+    unbounded = replace(options.sdp, n_std=math.inf)
+    best = None
+    for k, step in enumerate(red.steps):
+        chk = sdp_check(base.mapping, step.kept, step.result.values, step.result.std, unbounded, ties=base.ties)
+        if not chk.feasible:
+            continue
+        shift = float(np.max(np.abs(chk.point.shift_std)))
+        if best is None or shift < best[0]:
+            best = (shift, k, chk)
+    if best is None:
+        raise IdentificationError("reduction: no parameter set has a physically consistent point, not even Model 1's")
+    shift, k, chk = best
+    step = red.steps[k]
+    note = (f"no set is feasible within {options.sdp.n_std:g} std with the removed parameters at zero; Model 2 is "
+            f"the set closest to feasible ({len(step.kept)} parameters), at its nearest physically consistent "
+            f"point (largest shift {shift:.3g} std)")
+    checks = tuple(c for c in step.checks if c.name != "sdp") + (chk,)
+    return replace(red, reduced_index=k, fallback=note), checks
+
+
+def _describe_chain(prototype: Prototype, options: IdentificationOptions) -> str:
+    m = prototype.measurement
+    if options.noise_free or m is None:
+        return "exact plant states and forces"
+    lv = options.noise.level
+    return (f"level {lv:g} x the prototype's chain: encoder step {1e6 * lv * m.position_step:.4g} um, force from "
+            f"current with white noise {100 * lv * m.current_noise:.3g} % and offset {100 * lv * m.current_offset:.3g} % "
+            f"(std) of the rated {m.rated_force:.0f} N")

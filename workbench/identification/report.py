@@ -35,28 +35,16 @@ def paper_comparison(result: Identification) -> list[str]:
     """Sentences comparing the reduced rigid-body set with Table VIII's three parameters."""
     base = result.base
     kept = result.reduction.reduced.kept
-    combos = [base.combinations[i] for i in kept]
-    keys = [base.keys[i] for i in kept]
-    first_moment = [k for k, c in zip(keys, combos) if next(iter(c)) in ("mx3", "my3")]
-    mass_terms = [k for k, c in zip(keys, combos) if next(iter(c)).startswith("m") and next(iter(c))[1:].isdigit()]
-    izz_terms = [k for k, c in zip(keys, combos) if any(n.startswith("Izz") for n in c) and any(n.startswith("m") and n[1:].isdigit() for n in c)]
-    rigid = [k for k, c in zip(keys, combos) if not _kinds(c) <= {"J", "Fc", "Fv"}]
+    rigid = [(base.keys[i], base.definitions[i]) for i in kept if not _kinds(base.combinations[i]) <= {"J", "Fc", "Fv"}]
+    drives = [base.keys[i] for i in kept if _kinds(base.combinations[i]) <= {"J", "Fc", "Fv"}]
     lines = [
-        f"- Reduced rigid-body parameters: {len(rigid)} ({', '.join(rigid) or 'none'}); "
-        f"the paper's Model 2 has 3 (Table VIII) plus actuator and friction terms.",
-        f"- Platform first moment (paper: my3 - sin(2pi/3) lm sum m): "
-        + (f"kept as {', '.join(first_moment)}." if first_moment else "not kept."),
-        f"- Total moving mass (paper: sum of the 7 masses): our base parameters carry the masses in "
-        f"{', '.join(mass_terms) or 'no kept parameter'}; without grouping the legs, the gravity of each leg is a "
-        f"parameter of its own (b11, b14, b17 are leg masses minus Izz/lr^2, b01 is the platform mass plus the "
-        f"rods' Izz/lr^2), so the total mass is their sum rather than one parameter.",
-        f"- Izz + lr^2 * mass (paper: Izz7 + lr^2 sum m): masses and rod Izz/lr^2 combine in "
-        + (f"{', '.join(izz_terms)}" if izz_terms else "no kept parameter")
-        + " (ours are written on the mass column, so the rod inertia appears divided by lr^2; b01, on the platform "
-        "mass column, is the paper's form divided by lr^2).",
-        "- Why the sets differ: the paper grouped the three identical legs and identified on the real robot "
-        "with its own noise and excitation; here every leg keeps its parameters and the virtual prototype's "
-        "data determine more of them, so the first feasible set is larger.",
+        f"- Model 2 keeps {len(kept)} of {base.rank} parameters: {len(rigid)} rigid-body and {len(drives)} drive "
+        f"(J, friction) parameters; the paper's Model 2 keeps 12 of 28, three rigid-body parameters (Table VIII: "
+        "my3 - sin(2pi/3) lm sum m_i, the sum of the 7 masses, Izz7 + lr^2 sum m_i) plus J and friction.",
+        "- Kept rigid-body parameters: " + ("; ".join(f"{k} = {d}" for k, d in rigid) or "none") + ".",
+        f"- Simplification applied: {result.options.simplify.describe()}. Our base parameters are written on "
+        "other columns than the paper's (its noncentroidal frames differ from ours), so a parameter compares with "
+        "Table VIII by the physical quantities it combines, not by its name.",
     ]
     return lines
 
@@ -105,7 +93,7 @@ def _blocks(result: Identification) -> list[tuple]:
     tv = result.true_base
     opts = result.options
     data = ("noise-free plant states" if opts.noise_free else
-            f"noise sigma_q = {opts.noise.sigma_q:g} m, sigma_tau = {100 * opts.noise.sigma_tau_rel:g} % of RMS force "
+            f"measured through the drives' chain, {result.complete.provenance.get('measurement', '')} "
             f"(seed {opts.noise.seed}); Butterworth {opts.filter.cutoff:g} Hz filtfilt, central differences, "
             f"decimation by {opts.filter.decimate}")
     b: list[tuple] = [
@@ -113,7 +101,8 @@ def _blocks(result: Identification) -> list[tuple]:
         ("p", f"Data: {len(opts.trajectories)} excitation trajectories ({', '.join(opts.trajectories)}), held-out "
               f"`{opts.validation}`; {data}; {result.n_samples} samples, equations below {opts.filter.min_speed} m/s left out."),
         ("p", f"Experiments: {opts.experiment.describe()}."),
-        ("p", f"Base parameters: rank {base.rank} of 79 (pivoted QR, tolerance {base.tolerance:g}); condition number of the "
+        ("p", f"Simplification (Fig. 1): {opts.simplify.describe()}. Base parameters: rank {base.rank} "
+              f"(pivoted QR, tolerance {base.tolerance:g}); condition number of the "
               f"weighted, normalised Model 1 regressor {comp.result.condition:.4g}."),
         ("h2", "Model 1 (complete) against the true base values"),
     ]
@@ -126,14 +115,26 @@ def _blocks(result: Identification) -> list[tuple]:
     outside = [base.keys[i] for i in np.flatnonzero(np.abs(z) > 3)]
     b.append(("p", f"Outside 3 std: {', '.join(outside) if outside else 'none'}."))
     b.append(("h2", "Model 2 (reduced): the Table VIII analogue"))
-    rows = [[base.keys[i], base.definitions[i], _fmt(rdc.result.values[j]), _fmt(rdc.result.std[j]),
-             f"{rdc.result.rel_std[j]:.3g}", _fmt(tv[i]), sign_kind(base.combinations[i])] for j, i in enumerate(rdc.kept)]
-    b.append(("table", ["key", "definition", "value", "std", "rel std %", "true", "sign rule"], "llrrrrl", rows))
+    rows = [[base.keys[i], base.definitions[i], _fmt(result.reduced.values[j]), _fmt(rdc.result.values[j]),
+             _fmt(rdc.result.std[j]), f"{rdc.result.rel_std[j]:.3g}", _fmt(tv[i]), sign_kind(base.combinations[i])]
+            for j, i in enumerate(rdc.kept)]
+    b.append(("table", ["key", "definition", "value (consistent)", "estimate", "std", "rel std %", "true", "sign rule"],
+              "llrrrrrl", rows))
     b.append(("h2", "Feasibility"))
-    items = []
-    for label, step, c3 in (("Model 1", comp, result.sdp_3std[0]), ("Model 2", rdc, result.sdp_3std[1])):
-        checks = "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible (' + ', '.join(c.violations) + ')'}" for c in step.checks)
-        items.append(f"{label} ({len(step.kept)} parameters): {checks}; SDP within 3 std: {'feasible' if c3.feasible else 'infeasible'}.")
+    sd = opts.sdp
+    items = [f"Rule: the removed base parameters are exactly zero; the kept ones may move by at most {sd.n_std:g} "
+             f"standard deviations to the image of a physically consistent set of standard parameters (every "
+             f"pseudo-inertia positive semidefinite, masses >= {sd.min_mass:g} kg, J, Fc, Fv >= 0), and the "
+             "paper's sign check holds. Model 2's values are that consistent point."]
+    for label, step in (("Model 1", comp), ("Model 2", rdc)):
+        checks = step.checks if label == "Model 2" else (*(c for c in comp.checks if c.name == "sign"), result.complete_check)
+        text = "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible (' + ', '.join(c.violations) + ')'}"
+                         for c in checks)
+        items.append(f"{label} ({len(step.kept)} parameters): {text}.")
+    eig = result.least_eigenvalue
+    items.append(f"Least eigenvalue of the rigid-body mass matrix M - diag(J) over {opts.eigen_poses} random workspace "
+                 f"poses: Model 1 {eig['complete']:.4g} kg, Model 2 {eig['reduced']:.4g} kg, true parameters "
+                 f"{eig['true']:.4g} kg.")
     b.append(("ul", items))
     b.append(("h2", "Reduction path (Fig. 1) and held-out force prediction (Fig. 8)"))
     b.append(("img", "fig8.png", "Fig. 8 analogue"))

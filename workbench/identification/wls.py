@@ -8,9 +8,15 @@ the weighted residual variance (about 1 after the second pass). Columns are
 scaled to unit norm for the solve, which leaves the estimate unchanged and
 keeps the normal matrix well conditioned.
 
-The standard deviations assume independent residuals. Low-pass filtering
-before decimation leaves them correlated over a few samples, so the true
-spread can be larger than reported; :mod:`.experiment` decimates to limit that.
+Low-pass filtering before decimation leaves the residuals correlated over a
+few samples, which the textbook covariance ignores (it then understates the
+spread: with the 15 Hz filter and 100 Hz samples of :mod:`.experiment`, by
+a factor of about 1.7 in standard deviation). With
+``WLSOptions.correlated_residuals`` the covariance is multiplied by the
+variance inflation factor of the weighted residuals,
+``1 + 2 sum_k rho_k``, their autocorrelation summed over the lags up to the
+first one where it is no longer positive (at most ``max_lag``): the long-run
+variance of a mean, which is what a slowly varying regressor averages.
 """
 
 from __future__ import annotations
@@ -38,11 +44,18 @@ class WLSOptions:
     sigma_floor : float
         Lower bound of a joint's residual standard deviation (N), so that
         noise-free data give finite weights.
+    correlated_residuals : bool
+        Inflate the covariance by the residuals' autocorrelation (see the
+        module docstring).
+    max_lag : int
+        Largest lag of that sum.
     """
 
     passes: int = 2
     rank_tolerance: float = 1e-9
     sigma_floor: float = 1e-9
+    correlated_residuals: bool = True
+    max_lag: int = 50
 
 
 @dataclass(frozen=True)
@@ -62,6 +75,8 @@ class WLSResult:
     condition : float
         Condition number of the column-normalised regressor.
     n_rows : int
+    inflation : float
+        Variance inflation factor applied to the covariance (1: none).
     """
 
     values: np.ndarray
@@ -72,6 +87,7 @@ class WLSResult:
     residual_rms: np.ndarray
     condition: float
     n_rows: int
+    inflation: float = 1.0
 
 
 def weighted_least_squares(
@@ -144,6 +160,8 @@ def weighted_least_squares(
     weights = last_sigma if options.passes > 1 else np.ones(nj)
     res_w = (y_all - a_all @ values) / weights[joint]
     s2 = float(np.sum(res_w**2) / max(m - p, 1))
+    inflation = _inflation(res_w, joint, nj, options.max_lag) if options.correlated_residuals else 1.0
+    s2 *= inflation
     cov_n = (vt.T / s**2) @ vt
     cov = s2 * cov_n / np.outer(norms, norms)
     std = np.sqrt(np.diag(cov))
@@ -160,4 +178,25 @@ def weighted_least_squares(
         residual_rms=rms,
         condition=float(s[0] / s[-1]),
         n_rows=m,
+        inflation=inflation,
     )
+
+
+def _inflation(res: np.ndarray, joint: np.ndarray, n_joints: int, max_lag: int) -> float:
+    """``1 + 2 sum_k rho_k`` of the residuals, each joint's sequence in sample order, lags summed while positive."""
+    num = np.zeros(max_lag + 1)
+    for j in range(n_joints):
+        r = res[joint == j]
+        r = r - r.mean()
+        n = r.size
+        for k in range(min(max_lag, n - 1) + 1):
+            num[k] += float(r[: n - k] @ r[k:])
+    if not num[0] > 0:
+        return 1.0
+    rho = num / num[0]
+    total = 0.0
+    for k in range(1, max_lag + 1):
+        if rho[k] <= 0:
+            break
+        total += rho[k]
+    return 1.0 + 2.0 * total

@@ -26,13 +26,19 @@ Model file format (TOML, SI units)::
     combination = { my3 = 1.0, m1 = -0.45, m2 = -0.45 }
     value = -16.32
     std = 1.96                       # standard deviation of the estimate (optional)
+
+A parameter of a simplified model (tied legs, see
+:mod:`workbench.identification.simplification`) multiplies a weighted sum of
+regressor columns; its table then also has
+``weights = { m2 = 0.333333333333, m5 = 0.333333333333, m7 = 0.333333333333 }``
+(``column`` names the first of them).
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
 
@@ -83,6 +89,10 @@ class DynamicModel:
         Regularisation of ``sign(dq)`` in the Coulomb columns (m/s).
     prototype : str
     provenance : dict
+    weights : tuple of dict
+        Per parameter, ``{column name: weight}`` of the regressor columns it
+        multiplies; empty (the default): each parameter multiplies its
+        ``column`` with weight 1.
     """
 
     name: str
@@ -95,11 +105,47 @@ class DynamicModel:
     smoothing_velocity: float = 1e-3
     prototype: str = ""
     provenance: dict = field(default_factory=dict, compare=False)
+    weights: tuple[dict, ...] = ()
 
     @property
     def column_indices(self) -> np.ndarray:
-        """Indices of the columns in the full regressor."""
+        """Indices of the (first) columns in the full regressor."""
         return np.array([dyn.PARAMETER_NAMES.index(c) for c in self.columns], dtype=int)
+
+    @property
+    def basis(self) -> np.ndarray:
+        """Shape (size, 79): row ``j`` holds the weights of the regressor columns parameter ``j`` multiplies."""
+        out = np.zeros((self.size, dyn.N_PARAMETERS))
+        if not self.weights:
+            out[np.arange(self.size), self.column_indices] = 1.0
+            return out
+        for j, wts in enumerate(self.weights):
+            for name, w in wts.items():
+                out[j, dyn.PARAMETER_NAMES.index(name)] = w
+        return out
+
+    def expanded(self) -> "DynamicModel":
+        """The same model with one parameter per regressor column (itself when it has no weights).
+
+        Each parameter of the result is one non-zero entry of
+        :meth:`equivalent_vector`; code generators and FMU exports that take
+        one column per parameter use this form.
+        """
+        if not self.weights:
+            return self
+        phi = self.equivalent_vector()
+        idx = np.flatnonzero(phi)
+        names = tuple(dyn.PARAMETER_NAMES[i] for i in idx)
+        basis = self.basis
+        combos = []
+        for i in idx:
+            comb: dict = {}
+            for j in np.flatnonzero(basis[:, i]):
+                for k, c in self.combinations[j].items():
+                    comb[k] = comb.get(k, 0.0) + basis[j, i] * c
+            combos.append(comb)
+        return replace(self, keys=names, columns=names, values=phi[idx], std=None, combinations=tuple(combos),
+                       weights=())
 
     @property
     def size(self) -> int:
@@ -108,6 +154,8 @@ class DynamicModel:
 
     def equivalent_vector(self) -> np.ndarray:
         """A full 79-vector that predicts the same forces (values at their columns)."""
+        if self.weights:
+            return self.basis.T @ np.asarray(self.values, dtype=float)
         phi = np.zeros(dyn.N_PARAMETERS)
         np.add.at(phi, self.column_indices, self.values)
         return phi
@@ -115,7 +163,7 @@ class DynamicModel:
     def regressor(self, geometry: Geometry, q, dq, ddq, config: Configuration | None = None) -> np.ndarray:
         """The model's own regressor, shape (N, 3, size)."""
         w = dyn.regressor(geometry, q, dq, ddq, config, smoothing_velocity=self.smoothing_velocity)
-        return w[..., self.column_indices]
+        return w @ self.basis.T if self.weights else w[..., self.column_indices]
 
     def forces(self, geometry: Geometry, q, dq, ddq, config: Configuration | None = None) -> np.ndarray:
         """Predicted actuator forces, shape (N, 3)."""
@@ -186,7 +234,7 @@ def load_model(path: str | Path) -> DynamicModel:
     params = data.get("parameters")
     if not isinstance(params, dict) or not params:
         raise ModelFileError(path, "parameters", "expected a [parameters] table with at least one parameter")
-    keys, columns, values, stds, combos = [], [], [], [], []
+    keys, columns, values, stds, combos, weights = [], [], [], [], [], []
     for key, entry in params.items():
         where = f"parameters.{key}"
         if not isinstance(entry, dict):
@@ -201,6 +249,18 @@ def load_model(path: str | Path) -> DynamicModel:
         if not isinstance(comb, dict) or not all(k in dyn.PARAMETER_NAMES and isinstance(v, (int, float)) for k, v in comb.items()):
             raise ModelFileError(path, f"{where}.combination", "expected a table of physical parameter names to coefficients")
         std = entry.get("std", math.nan)
+        if isinstance(std, bool) or not isinstance(std, (int, float)) or not (math.isnan(std) or std >= 0):
+            raise ModelFileError(path, f"{where}.std", f"expected a non-negative number, got {std!r}")
+        wts = entry.get("weights")
+        if wts is not None:
+            if (not isinstance(wts, dict) or not wts or col not in wts
+                    or not all(k in dyn.PARAMETER_NAMES and isinstance(v, (int, float)) and not isinstance(v, bool)
+                               and math.isfinite(v) for k, v in wts.items())):
+                raise ModelFileError(path, f"{where}.weights", "expected a table of regressor column names "
+                                                                f"(including column {col!r}) to finite weights")
+            weights.append({k: float(v) for k, v in wts.items()})
+        else:
+            weights.append({col: 1.0})
         keys.append(key)
         columns.append(col)
         values.append(float(val))
@@ -221,6 +281,7 @@ def load_model(path: str | Path) -> DynamicModel:
         smoothing_velocity=float(sv),
         prototype=str(data.get("prototype", "")),
         provenance=dict(data.get("provenance", {})),
+        weights=tuple(weights) if any(w != {c: 1.0} for w, c in zip(weights, columns)) else (),
     )
 
 
@@ -263,6 +324,8 @@ def save_model(model: DynamicModel, path: str | Path, header: str = "") -> Path:
             f"combination = {_toml_value(model.combinations[j])}",
             f"value = {_toml_value(model.values[j])}",
         ]
+        if model.weights:
+            lines.append(f"weights = {_toml_value(model.weights[j])}")
         if model.std is not None and math.isfinite(model.std[j]):
             lines.append(f"std = {_toml_value(model.std[j])}")
     path.write_text("\n".join(lines) + "\n")

@@ -23,6 +23,7 @@ __all__ = [
     "BodyInertia",
     "PrismaticFriction",
     "RevoluteFriction",
+    "MeasurementChain",
     "Prototype",
     "FRICTION_MODELS",
     "load_prototype",
@@ -152,6 +153,51 @@ class RevoluteFriction:
 
 
 @dataclass(frozen=True)
+class MeasurementChain:
+    """How the robot's drives measure, for identification experiments (a prototype file's ``[measurement]``).
+
+    The position comes from an incremental encoder on the motor, turned into
+    slider travel by the screw lead, so it is quantised to
+    :attr:`position_step`; the force comes from the motor current, with white
+    noise and a constant offset per drive, both given as fractions of the
+    rated force. Velocities and accelerations are not measured: the
+    identification differentiates the filtered, quantised position.
+
+    Attributes
+    ----------
+    screw_lead : float
+        Slider travel per motor revolution (m).
+    encoder_counts : int
+        Encoder counts per motor revolution (after quadrature decoding).
+    rated_torque : float
+        The motor's continuous (rated) torque (N m).
+    screw_efficiency : float
+        Ball-screw efficiency, torque to force.
+    current_noise : float
+        Standard deviation of the white noise on the force from current, as a fraction of the rated force.
+    current_offset : float
+        Standard deviation of each drive's constant offset, as a fraction of the rated force.
+    """
+
+    screw_lead: float
+    encoder_counts: int
+    rated_torque: float
+    screw_efficiency: float
+    current_noise: float
+    current_offset: float
+
+    @property
+    def position_step(self) -> float:
+        """Slider travel per encoder count (m)."""
+        return self.screw_lead / self.encoder_counts
+
+    @property
+    def rated_force(self) -> float:
+        """Rated force on the slider, ``2 pi eta T / lead`` (N)."""
+        return 2.0 * math.pi * self.screw_efficiency * self.rated_torque / self.screw_lead
+
+
+@dataclass(frozen=True)
 class Prototype:
     """One virtual prototype of the 3-PRS: geometry, bodies, actuators, friction.
 
@@ -169,6 +215,7 @@ class Prototype:
     revolute_friction: RevoluteFriction | None = None
     description: str = ""
     source: str = field(default="", compare=False)
+    measurement: MeasurementChain | None = None
 
     @property
     def total_mass(self) -> float:
@@ -341,6 +388,23 @@ def parse_prototype(data: dict, source: str = "<prototype>") -> Prototype:
             Fr=r.vector("Fr", 3, nonnegative=True),
             smoothing_velocity=r.number("smoothing_velocity", 1e-3, positive=True),
         )
+    measurement = None
+    mt = top.table("measurement", required=False)
+    if mt is not None:
+        counts = mt.number("encoder_counts", positive=True)
+        if counts != int(counts):
+            mt.fail("encoder_counts", f"expected a whole number of counts per revolution, got {counts!r}")
+        eff = mt.number("screw_efficiency", positive=True)
+        if eff > 1:
+            mt.fail("screw_efficiency", f"expected a fraction in (0, 1], got {eff!r}")
+        measurement = MeasurementChain(
+            screw_lead=mt.number("screw_lead", positive=True),
+            encoder_counts=int(counts),
+            rated_torque=mt.number("rated_torque", positive=True),
+            screw_efficiency=eff,
+            current_noise=mt.number("current_noise", nonnegative=True),
+            current_offset=mt.number("current_offset", nonnegative=True),
+        )
     return Prototype(
         name=top.string("name", Path(source).stem),
         geometry=geometry,
@@ -352,6 +416,7 @@ def parse_prototype(data: dict, source: str = "<prototype>") -> Prototype:
         revolute_friction=revolute,
         description=top.string("description", ""),
         source=str(source),
+        measurement=measurement,
     )
 
 

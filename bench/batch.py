@@ -16,7 +16,7 @@ from pathlib import Path
 
 
 def main(argv: list[str] | None = None) -> int:
-    from workbench.batch.command import paper_matrix
+    from workbench.study.run import default_matrix as paper_matrix
     from workbench.batch.execute import BatchOptions, prepare_batch, run_batch
     from workbench.batch.report import write_report
 

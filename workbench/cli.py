@@ -29,6 +29,7 @@ COMMAND_MODULES = [
     "workbench.fmu.export",
     "workbench.fmu.validate",
     "workbench.batch.command",
+    "workbench.study.command",
 ]
 
 

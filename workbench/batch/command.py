@@ -1,11 +1,9 @@
-"""The ``workbench batch`` and ``workbench study`` subcommands: run a matrix of scenarios and write its report.
+"""The ``workbench batch`` subcommand: run a matrix of scenarios and write its report.
 
 ``workbench batch MATRIX -o DIR [--workers N] [--scheduler ADDRESS]`` runs a
 matrix file (format in :mod:`workbench.batch.matrix`) and writes
-``DIR/index.html``, ``DIR/summary.csv`` and the tables. ``workbench study``
-runs the paper's study (``scenarios/paper/matrix.toml``) on the committed
-identified models, or identifies them again first with ``--reidentify``.
-Exit status: 0 when every run succeeded, 1 when some failed (the report
+``DIR/index.html``, ``DIR/summary.csv`` and the tables (the paper's study
+is ``workbench study``, :mod:`workbench.study.command`). Exit status: 0 when every run succeeded, 1 when some failed (the report
 lists them), 2 for a bad matrix or an unreachable scheduler.
 """
 
@@ -14,12 +12,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["add_subcommand", "batch_main", "study_main", "paper_matrix"]
-
-
-def paper_matrix() -> Path:
-    """The repository's ``scenarios/paper/matrix.toml``."""
-    return Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "matrix.toml"
+__all__ = ["add_subcommand", "batch_main", "parse_only"]
 
 
 def _common(p) -> None:
@@ -36,7 +29,7 @@ def _common(p) -> None:
 
 
 def add_subcommand(subparsers) -> None:
-    """Add ``batch`` and ``study``."""
+    """Add ``batch``."""
     p = subparsers.add_parser("batch", help="run a matrix of scenarios in parallel and write a report",
                               description="Run every run of a matrix file (local processes or a Dask cluster), "
                                           "then write DIR/index.html and DIR/summary.csv.")
@@ -44,21 +37,14 @@ def add_subcommand(subparsers) -> None:
     p.add_argument("-o", "--output", default=None, help="output folder (default: runs/<matrix name>)")
     _common(p)
     p.set_defaults(func=batch_main)
-    s = subparsers.add_parser("study", help="run the paper's study end to end and write its report",
-                              description="Prototypes 1-3 x test trajectories 1-4 x {Model 1, Model 2, true, PD} "
-                                          "x noise seeds on the committed identified models.")
-    s.add_argument("-o", "--output", default="runs/paper", help="output folder (default: runs/paper)")
-    s.add_argument("--reidentify", action="store_true",
-                   help="identify Model 1 and Model 2 of every prototype again first (installs them in models/identified)")
-    _common(s)
-    s.set_defaults(func=study_main, matrix=None)
 
 
-def _only(args) -> dict[str, list[str]]:
+def parse_only(items: list[str]) -> dict[str, list[str]]:
+    """``--only AXIS=V1,V2`` options as axis -> value names."""
     from workbench.errors import ScenarioError
 
     out: dict[str, list[str]] = {}
-    for item in args.only:
+    for item in items:
         axis, sep, values = item.partition("=")
         if not sep or not axis or not values:
             raise ScenarioError(f"--only {item}: AXIS=VALUE[,VALUE...]")
@@ -78,9 +64,9 @@ def _run(matrix: Path, args) -> int:
     if args.report_only:
         from workbench.batch.execute import collect_batch
 
-        result = collect_batch(matrix, out, only=_only(args))
+        result = collect_batch(matrix, out, only=parse_only(args.only))
     else:
-        result = run_batch(matrix, out, opts, only=_only(args))
+        result = run_batch(matrix, out, opts, only=parse_only(args.only))
     index = write_report(result)
     n = len(result.outcomes)
     print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "
@@ -96,16 +82,3 @@ def _run(matrix: Path, args) -> int:
 def batch_main(args) -> int:
     """``workbench batch``."""
     return _run(Path(args.matrix), args)
-
-
-def study_main(args) -> int:
-    """``workbench study``."""
-    if args.reidentify:
-        import argparse
-
-        from workbench.identification.command import run_identify
-
-        for p in ("1", "2", "3"):
-            run_identify(argparse.Namespace(prototype=p, output=str(Path(args.output) / "identify" / f"prototype{p}"),
-                                            reuse_data=False, noise_free=False, seed=0, install=True))
-    return _run(paper_matrix(), args)

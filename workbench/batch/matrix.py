@@ -27,13 +27,19 @@ A matrix file is TOML (paths relative to the matrix file)::
     key = "seed"
     values = [0, 1, 2]
 
+    [[exclude]]                             # optional: drop the runs matching every listed axis
+    model = ["true", "pd"]                  # (a value name or a list of them per axis)
+    seed = ["1", "2"]
+
 Keys are dotted paths into the scenario (``stop``, ``seed``,
 ``fmus.plant.parameters.prototype``, ``connections`` is not addressable). A
 key must be one the base scenario (with what it extends) already has, or a
 top-level scalar key of the scenario format (``start``, ``stop``, ``step``,
 ``seed``, ``algorithm``, ``record_every``). ``{axis}`` in a string value is
 replaced by the name of that axis's value in the run (so a model file can
-follow the prototype). ``file:`` values are relative to the matrix file.
+follow the prototype); ``{name}`` may also name a variable the caller
+supplies (:func:`load_matrix`'s ``variables``: the study sets
+``{identified}``, the folder of the models it identified). ``file:`` values are relative to the matrix file.
 
 The runs are the cartesian product of the axes in file order (the last axis
 varies fastest). Each run is written as a small scenario file that
@@ -67,7 +73,7 @@ __all__ = ["Axis", "RunSpec", "Matrix", "load_matrix", "write_run_scenarios", "s
 #: Axes that have their own column in ``summary.csv``.
 STANDARD_AXES = ("prototype", "trajectory", "model", "seed")
 
-_TOP_KEYS = ("name", "description", "scenario", "set", "axes")
+_TOP_KEYS = ("name", "description", "scenario", "set", "axes", "exclude")
 _AXIS_KEYS = ("key", "values")
 _SCALAR_TOP = ("start", "stop", "step", "seed", "algorithm", "record_every", "name", "description")
 _PLACEHOLDER = re.compile(r"\{(\w+)\}")
@@ -244,8 +250,8 @@ def _parse_axis(path: Path, name: str, spec: Any, base: dict, base_path: Path) -
             raise ScenarioError(f"{path}: {where}.key: a scenario key for a list of values (required key is missing)")
         for vname, sets in values.items():
             vwhere = f"{where}.values.{vname}"
-            if not isinstance(sets, dict) or not sets:
-                raise ScenarioError(f"{path}: {vwhere}: a non-empty table of KEY = VALUE overrides")
+            if not isinstance(sets, dict):  # empty: a value that only selects files through {axis} placeholders
+                raise ScenarioError(f"{path}: {vwhere}: a table of KEY = VALUE overrides")
             ov = []
             for k, v in sets.items():
                 key = _check_key(path, f"{vwhere}.{k}", k, base, base_path)
@@ -262,15 +268,19 @@ def _parse_axis(path: Path, name: str, spec: Any, base: dict, base_path: Path) -
     return Axis(name, tuple(names), tuple(overrides))
 
 
-def _substitute(path: Path, run_where: str, value: Any, coords: dict[str, str]) -> Any:
+def _substitute(path: Path, run_where: str, value: Any, coords: dict[str, str],
+                variables: dict[str, str] | None = None) -> Any:
     if not isinstance(value, str) or "{" not in value:
         return value
+    names = {**(variables or {}), **coords}
 
     def repl(m: re.Match) -> str:
-        if m.group(1) not in coords:
+        if m.group(1) not in names:
+            hint = (" (set by `workbench study`: run this matrix with `workbench study --matrix FILE`)"
+                    if m.group(1) == "identified" else "")
             raise ScenarioError(f"{path}: {run_where}: a placeholder naming an axis ({', '.join(coords)}), "
-                                f"got {{{m.group(1)}}}")
-        return coords[m.group(1)]
+                                f"got {{{m.group(1)}}}{hint}")
+        return names[m.group(1)]
 
     out = _PLACEHOLDER.sub(repl, value)
     if out.startswith("file:"):
@@ -278,7 +288,7 @@ def _substitute(path: Path, run_where: str, value: Any, coords: dict[str, str]) 
     return out
 
 
-def load_matrix(path: str | Path, only: dict | None = None) -> Matrix:
+def load_matrix(path: str | Path, only: dict | None = None, variables: dict[str, str] | None = None) -> Matrix:
     """Read a matrix file and expand it into runs (not yet validated as scenarios).
 
     Parameters
@@ -286,6 +296,9 @@ def load_matrix(path: str | Path, only: dict | None = None) -> Matrix:
     path : path-like
     only : dict, optional
         Axis name -> value names to keep (``{"seed": ["0"]}``: one seed).
+    variables : dict, optional
+        Values of ``{name}`` placeholders that are not axes (an axis of the
+        same name takes precedence).
 
     Raises
     ------
@@ -324,6 +337,7 @@ def load_matrix(path: str | Path, only: dict | None = None) -> Matrix:
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", aname):
             raise ScenarioError(f"{path}: axes.{aname}: an axis name of letters, digits and underscores")
         axes.append(_parse_axis(path, aname, spec, base, base_path))
+    excludes = _excludes(path, data.get("exclude", []), axes)  # checked against the whole axes
     for aname, keep in (only or {}).items():
         hit = [a for a in axes if a.name == aname]
         if not hit:
@@ -340,13 +354,38 @@ def load_matrix(path: str | Path, only: dict | None = None) -> Matrix:
     for combo in itertools.product(*(range(len(a.names)) for a in axes)):
         coords = tuple((a.name, a.names[i]) for a, i in zip(axes, combo))
         cdict = dict(coords)
+        if any(all(cdict[a] in vals for a, vals in ex.items()) for ex in excludes):
+            continue
         run_id = "_".join(f"{a}-{v}" for a, v in coords)
         ov = dict(common)
         for a, i in zip(axes, combo):
             for k, v in a.overrides[i]:
-                ov[k] = _substitute(path, f"axes.{a.name}.values.{a.names[i]}.{k}", v, cdict)
+                ov[k] = _substitute(path, f"axes.{a.name}.values.{a.names[i]}.{k}", v, cdict, variables)
         runs.append(RunSpec(run_id, coords, tuple(ov.items())))
     return Matrix(path, name, str(data.get("description", "")), base_path, tuple(axes), tuple(runs))
+
+
+def _excludes(path: Path, spec: Any, axes: list[Axis]) -> list[dict[str, set[str]]]:
+    """The ``[[exclude]]`` entries as axis -> value names, checked against the axes."""
+    if not isinstance(spec, list) or not all(isinstance(e, dict) and e for e in spec):
+        raise ScenarioError(f"{path}: exclude: a list of tables ([[exclude]] with AXIS = VALUE or [VALUES])")
+    by = {a.name: a for a in axes}
+    out = []
+    for i, entry in enumerate(spec):
+        ex = {}
+        for aname, vals in entry.items():
+            where = f"exclude[{i}].{aname}"
+            if aname not in by:
+                raise ScenarioError(f"{path}: {where}: an axis of the matrix ({', '.join(by)})")
+            vals = vals if isinstance(vals, list) else [vals]
+            names = [str(v) for v in vals]
+            bad = [n for n in names if n not in by[aname].names]
+            if bad or not names:
+                raise ScenarioError(f"{path}: {where}: value names of the axis ({', '.join(by[aname].names)}), "
+                                    f"got {', '.join(bad) or 'none'}")
+            ex[aname] = set(names)
+        out.append(ex)
+    return out
 
 
 def _flatten(d: dict, prefix: str = ""):

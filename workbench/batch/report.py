@@ -52,19 +52,27 @@ def _fmt(v: Any, digits: int = 6) -> str:
     return str(v)
 
 
-def write_summary_csv(batch, path: str | Path) -> Path:
-    """Write ``summary.csv`` of a :class:`~workbench.batch.execute.BatchResult`."""
+def write_summary_csv(batch, path: str | Path, columns: dict[str, dict[str, Any]] | None = None) -> Path:
+    """Write ``summary.csv`` of a :class:`~workbench.batch.execute.BatchResult`.
+
+    Parameters
+    ----------
+    columns : dict, optional
+        Further columns, after the standard ones: column name -> {run_id: value}.
+    """
     path = Path(path)
-    extra = [a for a in batch.matrix.axis_names if a not in SUMMARY_COLUMNS]
+    columns = columns or {}
+    extra = [a for a in batch.matrix.axis_names if a not in SUMMARY_COLUMNS and a not in columns]
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
-        w.writerow([*SUMMARY_COLUMNS, *extra, "run_id"])
+        w.writerow([*SUMMARY_COLUMNS, *columns, *extra, "run_id"])
         for o in batch.outcomes:
             c = o.coords
             row = [c.get("prototype", ""), c.get("trajectory", ""), c.get("model", ""), c.get("seed", ""),
                    o.status, _fmt(o.rms_error_mm, 17), _fmt(o.max_error_mm, 17), _fmt(o.wall_time_s, 4),
                    _fmt(o.real_time_factor, 4), o.error]
-            w.writerow([*row, *(c.get(a, "") for a in extra), o.run_id])
+            more = [_fmt(col.get(o.run_id)) for col in columns.values()]
+            w.writerow([*row, *more, *(c.get(a, "") for a in extra), o.run_id])
     return path
 
 

@@ -33,6 +33,7 @@ def add_subcommand(subparsers) -> None:
                    help="scale of the prototype's measurement chain (encoder step, current noise and offset; default 1)")
     p.add_argument("--no-simplify", action="store_true",
                    help="skip the simplification step of Fig. 1 (symmetric legs, straight rods)")
+    p.add_argument("--workers", type=int, default=2, help="processes for the simulated runs (default 2)")
     p.add_argument("--install", action="store_true", help="also write the models and the report to models/identified/<prototype>/")
     p.set_defaults(func=run_identify)
 
@@ -79,7 +80,7 @@ def run_identify(args: argparse.Namespace) -> int:
                     done.add(name)
                     progress.update(task, completed=len(done))
 
-            records = simulate_data(proto, options, data_dir, progress=on_sim)
+            records = simulate_data(proto, options, data_dir, progress=on_sim, workers=args.workers)
         t_sim = time.perf_counter() - t0
         task2 = progress.add_task("identifying", total=None)
         result = identify(proto, records, options, progress=lambda msg: progress.update(task2, description=msg))

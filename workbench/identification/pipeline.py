@@ -144,6 +144,12 @@ class Identification:
         per reduction step.
     validation_error_exact : ndarray
         The same against the plant's exact states and forces, every sample.
+    reduced_error : tuple of float
+        Model 2's held-out relative errors (measured, exact) at its
+        consistent values (``validation_error`` holds the estimates').
+    held_out_force_rms : float
+        RMS of the plant's exact forces on the held-out run (N): times
+        ``validation_error_exact``, the RMS force error in newtons.
     complete_check : FeasibilityCheck
         The strict semidefinite check of Model 1 (reported: the paper finds
         models above 12 parameters infeasible).
@@ -162,6 +168,8 @@ class Identification:
     true_base: np.ndarray
     validation_error: np.ndarray
     validation_error_exact: np.ndarray
+    reduced_error: tuple
+    held_out_force_rms: float
     complete_check: FeasibilityCheck
     least_eigenvalue: dict
     reduced_estimate: np.ndarray
@@ -192,19 +200,23 @@ def load_trajectories(options: IdentificationOptions, geometry) -> dict[str, Fou
 
 
 def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path | None = None,
-                  progress: Callable[[str, float], None] | None = None) -> dict[str, Record]:
+                  progress: Callable[[str, float], None] | None = None, workers: int = 1) -> dict[str, Record]:
     """Run every trajectory on the plant; write ``<data_dir>/<name>.npz`` when ``data_dir`` is given.
 
     In engine mode the FMUs are built (when outdated) once, then copied to a
     private folder for all the runs: the runs use one build, and a rebuild in
     the shared FMU folder meanwhile (another process, an edited package)
-    cannot swap an FMU under a run.
+    cannot swap an FMU under a run. With ``workers > 1`` the runs are spread
+    over that many processes (the records are the same: the runs are
+    deterministic and independent).
     """
     import shutil
     import tempfile
 
     from workbench.identification.experiment import FMUS
 
+    if workers < 1:
+        raise IdentificationError(f"workers: expected 1 or more, got {workers}")
     trajs = load_trajectories(options, prototype.geometry)
     records = {}
     with tempfile.TemporaryDirectory(prefix="wb-ident-fmus-") as tmp:
@@ -219,14 +231,26 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
                 except OSError as exc:
                     raise IdentificationError(f"{src}: a built {fmu} FMU (run 'workbench build'): {exc.strerror}") from None
             xopts = replace(xopts, fmu_dir=tmp, build=False)
-        for name, traj in trajs.items():
-            cb = (lambda f, n=name: progress(n, f)) if progress else None
-            rec = simulate(prototype, traj, xopts, name=name, progress=cb)
-            if data_dir is not None:
-                save_record(rec, Path(data_dir) / f"{name}.npz")
-            records[name] = rec
-            if progress:
-                progress(name, 1.0)
+        if workers > 1:
+            import concurrent.futures as cf
+            import multiprocessing as mp
+
+            with cf.ProcessPoolExecutor(min(workers, len(trajs)), mp_context=mp.get_context("spawn")) as pool:
+                futures = {pool.submit(simulate, prototype, traj, xopts, name): name for name, traj in trajs.items()}
+                for fut in cf.as_completed(futures):
+                    records[futures[fut]] = fut.result()
+                    if progress:
+                        progress(futures[fut], 1.0)
+            records = {name: records[name] for name in trajs}
+        else:
+            for name, traj in trajs.items():
+                cb = (lambda f, n=name: progress(n, f)) if progress else None
+                records[name] = simulate(prototype, traj, xopts, name=name, progress=cb)
+                if progress:
+                    progress(name, 1.0)
+    if data_dir is not None:
+        for name, rec in records.items():
+            save_record(rec, Path(data_dir) / f"{name}.npz")
     return records
 
 
@@ -314,7 +338,7 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
         # would refuse a value one standard deviation below zero that the 3-std band of the strict check allows.
         return [
             sign_check(res.values, [combos[i] for i in kept], [keys[i] for i in kept], decides=False),
-            sdp_check(base.mapping, kept, res.values, res.std, options.sdp, ties=base.ties),
+            sdp_check(base.mapping, kept, res.values, res.std, options.sdp, ties=base.ties, covariance=res.covariance),
         ]
 
     def on_step(step):
@@ -369,7 +393,7 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
 
     say("feasibility of Model 1")
     c1 = sdp_check(base.mapping, red.complete.kept, red.complete.result.values, red.complete.result.std, options.sdp,
-                   ties=base.ties)
+                   ties=base.ties, covariance=red.complete.result.covariance)
     if red.feasible_found:
         reduced_checks = red.reduced.checks
     else:
@@ -388,13 +412,16 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
         "values": f"the nearest physically consistent point to the least-squares estimate: largest shift "
                   f"{shift:.3g} std (bound {options.sdp.n_std:g})",
         "estimate": [float(v) for v in red.reduced.result.values]})
+    kidx = list(red.reduced.kept)
+    reduced_error = (relative_error((w_val[:, :, kidx] @ reduced.values)[mask_val], held.tau[mask_val]),
+                     relative_error(w_val_x[:, :, kidx] @ reduced.values, held_exact.tau))
     say("mass matrices")
     eig = {kind: least_rigid_body_eigenvalue(m, g, options.eigen_poses)
            for kind, m in (("complete", complete), ("reduced", reduced), ("true", true_model(prototype)))}
     return Identification(
         prototype=prototype, base=base, reduction=red, complete=complete, reduced=reduced,
         true_base=true_base, validation_error=np.array(errs), validation_error_exact=np.array(errs_x),
-        complete_check=c1, least_eigenvalue=eig, reduced_estimate=np.array(red.reduced.result.values),
+        reduced_error=reduced_error, held_out_force_rms=float(np.sqrt(np.mean(held_exact.tau ** 2))), complete_check=c1, least_eigenvalue=eig, reduced_estimate=np.array(red.reduced.result.values),
         reduced_checks=tuple(reduced_checks),
         n_samples=int(ident.size), options=options,
     )
@@ -418,7 +445,8 @@ def _fallback(red: ReductionResult, base: BaseParameters, options: Identificatio
     unbounded = replace(options.sdp, n_std=math.inf)
     best = None
     for k, step in enumerate(red.steps):
-        chk = sdp_check(base.mapping, step.kept, step.result.values, step.result.std, unbounded, ties=base.ties)
+        chk = sdp_check(base.mapping, step.kept, step.result.values, step.result.std, unbounded, ties=base.ties,
+                        covariance=step.result.covariance)
         if not chk.feasible:
             continue
         shift = float(np.max(np.abs(chk.point.shift_std)))

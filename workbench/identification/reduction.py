@@ -259,8 +259,10 @@ class _SDP:
     Variables: the 7 bodies' pseudo-inertias and the 9 drive parameters.
     Rows of removed base parameters are equalities ``beta_k(phi) = 0``
     (``zero_mask``); kept rows are bounded by ``n_std`` in units of their
-    standard deviation (``scale = 1 / std``) and their squared shifts are
-    minimised, so the point found is the nearest consistent one.
+    standard deviation (``scale = 1 / std``), and the Mahalanobis distance
+    of the kept values from the estimate (``whiten``: the estimate's
+    covariance) is minimised: the consistent point that loses the least fit
+    to the data, the constrained maximum-likelihood estimate.
     """
 
     def __init__(self, mapping: np.ndarray, ties: np.ndarray | None, options: SDPOptions):
@@ -270,6 +272,8 @@ class _SDP:
         self.target = cp.Parameter(r)
         self.scale = cp.Parameter(r, nonneg=True)
         self.zero_mask = cp.Parameter(r, nonneg=True)
+        self.whiten = cp.Parameter((r, r))  # L^T with L L^T the kept block's precision (zeros elsewhere)
+        self.whiten_target = cp.Parameter(r)  # L^T @ target
         self.blocks = [cp.Variable((4, 4), symmetric=True) for _ in range(7)]
         extra = cp.Variable(9)  # J1..3, Fc1, Fv1, .., Fc3, Fv3
         parts = []
@@ -286,7 +290,7 @@ class _SDP:
             cons.append(cp.abs(shift) <= options.n_std)
         if ties is not None and len(ties):
             cons.append(ties @ self.phi == 0)
-        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(shift)), cons)
+        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.whiten @ beta - self.whiten_target)), cons)
 
 
 _CACHE: dict = {}
@@ -328,6 +332,7 @@ def sdp_check(
     std: np.ndarray | None = None,
     options: SDPOptions = SDPOptions(),
     ties: np.ndarray | None = None,
+    covariance: np.ndarray | None = None,
 ) -> FeasibilityCheck:
     """Is the reduced vector the image of a physically consistent set of standard parameters?
 
@@ -338,9 +343,10 @@ def sdp_check(
     every mass at least ``options.min_mass``, ``J, Fc, Fv >= 0``, the
     simplification's ties (``ties @ phi = 0``) holding, the removed base
     parameters zero and the kept ones within ``options.n_std`` standard
-    deviations of ``values``. The nearest such point (least squared shift in
-    standard deviations) is returned in ``point``; the solver's answer is
-    verified with numpy before it counts.
+    deviations of ``values``. The nearest such point (least Mahalanobis
+    distance under ``covariance``, or under ``diag(std^2)`` without it) is
+    returned in ``point``; the solver's answer is verified with numpy before
+    it counts.
 
     Parameters
     ----------
@@ -353,6 +359,8 @@ def sdp_check(
         within ``tolerance`` only).
     ties : ndarray, shape (n, 79), optional
         Linear equalities the simplification imposes on ``phi``.
+    covariance : ndarray, shape (len(kept), len(kept)), optional
+        Covariance of the estimate (weighted least squares), for the distance.
     """
     import cvxpy as cp
 
@@ -376,7 +384,19 @@ def sdp_check(
     scale[kept] = 1.0 / std_k
     zero = np.zeros(r) if options.removed == "free" else np.ones(r)
     zero[kept] = 0.0
+    whiten = np.zeros((r, r))
+    if covariance is not None and len(kept):
+        cov = np.asarray(covariance, dtype=float)
+        d = np.sqrt(np.diag(cov))
+        corr = cov / np.outer(d, d)
+        # precision of the kept values, in units of their (floored) standard deviations for conditioning
+        prec = np.linalg.inv(corr + 1e-12 * np.eye(len(kept)))
+        lower = np.linalg.cholesky(0.5 * (prec + prec.T))
+        whiten[np.ix_(kept, kept)] = lower.T / std_k[None, :]
+    else:
+        whiten[kept, kept] = 1.0 / std_k
     sdp.target.value, sdp.scale.value, sdp.zero_mask.value = target, scale, zero
+    sdp.whiten.value, sdp.whiten_target.value = whiten, whiten @ target
     status = "error"
     for solver in dict.fromkeys((options.solver, "SCS")):  # SCS when Clarabel fails
         try:

@@ -1,0 +1,85 @@
+"""The ``workbench study`` subcommand: the paper's study end to end, or its noise sweep.
+
+``workbench study [-o DIR]`` identifies Model 1 and Model 2 of every
+prototype once per seed (five by default), runs ``scenarios/paper/matrix.toml``
+with them and writes ``DIR/index.html`` (the verdicts first) and
+``DIR/summary.csv``. ``--sweep`` runs ``scenarios/paper/noise_sweep.toml``
+instead (identification noise levels x prototypes x test trajectories x
+seeds; default output ``runs/noise_sweep``); ``--matrix FILE`` any study
+matrix. A second call reuses the identifications and runs whose inputs did
+not change. Exit status: 0 when every run succeeded, 1 when some failed
+(the report lists them), 2 for a bad matrix or a failed identification.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+__all__ = ["add_subcommand", "study_main"]
+
+
+def add_subcommand(subparsers) -> None:
+    """Add ``study``."""
+    s = subparsers.add_parser("study", help="run the paper's study end to end and write its report",
+                              description="Identify Model 1 and Model 2 per prototype and seed, run Prototypes 1-3 x "
+                                          "test trajectories 1-4 x {Model 1, Model 2, references} x seeds, and "
+                                          "write a report that gives the verdict on the paper's claim first.")
+    s.add_argument("-o", "--output", default=None, help="output folder (default: runs/paper, runs/noise_sweep with --sweep)")
+    s.add_argument("--matrix", default=None, help="a study matrix file (default: scenarios/paper/matrix.toml)")
+    s.add_argument("--sweep", action="store_true",
+                   help="run the identification noise sweep (scenarios/paper/noise_sweep.toml)")
+    s.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    s.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the co-simulations on a Dask distributed cluster at ADDRESS instead")
+    s.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2",
+                   help="keep only these values of an axis (repeatable), e.g. --only seed=0,1")
+    s.add_argument("--force", action="store_true", help="rerun runs that already have results")
+    s.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
+    s.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
+    s.add_argument("--report-only", action="store_true",
+                   help="run nothing: write the report from the results already in the output folder")
+    s.set_defaults(func=study_main)
+
+
+def study_main(args) -> int:
+    """``workbench study``."""
+    from rich.console import Console
+
+    from workbench.batch.command import parse_only
+    from workbench.errors import ScenarioError
+    from workbench.study.run import StudyOptions, default_matrix, noise_sweep_matrix, run_study
+
+    if args.sweep and args.matrix:
+        raise ScenarioError("--sweep and --matrix: give one of them")
+    matrix = Path(args.matrix) if args.matrix else noise_sweep_matrix() if args.sweep else default_matrix()
+    out = Path(args.output) if args.output else Path("runs/noise_sweep" if args.sweep else "runs/paper")
+    console = Console(stderr=True)
+    opts = StudyOptions(matrix=matrix, output=out, workers=args.workers, scheduler=args.scheduler,
+                        fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
+                        progress=args.progress, only=parse_only(args.only), report_only=args.report_only)
+    res = run_study(opts, progress=lambda msg: console.print(f"[dim]{msg}[/dim]"))
+    b = res.batch
+    n = len(b.outcomes)
+    print(f"{b.matrix.name}: {n - b.n_failed} of {n} runs ok, {b.n_failed} failed, {b.n_skipped} reused; "
+          f"identification {res.identification_time_s:.1f} s, total {res.wall_time_s:.1f} s")
+    for line in _verdict_lines(res.index.parent / "verdict.csv"):
+        print(line)
+    for o in b.outcomes:
+        if o.status != "ok":
+            print(f"  failed: {o.run_id}: {o.error}", file=sys.stderr)
+    print(f"report: {res.index}")
+    print(f"summary: {res.index.parent / 'summary.csv'}")
+    return 1 if b.n_failed else 0
+
+
+def _verdict_lines(path: Path) -> list[str]:
+    import csv
+
+    try:
+        with open(path) as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError:
+        return []
+    return [f"prototype {r['prototype']}: {r['verdict']} (Model 2 vs Model 1 {float(r['mean_percent']):+.2f} %, "
+            f"paper {float(r['paper_percent']):+.1f} %)" for r in rows if r.get("mean_percent") not in ("", "-")]

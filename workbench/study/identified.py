@@ -1,0 +1,219 @@
+"""The study's identifications: Model 1 and Model 2 per prototype, identification noise level and seed.
+
+Each study seed re-identifies the models from independently noised
+measurements of the same simulated experiments (the plant is deterministic,
+so the seven runs of a prototype are simulated once and kept in
+``<out>/identification/data/prototypeN``; the measurement chain's noise and
+the drives' offsets are drawn per seed). The models are written to
+:func:`model_folder`, which the study's matrix files reference through the
+``{identified}`` placeholder::
+
+    {identified}/noise<level>/prototype<P>/seed<S>/complete.toml   (Model 1)
+    {identified}/noise<level>/prototype<P>/seed<S>/reduced.toml    (Model 2)
+    {identified}/true_linear/prototype<P>.toml                     (true parameters, linear friction)
+
+The last one is the prototype's own parameters in the identification's
+model class (rigid body, ``J``, linear friction at its high-speed asymptote):
+the best Model 1 could be, which separates the error of the model class
+from the error of the estimates.
+
+Every identification also writes ``summary.json`` beside its models (sizes,
+kept parameters, feasibility, least eigenvalues, held-out errors, time),
+read back by :func:`read_summary` for the report.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+__all__ = [
+    "IdentificationJob",
+    "IdentificationSummary",
+    "model_folder",
+    "true_linear_file",
+    "simulate_prototype_data",
+    "run_identification",
+    "identify_all",
+    "read_summary",
+]
+
+
+@dataclass(frozen=True)
+class IdentificationJob:
+    """One identification of the study.
+
+    Attributes
+    ----------
+    prototype : str
+        The prototype axis value (``"1"``, or a prototype file).
+    seed : int
+        Seed of the measurement noise and the drives' offsets.
+    level : str
+        Noise level of the measurement chain, as the matrix names it (``"1"``).
+    simplify : bool
+        Apply the simplification step of Fig. 1 (the study's default); the
+        report's comparison identifies once without it.
+    """
+
+    prototype: str
+    seed: int
+    level: str = "1"
+    simplify: bool = True
+
+
+@dataclass(frozen=True)
+class IdentificationSummary:
+    """What the report needs of one identification (also ``summary.json`` beside the models)."""
+
+    prototype: str
+    seed: int
+    level: str
+    simplify: bool
+    complete_size: int
+    reduced_size: int
+    reduced_keys: list
+    feasible_found: bool
+    fallback: str
+    complete_feasible: bool
+    least_eigenvalue: dict
+    held_out_error: list
+    held_out_rms_n: list
+    wall_time_s: float
+    reduction_sizes: list
+    reduction_errors: list
+
+
+def model_folder(root: str | Path, job: IdentificationJob) -> Path:
+    """Where a job's models go (the layout the matrix files reference)."""
+    sub = f"noise{job.level}" if job.simplify else "nosimplify"
+    return Path(root) / sub / f"prototype{job.prototype}" / f"seed{job.seed}"
+
+
+def true_linear_file(root: str | Path, prototype: str) -> Path:
+    """The prototype's true parameters in the identification's model class."""
+    return Path(root) / "true_linear" / f"prototype{prototype}.toml"
+
+
+def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str | None = None,
+                            workers: int = 2) -> Path:
+    """Simulate a prototype's identification runs once into ``data_root/prototypeN`` (kept when still valid)."""
+    from workbench.errors import IdentificationError
+    from workbench.identification.experiment import ExperimentOptions
+    from workbench.identification.pipeline import IdentificationOptions, load_data, simulate_data
+    from workbench.robot.prototype import load_prototype
+
+    proto = load_prototype(prototype)
+    folder = Path(data_root) / f"prototype{prototype}"
+    opts = IdentificationOptions(experiment=ExperimentOptions(fmu_dir=fmu_dir))
+    try:
+        load_data(proto, opts, folder)
+        return folder
+    except IdentificationError:
+        pass
+    simulate_data(proto, opts, folder, workers=workers)
+    return folder
+
+
+def run_identification(job: IdentificationJob, data_root: str | Path, models_root: str | Path) -> IdentificationSummary:
+    """Identify one job from the simulated data and write its models and ``summary.json``."""
+    from workbench.identification.pipeline import IdentificationOptions, identify, load_data
+    from workbench.identification.simplification import SimplificationOptions
+    from workbench.robot.model import save_model
+    from workbench.robot.prototype import load_prototype
+
+    t0 = time.perf_counter()
+    proto = load_prototype(job.prototype)
+    opts = IdentificationOptions()
+    opts = replace(opts, noise=replace(opts.noise, seed=job.seed, level=float(job.level)))
+    if not job.simplify:
+        opts = replace(opts, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
+    records = load_data(proto, opts, Path(data_root) / f"prototype{job.prototype}")
+    res = identify(proto, records, opts)
+    out = model_folder(models_root, job)
+    header = (f"Identified by `workbench study` (prototype {job.prototype}, identification seed {job.seed}, "
+              f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}).")
+    save_model(res.complete, out / "complete.toml", header=header)
+    save_model(res.reduced, out / "reduced.toml", header=header)
+    red = res.reduction
+    idx = red.reduced_index
+    exact = res.validation_error_exact * res.held_out_force_rms  # relative error x RMS force: N (Model 1: step 0)
+    summary = IdentificationSummary(
+        prototype=job.prototype, seed=job.seed, level=job.level, simplify=job.simplify,
+        complete_size=res.complete.size, reduced_size=res.reduced.size, reduced_keys=list(res.reduced.keys),
+        feasible_found=bool(red.feasible_found), fallback=red.fallback,
+        complete_feasible=bool(res.complete_check.feasible),
+        least_eigenvalue={k: float(v) for k, v in res.least_eigenvalue.items()},
+        held_out_error=[float(res.validation_error_exact[0]), float(res.reduced_error[1])],
+        held_out_rms_n=[float(exact[0]), float(res.reduced_error[1] * res.held_out_force_rms)],
+        wall_time_s=time.perf_counter() - t0,
+        reduction_sizes=[len(s.kept) for s in red.steps],
+        reduction_errors=[float(e) for e in res.validation_error],
+    )
+    (out / "summary.json").write_text(json.dumps(asdict(summary), indent=1) + "\n")
+    return summary
+
+
+def read_summary(models_root: str | Path, job: IdentificationJob) -> IdentificationSummary | None:
+    """The ``summary.json`` of a job, or None when it has not run."""
+    f = model_folder(models_root, job) / "summary.json"
+    try:
+        return IdentificationSummary(**json.loads(f.read_text()))
+    except (OSError, ValueError, TypeError):
+        return None
+
+
+def _write_true_linear(models_root: Path, prototype: str) -> None:
+    from workbench.robot.model import save_model, true_model
+    from workbench.robot.prototype import load_prototype
+
+    proto = load_prototype(prototype)
+    m = replace(true_model(proto), name=f"{proto.name}-true-linear")
+    save_model(m, true_linear_file(models_root, prototype),
+               header="The prototype's own parameters in the identification's model class: rigid body, J and linear "
+                      "friction (Fc, Fv; for a Stribeck prototype the high-speed asymptote of eq. 14).")
+
+
+def identify_all(jobs: list[IdentificationJob], data_root: str | Path, models_root: str | Path, workers: int = 2,
+                 fmu_dir: str | None = None, progress: Callable[[str], None] | None = None,
+                 ) -> list[IdentificationSummary]:
+    """Simulate each prototype's runs once, then run every job (in ``workers`` processes); return the summaries.
+
+    A job whose models and summary already exist for the same data is not
+    run again (delete the folder to force it).
+
+    Raises
+    ------
+    IdentificationError
+        When an identification fails (with the job named).
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    from workbench.errors import IdentificationError, WorkbenchError
+
+    say = progress or (lambda msg: None)
+    models_root = Path(models_root)
+    prototypes = list(dict.fromkeys(j.prototype for j in jobs))
+    for p in prototypes:
+        say(f"simulating the identification runs of prototype {p}")
+        simulate_prototype_data(p, data_root, fmu_dir, workers)
+        _write_true_linear(models_root, p)
+    todo = [j for j in jobs if read_summary(models_root, j) is None or not (model_folder(models_root, j) / "reduced.toml").is_file()]
+    done = {j: read_summary(models_root, j) for j in jobs if j not in todo}
+    if todo:
+        say(f"identifying {len(todo)} model pairs")
+        with cf.ProcessPoolExecutor(max(1, min(workers, len(todo))), mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(run_identification, j, str(data_root), str(models_root)): j for j in todo}
+            for fut in cf.as_completed(futures):
+                j = futures[fut]
+                try:
+                    done[j] = fut.result()
+                except WorkbenchError as exc:
+                    raise IdentificationError(f"identification of prototype {j.prototype}, seed {j.seed}, noise level "
+                                              f"{j.level}: {exc}") from None
+                say(f"identified prototype {j.prototype}, seed {j.seed}, level {j.level}")
+    return [done[j] for j in jobs]

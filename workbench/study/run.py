@@ -1,0 +1,168 @@
+"""The paper's study end to end: identify per seed, run the matrix, write the report that answers first.
+
+:func:`run_study` reads a study matrix (``scenarios/paper/matrix.toml`` by
+default, or the noise sweep ``scenarios/paper/noise_sweep.toml``), finds
+which identifications its Model 1 / Model 2 runs need (one per prototype,
+identification seed and noise level; the axis ``ident_noise``, when the
+matrix has one, is the measurement chain's level, otherwise 1), runs them
+(:mod:`.identified`), runs the batch with ``{identified}`` pointing at their
+models, and writes ``summary.csv`` (with ``ident_seed`` and
+``n_parameters``) and ``index.html`` (:mod:`.report`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+__all__ = ["StudyOptions", "StudyResult", "default_matrix", "noise_sweep_matrix", "study_jobs", "run_study",
+           "NOISE_AXIS", "IDENTIFIED_MODELS"]
+
+#: The matrix axis that sets the identification's noise level (a multiplier of the measurement chain).
+NOISE_AXIS = "ident_noise"
+#: Model axis values whose controller uses identified models.
+IDENTIFIED_MODELS = ("complete", "reduced")
+
+
+def default_matrix() -> Path:
+    """The repository's ``scenarios/paper/matrix.toml``."""
+    return Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "matrix.toml"
+
+
+def noise_sweep_matrix() -> Path:
+    """The repository's ``scenarios/paper/noise_sweep.toml``."""
+    return Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "noise_sweep.toml"
+
+
+@dataclass(frozen=True)
+class StudyOptions:
+    """How a study runs.
+
+    Attributes
+    ----------
+    matrix : Path
+        The study matrix.
+    output : Path
+        Output folder: ``runs/``, ``identification/``, ``summary.csv``, ``index.html``.
+    workers : int
+        Local worker processes (identifications and runs).
+    scheduler : str or None
+        A Dask scheduler address for the runs.
+    fmu_dir : Path or None
+    force : bool
+        Rerun runs that already have results.
+    progress : str
+        ``"auto"``, ``"on"`` or ``"off"``.
+    only : dict
+        Axis name -> value names to keep.
+    report_only : bool
+        Run nothing: write the report from what the output folder holds.
+    """
+
+    matrix: Path = field(default_factory=default_matrix)
+    output: Path = Path("runs/paper")
+    workers: int = 2
+    scheduler: str | None = None
+    fmu_dir: Path | None = None
+    force: bool = False
+    progress: str = "auto"
+    only: dict = field(default_factory=dict)
+    report_only: bool = False
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """A finished study.
+
+    Attributes
+    ----------
+    batch : BatchResult
+    identifications : list of IdentificationSummary
+        The seed identifications the runs used, then the comparison without simplification.
+    index : Path
+        The report.
+    identification_time_s, wall_time_s : float
+    """
+
+    batch: object
+    identifications: list
+    index: Path
+    identification_time_s: float
+    wall_time_s: float
+
+
+def _variables(out: Path) -> dict[str, str]:
+    return {"identified": str((out / "identification" / "models").resolve()), NOISE_AXIS: "1"}
+
+
+def study_jobs(matrix) -> list:
+    """The identifications a loaded study matrix needs, then one per prototype without simplification."""
+    from workbench.errors import ScenarioError
+    from workbench.study.identified import IdentificationJob
+
+    jobs: dict = {}
+    for run in matrix.runs:
+        if run.coord("model") not in IDENTIFIED_MODELS:
+            continue
+        seed = run.coord("seed", "0")
+        try:
+            s = int(seed)
+        except ValueError:
+            raise ScenarioError(f"{matrix.path}: axes.seed: whole numbers (they seed the identification), got {seed!r}") from None
+        level = run.coord(NOISE_AXIS, "1")
+        try:
+            if not float(level) >= 0:
+                raise ValueError
+        except ValueError:
+            raise ScenarioError(f"{matrix.path}: axes.{NOISE_AXIS}: noise levels >= 0, got {level!r}") from None
+        jobs.setdefault(IdentificationJob(run.coord("prototype"), s, level), None)
+    extra = {}
+    for j in jobs:
+        extra.setdefault(j.prototype, IdentificationJob(j.prototype, j.seed, "1", simplify=False))
+    return list(jobs) + list(extra.values())
+
+
+def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], None] | None = None) -> StudyResult:
+    """Identify, run and report a study matrix.
+
+    Raises
+    ------
+    ScenarioError
+        For a bad matrix (before anything runs).
+    IdentificationError
+        When an identification fails.
+    """
+    from workbench.batch.execute import BatchOptions, collect_batch, run_batch
+    from workbench.batch.matrix import load_matrix
+    from workbench.errors import ScenarioError
+    from workbench.study.identified import identify_all, read_summary
+    from workbench.study.report import write_study_report
+
+    t0 = time.perf_counter()
+    say = progress or (lambda msg: None)
+    if options.workers < 1:
+        raise ScenarioError(f"--workers {options.workers}: expected 1 or more")
+    out = Path(options.output)
+    variables = _variables(out)
+    matrix = load_matrix(options.matrix, only=options.only, variables=variables)
+    if "model" not in matrix.axis_names or "prototype" not in matrix.axis_names:
+        raise ScenarioError(f"{matrix.path}: axes: a study matrix needs the axes prototype and model "
+                            "(run other matrices with `workbench batch`)")
+    jobs = study_jobs(matrix)
+    models_root = Path(variables["identified"])
+    if options.report_only:
+        idents = [s for s in (read_summary(models_root, j) for j in jobs) if s is not None]
+    else:
+        idents = identify_all(jobs, out / "identification" / "data", models_root, options.workers,
+                              str(options.fmu_dir) if options.fmu_dir else None, say)
+    t_id = time.perf_counter() - t0
+    if options.report_only:
+        batch = collect_batch(options.matrix, out, only=options.only, variables=variables)
+    else:
+        bopts = BatchOptions(workers=options.workers, scheduler=options.scheduler, fmu_dir=options.fmu_dir,
+                             force=options.force, progress=options.progress)
+        batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables)
+    index = write_study_report(batch, idents, models_root, t_id)
+    return StudyResult(batch, idents, index, t_id, time.perf_counter() - t0)

@@ -233,3 +233,21 @@ def test_trajectory_outside_workspace(proto1):
     moved = replace(traj, q0=traj.q0 + 0.3)
     with pytest.raises(IdentificationError, match="outside the stroke"):
         ex.check_trajectory(moved, proto1.geometry, name="moved")
+
+
+@pytest.mark.parametrize("prototype", ["prototype1", "prototype2", "prototype3"])
+def test_committed_reduced_models_have_a_positive_definite_rigid_body_mass_matrix(prototype):
+    """Model 2 as committed: M - diag(J) (J and friction at zero) positive definite at 1000 random poses.
+
+    The complete models' least eigenvalue is reported (identification report, study report), not
+    asserted: nothing makes a least-squares estimate physical.
+    """
+    from workbench.identification.pipeline import least_rigid_body_eigenvalue
+    from workbench.robot import load_prototype
+    from workbench.robot.model import load_model
+    from workbench.robot.prototype import models_dir
+
+    model = load_model(models_dir() / "identified" / prototype / "reduced.toml")
+    assert model.kind == "reduced" and model.provenance.get("feasibility")
+    # poses drawn with another seed than the identification's own check
+    assert least_rigid_body_eigenvalue(model, load_prototype(prototype).geometry, 1000, seed=3) > 0.0

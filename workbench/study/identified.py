@@ -151,7 +151,7 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
         held_out_rms_n=[float(exact[0]), float(res.reduced_error[1] * res.held_out_force_rms)],
         wall_time_s=time.perf_counter() - t0,
         reduction_sizes=[len(s.kept) for s in red.steps],
-        reduction_errors=[float(e) for e in res.validation_error],
+        reduction_errors=[float(e) for e in res.validation_error_exact],
     )
     (out / "summary.json").write_text(json.dumps(asdict(summary), indent=1) + "\n")
     return summary

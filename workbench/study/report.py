@@ -504,7 +504,7 @@ def _fig8(idents, protos) -> tuple[bytes | None, str]:
     ax.invert_xaxis()
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8, ncol=2)
-    ax.set_title("Fig. 8 analogue: force prediction error along the reduction (seed of the first row per prototype)",
+    ax.set_title("Fig. 8 analogue: force prediction error along the reduction (first seed per prototype)",
                  fontsize=10)
     return _png(fig), ("Relative RMS force error on the held-out trajectory at each step of the reduction loop "
                        "(estimates against the plant's exact forces); the star is Model 2 at its consistent values.")

@@ -1,53 +1,55 @@
-"""Benchmark of a batch: wall time of the paper's matrix (one seed) with 1 and 2 local workers.
+"""Benchmark of the paper's study: identification per seed and the runs, with 2 (or N) local workers.
 
-Prints figures; asserts nothing. Run: ``python bench/batch.py [--workers 1 2] [--seed 0] [-o DIR]``.
-Each worker count runs into a fresh folder (nothing reused) and ``--force``
-is implied; the FMUs are built before the clock starts. The machine's 2
-cores are shared with other work, so the figures are noisy.
+Prints figures; asserts nothing. Run: ``python bench/batch.py [--workers 2] [--only seed=0,1] [-o DIR]``.
+Each worker count runs the whole study into a fresh folder (nothing reused:
+the identification runs are simulated, every seed identified and every run
+executed); the FMUs are built before the clock starts. The reference
+workloads of ``bench/calibrate.py`` are printed first: the machine is shared,
+and its speed changes over minutes.
 """
 
 from __future__ import annotations
 
 import argparse
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 
 def main(argv: list[str] | None = None) -> int:
-    from workbench.study.run import default_matrix as paper_matrix
-    from workbench.batch.execute import BatchOptions, prepare_batch, run_batch
-    from workbench.batch.report import write_report
+    from calibrate import calibration_line
+
+    from workbench.batch.command import parse_only
+    from workbench.fmu.build import build_fmu
+    from workbench.study.run import StudyOptions, default_matrix, run_study
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--seed", default="0")
-    ap.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2", help="further selection")
-    ap.add_argument("-o", "--output", default=None, help="keep the batches here (default: a temporary folder)")
+    ap.add_argument("--workers", type=int, nargs="+", default=[2])
+    ap.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2", help="a selection of the matrix")
+    ap.add_argument("-o", "--output", default=None, help="keep the studies here (default: a temporary folder)")
     args = ap.parse_args(argv)
-    only = {"seed": [args.seed]}
-    for item in args.only:
-        k, _, v = item.partition("=")
-        only[k] = v.split(",")
-    root = Path(args.output) if args.output else Path(tempfile.mkdtemp(prefix="wb_bench_batch_"))
-    prepare_batch(paper_matrix(), root / "prepare", only=only)  # builds the FMUs outside the timing
-    print(f"paper matrix {paper_matrix()} with {only}")
+    print(calibration_line())
+    for name in ("controller", "plant", "trajectory", "sensor"):
+        build_fmu(name)
+    root = Path(args.output) if args.output else Path(tempfile.mkdtemp(prefix="wb_bench_study_"))
+    only = parse_only(args.only)
+    print(f"study matrix {default_matrix().name} with {only or 'every run'}")
     for n in args.workers:
         out = root / f"workers{n}"
         shutil.rmtree(out, ignore_errors=True)
         t0 = time.perf_counter()
-        res = run_batch(paper_matrix(), out, BatchOptions(workers=n, force=True, progress="auto"), only=only)
+        res = run_study(StudyOptions(output=out, workers=n, force=True, progress="off", only=only))
         wall = time.perf_counter() - t0
-        runs = [o for o in res.outcomes if o.wall_time_s]
-        sim = sum(o.wall_time_s for o in runs)
+        runs = [o for o in res.batch.outcomes if o.wall_time_s]
         rtf = [o.real_time_factor for o in runs if o.real_time_factor]
-        print(f"  {n} worker(s): {len(res.outcomes)} runs ({res.n_failed} failed) in {wall:7.1f} s wall; "
-              f"sum of run wall times {sim:7.1f} s; mean real-time factor per run "
-              f"{(sum(rtf) / len(rtf)) if rtf else float('nan'):.3f}")
-        t1 = time.perf_counter()
-        index = write_report(res)
-        print(f"    report {index} in {time.perf_counter() - t1:.1f} s")
+        print(f"  {n} worker(s): {len(res.identifications)} identifications in {res.identification_time_s:.1f} s, "
+              f"{len(res.batch.outcomes)} runs ({res.batch.n_failed} failed); whole study {wall:.1f} s wall; "
+              f"mean real-time factor per run {(sum(rtf) / len(rtf)) if rtf else float('nan'):.3f}")
+    print(calibration_line())
     return 0
 
 

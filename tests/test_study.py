@@ -57,8 +57,9 @@ def test_diagnosis_names_the_dominant_error():
 def test_study_matrices_and_their_identifications(tmp_path):
     variables = {"identified": str(tmp_path), "ident_noise": "1"}
     m = load_matrix(default_matrix(), variables=variables)
-    # 3 prototypes x 4 trajectories x (2 identified models x 5 seeds + 3 references x 1 seed)
-    assert len(m.runs) == 3 * 4 * (2 * 5 + 3)
+    # 3 prototypes x 4 trajectories x (2 identified models x 5 seeds + 2 unsimplified models and
+    # 3 references x 1 seed)
+    assert len(m.runs) == 3 * 4 * (2 * 5 + 2 + 3)
     jobs = study_jobs(m)
     assert len([j for j in jobs if j.simplify]) == 15 and len([j for j in jobs if not j.simplify]) == 3
     run = next(r for r in m.runs if r.coord("model") == "reduced" and r.coord("seed") == "3")
@@ -99,12 +100,13 @@ def test_small_study_end_to_end(small_study):
     assert code == 0
     with open(out / "summary.csv") as fh:
         rows = list(csv.DictReader(fh))
-    # Model 1 and Model 2 for two seeds, the three references for seed 0
+    # Model 1 and Model 2 for two seeds; the unsimplified models and the three references for seed 0
     assert sorted(r["model"] for r in rows) == sorted(["complete", "complete", "reduced", "reduced",
+                                                       "complete-nosimp", "reduced-nosimp",
                                                        "true", "true-linear", "pd"])
     for r in rows:
         assert r["status"] == "ok" and math.isfinite(float(r["rms_error_mm"]))
-        if r["model"] in ("complete", "reduced"):
+        if r["model"] in ("complete", "reduced", "complete-nosimp", "reduced-nosimp"):
             assert r["ident_seed"] == r["seed"] and int(r["n_parameters"]) > 0
         elif r["model"] == "pd":
             assert r["n_parameters"] == "0" and r["ident_seed"] == ""

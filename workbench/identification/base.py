@@ -151,21 +151,10 @@ def random_samples(geometry: Geometry, options: BaseOptions = BaseOptions()) -> 
     for _ in range(50):
         q = rng.uniform(lo + options.margin, hi - options.margin, (4 * options.n_samples, 3))
         for chunk in np.array_split(q, 16):
-            try:
-                cfg = kin.forward_kinematics(geometry, chunk)
-            except WorkspaceError:
-                # keep the draws one by one when a chunk holds a bad pose
-                good = []
-                for row in chunk:
-                    try:
-                        kin.forward_kinematics(geometry, row)
-                        good.append(row)
-                    except WorkspaceError:
-                        pass
-                if not good:
-                    continue
-                chunk = np.array(good)
-                cfg = kin.forward_kinematics(geometry, chunk)
+            chunk = chunk[_assembles(geometry, chunk)]
+            if not chunk.shape[0]:
+                continue
+            cfg = kin.forward_kinematics(geometry, chunk)
             ok = kin.singularity_measure(geometry, cfg) < 20.0
             keep.append(chunk[ok])
             count += int(ok.sum())
@@ -177,6 +166,18 @@ def random_samples(geometry: Geometry, options: BaseOptions = BaseOptions()) -> 
     dq = rng.uniform(-options.max_speed, options.max_speed, q.shape)
     ddq = rng.uniform(-options.max_acceleration, options.max_acceleration, q.shape)
     return q, dq, ddq
+
+
+def _assembles(geometry: Geometry, q: np.ndarray) -> np.ndarray:
+    """Which rows of ``q`` the forward kinematics assembles (halving a batch that holds a bad pose)."""
+    try:
+        kin.forward_kinematics(geometry, q)
+        return np.ones(q.shape[0], bool)
+    except WorkspaceError:
+        if q.shape[0] == 1:
+            return np.zeros(1, bool)
+    half = q.shape[0] // 2
+    return np.concatenate([_assembles(geometry, q[:half]), _assembles(geometry, q[half:])])
 
 
 def preference_order() -> list[int]:

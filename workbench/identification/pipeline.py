@@ -45,6 +45,7 @@ from workbench.identification.reduction import (
 from workbench.identification.simplification import SimplificationOptions
 from workbench.identification.wls import WLSOptions
 from workbench.robot import dynamics as dyn
+from workbench.robot import kinematics as kin
 from workbench.robot.model import DynamicModel, true_model
 from workbench.robot.prototype import Prototype, models_dir
 from workbench.robot.trajectory import FourierTrajectory, load_trajectory
@@ -282,9 +283,16 @@ def least_rigid_body_eigenvalue(model: DynamicModel, geometry, n_poses: int = 10
     singular poses; :func:`~workbench.identification.base.random_samples`).
     A physically consistent model has a positive value at every pose.
     """
-    q, _, _ = random_samples(geometry, BaseOptions(n_samples=n_poses, seed=seed))
-    m = dyn.mass_matrix(geometry, model.equivalent_vector() * _RIGID_BODY, q)
+    key = (geometry, n_poses, seed)
+    if key not in _POSES:
+        q, _, _ = random_samples(geometry, BaseOptions(n_samples=n_poses, seed=seed))
+        _POSES[key] = (q, kin.forward_kinematics(geometry, q))
+    q, cfg = _POSES[key]
+    m = dyn.mass_matrix(geometry, model.equivalent_vector() * _RIGID_BODY, q, cfg)
     return float(np.min(np.linalg.eigvalsh(m)))
+
+
+_POSES: dict = {}
 
 
 _RIGID_BODY = np.r_[np.ones(70), np.zeros(dyn.N_PARAMETERS - 70)]

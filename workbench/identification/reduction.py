@@ -369,7 +369,8 @@ def sdp_check(
         raise IdentificationError(f"feasibility: removed = {options.removed!r}, expected 'zero' or 'free'")
     key = (mapping.tobytes(), None if ties is None else np.asarray(ties).tobytes(), options.min_mass, options.n_std)
     if key not in _CACHE:
-        _CACHE.clear()
+        if len(_CACHE) >= 8:  # a few mappings (prototypes, simplifications) and bounds per process
+            _CACHE.pop(next(iter(_CACHE)))
         _CACHE[key] = _SDP(mapping, None if ties is None else np.asarray(ties, float), options)
     sdp = _CACHE[key]
     r = mapping.shape[0]

@@ -124,13 +124,18 @@ def _blocks(result: Identification) -> list[tuple]:
     sd = opts.sdp
     items = [f"Rule: the removed base parameters are exactly zero; the kept ones may move by at most {sd.n_std:g} "
              f"standard deviations to the image of a physically consistent set of standard parameters (every "
-             f"pseudo-inertia positive semidefinite, masses >= {sd.min_mass:g} kg, J, Fc, Fv >= 0), and the "
-             "paper's sign check holds. Model 2's values are that consistent point."]
+             f"pseudo-inertia positive semidefinite, masses >= {sd.min_mass:g} kg, J, Fc, Fv >= 0). Model 2's "
+             "values are that consistent point. The paper's sign check, on the least-squares estimate, is "
+             "reported beside it and does not decide (it would refuse an estimate one standard deviation below "
+             "zero that the 3-std band allows)."]
     for label, step in (("Model 1", comp), ("Model 2", rdc)):
         checks = step.checks if label == "Model 2" else (*(c for c in comp.checks if c.name == "sign"), result.complete_check)
-        text = "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible (' + ', '.join(c.violations) + ')'}"
+        text = "; ".join(f"{c.name}{'' if c.decides else ' (of the estimate, reported)'}: "
+                         f"{'feasible' if c.feasible else 'infeasible (' + ', '.join(c.violations) + ')'}"
                          for c in checks)
         items.append(f"{label} ({len(step.kept)} parameters): {text}.")
+    if result.reduction.fallback:
+        items.append(f"The paper's loop did not end with a feasible set: {result.reduction.fallback}.")
     eig = result.least_eigenvalue
     items.append(f"Least eigenvalue of the rigid-body mass matrix M - diag(J) over {opts.eigen_poses} random workspace "
                  f"poses: Model 1 {eig['complete']:.4g} kg, Model 2 {eig['reduced']:.4g} kg, true parameters "

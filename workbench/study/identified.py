@@ -139,7 +139,6 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
     save_model(res.complete, out / "complete.toml", header=header)
     save_model(res.reduced, out / "reduced.toml", header=header)
     red = res.reduction
-    idx = red.reduced_index
     exact = res.validation_error_exact * res.held_out_force_rms  # relative error x RMS force: N (Model 1: step 0)
     summary = IdentificationSummary(
         prototype=job.prototype, seed=job.seed, level=job.level, simplify=job.simplify,

@@ -28,13 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from workbench.batch.report import read_results_csv, write_summary_csv
-from workbench.study.verdict import PAPER_CLAIMS, diagnosis, verdict
+from workbench.study.run import IDENTIFIED_MODELS
+from workbench.study.verdict import diagnosis, verdict
 
 __all__ = ["write_study_report", "figure_prototype", "MODEL_LABELS"]
 
-MODEL_LABELS = {"complete": "Model 1 (complete)", "reduced": "Model 2 (relevant)", "true": "PD+ true model",
-                "true-linear": "PD+ true parameters, linear friction", "pd": "PD"}
-_ORDER = ("complete", "reduced", "true", "true-linear", "pd")
+MODEL_LABELS = {"complete": "Model 1 (complete)", "reduced": "Model 2 (relevant)",
+                "complete-nosimp": "Model 1, not simplified", "reduced-nosimp": "Model 2, not simplified",
+                "true": "PD+ true model", "true-linear": "PD+ true parameters, linear friction", "pd": "PD"}
+_ORDER = ("complete", "reduced", "complete-nosimp", "reduced-nosimp", "true", "true-linear", "pd")
 _REPO = Path(__file__).resolve().parents[2]
 
 
@@ -135,16 +137,17 @@ def _summary_columns(batch, idents, models_root: Path) -> dict[str, dict[str, ob
     from workbench.robot.model import load_model
     from workbench.study.identified import true_linear_file
 
-    by = {(s.prototype, str(s.seed), s.level): s for s in idents if s.simplify}
+    by = {(s.prototype, str(s.seed), s.level, s.simplify): s for s in idents}
     ident_seed, n_par, noise = {}, {}, {}
     sizes: dict[str, int] = {}
     for o in batch.outcomes:
         c = o.coords
         m, p, s, lv = c.get("model", ""), c.get("prototype", ""), c.get("seed", "0"), c.get("ident_noise", "1")
-        noise[o.run_id] = lv if m in ("complete", "reduced") else ""
-        if m in ("complete", "reduced") and (p, s, lv) in by:
+        key = (p, s, lv, IDENTIFIED_MODELS.get(m))
+        noise[o.run_id] = lv if m in IDENTIFIED_MODELS else ""
+        if m in IDENTIFIED_MODELS and key in by:
             ident_seed[o.run_id] = int(s)
-            n_par[o.run_id] = by[(p, s, lv)].complete_size if m == "complete" else by[(p, s, lv)].reduced_size
+            n_par[o.run_id] = by[key].complete_size if m.startswith("complete") else by[key].reduced_size
         elif m in ("true", "true-linear"):
             key = f"{m}:{p}"
             if key not in sizes:
@@ -192,7 +195,7 @@ def _verdicts(rms, protos, levels, out: Path) -> str:
     return "<h2>Verdict</h2><div class='verdicts'>" + "".join(blocks) + f"</div><p class='note'>{rule}</p>"
 
 
-def _identification_section(idents, out: Path) -> str:
+def _identification_section(idents, out: Path, rms=None) -> str:
     rows = []
     for s in idents:
         if not s.simplify:
@@ -207,19 +210,23 @@ def _identification_section(idents, out: Path) -> str:
               "Model 1 feasible", "min eig M-diag(J) Model 1 (kg)", "Model 2 (kg)", "true (kg)",
               "held-out force RMS Model 1 (N)", "Model 2 (N)", "time (s)", "Model 2 keeps"]
     _write_csv(out / "identification.csv", header, rows)
-    simp = {}
-    for s in idents:
-        if s.level == "1" and (not s.simplify or s.seed == min(x.seed for x in idents if x.prototype == s.prototype)):
-            simp.setdefault(s.prototype, {})[s.simplify] = s
+    rms = rms or {}
+    nosimp = {(s.prototype, s.seed) for s in idents if not s.simplify and s.level == "1"}
     srows = []
-    for p, d in sorted(simp.items(), key=lambda kv: _num(kv[0])):
+    for p, seed in sorted(nosimp, key=lambda k: (_num(k[0]), k[1])):
         for flag in (True, False):
-            s = d.get(flag)
+            s = next((x for x in idents if x.prototype == p and x.seed == seed and x.level == "1"
+                      and x.simplify == flag), None)
             if s is None:
                 continue
+            suffix = "" if flag else "-nosimp"
+            track = []
+            for m in ("complete", "reduced"):
+                v = [x for (pp, lv, mm, t, sd), x in rms.items() if pp == p and lv == "1" and mm == m + suffix
+                     and sd == str(seed)]
+                track.append(_f(float(np.mean(v)), 4) if v else "-")
             srows.append([p, "on" if flag else "off", str(s.seed), str(s.complete_size), str(s.reduced_size),
-                          _f(s.held_out_rms_n[0], 4), _f(s.held_out_rms_n[1], 4),
-                          _f(100 * s.held_out_error[0], 3), _f(100 * s.held_out_error[1], 3)])
+                          *track, _f(s.held_out_rms_n[0], 4), _f(s.held_out_rms_n[1], 4)])
     text = ("<h2>Identification (Fig. 1)</h2><p class='note'>Each row: one identification from the seven "
             "simulated experiments, measured through the drives' chain (encoder quantisation, velocities and "
             "accelerations by filtered differentiation, force from current with noise and offset; levels and "
@@ -231,11 +238,13 @@ def _identification_section(idents, out: Path) -> str:
             "The least eigenvalue of the rigid-body mass matrix M - diag(J) over 1000 random workspace poses is "
             "reported for Model 1, not asserted (the paper finds models above 12 parameters infeasible).</p>"
             + _table(header, rows, left=3)
-            + "<h3>The simplification step (symmetric legs, straight rods)</h3><p class='note'>Parameter counts "
-              "and the held-out force prediction (RMS error against the plant's exact forces on the held-out "
-              "run) with and without it, noise level 1.</p>"
+            + "<h3>The simplification step (symmetric legs, straight rods)</h3><p class='note'>Parameter counts, "
+              "tracking RMS error (eq. 16, mean over the test trajectories) and the held-out force prediction "
+              "(RMS error against the plant's exact forces on the held-out run), with and without it, noise "
+              "level 1, one seed.</p>"
             + _table(["prototype", "simplification", "seed", "Model 1 size", "Model 2 size",
-                      "Model 1 RMS (N)", "Model 2 RMS (N)", "Model 1 (%)", "Model 2 (%)"], srows, left=3))
+                      "Model 1 tracking (mm)", "Model 2 tracking (mm)", "Model 1 force RMS (N)",
+                      "Model 2 force RMS (N)"], srows, left=3))
     return text
 
 
@@ -606,7 +615,7 @@ def write_study_report(batch, idents, models_root: str | Path, identification_ti
              "<a href='summary.csv'>summary.csv</a>, <a href='verdict.csv'>verdict.csv</a>, "
              "<a href='identification.csv'>identification.csv</a>, <a href='table_rms.csv'>table_rms.csv</a>.</p>"]
     parts.append(_verdicts(rms, protos, levels, out))
-    parts.append(_identification_section(idents, out))
+    parts.append(_identification_section(idents, out, rms))
     parts.append(_tables_rms(rms, protos, level, out))
     parts.append(_sweep(rms, idents, protos, levels, out))
     for fn in (lambda: _table_viii(idents, models_root, protos), lambda: _table_ii(idents, models_root, protos)):

@@ -22,8 +22,8 @@ __all__ = ["StudyOptions", "StudyResult", "default_matrix", "noise_sweep_matrix"
 
 #: The matrix axis that sets the identification's noise level (a multiplier of the measurement chain).
 NOISE_AXIS = "ident_noise"
-#: Model axis values whose controller uses identified models.
-IDENTIFIED_MODELS = ("complete", "reduced")
+#: Model axis values whose controller uses identified models, and whether their identification simplifies.
+IDENTIFIED_MODELS = {"complete": True, "reduced": True, "complete-nosimp": False, "reduced-nosimp": False}
 
 
 def default_matrix() -> Path:
@@ -80,7 +80,7 @@ class StudyResult:
     ----------
     batch : BatchResult
     identifications : list of IdentificationSummary
-        The seed identifications the runs used, then the comparison without simplification.
+        The identifications the runs used.
     index : Path
         The report.
     identification_time_s, wall_time_s : float
@@ -98,13 +98,14 @@ def _variables(out: Path) -> dict[str, str]:
 
 
 def study_jobs(matrix) -> list:
-    """The identifications a loaded study matrix needs, then one per prototype without simplification."""
+    """The identifications a loaded study matrix needs (its runs of identified models), in run order."""
     from workbench.errors import ScenarioError
     from workbench.study.identified import IdentificationJob
 
     jobs: dict = {}
     for run in matrix.runs:
-        if run.coord("model") not in IDENTIFIED_MODELS:
+        model = run.coord("model")
+        if model not in IDENTIFIED_MODELS:
             continue
         seed = run.coord("seed", "0")
         try:
@@ -117,11 +118,8 @@ def study_jobs(matrix) -> list:
                 raise ValueError
         except ValueError:
             raise ScenarioError(f"{matrix.path}: axes.{NOISE_AXIS}: noise levels >= 0, got {level!r}") from None
-        jobs.setdefault(IdentificationJob(run.coord("prototype"), s, level), None)
-    extra = {}
-    for j in jobs:
-        extra.setdefault(j.prototype, IdentificationJob(j.prototype, j.seed, "1", simplify=False))
-    return list(jobs) + list(extra.values())
+        jobs.setdefault(IdentificationJob(run.coord("prototype"), s, level, simplify=IDENTIFIED_MODELS[model]), None)
+    return list(jobs)
 
 
 def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], None] | None = None) -> StudyResult:

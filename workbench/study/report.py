@@ -165,7 +165,7 @@ def _summary_columns(batch, idents, models_root: Path) -> dict[str, dict[str, ob
 # -- sections ----------------------------------------------------------------------------------------------
 
 
-def _verdicts(rms, protos, levels, out: Path) -> str:
+def _verdicts(rms, protos, levels, out: Path, idents=()) -> str:
     level = "1" if "1" in levels else levels[0]
     rows, blocks = [], []
     for p in protos:
@@ -178,7 +178,16 @@ def _verdicts(rms, protos, levels, out: Path) -> str:
         rows.append([p, _f(v.paper, 3), _f(v.mean, 3), _f(v.low, 3), _f(v.high, 3), str(v.n_seeds), v.word,
                      d.dominant, _f(d.model1_vs_true, 3), _f(d.class_ratio, 3), _f(d.estimate_ratio, 3)])
         interval = (f"[{v.low:+.2f}, {v.high:+.2f}] %" if math.isfinite(v.low) else "no interval (fewer than 2 seeds)")
-        why = "" if v.word == "confirmed" else f"<p class='why'>Where the claim fails: {html.escape(d.text)}</p>"
+        label = "What dominates the error" if v.word == "confirmed" else "Where the claim fails"
+        why = f"<p class='why'>{label}: {html.escape(d.text)}</p>" if d.dominant else ""
+        mine = [x for x in idents if x.prototype == p and x.level == level and x.simplify]
+        if mine:
+            sizes = sorted({x.reduced_size for x in mine})
+            found = sum(x.feasible_found for x in mine)
+            why = (f"<p><b>Model 2's size:</b> {'/'.join(map(str, sizes))} of {mine[0].complete_size} parameters "
+                   f"(the paper: 12 of 28); a feasible set found in {found} of {len(mine)} identifications"
+                   + ("; Model 2 keeps every parameter and differs from Model 1 only by its physically consistent "
+                      "values." if sizes == [mine[0].complete_size] else ".") + "</p>" + why)
         blocks.append(
             f"<div class='verdict {v.word}'><h3>Prototype {html.escape(p)}: <span>{v.word}</span></h3>"
             f"<p><b>The paper:</b> Model 2's RMS lower by {-v.paper:.1f} % ({html.escape(v.claim)}).</p>"
@@ -614,7 +623,7 @@ def write_study_report(batch, idents, models_root: str | Path, identification_ti
              f"{identification_time_s:.1f} s, runs {batch.wall_time_s:.1f} s. Data: "
              "<a href='summary.csv'>summary.csv</a>, <a href='verdict.csv'>verdict.csv</a>, "
              "<a href='identification.csv'>identification.csv</a>, <a href='table_rms.csv'>table_rms.csv</a>.</p>"]
-    parts.append(_verdicts(rms, protos, levels, out))
+    parts.append(_verdicts(rms, protos, levels, out, idents))
     parts.append(_identification_section(idents, out, rms))
     parts.append(_tables_rms(rms, protos, level, out))
     parts.append(_sweep(rms, idents, protos, levels, out))

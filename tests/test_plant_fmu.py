@@ -64,9 +64,49 @@ def test_fmu_interface(plant_fmu):
     for n in ("tau1", "tau2", "tau3"):
         assert by[n].causality == "input"
     for n in OUT:
-        assert by[n].causality == "output" and by[n].initial == "exact"
+        assert by[n].causality == "output" and by[n].initial == ("exact" if n.startswith("f") else "approx")
     for n in ("prototype", "internal_step", "z0", "roll0", "pitch0"):
         assert by[n].causality == "parameter"
+    # outputs change only in doStep: no direct feedthrough from tau
+    assert {u.variable.name for u in md.outputs} == set(OUT)
+    assert all(u.dependencies == [] for u in md.outputs)
+    init = {u.variable.name: {d.name for d in u.dependencies} for u in md.initialUnknowns}
+    assert set(init) == set(OUT[:12])
+    assert all(d == {"prototype", "z0", "roll0", "pitch0"} for d in init.values())
+
+
+def test_start_values_are_the_initial_state(plant_fmu):
+    """The declared start values are the default initial state; init mode shows the state the parameters set."""
+    md = plant_fmu[1]
+    by = {v.name: v for v in md.modelVariables}
+    start = np.array([float(by[n].start) for n in OUT])
+    direct = Plant(load_prototype(1))
+    direct.reset()
+    expected = np.array([*direct.slider_states(), *direct.pose(), 0.0, 0.0, 0.0])
+    direct.close()
+    # the start values are written with repr (17 digits) from the same Plant at the same pose, in the
+    # build's process: equal up to the last bit of the pose's trigonometry (1e-15 m or rad)
+    np.testing.assert_allclose(start, expected, rtol=0, atol=1e-15)
+    assert start[0] == load_prototype(1).geometry.home  # sliders at 0.25 m, not 0
+
+    inst = _Instance(plant_fmu, {})
+    try:  # in initialisation mode, before exit: already the state at the initial pose
+        np.testing.assert_allclose(inst.outputs(OUT), expected, rtol=0, atol=1e-15)  # as above
+        vr = inst.vr
+        inst.fmu.setString([vr["prototype"]], ["2"])
+        inst.fmu.setReal([vr["z0"], vr["roll0"]], [0.92, 0.03])
+        other = Plant(load_prototype(2))
+        other.reset(pose=(0.92, 0.03, 0.0))
+        want = np.array([*other.slider_states(), *other.pose(), 0.0, 0.0, 0.0])
+        other.close()
+        got = inst.outputs(OUT)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)  # as above
+        assert abs(got[8] - 0.92) < 1e-12 and abs(got[9] - 0.03) < 1e-12  # z and roll as set
+        inst.fmu.exitInitializationMode()
+        np.testing.assert_array_equal(inst.outputs(OUT), got)  # unchanged by the end of initialisation
+    finally:
+        inst.fmu.terminate()
+        inst.fmu.freeInstance()
 
 
 @pytest.mark.parametrize("n", [1, 3])

@@ -7,20 +7,26 @@ variables).
 * Inputs ``q1..q3``, ``dq1..dq3`` (measured slider positions, m, and
   velocities, m/s) and ``qd1..qd3``, ``dqd1..dqd3``, ``ddqd1..ddqd3`` (the
   reference).
-* Outputs ``tau1..tau3`` (N, ``initial="exact"``, 0 until the first step):
-  each ``doStep(t, h)`` computes the law from the inputs set before it (the
-  samples at ``t``) and holds the force over ``[t, t + h]``; place the
-  controller before the plant in a Gauss-Seidel sweep, and the trajectory
-  after both so that its outputs are the samples at ``t`` too.
+* Outputs ``tau1..tau3`` (N, ``initial="calculated"``): in initialisation
+  mode (and at its end) the law of the inputs then set, the gains fixed at
+  the measured pose (so the force a Jacobi master applies over the first
+  step follows from the initial state, not from a start value); each
+  ``doStep(t, h)`` computes the law from the inputs set before it (the
+  samples at ``t``) and holds the force over ``[t, t + h]``. No output
+  depends directly on an input (``ModelStructure``: ``dependencies=""``).
+  Place the controller before the plant in a Gauss-Seidel sweep, and the
+  trajectory after both so that its outputs are the samples at ``t`` too.
+  Input start values are the level home pose of Prototype 1 at rest
+  (``q = qd = home``), so the law is defined before any input is set.
 * Parameters: ``variant`` ("pd", "pdplus", "computed_torque"), ``Kp1..Kp3``,
   ``Kd1..Kd3`` (N/m and N s/m; 1/s^2 and 1/s for computed torque), ``model``
   ("true" or the path of a model TOML file), ``prototype`` ("1", "2", "3" or a
   path: geometry and the true model), ``friction_compensation``,
   ``bandwidth_hz`` and ``damping`` (when ``bandwidth_hz > 0`` the gains are
   designed for that closed-loop bandwidth and damping, overriding Kp, Kd).
-* Report outputs (discrete, 0 until the first step, then constant: the gains
-  are fixed on the model linearised at the measured start pose, the margins
-  are of the loop sampled at the communication step): ``Kp_used1..3``, ``Kd_used1..3``,
+* Report outputs (discrete; the gains and loop masses ``initial="calculated"``,
+  fixed with the law at the measured start pose in initialisation; the
+  margins, which need the communication step, 0 until the first step): ``Kp_used1..3``, ``Kd_used1..3``,
   ``loop_mass1..3``, ``gain_margin1..3``, ``phase_margin_deg1..3``,
   ``crossover_hz1..3``, ``loop_stable`` and the counters ``steps`` and
   ``fk_iterations`` (these two count on). The workbench's master reads the
@@ -39,6 +45,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from workbench.errors import WorkbenchError
 from workbench.fmu.fast_io import FastRealMixin
+from workbench.fmu.structure import InitialOutputsMixin, StructureMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Controller3PRS"]
@@ -46,7 +53,7 @@ __all__ = ["Controller3PRS"]
 _J = (1, 2, 3)
 
 
-class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
+class Controller3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2Slave):
     """PD / PD+ / computed-torque controller of the 3-PRS."""
 
     author = "3-PRS workbench"
@@ -81,14 +88,17 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
                                         description=f"proportional gain of joint {i} (N/m; 1/s2 for computed_torque)"))
             self.register_variable(UnitReal(f"Kd{i}", "N.s/m", causality=par, variability=fixed,
                                         description=f"derivative gain of joint {i} (N s/m; 1/s for computed_torque)"))
-        self._u = [0.0] * 15  # q, dq, qd, dqd, ddqd
+        from workbench.robot.prototype import load_prototype
+
+        home = float(load_prototype(1).geometry.home)
+        self._u = [home] * 3 + [0.0] * 3 + [home] * 3 + [0.0] * 6  # q, dq, qd, dqd, ddqd: at rest at home
         k = 0
         for prefix, what, unit in (("q", "measured position (m)", "m"), ("dq", "measured velocity (m/s)", "m/s"),
                                    ("qd", "reference position (m)", "m"), ("dqd", "reference velocity (m/s)", "m/s"),
                                    ("ddqd", "reference acceleration (m/s2)", "m/s2")):
             for i in _J:
                 self.register_variable(UnitReal(f"{prefix}{i}", unit, causality=Fmi2Causality.input,
-                                            variability=Fmi2Variability.continuous, start=0.0,
+                                            variability=Fmi2Variability.continuous, start=self._u[k],
                                             description=f"slider {i}: {what}",
                                             getter=(lambda k=k: self._u[k]),
                                             setter=(lambda v, k=k: self._u.__setitem__(k, v))))
@@ -100,8 +110,8 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
         self._tau = [0.0, 0.0, 0.0]
         for j, i in enumerate(_J):
             self.register_variable(UnitReal(f"tau{i}", "N", causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
-                                        start=0.0, description=f"actuator force on slider {i} (N)",
+                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
+                                        description=f"actuator force on slider {i} (N)",
                                         getter=(lambda j=j: self._tau[j])))
         # get_real of the forces by index into self._tau, which do_step updates in place (FastRealMixin)
         by_name = {v.name: v.value_reference for v in self.vars.values()}
@@ -117,14 +127,18 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
                 ("gain_margin", "gain margin (factor, dimensionless) of the sampled joint loop", "1"),
                 ("phase_margin_deg", "phase margin (deg) of the sampled joint loop", "deg"),
                 ("crossover_hz", "gain crossover frequency (Hz) of the joint loop", "Hz")):
+            at_init = name in ("Kp_used", "Kd_used", "loop_mass")
             for i in _J:
                 key = f"{name}{i}"
                 self._calc[key] = 0.0
-                self.register_variable(UnitReal(key, unit, causality=out, variability=disc, initial=exact, start=0.0,
-                                            description=f"joint {i}: {text}",
-                                            getter=(lambda key=key: self._report(key))))
+                self.register_variable(UnitReal(key, unit, causality=out, variability=disc,
+                                                initial=Fmi2Initial.calculated if at_init else exact,
+                                                start=None if at_init else 0.0,
+                                                description=f"joint {i}: {text}",
+                                                getter=(lambda key=key: self._report(key))))
         self._stable = False
         self._margins_pending = None  # (masses, kp, kd, step) until the margins are first read
+        self._masses = None  # (masses, kp, kd) of the linearised loop until the first step
         self.register_variable(Boolean("loop_stable", causality=out, variability=disc, initial=exact, start=False,
                                        description="every sampled linearised joint loop is stable",
                                        getter=lambda: self._report("loop_stable")))
@@ -136,6 +150,8 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
                                        description="Newton iterations of forward kinematics, all steps",
                                        getter=lambda: self._fk_iter))
         self._prepared = None
+        self._prepared_key = None
+        self._setup_key = None
         self._controller = None
         self._failed = None
 
@@ -157,17 +173,31 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
             bandwidth_hz=float(self.bandwidth_hz), damping=float(self.damping),
         )
 
-    def _setup(self, step_size: float) -> None:
-        from workbench.control.configure import linearise
+    def _compute_initial_outputs(self) -> None:
+        """The law at the inputs set now, the gains fixed at the measured pose (InitialOutputsMixin)."""
+        from workbench.control.configure import linearise, prepare
 
-        # the margins (python-control, tens of ms) only when first read: not in the step loop
-        setup = linearise(self._prepared, self._u[0:3], step_size, margins=False)
-        self._controller = setup.controller
-        for j, i in enumerate(_J):
-            self._calc[f"Kp_used{i}"] = setup.spec.kp[j]
-            self._calc[f"Kd_used{i}"] = setup.spec.kd[j]
-            self._calc[f"loop_mass{i}"] = setup.masses[j]
-        self._margins_pending = (setup.masses, setup.spec.kp, setup.spec.kd, step_size)
+        settings = self._settings()
+        if settings != self._prepared_key:
+            self._prepared, self._setup_key = prepare(settings), None
+            self._prepared_key = settings
+            # python-control (for the loop's stability margins at the first step)
+            # takes seconds to import: do it here, outside the stepping loop
+            import control  # noqa: F401
+        u = self._u
+        q0 = tuple(u[0:3])
+        if q0 != self._setup_key:
+            # the model's kernels are built here (generated code; cached per process), not in
+            # the first step; the margins (python-control, tens of ms) only when first read
+            setup = linearise(self._prepared, q0, None, margins=False)
+            self._controller, self._setup_key = setup.controller, q0
+            for j, i in enumerate(_J):
+                self._calc[f"Kp_used{i}"] = setup.spec.kp[j]
+                self._calc[f"Kd_used{i}"] = setup.spec.kd[j]
+                self._calc[f"loop_mass{i}"] = setup.masses[j]
+            self._masses = (setup.masses, setup.spec.kp, setup.spec.kd)
+        self._tau[:] = self._controller.torque(u[0:3], u[3:6], u[6:9], u[9:12], u[12:15])
+        self._controller.steps = 0  # the count is of control steps; FK stays warm-started here
 
     def _report(self, key: str):
         """A report output, computing the sampled loops' margins on the first read after the first step."""
@@ -187,21 +217,9 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
     # -- FMI -----------------------------------------------------------------
 
     def exit_initialization_mode(self):
-        from workbench.control.configure import prepare
-
         try:
-            self._prepared = prepare(self._settings())
-            prepared = self._prepared
-            if prepared.settings.variant != "pd":
-                # build the model's kernels now (generated code, native when a compiler
-                # is available; cached per process), not in the first step
-                from workbench.control.evaluation import ModelEvaluator
-
-                ModelEvaluator(prepared.prototype.geometry, prepared.model, prepared.friction, prepared.prototype)
-            # python-control (for the loop's stability margins at the first step)
-            # takes seconds to import: do it here, outside the stepping loop
-            import control  # noqa: F401
-        except WorkbenchError as exc:
+            self._refresh_initial(final=True)
+        except (WorkbenchError, ValueError, TypeError) as exc:
             self._fail(f"controller FMU initialisation: {exc}")
             raise RuntimeError(self._failed) from None  # pythonfmu: fmi2Fatal, the only non-OK status here
 
@@ -210,9 +228,10 @@ class Controller3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
             self.log(f"controller FMU: cannot step after an error: {self._failed}", Fmi2Status.error)
             return False
         u = self._u
+        if self._steps == 0 and self._margins_pending is None and self._masses is not None:
+            self._margins_pending = (*self._masses, step_size)  # margins of the loop sampled at this step
+            self._masses = None
         try:
-            if self._controller is None:
-                self._setup(step_size)
             self._tau[:] = self._controller.torque(u[0:3], u[3:6], u[6:9], u[9:12], u[12:15])
         except WorkbenchError as exc:
             self._fail(f"controller FMU at t = {current_time:.6g} s: {exc}")

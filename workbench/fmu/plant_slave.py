@@ -7,8 +7,15 @@ there; this file only maps it onto FMI variables).
   constant over each communication step.
 * Outputs ``q1..q3`` (m), ``dq1..dq3`` (m/s), the platform pose ``x, y, z``
   (m) and ``roll, pitch, yaw`` (rad), and ``f1..f3`` (N), the actuator forces
-  applied over the last step. All ``initial="exact"``: they hold the rest
-  state at the initial pose from the end of initialisation on.
+  applied over the last step (0 before the first). The state outputs are
+  ``initial="approx"``: their start values are the rest state at the default
+  parameters' initial pose (Prototype 1 at home), and from initialisation
+  mode on they are the rest state at the initial pose the parameters set (the
+  model is built on the first read after a parameter changed, so a host
+  reading them in initialisation mode, as a Jacobi master does before its
+  first step, sees where the plant really starts). ``f1..f3`` are
+  ``initial="exact"`` with start 0. No output depends directly on an input
+  (``ModelStructure``: ``dependencies=""``): they change only in ``doStep``.
 * Parameters: ``prototype`` ("1", "2", "3" or the path of a prototype
   .toml), ``internal_step`` (s, the integrator step; the communication step
   is the master's), and the initial pose as ``z0`` (m), ``roll0``, ``pitch0``
@@ -56,6 +63,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from workbench.errors import WorkbenchError
 from workbench.fmu.fast_io import FastRealMixin
+from workbench.fmu.structure import InitialOutputsMixin, StructureMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Plant3PRS"]
@@ -64,7 +72,7 @@ _LEGS = (1, 2, 3)
 _POSE = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
-class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
+class Plant3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2Slave):
     """Exudyn virtual prototype of the 3-PRS (Prototypes 1-3 of the paper)."""
 
     author = "3-PRS workbench"
@@ -78,6 +86,7 @@ class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
         self.roll0 = 0.0
         self.pitch0 = 0.0
         self._plant = None
+        self._plant_key = None  # the parameters self._plant was built from
         self._failed = None
         self._y = [0.0] * 15  # q(3), dq(3), pose(6), f(3)
         self._pose_stale = False  # y[6:12] not yet computed for the current step
@@ -103,8 +112,10 @@ class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
                  + [(f"f{i}", f"actuator force applied to slider {i} (N)", "N") for i in _LEGS])
         for k, (name, text, unit) in enumerate(names):
             self.register_variable(UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.exact, description=text,
+                                        initial=Fmi2Initial.approx if k < 12 else Fmi2Initial.exact, description=text,
                                         getter=(lambda k=k: self._output(k))))
+        # the state outputs at initialisation follow from the prototype and the initial pose only
+        self._initial_dependencies = {n: ("prototype", "z0", "roll0", "pitch0") for n, _, _ in names[:12]}
         # Fast paths (FastRealMixin): set_real of tau by item assignment, get_real of the outputs
         # by index into self._y, the pose brought up to date first when a read includes it.
         outputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.output]
@@ -140,22 +151,33 @@ class Plant3PRS(FastRealMixin, UnitsMixin, Fmi2Slave):
 
     # -- FMI -----------------------------------------------------------------
 
-    def exit_initialization_mode(self):
+    def _compute_initial_outputs(self) -> None:
+        """Build the plant at rest at its initial pose when the parameters changed (InitialOutputsMixin)."""
         from workbench.plant import Plant, PlantOptions
         from workbench.robot import load_prototype
 
+        key = (str(self.prototype).strip(), float(self.internal_step), float(self.z0), float(self.roll0),
+               float(self.pitch0))
+        if key == self._plant_key:
+            return
+        prototype = load_prototype(key[0])
+        plant = Plant(prototype, PlantOptions(internal_step=key[1]))
+        if key[2] > 0.0:
+            plant.reset(pose=key[2:])
+        else:
+            plant.reset()
+        if self._plant is not None:
+            self._plant.close()
+        self._plant, self._plant_key = plant, key
+        self._publish()
+        self._refresh_pose()
+
+    def exit_initialization_mode(self):
         try:
-            prototype = load_prototype(str(self.prototype).strip())
-            plant = Plant(prototype, PlantOptions(internal_step=float(self.internal_step)))
-            if self.z0 > 0.0:
-                plant.reset(pose=(self.z0, self.roll0, self.pitch0))
-            else:
-                plant.reset()
-        except WorkbenchError as exc:
+            self._refresh_initial(final=True)
+        except (WorkbenchError, ValueError, TypeError) as exc:
             self._fail(f"plant FMU initialisation: {exc}")
             raise RuntimeError(self._failed) from None  # pythonfmu: fmi2Fatal, the only non-OK status here
-        self._plant = plant
-        self._publish()
 
     def do_step(self, current_time, step_size):
         if self._failed is not None:

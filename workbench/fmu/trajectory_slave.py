@@ -4,9 +4,12 @@ A pythonfmu co-simulation slave. Parameter ``trajectory_file`` (string) names a
 trajectory TOML file (format in :mod:`workbench.robot.trajectory`); outputs
 ``qd1..qd3`` (m), ``dqd1..dqd3`` (m/s), ``ddqd1..ddqd3`` (m/s^2) are the exact
 values of the Fourier series at the end of each communication step (and at
-the start time during initialisation). Without a ``trajectory_file`` the
-reference stands still at Prototype 1's level home pose (``qd = home``, zero
-velocity and acceleration), so the FMU initialises with its defaults. The maths lives in
+the start time from initialisation mode on: ``initial="approx"``, the start
+values being the default's, and recomputed on the first read after the file
+changed). Without a ``trajectory_file`` the reference stands still at
+Prototype 1's level home pose (``qd = home``, zero velocity and
+acceleration), so the FMU initialises with its defaults. No output depends on
+an input (there are none). The maths lives in
 :mod:`workbench.robot.trajectory`; this file only maps it onto FMI variables.
 """
 
@@ -14,6 +17,7 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Initial
 
 from workbench.fmu.fast_io import FastRealMixin
+from workbench.fmu.structure import InitialOutputsMixin, StructureMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Trajectory"]
@@ -21,7 +25,7 @@ __all__ = ["Trajectory"]
 _JOINTS = (1, 2, 3)
 
 
-class Trajectory(FastRealMixin, UnitsMixin, Fmi2Slave):
+class Trajectory(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2Slave):
     """Fourier-series reference of eq. (15) for the three sliders."""
 
     author = "3-PRS workbench"
@@ -47,15 +51,17 @@ class Trajectory(FastRealMixin, UnitsMixin, Fmi2Slave):
                 name = f"{prefix}{i}"
                 self.register_variable(UnitReal(name, unit, causality=Fmi2Causality.output,
                                             variability=Fmi2Variability.continuous,
-                                            initial=Fmi2Initial.exact,
+                                            initial=Fmi2Initial.approx,
                                             description=f"reference {what} of slider {i}, {unit}",
                                             getter=(lambda k=k: self._y[k])))
                 k += 1
         outputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.output]
+        self._initial_dependencies = {v.name: ("trajectory_file",) for v in outputs}
         self._real_outputs = (self._y, {v.value_reference: j for j, v in enumerate(outputs)})
 
     def setup_experiment(self, start_time, stop_time, tolerance):
         self._t0 = float(start_time)
+        self._initial_stale = True
 
     def _update(self, t):
         if self._traj is None or self._loaded_file != self.trajectory_file:
@@ -77,12 +83,12 @@ class Trajectory(FastRealMixin, UnitsMixin, Fmi2Slave):
                                  f"got {self._traj.n_joints}")
         self._y[:] = self._sample(t)
 
-    def enter_initialization_mode(self):
-        if self.trajectory_file:
-            self._update(self._t0)
+    def _compute_initial_outputs(self):
+        self._update(self._t0)
 
     def exit_initialization_mode(self):
-        self._update(self._t0)
+        self._initial_stale = True
+        self._refresh_initial(final=True)
 
     def do_step(self, current_time, step_size):
         self._update(current_time + step_size)

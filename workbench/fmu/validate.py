@@ -7,8 +7,9 @@
   or its declared type), unless its description says it is dimensionless
   (``dimensionless``, ``(1)`` or ``(-)``);
 * every input and parameter has a start value;
-* outputs are declared consistently: ``initial="exact"`` with a start value,
-  or ``calculated`` (the default) without one; never ``approx``;
+* outputs are declared consistently: ``initial="exact"`` or ``"approx"``
+  (both legal for outputs in FMI 2.0) with a start value, or ``calculated``
+  (the default) without one;
 * the FMU instantiates, initialises and steps once with its default
   parameters (step size: the default experiment's, else 1 ms);
 * what the FMU logged on the way (warnings and errors are problems; a
@@ -64,10 +65,8 @@ def _static_checks(model, problems: list[str]) -> None:
         if v.causality in ("input", "parameter") and v.start is None:
             problems.append(f"{where} has no start value (inputs and parameters need one)")
         if v.causality == "output":
-            if v.initial == "approx":
-                problems.append(f"output '{v.name}' is declared initial=approx; outputs must be exact or calculated")
-            elif v.initial == "exact" and v.start is None:
-                problems.append(f"output '{v.name}' is declared initial=exact but has no start value")
+            if v.initial in ("exact", "approx") and v.start is None:
+                problems.append(f"output '{v.name}' is declared initial={v.initial} but has no start value")
             elif v.initial in (None, "calculated") and v.start is not None:
                 problems.append(f"output '{v.name}' is calculated but has a start value (declare initial=exact)")
 

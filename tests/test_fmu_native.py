@@ -100,40 +100,72 @@ def test_native_runs_from_a_plain_c_host_without_python(proto1, tmp_path):
     assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
 
 
-def test_native_faults_return_error_with_message(proto1, tmp_path):
-    # Through the workbench's FMU layer, which collects the FMU's log messages:
-    # fmi2Error comes back as an FMUError that carries the FMU's own words.
-    from workbench.cosim.fmi import FMUInstance, read_model
+def test_native_faults_discard_and_stay_failed_with_message(proto1, tmp_path):
+    # The semantics of the portable Python export (pythonfmu cannot return fmi2Error): a step
+    # fault returns fmi2Discard with the FMU's own words in the log, and so does every later
+    # step, even with good inputs; a fault at the end of initialisation returns fmi2Error.
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
 
     spec = ControllerSpec("pdplus", *GAINS["pdplus"], true_model(proto1), "model")
     path = write_native_controller(spec, proto1.geometry, tmp_path / "ctrl.fmu")
-    model = read_model(path)
-    vr = {v.name: v.value_reference for v in model.variables}
+    md = read_model_description(str(path))
+    assert [c.name for c in md.logCategories] == ["logStatusError"]
+    unzip = extract(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    names = [f"{n}{i}" for n in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
 
     def started(kp1=2.5e5):
-        inst = FMUInstance(model, "ctrl")
-        inst.load()
-        inst.instantiate()
-        inst.setup_experiment(0.0)
-        inst.enter_initialization_mode()
-        inst.set_real([vr["Kp1"]], [kp1])
-        return inst
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName="ctrl", fmiCallLogger=None)
+        fmu.instantiate(loggingOn=True, callbacks=None)
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.setReal([vr["Kp1"]], [kp1])
+        return fmu
 
-    inst = started()
+    def step_status(fmu, row, k):
+        fmu.setReal([vr[n] for n in names], list(row))
+        try:
+            fmu.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
+        except FMICallException as exc:
+            return exc.status
+        return 0
+
+    good = _inputs(proto1, 3)[0]
+    for bad_q, text in (((0.55, good[1], good[2]), "outside the stroke"),  # past the stroke [0, 0.5] m
+                        ((0.0, 0.5, 0.5), "did not converge")):  # inside the strokes, no platform spans them
+        fmu = started()
+        fmu.exitInitializationMode()
+        assert step_status(fmu, good, 0) == 0
+        bad = good.copy()
+        bad[:3] = bad_q
+        assert step_status(fmu, bad, 1) == 2  # fmi2Discard
+        assert step_status(fmu, good, 2) == 2  # and it stays failed
+        fmu.terminate()
+        fmu.freeInstance()
+    # the messages, through the workbench's FMU layer (which collects the FMU's log)
+    from workbench.cosim.fmi import FMUInstance, read_model
+
+    model = read_model(path)
+    inst = FMUInstance(model, "ctrl")
+    inst.load()
+    inst.instantiate()
+    inst.setup_experiment(0.0)
+    inst.enter_initialization_mode()
     inst.exit_initialization_mode()
-    u = _inputs(proto1, 3)[0]
-    names = [f"{n}{i}" for n in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
-    u[0] = 0.55  # past the stroke [0, 0.5] m, refused as the Python controller refuses it
-    inst.set_real([vr[n] for n in names], list(u))
-    with pytest.raises(FMUError, match="outside the stroke"):
+    bad = good.copy()
+    bad[0] = 0.55
+    inst.set_real([vr[n] for n in names], list(bad))
+    with pytest.raises(FMUError, match="discard.*outside the stroke|outside the stroke"):
         inst.do_step(0.0, 1e-3)
-    inst = started()
-    inst.exit_initialization_mode()
-    u[:3] = (0.0, 0.5, 0.5)  # inside the strokes, but no platform spans them: FK cannot converge
-    inst.set_real([vr[n] for n in names], list(u))
-    with pytest.raises(FMUError, match="forward kinematics did not converge"):
-        inst.do_step(0.0, 1e-3)
-    inst = started(kp1=-1.0)
+    inst = FMUInstance(model, "ctrl2")
+    inst.load()
+    inst.instantiate()
+    inst.setup_experiment(0.0)
+    inst.enter_initialization_mode()
+    inst.set_real([vr["Kp1"]], [-1.0])
     with pytest.raises(FMUError, match="Kp1 must be a positive finite gain"):
         inst.exit_initialization_mode()
 

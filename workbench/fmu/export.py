@@ -363,9 +363,13 @@ def _check_output(path: Path) -> Path:
     return path
 
 
-def _fix_model_description(xml: bytes, spec: dict) -> bytes:
-    """Add unit definitions and units; write start values of parameters with 17 digits."""
+def _fix_model_description(xml: bytes, spec: dict, content: bytes = b"") -> bytes:
+    """Add unit definitions and units; write start values of parameters with 17 digits; the true model
+    structure (tau without direct feedthrough) and a GUID derived from the content (the description and
+    ``content``, the digest of the archive's other files)."""
     import xml.etree.ElementTree as ET
+
+    from workbench.fmu.structure import content_guid, set_model_structure
 
     root = ET.fromstring(xml)
     units = spec["units"]
@@ -390,8 +394,19 @@ def _fix_model_description(xml: bytes, spec: dict) -> bytes:
             real.set("unit", units[name])
         if name in starts:
             real.set("start", repr(float(starts[name])))
+    set_model_structure(root)  # tau changes only in doStep; at initialisation it follows every known
     ET.indent(root)
+    content_guid(root, content)
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def _archive_digest(zin: zipfile.ZipFile, skip: str = "modelDescription.xml") -> bytes:
+    """SHA-256 over the names and contents of an archive's files other than ``skip``."""
+    h = hashlib.sha256()
+    for name in sorted(zin.namelist()):
+        if name != skip:
+            h.update(name.encode() + b"\0" + zin.read(name) + b"\0")
+    return h.digest()
 
 
 def export_controller(export: ControllerExport, output: str | os.PathLike) -> Path:
@@ -448,10 +463,11 @@ def export_controller(export: ControllerExport, output: str | os.PathLike) -> Pa
                 del sys.modules[m]
         final = tmp / "final.fmu"
         with zipfile.ZipFile(built) as zin, zipfile.ZipFile(final, "w", zipfile.ZIP_DEFLATED) as zout:
+            content = _archive_digest(zin)
             for item in zin.infolist():
                 data = zin.read(item.filename)
                 if item.filename == "modelDescription.xml":
-                    data = _fix_model_description(data, spec)
+                    data = _fix_model_description(data, spec, content)
                 zout.writestr(item, data)
         try:
             shutil.move(str(final), str(out))

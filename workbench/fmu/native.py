@@ -14,14 +14,34 @@ co-simulation FMU whose binary is compiled C:
 * the control law of :mod:`workbench.control.spec`, evaluated in ``fmi2DoStep``
   from the inputs at the start of the step, as the Python controller FMU does.
 
+Start-up, as the portable Python export: the inputs start at the level home
+pose at rest; ``tau`` is ``initial="calculated"``: in initialisation mode a
+``fmi2GetReal`` after any ``fmi2SetReal`` computes the law from the values
+then set (forward kinematics from the home guess), and
+``fmi2ExitInitializationMode`` fixes it, so a Jacobi master's first step
+applies the law of the initial state. ``ModelStructure`` declares no direct
+feedthrough (tau changes only in ``fmi2DoStep``).
+
+Faults, the same semantics as the portable Python export (whose pythonfmu
+wrapper cannot return ``fmi2Error``): a fault in a step (non-finite input,
+forward kinematics that does not converge) is logged with status error under
+the declared category ``logStatusError`` and the step returns
+``fmi2Discard``; every later step returns ``fmi2Discard`` too, logging the
+first fault again. A fault at the end of initialisation (non-positive gains,
+a start pose outside the workspace) is logged the same way and returns
+``fmi2Error`` (the Python export: ``fmi2Fatal``).
+
+The GUID is derived from the generated C source and the model description
+(gains, smoothing velocity, model values, geometry), so the same export
+gives the same GUID and any change gives another.
+
 The FMU carries its C sources too, so ``fmpy compile`` rebuilds it on another
-platform. A fault (non-finite input, forward kinematics that does not
-converge, non-positive gains) returns ``fmi2Error`` with a message through
-the importer's logger.
+platform.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import shutil
 import subprocess
@@ -32,6 +52,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from workbench.errors import FMUError
+from workbench.fmu.structure import GUID_NAMESPACE
 from workbench.robot import dynamics as dyn
 from workbench.robot.codegen import OperationCount, fk_step_program, regressor_program
 from workbench.robot.prototype import Geometry
@@ -96,6 +117,11 @@ typedef struct {
     const fmi2CallbackFunctions *cb;
     char name[128];
     int logging;
+    int initialising;  /* from instantiation to fmi2ExitInitializationMode: tau follows every set */
+    int stale;         /* a value was set since tau was last computed in initialisation mode */
+    int quiet;         /* no log messages (tentative evaluations in initialisation mode) */
+    int failed;        /* a step failed: every later step is refused */
+    char failure[512];
 } Model;
 
 %(fk_step)s
@@ -107,7 +133,9 @@ static void log_error(Model *m, const char *fmt, ...) {
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
-    if (m->cb && m->cb->logger) m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Error, "logError", "%%s", buf);
+    if (m->quiet) return;
+    snprintf(m->failure, sizeof m->failure, "%%s", buf);
+    if (m->cb && m->cb->logger) m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Error, "logStatusError", "%%s", buf);
 }
 
 static double clip_sign(double v, double eps) {
@@ -194,7 +222,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     Model *m;
     if (type != fmi2CoSimulation) return NULL;
     if (guid == NULL || strcmp(guid, "%(guid)s") != 0) {
-        if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, fmi2Error, "logError", "wrong GUID %%s", guid ? guid : "(null)");
+        if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, fmi2Error, "logStatusError", "wrong GUID %%s", guid ? guid : "(null)");
         return NULL;
     }
     m = (Model *)calloc(1, sizeof(Model));
@@ -203,6 +231,8 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     m->phi[0] = m->phi[1] = m->phi[2] = PHI_HOME;
     m->cb = cb;
     m->logging = logging;
+    m->initialising = 1;
+    m->stale = 1;
     snprintf(m->name, sizeof m->name, "%%s", name ? name : "controller");
     return m;
 }
@@ -211,9 +241,15 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol
     ((Model *)c)->time = t0; return fmi2OK;
 }
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return fmi2OK; }
+static fmi2Status initial_outputs(Model *m) {
+    m->phi[0] = m->phi[1] = m->phi[2] = PHI_HOME;  /* forward kinematics from the home guess, every time */
+    m->stale = 0;
+    return control_step(m);
+}
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Model *m = (Model *)c;
     int i;
+    m->initialising = 0;
     for (i = 0; i < 6; i++) {
         if (!(m->r[VR_PAR + i] > 0.0) || !isfinite(m->r[VR_PAR + i])) {
             log_error(m, "controller: %%s%%d must be a positive finite gain, got %%g", i < 3 ? "Kp" : "Kd", i %% 3 + 1, m->r[VR_PAR + i]);
@@ -221,18 +257,25 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         }
     }
     if (!(m->r[VR_PAR + 6] > 0.0)) { log_error(m, "controller: smoothing_velocity must be positive"); return fmi2Error; }
-    return fmi2OK;
+    return initial_outputs(m);
 }
 fmi2Status fmi2Terminate(fmi2Component c) { return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) {
     Model *m = (Model *)c;
     memcpy(m->r, START, sizeof START);
     m->phi[0] = m->phi[1] = m->phi[2] = PHI_HOME;
+    m->initialising = m->stale = 1;
+    m->failed = 0;
     return fmi2OK;
 }
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Model *m = (Model *)c;
     size_t i;
+    if (m->initialising && m->stale) {  /* tentative: judged at fmi2ExitInitializationMode */
+        m->quiet = 1;
+        initial_outputs(m);
+        m->quiet = 0;
+    }
     for (i = 0; i < n; i++) { if (vr[i] >= NR) return fmi2Error; v[i] = m->r[vr[i]]; }
     return fmi2OK;
 }
@@ -240,6 +283,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     Model *m = (Model *)c;
     size_t i;
     for (i = 0; i < n; i++) { if (vr[i] >= NR || (vr[i] >= VR_OUT && vr[i] < VR_PAR)) return fmi2Error; m->r[vr[i]] = v[i]; }
+    m->stale = 1;
     return fmi2OK;
 }
 #define NO_VARS(T, N) \
@@ -262,9 +306,17 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Integer o[], fmi2Real v[]) { return fmi2Error; }
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior) {
     Model *m = (Model *)c;
-    fmi2Status s = control_step(m);
-    if (s == fmi2OK) m->time = t + h;
-    return s;
+    fmi2Status s;
+    if (m->failed) {
+        if (m->cb && m->cb->logger)
+            m->cb->logger(m->cb->componentEnvironment, m->name, fmi2Error, "logStatusError",
+                          "controller: cannot step after an error: %%s", m->failure);
+        return fmi2Discard;
+    }
+    s = control_step(m);
+    if (s != fmi2OK) { m->failed = 1; return fmi2Discard; }
+    m->time = t + h;
+    return fmi2OK;
 }
 fmi2Status fmi2CancelStep(fmi2Component c) { return fmi2Error; }
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *v) { return fmi2Error; }
@@ -323,8 +375,10 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
         forces_c = prog.c_source("model_forces")
         ops = prog.count()
     eps = spec.model.smoothing_velocity if spec.model is not None else 1e-3
-    starts = [0.0] * 18 + list(spec.kp) + list(spec.kd) + [eps] + values
-    guid = str(uuid.uuid5(uuid.NAMESPACE_URL, "workbench-native:" + repr((spec.variant, names, values, spec.kp, spec.kd, geometry))))
+    home = float(geometry.home)
+    input_starts = [home] * 3 + [0.0] * 3 + [home] * 3 + [0.0] * 6  # q, dq, qd, dqd, ddqd: at rest at home
+    starts = input_starts + [0.0] * 3 + list(spec.kp) + list(spec.kd) + [eps] + values
+    guid = "@GUID@"  # set below, from the content
     phi_home = math.asin((geometry.rm - geometry.rb) / geometry.lr)
     c_source = _C_TEMPLATE % dict(
         variant=spec.variant,
@@ -339,19 +393,19 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
         fk_step=fk.c_source("fk_step"),
         model_forces=forces_c,
         starts=", ".join(repr(float(v)) for v in starts),
-        guid="{" + guid + "}",
+        guid="@GUID@",
     )
     kp_unit, kd_unit = ("1/s2", "1/s") if spec.variant == "computed_torque" else ("N/m", "N.s/m")
     rows = []
     vr = 0
-    for name in _INPUTS:
+    for name, x0 in zip(_INPUTS, input_starts):
         unit = _UNITS[name.rstrip("123")]
         rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="input" variability="continuous" '
-                    f'description="{name[:-1]} of joint {name[-1]}"><Real start="0.0" unit="{unit}"/></ScalarVariable>')
+                    f'description="{name[:-1]} of joint {name[-1]}"><Real start="{x0!r}" unit="{unit}"/></ScalarVariable>')
         vr += 1
     for i in (1, 2, 3):
         rows.append(f'    <ScalarVariable name="tau{i}" valueReference="{vr}" causality="output" variability="continuous" '
-                    f'initial="exact" description="actuator force of joint {i}"><Real start="0.0" unit="N"/></ScalarVariable>')
+                    f'initial="calculated" description="actuator force of joint {i}"><Real unit="N"/></ScalarVariable>')
         vr += 1
     for label, gains, unit in (("Kp", spec.kp, kp_unit), ("Kd", spec.kd, kd_unit)):
         for i, g in enumerate(gains, 1):
@@ -366,9 +420,11 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
         rows.append(f'    <ScalarVariable name="p{j}" valueReference="{vr}" causality="parameter" variability="fixed" '
                     f'initial="exact" description="{desc}"><Real start="{val!r}"/></ScalarVariable>')
         vr += 1
-    outputs = "".join(f'<Unknown index="{16 + k}" dependencies="{" ".join(str(i) for i in range(1, 16))}"/>' for k in range(3))
+    # tau changes only in fmi2DoStep (no direct feedthrough); at initialisation it follows every known
+    outputs = "".join(f'<Unknown index="{16 + k}" dependencies=""/>' for k in range(3))
+    initial = "".join(f'<Unknown index="{16 + k}"/>' for k in range(3))
     md = f'''<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="{model_identifier}" guid="{{{guid}}}"
+<fmiModelDescription fmiVersion="2.0" modelName="{model_identifier}" guid="{guid}"
   description="{_xml_escape(f'{spec.variant} controller of the 3-PRS, native C generated by the workbench')}"
   generationTool="workbench" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="{model_identifier}" canHandleVariableCommunicationStepSize="true">
@@ -384,15 +440,22 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
     <Unit name="1/s2"><BaseUnit s="-2"/></Unit>
     <Unit name="1/s"><BaseUnit s="-1"/></Unit>
   </UnitDefinitions>
-  <DefaultExperiment stepSize="0.001"/>
+  <LogCategories>
+    <Category name="logStatusError" description="Log messages with fmi2Error status."/>
+  </LogCategories>
+  <DefaultExperiment startTime="0.0" stepSize="0.001"/>
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
   <ModelStructure>
     <Outputs>{outputs}</Outputs>
+    <InitialUnknowns>{initial}</InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
 '''
+    h = hashlib.sha256((c_source + "\0" + md).encode())
+    guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, h.hexdigest())) + "}"
+    c_source, md = c_source.replace("@GUID@", guid), md.replace("@GUID@", guid)
     return NativeController(model_identifier, c_source, md, names, ops, fk.count())
 
 

@@ -17,17 +17,27 @@ geometry (:class:`~workbench.robot.prototype.Geometry`), the dynamic model
 :meth:`~workbench.control.controller.Controller.torque`.
 
 Inputs ``qd1..3`` (m), ``dqd1..3`` (m/s), ``ddqd1..3`` (m/s2), ``q1..3`` (m),
-``dq1..3`` (m/s); output ``tau1..3`` (N), computed from the inputs held at
-the start of each step (and at the end of initialisation). A fault (forward
-kinematics that does not converge, a non-finite input, a bad parameter) is
-logged with status error and the step returns discard.
+``dq1..3`` (m/s), their start values the level home pose at rest; output
+``tau1..3`` (N, ``initial="calculated"``), computed from the inputs held at
+the start of each step. In initialisation mode every read after a ``set``
+computes it from the parameters and inputs then set (what a Jacobi master
+applies over its first step), and the end of initialisation fixes it. It
+never depends directly on an input in a step (the model description says
+``dependencies=""``).
+
+Faults: a bad parameter (or inputs outside the workspace) at the end of
+initialisation is logged with status error and raises, which pythonfmu
+turns into ``fmi2Fatal``; a fault in a step (forward kinematics that does
+not converge, a non-finite input) is logged with status error (category
+``logStatusError``) and the step returns ``fmi2Discard``, as does every
+later step (pythonfmu 0.7 cannot return ``fmi2Error`` from Python).
 """
 
 import importlib
 import json
 import os
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 __all__ = ["WorkbenchController"]
@@ -40,6 +50,7 @@ class WorkbenchController(Fmi2Slave):
 
     author = "3-PRS workbench"
     description = "3-PRS controller exported by the workbench (numpy only at run time)"
+    default_experiment = DefaultExperiment(start_time=0.0, step_size=1e-3)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -52,7 +63,10 @@ class WorkbenchController(Fmi2Slave):
         self._m_model = importlib.import_module(pkg + ".robot.model")
         self._m_proto = importlib.import_module(pkg + ".robot.prototype")
         self._controller = None
+        self._built_from = None  # the parameter values self._controller was built from
         self._failed = None
+        self._initialising = True  # until exit_initialization_mode: tau follows every set
+        self._stale = True
         self.variant = self._spec["variant"]
         self.friction_compensation = self._spec["friction"]
         self.register_variable(String("variant", causality=Fmi2Causality.parameter,
@@ -76,7 +90,7 @@ class WorkbenchController(Fmi2Slave):
         self._tau = [0.0, 0.0, 0.0]
         for i in (1, 2, 3):
             self.register_variable(Real(f"tau{i}", causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
+                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
                                         description=f"actuator force on slider {i} (N)",
                                         getter=(lambda k=i - 1: self._tau[k])))
 
@@ -110,10 +124,36 @@ class WorkbenchController(Fmi2Slave):
         qd, dqd, ddqd, q, dq = ([float(getattr(self, f"{p}{i}")) for i in (1, 2, 3)] for p in _INPUTS)
         self._tau = self._controller.torque(q, dq, qd, dqd, ddqd)
 
+    def _initial(self):
+        """tau from the parameters and inputs set now (initialisation mode); rebuilt when a parameter changed."""
+        params = tuple(getattr(self, v.name) for v in self.vars.values() if v.causality == Fmi2Causality.parameter)
+        if params != self._built_from:
+            self._controller, self._built_from = self._build(), params
+        else:
+            self._controller.reset()  # the same law from the same state: forget the warm start of a previous read
+        self._compute()
+        self._stale = False
+
+    def get_real(self, vrs):
+        if self._initialising and self._stale:
+            try:
+                self._initial()
+            except Exception:  # an intermediate state of the host's sets: judged at exit_initialization_mode
+                self._stale = False
+        return super().get_real(vrs)
+
+    def set_real(self, vrs, values):
+        self._stale = True
+        return super().set_real(vrs, values)
+
+    def set_string(self, vrs, values):
+        self._stale = True
+        return super().set_string(vrs, values)
+
     def exit_initialization_mode(self):
+        self._initialising = False
         try:
-            self._controller = self._build()
-            self._compute()
+            self._initial()
         except Exception as exc:  # log the cause: pythonfmu only says "Fatal py exception"
             self.log(f"controller initialisation: {exc}", Fmi2Status.error)
             raise

@@ -1,13 +1,16 @@
-"""Tests of ``workbench validate FMU``: a clean FMU passes (see test_export_controller), faults are named."""
+"""Tests of ``workbench validate FMU``: FMUs the workbench did not write pass, real violations are named."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+import zipfile
+from pathlib import Path
 
 import pytest
 
 from cosim_testfmus import build_test_fmus
+from validate_testfmus import build_validate_fmus
 from workbench.errors import FMUError
 from workbench.fmu.validate import validate
 
@@ -17,20 +20,112 @@ def test_fmus(tmp_path_factory):
     return build_test_fmus(tmp_path_factory.mktemp("fmus"))
 
 
-def test_problems_are_named(test_fmus):
+@pytest.fixture(scope="module")
+def third_party(tmp_path_factory):
+    """FMI 2.0 and 3.0 FMUs the workbench did not write (tests/validate_testfmus.py), compiled from C."""
+    return build_validate_fmus(tmp_path_factory.mktemp("third_party"))
+
+
+def _edited(fmu: Path, tmp: Path, edit_xml=None, drop: str | None = None) -> Path:
+    """A copy of a compiled FMU with its model description edited and/or one file left out."""
+    out = tmp / f"edited_{fmu.name}"
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w") as zout:
+        for item in zin.infolist():
+            if item.filename == drop:
+                continue
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml" and edit_xml is not None:
+                data = edit_xml(data.decode()).encode()
+            zout.writestr(item, data)
+    return out
+
+
+def test_missing_units_are_notes_not_problems(test_fmus):
+    # FMI does not require units: the pythonfmu test FMU declares none and still passes
     report = validate(test_fmus["PyDahlquist"])
-    assert not report.ok
-    assert any("output 'x' declares no unit" in p for p in report.problems)
-    assert any("parameter 'k' declares no unit" in p for p in report.problems)
-    assert not any("does not" in p for p in report.problems)  # it instantiates, initialises and steps
+    assert report.ok, report.problems
+    assert any("declare no unit (FMI does not require one): x, u, k, x0" in n for n in report.notes)
 
 
-def test_cli_one_line_per_problem_and_exit_status(test_fmus, tmp_path):
-    r = subprocess.run([sys.executable, "-m", "workbench", "validate", str(test_fmus["PyDahlquist"])],
+@pytest.mark.parametrize("name", ["C2Ball", "C3Stair"])
+def test_third_party_fmus_raise_no_false_alarm(name, third_party):
+    """Events in a step, integer, boolean and string variables, a resource file, approx outputs, aliases,
+    arrays and a structural parameter: all legal, so no problem; the legal peculiarities are notes."""
+    r = subprocess.run([sys.executable, "-m", "workbench", "validate", "-v", str(third_party[name])],
                        capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.strip().splitlines()[-1] == f"{name}.fmu: no problems found"
+    notes = validate(third_party[name]).notes
+    assert any("stepped once" in n for n in notes)  # it ran: the resource file was found
+    if name == "C2Ball":
+        assert any("declare no unit (FMI does not require one): v, e" in n for n in notes)
+        assert any("value reference 0 (Real) is shared by h, height: aliases, legal in FMI 2.0" in n for n in notes)
+    else:
+        assert any("declare no unit (FMI does not require one): level" in n for n in notes)
+        assert any("structural parameter 'n'" in n for n in notes)
+        assert any("array variable 'gains' ['n']" in n for n in notes)
+        assert any("array variable 'y' ['n']" in n for n in notes)
+
+
+def test_third_party_fmus_step_through_their_events(third_party, tmp_path):
+    """The workbench runs both, and their events happen inside the steps (so validate's step crossed one)."""
+    from workbench.cosim.master import run_scenario
+    from workbench.cosim.scenario import load_scenario
+
+    p = tmp_path / "both.toml"
+    p.write_text(f"""
+name = "third-party"
+stop = 1.0
+step = 0.25
+record = ["ball.h", "ball.bounces", "ball.contact", "stair.counter", "stair.tick", "stair.level"]
+[fmus.ball]
+fmu = "{third_party['C2Ball']}"
+[fmus.stair]
+fmu = "{third_party['C3Stair']}"
+""")
+    r = run_scenario(load_scenario(p))
+    assert r.ok, r.error
+    assert r["ball.bounces"][-1] >= 1 and r["ball.contact"].max() == 1.0  # impacts at 0.45 s, ...
+    assert list(r["stair.counter"]) == [0, 1, 2, 3, 5]  # floor(t / 0.2) at t = 0, 0.25, ..., 1
+    assert r["stair.level"][-1] == 5.5  # counter + the offset read from resources/offset.txt
+
+
+@pytest.mark.parametrize("edit, drop, problem", [
+    # FMI 3.0: value references are unique
+    (lambda x: x.replace('name="level" valueReference="4"', 'name="level" valueReference="5"')
+     .replace('<Output valueReference="4" dependencies=""/>', "").replace('<InitialUnknown valueReference="4" dependencies=""/>', ""),
+     None, "value reference 5 is used by level, counter (FMI 3.0: every variable has its own value reference)"),
+    # an exact output needs a start value
+    (lambda x: x.replace('initial="exact" start="0"/>', 'initial="exact"/>'), None,
+     "output 'counter' is declared initial=exact but has no start value"),
+    # the resource file is part of the FMU
+    (None, "resources/offset.txt", "does not instantiate"),
+])
+def test_real_violations_fail(edit, drop, problem, third_party, tmp_path):
+    bad = _edited(third_party["C3Stair"], tmp_path, edit, drop)
+    r = subprocess.run([sys.executable, "-m", "workbench", "validate", str(bad)], capture_output=True, text=True)
     assert r.returncode == 1
-    n = len(validate(test_fmus["PyDahlquist"]).problems)
-    assert len(r.stdout.strip().splitlines()) == n
+    assert any(problem in line for line in r.stdout.splitlines()), r.stdout
+
+
+def test_undeclared_log_category_is_a_problem(third_party, tmp_path):
+    # C2Ball logs its missing resource under logStatusError; declare only another category
+    bad = _edited(third_party["C2Ball"], tmp_path, lambda x: x.replace('<Category name="logStatusError"/>',
+                                                                       '<Category name="logEvents"/>'),
+                  "resources/gravity.txt")
+    report = validate(bad)
+    assert any("cannot read the resource" in p for p in report.problems)
+    assert any("categories its model description does not declare: logStatusError (LogCategories: logEvents)" in p
+               for p in report.problems)
+
+
+def test_cli_one_line_per_problem_and_exit_status(third_party, tmp_path):
+    bad = _edited(third_party["C3Stair"], tmp_path, lambda x: x.replace('initial="exact" start="0"/>',
+                                                                        'initial="exact"/>'))
+    r = subprocess.run([sys.executable, "-m", "workbench", "validate", str(bad)], capture_output=True, text=True)
+    assert r.returncode == 1
+    n = len(validate(bad).problems)
+    assert n >= 1 and len(r.stdout.strip().splitlines()) == n
     r = subprocess.run([sys.executable, "-m", "workbench", "validate", str(tmp_path / "none.fmu")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1

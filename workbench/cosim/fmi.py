@@ -236,6 +236,7 @@ class _LogHub:
 
     def __init__(self) -> None:
         self.queues: dict[str, deque] = {}
+        self.categories: dict[str, set[str]] = {}  # log categories each instance used
         self._callbacks = None
 
     def queue(self, name: str) -> deque:
@@ -271,6 +272,7 @@ class _LogHub:
         name = instance_name.decode("utf-8", "replace") if instance_name else "?"
         text = message.decode("utf-8", "replace") if message else ""
         self.queue(name).append((int(status), _one_line(text)))
+        self.categories.setdefault(name, set()).add(category.decode("utf-8", "replace") if category else "")
 
 
 _HUB = _LogHub()
@@ -300,6 +302,9 @@ class FMUInstance:
         self._state = "new"
         self.messages: deque = _HUB.queue(instance_name) if not self._fmi3 else deque(maxlen=_MAX_MESSAGES)
         self.messages.clear()
+        #: the log categories the FMU used so far (FMI 2 and 3)
+        self.log_categories: set[str] = _HUB.categories.setdefault(instance_name, set()) if not self._fmi3 else set()
+        self.log_categories.clear()
         # FMI 3 has one get/set function per type: the access type of each value reference
         self._access = {v.value_reference: _FMI3_ACCESS_TYPE.get(v.type, v.type) for v in model.variables}
 
@@ -349,6 +354,7 @@ class FMUInstance:
     def _log3(self, env, status, category, message) -> None:
         text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
         self.messages.append((int(status), _one_line(text)))
+        self.log_categories.add(category.decode("utf-8", "replace") if isinstance(category, bytes) else str(category or ""))
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None) -> None:
         """Set start and stop time (FMI 3 takes them at enter-initialisation)."""

@@ -3,20 +3,29 @@
 :func:`validate` runs fmpy's own validation of the model description
 (:func:`fmpy.validation.validate_fmu`) and then the workbench's checks:
 
-* every Real input, output and parameter declares a unit (from the variable
-  or its declared type), unless its description says it is dimensionless
-  (``dimensionless``, ``(1)`` or ``(-)``);
-* every input and parameter has a start value;
+* every input and parameter (and FMI 3 structural parameter) has a start
+  value, as FMI requires;
 * outputs are declared consistently: ``initial="exact"`` or ``"approx"``
-  (both legal for outputs in FMI 2.0) with a start value, or ``calculated``
-  (the default) without one;
+  (both legal for outputs in FMI 2.0 and 3.0) with a start value, or
+  ``calculated`` (the default) without one;
+* value references: in FMI 3.0 each variable has its own (a shared one is a
+  problem); in FMI 2.0 variables of one base type sharing a value reference
+  are aliases, which is legal (a note names them);
 * the FMU instantiates, initialises and steps once with its default
   parameters (step size: the default experiment's, else 1 ms);
 * what the FMU logged on the way (warnings and errors are problems; a
   pythonfmu FMU that fails to instantiate logs the Python cause only with
-  logging on, which the check uses).
+  logging on, which the check uses), and under which categories: a category
+  the model description's ``LogCategories`` does not declare is a problem.
 
-Each problem is one line. The command exits 0 when there are none, 1 otherwise.
+Notes, not problems, since FMI does not require them or they are legal:
+Real variables without a unit (the workbench's own FMUs declare one
+everywhere, but FMI does not ask for it), FMI 2 aliases, FMI 3 array
+variables (the workbench's master neither connects nor records them) and
+structural parameters (kept at their start values).
+
+Each problem and note is one line. The command exits 0 when there is no
+problem (notes do not count), 1 otherwise.
 """
 
 from __future__ import annotations
@@ -56,19 +65,45 @@ class ValidationReport:
         return not self.problems
 
 
-def _static_checks(model, problems: list[str]) -> None:
+def _static_checks(model, md, problems: list[str], notes: list[str]) -> None:
+    fmi3 = model.fmi_version.startswith("3")
+    no_unit = [v.name for v in model.variables
+               if v.kind == "real" and v.causality in ("input", "output", "parameter") and not v.unit
+               and not _DIMENSIONLESS.search(v.description or "")]
+    if no_unit:
+        shown = ", ".join(no_unit[:8]) + (f" and {len(no_unit) - 8} more" if len(no_unit) > 8 else "")
+        notes.append(f"{len(no_unit)} real input(s), output(s) or parameter(s) declare no unit "
+                     f"(FMI does not require one): {shown}")
     for v in model.variables:
         where = f"{v.causality} '{v.name}'"
-        if v.kind == "real" and v.causality in ("input", "output", "parameter") and not v.unit:
-            if not _DIMENSIONLESS.search(v.description or ""):
-                problems.append(f"{where} declares no unit (add unit=..., or say 'dimensionless' in its description)")
-        if v.causality in ("input", "parameter") and v.start is None:
+        if v.causality in ("input", "parameter", "structuralParameter") and v.start is None:
             problems.append(f"{where} has no start value (inputs and parameters need one)")
         if v.causality == "output":
             if v.initial in ("exact", "approx") and v.start is None:
                 problems.append(f"output '{v.name}' is declared initial={v.initial} but has no start value")
             elif v.initial in (None, "calculated") and v.start is not None:
                 problems.append(f"output '{v.name}' is calculated but has a start value (declare initial=exact)")
+        if v.causality == "structuralParameter":
+            notes.append(f"structural parameter '{v.name}' (start {v.start}): the workbench keeps its start value")
+    by_vr: dict = {}
+    for v in model.variables:
+        family = "any" if fmi3 else v.type  # FMI 2: value references are unique per base type
+        by_vr.setdefault((family, v.value_reference), []).append(v.name)
+    for (family, vr), names in sorted(by_vr.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        if len(names) < 2:
+            continue
+        if fmi3:
+            problems.append(f"value reference {vr} is used by {', '.join(names)} "
+                            f"(FMI 3.0: every variable has its own value reference)")
+        else:
+            notes.append(f"value reference {vr} ({family}) is shared by {', '.join(names)}: aliases, legal in FMI 2.0")
+    for v in md.modelVariables:
+        dims = getattr(v, "dimensions", None)
+        if dims:
+            sizes = ["?" if d.start is None and d.variable is None else
+                     (str(d.start) if d.start is not None else f"'{d.variable.name}'") for d in dims]
+            notes.append(f"array variable '{v.name}' [{' x '.join(sizes)}]: checked here, not connected or "
+                         f"recorded by the workbench's master (scalar signals only)")
 
 
 def _run_once(model, problems: list[str], notes: list[str]) -> None:
@@ -77,6 +112,7 @@ def _run_once(model, problems: list[str], notes: list[str]) -> None:
     from workbench.cosim.fmi import FMUInstance
 
     md = read_model_description(str(model.path), validate=False)
+    declared = {c.name for c in md.logCategories}
     de = md.defaultExperiment
     h = float(de.stepSize) if de is not None and de.stepSize else 1e-3
     t0 = float(de.startTime) if de is not None and de.startTime else 0.0
@@ -104,6 +140,12 @@ def _run_once(model, problems: list[str], notes: list[str]) -> None:
                 "initialise": "does not initialise", "step": "does not step"}[stage]
         problems.append(f"the FMU {verb} with default parameters: {exc}")
     finally:
+        used = set(inst.log_categories)
+        if declared and used - declared:
+            problems.append(f"the FMU logged under categories its model description does not declare: "
+                            f"{', '.join(sorted(used - declared))} (LogCategories: {', '.join(sorted(declared))})")
+        elif used and not declared:
+            notes.append(f"the FMU logged under categories {', '.join(sorted(used))} and declares no LogCategories")
         for status, msg in list(inst.messages):
             label = ("ok", "warning", "discard", "error", "fatal", "pending")[status] if 0 <= status < 6 else status
             line = f"the FMU logged ({label}): {msg}"
@@ -145,8 +187,10 @@ def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
         fmpy_problems = [f"cannot be read ({exc})"]
     problems.extend(f"fmpy: {' '.join(str(p).split())}" for p in fmpy_problems)
     notes.append("fmpy validation: " + ("no problems" if not fmpy_problems else f"{len(fmpy_problems)} problem(s)"))
+    from fmpy import read_model_description
+
     model = read_model(path)
-    _static_checks(model, problems)
+    _static_checks(model, read_model_description(str(path), validate=False), problems, notes)
     if run:
         _run_once(model, problems, notes)
     return ValidationReport(path, problems, notes)
@@ -171,6 +215,7 @@ def _main(args) -> int:
     for line in report.problems:
         print(f"{report.path.name}: {line}")
     if report.ok:
-        print(f"{report.path.name}: no problems found")
+        hint = "" if args.verbose else " (-v shows what was checked and the notes)"
+        print(f"{report.path.name}: no problems found{hint}")
         return 0
     return 1

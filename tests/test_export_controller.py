@@ -249,3 +249,89 @@ def test_native_export_refuses_prototype_friction_in_one_line(model_file, tmp_pa
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "no native form" in lines[0], r.stderr
     assert not (tmp_path / "n.fmu").exists()
+
+
+def _export(kind: str, exp: ControllerExport, out: Path) -> Path:
+    from workbench.fmu.export import export_native_controller
+
+    return export_controller(exp, out) if kind == "portable" else export_native_controller(exp, out).path
+
+
+@pytest.mark.parametrize("kind", ["portable", "native"])
+def test_model_description_is_truthful(kind, model_file, tmp_path):
+    """tau without direct feedthrough, calculated at initialisation; a default experiment; home input starts."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(_export(kind, ControllerExport("pdplus", model_file), tmp_path / "c.fmu")))
+    taus = {f"tau{i}" for i in (1, 2, 3)}
+    assert {u.variable.name for u in md.outputs} == taus
+    assert all(u.dependencies == [] for u in md.outputs)  # tau changes only in doStep
+    assert {u.variable.name for u in md.initialUnknowns} == taus
+    by = {v.name: v for v in md.modelVariables}
+    assert all(by[t].initial == "calculated" and by[t].start is None for t in taus)
+    assert md.defaultExperiment is not None and float(md.defaultExperiment.stepSize) == 1e-3
+    assert float(md.defaultExperiment.startTime) == 0.0
+    home = load_prototype(2).geometry.home
+    for p in ("q", "qd", "dq", "dqd", "ddqd"):
+        for i in (1, 2, 3):
+            assert float(by[f"{p}{i}"].start) == (home if p in ("q", "qd") else 0.0)
+    assert md.generationDateAndTime is None  # a build time would make two equal exports differ
+
+
+@pytest.mark.parametrize("kind", ["portable", "native"])
+def test_guid_follows_the_content(kind, model_file, tmp_path):
+    """Same export, same GUID; another model value, gain or smoothing velocity, another GUID."""
+    import dataclasses
+
+    from fmpy import read_model_description
+
+    def guid(exp: ControllerExport, name: str) -> str:
+        return read_model_description(str(_export(kind, exp, tmp_path / f"{name}.fmu"))).guid
+
+    model = load_model(model_file)
+    values = model.values.copy()
+    values[0] *= 1.001
+    other_value = save_model(dataclasses.replace(model, values=values), tmp_path / "value.toml")
+    other_eps = save_model(dataclasses.replace(model, smoothing_velocity=2 * model.smoothing_velocity),
+                           tmp_path / "eps.toml")
+    base = guid(ControllerExport("pdplus", model_file), "a")
+    assert guid(ControllerExport("pdplus", model_file), "b") == base
+    others = [guid(ControllerExport("pdplus", other_value), "value"),
+              guid(ControllerExport("pdplus", model_file, kp=(2.6e5,)), "gain"),
+              guid(ControllerExport("pdplus", other_eps), "eps")]
+    assert len({base, *others}) == 4
+
+
+def test_both_exports_fault_alike_and_log_under_declared_categories(model_file, tmp_path):
+    """A step fault: discard, logged (status error) under a declared category; every later step discards too."""
+    from fmpy import read_model_description
+
+    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.errors import FMUError
+
+    g = load_prototype(2).geometry
+    statuses = {}
+    for kind in ("portable", "native"):
+        path = _export(kind, ControllerExport("pdplus", model_file), tmp_path / f"{kind}.fmu")
+        declared = {c.name for c in read_model_description(str(path)).logCategories}
+        model = read_model(path)
+        vr = {v.name: v.value_reference for v in model.variables}
+        inst = FMUInstance(model, f"ctrl_{kind}")
+        inst.load()
+        inst.instantiate()
+        inst.setup_experiment(0.0)
+        inst.enter_initialization_mode()
+        inst.exit_initialization_mode()
+        seen = []
+        for k, q1 in enumerate((g.home, 0.55, g.home)):  # 0.55 m: past the stroke [0, 0.5] m
+            inst.set_real([vr["q1"]], [q1])
+            try:
+                inst.do_step(k * 1e-3, 1e-3)
+                seen.append("ok")
+            except FMUError as exc:
+                seen.append("discard" if "discard" in str(exc) else str(exc))
+                assert "stroke" in str(exc)  # the FMU's own words, also for the refused later step
+        statuses[kind] = seen
+        assert inst.log_categories and inst.log_categories <= declared, (inst.log_categories, declared)
+        inst.free()
+    assert statuses["portable"] == statuses["native"] == ["ok", "discard", "discard"]

@@ -18,7 +18,8 @@ as the paper counts them) beside the paper's Table II, and the counts of
 the single regressor evaluation the native controller actually runs.
 
 Asserts nothing; timings on a shared 2-core machine are noisy (best of
-several repeats is shown).
+several repeats is shown), so it prints the reference workloads of
+``bench/calibrate.py`` first, as the other benchmarks do.
 
 Usage::
 
@@ -172,11 +173,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--models", type=Path, default=ROOT / "models" / "identified" / "prototype2",
                     help="folder with complete.toml (Model 1) and reduced.toml (Model 2)")
     args = ap.parse_args(argv)
+    from calibrate import calibration_line
+
     from workbench.fmu.c_host import build_c_host
     from workbench.fmu.export import ControllerExport, export_controller, export_native_controller
     from workbench.robot import load_prototype
     from workbench.robot.model import save_model, true_model
 
+    print(calibration_line())  # the host's speed right now: compare figures only next to these
     u = _inputs(args.steps)
     with tempfile.TemporaryDirectory(prefix="wb_bench_ctrl_") as tmp:
         tmp = Path(tmp)

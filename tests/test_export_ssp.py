@@ -99,10 +99,9 @@ LIBCOSIM_RUNNER = textwrap.dedent('''
     from libcosimpy.CosimObserver import CosimObserver
 
     root, n, out, names = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:]
-    try:  # load Exudyn in the main thread, as the workbench's own run does, before libcosim's
-        import exudyn  # noqa: F401  (worker threads instantiate the plant FMU, which imports it)
-    except ImportError:
-        pass
+    # a fresh interpreter that never imports Exudyn itself: libcosim's worker threads instantiate
+    # and step the plant FMU, whose first import of Exudyn happens there (workbench.plant.load_exudyn)
+    assert "exudyn" not in sys.modules
     log_output_level(CosimLogLevel.ERROR)
     os.chdir(root)  # file parameters are paths relative to the SSP root (see workbench.fmu.ssp)
     ex = CosimExecution.from_ssp_file(root)

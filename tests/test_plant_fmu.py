@@ -226,3 +226,78 @@ def test_workbench_run_shows_the_plant_message(plant_fmu, tmp_path, capsys, para
     assert code != 0
     assert len(err) == 1 and err[0].startswith("workbench run: error:")
     assert text in err[0]
+
+
+THREAD_RUNNER = '''
+import sys, threading
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+path, out = sys.argv[1], sys.argv[2]
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+unzip = extract(path)
+taus = [[140.0, 120.0, 130.0], [125.0, 135.0, 128.0]]
+fmus = [None, None]
+
+def create(k):  # instantiate and initialise on a worker thread: the process's first import of Exudyn
+    f = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=f"plant{k}")
+    f.instantiate()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.setString([vr["prototype"]], ["2"])
+    f.exitInitializationMode()
+    fmus[k] = f
+
+workers = [threading.Thread(target=create, args=(k,)) for k in (0, 1)]
+for w in workers:
+    w.start()
+for w in workers:
+    w.join()
+assert all(f is not None for f in fmus)
+q = [[], []]
+
+def step(k, i):
+    f = fmus[k]
+    f.setReal([vr["tau1"], vr["tau2"], vr["tau3"]], taus[k])
+    f.doStep(currentCommunicationPoint=i * 1e-3, communicationStepSize=1e-3)
+    q[k].append(f.getReal([vr["q1"], vr["q2"], vr["q3"]]))
+
+for i in range(40):  # step each instance alternately from the main thread and a new thread
+    if i % 2:
+        t = threading.Thread(target=lambda: (step(0, i), step(1, i)))
+        t.start()
+        t.join()
+    else:
+        step(0, i)
+        step(1, i)
+for f in fmus:
+    f.terminate()
+    f.freeInstance()
+np.save(out, np.array(q))
+'''
+
+
+def test_instances_created_and_stepped_on_any_thread(plant_fmu, tmp_path):
+    """A fresh interpreter (no Exudyn imported): two instances created on worker threads, stepped from others."""
+    import subprocess
+    import sys
+
+    (tmp_path / "runner.py").write_text(THREAD_RUNNER)
+    r = subprocess.run([sys.executable, str(tmp_path / "runner.py"), str(plant_fmu[0]), str(tmp_path / "q.npy")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    q = np.load(tmp_path / "q.npy")
+    for k, tau in enumerate(([140.0, 120.0, 130.0], [125.0, 135.0, 128.0])):
+        plant = Plant(load_prototype(2))
+        plant.reset()
+        want = []
+        for _ in range(40):
+            plant.advance(*tau, 1e-3)
+            want.append(plant.slider_states()[:3])
+        plant.close()
+        # the same model and solver on the same forces, whichever thread steps it: identical doubles
+        np.testing.assert_array_equal(q[k], np.array(want))
+    assert np.ptp(q[0]) > 1e-6  # the sliders move (m): not comparing a standstill

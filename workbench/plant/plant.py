@@ -24,6 +24,11 @@ callback, reading the state, checks). :meth:`Plant.advance` is the lean
 step for callers that read only some outputs (the plant FMU);
 :meth:`Plant.step` also builds :class:`PlantOutputs`. ``bench/plant.py``
 times it, ``bench/instructions.py`` counts its instructions.
+
+Threads: a Plant may be built and stepped from any thread, including a
+host's own (non-Python) worker threads calling into an FMU, with nothing
+imported beforehand. :func:`load_exudyn` makes that so; see there why the
+first import of Exudyn needs care.
 """
 
 from __future__ import annotations
@@ -38,7 +43,8 @@ from workbench.robot import geometry as geo
 from workbench.robot import kinematics as kin
 from workbench.robot.prototype import Prototype
 
-__all__ = ["PlantOptions", "PlantOutputs", "BodyStates", "Plant", "PlantError", "PlantInputError", "PlantSolverError"]
+__all__ = ["load_exudyn", "PlantOptions", "PlantOutputs", "BodyStates", "Plant", "PlantError", "PlantInputError",
+           "PlantSolverError"]
 
 
 class PlantError(WorkbenchError):
@@ -52,6 +58,48 @@ class PlantInputError(PlantError):
 class PlantSolverError(PlantError):
     """The Exudyn solver failed to advance the plant (no convergence, non-finite state)."""
 
+
+
+def load_exudyn():
+    """Import Exudyn, the first time on a short-lived Python thread, and return the module.
+
+    Exudyn is a pybind11 extension. The first pybind11 extension imported in
+    a process creates pybind11's shared "internals", and with them stores the
+    importing thread's ``PyThreadState`` in a thread-specific slot of that OS
+    thread (``get_internals``: ``PYBIND11_TLS_REPLACE_VALUE(internals->tstate,
+    PyThreadState_Get())``). pybind11's ``gil_scoped_acquire`` later trusts that
+    slot: Exudyn's solver acquires the GIL that way to call the plant's
+    Python callback (the Jacobian policy) inside ``SolveSteps``. When the
+    first import runs on a host's own C++ worker thread (libcosim calls FMUs
+    that way), pythonfmu wraps each FMI call in ``PyGILState_Ensure`` /
+    ``PyGILState_Release``, which creates a temporary thread state and deletes
+    it when the call returns: the slot then points at freed memory, and the
+    next ``SolveSteps`` on that OS thread crashes (exit 139) or deadlocks.
+    Importing on a Python thread of our own, which ends right after, keeps
+    the slot on a thread that no longer runs; every other thread finds its
+    slot empty and pybind11 falls back to the calling thread's live state.
+    """
+    import sys
+
+    module = sys.modules.get("exudyn")
+    if module is not None:
+        return module
+    import threading
+
+    failure: list[BaseException] = []
+
+    def load() -> None:
+        try:
+            import exudyn  # noqa: F401
+        except BaseException as exc:  # re-raised in the caller's thread
+            failure.append(exc)
+
+    worker = threading.Thread(target=load, name="workbench-exudyn-import", daemon=True)
+    worker.start()
+    worker.join()
+    if failure:
+        raise failure[0]
+    return sys.modules["exudyn"]
 
 @dataclass(frozen=True)
 class PlantOptions:
@@ -293,7 +341,7 @@ class Plant:
         WorkspaceError
             When the pose is out of reach or a slider is past its stroke.
         """
-        import exudyn as exu
+        exu = load_exudyn()
 
         from workbench.plant.model import build_model
 

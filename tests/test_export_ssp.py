@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import shutil
 import subprocess
 import sys
@@ -103,8 +104,7 @@ LIBCOSIM_RUNNER = textwrap.dedent('''
     # and step the plant FMU, whose first import of Exudyn happens there (workbench.plant.load_exudyn)
     assert "exudyn" not in sys.modules
     log_output_level(CosimLogLevel.ERROR)
-    os.chdir(root)  # file parameters are paths relative to the SSP root (see workbench.fmu.ssp)
-    ex = CosimExecution.from_ssp_file(root)
+    ex = CosimExecution.from_ssp_file(root)  # an .ssp zip or an extracted folder, from any working directory
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     infos = {s.name.decode(): s.index for s in ex.slave_infos()}
@@ -121,18 +121,25 @@ LIBCOSIM_RUNNER = textwrap.dedent('''
 ''')
 
 
-def run_libcosim(ssp: Path, names: list[str], tmp: Path) -> np.ndarray:
-    """Run the exported archive in libcosim (in a child process), from the extracted root; values at every step."""
+def run_libcosim(ssp: Path, names: list[str], tmp: Path, where: str = "elsewhere") -> np.ndarray:
+    """Run the exported archive in libcosim (in a child process); values at every step.
+
+    ``where``: ``"root"`` (extracted, run from its folder), ``"elsewhere"`` (extracted, run from
+    another folder) or ``"zip"`` (the .ssp itself, from another folder).
+    """
     pytest.importorskip("libcosimpy")
-    root = tmp / "extracted"
+    root = tmp / f"extracted_{where}"
     with zipfile.ZipFile(ssp) as z:
         z.extractall(root)
+    cwd = root if where == "root" else tmp / "elsewhere"
+    cwd.mkdir(exist_ok=True)
     sc = load_ssp(ssp)
     n = round((sc.stop - sc.start) / sc.step)
     (tmp / "libcosim_runner.py").write_text(LIBCOSIM_RUNNER)
-    out = tmp / "libcosim.npy"
-    r = subprocess.run([sys.executable, str(tmp / "libcosim_runner.py"), str(root), str(n), str(out), *names],
-                       capture_output=True, text=True, timeout=600)
+    out = tmp / f"libcosim_{where}.npy"
+    target = ssp.resolve() if where == "zip" else root
+    r = subprocess.run([sys.executable, str(tmp / "libcosim_runner.py"), str(target), str(n), str(out), *names],
+                       capture_output=True, text=True, timeout=600, cwd=cwd)
     assert r.returncode == 0, f"libcosim run failed ({r.returncode}): {r.stderr[-2000:]}"
     return np.load(out)
 
@@ -167,24 +174,111 @@ def test_libcosim_runs_exported_loop_like_the_workbench(impl, test_fmus, tmp_pat
     assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
 
 
-def test_libcosim_runs_exported_robot_loop_like_the_workbench(tmp_path):
+@pytest.mark.parametrize("where", ["root", "elsewhere", "zip"])
+def test_libcosim_runs_exported_robot_loop_like_the_workbench(where, tmp_path):
+    """The files the plant and trajectory need travel inside their FMUs: the archive runs from anywhere."""
     sc = load_scenario(robot_scenario(tmp_path))
     ssp = export_ssp(sc.path, tmp_path / "robot.ssp")
     with zipfile.ZipFile(ssp) as z:
         names = z.namelist()
-    assert "resources/plant.fmu" in names and "resources/trajectory.fmu" in names
-    assert any(n.startswith("resources/files/") and n.endswith("traj.toml") for n in names)
-    assert any(n.endswith("prototype2.toml") for n in names)
+        assert sorted(names) == ["SystemStructure.ssd", "resources/plant.fmu", "resources/trajectory.fmu"]
+        with zipfile.ZipFile(io.BytesIO(z.read("resources/trajectory.fmu"))) as f:
+            assert "resources/files/0_traj.toml" in f.namelist()
+        with zipfile.ZipFile(io.BytesIO(z.read("resources/plant.fmu"))) as f:
+            assert "resources/files/0_prototype2.toml" in f.namelist()
     wb = run_scenario(sc)
     assert wb.ok, wb.error
     q = ["plant.q1", "plant.q2", "plant.q3"]
-    lc = run_libcosim(ssp, q, tmp_path)
+    lc = run_libcosim(ssp, q, tmp_path, where)
     ours = np.column_stack([wb[n][1:] for n in q])
     assert np.ptp(ours) > 1e-4  # the sliders move (m)
-    print("RMS libcosim - workbench, m:", np.sqrt(np.mean((lc - ours) ** 2)))
+    print(f"RMS libcosim ({where}) - workbench, m:", np.sqrt(np.mean((lc - ours) ** 2)))
     # same FMUs, same Jacobi schedule, same parameters (applied by libcosim from the SSD):
     # the slider positions agree to the solver's round-off, far below 1e-6 m
     assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
+
+
+def test_reimported_robot_archive_gives_the_same_run(tmp_path):
+    """Re-importing the self-contained archive (files inside the FMUs) reproduces the run bit for bit."""
+    sc = load_scenario(robot_scenario(tmp_path))
+    ssp = export_ssp(sc.path, tmp_path / "robot.ssp")
+    back = load_scenario(ssp)
+    assert dict(back.fmu("traj").parameters)["trajectory_file"] == "files/0_traj.toml"  # resolved by the FMU
+    a, b = run_scenario(sc), run_scenario(back)
+    assert a.ok and b.ok, (a.error, b.error)
+    assert np.ptp(a.data) > 1e-4
+    assert_allclose(b.data, a.data, rtol=0, atol=0)  # the same FMUs and files: bit-identical
+
+
+def test_every_unit_is_defined_with_si_exponents(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    from workbench.fmu.ssp import NS
+
+    sc = load_scenario(robot_scenario(tmp_path))
+    ssp = export_ssp(sc.path, tmp_path / "robot.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    used = {e.get("unit") for e in root.iter() if e.get("unit") and e.tag.endswith("}Real")}
+    defined = {u.get("name"): u.find("ssc:BaseUnit", NS).attrib for u in root.findall("ssd:Units/ssc:Unit", NS)}
+    assert used and used <= set(defined), used - set(defined)
+    assert defined["N"] == {"kg": "1", "m": "1", "s": "-2"} and defined["m/s2"] == {"m": "1", "s": "-2"}
+    assert defined["rad"] == {"rad": "1"}
+    # SSP 1.0 order: System, Enumerations, Units, DefaultExperiment, Annotations
+    tags = [c.tag.rpartition("}")[2] for c in root]
+    assert tags == ["System", "Units", "DefaultExperiment", "Annotations"]
+
+
+@pytest.fixture(scope="module")
+def ball_fmu(tmp_path_factory):
+    from validate_testfmus import build_validate_fmus
+
+    return build_validate_fmus(tmp_path_factory.mktemp("ball"))["C2Ball"]
+
+
+def ball_scenario(tmp: Path, fmu: Path, mode: int) -> Path:
+    p = tmp / "ball.toml"
+    p.write_text(f"""
+name = "ball"
+stop = 2.0
+step = 0.01
+record = ["ball.h", "ball.bounces"]
+[fmus.ball]
+fmu = "{fmu}"
+parameters = {{ mode = {mode}, e = 0.5 }}
+""")
+    return p
+
+
+def test_enumerations_are_exported_as_enumerations(ball_fmu, tmp_path):
+    import xml.etree.ElementTree as ET
+
+    from workbench.fmu.ssp import NS
+
+    sc = load_scenario(ball_scenario(tmp_path, ball_fmu, 1))  # 1: "elastic"
+    ssp = export_ssp(sc.path, tmp_path / "ball.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    items = {i.get("name"): i.get("value") for i in root.findall("ssd:Enumerations/ssc:Enumeration[@name='BallMode']/ssc:Item", NS)}
+    assert items == {"elastic": "1", "damped": "2"}
+    conn = root.find(".//ssd:Connector[@name='mode']", NS)
+    assert conn.find("ssc:Enumeration", NS).get("name") == "BallMode"
+    value = root.find(".//ssv:Parameter[@name='mode']/ssv:Enumeration", NS)
+    assert value.get("value") == "elastic"
+    back = load_scenario(ssp)
+    assert dict(back.fmu("ball").parameters)["mode"] == 1
+    a, b = run_scenario(sc), run_scenario(back)
+    assert a.ok and b.ok
+    assert a["ball.bounces"][-1] >= 2  # it bounces (the elastic mode keeps the speed)
+    assert_allclose(b.data, a.data, rtol=0, atol=0)
+
+
+def test_an_enumeration_value_outside_its_items_is_refused_in_one_line(ball_fmu, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "workbench", "export", "ssp", str(ball_scenario(tmp_path, ball_fmu, 7)),
+                        "-o", str(tmp_path / "ball.ssp")], capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "an item of enumeration 'BallMode' (1 elastic, 2 damped), got 7" in lines[0], r.stderr
 
 
 def test_run_cli_accepts_ssp(test_fmus, tmp_path):

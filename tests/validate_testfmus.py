@@ -12,7 +12,9 @@ a structural parameter.
   ``initial="approx"``, start 1) with a local alias ``height`` (the same value
   reference), output ``v`` without a unit, Integer output ``bounces``,
   Boolean output ``contact`` (in contact during the last step), String
-  parameter ``label``, Real parameters ``e`` (no unit) and ``h0`` (m). ``g`` is
+  parameter ``label``, Real parameters ``e`` (no unit) and ``h0`` (m), and
+  the Enumeration parameter ``mode`` (type ``BallMode``: 1 ``elastic``, the
+  impacts keep the speed; 2 ``damped``, the default, ``v := -e v``). ``g`` is
   read at instantiation from ``resources/gravity.txt`` (its absence is an
   instantiation error with a message).
 * ``C3Stair`` (FMI 3.0): a counter that steps at time events every
@@ -44,18 +46,18 @@ C2BALL_SOURCE = r'''
 #include <string.h>
 #include "fmi2Functions.h"
 
-/* Real: 0 h, 1 v, 2 e, 3 h0; Integer: 0 bounces; Boolean: 0 contact; String: 0 label */
+/* Real: 0 h, 1 v, 2 e, 3 h0; Integer: 0 bounces, 1 mode (enumeration); Boolean: 0 contact; String: 0 label */
 typedef struct {
     double r[4];
     double g, time;
-    int bounces, contact;
+    int bounces, contact, mode;
     char label[64];
     const fmi2CallbackFunctions *cb;
 } Model;
 
 static void start(Model *m) {
     m->r[0] = 1.0; m->r[1] = 0.0; m->r[2] = 0.7; m->r[3] = 1.0;
-    m->bounces = 0; m->contact = 0;
+    m->bounces = 0; m->contact = 0; m->mode = 2;
     snprintf(m->label, sizeof m->label, "ball");
 }
 
@@ -104,10 +106,16 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
     return fmi2OK;
 }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
-    for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; v[i] = ((Model *)c)->bounces; }
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] > 1) return fmi2Error;
+        v[i] = vr[i] == 0 ? ((Model *)c)->bounces : ((Model *)c)->mode;
+    }
     return fmi2OK;
 }
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) { return n ? fmi2Error : fmi2OK; }
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 1 || v[i] < 1 || v[i] > 2) return fmi2Error; ((Model *)c)->mode = v[i]; }
+    return fmi2OK;
+}
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
     for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; v[i] = ((Model *)c)->contact; }
     return fmi2OK;
@@ -151,7 +159,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPri
             break;
         }
         m->r[0] = 0.0;                       /* the event: impact */
-        m->r[1] = -m->r[2] * (v - g * s);
+        m->r[1] = -(m->mode == 1 ? 1.0 : m->r[2]) * (v - g * s);
         m->bounces += 1;
         m->contact = 1;
         left -= s;
@@ -179,6 +187,11 @@ C2BALL_DESCRIPTION = f'''<?xml version="1.0" encoding="UTF-8"?>
   <UnitDefinitions>
     <Unit name="m"><BaseUnit m="1"/></Unit>
   </UnitDefinitions>
+  <TypeDefinitions>
+    <SimpleType name="BallMode">
+      <Enumeration><Item name="elastic" value="1"/><Item name="damped" value="2"/></Enumeration>
+    </SimpleType>
+  </TypeDefinitions>
   <LogCategories>
     <Category name="logStatusError"/>
   </LogCategories>
@@ -200,6 +213,8 @@ C2BALL_DESCRIPTION = f'''<?xml version="1.0" encoding="UTF-8"?>
       <Boolean start="false"/></ScalarVariable>
     <ScalarVariable name="label" valueReference="0" causality="parameter" variability="fixed">
       <String start="ball"/></ScalarVariable>
+    <ScalarVariable name="mode" valueReference="1" causality="parameter" variability="fixed">
+      <Enumeration declaredType="BallMode" start="2"/></ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

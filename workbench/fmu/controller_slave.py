@@ -24,6 +24,8 @@ variables).
   path: geometry and the true model), ``friction_compensation``,
   ``bandwidth_hz`` and ``damping`` (when ``bandwidth_hz > 0`` the gains are
   designed for that closed-loop bandwidth and damping, overriding Kp, Kd).
+  Relative file paths are looked up in the FMU's resources first
+  (:mod:`workbench.fmu.files`).
 * Report outputs (discrete; the gains and loop masses ``initial="calculated"``,
   fixed with the law at the measured start pose in initialisation; the
   margins, which need the communication step, 0 until the first step): ``Kp_used1..3``, ``Kd_used1..3``,
@@ -45,6 +47,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from workbench.errors import WorkbenchError
 from workbench.fmu.fast_io import FastRealMixin
+from workbench.fmu.files import resolve_file
 from workbench.fmu.structure import InitialOutputsMixin, StructureMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
@@ -168,7 +171,7 @@ class Controller3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMi
             variant=str(self.variant).strip(),
             kp=tuple(float(getattr(self, f"Kp{i}")) for i in _J),
             kd=tuple(float(getattr(self, f"Kd{i}")) for i in _J),
-            model=str(self.model), prototype=str(self.prototype),
+            model=resolve_file(self.model, self.resources), prototype=resolve_file(self.prototype, self.resources),
             friction_compensation=bool(self.friction_compensation),
             bandwidth_hz=float(self.bandwidth_hz), damping=float(self.damping),
         )

@@ -17,7 +17,8 @@ there; this file only maps it onto FMI variables).
   ``initial="exact"`` with start 0. No output depends directly on an input
   (``ModelStructure``: ``dependencies=""``): they change only in ``doStep``.
 * Parameters: ``prototype`` ("1", "2", "3" or the path of a prototype
-  .toml), ``internal_step`` (s, the integrator step; the communication step
+  .toml; a relative path is looked up in the FMU's resources first, see
+  :mod:`workbench.fmu.files`), ``internal_step`` (s, the integrator step; the communication step
   is the master's), and the initial pose as ``z0`` (m), ``roll0``, ``pitch0``
   (rad) of the platform (the paper's three independent pose coordinates;
   x, y, yaw follow from the mechanism). ``z0 <= 0`` (the default) means the
@@ -63,6 +64,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from workbench.errors import WorkbenchError
 from workbench.fmu.fast_io import FastRealMixin
+from workbench.fmu.files import resolve_file
 from workbench.fmu.structure import InitialOutputsMixin, StructureMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
@@ -156,7 +158,7 @@ class Plant3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, 
         from workbench.plant import Plant, PlantOptions
         from workbench.robot import load_prototype
 
-        key = (str(self.prototype).strip(), float(self.internal_step), float(self.z0), float(self.roll0),
+        key = (resolve_file(self.prototype, self.resources), float(self.internal_step), float(self.z0), float(self.roll0),
                float(self.pitch0))
         if key == self._plant_key:
             return

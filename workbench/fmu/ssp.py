@@ -2,9 +2,10 @@
 
 :func:`export_ssp` writes a scenario as an SSP archive (a zip)::
 
-    SystemStructure.ssd            components, connectors, connections, parameter values
-    resources/<name>.fmu           every FMU (the workbench's own ones built first)
-    resources/files/<k>_<name>     every "file:" parameter's file (prototype, trajectory, model)
+    SystemStructure.ssd            components, connectors, connections, parameter values, units
+    resources/<name>.fmu           every FMU (the workbench's own ones built first), carrying
+                                   the files its parameters name in its own resources/files/
+    resources/files/<k>_<name>     "file:" parameters of FMUs the workbench did not write
 
 * Connections with a gain or offset carry ``ssc:LinearTransformation``
   (``to = factor * from + offset``).
@@ -18,16 +19,28 @@
   libcosim); the sweep algorithm, seed, recorded variables and metrics are a
   ``org.3prs-workbench.scenario`` annotation that other tools ignore.
 
-**Model files inside the archive.** A pythonfmu FMU receives a file
-parameter as a path string, so the archive cannot embed the file's content in
-the parameter. The file is copied to ``resources/files/`` and the string
-parameter holds its path *relative to the folder that holds
-SystemStructure.ssd*; the annotation lists those parameters. The workbench's
-importer resolves them to absolute paths in the extracted archive. Another
-tool passes the string verbatim to the FMU, which opens it relative to the
-process's working directory: run the other tool from the extracted archive's
-root (libcosim: extract the .ssp, ``chdir`` there, load the folder). That is
-how the tests run libcosim.
+* ``ssd:Units`` defines every unit a connector names, with its SI base-unit
+  exponents (``ssc:BaseUnit``, from the FMU's own ``UnitDefinitions``; a
+  unit an FMU uses without defining it is left off its connector).
+* Enumerations are exported as enumerations: an ``ssc:Enumeration``
+  connector naming a type defined in ``ssd:Enumerations`` (the FMU's items),
+  and a parameter value as ``ssv:Enumeration`` with the item's name; the
+  importer maps it back to the item's value. A value that is no item of its
+  type is refused in one line.
+
+**Model files inside the archive, relative to the archive.** A pythonfmu FMU
+receives a file parameter as a path string, so the archive cannot embed the
+file's content in the parameter. For the workbench's own FMUs each such file
+is copied into the FMU's own ``resources/files/`` (the FMU is repacked, one
+copy per component that needs its own files) and the parameter holds the
+path relative to that resources folder, which the FMU resolves itself
+(:mod:`workbench.fmu.files`): the archive runs from any working directory,
+extracted or as the ``.ssp`` zip, in any tool that extracts FMUs (libcosim
+does). A file parameter of an FMU the workbench did not write goes to
+``resources/files/`` of the archive, its value the path relative to the
+folder holding SystemStructure.ssd, which that FMU opens relative to the
+working directory (so such an archive runs from its extracted root only);
+the workbench's importer resolves both kinds (the annotation lists them).
 
 :func:`load_ssp` reads an ``.ssp`` (extracted once into a cache folder keyed
 by the archive's hash), a folder holding ``SystemStructure.ssd``, or an
@@ -41,6 +54,7 @@ SSP tools) and records every output.
 from __future__ import annotations
 
 import hashlib
+import io
 import math
 import os
 import shutil
@@ -118,59 +132,107 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
     models = read_models(sc, paths)
     check_against_models(sc, models)
 
-    members: dict[str, Path] = {}  # archive name -> source
+    from fmpy import read_model_description
+
+    descriptions = {p: read_model_description(str(p), validate=False) for p in {Path(x).resolve() for x in paths.values()}}
+    members: dict[str, Path] = {}  # archive name -> source file or folder
+    embedded: dict[str, tuple[Path, dict[str, Path]]] = {}  # archive name -> (FMU, {its resources name: file})
     fmu_names: dict[Path, str] = {}
-    for spec in sc.fmus:
-        p = Path(paths[spec.name]).resolve()
-        if p not in fmu_names:
-            stem = spec.source if spec.builtin else p.stem
-            name, k = f"resources/{stem}.fmu", 1
-            while name in members:
-                k += 1
-                name = f"resources/{stem}_{k}.fmu"
-            fmu_names[p] = name
-            members[name] = p
+
+    def archive_name(stem: str) -> str:
+        name, k = f"resources/{stem}.fmu", 1
+        while name in members or name in embedded:
+            k += 1
+            name = f"resources/{stem}_{k}.fmu"
+        return name
+
     file_names: dict[Path, str] = {}
-    connected = {c.dst for c in sc.connections} | {c.src for c in sc.connections}
+    units: dict[str, tuple[object, str]] = {}  # unit name -> (BaseUnit, the FMU that defines it)
+    enums: dict[str, tuple[tuple, str]] = {}  # enumeration type -> ((item name, value), ...), its FMU
 
     root = ET.Element(_q("ssd:SystemStructureDescription"), {"name": sc.name, "version": "1.0"})
     system = ET.SubElement(root, _q("ssd:System"), {"name": sc.name})
     elements = ET.SubElement(system, _q("ssd:Elements"))
-    file_params: list[tuple[str, str]] = []
+    file_params: list[tuple[str, str, str]] = []
     for spec in sc.fmus:
         model = models[spec.name]
-        comp = ET.SubElement(elements, _q("ssd:Component"), {
-            "name": spec.name, "source": fmu_names[Path(paths[spec.name]).resolve()],
-            "type": "application/x-fmu-sharedlibrary"})
-        conns = ET.SubElement(comp, _q("ssd:Connectors"))
-        for v in model.variables:
-            if v.causality not in ("input", "output", "parameter") or v.kind not in _KIND_TAG:
-                continue
-            kind = {"input": "input", "output": "output", "parameter": "parameter"}[v.causality]
-            c = ET.SubElement(conns, _q("ssd:Connector"), {"name": v.name, "kind": kind})
-            ET.SubElement(c, _q(f"ssc:{_KIND_TAG[v.kind]}"), {"unit": v.unit} if v.unit and v.kind == "real" else {})
+        fmu_path = Path(paths[spec.name]).resolve()
+        md = descriptions[fmu_path]
+        defined = {u.name: u.baseUnit for u in md.unitDefinitions}
+        types = {t.name: t for t in md.typeDefinitions}
+        md_vars = {v.name: v for v in md.modelVariables}
         params = spec.parameter_dict()
         seed_var = model.variable("seed")
         if "seed" not in params and seed_var is not None and seed_var.kind == "integer" and seed_var.settable:
             params["seed"] = derived_seed(sc.seed, spec.name)
+        file_values = {n for n, _ in (spec.parameters or ())}
+        own_files = {pname: Path(value) for pname, value in params.items()
+                     if model.variable(pname).kind == "string" and pname in file_values
+                     and _is_file_param(sc, spec.name, pname)}
+        if own_files and spec.builtin:  # the workbench's FMU: its files travel inside it
+            source = archive_name(spec.source)
+            embedded[source] = (fmu_path, {})
+        else:
+            if fmu_path not in fmu_names:
+                fmu_names[fmu_path] = archive_name(spec.source if spec.builtin else fmu_path.stem)
+                members[fmu_names[fmu_path]] = fmu_path
+            source = fmu_names[fmu_path]
+        comp = ET.SubElement(elements, _q("ssd:Component"), {
+            "name": spec.name, "source": source, "type": "application/x-fmu-sharedlibrary"})
+        conns = ET.SubElement(comp, _q("ssd:Connectors"))
+        for v in model.variables:
+            if v.causality not in ("input", "output", "parameter") or v.kind not in _KIND_TAG:
+                continue
+            c = ET.SubElement(conns, _q("ssd:Connector"), {"name": v.name, "kind": v.causality})
+            enum = _enumeration_type(md_vars.get(v.name), types)
+            if enum is not None:
+                items = tuple((it.name, int(it.value)) for it in enum.items)
+                if enums.setdefault(enum.name, (items, fmu_path.name))[0] != items:
+                    raise WorkbenchError(f"{scenario_file}: fmus.{spec.name}: enumeration type '{enum.name}' "
+                                         f"with the items of {enums[enum.name][1]}, got other items in {fmu_path.name}")
+                ET.SubElement(c, _q("ssc:Enumeration"), {"name": enum.name})
+                continue
+            attrib = {}
+            if v.kind == "real" and v.unit and defined.get(v.unit) is not None:
+                base = defined[v.unit]
+                if v.unit in units and _base_key(units[v.unit][0]) != _base_key(base):
+                    raise WorkbenchError(f"{scenario_file}: fmus.{spec.name}: unit '{v.unit}' as "
+                                         f"{units[v.unit][1]} defines it, {fmu_path.name} defines it otherwise")
+                units.setdefault(v.unit, (base, fmu_path.name))
+                attrib["unit"] = v.unit
+            ET.SubElement(c, _q(f"ssc:{_KIND_TAG[v.kind]}"), attrib)
         if params:
             pb = ET.SubElement(ET.SubElement(comp, _q("ssd:ParameterBindings")), _q("ssd:ParameterBinding"))
             pv = ET.SubElement(pb, _q("ssd:ParameterValues"))
             pset = ET.SubElement(pv, _q("ssv:ParameterSet"), {"version": "1.0", "name": f"{spec.name}-parameters"})
             plist = ET.SubElement(pset, _q("ssv:Parameters"))
-            file_values = {n for n, _ in (spec.parameters or ())}
             for pname, value in params.items():
                 v = model.variable(pname)
-                if v.kind == "string" and pname in file_values and _is_file_param(sc, spec.name, pname):
-                    src = Path(value)
-                    if src not in file_names:
-                        file_names[src] = f"resources/files/{len(file_names)}_{src.name}"
-                        members[file_names[src]] = src
-                    value = file_names[src]
-                    file_params.append((spec.name, pname))
+                e = ET.SubElement(plist, _q("ssv:Parameter"), {"name": pname})
+                enum = _enumeration_type(md_vars.get(pname), types)
+                if enum is not None:
+                    item = next((it.name for it in enum.items if int(it.value) == int(value)), None)
+                    if item is None:
+                        raise WorkbenchError(f"{scenario_file}: fmus.{spec.name}.parameters.{pname}: an item of "
+                                             f"enumeration '{enum.name}' "
+                                             f"({', '.join(f'{it.value} {it.name}' for it in enum.items)}), got {value!r}")
+                    ET.SubElement(e, _q("ssv:Enumeration"), {"value": item, "name": enum.name})
+                    continue
+                if pname in own_files:
+                    src = own_files[pname]
+                    if spec.builtin:
+                        inside = embedded[source][1]
+                        rel = f"files/{len(inside)}_{src.name}"
+                        inside[rel] = src
+                        value, where = rel, "fmu"
+                    else:
+                        if src not in file_names:
+                            file_names[src] = f"resources/files/{len(file_names)}_{src.name}"
+                            members[file_names[src]] = src
+                        value, where = file_names[src], "archive"
+                    file_params.append((spec.name, pname, where))
                 if v.kind == "real":
                     value = float(value)
-                e = ET.SubElement(plist, _q("ssv:Parameter"), {"name": pname})
                 ET.SubElement(e, _q(f"ssv:{_KIND_TAG[v.kind]}"), {"value": _fmt(value)})
     cons = ET.SubElement(system, _q("ssd:Connections"))
     for c in sc.connections:
@@ -178,6 +240,17 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
                                                         "endElement": c.dst_fmu, "endConnector": c.dst_var})
         if c.gain != 1.0 or c.offset != 0.0:
             ET.SubElement(e, _q("ssc:LinearTransformation"), {"factor": repr(c.gain), "offset": repr(c.offset)})
+    if enums:
+        en = ET.SubElement(root, _q("ssd:Enumerations"))
+        for name, (items, _) in sorted(enums.items()):
+            t = ET.SubElement(en, _q("ssc:Enumeration"), {"name": name})
+            for item, value in items:
+                ET.SubElement(t, _q("ssc:Item"), {"name": item, "value": str(value)})
+    if units:
+        ue = ET.SubElement(root, _q("ssd:Units"))
+        for name, (base, _) in sorted(units.items()):
+            u = ET.SubElement(ue, _q("ssc:Unit"), {"name": name})
+            ET.SubElement(u, _q("ssc:BaseUnit"), _base_attributes(base))
     de = ET.SubElement(root, _q("ssd:DefaultExperiment"), {"startTime": repr(sc.start), "stopTime": repr(sc.stop)})
     ann = ET.SubElement(ET.SubElement(de, _q("ssd:Annotations")), _q("ssc:Annotation"),
                         {"type": "com.opensimulationplatform"})
@@ -191,8 +264,8 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
         m = ET.SubElement(wb, _q("wb:Metrics"))
         for ref, act in zip(sc.metrics.reference, sc.metrics.actual):
             ET.SubElement(m, _q("wb:Pair"), {"reference": ref, "actual": act})
-    for comp, pname in file_params:
-        ET.SubElement(wb, _q("wb:FileParameter"), {"component": comp, "parameter": pname})
+    for comp, pname, where in file_params:
+        ET.SubElement(wb, _q("wb:FileParameter"), {"component": comp, "parameter": pname, "in": where})
     ET.indent(root)
     ssd = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
@@ -201,6 +274,8 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("SystemStructure.ssd", ssd)
+            for name, (fmu, files) in embedded.items():
+                z.writestr(name, _with_resources(fmu, files))
             for name, src in members.items():
                 if src.is_dir():
                     for f in sorted(src.rglob("*")):
@@ -213,6 +288,47 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
         Path(tmp).unlink(missing_ok=True)
         raise WorkbenchError(f"{out}: -o: a writable output file ({exc.strerror})") from None
     return out
+
+
+def _enumeration_type(variable, types: dict):
+    """The enumeration type (fmpy SimpleType with items) of a model variable, or None."""
+    if variable is None or variable.type != "Enumeration":
+        return None
+    t = variable.declaredType if variable.declaredType is not None else types.get(getattr(variable, "declaredType", None))
+    return t if t is not None and t.items else None
+
+
+_BASE_FIELDS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _base_key(base) -> tuple:
+    return tuple(getattr(base, f, 0) for f in _BASE_FIELDS) + (float(base.factor), float(base.offset))
+
+
+def _base_attributes(base) -> dict[str, str]:
+    """``ssc:BaseUnit`` attributes: the non-zero SI exponents, and factor and offset when not 1 and 0."""
+    out = {f: str(int(getattr(base, f))) for f in _BASE_FIELDS if getattr(base, f, 0)}
+    if float(base.factor) != 1.0:
+        out["factor"] = repr(float(base.factor))
+    if float(base.offset) != 0.0:
+        out["offset"] = repr(float(base.offset))
+    return out
+
+
+def _with_resources(fmu: Path, files: dict[str, Path]) -> bytes:
+    """The FMU archive with ``files`` (resources-relative name -> file or folder) added to its resources."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            zout.writestr(item, zin.read(item.filename))
+        for rel, src in files.items():
+            if src.is_dir():
+                for f in sorted(src.rglob("*")):
+                    if f.is_file():
+                        zout.write(f, f"resources/{rel}/{f.relative_to(src).as_posix()}")
+            else:
+                zout.write(src, f"resources/{rel}")
+    return buf.getvalue()
 
 
 def _is_file_param(sc, fmu: str, pname: str) -> bool:
@@ -267,7 +383,19 @@ def _float_attr(e, name: str, where: str, file: Path, default: float | None = No
     return x
 
 
-def _parameters(comp, root_dir: Path, file: Path, where: str) -> list[tuple[str, object]]:
+def _enumerations(root) -> dict[str, dict[str, int]]:
+    """``ssd:Enumerations``: type name -> {item name: value}."""
+    out: dict[str, dict[str, int]] = {}
+    for t in root.findall("ssd:Enumerations/ssc:Enumeration", NS):
+        out[t.get("name")] = {it.get("name"): int(it.get("value")) for it in t.findall("ssc:Item", NS)}
+    return out
+
+
+def _parameters(comp, root_dir: Path, file: Path, where: str,
+                enumerations: dict[str, dict[str, int]] | None = None) -> list[tuple[str, object]]:
+    enumerations = enumerations or {}
+    connector_enum = {c.get("name"): c.find("ssc:Enumeration", NS).get("name")
+                      for c in comp.findall("ssd:Connectors/ssd:Connector", NS) if c.find("ssc:Enumeration", NS) is not None}
     out: list[tuple[str, object]] = []
     for k, pb in enumerate(comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)):
         src = pb.get("source")
@@ -286,6 +414,16 @@ def _parameters(comp, root_dir: Path, file: Path, where: str) -> list[tuple[str,
                 continue
         for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
             name = p.get("name")
+            en = p.find("ssv:Enumeration", NS)
+            if en is not None:
+                type_name = en.get("name") or connector_enum.get(name)
+                items = enumerations.get(type_name)
+                if items is None or en.get("value") not in items:
+                    known = ", ".join(items) if items else "none defined in ssd:Enumerations"
+                    raise ScenarioError(f"{file}: {where}.parameters.{name}: an item of enumeration "
+                                        f"{type_name!r} ({known}), got {en.get('value')!r}")
+                out.append((name, items[en.get("value")]))
+                continue
             for tag in ("Real", "Integer", "Boolean", "String"):
                 e = p.find(f"ssv:{tag}", NS)
                 if e is None:
@@ -367,7 +505,9 @@ def load_ssp(path: str | Path):
         record_every = int(wb.get("recordEvery", "1")) if wb is not None else 1
     except ValueError:
         raise ScenarioError(f"{path}: Annotations.wb:Scenario: integer seed and recordEvery") from None
-    file_params = {(e.get("component"), e.get("parameter")) for e in wb.findall("wb:FileParameter", NS)} if wb is not None else set()
+    file_params = ({(e.get("component"), e.get("parameter")): e.get("in", "archive")
+                    for e in wb.findall("wb:FileParameter", NS)} if wb is not None else {})
+    enumerations = _enumerations(root)
 
     fmus, connectors = [], {}
     for i, comp in enumerate(system.findall("ssd:Elements/ssd:Component", NS)):
@@ -387,8 +527,16 @@ def load_ssp(path: str | Path):
             raise ScenarioError(f"{path}: {where}.source: an FMU inside the archive, {source} is missing")
         connectors[cname] = {c.get("name") for c in comp.findall("ssd:Connectors/ssd:Connector", NS)}
         params = []
-        for pname, value in _parameters(comp, root_dir, path, where):
-            if (cname, pname) in file_params:
+        for pname, value in _parameters(comp, root_dir, path, where, enumerations):
+            kind = file_params.get((cname, pname))
+            if kind == "fmu":  # inside the component's FMU, which resolves it in its own resources
+                inside = f"resources/{value}"
+                with zipfile.ZipFile(fmu) as z:
+                    names = z.namelist()
+                if inside not in names and not any(n.startswith(inside + "/") for n in names):
+                    raise ScenarioError(f"{path}: {where}.parameters.{pname}: a file inside {source}, "
+                                        f"{inside} is missing")
+            elif kind is not None:
                 f = (root_dir / str(value)).resolve()
                 if not f.exists():
                     raise ScenarioError(f"{path}: {where}.parameters.{pname}: a file inside the archive, "

@@ -1,7 +1,8 @@
 """The trajectory FMU: reference slider positions, velocities and accelerations of eq. (15).
 
 A pythonfmu co-simulation slave. Parameter ``trajectory_file`` (string) names a
-trajectory TOML file (format in :mod:`workbench.robot.trajectory`); outputs
+trajectory TOML file (a relative path is looked up in the FMU's resources
+first, :mod:`workbench.fmu.files`) (format in :mod:`workbench.robot.trajectory`); outputs
 ``qd1..qd3`` (m), ``dqd1..dqd3`` (m/s), ``ddqd1..ddqd3`` (m/s^2) are the exact
 values of the Fourier series at the end of each communication step (and at
 the start time from initialisation mode on: ``initial="approx"``, the start
@@ -17,6 +18,7 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, String
 from pythonfmu.enums import Fmi2Initial
 
 from workbench.fmu.fast_io import FastRealMixin
+from workbench.fmu.files import resolve_file
 from workbench.fmu.structure import InitialOutputsMixin, StructureMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
@@ -75,7 +77,7 @@ class Trajectory(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin,
                 n = len(_JOINTS)
                 self._y[:] = [self._home] * n + [0.0] * (2 * n)
                 return
-            self._traj = load_trajectory(self.trajectory_file)
+            self._traj = load_trajectory(resolve_file(self.trajectory_file, self.resources))
             self._sample = self._traj.sampler()
             self._loaded_file = self.trajectory_file
             if self._traj.n_joints != len(_JOINTS):

@@ -1,9 +1,15 @@
 """Shared fixtures: the paper's prototypes and random poses across the workspace."""
 
+import os
+
 import numpy as np
 import pytest
 
 from workbench.robot import load_prototype
+
+# as the command line does (workbench --native-kernels on, its default): the tests run the workbench
+# with native kernels, explicitly; tests of the switch itself set it their way
+os.environ.setdefault("WORKBENCH_NATIVE", "1")
 
 
 @pytest.fixture(scope="session")

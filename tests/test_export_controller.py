@@ -129,6 +129,39 @@ def test_portable_fmu_in_clean_venv_matches_workbench(variant, clean_venv, model
     assert_allclose(tau_fmu, tau_wb, rtol=1e-12, atol=1e-12 * np.abs(tau_wb).max())
 
 
+def test_portable_fmu_runs_no_compiler_and_writes_nothing_outside(clean_venv, model_file, tmp_path):
+    """Even asked for native kernels, with a compiler on the PATH: no compiler runs, no file is written outside."""
+    fmu = export_controller(ControllerExport("pdplus", model_file), tmp_path / "ctrl.fmu")
+    u = recorded_inputs(20)
+    work = tmp_path / "work"
+    work.mkdir()
+    np.save(work / "u.npy", u)
+    (work / "runner.py").write_text(RUNNER)
+    spy = tmp_path / "bin"
+    spy.mkdir()
+    marker = tmp_path / "compiler-ran"
+    for name in ("cc", "gcc", "spy-cc"):  # a compiler that tells when it is run
+        (spy / name).write_text(f"#!/bin/sh\necho \"$@\" >> {marker}\nexit 1\n")
+        (spy / name).chmod(0o755)
+    home, xdg, cache = tmp_path / "home", tmp_path / "xdg", tmp_path / "wbcache"
+    for d in (home, xdg, cache):
+        d.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    env.update(WORKBENCH_NATIVE="1", CC=str(spy / "spy-cc"), PATH=f"{spy}:{env.get('PATH', '')}", HOME=str(home),
+               XDG_CACHE_HOME=str(xdg), WORKBENCH_CACHE=str(cache))
+    before = sorted(p.name for p in work.iterdir())
+    r = subprocess.run([str(clean_venv), str(work / "runner.py"), str(fmu), str(work / "u.npy"), str(work / "tau.npy")],
+                       cwd=work, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert not marker.exists(), marker.read_text()  # no compiler was run
+    for d in (home, xdg, cache):
+        assert list(d.rglob("*")) == [], (d, list(d.rglob("*")))  # nothing in the user's folders
+    assert sorted(p.name for p in work.iterdir()) == sorted(before + ["tau.npy"])  # only the host's own output
+    tau_wb = in_process("pdplus", model_file, u)
+    # the Python path of the same law (no native kernels here, the bundled Python code): see the clean-venv test
+    assert_allclose(np.load(work / "tau.npy"), tau_wb, rtol=1e-12, atol=1e-12 * np.abs(tau_wb).max())
+
+
 def test_bundle_is_the_workbench_law_and_its_imports_only():
     mods = bundle_modules("workbench.control.controller", "workbench.robot.model")
     assert {"workbench.control.controller", "workbench.control.evaluation", "workbench.control.spec",

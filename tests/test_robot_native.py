@@ -1,5 +1,6 @@
 """Native kernels of generated programs: same results as the Python functions, bit for bit; clean fallback."""
 
+import os
 import random
 import shutil
 
@@ -33,7 +34,7 @@ def programs():
 @pytest.fixture
 def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path))
-    monkeypatch.delenv("WORKBENCH_NATIVE", raising=False)
+    monkeypatch.setenv("WORKBENCH_NATIVE", "1")  # switched on explicitly
     return tmp_path
 
 
@@ -68,7 +69,19 @@ def test_switched_off_or_no_compiler_gives_none(programs, cache, monkeypatch):
     monkeypatch.setenv("WORKBENCH_NATIVE", "0")
     assert not native.native_enabled()
     assert native.native_kernel(programs["fk_step"], "fk_step") is None
-    monkeypatch.delenv("WORKBENCH_NATIVE")
+    monkeypatch.delenv("WORKBENCH_NATIVE")  # not asked for: off, compiler or not
+    assert not native.native_enabled()
+    assert native.native_kernel(programs["fk_step"], "fk_step") is None
+    try:
+        native.set_native(False)  # off for the process, whatever the environment says
+        monkeypatch.setenv("WORKBENCH_NATIVE", "1")
+        assert not native.native_enabled()
+        native.set_native(True)
+        monkeypatch.setenv("WORKBENCH_NATIVE", "0")
+        assert native.native_enabled() == (shutil.which(os.environ.get("CC", "cc")) is not None)
+    finally:
+        native.set_native(None)
+    monkeypatch.setenv("WORKBENCH_NATIVE", "1")
     monkeypatch.setenv("CC", "no-such-compiler-xyz")
     assert native.native_kernel(programs["fk_step"], "fk_step") is None
     assert not (cache / "kernels").exists() or not list((cache / "kernels").glob("*.so"))

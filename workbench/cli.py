@@ -7,12 +7,20 @@ import time, so ``workbench --help`` stays fast.
 
 A :class:`~workbench.errors.WorkbenchError` raised by a command is printed as one
 line on stderr and the process exits with status 2; no traceback.
+
+``--native-kernels on`` (the default of the command line) switches on the native
+kernels of :mod:`workbench.robot.native` for the command, its worker
+processes and the workbench FMUs it runs in-process (``WORKBENCH_NATIVE=1``):
+they compile the generated model code with the system's C compiler into a
+cache. ``--native-kernels off`` keeps every control step in Python and runs no
+compiler. The workbench as a library does not compile unless asked.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from workbench import __version__
@@ -39,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Virtual prototyping workbench for model-based control of the 3-PRS parallel robot.",
     )
     parser.add_argument("--version", action="version", version=f"workbench {__version__}")
+    parser.add_argument("--native-kernels", choices=("on", "off"), default="on",
+                        help="native kernels: compile the generated model code with the C compiler (on, the "
+                             "default) or keep control steps in Python and run no compiler (off)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_subcommand(sub)
@@ -52,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 1
+    # explicit, for this command, its worker processes and the FMUs it runs (they read the environment)
+    os.environ["WORKBENCH_NATIVE"] = "1" if args.native_kernels == "on" else "0"
     try:
         return int(args.func(args) or 0)
     except WorkbenchError as exc:

@@ -58,6 +58,9 @@ class WorkbenchController(Fmi2Slave):
         with open(os.path.join(res, "controller_spec.json")) as fh:
             self._spec = json.load(fh)
         pkg = self._spec["package"]
+        # numpy only at run time: never a compiler, never a file outside the FMU (the bundled
+        # copy's native kernels stay off whatever the host's environment says)
+        importlib.import_module(pkg + ".robot.native").set_native(False)
         self._m_controller = importlib.import_module(pkg + ".control.controller")
         self._m_spec = importlib.import_module(pkg + ".control.spec")
         self._m_model = importlib.import_module(pkg + ".robot.model")

@@ -10,9 +10,9 @@ through :mod:`ctypes`, costs ~2 us per call, most of it the ctypes call.
 * :func:`native_kernel` compiles a :class:`~workbench.robot.codegen.Program`
   into a shared library in a cache directory (keyed by a hash of the C
   source and the compiler flags, written atomically so that parallel workers
-  can share it) and returns a :class:`NativeKernel`, or ``None`` when no C
-  compiler is available or native kernels are switched off
-  (``WORKBENCH_NATIVE=0``): callers then keep the Python function.
+  can share it) and returns a :class:`NativeKernel`, or ``None`` when native
+  kernels are not switched on or no C compiler is available: callers then
+  keep the Python function.
 * :meth:`NativeKernel.caller` returns a function with the signature of the
   compiled Python one (``f(*inputs) -> tuple``), with its own input and
   output buffers (one per caller: not shared between threads).
@@ -21,6 +21,15 @@ The results are bit-for-bit those of the Python function: the C code does
 the same IEEE double operations in the same order (``-ffp-contract=off``, no
 fast-math), and ``sin``, ``cos``, ``sqrt`` come from the same C math
 library Python's :mod:`math` uses. The tests check this on random samples.
+
+Native kernels are an explicit choice, never a side effect of a compiler
+on the PATH: they are off unless ``WORKBENCH_NATIVE=1`` (``true``, ``yes``,
+``on``) is set in the environment or :func:`set_native` switched them on in
+the process (``set_native(False)`` switches them off whatever the
+environment says). The ``workbench`` command line switches them on for its
+commands (``workbench --native-kernels off ...`` does not); a Python program that
+imports the workbench, and the portable controller FMU (which switches its
+bundled copy off), run no compiler and write no kernel files.
 
 The cache directory is ``$WORKBENCH_CACHE/kernels``, else
 ``$XDG_CACHE_HOME/workbench-3prs/kernels`` (``~/.cache`` by default); the
@@ -41,15 +50,30 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["NativeKernel", "native_kernel", "compile_kernel", "native_enabled", "kernel_cache_dir"]
+__all__ = ["NativeKernel", "native_kernel", "compile_kernel", "native_enabled", "set_native", "kernel_cache_dir"]
 
 _FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 _LOCK = threading.Lock()
 
 
+_SWITCH: bool | None = None  # set_native(): True / False for the process, None: the environment decides
+
+
+def set_native(enabled: bool | None) -> None:
+    """Switch native kernels on or off for this process (None: as ``WORKBENCH_NATIVE`` says).
+
+    Kernels compiled before stay loaded; the switch decides for the
+    kernels asked for from now on.
+    """
+    global _SWITCH
+    _SWITCH = None if enabled is None else bool(enabled)
+
+
 def native_enabled() -> bool:
-    """Whether native kernels may be used (``WORKBENCH_NATIVE`` unset or not ``0``) and a compiler exists."""
-    if os.environ.get("WORKBENCH_NATIVE", "1").strip().lower() in ("0", "false", "no", "off"):
+    """Whether native kernels are switched on (:func:`set_native`, else ``WORKBENCH_NATIVE=1``) and a compiler exists."""
+    if _SWITCH is False:
+        return False
+    if _SWITCH is None and os.environ.get("WORKBENCH_NATIVE", "").strip().lower() not in ("1", "true", "yes", "on"):
         return False
     return _compiler() is not None
 

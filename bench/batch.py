@@ -8,6 +8,7 @@ cores are shared with other work, so the figures are noisy.
 
 from __future__ import annotations
 
+import os
 import argparse
 import shutil
 import tempfile
@@ -16,6 +17,7 @@ from pathlib import Path
 
 
 def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     from workbench.batch.command import paper_matrix
     from workbench.batch.execute import BatchOptions, prepare_batch, run_batch
     from workbench.batch.report import write_report

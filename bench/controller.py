@@ -5,7 +5,7 @@ kinematics, the model's forces, the PD terms) through:
 
 * in-process: :meth:`workbench.control.controller.Controller.torque` (its
   FK, forces and friction as one native kernel when a C compiler is
-  available, generated Python otherwise; ``WORKBENCH_NATIVE=0`` for the latter);
+  switched on, as the command line has them; generated Python with ``WORKBENCH_NATIVE=0``);
 * the portable pythonfmu FMU (``workbench export controller``) through fmpy's
   low-level API: set 15 inputs + doStep + get 3 forces;
 * the native C FMU (``--native``) through fmpy, the same calls;
@@ -32,6 +32,7 @@ when present; otherwise those rows are skipped.
 
 from __future__ import annotations
 
+import os
 import argparse
 import re
 import subprocess
@@ -167,6 +168,7 @@ def operation_counts(model_file: Path) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """Print microseconds per controller step and the operation counts beside Table II."""
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--repeat", type=int, default=3)

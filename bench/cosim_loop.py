@@ -22,6 +22,7 @@ cost of the control law alone (``Controller.torque``, in-process, no FMU).
 
 from __future__ import annotations
 
+import os
 import argparse
 import statistics
 import sys
@@ -228,6 +229,7 @@ def _print(label: str, wb: dict, lc: dict | None) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its figures."""
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", nargs="*", default=[], help="scenario files to benchmark instead of the test loops")
     ap.add_argument("--stop", type=float, default=None, help="override the simulated duration, s")

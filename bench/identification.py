@@ -11,6 +11,7 @@ the cheaper PD loop). The machine is shared: timings are noisy.
 
 from __future__ import annotations
 
+import os
 import argparse
 import tempfile
 import time
@@ -26,6 +27,7 @@ __all__ = ["main"]
 
 def main() -> None:
     """Print the simulation and identification times."""
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--prototype", default="1")
     ap.add_argument("--data", default=None, help="folder of simulated runs (skips the simulation)")

@@ -154,6 +154,7 @@ def _child(argv) -> None:
 
 def main(argv=None) -> None:
     """Print instructions per step for the plant and the full loop."""
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--child"]:
         return _child(argv[1:])

@@ -192,6 +192,7 @@ def _row(label: str, seconds: tuple[float, float]) -> None:
 
 def main(argv=None) -> None:
     """Print the benchmark table."""
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000, help="steps per case (default 3000)")
     parser.add_argument("--chunks", type=int, default=6, help="chunks per case (default 6)")

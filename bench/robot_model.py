@@ -5,6 +5,7 @@ Prints figures; asserts nothing. Run: ``python bench/robot_model.py``.
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -27,6 +28,7 @@ def per_call_us(fn, n: int) -> float:
 
 
 def main() -> None:
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     proto = load_prototype(1)
     g = proto.geometry
     phi = parameter_vector(proto)

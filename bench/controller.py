@@ -4,8 +4,8 @@ Per model (Prototype 2's geometry), one PD+ step (warm-started forward
 kinematics, the model's forces, the PD terms) through:
 
 * in-process: :meth:`workbench.control.controller.Controller.torque` (its
-  FK, forces and friction as one native kernel when a C compiler is
-  switched on, as the command line has them; generated Python with ``WORKBENCH_NATIVE=0``);
+  FK, forces and friction as one native kernel, switched on as the command
+  line has them; generated Python with ``WORKBENCH_NATIVE=0``);
 * the portable pythonfmu FMU (``workbench export controller``) through fmpy's
   low-level API: set 15 inputs + doStep + get 3 forces;
 * the native C FMU (``--native``) through fmpy, the same calls;

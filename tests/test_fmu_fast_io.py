@@ -6,14 +6,21 @@ pytest.importorskip("pythonfmu")
 
 from workbench.fmu.controller_slave import Controller3PRS
 from workbench.fmu.trajectory_slave import Trajectory
+from workbench.robot import load_prototype
 
 
 def _vr(slave, name):
     return next(v.value_reference for v in slave.vars.values() if v.name == name)
 
 
+def _stepping(slave):
+    """The slave as after initialisation (its outputs are no longer recomputed on a read)."""
+    slave._before_exit = False
+    return slave
+
+
 def test_inputs_by_item_assignment_and_outputs_by_index():
-    c = Controller3PRS(instance_name="ctrl", resources="/tmp", visible=False)
+    c = _stepping(Controller3PRS(instance_name="ctrl", resources="/tmp", visible=False))
     names = [f"{p}{i}" for p in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
     vrs = [_vr(c, n) for n in names]
     values = [0.1 * k for k in range(15)]
@@ -32,14 +39,15 @@ def test_inputs_by_item_assignment_and_outputs_by_index():
 
 def test_consecutive_value_references_copy_a_slice():
     """In declaration order the kept inputs/outputs are one slice: same values, list length kept."""
-    c = Controller3PRS(instance_name="ctrl", resources="/tmp", visible=False)
+    c = _stepping(Controller3PRS(instance_name="ctrl", resources="/tmp", visible=False))
     store, index = c._real_store
     in_order = sorted(index, key=index.get)
     part = in_order[3:9]  # six consecutive inputs from the fourth on
     c.set_real(part, [float(k) for k in range(6)])
     assert isinstance(c._set_plans[tuple(part)][1], slice)
     assert len(c._u) == len(index) and c._u[3:9] == [float(k) for k in range(6)]
-    assert c._u[:3] == [0.0] * 3 and all(v == 0.0 for v in c._u[9:])
+    home = load_prototype(1).geometry.home  # the inputs' start values: at rest at home
+    assert c._u[:3] == [home] * 3 and all(v == 0.0 for v in c._u[9:])
     c._tau[:] = [4.0, 5.0, 6.0]
     outs, out_index = c._real_outputs
     tau_in_order = sorted(out_index, key=out_index.get)

@@ -8,6 +8,7 @@ import re
 import subprocess
 import sys
 import textwrap
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -368,3 +369,103 @@ def test_both_exports_fault_alike_and_log_under_declared_categories(model_file, 
         assert inst.log_categories and inst.log_categories <= declared, (inst.log_categories, declared)
         inst.free()
     assert statuses["portable"] == statuses["native"] == ["ok", "discard", "discard"]
+
+
+@pytest.mark.parametrize("variant", ["pdplus", "computed_torque", "pd"])
+def test_both_exports_have_one_interface(variant, model_file, tmp_path):
+    """Names, value references, order, types, causality, start values, units and parameters (geometry too)."""
+    from fmpy import read_model_description
+
+    exp = ControllerExport(variant, None if variant == "pd" else model_file)
+
+    def interface(kind):
+        md = read_model_description(str(_export(kind, exp, tmp_path / f"{kind}.fmu")))
+        rows = [(v.name, v.valueReference, v.type, v.causality, v.variability, v.initial, v.start, v.unit)
+                for v in md.modelVariables]
+        units = {u.name: (u.baseUnit.kg, u.baseUnit.m, u.baseUnit.s, u.baseUnit.rad) for u in md.unitDefinitions}
+        structure = ([(u.variable.name, [d.name for d in u.dependencies]) for u in md.outputs],
+                     [u.variable.name for u in md.initialUnknowns])
+        de = md.defaultExperiment
+        return rows, units, structure, (de.startTime, de.stepSize)
+
+    portable, native = interface("portable"), interface("native")
+    assert portable == native
+    names = [r[0] for r in portable[0]]
+    assert names[:18] == [f"{p}{i}" for p in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)] + \
+        ["tau1", "tau2", "tau3"]
+    assert {"lb", "lm", "lr", "stroke_min", "stroke_max", "gravity", "smoothing_velocity"} <= set(names)
+    assert names[-2:] == ["variant", "friction_compensation"]
+    if variant != "pd":
+        assert sum(n.startswith("theta_") for n in names) == len(load_model(model_file).keys)
+
+
+def _loop(tmp: Path, ctrl_fmu: Path, name: str, algorithm: str = "jacobi") -> Path:
+    """Trajectory, an exported controller (by path) and the plant of Prototype 2; other gains, no friction compensation."""
+    conns = [("traj", f"{p}{i}", "ctrl", f"{p}{i}") for p in ("qd", "dqd", "ddqd") for i in (1, 2, 3)]
+    conns += [("plant", f"{p}{i}", "ctrl", f"{p}{i}") for p in ("q", "dq") for i in (1, 2, 3)]
+    conns += [("ctrl", f"tau{i}", "plant", f"tau{i}") for i in (1, 2, 3)]
+    p = tmp / f"{name}.toml"
+    p.write_text(f"""
+name = "{name}"
+stop = 0.2
+step = 0.001
+algorithm = "{algorithm}"
+record = ["plant.q1", "plant.q2", "plant.q3", "ctrl.tau1", "ctrl.tau2", "ctrl.tau3"]
+[fmus.ctrl]
+fmu = "{ctrl_fmu}"
+parameters = {{ Kp1 = 2.0e5, Kp2 = 2.5e5, Kp3 = 3.0e5, Kd1 = 2.5e4, Kd2 = 2.5e4, Kd3 = 2.0e4, friction_compensation = "none" }}
+[fmus.plant]
+fmu = "plant"
+parameters = {{ prototype = "2" }}
+[fmus.traj]
+fmu = "trajectory"
+parameters = {{ trajectory_file = "file:{ROOT / 'scenarios' / 'trajectories' / 'demo_slow.toml'}" }}
+""" + "".join(f'[[connections]]\nfrom = "{a}.{x}"\nto = "{b}.{y}"\n' for a, x, b, y in conns))
+    return p
+
+
+def test_one_export_replaces_the_other_in_a_scenario_and_an_ssp(model_file, tmp_path):
+    """The same scenario file with either export (only ``fmu =`` differs); and the native FMU dropped into the
+    portable one's SSP in its place: the same runs."""
+    from workbench.cosim.master import run_scenario
+    from workbench.cosim.scenario import load_scenario
+    from workbench.fmu.ssp import export_ssp
+
+    exp = ControllerExport("pdplus", model_file)
+    portable, native = _export("portable", exp, tmp_path / "portable.fmu"), _export("native", exp, tmp_path / "native.fmu")
+    a = run_scenario(load_scenario(_loop(tmp_path, portable, "with-portable")))
+    b = run_scenario(load_scenario(_loop(tmp_path, native, "with-native")))
+    assert a.ok and b.ok, (a.error, b.error)
+    tau = np.column_stack([a[f"ctrl.tau{i}"] for i in (1, 2, 3)])
+    assert np.abs(tau).max() > 50.0  # the controller carries the robot (N)
+    # the same law and parameters (the friction switched off by the same string parameter) in Python and
+    # in generated C: forces to round-off (1e-9 relative), and the closed loop stays within 1e-9 m
+    assert_allclose(b.data[:, 3:], a.data[:, 3:], rtol=0, atol=1e-9 * np.abs(tau).max())
+    assert np.abs(b.data[:, :3] - a.data[:, :3]).max() < 1e-9
+    ssp = export_ssp(tmp_path / "with-portable.toml", tmp_path / "portable.ssp")
+    swapped = tmp_path / "swapped.ssp"
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(swapped, "w") as zout:
+        for item in zin.infolist():
+            data = native.read_bytes() if item.filename == "resources/portable.fmu" else zin.read(item.filename)
+            zout.writestr(item, data)
+    c = run_scenario(load_scenario(swapped))  # the SSD is the portable one's: connectors and parameters fit
+    assert c.ok, c.error
+    assert_allclose(c.data, b.data, rtol=0, atol=0)  # the native FMU with the same parameters: bit-identical
+
+
+def test_native_export_refuses_another_geometry_in_one_line(model_file, tmp_path):
+    """The geometry is a parameter of both; the native code is generated for one and refuses another (documented)."""
+    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.errors import FMUError
+
+    path = _export("native", ControllerExport("pdplus", model_file), tmp_path / "native.fmu")
+    model = read_model(path)
+    inst = FMUInstance(model, "ctrl_geometry")
+    inst.load()
+    inst.instantiate()
+    inst.setup_experiment(0.0)
+    inst.enter_initialization_mode()
+    inst.set_real([model.variable("lr").value_reference], [1.01 * float(model.variable("lr").start)])
+    with pytest.raises(FMUError, match="lr = .* differs from the geometry this native FMU was generated for"):
+        inst.exit_initialization_mode()
+    inst.free()

@@ -39,12 +39,14 @@ from pathlib import Path
 from workbench.errors import FMUError, ModelFileError, WorkbenchError
 
 __all__ = [
+    "CONTROLLER_INPUTS",
     "DEFAULT_GAINS",
     "LAW_MODULES",
     "ControllerExport",
     "NativeExport",
     "bundle_modules",
     "column_unit",
+    "controller_interface",
     "controller_spec",
     "export_controller",
     "export_native_controller",
@@ -296,58 +298,96 @@ def controller_spec(export: ControllerExport, package: str) -> dict:
     WorkbenchError
         See :func:`resolve_export`.
     """
-    from workbench.control.spec import VARIANTS
-    from workbench.robot.model import format_combination
-
     r = resolve_export(export)
     spec, proto = r.spec, r.prototype
     model = spec.model
-    g = proto.geometry
+    out = controller_interface(spec, proto.geometry)
+    out.update({
+        "package": package,
+        "model": None if model is None else {"name": model.name, "kind": model.kind, "keys": list(model.keys),
+                                             "columns": list(model.columns), "prototype": model.prototype},
+        "prototype": proto.name,
+        "home": float(proto.geometry.home),
+    })
+    return out
+
+
+#: The inputs of both controller exports, in value-reference order (0..14), then tau1..3 (15..17).
+CONTROLLER_INPUTS = ("q", "dq", "qd", "dqd", "ddqd")
+
+
+def controller_interface(spec, geometry) -> dict:
+    """The one interface of both controller exports (portable and native): variables, order, starts, units.
+
+    Value references, in this order: the inputs ``q, dq, qd, dqd, ddqd``
+    (joints 1..3 each; 0..14), the outputs ``tau1..3`` (15..17), the Real
+    parameters in the order of ``parameters`` (18..), then the String
+    parameters ``variant`` and ``friction_compensation``.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+    geometry : Geometry
+
+    Returns
+    -------
+    dict
+        ``variant``, ``variants`` (what the ``variant`` parameter accepts),
+        ``friction``, ``parameters`` (name, value, unit, description; the
+        gains, the geometry, the smoothing velocity and the model's values
+        ``theta_<key>``), ``input_starts`` (the level home pose at rest),
+        ``input_descriptions``, ``units`` (every Real's unit) and
+        ``friction_columns`` (names of the model parameters of friction columns).
+    """
+    from workbench.control.spec import VARIANTS
+    from workbench.robot import dynamics as dyn
+    from workbench.robot.model import format_combination
+
+    model = spec.model
+    g = geometry
     gain_unit = ("1/s2", "1/s") if spec.variant == "computed_torque" else ("N/m", "N.s/m")
     params = []
     for i in (1, 2, 3):
-        params.append({"name": f"Kp{i}", "value": spec.kp[i - 1], "unit": gain_unit[0],
+        params.append({"name": f"Kp{i}", "value": float(spec.kp[i - 1]), "unit": gain_unit[0],
                        "description": f"proportional gain of joint {i} ({gain_unit[0]}), > 0"})
     for i in (1, 2, 3):
-        params.append({"name": f"Kd{i}", "value": spec.kd[i - 1], "unit": gain_unit[1],
+        params.append({"name": f"Kd{i}", "value": float(spec.kd[i - 1]), "unit": gain_unit[1],
                        "description": f"derivative gain of joint {i} ({gain_unit[1]}), > 0"})
     params += [
-        {"name": "lb", "value": g.lb, "unit": "m", "description": "side of the base triangle of rails (m)"},
-        {"name": "lm", "value": g.lm, "unit": "m", "description": "side of the platform's joint triangle (m)"},
-        {"name": "lr", "value": g.lr, "unit": "m", "description": "rod length (m)"},
+        {"name": "lb", "value": float(g.lb), "unit": "m", "description": "side of the base triangle of rails (m)"},
+        {"name": "lm", "value": float(g.lm), "unit": "m", "description": "side of the platform's joint triangle (m)"},
+        {"name": "lr", "value": float(g.lr), "unit": "m", "description": "rod length (m)"},
         {"name": "stroke_min", "value": float(g.stroke[0]), "unit": "m",
          "description": "lower end of the sliders' stroke (m): forward kinematics refuses q below it"},
         {"name": "stroke_max", "value": float(g.stroke[1]), "unit": "m",
          "description": "upper end of the sliders' stroke (m): forward kinematics refuses q above it"},
-        {"name": "gravity", "value": g.gravity, "unit": "m/s2", "description": "gravity along -z (m/s2)"},
+        {"name": "gravity", "value": float(g.gravity), "unit": "m/s2", "description": "gravity along -z (m/s2)"},
         {"name": "smoothing_velocity",
-         "value": model.smoothing_velocity if model is not None else 1e-3, "unit": "m/s",
+         "value": float(model.smoothing_velocity) if model is not None else 1e-3, "unit": "m/s",
          "description": "regularisation of sign(dq) in the Coulomb friction columns (m/s)"},
     ]
-    model_json = None
+    friction_columns = []
     if model is not None:
+        first_friction = dyn.FRICTION_SLICE.start
         for key, col, val, comb in zip(model.keys, model.columns, model.values, model.combinations):
             unit = column_unit(col)
             params.append({"name": f"theta_{key}", "value": float(val), "unit": unit,
                            "description": f"{model.kind} model parameter {key} = {format_combination(comb)} "
                                           f"({unit}), multiplies regressor column {col}"})
-        model_json = {"name": model.name, "kind": model.kind, "keys": list(model.keys),
-                      "columns": list(model.columns), "prototype": model.prototype}
+            if dyn.PARAMETER_NAMES.index(col) >= first_friction:
+                friction_columns.append(f"theta_{key}")
     return {
         "variant": spec.variant,
         "variants": ["pd"] if model is None else list(VARIANTS),
         "friction": spec.friction,
-        "package": package,
-        "model": model_json,
-        "prototype": proto.name,
-        "home": float(g.home),
         "parameters": params,
-        "input_descriptions": {k: t for k, (_, t) in _INPUT_TEXT.items()},
-        # a valid pose (the level home pose) by default, so that the FMU initialises as it is
-        "input_starts": {"qd": g.home, "q": g.home, "dqd": 0.0, "dq": 0.0, "ddqd": 0.0},
-        "units": {**{p["name"]: p["unit"] for p in params},
-                  **{f"{k}{i}": u for k, (u, _) in _INPUT_TEXT.items() for i in (1, 2, 3)},
-                  **{f"tau{i}": "N" for i in (1, 2, 3)}},
+        "friction_columns": friction_columns,
+        "input_descriptions": {k: _INPUT_TEXT[k][1] for k in CONTROLLER_INPUTS},
+        # a valid pose (the level home pose) at rest by default, so that the FMU initialises as it is
+        "input_starts": {"q": float(g.home), "dq": 0.0, "qd": float(g.home), "dqd": 0.0, "ddqd": 0.0},
+        "units": {**{f"{k}{i}": _INPUT_TEXT[k][0] for k in CONTROLLER_INPUTS for i in (1, 2, 3)},
+                  **{f"tau{i}": "N" for i in (1, 2, 3)},
+                  **{p["name"]: p["unit"] for p in params}},
     }
 
 
@@ -516,37 +556,11 @@ def export_native_controller(export: ControllerExport, output: str | os.PathLike
     gen = native_controller_source(r.spec, r.prototype.geometry)
     with tempfile.TemporaryDirectory(prefix="wb_export_native_") as tmp:
         built = write_native_controller(r.spec, r.prototype.geometry, Path(tmp) / "native.fmu")
-        final = Path(tmp) / "final.fmu"
-        with zipfile.ZipFile(built) as zin, zipfile.ZipFile(final, "w", zipfile.ZIP_DEFLATED) as zout:
-            for item in zin.infolist():
-                data = zin.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    data = _native_units(data, gen.columns)
-                zout.writestr(item, data)
         try:
-            shutil.move(str(final), str(out))
+            shutil.move(str(built), str(out))
         except OSError as exc:
             raise WorkbenchError(f"{out}: -o: a writable output file ({exc.strerror})") from None
     return NativeExport(out, gen.columns, gen.operations, gen.fk_operations)
-
-
-def _native_units(xml: bytes, columns: tuple) -> bytes:
-    """Units of the native FMU's model parameters ``p1..`` (kg, kg.m, kg.m2, N, N.s/m per column)."""
-    import xml.etree.ElementTree as ET
-
-    root = ET.fromstring(xml)
-    units = {f"p{j}": column_unit(col) for j, col in enumerate(columns, 1)}
-    ud = root.find("UnitDefinitions")
-    have = {u.get("name") for u in ud.iter("Unit")}
-    for u in sorted(set(units.values()) - have):
-        e = ET.SubElement(ud, "Unit", {"name": u})
-        ET.SubElement(e, "BaseUnit", {k: str(x) for k, x in _BASE_UNITS[u].items()})
-    for sv in root.iter("ScalarVariable"):
-        real = sv.find("Real")
-        if real is not None and sv.get("name") in units:
-            real.set("unit", units[sv.get("name")])
-    ET.indent(root)
-    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
 # -- command line ------------------------------------------------------------------------

@@ -16,14 +16,18 @@ geometry (:class:`~workbench.robot.prototype.Geometry`), the dynamic model
 :class:`~workbench.control.controller.Controller`; each step is one
 :meth:`~workbench.control.controller.Controller.torque`.
 
-Inputs ``qd1..3`` (m), ``dqd1..3`` (m/s), ``ddqd1..3`` (m/s2), ``q1..3`` (m),
-``dq1..3`` (m/s), their start values the level home pose at rest; output
+Inputs ``q1..3`` (m), ``dq1..3`` (m/s), ``qd1..3`` (m), ``dqd1..3`` (m/s),
+``ddqd1..3`` (m/s2), their start values the level home pose at rest; output
 ``tau1..3`` (N, ``initial="calculated"``), computed from the inputs held at
 the start of each step. In initialisation mode every read after a ``set``
 computes it from the parameters and inputs then set (what a Jacobi master
 applies over its first step), and the end of initialisation fixes it. It
 never depends directly on an input in a step (the model description says
 ``dependencies=""``).
+
+The variables (names, value references, order, start values, units) are
+those of :func:`workbench.fmu.export.controller_interface`, shared with the
+native export, so either replaces the other in a scenario or an SSP.
 
 Faults: a bad parameter (or inputs outside the workspace) at the end of
 initialisation is logged with status error and raises, which pythonfmu
@@ -42,7 +46,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 __all__ = ["WorkbenchController"]
 
-_INPUTS = ("qd", "dqd", "ddqd", "q", "dq")
+_INPUTS = ("q", "dq", "qd", "dqd", "ddqd")  # the order of their value references
 
 
 class WorkbenchController(Fmi2Slave):
@@ -70,19 +74,9 @@ class WorkbenchController(Fmi2Slave):
         self._failed = None
         self._initialising = True  # until exit_initialization_mode: tau follows every set
         self._stale = True
-        self.variant = self._spec["variant"]
-        self.friction_compensation = self._spec["friction"]
-        self.register_variable(String("variant", causality=Fmi2Causality.parameter,
-                                      variability=Fmi2Variability.fixed,
-                                      description="control law (dimensionless): " + " | ".join(self._spec["variants"])))
-        self.register_variable(String("friction_compensation", causality=Fmi2Causality.parameter,
-                                      variability=Fmi2Variability.fixed,
-                                      description="friction compensation: model (the model's Fc, Fv columns) | none"))
-        for p in self._spec["parameters"]:
-            setattr(self, p["name"], float(p["value"]))
-            self.register_variable(Real(p["name"], causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, start=float(p["value"]),
-                                        description=p["description"]))
+        # the one interface of both exports (workbench.fmu.export.controller_interface): inputs q, dq,
+        # qd, dqd, ddqd (value references 0..14), tau1..3 (15..17), the Real parameters in the spec's
+        # order, then the String parameters variant and friction_compensation
         for prefix in _INPUTS:
             for i in (1, 2, 3):
                 x0 = float(self._spec["input_starts"][prefix])
@@ -96,6 +90,19 @@ class WorkbenchController(Fmi2Slave):
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
                                         description=f"actuator force on slider {i} (N)",
                                         getter=(lambda k=i - 1: self._tau[k])))
+        for p in self._spec["parameters"]:
+            setattr(self, p["name"], float(p["value"]))
+            self.register_variable(Real(p["name"], causality=Fmi2Causality.parameter,
+                                        variability=Fmi2Variability.fixed, start=float(p["value"]),
+                                        description=p["description"]))
+        self.variant = self._spec["variant"]
+        self.friction_compensation = self._spec["friction"]
+        self.register_variable(String("variant", causality=Fmi2Causality.parameter,
+                                      variability=Fmi2Variability.fixed,
+                                      description="control law (dimensionless): " + " | ".join(self._spec["variants"])))
+        self.register_variable(String("friction_compensation", causality=Fmi2Causality.parameter,
+                                      variability=Fmi2Variability.fixed,
+                                      description="friction compensation: model (the model's Fc, Fv columns) | none"))
 
     def _build(self):
         """The workbench's Controller from the current parameter values (raises the workbench's errors)."""
@@ -124,7 +131,7 @@ class WorkbenchController(Fmi2Slave):
         return self._m_controller.Controller(spec, geometry)
 
     def _compute(self):
-        qd, dqd, ddqd, q, dq = ([float(getattr(self, f"{p}{i}")) for i in (1, 2, 3)] for p in _INPUTS)
+        q, dq, qd, dqd, ddqd = ([float(getattr(self, f"{p}{i}")) for i in (1, 2, 3)] for p in _INPUTS)
         self._tau = self._controller.torque(q, dq, qd, dqd, ddqd)
 
     def _initial(self):

@@ -469,3 +469,77 @@ def test_native_export_refuses_another_geometry_in_one_line(model_file, tmp_path
     with pytest.raises(FMUError, match="lr = .* differs from the geometry this native FMU was generated for"):
         inst.exit_initialization_mode()
     inst.free()
+
+
+def _fmpy3_taus(fmu: Path, u: np.ndarray) -> np.ndarray:
+    """Step an FMI 3.0 FMU through fmpy over rows (qd, dqd, ddqd, q, dq); forces after each step."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    names = [vr[f"{p}{i}"] for p in ("qd", "dqd", "ddqd", "q", "dq") for i in (1, 2, 3)]
+    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="ctrl3")
+    s.instantiate()
+    s.enterInitializationMode(startTime=0.0)
+    s.exitInitializationMode()
+    out = []
+    for k, row in enumerate(u):
+        s.setFloat64(names, list(row))
+        s.doStep(k * 1e-3, 1e-3)
+        out.append(s.getFloat64([vr["tau1"], vr["tau2"], vr["tau3"]]))
+    s.terminate()
+    s.freeInstance()
+    return np.array(out)
+
+
+@pytest.mark.parametrize("variant", ["pdplus", "computed_torque"])
+def test_native_fmi3_export_validates_and_equals_the_fmi2_one(variant, model_file, tmp_path):
+    """--native --fmi 3: an FMI 3.0 co-simulation FMU that passes fmpy's and the workbench's validation, steps in
+    fmpy and in the workbench, and gives the FMI 2.0 native controller's forces."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from workbench.cosim.master import run_scenario
+    from workbench.cosim.scenario import load_scenario
+    from workbench.fmu.validate import validate
+
+    out3, out2 = tmp_path / "native3.fmu", tmp_path / "native2.fmu"
+    for out, fmi in ((out3, "3"), (out2, "2")):
+        r = subprocess.run([sys.executable, "-m", "workbench", "export", "controller", "--variant", variant,
+                            "--model", str(model_file), "--native", "--fmi", fmi, "-o", str(out)],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        assert f"FMI {fmi}.0" in r.stdout
+    md = read_model_description(str(out3))
+    assert md.fmiVersion == "3.0" and md.coSimulation is not None
+    assert validate_fmu(str(out3)) == []
+    assert validate(out3).problems == []
+    # the same variables and value references as the FMI 2.0 export (FMI 3 adds its independent 'time')
+    vars2 = [(v.name, v.valueReference, v.causality, v.start, v.unit) for v in read_model_description(str(out2)).modelVariables]
+    vars3 = [(v.name, v.valueReference, v.causality, v.start, v.unit) for v in md.modelVariables if v.name != "time"]
+    assert vars3 == vars2
+    u = recorded_inputs()
+    got, want = _fmpy3_taus(out3, u), _fmpy_taus(out2, u)
+    assert np.abs(want).max() > 10.0
+    # the same C core compiled the same way behind either API: the same doubles (1e-12 asked)
+    assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+    if variant != "pdplus":
+        return  # the loop below sets PD+ gains (N/m); computed torque's are per unit mass
+    # and in the workbench's master, in place of the FMI 2.0 one (only ``fmu =`` differs)
+    a = run_scenario(load_scenario(_loop(tmp_path, out2, "fmi2-loop")))
+    b = run_scenario(load_scenario(_loop(tmp_path, out3, "fmi3-loop")))
+    assert a.ok and b.ok, (a.error, b.error)
+    assert np.abs(a.data[:, 3:]).max() > 50.0
+    assert_allclose(b.data, a.data, rtol=0, atol=1e-12 * np.abs(a.data).max())
+
+
+def test_fmi3_without_native_is_refused_in_one_line(model_file, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "workbench", "export", "controller", "--variant", "pdplus",
+                        "--model", str(model_file), "--fmi", "3", "-o", str(tmp_path / "c.fmu")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--fmi 3: only with --native" in lines[0], r.stderr
+    assert not (tmp_path / "c.fmu").exists()

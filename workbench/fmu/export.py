@@ -84,7 +84,7 @@ DEFAULT_GAINS = {"pd": (2.5e5, 2.5e4), "pdplus": (2.5e5, 2.5e4), "computed_torqu
 _BASE_UNITS = {  # FMI 2 BaseUnit exponents
     "m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2},
     "N/m": {"kg": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}, "kg": {"kg": 1}, "kg.m": {"kg": 1, "m": 1},
-    "kg.m2": {"kg": 1, "m": 2}, "1/s2": {"s": -2}, "1/s": {"s": -1},
+    "kg.m2": {"kg": 1, "m": 2}, "1/s2": {"s": -2}, "1/s": {"s": -1}, "s": {"s": 1},
 }
 
 _INPUT_TEXT = {
@@ -537,8 +537,11 @@ class NativeExport:
     fk_operations: object
 
 
-def export_native_controller(export: ControllerExport, output: str | os.PathLike) -> NativeExport:
+def export_native_controller(export: ControllerExport, output: str | os.PathLike, fmi_version: int = 2) -> NativeExport:
     """Build the native C controller FMU (:func:`workbench.fmu.native.write_native_controller`).
+
+    ``fmi_version`` 2 writes FMI 2.0, 3 an FMI 3.0 co-simulation FMU with the
+    same C core, variables and value references.
 
     Raises
     ------
@@ -555,7 +558,7 @@ def export_native_controller(export: ControllerExport, output: str | os.PathLike
     r = resolve_export(export)
     gen = native_controller_source(r.spec, r.prototype.geometry)
     with tempfile.TemporaryDirectory(prefix="wb_export_native_") as tmp:
-        built = write_native_controller(r.spec, r.prototype.geometry, Path(tmp) / "native.fmu")
+        built = write_native_controller(r.spec, r.prototype.geometry, Path(tmp) / "native.fmu", fmi_version=fmi_version)
         try:
             shutil.move(str(built), str(out))
         except OSError as exc:
@@ -584,6 +587,8 @@ def add_subcommand(subparsers) -> None:
                    help="friction compensation: model (the model's Fc, Fv columns) | none (default: model)")
     c.add_argument("--native", action="store_true",
                    help="a native C FMU (generated from the model, compiled with gcc; no Python at run time)")
+    c.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version of a --native FMU: 2 (default) or 3; the portable FMU is FMI 2.0")
     c.add_argument("-o", "--output", required=True, help="the .fmu file to write")
     c.set_defaults(func=_main_controller)
     s = sub.add_parser("ssp", help="a scenario as an SSP 1.0 archive (FMUs and files inside)")
@@ -608,10 +613,13 @@ def _main_controller(args) -> int:
     kd = _floats(args.kd, "kd") or (None if args.gains is None else (args.gains[1],))
     exp = ControllerExport(args.variant, Path(args.model) if args.model else None, kp, kd, args.prototype,
                            args.friction)
+    if args.fmi == 3 and not args.native:
+        raise WorkbenchError("--fmi 3: only with --native (the portable pythonfmu controller FMU is FMI 2.0)")
     if args.native:
-        res = export_native_controller(exp, args.output)
+        res = export_native_controller(exp, args.output, fmi_version=args.fmi)
         ops, fk = res.operations, res.fk_operations
-        print(f"native controller FMU ({args.variant}, {len(res.columns)} model parameters): {res.path}")
+        print(f"native controller FMU (FMI {args.fmi}.0, {args.variant}, {len(res.columns)} model parameters): "
+              f"{res.path}")
         print(f"  model forces: {ops.additions} +/-, {ops.multiplications} x/div, {ops.functions} functions; "
               f"FK Newton step: {fk.additions} +/-, {fk.multiplications} x/div, {fk.functions} functions")
         return 0

@@ -425,11 +425,164 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 """
 
 
+_C_FMI3 = r"""
+/* -- FMI 3.0 co-simulation ------------------------------------------------------------------------ */
+static void send_log(Model *m, const char *message) {
+    fmi3LogMessageCallback log = (fmi3LogMessageCallback)m->cb;
+    if (log) log(m->env, fmi3Error, "logStatusError", message);
+}
+const char *fmi3GetVersion(void) { return fmi3Version; }
+fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n, const fmi3String cat[]) {
+    ((Model *)c)->logging = on; return fmi3OK;
+}
+fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+                                          fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
+                                          fmi3LogMessageCallback log) { return NULL; }
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3String res, fmi3Boolean visible,
+                                         fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+                                         fmi3Boolean earlyReturnAllowed, const fmi3ValueReference req[],
+                                         size_t nReq, fmi3InstanceEnvironment env, fmi3LogMessageCallback log,
+                                         fmi3IntermediateUpdateCallback update) {
+    if (token == NULL || strcmp(token, GUID) != 0) {
+        if (log) log(env, fmi3Error, "logStatusError", "wrong instantiation token");
+        return NULL;
+    }
+    return model_new(name, (const void *)log, env, loggingOn);
+}
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String name, fmi3String token, fmi3String res,
+                                               fmi3Boolean visible, fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment env, fmi3LogMessageCallback log,
+                                               fmi3ClockUpdateCallback clock, fmi3LockPreemptionCallback lock,
+                                               fmi3UnlockPreemptionCallback unlock) { return NULL; }
+void fmi3FreeInstance(fmi3Instance c) { free(c); }
+fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean tolDef, fmi3Float64 tol, fmi3Float64 t0,
+                                       fmi3Boolean stopDef, fmi3Float64 t1) { ((Model *)c)->time = t0; return fmi3OK; }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { return model_exit_initialisation((Model *)c) ? fmi3Error : fmi3OK; }
+fmi3Status fmi3EnterEventMode(fmi3Instance c) { return fmi3Error; }
+fmi3Status fmi3Terminate(fmi3Instance c) { return fmi3OK; }
+fmi3Status fmi3Reset(fmi3Instance c) { model_reset((Model *)c); return fmi3OK; }
+
+#define VR_TIME (NR + 2)  /* the independent variable */
+fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
+    size_t i;
+    if (nv != n) return fmi3Error;
+    for (i = 0; i < n; i++) {
+        if (vr[i] == VR_TIME) v[i] = ((Model *)c)->time;
+        else if (model_get_reals((Model *)c, &vr[i], 1, &v[i])) return fmi3Error;
+    }
+    return fmi3OK;
+}
+fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 v[], size_t nv) {
+    if (nv != n) return fmi3Error;
+    return model_set_reals((Model *)c, vr, n, v) ? fmi3Error : fmi3OK;
+}
+fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3String v[], size_t nv) {
+    if (nv != n) return fmi3Error;
+    return model_get_strings((Model *)c, vr, n, v) ? fmi3Error : fmi3OK;
+}
+fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3String v[], size_t nv) {
+    if (nv != n) return fmi3Error;
+    return model_set_strings((Model *)c, vr, n, v) ? fmi3Error : fmi3OK;
+}
+#define NO_VARS(T, N) \
+fmi3Status fmi3Get##N(fmi3Instance c, const fmi3ValueReference vr[], size_t n, T v[], size_t nv) \
+    { return n ? fmi3Error : fmi3OK; } \
+fmi3Status fmi3Set##N(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const T v[], size_t nv) \
+    { return n ? fmi3Error : fmi3OK; }
+NO_VARS(fmi3Float32, Float32)
+NO_VARS(fmi3Int8, Int8)
+NO_VARS(fmi3UInt8, UInt8)
+NO_VARS(fmi3Int16, Int16)
+NO_VARS(fmi3UInt16, UInt16)
+NO_VARS(fmi3Int32, Int32)
+NO_VARS(fmi3UInt32, UInt32)
+NO_VARS(fmi3Int64, Int64)
+NO_VARS(fmi3UInt64, UInt64)
+NO_VARS(fmi3Boolean, Boolean)
+fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n, size_t sizes[], fmi3Binary v[],
+                         size_t nv) { return n ? fmi3Error : fmi3OK; }
+fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const size_t sizes[],
+                         const fmi3Binary v[], size_t nv) { return n ? fmi3Error : fmi3OK; }
+fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Clock v[]) { return fmi3Error; }
+fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Clock v[]) { return fmi3Error; }
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReference vr, size_t *n) { return fmi3Error; }
+fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference dep, size_t ed[],
+                                       fmi3ValueReference ind[], size_t ei[], fmi3DependencyKind k[], size_t n)
+    { return fmi3Error; }
+fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *s) { return fmi3Error; }
+fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState s) { return fmi3Error; }
+fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *s) { return fmi3Error; }
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState s, size_t *n) { return fmi3Error; }
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState s, fmi3Byte b[], size_t n) { return fmi3Error; }
+fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte b[], size_t n, fmi3FMUState *s) { return fmi3Error; }
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference u[], size_t nu,
+                                        const fmi3ValueReference k[], size_t nk, const fmi3Float64 seed[],
+                                        size_t ns, fmi3Float64 sens[], size_t nsens) { return fmi3Error; }
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference u[], size_t nu,
+                                    const fmi3ValueReference k[], size_t nk, const fmi3Float64 seed[],
+                                    size_t ns, fmi3Float64 sens[], size_t nsens) { return fmi3Error; }
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) { return fmi3Error; }
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) { return fmi3Error; }
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 iv[],
+                                  fmi3IntervalQualifier q[]) { return fmi3Error; }
+fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt64 cn[],
+                                   fmi3UInt64 res[], fmi3IntervalQualifier q[]) { return fmi3Error; }
+fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 s[]) { return fmi3Error; }
+fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt64 cn[],
+                                fmi3UInt64 res[]) { return fmi3Error; }
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 iv[]) { return fmi3Error; }
+fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n,
+                                   const fmi3UInt64 cn[], const fmi3UInt64 res[]) { return fmi3Error; }
+fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 s[]) { return fmi3Error; }
+fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3UInt64 cn[],
+                                const fmi3UInt64 res[]) { return fmi3Error; }
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) { return fmi3Error; }
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *a, fmi3Boolean *b, fmi3Boolean *d,
+                                    fmi3Boolean *e, fmi3Boolean *f, fmi3Float64 *g) { return fmi3Error; }
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { return fmi3Error; }
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean no, fmi3Boolean *e, fmi3Boolean *t) { return fmi3Error; }
+fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 t) { return fmi3Error; }
+fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t n) { return fmi3Error; }
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 d[], size_t n) { return fmi3Error; }
+fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 e[], size_t n) { return fmi3Error; }
+fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) { return fmi3Error; }
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) { return fmi3Error; }
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) { *n = 0; return fmi3OK; }
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) { *n = 0; return fmi3OK; }
+fmi3Status fmi3EnterStepMode(fmi3Instance c) { return fmi3OK; }
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int32 o[],
+                                    fmi3Float64 v[], size_t nv) { return fmi3Error; }
+fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noPrior,
+                      fmi3Boolean *eventNeeded, fmi3Boolean *terminate, fmi3Boolean *early,
+                      fmi3Float64 *lastTime) {
+    Model *m = (Model *)c;
+    int failed = model_step(m, t, h);
+    *eventNeeded = fmi3False;
+    *terminate = fmi3False;
+    *early = fmi3False;
+    *lastTime = m->time;
+    return failed ? fmi3Discard : fmi3OK;
+}
+fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clock, fmi3Float64 t) { return fmi3Error; }
+"""
+
+_BUILD_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
+<fmiBuildDescription fmiVersion="3.0">
+  <BuildConfiguration modelIdentifier="%s">
+    <SourceFileSet language="C99">
+      <SourceFile name="controller.c"/>
+    </SourceFileSet>
+  </BuildConfiguration>
+</fmiBuildDescription>
+"""
+
+
 def _xml_escape(text: str) -> str:
     return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
 
 
-def native_controller_source(spec, geometry: Geometry, model_identifier: str = "NativeController") -> NativeController:
+def native_controller_source(spec, geometry: Geometry, model_identifier: str = "NativeController",
+                             fmi_version: int = 2) -> NativeController:
     """Generate the C source and model description of a native controller FMU.
 
     Parameters
@@ -442,12 +595,18 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
         Folded into the generated code as constants.
     model_identifier : str
         Name of the FMU's binary and C identifiers' prefix.
+    fmi_version : int
+        2 (FMI 2.0) or 3 (FMI 3.0): the same C core behind either API, the
+        same variables (FMI 3: ``Float64`` and ``String``, the same value
+        references) and the same model structure.
 
     Raises
     ------
     FMUError
         When the specification has no native form.
     """
+    if fmi_version not in (2, 3):
+        raise FMUError(f"native controller: --fmi: 2 or 3, got {fmi_version!r}")
     if spec.friction == "prototype":
         raise FMUError("native controller: friction compensation 'prototype' (the prototype's own nonlinear law) "
                        "has no native form; use 'model' or 'none'")
@@ -475,8 +634,8 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
               + [0.0] * 3 + [p["value"] for p in params])
     friction = set(iface["friction_columns"])
     phi_home = math.asin((geometry.rm - geometry.rb) / geometry.lr)
-    c_source = (_C_CORE + _C_FMI2) % dict(
-        api_header="fmi2Functions.h",
+    c_source = (_C_CORE + (_C_FMI2 if fmi_version == 2 else _C_FMI3)) % dict(
+        api_header=f"fmi{fmi_version}Functions.h",
         variant=spec.variant,
         model_name=model.name if model is not None else "none",
         n_model=n_model,
@@ -495,55 +654,78 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
         guid="@GUID@",
     )
     units = iface["units"]
-    rows = []
-    vr = 0
+    variables = []  # (name, causality, variability, initial, type, start, unit, description)
     for prefix in ("q", "dq", "qd", "dqd", "ddqd"):
         for i in (1, 2, 3):
-            name = f"{prefix}{i}"
-            desc = _xml_escape(iface["input_descriptions"][prefix].format(i=i))
-            rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="input" variability="continuous" '
-                        f'description="{desc}"><Real start="{starts[vr]!r}" unit="{units[name]}"/></ScalarVariable>')
-            vr += 1
+            variables.append((f"{prefix}{i}", "input", "continuous", None, "Real", starts[len(variables)],
+                              units[f"{prefix}{i}"], iface["input_descriptions"][prefix].format(i=i)))
     for i in (1, 2, 3):
-        rows.append(f'    <ScalarVariable name="tau{i}" valueReference="{vr}" causality="output" variability="continuous" '
-                    f'initial="calculated" description="actuator force on slider {i} (N)"><Real unit="N"/></ScalarVariable>')
-        vr += 1
+        variables.append((f"tau{i}", "output", "continuous", "calculated", "Real", None, "N",
+                          f"actuator force on slider {i} (N)"))
     for p in params:
-        rows.append(f'    <ScalarVariable name="{p["name"]}" valueReference="{vr}" causality="parameter" variability="fixed" '
-                    f'description="{_xml_escape(p["description"])}"><Real start="{float(p["value"])!r}" '
-                    f'unit="{p["unit"]}"/></ScalarVariable>')
-        vr += 1
-    for name, value, desc in (
-            ("variant", spec.variant, "control law (dimensionless): " + " | ".join(iface["variants"])),
-            ("friction_compensation", spec.friction, "friction compensation: model (the model's Fc, Fv columns) | none")):
-        rows.append(f'    <ScalarVariable name="{name}" valueReference="{vr}" causality="parameter" variability="fixed" '
-                    f'description="{_xml_escape(desc)}"><String start="{value}"/></ScalarVariable>')
-        vr += 1
+        variables.append((p["name"], "parameter", "fixed", None, "Real", float(p["value"]), p["unit"], p["description"]))
+    variables.append(("variant", "parameter", "fixed", None, "String", spec.variant, None,
+                      "control law (dimensionless): " + " | ".join(iface["variants"])))
+    variables.append(("friction_compensation", "parameter", "fixed", None, "String", spec.friction, None,
+                      "friction compensation: model (the model's Fc, Fv columns) | none"))
+    rows = []
+    for vr, (name, caus, var, init, kind, start, unit, desc) in enumerate(variables):
+        head = (f'name="{name}" valueReference="{vr}" causality="{caus}" variability="{var}"'
+                + (f' initial="{init}"' if init else "") + f' description="{_xml_escape(desc)}"')
+        if fmi_version == 2:
+            attrs = ((f' start="{start!r}"' if kind == "Real" else f' start="{start}"') if start is not None else "") + \
+                    (f' unit="{unit}"' if unit else "")
+            rows.append(f'    <ScalarVariable {head}><{kind}{attrs}/></ScalarVariable>')
+        elif kind == "Real":
+            attrs = (f' start="{start!r}"' if start is not None else "") + (f' unit="{unit}"' if unit else "")
+            rows.append(f'    <Float64 {head}{attrs}/>')
+        else:
+            rows.append(f'    <String {head}><Start value="{_xml_escape(str(start))}"/></String>')
+    if fmi_version == 3:  # FMI 3.0 asks for exactly one independent variable
+        rows.append(f'    <Float64 name="time" valueReference="{len(variables)}" causality="independent" '
+                    f'variability="continuous" description="simulation time (s)" unit="s"/>')
     unit_rows = "\n".join(f'    <Unit name="{u}"><BaseUnit {" ".join(f"{k}={chr(34)}{x}{chr(34)}" for k, x in _BASE_UNITS[u].items())}/></Unit>'
-                           for u in sorted(set(units.values())))
-    # tau changes only in fmi2DoStep (no direct feedthrough); at initialisation it follows every known
-    outputs = "".join(f'<Unknown index="{16 + k}" dependencies=""/>' for k in range(3))
-    initial = "".join(f'<Unknown index="{16 + k}"/>' for k in range(3))
-    md = f'''<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="{model_identifier}" guid="@GUID@"
-  description="{_xml_escape(f'{spec.variant} controller of the 3-PRS, native C generated by the workbench')}"
-  generationTool="workbench" variableNamingConvention="flat" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="{model_identifier}" canHandleVariableCommunicationStepSize="true">
-    <SourceFiles><File name="controller.c"/></SourceFiles>
-  </CoSimulation>
-  <UnitDefinitions>
+                           for u in sorted(set(units.values()) | ({"s"} if fmi_version == 3 else set())))
+    description = _xml_escape(f"{spec.variant} controller of the 3-PRS, native C generated by the workbench")
+    common = f'''  <UnitDefinitions>
 {unit_rows}
   </UnitDefinitions>
   <LogCategories>
-    <Category name="logStatusError" description="Log messages with fmi2Error status."/>
+    <Category name="logStatusError" description="Log messages with status error."/>
   </LogCategories>
   <DefaultExperiment startTime="0.0" stepSize="0.001"/>
   <ModelVariables>
 {chr(10).join(rows)}
-  </ModelVariables>
+  </ModelVariables>'''
+    # tau changes only in doStep (no direct feedthrough); at initialisation it follows every known
+    if fmi_version == 2:
+        outputs = "".join(f'<Unknown index="{16 + k}" dependencies=""/>' for k in range(3))
+        initial = "".join(f'<Unknown index="{16 + k}"/>' for k in range(3))
+        md = f'''<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="{model_identifier}" guid="@GUID@"
+  description="{description}" generationTool="workbench" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="{model_identifier}" canHandleVariableCommunicationStepSize="true">
+    <SourceFiles><File name="controller.c"/></SourceFiles>
+  </CoSimulation>
+{common}
   <ModelStructure>
     <Outputs>{outputs}</Outputs>
     <InitialUnknowns>{initial}</InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+'''
+    else:
+        structure = "\n".join([f'    <Output valueReference="{15 + k}" dependencies=""/>' for k in range(3)]
+                              + [f'    <InitialUnknown valueReference="{15 + k}"/>' for k in range(3)])
+        md = f'''<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="{model_identifier}" instantiationToken="@GUID@"
+  description="{description}" generationTool="workbench" variableNamingConvention="flat">
+  <CoSimulation modelIdentifier="{model_identifier}" canHandleVariableCommunicationStepSize="true"
+    canGetAndSetFMUState="false" canSerializeFMUState="false" providesIntermediateUpdate="false"
+    canReturnEarlyAfterIntermediateUpdate="false" hasEventMode="false" providesEvaluateDiscreteStates="false"/>
+{common}
+  <ModelStructure>
+{structure}
   </ModelStructure>
 </fmiModelDescription>
 '''
@@ -554,21 +736,22 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
 
 
 def write_native_controller(spec, geometry: Geometry, path: str | Path, model_identifier: str = "NativeController",
-                            compiler: str = "gcc") -> Path:
-    """Generate, compile and package a native controller FMU.
+                            compiler: str = "gcc", fmi_version: int = 2) -> Path:
+    """Generate, compile and package a native controller FMU (FMI 2.0, or 3.0 with ``fmi_version=3``).
 
     The binary is compiled with ``compiler -O2 -shared -fPIC`` against the
-    FMI 2.0 headers that fmpy ships; the sources travel in the FMU.
+    FMI headers that fmpy ships; the sources travel in the FMU (FMI 3: with
+    ``sources/buildDescription.xml``).
 
     Raises
     ------
     FMUError
         When the compiler is missing or fails, or the path cannot be written.
     """
-    from fmpy import platform as fmpy_platform
     import fmpy
 
-    gen = native_controller_source(spec, geometry, model_identifier)
+    gen = native_controller_source(spec, geometry, model_identifier, fmi_version)
+    platform = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
     if shutil.which(compiler) is None:
         raise FMUError(f"native controller: the C compiler {compiler!r} is not on PATH")
     include = Path(fmpy.__file__).parent / "c-code"
@@ -587,7 +770,9 @@ def write_native_controller(spec, geometry: Geometry, path: str | Path, model_id
             with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
                 z.writestr("modelDescription.xml", gen.model_description)
                 z.writestr("sources/controller.c", gen.c_source)
-                z.write(lib, f"binaries/{fmpy_platform}/{model_identifier}.so")
+                if fmi_version == 3:
+                    z.writestr("sources/buildDescription.xml", _BUILD_DESCRIPTION % model_identifier)
+                z.write(lib, f"binaries/{platform}/{model_identifier}.so")
         except OSError as exc:
             raise FMUError(f"native controller: cannot write {path}: {exc.strerror}") from None
     return path

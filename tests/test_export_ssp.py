@@ -171,6 +171,7 @@ def test_libcosim_runs_exported_loop_like_the_workbench(impl, test_fmus, tmp_pat
     assert np.ptp(ours[:, 0]) > 0.1  # the loop moves: not comparing constants
     # both are Jacobi schemes on exact (ZOH) steps with the gain/offset as ssc:LinearTransformation:
     # they differ only by round-off
+    print(f"RMS libcosim - workbench ({impl} loop):", np.sqrt(np.mean((lc - ours) ** 2)))
     assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
 
 
@@ -343,6 +344,7 @@ def test_libcosim_runs_exported_paper_loop_like_the_workbench(tmp_path):
     lc = run_libcosim(ssp, q, tmp_path)
     ours = np.column_stack([wb[n][1:] for n in q])
     assert np.all(np.isfinite(lc))
+    print("RMS libcosim - workbench (paper loop, workbench controller FMU), m:", np.sqrt(np.mean((lc - ours) ** 2)))
     # same FMUs, Jacobi schedule and parameters in both masters: slider positions to round-off
     assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
 

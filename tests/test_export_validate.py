@@ -108,6 +108,16 @@ def test_real_violations_fail(edit, drop, problem, third_party, tmp_path):
     assert any(problem in line for line in r.stdout.splitlines()), r.stdout
 
 
+def test_exact_output_changed_by_initialisation_is_a_problem(third_party, tmp_path):
+    # what the plant FMU did before: q declared exact with start 0, the plant at 0.25 m after initialisation
+    bad = _edited(third_party["C2Ball"], tmp_path, lambda x: x.replace(
+        'causality="output" variability="continuous" initial="approx">\n      <Real start="1" unit="m"/>',
+        'causality="output" variability="continuous" initial="exact">\n      <Real start="2" unit="m"/>'))
+    report = validate(bad)
+    assert any("output 'h' is declared initial=exact with start 2 but is 1.0 at the end of initialisation" in p
+               for p in report.problems), report.problems
+
+
 def test_undeclared_log_category_is_a_problem(third_party, tmp_path):
     # C2Ball logs its missing resource under logStatusError; declare only another category
     bad = _edited(third_party["C2Ball"], tmp_path, lambda x: x.replace('<Category name="logStatusError"/>',

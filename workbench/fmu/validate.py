@@ -12,7 +12,10 @@
   problem); in FMI 2.0 variables of one base type sharing a value reference
   are aliases, which is legal (a note names them);
 * the FMU instantiates, initialises and steps once with its default
-  parameters (step size: the default experiment's, else 1 ms);
+  parameters (step size: the default experiment's, else 1 ms), and each real
+  output declared ``initial="exact"`` has its start value at the end of
+  initialisation (relative 1e-9: a start written with fewer digits than a
+  double is not a violation);
 * what the FMU logged on the way (warnings and errors are problems; a
   pythonfmu FMU that fails to instantiate logs the Python cause only with
   logging on, which the check uses), and under which categories: a category
@@ -126,6 +129,12 @@ def _run_once(model, problems: list[str], notes: list[str]) -> None:
         inst.setup_experiment(t0)
         inst.enter_initialization_mode()
         inst.exit_initialization_mode()
+        for v in model.outputs():  # an exact start value is the value at the end of initialisation
+            if v.kind == "real" and v.initial == "exact" and v.start is not None:
+                x, start = inst.get(v), float(v.start)
+                if not (x == start or abs(x - start) <= 1e-9 * max(abs(x), abs(start))):
+                    problems.append(f"output '{v.name}' is declared initial=exact with start {v.start} but is {x!r} "
+                                    f"at the end of initialisation (declare initial=approx or calculated)")
         stage = "step"
         inst.do_step(t0, h)
         for v in model.outputs():
@@ -140,7 +149,9 @@ def _run_once(model, problems: list[str], notes: list[str]) -> None:
                 "initialise": "does not initialise", "step": "does not step"}[stage]
         problems.append(f"the FMU {verb} with default parameters: {exc}")
     finally:
-        used = set(inst.log_categories)
+        used = {c for c in inst.log_categories if c}
+        if "" in inst.log_categories:  # pythonfmu's own "Fatal py exception" comes that way
+            notes.append("the FMU logged messages without a category")
         if declared and used - declared:
             problems.append(f"the FMU logged under categories its model description does not declare: "
                             f"{', '.join(sorted(used - declared))} (LogCategories: {', '.join(sorted(declared))})")

@@ -229,7 +229,7 @@ def test_workbench_run_shows_the_plant_message(plant_fmu, tmp_path, capsys, para
 
 
 THREAD_RUNNER = '''
-import sys, threading
+import os, sys, threading
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
@@ -277,6 +277,10 @@ for f in fmus:
     f.terminate()
     f.freeInstance()
 np.save(out, np.array(q))
+# skip the process's exit handlers: pythonfmu 0.7's binary reads freed memory at exit (valgrind:
+# finalizePythonInterpreter, run by _dl_fini, reads a block its createInstance allocated and an
+# exit handler freed), which aborts about one run in ten, threads or not; the results are saved
+os._exit(0)
 '''
 
 

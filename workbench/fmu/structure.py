@@ -183,6 +183,11 @@ class InitialOutputsMixin:
             self._initial_stale = False
         if final:
             self._before_exit = False
+            # from now on the host's calls go straight to the next implementation (pythonfmu looks
+            # the methods up by name on the instance): no cost in the step loop
+            for name in ("set_real", "set_integer", "set_boolean", "set_string", "get_real", "get_integer",
+                         "get_boolean"):
+                setattr(self, name, getattr(super(InitialOutputsMixin, self), name))
             if self._initial_error is not None:
                 raise self._initial_error
 

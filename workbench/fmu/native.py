@@ -64,7 +64,6 @@ from pathlib import Path
 
 from workbench.errors import FMUError
 from workbench.fmu.structure import GUID_NAMESPACE
-from workbench.robot import dynamics as dyn
 from workbench.robot.codegen import OperationCount, fk_step_program, regressor_program
 from workbench.robot.prototype import Geometry
 

@@ -15,8 +15,12 @@ descriptions; units are added to the model description after pythonfmu
 built it (pythonfmu writes none) and start values are written with 17
 significant digits so that they round-trip exactly.
 
-:func:`export_native_controller` (``--native``) writes the same law as a
-native C FMU with :func:`workbench.fmu.native.write_native_controller`.
+:func:`export_native_controller` (``--native``, ``--fmi 3`` for FMI 3.0)
+writes the same law as a native C FMU with
+:func:`workbench.fmu.native.write_native_controller`. Both exports have one
+interface, :func:`controller_interface`: the same variables, value
+references, start values, units and parameters, so one replaces the other
+in a scenario or an SSP.
 
 ``workbench export ssp`` is :func:`workbench.fmu.ssp.export_ssp`.
 """

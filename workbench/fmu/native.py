@@ -83,7 +83,7 @@ class NativeController:
     c_source : str
     model_description : str
     columns : tuple of str
-        Regressor columns of the model's parameters ``p1..``.
+        Regressor columns of the model parameters ``theta_<key>`` (in their order).
     operations : OperationCount
         Operations of the generated model evaluation (forces).
     fk_operations : OperationCount

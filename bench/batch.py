@@ -11,6 +11,7 @@ and its speed changes over minutes.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import sys
 import tempfile
@@ -21,6 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
 def main(argv: list[str] | None = None) -> int:
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     from calibrate import calibration_line
 
     from workbench.batch.command import parse_only

@@ -4,8 +4,8 @@ Per model (Prototype 2's geometry), one PD+ step (warm-started forward
 kinematics, the model's forces, the PD terms) through:
 
 * in-process: :meth:`workbench.control.controller.Controller.torque` (its
-  FK, forces and friction as one native kernel when a C compiler is
-  available, generated Python otherwise; ``WORKBENCH_NATIVE=0`` for the latter);
+  FK, forces and friction as one native kernel, switched on as the command
+  line has them; generated Python with ``WORKBENCH_NATIVE=0``);
 * the portable pythonfmu FMU (``workbench export controller``) through fmpy's
   low-level API: set 15 inputs + doStep + get 3 forces;
 * the native C FMU (``--native``) through fmpy, the same calls;
@@ -18,7 +18,8 @@ as the paper counts them) beside the paper's Table II, and the counts of
 the single regressor evaluation the native controller actually runs.
 
 Asserts nothing; timings on a shared 2-core machine are noisy (best of
-several repeats is shown).
+several repeats is shown), so it prints the reference workloads of
+``bench/calibrate.py`` first, as the other benchmarks do.
 
 Usage::
 
@@ -31,6 +32,7 @@ when present; otherwise those rows are skipped.
 
 from __future__ import annotations
 
+import os
 import argparse
 import re
 import subprocess
@@ -167,17 +169,21 @@ def operation_counts(model_file: Path) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """Print microseconds per controller step and the operation counts beside Table II."""
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--models", type=Path, default=ROOT / "models" / "identified" / "prototype2",
                     help="folder with complete.toml (Model 1) and reduced.toml (Model 2)")
     args = ap.parse_args(argv)
+    from calibrate import calibration_line
+
     from workbench.fmu.c_host import build_c_host
     from workbench.fmu.export import ControllerExport, export_controller, export_native_controller
     from workbench.robot import load_prototype
     from workbench.robot.model import save_model, true_model
 
+    print(calibration_line())  # the host's speed right now: compare figures only next to these
     u = _inputs(args.steps)
     with tempfile.TemporaryDirectory(prefix="wb_bench_ctrl_") as tmp:
         tmp = Path(tmp)

@@ -13,6 +13,7 @@ the cheaper PD loop). The machine is shared: the reference workloads of
 
 from __future__ import annotations
 
+import os
 import argparse
 import sys
 import tempfile
@@ -33,6 +34,7 @@ __all__ = ["main"]
 
 def main() -> None:
     """Print the simulation and identification times."""
+    os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--prototype", default="1")
     ap.add_argument("--data", default=None, help="folder of simulated runs (skips the simulation)")

@@ -64,9 +64,49 @@ def test_fmu_interface(plant_fmu):
     for n in ("tau1", "tau2", "tau3"):
         assert by[n].causality == "input"
     for n in OUT:
-        assert by[n].causality == "output" and by[n].initial == "exact"
+        assert by[n].causality == "output" and by[n].initial == ("exact" if n.startswith("f") else "approx")
     for n in ("prototype", "internal_step", "z0", "roll0", "pitch0"):
         assert by[n].causality == "parameter"
+    # outputs change only in doStep: no direct feedthrough from tau
+    assert {u.variable.name for u in md.outputs} == set(OUT)
+    assert all(u.dependencies == [] for u in md.outputs)
+    init = {u.variable.name: {d.name for d in u.dependencies} for u in md.initialUnknowns}
+    assert set(init) == set(OUT[:12])
+    assert all(d == {"prototype", "z0", "roll0", "pitch0"} for d in init.values())
+
+
+def test_start_values_are_the_initial_state(plant_fmu):
+    """The declared start values are the default initial state; init mode shows the state the parameters set."""
+    md = plant_fmu[1]
+    by = {v.name: v for v in md.modelVariables}
+    start = np.array([float(by[n].start) for n in OUT])
+    direct = Plant(load_prototype(1))
+    direct.reset()
+    expected = np.array([*direct.slider_states(), *direct.pose(), 0.0, 0.0, 0.0])
+    direct.close()
+    # the start values are written with repr (17 digits) from the same Plant at the same pose, in the
+    # build's process: equal up to the last bit of the pose's trigonometry (1e-15 m or rad)
+    np.testing.assert_allclose(start, expected, rtol=0, atol=1e-15)
+    assert start[0] == load_prototype(1).geometry.home  # sliders at 0.25 m, not 0
+
+    inst = _Instance(plant_fmu, {})
+    try:  # in initialisation mode, before exit: already the state at the initial pose
+        np.testing.assert_allclose(inst.outputs(OUT), expected, rtol=0, atol=1e-15)  # as above
+        vr = inst.vr
+        inst.fmu.setString([vr["prototype"]], ["2"])
+        inst.fmu.setReal([vr["z0"], vr["roll0"]], [0.92, 0.03])
+        other = Plant(load_prototype(2))
+        other.reset(pose=(0.92, 0.03, 0.0))
+        want = np.array([*other.slider_states(), *other.pose(), 0.0, 0.0, 0.0])
+        other.close()
+        got = inst.outputs(OUT)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)  # as above
+        assert abs(got[8] - 0.92) < 1e-12 and abs(got[9] - 0.03) < 1e-12  # z and roll as set
+        inst.fmu.exitInitializationMode()
+        np.testing.assert_array_equal(inst.outputs(OUT), got)  # unchanged by the end of initialisation
+    finally:
+        inst.fmu.terminate()
+        inst.fmu.freeInstance()
 
 
 @pytest.mark.parametrize("n", [1, 3])
@@ -186,3 +226,82 @@ def test_workbench_run_shows_the_plant_message(plant_fmu, tmp_path, capsys, para
     assert code != 0
     assert len(err) == 1 and err[0].startswith("workbench run: error:")
     assert text in err[0]
+
+
+THREAD_RUNNER = '''
+import os, sys, threading
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+path, out = sys.argv[1], sys.argv[2]
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+unzip = extract(path)
+taus = [[140.0, 120.0, 130.0], [125.0, 135.0, 128.0]]
+fmus = [None, None]
+
+def create(k):  # instantiate and initialise on a worker thread: the process's first import of Exudyn
+    f = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=f"plant{k}")
+    f.instantiate()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.setString([vr["prototype"]], ["2"])
+    f.exitInitializationMode()
+    fmus[k] = f
+
+workers = [threading.Thread(target=create, args=(k,)) for k in (0, 1)]
+for w in workers:
+    w.start()
+for w in workers:
+    w.join()
+assert all(f is not None for f in fmus)
+q = [[], []]
+
+def step(k, i):
+    f = fmus[k]
+    f.setReal([vr["tau1"], vr["tau2"], vr["tau3"]], taus[k])
+    f.doStep(currentCommunicationPoint=i * 1e-3, communicationStepSize=1e-3)
+    q[k].append(f.getReal([vr["q1"], vr["q2"], vr["q3"]]))
+
+for i in range(40):  # step each instance alternately from the main thread and a new thread
+    if i % 2:
+        t = threading.Thread(target=lambda: (step(0, i), step(1, i)))
+        t.start()
+        t.join()
+    else:
+        step(0, i)
+        step(1, i)
+for f in fmus:
+    f.terminate()
+    f.freeInstance()
+np.save(out, np.array(q))
+# skip the process's exit handlers: pythonfmu 0.7's binary reads freed memory at exit (valgrind:
+# finalizePythonInterpreter, run by _dl_fini, reads a block its createInstance allocated and an
+# exit handler freed), which aborts about one run in ten, threads or not; the results are saved
+os._exit(0)
+'''
+
+
+def test_instances_created_and_stepped_on_any_thread(plant_fmu, tmp_path):
+    """A fresh interpreter (no Exudyn imported): two instances created on worker threads, stepped from others."""
+    import subprocess
+    import sys
+
+    (tmp_path / "runner.py").write_text(THREAD_RUNNER)
+    r = subprocess.run([sys.executable, str(tmp_path / "runner.py"), str(plant_fmu[0]), str(tmp_path / "q.npy")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    q = np.load(tmp_path / "q.npy")
+    for k, tau in enumerate(([140.0, 120.0, 130.0], [125.0, 135.0, 128.0])):
+        plant = Plant(load_prototype(2))
+        plant.reset()
+        want = []
+        for _ in range(40):
+            plant.advance(*tau, 1e-3)
+            want.append(plant.slider_states()[:3])
+        plant.close()
+        # the same model and solver on the same forces, whichever thread steps it: identical doubles
+        np.testing.assert_array_equal(q[k], np.array(want))
+    assert np.ptp(q[0]) > 1e-6  # the sliders move (m): not comparing a standstill

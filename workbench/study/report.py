@@ -309,6 +309,7 @@ def _sweep(rms, idents, protos, levels, out: Path) -> str:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 4.4))
     rows = []
     lv_f = [float(x) for x in levels]
+    top = 0
     for p in protos:
         means, lows, highs, sizes = [], [], [], []
         for lv in levels:
@@ -322,10 +323,18 @@ def _sweep(rms, idents, protos, levels, out: Path) -> str:
             rows.append([p, lv, str(v.n_seeds), _f(mean, 4), _f(lo, 4), _f(hi, 4), v.word, _f(sizes[-1], 3),
                          " ".join(str(x) for x in sz)])
         m, lo, hi = (np.array(x, float) for x in (means, lows, highs))
-        line = ax1.plot(lv_f, m, "o-", label=f"Prototype {p}")[0]
+        marker = "os^vD"[protos.index(p) % 5]
+        line = ax1.plot(lv_f, m, marker + "-", label=f"Prototype {p}")[0]
         ax1.fill_between(lv_f, lo, hi, color=line.get_color(), alpha=0.18)
-        ax2.plot(lv_f, sizes, "s-", color=line.get_color(), label=f"Prototype {p}")
+        # equal sizes would hide each other: a thicker, earlier line under a thinner one, distinct markers
+        ax2.plot(lv_f, sizes, marker + "-", color=line.get_color(), lw=6 - 2 * protos.index(p) % 5, ms=11 - 3 * (protos.index(p) % 3),
+                 label=f"Prototype {p}: Model 2", alpha=0.8)
+        full = [s.complete_size for s in idents if s.prototype == p and s.simplify]
+        top = max(top, max(full, default=0))
     ax1.axhline(1.0, color="k", lw=0.8)
+    ax2.axhline(top, color="0.4", ls="--", lw=1, label=f"Model 1 ({top} parameters)")
+    ax2.axhline(12, color="0.4", ls=":", lw=1, label="the paper's Model 2 (12 of 28)")
+    ax2.set_ylim(0, top + 3)
     for ax in (ax1, ax2):
         ax.set_xscale("log")
         ax.set_xlabel("identification noise level (x the measurement chain of models/prototypes)")

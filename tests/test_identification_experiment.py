@@ -158,19 +158,23 @@ def test_identify_bad_data(proto1, record):
 
 @pytest.mark.parametrize("n", [1, 2, 3])
 def test_committed_models(n):
+    """The committed Model 2 passes the strict check again, re-run here, and is its own nearest consistent point."""
+    from workbench.identification.base import base_parameters
+    from workbench.identification.reduction import sdp_check
+
     proto = load_prototype(n)
     folder = models_dir() / "identified" / f"prototype{n}"
     complete, reduced = load_model(folder / "complete.toml"), load_model(folder / "reduced.toml")
     assert complete.kind == "complete" and reduced.kind == "reduced"
     assert set(reduced.keys) < set(complete.keys) or reduced.keys == complete.keys
-    assert reduced.provenance["feasibility"] == "sign: feasible; sdp: feasible"
-    # a physically feasible model has a positive definite mass matrix everywhere in the workspace
-    from tests.conftest import random_task_poses
-    from workbench.robot.kinematics import inverse_kinematics
+    base = base_parameters(proto.geometry, IdentificationOptions().base, IdentificationOptions().simplify)
+    assert base.keys[: complete.size] == complete.keys  # the committed models are on today's base parameters
+    kept = [base.keys.index(k) for k in reduced.keys]
+    chk = sdp_check(base.mapping, kept, reduced.values, reduced.std, ties=base.ties)
+    assert chk.feasible, chk.violations
+    # already consistent: the nearest consistent point barely moves (solver accuracy, in standard deviations)
+    assert np.max(np.abs(chk.point.shift_std)) < 1e-3
 
-    cfg = inverse_kinematics(proto.geometry, *random_task_poses(50, seed=n))
-    m = reduced.mass_matrix(proto.geometry, cfg.q, cfg)
-    assert np.linalg.eigvalsh(m).min() > 0
 
 
 def test_cli_reuse_without_data(tmp_path, capsys):

@@ -87,6 +87,10 @@ from workbench.robot.prototype import Prototype
 
 __all__ = ["ExudynModel", "build_model", "connector_friction_parameters", "rod_node_frames"]
 
+#: Where the actuator forces sit in the force vector of the rigid model's actuator object
+#: (``q_i`` of each rod node: entries 2, 8, 14 of 18).
+_RIGID_FORCE_SLOTS = (2, 8, 14)
+
 _EZ = np.array([0.0, 0.0, 1.0])
 
 
@@ -136,6 +140,20 @@ class ExudynModel:
         ODE2 index of the coordinate each friction connector acts on.
     friction_mechanism : str
         ``"none"``, ``"builtin"`` or ``"python"``.
+    force_slots : tuple of int
+        Entries of ``actuator_forces``' force vector that carry ``load_offsets[i] + tau_i``.
+    motor_node, motor_offset : int or None
+        With an elastic transmission: the ``NodeGenericODE2`` of the three
+        motor-side coordinates ``x_m,i`` (slider-equivalent travel, m) and its
+        first ODE2 index; ``actuator_forces`` is then the motor side's
+        ``ObjectGenericODE2`` (mass ``diag(J)``, force vector ``tau``,
+        ``force_slots = (0, 1, 2)``) and ``load_offsets`` are zero.
+    springs : tuple of int
+        The transmission's ``ObjectConnectorCoordinateSpringDamper`` per leg.
+    ripple_object : int or None
+        The ``ObjectGenericODE2`` whose Python force function applies the
+        friction ripple on the motor-side coordinates (the rod nodes' ``q_i``
+        when the transmission is rigid).
     """
 
     system_container: object
@@ -156,6 +174,11 @@ class ExudynModel:
     friction_connectors: list
     friction_coordinates: list
     friction_mechanism: str
+    force_slots: tuple = _RIGID_FORCE_SLOTS
+    motor_node: int | None = None
+    motor_offset: int | None = None
+    springs: tuple = ()
+    ripple_object: int | None = None
 
 
 def _rx(a: float) -> np.ndarray:
@@ -243,7 +266,8 @@ def _friction_laws(prototype: Prototype) -> list[tuple[int, str, dict | None, ob
     return laws
 
 
-def build_model(prototype: Prototype, config: Configuration, force_python_friction: bool = False) -> ExudynModel:
+def build_model(prototype: Prototype, config: Configuration, force_python_friction: bool = False,
+                transmission=None, ripple=None, preload=None) -> ExudynModel:
     """Build and assemble the Exudyn model at rest at a configuration.
 
     Parameters
@@ -257,6 +281,18 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
     force_python_friction : bool
         Use the Python user function for every friction connector (to measure
         its cost or cross-check the built-in law).
+    transmission : workbench.robot.rig.Transmission, optional
+        Make the transmission elastic: ``J`` becomes a motor-side coordinate
+        per leg (``x_m,i``, slider-equivalent travel) joined to ``q_i`` by an
+        ``ObjectConnectorCoordinateSpringDamper`` of the transmission's
+        stiffness and damping; the actuator force acts on ``x_m,i``. Without
+        it (the default) the model is exactly that of Prototypes 1-3.
+    ripple : workbench.robot.rig.Ripple, optional
+        Friction ripple on the motor-side position (``q_i`` when rigid).
+    preload : array_like, shape (3,), optional
+        With a transmission: the springs' initial forces (N), so that the
+        model starts at rest in equilibrium under these actuator forces
+        (``x_m,i = q_i + preload_i / stiffness``). Default zero.
 
     Returns
     -------
@@ -294,7 +330,9 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
                                        com=(c @ np.asarray(rb.com, float)).tolist(), inertiaTensorAtCOM=True)
         # The slider and the actuator's equivalent mass J as a point mass at the
         # node (they translate with it and do not rotate): no inertia about it.
-        slider_point = RigidBodyInertia(mass=prototype.slider.mass + prototype.J[leg], inertiaTensor=np.zeros((3, 3)),
+        # With an elastic transmission J is a body of its own on the motor side (below).
+        slider_mass = prototype.slider.mass + (0.0 if transmission is not None else prototype.J[leg])
+        slider_point = RigidBodyInertia(mass=slider_mass, inertiaTensor=np.zeros((3, 3)),
                                         com=[0.0, 0.0, 0.0])
         inertia = rod_inertia + slider_point
         body = mbs.AddObject(ei.ObjectRigidBody(
@@ -315,10 +353,37 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
     # J's weight taken off again (J is inertia, not weight), at the node where its
     # point mass sits, and the actuator forces, on each q_i: one generalized force
     # vector on the three rod nodes (entries 2, 8, 14), written once per step.
-    load_offsets = [float(prototype.J[leg] * g.gravity) for leg in range(3)]
-    forces = np.zeros(18)
-    forces[[2, 8, 14]] = load_offsets
-    actuator_forces = mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=rod_nodes, forceVector=forces.tolist()))
+    motor_node = None
+    springs = []
+    if transmission is None:
+        load_offsets = [float(prototype.J[leg] * g.gravity) for leg in range(3)]
+        forces = np.zeros(18)
+        forces[list(_RIGID_FORCE_SLOTS)] = load_offsets
+        actuator_forces = mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=rod_nodes, forceVector=forces.tolist()))
+        force_slots = _RIGID_FORCE_SLOTS
+    else:
+        # The motor side: one generic node with the three x_m,i (J is inertia, not
+        # weight: no gravity on it), the actuator forces as its force vector, and per
+        # leg the screw's axial spring and damper between x_m,i and q_i (built-in C++).
+        k = float(transmission.stiffness)
+        pre = np.zeros(3) if preload is None else np.asarray(preload, dtype=float).reshape(3)
+        xm0 = [float(config.q[0, leg] + pre[leg] / k) for leg in range(3)]
+        motor_node = mbs.AddNode(ei.NodeGenericODE2(referenceCoordinates=[0.0] * 3, initialCoordinates=xm0,
+                                                     initialCoordinates_t=[0.0] * 3, numberOfODE2Coordinates=3))
+        load_offsets = [0.0, 0.0, 0.0]
+        actuator_forces = mbs.AddObject(ei.ObjectGenericODE2(
+            nodeNumbers=[motor_node], massMatrix=np.diag(np.asarray(prototype.J, dtype=float)),
+            forceVector=[0.0] * 3))
+        force_slots = (0, 1, 2)
+        for leg in range(3):
+            m_motor = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=motor_node, coordinate=leg))
+            m_slider = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=rod_nodes[leg], coordinate=2))
+            springs.append(mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
+                markerNumbers=[m_motor, m_slider], stiffness=k, damping=float(transmission.damping))))
+    ripple_object = None
+    if ripple is not None:
+        ripple_object = _add_ripple(mbs, ei, ripple, [motor_node] if motor_node is not None else rod_nodes,
+                                    (0, 1, 2) if motor_node is not None else _RIGID_FORCE_SLOTS)
     # The rails and revolute axes: per rod, one linear constraint object fixing the
     # node's x, y and the two angles that do not turn (c = -X q_node - offset = 0;
     # the marker's coordinates include the reference values).
@@ -384,5 +449,39 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
     return ExudynModel(
         sc, mbs, rod_nodes, rod_offsets, angle_index, angle_sign, angle_ref, np.array(offsets_c), rods,
         actuator_forces, load_offsets, platform, platform_node, com, int(mbs.GetNodeODE2Index(platform_node)), connectors,
-        friction_coordinates, mechanism,
+        friction_coordinates, mechanism, tuple(force_slots), motor_node,
+        None if motor_node is None else int(mbs.GetNodeODE2Index(motor_node)), tuple(springs), ripple_object,
     )
+
+
+def _add_ripple(mbs, ei, ripple, nodes: list, slots: tuple) -> int:
+    """The friction ripple (workbench.robot.rig.ripple_force) as one ``ObjectGenericODE2`` force function.
+
+    There is no built-in position-dependent friction in Exudyn; one Python
+    function for the three legs (entries ``slots`` of the nodes' coordinates)
+    costs one call per residual evaluation. Its Jacobian is Exudyn's numerical
+    one (the function is smooth but for the ``sign`` ramp).
+    """
+    n = 6 * len(nodes) if len(nodes) > 1 else 3
+    i1, i2, i3 = slots
+    a1, a2, a3 = (float(a) for a in ripple.amplitude)
+    p1, p2, p3 = (float(p) for p in ripple.phase)
+    w = 2.0 * math.pi / ripple.period
+    v_eps = ripple.smoothing_velocity
+    sin = math.sin
+    zero = [0.0] * n
+
+    def clip(v):
+        s = v / v_eps
+        return 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
+
+    def force(mbs_, t, item, q, q_t):
+        # the same law as rig.ripple_force, as scalar code (this runs in the Newton loop);
+        # a generalized force: minus the friction along the motion
+        f = list(zero)
+        f[i1] = -a1 * sin(w * q[i1] + p1) * clip(q_t[i1])
+        f[i2] = -a2 * sin(w * q[i2] + p2) * clip(q_t[i2])
+        f[i3] = -a3 * sin(w * q[i3] + p3) * clip(q_t[i3])
+        return f
+
+    return mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=nodes, forceUserFunction=force))

@@ -37,6 +37,7 @@ from workbench.errors import WorkbenchError, WorkspaceError
 from workbench.robot import geometry as geo
 from workbench.robot import kinematics as kin
 from workbench.robot.prototype import Prototype
+from workbench.robot.rig import Ripple, Transmission
 
 __all__ = ["PlantOptions", "PlantOutputs", "BodyStates", "Plant", "PlantError", "PlantInputError", "PlantSolverError"]
 
@@ -83,6 +84,16 @@ class PlantOptions:
     jacobian_update_iterations : int
         Also compute a new Jacobian when the previous internal step needed at
         least this many Newton iterations (the old one has gone stale).
+    transmission : workbench.robot.rig.Transmission or None
+        The rig's elastic transmission: the actuator inertia ``J`` as a
+        motor-side coordinate per leg joined to its slider by the ball screw's
+        axial stiffness and damping, the actuator force on the motor side
+        (see :mod:`workbench.plant.model`). The plant starts at rest in
+        equilibrium under gravity (springs preloaded by ``G(q0)``). None (the
+        default): the rigid transmission of Prototypes 1-3, exactly as before.
+    ripple : workbench.robot.rig.Ripple or None
+        The rig's friction ripple at the screw pitch, on the motor-side
+        position (a Python force function; see ``bench/plant.py`` for its cost).
     """
 
     internal_step: float = 1e-3
@@ -94,6 +105,8 @@ class PlantOptions:
     python_friction: bool = False
     jacobian_max_age: int = 20
     jacobian_update_iterations: int = 4
+    transmission: Transmission | None = None
+    ripple: Ripple | None = None
 
     def __post_init__(self):
         for name in ("internal_step", "newton_relative_tolerance", "newton_absolute_tolerance"):
@@ -106,6 +119,12 @@ class PlantOptions:
                 raise PlantInputError(f"plant option {name}: expected an integer >= 1, got {value!r}")
         if not 0.0 <= self.spectral_radius <= 1.0:
             raise PlantInputError(f"plant option spectral_radius: expected a number in [0, 1], got {self.spectral_radius!r}")
+        if self.transmission is not None and not isinstance(self.transmission, Transmission):
+            raise PlantInputError(f"plant option transmission: expected a workbench.robot.rig.Transmission or None, "
+                                  f"got {type(self.transmission).__name__}")
+        if self.ripple is not None and not isinstance(self.ripple, Ripple):
+            raise PlantInputError(f"plant option ripple: expected a workbench.robot.rig.Ripple or None, "
+                                  f"got {type(self.ripple).__name__}")
 
 
 @dataclass(frozen=True)
@@ -311,7 +330,15 @@ class Plant:
             if q.shape != (3,) or not np.all(np.isfinite(q)):
                 raise PlantInputError(f"plant reset: q0 must be three finite numbers, got {np.asarray(q0).tolist()}")
             config = kin.forward_kinematics(g, q)
-        model = build_model(self.prototype, config, force_python_friction=self.options.python_friction)
+        preload = None
+        if self.options.transmission is not None:
+            # at rest in equilibrium under gravity: each spring carries G_i(q0), what the
+            # motor side must push to hold the pose (J has no weight)
+            from workbench.robot.dynamics import gravity_vector, parameter_vector
+
+            preload = gravity_vector(g, parameter_vector(self.prototype, friction=False), config.q, config)[0]
+        model = build_model(self.prototype, config, force_python_friction=self.options.python_friction,
+                            transmission=self.options.transmission, ripple=self.options.ripple, preload=preload)
         settings = exu.SimulationSettings()
         ti = settings.timeIntegration
         ti.numberOfSteps = 1
@@ -337,7 +364,7 @@ class Plant:
                        platform_reference=ref.tolist())
         run.coordinates = sd.GetODE2Coordinates().tolist()
         run.velocities = sd.GetODE2Coordinates_t().tolist()
-        run.forces = np.zeros(18)
+        run.forces = np.array(model.mbs.GetObjectParameter(model.actuator_forces, "forceVector"), dtype=float)
         self._run = run
         return self.outputs()
 
@@ -419,8 +446,9 @@ class Plant:
         model = run.model
         mbs = model.mbs
         (w1, w2, w3) = model.load_offsets
-        f = run.forces  # the force vector of model.actuator_forces (18 entries, zero but at q_i)
-        f[2], f[8], f[14] = w1 + t1, w2 + t2, w3 + t3
+        i1, i2, i3 = model.force_slots  # 2, 8, 14 (rigid) or 0, 1, 2 (motor side)
+        f = run.forces  # the force vector of model.actuator_forces (zero but at the slots)
+        f[i1], f[i2], f[i3] = w1 + t1, w2 + t2, w3 + t3
         mbs.SetObjectParameter(model.actuator_forces, "forceVector", f)
         run.tau_values = (t1, t2, t3)
         t_new = run.t + h
@@ -489,6 +517,19 @@ class Plant:
         c, v = run.coordinates, run.velocities
         o1, o2, o3 = run.model.rod_offsets
         return c[o1 + 2], c[o2 + 2], c[o3 + 2], v[o1 + 2], v[o2 + 2], v[o3 + 2]
+
+    def motor_states(self) -> tuple[float, float, float, float, float, float]:
+        """Motor-side ``x_m1..3, v_m1..3`` (slider-equivalent travel, m and m/s) as Python floats.
+
+        With an elastic transmission, the motor-side coordinates; with the
+        rigid one, the slider states (the motor and the slider move as one).
+        """
+        run = self._run
+        o = run.model.motor_offset
+        if o is None:
+            return self.slider_states()
+        c, v = run.coordinates, run.velocities
+        return c[o], c[o + 1], c[o + 2], v[o], v[o + 1], v[o + 2]
 
     @property
     def applied_forces(self) -> tuple[float, float, float]:

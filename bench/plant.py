@@ -17,8 +17,14 @@ Rows:
   (:meth:`workbench.cosim.fmi.FMUInstance.real_writer` / ``real_reader`` /
   ``stepper``: setReal of tau, doStep, getReal), reading q and dq (what a
   controller needs) or all 15 outputs.
-* "FMU, FMU2Slave": the same through fmpy's ``FMU2Slave`` convenience
+* "FMU, fmpy FMU2Slave": the same through fmpy's ``FMU2Slave`` convenience
   methods (which build ctypes arrays on every call), all 15 outputs.
+* "rig": the rig prototype (``models/prototypes/rig.toml``: elastic
+  transmission, friction ripple, payload) used directly, with each of its
+  two costly plant options alone, at the 1 ms internal step and at the
+  finer steps that resolve its axial modes (257-387 Hz); and the rig plant
+  FMU through engine calls reading the motor side (what the encoders read).
+  ``--rig`` prints only the calibration line and these rows.
 
 The machine is shared and timings are noisy: each case runs ``--chunks``
 chunks of ``steps / chunks`` steps after a warm-up, and the row shows the
@@ -38,7 +44,8 @@ import time
 
 import numpy as np
 
-__all__ = ["direct_stepper", "fmu_engine_stepper", "bench_direct", "bench_fmu_engine", "bench_fmu_slave", "main"]
+__all__ = ["direct_stepper", "rig_stepper", "fmu_engine_stepper", "bench_direct", "bench_rig", "bench_fmu_engine",
+           "bench_fmu_slave", "main"]
 
 H = 1e-3
 OUT = ["q1", "q2", "q3", "dq1", "dq2", "dq3", "x", "y", "z", "roll", "pitch", "yaw", "f1", "f2", "f3"]
@@ -85,6 +92,32 @@ def direct_stepper(prototype, python_friction: bool = False, jacobian_max_age: i
     return once
 
 
+def rig_stepper(internal_step: float = H, elasticity: bool = True, ripple: bool = True, payload: bool = True):
+    """One PD-driven 1 ms step of the rig's plant (its plant-side effects as chosen), as a no-argument call."""
+    from workbench.plant import Plant, PlantOptions
+    from workbench.robot.rig import RigEffects, load_rig
+
+    rig = load_rig()
+    effects = RigEffects(elasticity=elasticity, ripple=ripple, payload=payload)
+    options = PlantOptions(internal_step=internal_step, transmission=rig.transmission if elasticity else None,
+                           ripple=rig.ripple if ripple else None)
+    plant = Plant(rig.plant_prototype(effects), options)
+    plant.reset()
+    home = rig.nominal.geometry.home
+    state = {"y": plant.motor_states()}
+
+    def once():
+        plant.advance(*_tau(plant.time, state["y"], home), H)
+        state["y"] = plant.motor_states()
+
+    return once
+
+
+def bench_rig(steps: int, chunks: int, **kwargs) -> tuple[float, float]:
+    """Best and median CPU seconds per 1 ms step of the rig's plant (see :func:`rig_stepper`)."""
+    return _chunked(rig_stepper(**kwargs), steps, chunks)
+
+
 def bench_direct(prototype, steps: int, chunks: int, python_friction: bool = False,
                  jacobian_max_age: int | None = None) -> tuple[float, float]:
     """Best and median CPU seconds per step of the Plant used directly.
@@ -95,7 +128,7 @@ def bench_direct(prototype, steps: int, chunks: int, python_friction: bool = Fal
     return _chunked(direct_stepper(prototype, python_friction, jacobian_max_age), steps, chunks)
 
 
-def _instance(fmu_path, prototype: str):
+def _instance(fmu_path, prototype: str, internal_step: float = H):
     from workbench.cosim.fmi import FMUInstance, read_model
 
     model = read_model(fmu_path)
@@ -105,17 +138,17 @@ def _instance(fmu_path, prototype: str):
     inst.setup_experiment(0.0)
     inst.enter_initialization_mode()
     inst.set_string([model.variable("prototype").value_reference], [prototype])
-    inst.set_real([model.variable("internal_step").value_reference], [H])
+    inst.set_real([model.variable("internal_step").value_reference], [internal_step])
     inst.exit_initialization_mode()
     return model, inst
 
 
-def fmu_engine_stepper(fmu_path, prototype: str, home: float, outputs=OUT[:6]):
+def fmu_engine_stepper(fmu_path, prototype: str, home: float, outputs=OUT[:6], internal_step: float = H):
     """One PD-driven step of the plant FMU through FMI calls bound once (the master's way).
 
     Returns ``(once, close)``: the step as a no-argument call, and what ends the instance.
     """
-    model, inst = _instance(fmu_path, prototype)
+    model, inst = _instance(fmu_path, prototype, internal_step)
     tau = np.zeros(3)
     y = np.zeros(len(outputs))
     write = inst.real_writer([model.variable(f"tau{i}").value_reference for i in (1, 2, 3)], tau)
@@ -141,9 +174,9 @@ def fmu_engine_stepper(fmu_path, prototype: str, home: float, outputs=OUT[:6]):
 
 
 def bench_fmu_engine(fmu_path, prototype: str, home: float, steps: int, chunks: int,
-                     outputs=OUT[:6]) -> tuple[float, float]:
+                     outputs=OUT[:6], internal_step: float = H) -> tuple[float, float]:
     """Best and median CPU seconds per step through FMI calls bound once (the master's way)."""
-    once, close = fmu_engine_stepper(fmu_path, prototype, home, outputs)
+    once, close = fmu_engine_stepper(fmu_path, prototype, home, outputs, internal_step)
     try:
         return _chunked(once, steps, chunks)
     finally:
@@ -195,6 +228,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000, help="steps per case (default 3000)")
     parser.add_argument("--chunks", type=int, default=6, help="chunks per case (default 6)")
+    parser.add_argument("--rig", action="store_true", help="only the rig's rows")
     args = parser.parse_args(argv)
 
     from workbench.fmu.build import build_fmu
@@ -206,6 +240,9 @@ def main(argv=None) -> None:
     print(calibration_line())
     print(f"1 ms communication step = 1 ms internal step, {n} steps per case in {k} chunks, CPU time; "
           f"best chunk and median; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    if args.rig:
+        _rig_rows(n, k)
+        return
     _row("prototype 1 without friction, direct", bench_direct(load_prototype(1).without_friction(), n, k))
     for p in (1, 2, 3):
         _row(f"prototype {p}, direct (C++ friction connector)", bench_direct(load_prototype(p), n, k))
@@ -219,6 +256,26 @@ def main(argv=None) -> None:
         home = load_prototype(3).geometry.home
         _row("prototype 3, FMU, engine calls, all 15 outputs", bench_fmu_engine(path, "3", home, n, k, OUT))
         _row("prototype 3, FMU, fmpy FMU2Slave, all 15 outputs", bench_fmu_slave(path, "3", home, n, k))
+    _rig_rows(n, k)
+
+
+def _rig_rows(n: int, k: int) -> None:
+    from workbench.fmu.build import build_fmu
+    from workbench.robot.rig import load_rig
+
+    _row("prototype 3, direct (for comparison)", bench_direct(load_rig().nominal, n, k))
+    _row("rig: elastic + ripple + payload, direct", bench_rig(n, k))
+    _row("rig: elastic + payload (no ripple), direct", bench_rig(n, k, ripple=False))
+    _row("rig: rigid + ripple + payload, direct", bench_rig(n, k, elasticity=False))
+    for h in (5e-4, 2.5e-4):
+        _row(f"rig: all plant effects, internal step {h * 1e3:g} ms, direct", bench_rig(n // 2, k, internal_step=h))
+    home = load_rig().nominal.geometry.home
+    with tempfile.TemporaryDirectory() as tmp:
+        path = build_fmu("rig_plant", out_dir=tmp, force=True)
+        motor = ["qm1", "qm2", "qm3", "dqm1", "dqm2", "dqm3"]
+        _row("rig: FMU, engine calls, qm and dqm", bench_fmu_engine(path, "rig", home, n, k, motor))
+        _row("rig: FMU, engine calls, qm and dqm, internal 0.25 ms",
+             bench_fmu_engine(path, "rig", home, n // 2, k, motor, internal_step=2.5e-4))
 
 
 if __name__ == "__main__":

@@ -9,8 +9,12 @@ from the rig file's ``[measurement]``; :func:`~workbench.robot.rig.quantise`),
 and ``dq1..dq3`` (m/s), the backward difference of two successive readings
 over the step (:func:`~workbench.robot.rig.backward_difference`; zero at
 the first step's reading, which has no previous one: the initialisation's
-reading may predate the plant's, whose initial state is set last). Parameters: ``rig`` (the rig file) and ``quantisation``
-(Boolean, default true; false: the exact position, still differentiated).
+reading may predate the plant's, whose initial state is set last).
+Parameters: ``rig`` (the rig file), ``quantisation`` (Boolean, default
+true; false: the exact position, still differentiated) and
+``differentiate`` (Boolean, default true; false: ``dq`` is the input
+``v1..v3``, the motor-side velocity itself, as with every effect of the rig
+off).
 
 Like the sensor FMU, the reading is taken from the inputs set before
 ``doStep`` and published at its end (and at initialisation), so placed
@@ -42,7 +46,8 @@ class Encoder(FastRealMixin, UnitsMixin, Fmi2Slave):
         super().__init__(**kwargs)
         self.rig = "rig"
         self.quantisation = True
-        self._u = [0.0, 0.0, 0.0]
+        self.differentiate = True
+        self._u = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # u(3), v(3)
         self._y = [0.0] * 6  # q(3), dq(3)
         self._previous = None
         self._step = 0.0
@@ -51,9 +56,17 @@ class Encoder(FastRealMixin, UnitsMixin, Fmi2Slave):
                                       description='the rig file: "rig" or the path of a rig .toml'))
         self.register_variable(Boolean("quantisation", causality=par, variability=fixed,
                                        description="quantise the positions to encoder counts"))
+        self.register_variable(Boolean("differentiate", causality=par, variability=fixed,
+                                       description="velocity by backward difference (false: the input v)"))
         for j, i in enumerate(_LEGS):
             self.register_variable(UnitReal(f"u{i}", "m", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                             start=0.0, description=f"motor-side position of drive {i} (m)",
+                                            getter=(lambda j=j: self._u[j]),
+                                            setter=(lambda v, j=j: self._u.__setitem__(j, v))))
+        for j, i in enumerate(_LEGS, start=3):
+            self.register_variable(UnitReal(f"v{i}", "m/s", causality=Fmi2Causality.input,
+                                            variability=Fmi2Variability.continuous, start=0.0,
+                                            description=f"motor-side velocity of drive {i} (m/s), used without differentiate",
                                             getter=(lambda j=j: self._u[j]),
                                             setter=(lambda v, j=j: self._u.__setitem__(j, v))))
         names = ([(f"q{i}", f"encoder reading of drive {i} (m)", "m") for i in _LEGS]
@@ -70,7 +83,8 @@ class Encoder(FastRealMixin, UnitsMixin, Fmi2Slave):
     def _read(self) -> list:
         from workbench.robot.rig import quantise
 
-        return [quantise(x, self._step) for x in self._u]
+        u = self._u
+        return [quantise(u[0], self._step), quantise(u[1], self._step), quantise(u[2], self._step)]
 
     def exit_initialization_mode(self):
         from workbench.robot.rig import load_rig
@@ -97,6 +111,9 @@ class Encoder(FastRealMixin, UnitsMixin, Fmi2Slave):
         if p is None:
             p = x
         self._y[0:3] = x
-        self._y[3:6] = [backward_difference(a, b, step_size) for a, b in zip(x, p)]
+        if self.differentiate:
+            self._y[3:6] = [backward_difference(a, b, step_size) for a, b in zip(x, p)]
+        else:
+            self._y[3:6] = self._u[3:6]
         self._previous = x
         return True

@@ -154,6 +154,8 @@ class ExudynModel:
         The ``ObjectGenericODE2`` whose Python force function applies the
         friction ripple on the motor-side coordinates (the rod nodes' ``q_i``
         when the transmission is rigid).
+    ripple_function : callable or None
+        That function, ``f(mbs, t, item, q, q_t) -> generalized forces``.
     """
 
     system_container: object
@@ -179,6 +181,7 @@ class ExudynModel:
     motor_offset: int | None = None
     springs: tuple = ()
     ripple_object: int | None = None
+    ripple_function: object = None
 
 
 def _rx(a: float) -> np.ndarray:
@@ -380,9 +383,9 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
             m_slider = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=rod_nodes[leg], coordinate=2))
             springs.append(mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
                 markerNumbers=[m_motor, m_slider], stiffness=k, damping=float(transmission.damping))))
-    ripple_object = None
+    ripple_object = ripple_function = None
     if ripple is not None:
-        ripple_object = _add_ripple(mbs, ei, ripple, [motor_node] if motor_node is not None else rod_nodes,
+        ripple_object, ripple_function = _add_ripple(mbs, ei, ripple, [motor_node] if motor_node is not None else rod_nodes,
                                     (0, 1, 2) if motor_node is not None else _RIGID_FORCE_SLOTS)
     # The rails and revolute axes: per rod, one linear constraint object fixing the
     # node's x, y and the two angles that do not turn (c = -X q_node - offset = 0;
@@ -451,10 +454,11 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
         actuator_forces, load_offsets, platform, platform_node, com, int(mbs.GetNodeODE2Index(platform_node)), connectors,
         friction_coordinates, mechanism, tuple(force_slots), motor_node,
         None if motor_node is None else int(mbs.GetNodeODE2Index(motor_node)), tuple(springs), ripple_object,
+        ripple_function,
     )
 
 
-def _add_ripple(mbs, ei, ripple, nodes: list, slots: tuple) -> int:
+def _add_ripple(mbs, ei, ripple, nodes: list, slots: tuple) -> tuple[int, object]:
     """The friction ripple (workbench.robot.rig.ripple_force) as one ``ObjectGenericODE2`` force function.
 
     There is no built-in position-dependent friction in Exudyn; one Python
@@ -484,4 +488,4 @@ def _add_ripple(mbs, ei, ripple, nodes: list, slots: tuple) -> int:
         f[i3] = -a3 * sin(w * q[i3] + p3) * clip(q_t[i3])
         return f
 
-    return mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=nodes, forceUserFunction=force))
+    return mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=nodes, forceUserFunction=force)), force

@@ -291,7 +291,7 @@ class Plant:
 
     # -- life cycle ----------------------------------------------------------
 
-    def reset(self, q0=None, pose=None) -> PlantOutputs:
+    def reset(self, q0=None, pose=None, deflection=None) -> PlantOutputs:
         """Build the model at rest at an initial pose and initialise the solver.
 
         Parameters
@@ -301,6 +301,9 @@ class Plant:
         pose : array_like, optional
             Initial ``(z, roll, pitch)`` of the platform (m, rad) instead of
             ``q0``. With neither, the level home pose.
+        deflection : array_like, shape (3,), optional
+            With an elastic transmission: an initial stretch of each spring (m,
+            motor side minus slider) beyond the static one, for free responses.
 
         Returns
         -------
@@ -337,6 +340,13 @@ class Plant:
             from workbench.robot.dynamics import gravity_vector, parameter_vector
 
             preload = gravity_vector(g, parameter_vector(self.prototype, friction=False), config.q, config)[0]
+            if deflection is not None:
+                d = np.asarray(deflection, dtype=float).reshape(-1)
+                if d.shape != (3,) or not np.all(np.isfinite(d)):
+                    raise PlantInputError(f"plant reset: deflection must be three finite numbers (m), got {d.tolist()}")
+                preload = preload + self.options.transmission.stiffness * d
+        elif deflection is not None:
+            raise PlantInputError("plant reset: deflection needs an elastic transmission (PlantOptions.transmission)")
         model = build_model(self.prototype, config, force_python_friction=self.options.python_friction,
                             transmission=self.options.transmission, ripple=self.options.ripple, preload=preload)
         settings = exu.SimulationSettings()

@@ -136,14 +136,16 @@ class EncoderSpec:
 
 
 #: The rig's effects, as :class:`RigEffects` names them.
-EFFECT_NAMES = ("elasticity", "payload", "ripple", "lag", "saturation", "quantisation", "delay")
+EFFECT_NAMES = ("elasticity", "payload", "ripple", "lag", "saturation", "quantisation", "delay", "differentiation")
 
 
 @dataclass(frozen=True)
 class RigEffects:
     """Which of the rig's effects are on (all by default); with all off the rig is Prototype 3.
 
-    ``quantisation`` covers both the command's and the encoder's.
+    ``quantisation`` covers both the command's and the encoder's;
+    ``differentiation`` is the encoder's velocity by backward difference
+    (off: the motor-side velocity itself).
     """
 
     elasticity: bool = True
@@ -153,6 +155,7 @@ class RigEffects:
     saturation: bool = True
     quantisation: bool = True
     delay: bool = True
+    differentiation: bool = True
 
     @classmethod
     def none(cls) -> "RigEffects":

@@ -36,6 +36,26 @@ Structure (one Exudyn ``MainSystem``, 24 coordinates, 21 constraint equations, 3
   rotate, so that angle's rate is the relative rate ``dphi_i``, and the law
   being odd, the sign of leg 3's angle does not matter).
 
+The rig's options (:mod:`workbench.robot.rig`, off for Prototypes 1-3, whose
+model is then unchanged object for object):
+
+* An elastic transmission: ``J`` leaves the rod nodes' point mass and becomes
+  a motor side of its own, one ``NodeGenericODE2`` of three coordinates
+  ``x_m,i`` (the motor angle as slider-equivalent travel) with the constant
+  mass matrix ``diag(J)`` and no weight, in an ``ObjectGenericODE2`` whose
+  force vector carries the actuator forces; per leg an
+  ``ObjectConnectorCoordinateSpringDamper`` (built-in, C++) of the ball
+  screw's axial stiffness and damping joins ``x_m,i`` to ``q_i``. 27
+  coordinates, 21 constraints, 6 DOF. The springs start preloaded by the
+  static forces (see :class:`~workbench.plant.Plant`).
+* A friction ripple at the screw pitch on the motor-side position (on
+  ``q_i`` when the transmission is rigid): Exudyn has no position-dependent
+  friction law, so one Python force function of an ``ObjectGenericODE2``
+  evaluates the three legs at once (about 7 us per 1 ms step, bench/plant.py).
+* The payload is not a plant option: :meth:`workbench.robot.rig.Rig.plant_prototype`
+  merges it into the platform's mass, centre of mass and inertia (a rigid
+  attachment, exactly, at no cost).
+
 Why this formulation: the same mechanism was first built as one
 ``ObjectKinematicTree`` (minimal leg coordinates) plus the platform, which
 has fewer coordinates (13) but whose markers and joint-reaction terms are

@@ -194,17 +194,8 @@ def _frictionless_elastic_rig(rig):
     return replace(proto, geometry=replace(proto.geometry, gravity=0.0))
 
 
-def test_undamped_frictionless_transmission_conserves_energy(rig):
-    # No friction, no damping, no gravity (the rods' weight acts at their centres of mass, whose
-    # potential this test would have to rebuild; the transmission is what is tested), spectral
-    # radius 1 (generalized-alpha without numerical damping: the trapezoidal rule, which conserves the
-    # energy of a linear system exactly). Kinetic energy 0.5 v' M v with Exudyn's own mass matrix of
-    # all 27 coordinates, plus the springs' 0.5 k (x_m - q)^2. Forces push for 20 ms, then none.
-    proto = _frictionless_elastic_rig(rig)
-    tr = Transmission(rig.transmission.stiffness, 0.0)
-    h = 1e-4
-    plant = Plant(proto, PlantOptions(internal_step=h, spectral_radius=1.0, transmission=tr, jacobian_max_age=1))
-    plant.reset()
+def _energy_function(plant, tr):
+    """Kinetic energy 0.5 v' M v (Exudyn's mass matrix of all 27 coordinates) plus the springs' energy."""
     run = plant._run
     model, solver = run.model, run.solver
     o, ro = model.motor_offset, model.rod_offsets
@@ -217,6 +208,21 @@ def test_undamped_frictionless_transmission_conserves_energy(rig):
         spring = sum(0.5 * tr.stiffness * (c[o + i] - c[ro[i] + 2]) ** 2 for i in range(3))
         return 0.5 * v @ m @ v + spring
 
+    return energy
+
+
+def test_undamped_frictionless_transmission_conserves_energy(rig):
+    # No friction, no damping, no gravity (the rods' weight acts at their centres of mass, whose
+    # potential this test would have to rebuild; the transmission is what is tested), spectral
+    # radius 1 (generalized-alpha without numerical damping: the trapezoidal rule, which conserves the
+    # energy of a linear system exactly). Kinetic energy 0.5 v' M v with Exudyn's own mass matrix of
+    # all 27 coordinates, plus the springs' 0.5 k (x_m - q)^2. Forces push for 20 ms, then none.
+    proto = _frictionless_elastic_rig(rig)
+    tr = Transmission(rig.transmission.stiffness, 0.0)
+    h = 1e-4
+    plant = Plant(proto, PlantOptions(internal_step=h, spectral_radius=1.0, transmission=tr, jacobian_max_age=1))
+    plant.reset()
+    energy = _energy_function(plant, tr)
     for k in range(200):
         plant.step([60.0, -40.0, 25.0], h)
     energies = []
@@ -226,11 +232,42 @@ def test_undamped_frictionless_transmission_conserves_energy(rig):
             energies.append(energy())
     energies = np.array(energies)
     drift = (energies.max() - energies.min()) / energies.mean()
-    # Measured: 4e-9 over 0.3 s (the mechanism's geometric nonlinearity, to which the trapezoidal
-    # rule's conservation does not extend exactly, and the Newton tolerance). Bound 1e-7: a damping
-    # of 1e-7 of the transmission's own (3.3e3 N s/m) would lose that much in 0.3 s; a
-    # dissipating or energy-producing bug in the coupling shows at 1e-3 or more.
+    # Measured: 4.5e-10 over 0.3 s (the mechanism's geometric nonlinearity, to which the trapezoidal
+    # rule's conservation does not extend exactly, and the Newton tolerance; 5e-9 with seven times
+    # the push). Bound 1e-7: the transmission's own damping (3.3e3 N s/m, off here) would take
+    # about 20 % of this energy in 0.3 s, so a coupling that dissipates or produces energy at a
+    # millionth of that rate shows.
     assert drift < 1e-7, drift
+
+
+def test_ripple_does_the_work_of_its_law_in_the_plant(rig):
+    # The same frictionless, undamped, weightless rig with the ripple on: over 0.3 s of free motion
+    # (after a push), the change of the mechanical energy equals minus the work of the ripple force
+    # of rig.ripple_force at the motor-side states (trapezoid over the 1e-4 s steps). Energy is
+    # taken from the first free step on: over the step where the push ends, the integrator still
+    # applies part of it. Measured: 5e-9 of the energy (the ripple's work is 3 % of it); a wrong
+    # sign or a wrong coordinate would miss by 100 % of the work.
+    proto = _frictionless_elastic_rig(rig)
+    tr = Transmission(rig.transmission.stiffness, 0.0)
+    h = 1e-4
+    plant = Plant(proto, PlantOptions(internal_step=h, spectral_radius=1.0, transmission=tr, ripple=rig.ripple,
+                                      jacobian_max_age=1))
+    plant.reset()
+    energy = _energy_function(plant, tr)
+    for _ in range(300):
+        plant.step([400.0, -300.0, 240.0], h)
+    plant.step([0.0, 0.0, 0.0], h)
+    e0, work = energy(), 0.0
+    s = np.array(plant.motor_states())
+    power = ripple_force(rig.ripple, s[:3], s[3:]) @ s[3:]
+    for _ in range(3000):
+        plant.step([0.0, 0.0, 0.0], h)
+        s = np.array(plant.motor_states())
+        p = ripple_force(rig.ripple, s[:3], s[3:]) @ s[3:]
+        work += 0.5 * h * (p + power)
+        power = p
+    assert abs(work) > 0.01 * e0  # the ripple did work worth measuring
+    assert abs(energy() - e0 + work) < 1e-7 * e0
 
 
 def test_free_response_frequencies_match_the_analytic_modes(rig):
@@ -272,10 +309,13 @@ def test_free_response_frequencies_match_the_analytic_modes(rig):
         omega = math.sqrt(w2[mode])
         analytic = omega / (2 * math.pi)
         # The trapezoidal rule (spectral radius 1) turns omega into (2 / h) atan(omega h / 2): 2-5e-5
-        # lower at this step, which is what the plain comparison shows. Against that, what is left is
-        # the zero-crossing interpolation and the amplitude's nonlinearity (2 um on 0.25 m): 1e-6.
+        # lower at this step, which is what the plain comparison shows (measured -2.1e-5, -2.2e-5,
+        # -4.9e-5). Against that, what is left (measured 7e-7, 2e-7, -1e-8) is the zero-crossing
+        # interpolation and the started mode's small share of its neighbour 1.2 Hz away (a 1e-5
+        # beat in the crossings of the two tilting modes): bound 2e-6. A stiffness or an inertia off
+        # by 1e-5 would show; the mode shapes are the robot model's, independent of Exudyn.
         discrete = 2 / h * math.atan(omega * h / 2) / (2 * math.pi)
-        assert measured == pytest.approx(discrete, rel=1e-6), (mode, measured, discrete, analytic)
+        assert measured == pytest.approx(discrete, rel=2e-6), (mode, measured, discrete, analytic)
         assert measured == pytest.approx(analytic, rel=1e-4)
 
 

@@ -234,9 +234,10 @@ def test_undamped_frictionless_transmission_conserves_energy(rig):
     drift = (energies.max() - energies.min()) / energies.mean()
     # Measured: 4.5e-10 over 0.3 s (the mechanism's geometric nonlinearity, to which the trapezoidal
     # rule's conservation does not extend exactly, and the Newton tolerance; 5e-9 with seven times
-    # the push). Bound 1e-7, twenty times that: the transmission's own damping (3.3e3 N s/m, off
-    # here) takes the elastic modes' energy with a time constant of 1 / (2 zeta omega) = 4 ms, so a
-    # coupling that dissipates or produces energy at any rate of that kind's millionth shows.
+    # the push). Bound 1e-7: twenty times the largest drift measured, while a coupling that
+    # dissipates or produces energy (a damping left on, forces that do not act and react equally
+    # on the two sides) moves it by orders of magnitude more (the transmission's own damping, off
+    # here, takes the elastic modes' energy with a time constant 1 / (2 zeta omega) of 4 ms).
     assert drift < 1e-7, drift
 
 

@@ -523,3 +523,14 @@ def test_workbench_run_on_the_rig(tmp_path, fmu_dir):
     # PD+ with the nominal model keeps tracking on the rig (the rig errs more than Prototype 3 but
     # stays well inside the paper's millimetre range): a loose sanity bound, not a result
     assert 0.0 < summary["rms_error_mm"] < 2.0
+
+
+@pytest.mark.parametrize("name", ["rig_plant", "drive", "encoder"])
+def test_rig_fmus_validate_clean(name, fmu_dir):
+    # fmpy's checks, units on every real variable, start values, one step with the default parameters
+    from workbench.fmu.build import registry_names
+    from workbench.fmu.validate import validate
+
+    assert name in registry_names()
+    report = validate(fmu_dir / f"{name}.fmu")
+    assert report.problems == [], report.problems

@@ -90,8 +90,9 @@ class Drive(FastRealMixin, UnitsMixin, Fmi2Slave):
     def exit_initialization_mode(self):
         import numpy as np
 
-        from workbench.robot.rig import load_rig
+        from workbench.robot.rig import lag_step, load_rig, quantise
 
+        self._lag_step, self._quantise = lag_step, quantise  # bound once: called every step
         try:
             rig = load_rig(str(self.rig).strip())
         except WorkbenchError as exc:
@@ -114,14 +115,11 @@ class Drive(FastRealMixin, UnitsMixin, Fmi2Slave):
 
     def _command(self, u: float) -> float:
         """What the analogue output writes for command ``u``: saturated, then quantised."""
-        from workbench.robot.rig import quantise
-
         limit = self._limit
-        return quantise(max(-limit, min(limit, u)), self._qstep)
+        return self._quantise(max(-limit, min(limit, u)), self._qstep)
 
     def do_step(self, current_time, step_size):
-        from workbench.robot.rig import lag_step
-
+        lag_step = self._lag_step
         u = self._u
         if not all(math.isfinite(x) for x in u):
             self.log(f"drive FMU at t = {current_time:.6g} s: inputs u1..u3 must be finite, got {list(u)}", Fmi2Status.error)
@@ -130,8 +128,8 @@ class Drive(FastRealMixin, UnitsMixin, Fmi2Slave):
             self._state = [[self._command(x), [x] * self._delay] for x in u]
         noise = self._rng.standard_normal(3)
         for j in range(3):
-            state = state_j = self._state[j]
-            line = state_j[1]
+            state = self._state[j]
+            line = state[1]
             if line:
                 line.append(u[j])
                 c = line.pop(0)

@@ -81,14 +81,13 @@ class Encoder(FastRealMixin, UnitsMixin, Fmi2Slave):
         self._real_store = (self._u, {v.value_reference: j for j, v in enumerate(inputs)})
 
     def _read(self) -> list:
-        from workbench.robot.rig import quantise
-
-        u = self._u
-        return [quantise(u[0], self._step), quantise(u[1], self._step), quantise(u[2], self._step)]
+        quantise, u, step = self._quantise, self._u, self._step
+        return [quantise(u[0], step), quantise(u[1], step), quantise(u[2], step)]
 
     def exit_initialization_mode(self):
-        from workbench.robot.rig import load_rig
+        from workbench.robot.rig import backward_difference, load_rig, quantise
 
+        self._quantise, self._difference = quantise, backward_difference  # bound once: called every step
         try:
             rig = load_rig(str(self.rig).strip())
         except WorkbenchError as exc:
@@ -101,8 +100,7 @@ class Encoder(FastRealMixin, UnitsMixin, Fmi2Slave):
         self._y[3:6] = [0.0, 0.0, 0.0]
 
     def do_step(self, current_time, step_size):
-        from workbench.robot.rig import backward_difference
-
+        backward_difference = self._difference
         if not all(math.isfinite(v) for v in self._u):
             self.log(f"encoder FMU at t = {current_time:.6g} s: inputs u1..u3 must be finite, got {list(self._u)}",
                      Fmi2Status.error)

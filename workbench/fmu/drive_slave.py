@@ -38,6 +38,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from workbench.errors import WorkbenchError
 from workbench.fmu.fast_io import FastRealMixin
+from workbench.fmu.structure import InitialOutputsMixin, StructureMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Drive"]
@@ -45,7 +46,7 @@ __all__ = ["Drive"]
 _LEGS = (1, 2, 3)
 
 
-class Drive(FastRealMixin, UnitsMixin, Fmi2Slave):
+class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2Slave):
     """Three servo drives: computation delay, saturation, command quantisation, current-loop lag."""
 
     author = "3-PRS workbench"
@@ -80,14 +81,18 @@ class Drive(FastRealMixin, UnitsMixin, Fmi2Slave):
                  + [(f"fm{i}", f"force of drive {i} measured from its current (N)") for i in _LEGS])
         for k, (name, text) in enumerate(names):
             self.register_variable(UnitReal(name, "N", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                            initial=Fmi2Initial.exact, description=text,
+                                            initial=Fmi2Initial.calculated, description=text,
                                             getter=(lambda k=k: self._y[k])))
+        # in initialisation the drives hold the robot at the first command (see _compute_initial_outputs)
+        switches = ("rig", "saturation", "quantisation", "seed")
+        self._initial_dependencies = {**{f"f{i}": (f"u{i}", *switches) for i in _LEGS},
+                                      **{f"fm{i}": (f"u{i}", *switches) for i in _LEGS}}
         outputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.output]
         self._real_outputs = (self._y, {v.value_reference: k for k, v in enumerate(outputs)})
         inputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.input]
         self._real_store = (self._u, {v.value_reference: j for j, v in enumerate(inputs)})
 
-    def exit_initialization_mode(self):
+    def _configure(self) -> None:
         import numpy as np
 
         from workbench.robot.rig import lag_step, load_rig, quantise
@@ -110,8 +115,18 @@ class Drive(FastRealMixin, UnitsMixin, Fmi2Slave):
         self._sigma = rated * m.current_noise
         self._rng = rng
         self._state = None
-        self._y[0:3] = [0.0, 0.0, 0.0]
-        self._y[3:6] = self._offsets
+
+    def _compute_initial_outputs(self):
+        """Before the first step the drives hold the robot at the first command: its force, and that force measured."""
+        self._configure()
+        f = [self._command(x) for x in self._u]
+        self._y[0:3] = f
+        self._y[3:6] = [a + b for a, b in zip(f, self._offsets)]
+
+    def exit_initialization_mode(self):
+        self._initial_stale = True
+        self._refresh_initial(final=True)
+
 
     def _command(self, u: float) -> float:
         """What the analogue output writes for command ``u``: saturated, then quantised."""

@@ -29,6 +29,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from workbench.errors import WorkbenchError
 from workbench.fmu.fast_io import FastRealMixin
+from workbench.fmu.structure import InitialOutputsMixin, StructureMixin
 from workbench.fmu.units import UnitReal, UnitsMixin
 
 __all__ = ["Encoder"]
@@ -36,7 +37,7 @@ __all__ = ["Encoder"]
 _LEGS = (1, 2, 3)
 
 
-class Encoder(FastRealMixin, UnitsMixin, Fmi2Slave):
+class Encoder(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2Slave):
     """Three motor-side encoders: quantised positions, velocities by backward difference."""
 
     author = "3-PRS workbench"
@@ -73,8 +74,11 @@ class Encoder(FastRealMixin, UnitsMixin, Fmi2Slave):
                  + [(f"dq{i}", f"velocity of drive {i} by backward difference (m/s)", "m/s") for i in _LEGS])
         for k, (name, text, unit) in enumerate(names):
             self.register_variable(UnitReal(name, unit, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                            initial=Fmi2Initial.exact, description=text,
+                                            initial=Fmi2Initial.calculated, description=text,
                                             getter=(lambda k=k: self._y[k])))
+        # in initialisation the readings follow the inputs and parameters set (see the module's text)
+        self._initial_dependencies = {**{f"q{i}": (f"u{i}", "rig", "quantisation") for i in _LEGS},
+                                      **{f"dq{i}": (f"v{i}", "differentiate") for i in _LEGS}}
         outputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.output]
         self._real_outputs = (self._y, {v.value_reference: k for k, v in enumerate(outputs)})
         inputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.input]
@@ -84,20 +88,30 @@ class Encoder(FastRealMixin, UnitsMixin, Fmi2Slave):
         quantise, u, step = self._quantise, self._u, self._step
         return [quantise(u[0], step), quantise(u[1], step), quantise(u[2], step)]
 
-    def exit_initialization_mode(self):
+    def _configure(self) -> None:
         from workbench.robot.rig import backward_difference, load_rig, quantise
 
         self._quantise, self._difference = quantise, backward_difference  # bound once: called every step
-        try:
-            rig = load_rig(str(self.rig).strip())
-        except WorkbenchError as exc:
-            message = f"encoder FMU initialisation: {exc}"
-            self.log(message, Fmi2Status.error)
-            raise RuntimeError(message) from None
-        self._step = rig.encoder.position_step if self.quantisation else 0.0
+        key = (str(self.rig).strip(), bool(self.quantisation))
+        if getattr(self, "_configured", None) != key:
+            try:
+                rig = load_rig(key[0])
+            except WorkbenchError as exc:
+                message = f"encoder FMU initialisation: {exc}"
+                self.log(message, Fmi2Status.error)
+                raise RuntimeError(message) from None
+            self._step = rig.encoder.position_step if self.quantisation else 0.0
+            self._configured = key
+
+    def _compute_initial_outputs(self):
+        self._configure()
         self._previous = None
         self._y[0:3] = self._read()
-        self._y[3:6] = [0.0, 0.0, 0.0]
+        self._y[3:6] = [0.0, 0.0, 0.0] if self.differentiate else self._u[3:6]
+
+    def exit_initialization_mode(self):
+        self._initial_stale = True
+        self._refresh_initial(final=True)
 
     def do_step(self, current_time, step_size):
         backward_difference = self._difference

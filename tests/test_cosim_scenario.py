@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 import math
 
 import pytest
@@ -140,7 +141,9 @@ def test_extends_overrides_and_merges_tables(tmp_path, fmus):
 
 
 def test_file_parameters_resolve_relative_to_the_file_that_names_them(tmp_path, fmus):
-    traj = write(tmp_path / "base" / "traj" / "t.toml", "f = 1.0\n")
+    # a real trajectory file: a file: parameter of the trajectory FMU must load as one
+    real = Path(__file__).resolve().parents[1] / "scenarios" / "trajectories" / "demo_slow.toml"
+    traj = write(tmp_path / "base" / "traj" / "t.toml", real.read_text())
     write(tmp_path / "base" / "base.toml", """
         stop = 1.0
         step = 0.01
@@ -166,5 +169,5 @@ def test_extends_cycle(tmp_path):
 
 def test_extends_missing_file(tmp_path):
     a = write(tmp_path / "a.toml", 'extends = "nope.toml"\nstop = 1.0\n')
-    with pytest.raises(ScenarioError, match=r"a.toml: extends: an existing scenario file"):
+    with pytest.raises(ScenarioError, match=r"a.toml: extends: .*nope.toml not found \(expected a scenario file\)"):
         load_scenario(a)

@@ -62,7 +62,10 @@ from typing import Any
 
 from workbench.errors import ScenarioError, WorkbenchError
 
-__all__ = ["Axis", "RunSpec", "Matrix", "load_matrix", "write_run_scenarios", "scenario_hash", "STANDARD_AXES"]
+__all__ = ["MAX_RUNS", "Axis", "RunSpec", "Matrix", "load_matrix", "write_run_scenarios", "scenario_hash", "STANDARD_AXES"]
+
+#: Most runs a matrix may expand into (each writes a folder of results; the paper's study has 144).
+MAX_RUNS = 10_000
 
 #: Axes that have their own column in ``summary.csv``.
 STANDARD_AXES = ("prototype", "trajectory", "model", "seed")
@@ -142,14 +145,14 @@ class Matrix:
         return tuple(a.name for a in self.axes)
 
 
-def _read(path: Path, referrer: Path | None, key: str) -> dict:
-    if not path.is_file():
-        where = f"{referrer}: {key}" if referrer else f"{path}: (file)"
-        raise ScenarioError(f"{where}: an existing file ({path})")
-    try:
-        return tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: (file): valid TOML ({exc})") from None
+def _fail(path: Path, key: str | None, expected: str) -> ScenarioError:
+    return ScenarioError(f"{path}: {key or '(file)'}: {expected}")
+
+
+def _read(path: Path, referrer: Path | None, key: str, what: str = "scenario file") -> dict:
+    from workbench.inputs import read_toml
+
+    return read_toml(path, what, _fail, referrer=referrer, key=key if referrer else None)
 
 
 def _deep_merge(base: dict, over: dict) -> dict:
@@ -161,6 +164,11 @@ def _deep_merge(base: dict, over: dict) -> dict:
 
 def _raw_scenario(path: Path, chain: tuple[Path, ...] = ()) -> dict:
     """The base scenario's tables merged over ``extends`` (values unvalidated)."""
+    from workbench.cosim.scenario import MAX_EXTENDS
+
+    if len(chain) >= MAX_EXTENDS:
+        raise ScenarioError(f"{chain[0]}: extends: a chain of at most {MAX_EXTENDS} files, "
+                            f"{chain[-1].name} extends a file at depth {len(chain) + 1}")
     data = _read(path, chain[-1] if chain else None, "extends")
     ext = data.pop("extends", None)
     if isinstance(ext, str) and ext:
@@ -294,7 +302,10 @@ def load_matrix(path: str | Path, only: dict | None = None) -> Matrix:
         not have, or a bad base scenario file.
     """
     path = Path(path).resolve()
-    data = _read(path, None, "(file)")
+    data = _read(path, None, "(file)", "matrix file")
+    if "axes" not in data and "fmus" in data:
+        raise ScenarioError(f"{path}: a matrix file, this is a scenario file (fmus): "
+                            f"run it with 'workbench run {path.name}'")
     for k in data:
         if k not in _TOP_KEYS:
             raise ScenarioError(f"{path}: {k}: a known key ({', '.join(_TOP_KEYS)})")
@@ -302,11 +313,14 @@ def load_matrix(path: str | Path, only: dict | None = None) -> Matrix:
         raise ScenarioError(f"{path}: scenario: the path of the base scenario file (required key is missing)")
     base_path = (path.parent / data["scenario"]).resolve()
     if not base_path.is_file():
-        raise ScenarioError(f"{path}: scenario: an existing scenario file, {base_path} does not exist")
+        raise ScenarioError(f"{path}: scenario: an existing scenario file, {base_path} not found")
     base = _raw_scenario(base_path)
+    from workbench.inputs import check_name
+
     name = data.get("name", path.stem)
-    if not isinstance(name, str) or not name.strip():
-        raise ScenarioError(f"{path}: name: a non-empty string")
+    problem = check_name(name)
+    if problem:
+        raise ScenarioError(f"{path}: name: {problem}")
     common = []
     sets = data.get("set", {})
     if not isinstance(sets, dict):
@@ -336,6 +350,10 @@ def load_matrix(path: str | Path, only: dict | None = None) -> Matrix:
                                 f"got {', '.join(missing) or 'none'}")
         idx = [a.names.index(v) for v in a.names if v in keep]
         axes[axes.index(a)] = Axis(a.name, tuple(a.names[i] for i in idx), tuple(a.overrides[i] for i in idx))
+    total = math.prod(len(a.names) for a in axes)
+    if total > MAX_RUNS:
+        sizes = " x ".join(f"{len(a.names)} {a.name}" for a in axes)
+        raise ScenarioError(f"{path}: axes: at most {MAX_RUNS} runs in a matrix, got {sizes} = {total} runs")
     runs = []
     for combo in itertools.product(*(range(len(a.names)) for a in axes)):
         coords = tuple((a.name, a.names[i]) for a, i in zip(axes, combo))

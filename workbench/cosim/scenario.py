@@ -53,6 +53,10 @@ from workbench.errors import ScenarioError
 
 __all__ = [
     "ALGORITHMS",
+    "MAX_EXTENDS",
+    "MAX_STEPS",
+    "FILE_PARAMETERS",
+    "check_file_kind",
     "FMUSpec",
     "Connection",
     "Metrics",
@@ -65,6 +69,22 @@ __all__ = [
 
 #: Master algorithms a scenario may name.
 ALGORITHMS = ("gauss-seidel", "jacobi")
+
+#: Longest chain of ``extends`` (a file and the files it extends).
+MAX_EXTENDS = 16
+
+#: Most communication steps a scenario may ask for (about 32 years at 1 ms); the recorder's
+#: memory is checked against the machine's when the FMUs' signals are known (see the master).
+MAX_STEPS = 10**12
+
+#: Parameters of the workbench's own FMUs that name a file, and the kind of file:
+#: a ``file:`` value must load as that kind.
+FILE_PARAMETERS = {
+    ("trajectory", "trajectory_file"): "trajectory",
+    ("plant", "prototype"): "prototype",
+    ("controller", "prototype"): "prototype",
+    ("controller", "model"): "model",
+}
 
 _TOP_KEYS = ("name", "extends", "start", "stop", "step", "algorithm", "seed",
              "fmus", "connections", "record", "record_every", "metrics", "description")
@@ -90,6 +110,9 @@ class FMUSpec:
         absolute paths (without the prefix).
     order : float
         Position in the sweep (ties keep file order).
+    file_parameters : tuple of str
+        The parameters given as ``file:`` (their values are absolute paths of
+        regular files; for the workbench's own FMUs, files of the expected kind).
     """
 
     name: str
@@ -97,6 +120,7 @@ class FMUSpec:
     builtin: bool
     parameters: tuple[tuple[str, Any], ...] = ()
     order: float = math.inf
+    file_parameters: tuple[str, ...] = ()
 
     def parameter_dict(self) -> dict[str, Any]:
         """Return the parameters as a new dict."""
@@ -189,6 +213,8 @@ def n_steps(start: float, stop: float, step: float) -> int:
     ends at ``start + n * step <= stop``.
     """
     r = (stop - start) / step
+    if not math.isfinite(r):
+        return MAX_STEPS + 1 if r > 0 else 0
     n = round(r)
     return int(n) if abs(r - n) <= 1e-9 * max(1.0, abs(r)) else int(math.floor(r))
 
@@ -215,17 +241,14 @@ class _Src:
         raise ScenarioError(f"{self.file(key)}: {key}: {expected}")
 
 
+def _scenario_fail(path: Path, key: str | None, expected: str) -> ScenarioError:
+    return ScenarioError(f"{path}: {key or '(file)'}: {expected}")
+
+
 def _read_toml(path: Path, key: str, referrer: Path | None) -> dict:
-    if not path.is_file():
-        where = referrer if referrer is not None else path
-        raise ScenarioError(f"{where}: {key}: an existing scenario file ({path})")
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: (file): valid TOML ({exc})") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: (file): a readable file ({exc.strerror})") from None
+    from workbench.inputs import read_toml
+
+    return read_toml(path, "scenario file", _scenario_fail, referrer=referrer, key=key)
 
 
 class _PathValue:
@@ -278,7 +301,12 @@ def _merge(base: dict, over: dict, src: _Src, origin: Path, prefix: str = "") ->
 
 
 def _load_merged(path: Path, src: _Src, chain: tuple[Path, ...], referrer: Path | None) -> tuple[dict, list[Path]]:
+    if len(chain) >= MAX_EXTENDS:
+        raise ScenarioError(f"{chain[0]}: extends: a chain of at most {MAX_EXTENDS} files, "
+                            f"{chain[-1].name} extends a file at depth {len(chain) + 1}")
     data = _read_toml(path, "extends", referrer)
+    if not chain:
+        _refuse_matrix(path, data)
     _annotate_paths(data, path)
     files: list[Path] = []
     merged: dict = {}
@@ -293,6 +321,35 @@ def _load_merged(path: Path, src: _Src, chain: tuple[Path, ...], referrer: Path 
         merged, files = _load_merged(target, src, (*chain, path), path)
     merged = _merge(merged, data, src, path)
     return merged, [*files, path]
+
+
+def _refuse_matrix(path: Path, data: dict) -> None:
+    """A matrix file given where a scenario is expected: say which command it is for."""
+    if "fmus" not in data and ("axes" in data or "scenario" in data):
+        raise ScenarioError(f"{path}: a scenario file, this is a matrix file (axes, scenario): "
+                            f"run it with 'workbench batch {path.name}'")
+
+
+def check_file_kind(path: Path, kind: str) -> str | None:
+    """Why ``path`` is not a readable file of ``kind`` (``trajectory``, ``prototype``, ``model``), or None."""
+    from workbench.errors import WorkbenchError
+
+    try:
+        if kind == "trajectory":
+            from workbench.robot.trajectory import load_trajectory
+
+            load_trajectory(path)
+        elif kind == "prototype":
+            from workbench.robot.prototype import load_prototype
+
+            load_prototype(path)
+        elif kind == "model":
+            from workbench.robot.model import load_model
+
+            load_model(path)
+    except WorkbenchError as exc:
+        return str(exc)
+    return None
 
 
 # -- validation of the file's own content --------------------------------------------
@@ -344,17 +401,18 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
         builtin_names = registry_names()
     builtin = tuple(builtin_names)
     src = _Src(path)
-    if not path.is_file():
-        raise ScenarioError(f"{path}: (file): an existing scenario file")
     data, files = _load_merged(path, src, (), None)
 
     for k in data:
         if k not in _TOP_KEYS:
             src.fail(k, f"a known key ({', '.join(_TOP_KEYS)})")
 
+    from workbench.inputs import check_name
+
     name = data.get("name", path.stem)
-    if not isinstance(name, str) or not name.strip():
-        src.fail("name", "a non-empty string")
+    problem = check_name(name)
+    if problem:
+        src.fail("name", problem)
     start = _number(data, "start", src, default=0.0)
     stop = _number(data, "stop", src, required=True)
     step = _number(data, "step", src, required=True)
@@ -364,6 +422,9 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
         src.fail("stop", f"a stop time after start ({start:g} s), got {stop:g}")
     if n_steps(start, stop, step) < 1:
         src.fail("step", f"a step no longer than stop - start ({stop - start:g} s), got {step:g}")
+    if n_steps(start, stop, step) > MAX_STEPS:
+        src.fail("step", f"at most {MAX_STEPS:.0e} communication steps, (stop - start) / step = "
+                         f"{(stop - start) / step:.4g}")
     algorithm = data.get("algorithm", "gauss-seidel")
     if algorithm not in ALGORITHMS:
         src.fail("algorithm", f"one of {', '.join(repr(a) for a in ALGORITHMS)}, got {algorithm!r}")
@@ -421,7 +482,7 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
         if isinstance(fmu, _PathValue):
             p = fmu.resolve()
             if not p.is_file():
-                raise ScenarioError(f"{fmu.origin}: {key}.fmu: an existing .fmu file, {p} does not exist")
+                raise ScenarioError(f"{fmu.origin}: {key}.fmu: an existing .fmu file, {p} not found")
             source, is_builtin = str(p), False
         elif isinstance(fmu, str):
             if fmu not in builtin:
@@ -437,13 +498,22 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
         if not isinstance(params, dict):
             src.fail(f"{key}.parameters", "a table of name = value")
         resolved = []
+        file_params = []
         for pname, value in params.items():
             pkey = f"{key}.parameters.{pname}"
             if isinstance(value, _PathValue):
                 p = value.resolve()
                 if not p.exists():
-                    raise ScenarioError(f"{value.origin}: {pkey}: an existing file, {p} does not exist")
+                    raise ScenarioError(f"{value.origin}: {pkey}: an existing file, {p} not found")
+                if not p.is_file():
+                    raise ScenarioError(f"{value.origin}: {pkey}: a regular file, {p} is not one")
+                kind = FILE_PARAMETERS.get((source, pname)) if is_builtin else None
+                if kind is not None:
+                    problem = check_file_kind(p, kind)
+                    if problem:
+                        raise ScenarioError(f"{value.origin}: {pkey}: a {kind} file ({problem})")
                 value = str(p)
+                file_params.append(pname)
             elif isinstance(value, dict) or isinstance(value, list):
                 src.fail(pkey, f"a number, boolean or string, got {type(value).__name__}")
             elif isinstance(value, float) and not math.isfinite(value):
@@ -451,7 +521,8 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
             elif not isinstance(value, (int, float, bool, str)):
                 src.fail(pkey, f"a number, boolean or string, got {type(value).__name__}")
             resolved.append((pname, value))
-        specs.append((float(order), i, FMUSpec(name, source, is_builtin, tuple(resolved), float(order))))
+        specs.append((float(order), i, FMUSpec(name, source, is_builtin, tuple(resolved), float(order),
+                                               tuple(file_params))))
     specs.sort(key=lambda t: (t[0], t[1]))
     return tuple(s for _, _, s in specs)
 

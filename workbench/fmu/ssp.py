@@ -29,8 +29,9 @@ process's working directory: run the other tool from the extracted archive's
 root (libcosim: extract the .ssp, ``chdir`` there, load the folder). That is
 how the tests run libcosim.
 
-:func:`load_ssp` reads an ``.ssp`` (extracted once into a cache folder keyed
-by the archive's hash), a folder holding ``SystemStructure.ssd``, or an
+:func:`load_ssp` reads an ``.ssp`` (extracted once into a bounded cache,
+:func:`ssp_cache_dir`, keyed by the archive's hash; members are size-checked
+before extraction, and a refused archive's extraction is removed), a folder holding ``SystemStructure.ssd``, or an
 ``.ssd`` file into a :class:`~workbench.cosim.scenario.Scenario`. A
 connection to an undeclared component or connector, or an FMU missing from
 the archive, is one :class:`~workbench.errors.ScenarioError` line. An SSD
@@ -51,7 +52,8 @@ from pathlib import Path
 
 from workbench.errors import ScenarioError, WorkbenchError
 
-__all__ = ["NS", "WB_ANNOTATION", "export_ssp", "load_ssp", "extract_ssp"]
+__all__ = ["NS", "WB_ANNOTATION", "export_ssp", "load_ssp", "extract_ssp", "ssp_cache_dir", "MAX_MEMBER_BYTES",
+           "MAX_TOTAL_BYTES", "MAX_MEMBERS", "SSP_CACHE_ENTRIES"]
 
 #: XML namespaces of SSP 1.0, the OSP annotations and the workbench's annotation.
 NS = {
@@ -216,32 +218,101 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
 
 
 def _is_file_param(sc, fmu: str, pname: str) -> bool:
-    """Whether a string parameter was given as ``file:`` (it is then an existing absolute path)."""
-    value = dict(sc.fmu(fmu).parameters)[pname]
-    return isinstance(value, str) and os.path.isabs(value) and os.path.exists(value)
+    """Whether a string parameter was given as ``file:`` (only those are packed; a plain string never is).
+
+    The workbench's own FMUs' file parameters were checked at load to be files
+    of the expected kind. For other FMUs, only a regular file in the folder of
+    the scenario (or of a file it extends), or below it, is packed: an export
+    never takes arbitrary files of the machine into an archive.
+    """
+    spec = sc.fmu(fmu)
+    if pname not in spec.file_parameters:
+        return False
+    value = Path(dict(spec.parameters)[pname])
+    if not spec.builtin and not any(value.is_relative_to(Path(f).resolve().parent) for f in sc.files):
+        raise ScenarioError(f"{sc.path}: fmus.{fmu}.parameters.{pname}: a file inside the scenario's folder "
+                            f"to pack into the archive, {value} is outside it")
+    return True
 
 
 # -- import ------------------------------------------------------------------------------
 
 
+#: Limits on an archive's members, checked before anything is extracted: a member's size and
+#: the total, uncompressed (the workbench's own FMUs are 1-20 MB), and the number of members.
+MAX_MEMBER_BYTES = 512 * 1024 * 1024
+MAX_TOTAL_BYTES = 2 * 1024 * 1024 * 1024
+MAX_MEMBERS = 20_000
+
+#: How many extracted archives the cache keeps (the least recently used go first).
+SSP_CACHE_ENTRIES = 8
+
+
+def ssp_cache_dir() -> Path:
+    """Where extracted archives are kept: ``$WORKBENCH_CACHE/ssp``, else ``$XDG_CACHE_HOME/workbench-3prs/ssp``
+    (``~/.cache`` by default); at most :data:`SSP_CACHE_ENTRIES` of them."""
+    base = os.environ.get("WORKBENCH_CACHE")
+    if base:
+        return Path(base) / "ssp"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path(os.path.expanduser("~")) / ".cache") / "workbench-3prs" / "ssp"
+
+
+def _check_members(path: Path, z: zipfile.ZipFile) -> None:
+    infos = z.infolist()
+    if len(infos) > MAX_MEMBERS:
+        raise ScenarioError(f"{path}: (file): an SSP archive of at most {MAX_MEMBERS} members, it has {len(infos)}")
+    total = 0
+    for info in infos:
+        if info.file_size > MAX_MEMBER_BYTES:
+            raise ScenarioError(f"{path}: {info.filename}: a member of at most {MAX_MEMBER_BYTES} bytes "
+                                f"uncompressed, it declares {info.file_size}")
+        total += info.file_size
+    if total > MAX_TOTAL_BYTES:
+        raise ScenarioError(f"{path}: (file): an SSP archive of at most {MAX_TOTAL_BYTES} bytes uncompressed, "
+                            f"its members declare {total}")
+
+
+def _prune_cache(cache: Path, keep: Path) -> None:
+    entries = sorted((p for p in cache.iterdir() if p.is_dir() and p.name.startswith("wb_ssp_") and p != keep),
+                     key=lambda p: p.stat().st_mtime, reverse=True)
+    for old in entries[SSP_CACHE_ENTRIES - 1:]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
 def extract_ssp(path: str | Path) -> Path:
-    """Extract an ``.ssp`` archive once into a cache folder keyed by its hash; return the folder."""
+    """Extract an ``.ssp`` archive once into the cache (:func:`ssp_cache_dir`), keyed by its hash; return the folder.
+
+    Members are checked before anything is written: each within
+    :data:`MAX_MEMBER_BYTES`, all within :data:`MAX_TOTAL_BYTES`, every path
+    inside the archive.
+    """
     path = Path(path)
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
-    dest = Path(tempfile.gettempdir()) / f"wb_ssp_{digest}"
+    cache = ssp_cache_dir()
+    dest = cache / f"wb_ssp_{digest}"
     if (dest / "SystemStructure.ssd").is_file():
+        os.utime(dest)
         return dest
-    tmp = Path(tempfile.mkdtemp(prefix=f".wb_ssp_{digest}_", dir=tempfile.gettempdir()))
     try:
-        with zipfile.ZipFile(path) as z:
+        zf = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError):
+        raise ScenarioError(f"{path}: (file): an SSP archive (a zip file)") from None
+    with zf as z:
+        _check_members(path, z)
+        cache.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".wb_ssp_{digest}_", dir=cache))
+        try:
             for n in z.namelist():
                 target = (tmp / n).resolve()
                 if not target.is_relative_to(tmp.resolve()):
                     raise ScenarioError(f"{path}: {n}: archive members inside the archive")
             z.extractall(tmp)
-    except zipfile.BadZipFile:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise ScenarioError(f"{path}: (file): an SSP archive (a zip file)") from None
+        except (ScenarioError, zipfile.BadZipFile, OSError, EOFError) as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if isinstance(exc, ScenarioError):
+                raise
+            raise ScenarioError(f"{path}: (file): an SSP archive that extracts ({_short(exc)})") from None
     if not (tmp / "SystemStructure.ssd").is_file():
         shutil.rmtree(tmp, ignore_errors=True)
         raise ScenarioError(f"{path}: SystemStructure.ssd: an SSP archive with a SystemStructure.ssd at its root")
@@ -249,7 +320,12 @@ def extract_ssp(path: str | Path) -> Path:
         os.replace(tmp, dest)
     except OSError:  # extracted concurrently by another process
         shutil.rmtree(tmp, ignore_errors=True)
+    _prune_cache(cache, dest)
     return dest
+
+
+def _short(exc: BaseException) -> str:
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
 
 
 def _float_attr(e, name: str, where: str, file: Path, default: float | None = None) -> float:
@@ -321,14 +397,24 @@ def load_ssp(path: str | Path):
 
     path = Path(path).resolve()
     if not path.exists():
-        raise ScenarioError(f"{path}: (file): an existing .ssp archive, SSP folder or .ssd file")
+        raise ScenarioError(f"{path}: not found (expected an .ssp archive, an SSP folder or an .ssd file)")
     if path.is_dir():
         root_dir, ssd = path, path / "SystemStructure.ssd"
     elif path.suffix == ".ssd":
         root_dir, ssd = path.parent, path
     else:
         root_dir = extract_ssp(path)
-        ssd = root_dir / "SystemStructure.ssd"
+        try:
+            return _load_ssd(path, root_dir, root_dir / "SystemStructure.ssd")
+        except ScenarioError:
+            shutil.rmtree(root_dir, ignore_errors=True)  # a refused archive leaves nothing behind
+            raise
+    return _load_ssd(path, root_dir, ssd)
+
+
+def _load_ssd(path: Path, root_dir: Path, ssd: Path):
+    from workbench.cosim.scenario import ALGORITHMS, Connection, FMUSpec, Metrics, Scenario, n_steps
+
     if not ssd.is_file():
         raise ScenarioError(f"{path}: SystemStructure.ssd: an SSP with a SystemStructure.ssd")
     try:
@@ -383,6 +469,8 @@ def load_ssp(path: str | Path):
         if not source:
             raise ScenarioError(f"{path}: {where}.source: the FMU's path in the archive (attribute is missing)")
         fmu = (root_dir / source).resolve()
+        if not fmu.is_relative_to(root_dir.resolve()):
+            raise ScenarioError(f"{path}: {where}.source: an FMU inside the archive, {source} is outside it")
         if not fmu.is_file():
             raise ScenarioError(f"{path}: {where}.source: an FMU inside the archive, {source} is missing")
         connectors[cname] = {c.get("name") for c in comp.findall("ssd:Connectors/ssd:Connector", NS)}
@@ -390,12 +478,16 @@ def load_ssp(path: str | Path):
         for pname, value in _parameters(comp, root_dir, path, where):
             if (cname, pname) in file_params:
                 f = (root_dir / str(value)).resolve()
+                if not f.is_relative_to(root_dir.resolve()):
+                    raise ScenarioError(f"{path}: {where}.parameters.{pname}: a file inside the archive, "
+                                        f"{value} is outside it")
                 if not f.exists():
                     raise ScenarioError(f"{path}: {where}.parameters.{pname}: a file inside the archive, "
                                         f"{value} is missing")
                 value = str(f)
             params.append((pname, value))
-        fmus.append(FMUSpec(cname, str(fmu), False, tuple(params), float(i)))
+        fmus.append(FMUSpec(cname, str(fmu), False, tuple(params), float(i),
+                            tuple(p for c, p in file_params if c == cname)))
     if not fmus:
         raise ScenarioError(f"{path}: Elements: at least one ssd:Component")
 

@@ -31,7 +31,6 @@ Model file format (TOML, SI units)::
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
@@ -46,6 +45,17 @@ from workbench.robot.prototype import Geometry, Prototype
 __all__ = ["MODEL_KINDS", "DynamicModel", "true_model", "load_model", "save_model", "format_combination"]
 
 MODEL_KINDS = ("true", "complete", "reduced")
+
+_MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "provenance", "parameters")
+_PARAMETER_KEYS = ("column", "definition", "combination", "value", "std")
+
+
+def _is_mass(name: str) -> bool:
+    return name[0] == "m" and name[1:].isdigit()
+
+
+def _is_nonnegative(name: str) -> bool:
+    return name[:1] == "J" and name[1:].isdigit() or name[:2] in ("Fc", "Fv") and name[2:].isdigit()
 
 
 def format_combination(combination: Mapping[str, float], digits: int = 6) -> str:
@@ -173,24 +183,30 @@ def load_model(path: str | Path) -> DynamicModel:
     ModelFileError
         When the file is missing or a key is invalid.
     """
+    from workbench.inputs import read_toml
+
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ModelFileError(path, None, "model file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelFileError(path, None, f"not valid TOML ({exc})") from None
+    data = read_toml(path, "model file", ModelFileError)
+    for k in data:
+        if k not in _MODEL_KEYS:
+            raise ModelFileError(path, k, f"a known key ({', '.join(_MODEL_KEYS)}); is it misspelt?")
     kind = data.get("kind")
     if kind not in MODEL_KINDS:
         raise ModelFileError(path, "kind", f"expected one of {', '.join(MODEL_KINDS)}, got {kind!r}")
     params = data.get("parameters")
     if not isinstance(params, dict) or not params:
         raise ModelFileError(path, "parameters", "expected a [parameters] table with at least one parameter")
+    prov = data.get("provenance", {})
+    if not isinstance(prov, dict):
+        raise ModelFileError(path, "provenance", f"expected a table, got {type(prov).__name__}")
     keys, columns, values, stds, combos = [], [], [], [], []
     for key, entry in params.items():
         where = f"parameters.{key}"
         if not isinstance(entry, dict):
             raise ModelFileError(path, where, "expected a table with column, combination and value")
+        for k in entry:
+            if k not in _PARAMETER_KEYS:
+                raise ModelFileError(path, f"{where}.{k}", f"a known key ({', '.join(_PARAMETER_KEYS)}); is it misspelt?")
         col = entry.get("column")
         if col not in dyn.PARAMETER_NAMES:
             raise ModelFileError(path, f"{where}.column", f"expected a regressor column name such as 'my3', got {col!r}")
@@ -198,9 +214,21 @@ def load_model(path: str | Path) -> DynamicModel:
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
             raise ModelFileError(path, f"{where}.value", f"expected a finite number, got {val!r}")
         comb = entry.get("combination", {col: 1.0})
-        if not isinstance(comb, dict) or not all(k in dyn.PARAMETER_NAMES and isinstance(v, (int, float)) for k, v in comb.items()):
-            raise ModelFileError(path, f"{where}.combination", "expected a table of physical parameter names to coefficients")
+        if not isinstance(comb, dict) or not comb or not all(
+                k in dyn.PARAMETER_NAMES and isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for k, v in comb.items()):
+            raise ModelFileError(path, f"{where}.combination", "expected a table of physical parameter names to "
+                                                               "finite coefficients")
+        if len(comb) == 1:  # the parameter is one physical parameter (times a positive factor): its sign is known
+            (phys, coef), = comb.items()
+            if coef > 0 and _is_mass(phys) and not val > 0:
+                raise ModelFileError(path, f"{where}.value", f"a positive mass ({phys}), got {val!r}")
+            if coef > 0 and _is_nonnegative(phys) and val < 0:
+                raise ModelFileError(path, f"{where}.value", f"a non-negative {phys} (inertia or friction "
+                                                             f"coefficient), got {val!r}")
         std = entry.get("std", math.nan)
+        if isinstance(std, bool) or not isinstance(std, (int, float)) or not (math.isnan(std) or 0 <= std < math.inf):
+            raise ModelFileError(path, f"{where}.std", f"a standard deviation >= 0, got {std!r}")
         keys.append(key)
         columns.append(col)
         values.append(float(val))
@@ -220,7 +248,7 @@ def load_model(path: str | Path) -> DynamicModel:
         combinations=tuple(combos),
         smoothing_velocity=float(sv),
         prototype=str(data.get("prototype", "")),
-        provenance=dict(data.get("provenance", {})),
+        provenance=dict(prov),
     )
 
 

@@ -9,7 +9,6 @@ Table IV, in SI units. :func:`load_prototype` turns it into an immutable
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -194,8 +193,19 @@ class Prototype:
 class _Reader:
     """Typed access to a parsed TOML table with errors naming file and key."""
 
-    def __init__(self, path: str, data: dict, prefix: str = ""):
+    def __init__(self, path: str, data: dict, prefix: str = "", readers: list | None = None):
         self.path, self.data, self.prefix = path, data, prefix
+        self.used: set[str] = set()
+        self.readers = readers if readers is not None else []
+        self.readers.append(self)
+
+    def check_unknown(self) -> None:
+        """Refuse keys that no part of the parser read (misspelt or meaningless here), in every table read."""
+        for r in self.readers:
+            for k in r.data:
+                if k not in r.used:
+                    known = ", ".join(sorted(r.used)) or "none"
+                    r.fail(k, f"a known key of this table ({known}); is it misspelt?")
 
     def _key(self, key: str) -> str:
         return f"{self.prefix}{key}"
@@ -204,9 +214,11 @@ class _Reader:
         raise ModelFileError(self.path, self._key(key), expected)
 
     def has(self, key: str) -> bool:
+        self.used.add(key)
         return key in self.data
 
     def table(self, key: str, required: bool = True) -> "_Reader | None":
+        self.used.add(key)
         if key not in self.data:
             if required:
                 self.fail(key, "missing table; expected a [" + self._key(key) + "] section")
@@ -214,9 +226,10 @@ class _Reader:
         value = self.data[key]
         if not isinstance(value, dict):
             self.fail(key, f"expected a table, got {type(value).__name__}")
-        return _Reader(self.path, value, self._key(key) + ".")
+        return _Reader(self.path, value, self._key(key) + ".", self.readers)
 
     def number(self, key: str, default: Any = ..., positive=False, nonnegative=False) -> float:
+        self.used.add(key)
         if key not in self.data:
             if default is ...:
                 self.fail(key, "missing key; expected a number")
@@ -231,6 +244,7 @@ class _Reader:
         return float(value)
 
     def vector(self, key: str, n: int, default: Any = ..., positive=False, nonnegative=False):
+        self.used.add(key)
         if key not in self.data:
             if default is ...:
                 self.fail(key, f"missing key; expected a list of {n} numbers")
@@ -247,6 +261,7 @@ class _Reader:
         return tuple(float(v) for v in value)
 
     def string(self, key: str, default: Any = ..., choices=None) -> str:
+        self.used.add(key)
         if key not in self.data:
             if default is ...:
                 self.fail(key, "missing key; expected a string")
@@ -341,8 +356,11 @@ def parse_prototype(data: dict, source: str = "<prototype>") -> Prototype:
             Fr=r.vector("Fr", 3, nonnegative=True),
             smoothing_velocity=r.number("smoothing_velocity", 1e-3, positive=True),
         )
+    name = top.string("name", Path(source).stem)
+    description = top.string("description", "")
+    top.check_unknown()
     return Prototype(
-        name=top.string("name", Path(source).stem),
+        name=name,
         geometry=geometry,
         slider=slider,
         rod=rod,
@@ -350,7 +368,7 @@ def parse_prototype(data: dict, source: str = "<prototype>") -> Prototype:
         J=J,
         friction=friction,
         revolute_friction=revolute,
-        description=top.string("description", ""),
+        description=description,
         source=str(source),
     )
 
@@ -373,15 +391,8 @@ def load_prototype(spec: int | str | Path) -> Prototype:
     ModelFileError
         When the file is missing, is not valid TOML, or a key is invalid.
     """
+    from workbench.inputs import read_toml
+
     path = prototype_path(spec)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ModelFileError(path, None, "prototype file not found; expected 1, 2, 3 or the path of a .toml file") from None
-    except OSError as exc:
-        raise ModelFileError(path, None, f"cannot read the file ({exc.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelFileError(path, None, f"not valid TOML ({exc})") from None
+    data = read_toml(path, "prototype file (1, 2, 3 or the path of a .toml file)", ModelFileError)
     return parse_prototype(data, str(path))

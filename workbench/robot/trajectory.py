@@ -24,7 +24,6 @@ file, the key and what was expected.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -165,6 +164,9 @@ class FourierSampler:
         return out.tolist()
 
 
+_TRAJECTORY_KEYS = ("f", "nH", "q0", "a", "b", "description")
+
+
 def parse_trajectory(data: Mapping[str, Any], path: str | Path = "<trajectory>") -> FourierTrajectory:
     """Build a :class:`FourierTrajectory` from a parsed trajectory table.
 
@@ -173,6 +175,9 @@ def parse_trajectory(data: Mapping[str, Any], path: str | Path = "<trajectory>")
     ModelFileError
         Naming the key and what was expected.
     """
+    for key in data:
+        if key not in _TRAJECTORY_KEYS:
+            raise ModelFileError(path, key, f"a known key ({', '.join(_TRAJECTORY_KEYS)}); is it misspelt?")
     for key in ("f", "nH", "q0", "a", "b"):
         if key not in data:
             raise ModelFileError(path, key, "a value (required key is missing)")
@@ -204,14 +209,10 @@ def parse_trajectory(data: Mapping[str, Any], path: str | Path = "<trajectory>")
 
 def load_trajectory(path: str | Path) -> FourierTrajectory:
     """Read a trajectory TOML file (format in the module docstring)."""
+    from workbench.inputs import read_toml
+
     path = Path(path)
-    if not path.is_file():
-        raise ModelFileError(path, None, "an existing trajectory file")
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelFileError(path, None, f"valid TOML ({exc})") from None
+    data = read_toml(path, "trajectory file", ModelFileError)
     return parse_trajectory(data, path)
 
 

@@ -22,8 +22,20 @@ def paper_matrix() -> Path:
     return Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "matrix.toml"
 
 
+def _workers(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a whole number of worker processes >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"a number of worker processes >= 1, got {n}")
+    return n
+
+
 def _common(p) -> None:
-    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--workers", type=_workers, default=2, help="local worker processes (default 2, at least 1)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster at ADDRESS (tcp://host:8786) instead")
     p.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2",

@@ -42,7 +42,7 @@ import numpy as np
 from workbench.cosim.scenario import Scenario, check_against_models, expand_record, n_steps
 from workbench.errors import FMUError, ScenarioError
 
-__all__ = ["MasterOptions", "RunResult", "System", "run_scenario", "resolve_fmu_paths", "read_models", "derived_seed"]
+__all__ = ["MasterOptions", "RunResult", "System", "run_scenario", "check_memory", "memory_limit", "resolve_fmu_paths", "read_models", "derived_seed"]
 
 
 @dataclass(frozen=True)
@@ -232,10 +232,16 @@ class System:
         self.models = models if models is not None else read_models(scenario, paths)
         check_against_models(scenario, self.models)
         self.record_names = tuple(expand_record(scenario, self.models))
+        check_memory(scenario, self.n_signals())
         self.paths = paths
         self.instances: dict[str, Any] = {}
         self._tmp: str | None = None
         self._plans: list[_Plan] = []
+
+    def n_signals(self) -> int:
+        """Number of values in the signal vector (connection sources and recorded variables)."""
+        refs = {c.src for c in self.scenario.connections} | set(self.record_names)
+        return len(refs)
 
     # -- set-up ------------------------------------------------------------------
 
@@ -530,6 +536,38 @@ class System:
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = None
+
+
+def memory_limit() -> int:
+    """Bytes a run's recorder may take: half of this machine's physical memory."""
+    import os
+
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return 8 * 1024**3
+
+
+def check_memory(scenario: Scenario, n_signals: int) -> None:
+    """Refuse a run whose recorder would not fit in memory (before anything is instantiated).
+
+    The recorder keeps ``n_steps / record_every + 1`` points of ``n_signals + 1`` float64 values.
+
+    Raises
+    ------
+    ScenarioError
+        Stating the points, the signals, the bytes needed and the limit.
+    """
+    n = n_steps(scenario.start, scenario.stop, scenario.step)
+    points = n // scenario.record_every + 1
+    need = points * (n_signals + 1) * 8
+    limit = memory_limit()
+    if need > limit:
+        raise ScenarioError(
+            f"{scenario.path}: stop: a run whose results fit in memory; {n} steps of {scenario.step:g} s "
+            f"recorded every {scenario.record_every} give {points} points x {n_signals + 1} values = "
+            f"{need / 2**30:.4g} GiB, more than the {limit / 2**30:.3g} GiB allowed (half of this machine's memory); "
+            "shorten the run or raise record_every")
 
 
 def run_scenario(scenario: Scenario, options: MasterOptions = MasterOptions()) -> RunResult:

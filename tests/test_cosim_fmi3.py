@@ -145,9 +145,12 @@ def test_fmi3_float32_input(tmp_path, fmus, algorithm):
 def test_fmi3_terminate_request_stops_run(tmp_path, fmus):
     sc = load_scenario(loop_scenario(tmp_path / "term.toml", fmus, "CGain", "gauss-seidel", t_terminate=0.3))
     r = run_scenario(sc, MasterOptions(build_missing=False))
-    assert r.status == "failed"
-    assert "terminateSimulation" in r.error and "'dahl'" in r.error
-    # the step from t = 0.3 asked to terminate: the points 0 .. 0.3 are kept
-    n_ok = round(0.3 / H)
+    # a request to terminate is a normal end, not a failure
+    assert r.status == "terminated" and r.error is None and r.succeeded
+    assert r.terminated_by == "dahl" and "requested termination" in r.termination
+    # the step from t = 0.3 completed and then asked to terminate: the points 0 .. 0.4 are kept,
+    # the last one with every FMU stepped to 0.4
+    n_ok = round(0.3 / H) + 1
     assert r.steps == n_ok and len(r.time) == n_ok + 1
+    np.testing.assert_allclose(r.time[-1], n_ok * H, rtol=1e-12)
     np.testing.assert_allclose(r["dahl.x"], expected("gauss-seidel", n_ok), rtol=1e-12, atol=0)

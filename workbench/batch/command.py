@@ -98,7 +98,7 @@ def _run(matrix: Path, args) -> int:
     print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "
           f"{result.n_skipped} reused; {result.wall_time_s:.1f} s")
     for o in result.outcomes:
-        if o.status != "ok":
+        if o.status not in ("ok", "terminated"):
             print(f"  failed: {o.run_id}: {o.error}", file=sys.stderr)
     print(f"report: {index}")
     print(f"summary: {index.parent / 'summary.csv'}")

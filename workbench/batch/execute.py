@@ -131,7 +131,7 @@ class BatchResult:
     @property
     def n_failed(self) -> int:
         """Number of failed runs."""
-        return sum(o.status != "ok" for o in self.outcomes)
+        return sum(o.status not in ("ok", "terminated") for o in self.outcomes)
 
     @property
     def n_skipped(self) -> int:
@@ -187,7 +187,7 @@ def execute_run(task: RunTask) -> RunOutcome:
         summary = write_results(result, out)
         outcome = RunOutcome(
             task.run_id, coords, task.scenario_hash, summary["status"],
-            _one_line(summary.get("error", "")) if summary["status"] != "ok" else "",
+            _one_line(summary.get("error", "")) if summary["status"] not in ("ok", "terminated") else "",
             summary.get("rms_error_mm"), summary.get("max_error_mm"), summary.get("wall_time_s"),
             summary.get("real_time_factor"),
         )
@@ -423,7 +423,7 @@ def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOption
     todo = []
     for t in tasks:
         prev = None if options.force else read_outcome(t.out_dir)
-        if (prev is not None and prev.status == "ok" and prev.scenario_hash == t.scenario_hash
+        if (prev is not None and prev.status in ("ok", "terminated") and prev.scenario_hash == t.scenario_hash
                 and (Path(t.out_dir) / "results.csv").is_file()):
             outcomes[t.run_id] = RunOutcome(**{**asdict(prev), "skipped": True})
         else:

@@ -31,6 +31,8 @@ import numpy as np
 from workbench.errors import FMUError
 
 __all__ = [
+    "TerminationRequest",
+    "STATUS_TERMINATE",
     "VariableInfo",
     "ModelInfo",
     "FMUInstance",
@@ -67,6 +69,39 @@ _KIND_OF_TYPE = {
 _FMI3_INT_TYPES = ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
 _FMI3_ACCESS_TYPE = {**{t: t for t in _FMI3_INT_TYPES}, "Enumeration": "Int64", "Integer": "Int32",
                      "Float64": "Float64", "Float32": "Float32", "Real": "Float64"}
+
+#: Pseudo status the FMI 3 stepper returns when the FMU set ``terminateSimulation`` (above every FMI status,
+#: so that the master's ``status > 1`` test, its only check on the hot path, catches it).
+STATUS_TERMINATE = 16
+
+#: ``fmi2StatusKind`` values of FMI 2.
+_FMI2_LAST_SUCCESSFUL_TIME = 2
+_FMI2_TERMINATED = 3
+
+
+class TerminationRequest(Exception):
+    """An FMU asked to end the simulation (FMI 2: Discard with ``fmi2Terminated``; FMI 3: ``terminateSimulation``).
+
+    Attributes
+    ----------
+    instance : FMUInstance
+        The FMU that asked.
+    time : float
+        The time it reached (FMI 2 ``fmi2LastSuccessfulTime``, FMI 3
+        ``lastSuccessfulTime``; the end of the step when it does not say).
+    step_end : float
+        The end of the communication step it was asked to do.
+    """
+
+    def __init__(self, instance: "FMUInstance", time: float, step_end: float):
+        self.instance, self.time, self.step_end = instance, time, step_end
+        super().__init__(f"FMU '{instance.name}' ({instance.model.path.name}) requested termination at t={time:.9g} s")
+
+    @property
+    def completed(self) -> bool:
+        """True when the FMU reached the end of its communication step before it asked to stop."""
+        return abs(self.time - self.step_end) <= 1e-9 * max(1.0, abs(self.step_end))
+
 
 #: How many log messages each instance keeps (the latest ones).
 _MAX_MESSAGES = 50
@@ -562,14 +597,12 @@ class FMUInstance:
             handle = self._handle
 
             terminate = outs[1]
-            messages = self.messages
+            self._last3 = outs[3]
 
             def step3(t: float, h: float, flag: int = 1, _f=f, _h=handle, _r=refs) -> int:
                 st = _f(_h, t, h, bool(flag), *_r)
                 if terminate.value and st <= 1:
-                    # the FMU asks to end the simulation: stop the run like a discard, saying why
-                    messages.append((2, f"FMU requested termination (terminateSimulation) at t={t + h:.9g}"))
-                    return 2
+                    return STATUS_TERMINATE  # the FMU asks to end the simulation (see check_step)
                 return st
 
             step3._keep = outs
@@ -583,6 +616,31 @@ class FMUInstance:
         """Raise :class:`FMUError` if ``status`` (from a raw call) is discard or worse."""
         if status > 1:
             raise self._status_error(what, status)
+
+    def check_step(self, status: int, t: float, h: float) -> None:
+        """Check a raw doStep's status: :class:`TerminationRequest` for a request to stop, else as :meth:`check`.
+
+        FMI 2: a Discard is a request to stop when ``fmi2GetBooleanStatus(fmi2Terminated)``
+        is true (then ``fmi2LastSuccessfulTime`` is the time reached). FMI 3: the
+        stepper's :data:`STATUS_TERMINATE`. Any other Discard fails the run.
+        """
+        if status <= 1:
+            return
+        if status == STATUS_TERMINATE:
+            last = float(self._last3.value) if getattr(self, "_last3", None) is not None else t + h
+            raise TerminationRequest(self, last if last > t else t + h, t + h)
+        if status == 2 and not self._fmi3:
+            try:
+                terminated = bool(self._fmu.getBooleanStatus(_FMI2_TERMINATED))
+            except Exception:  # an FMU that cannot say has not asked
+                terminated = False
+            if terminated:
+                try:
+                    last = float(self._fmu.getRealStatus(_FMI2_LAST_SUCCESSFUL_TIME))
+                except Exception:
+                    last = t + h
+                raise TerminationRequest(self, last, t + h)
+        self.check(status, f"doStep at t={t:.9g}")
 
     def _call(self, what: str, fn: Callable, *args, **kwargs):
         try:

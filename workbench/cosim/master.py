@@ -39,6 +39,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from workbench.cosim.fmi import TerminationRequest
 from workbench.cosim.scenario import Scenario, check_against_models, expand_record, n_steps
 from workbench.errors import FMUError, ScenarioError
 
@@ -95,9 +96,14 @@ class RunResult:
     data : numpy.ndarray
         Shape (len(time), len(names)).
     status : str
-        ``"ok"`` or ``"failed"``.
+        ``"ok"`` (the stop time was reached), ``"terminated"`` (an FMU asked to
+        end the simulation: a normal end, at ``simulated_time_s``) or ``"failed"``.
     error : str or None
         One-line reason when failed.
+    terminated_by : str or None
+        The FMU that asked to terminate.
+    termination : str or None
+        One line saying which FMU asked to terminate, and when.
     wall_time_s : float
         Wall time of initialisation plus the step loop.
     simulated_time_s : float
@@ -128,11 +134,18 @@ class RunResult:
     loop_time_s: float = 0.0
     io_time_s: float | None = None
     metrics: dict[str, Any] = field(default_factory=dict)
+    terminated_by: str | None = None
+    termination: str | None = None
 
     @property
     def ok(self) -> bool:
         """True when the run reached the stop time."""
         return self.status == "ok"
+
+    @property
+    def succeeded(self) -> bool:
+        """True when the run ended normally: at the stop time, or where an FMU asked to terminate."""
+        return self.status in ("ok", "terminated")
 
     @property
     def overhead_share(self) -> float:
@@ -393,10 +406,11 @@ class System:
         every = sc.record_every
         n_rec = n // every + 1
         # whole signal vector per recorded point (one copyto, no index gather in the loop);
-        # the recorded columns are selected once at the end
-        full = np.full((n_rec, self.y.size), np.nan)
+        # the recorded columns are selected once at the end. One row more than the grid: the row
+        # of a step at which an FMU asked to terminate is kept even off the record_every grid.
+        full = np.full((n_rec + 1, self.y.size), np.nan)
         rows = list(full)
-        rec_t = sc.start + np.arange(n_rec) * (every * sc.step)
+        rec_t = sc.start + np.arange(n_rec + 1) * (every * sc.step)
         y = self.y
         take, copyto = y.take, np.copyto  # the bound method: no Python-level dispatch of np.take
         mul, add = np.multiply, np.add
@@ -408,7 +422,7 @@ class System:
         gs = [(p.writer, p.idx if not p.direct else None, p.u, p.gain, p.offset, p.scaled, p.step, p.reader,
                p.slow_in, p.slow_out, p) for p in self._plans]
         jacobi = sc.algorithm == "jacobi"
-        status, error = "ok", None
+        status, error, termination = "ok", None, None
         done = filled = 0
         t_step = t_io = 0.0
         w0 = pc()
@@ -448,7 +462,7 @@ class System:
                     t2 = pc()
                     t_step += t2 - t1
                     if st > 1:
-                        p.inst.check(st, f"doStep at t={t:.9g}")
+                        p.inst.check_step(st, t, h)
                     if rd is not None:
                         st = rd()
                         if prof:
@@ -463,7 +477,7 @@ class System:
                         st = step(t, h, 1)
                         t_step += pc() - t1
                         if st > 1:
-                            p.inst.check(st, f"doStep at t={t:.9g}")
+                            p.inst.check_step(st, t, h)
                     for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
                         if rd is not None:
                             if prof:
@@ -482,6 +496,17 @@ class System:
                     filled += 1
                 if progress is not None and done % pevery == 0:
                     progress(start + done * h, sc.stop, pc() - w0)
+        except TerminationRequest as req:
+            status, termination = "terminated", req
+            try:
+                if req.completed:  # finish the communication step for every FMU, then keep its row
+                    self._complete_step(req.instance, jacobi, start + done * h, h)
+                    done += 1
+                    copyto(rows[filled], y)
+                    rec_t[filled] = start + done * h
+                    filled += 1
+            except FMUError as exc:
+                status, error = "failed", f"{req}; then {exc}"
         except FMUError as exc:
             status, error = "failed", str(exc)
         finally:
@@ -492,6 +517,8 @@ class System:
             self.close(failed=status != "ok")
         loop = max(w1 - loop_start, 1e-12)
         sim = done * h
+        if termination is not None and not termination.completed:
+            sim = max(0.0, termination.time - start)
         if progress is not None:
             progress(start + sim, sc.stop, w1 - w0)
         return RunResult(
@@ -501,7 +528,33 @@ class System:
             steps=done, do_step_time_s=t_step, io_time_s=t_io if prof else None,
             loop_time_s=loop if done else 0.0,
             metrics={"final_outputs": final} if final else {},
+            terminated_by=termination.instance.name if termination is not None else None,
+            termination=str(termination) if termination is not None else None,
         )
+
+    def _complete_step(self, instance, jacobi: bool, t: float, h: float) -> None:
+        """After ``instance`` asked to terminate in the step from ``t``: finish that step for the other FMUs.
+
+        Gauss-Seidel: read the asking FMU's outputs, then set, step and read the
+        FMUs after it in the sweep. Jacobi: step the FMUs after it, then read
+        every FMU. A further request to terminate in the same step is the same end.
+        """
+        plans = self._plans
+        k = next(i for i, pl in enumerate(plans) if pl.inst is instance)
+        if not jacobi:
+            self._get_outputs(plans[k])
+        for pl in plans[k + 1:]:
+            if not jacobi:
+                self._set_inputs(pl)
+            try:
+                pl.inst.check_step(pl.step(t, h, 1), t, h)
+            except TerminationRequest:
+                pass
+            if not jacobi:
+                self._get_outputs(pl)
+        if jacobi:
+            for pl in plans:
+                self._get_outputs(pl)
 
     def final_discrete_outputs(self) -> dict[str, dict[str, Any]]:
         """Current values of every FMU's discrete real, integer and boolean outputs (reports such as gains used).

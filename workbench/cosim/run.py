@@ -66,11 +66,12 @@ def _main(args) -> int:
     finally:
         bar.close()
     out = summary["output_dir"]
-    if summary["status"] != "ok":
+    if summary["status"] not in ("ok", "terminated"):
         print(f"workbench run: error: run failed at t={summary['simulated_time_s'] + summary['start']:.6g} s: "
               f"{summary.get('error', 'unknown error')} (partial results in {out})", file=sys.stderr)
         return 1
-    line = (f"{summary['scenario']}: ok, {summary['simulated_time_s']:.6g} s simulated in "
+    how = "ok" if summary["status"] == "ok" else f"terminated ({summary['termination']})"
+    line = (f"{summary['scenario']}: {how}, {summary['simulated_time_s']:.6g} s simulated in "
             f"{summary['wall_time_s']:.3g} s (real-time factor {summary['real_time_factor'] or 0:.3g})")
     if summary.get("rms_error_mm") is not None:
         line += f", RMS error {summary['rms_error_mm']:.4g} mm, max {summary['max_error_mm']:.4g} mm"

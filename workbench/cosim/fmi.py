@@ -621,7 +621,8 @@ class FMUInstance:
         """Check a raw doStep's status: :class:`TerminationRequest` for a request to stop, else as :meth:`check`.
 
         FMI 2: a Discard is a request to stop when ``fmi2GetBooleanStatus(fmi2Terminated)``
-        is true (then ``fmi2LastSuccessfulTime`` is the time reached). FMI 3: the
+        is true and the FMU logged no error (then ``fmi2LastSuccessfulTime`` is the
+        time reached). FMI 3: the
         stepper's :data:`STATUS_TERMINATE`. Any other Discard fails the run.
         """
         if status <= 1:
@@ -634,7 +635,9 @@ class FMUInstance:
                 terminated = bool(self._fmu.getBooleanStatus(_FMI2_TERMINATED))
             except Exception:  # an FMU that cannot say has not asked
                 terminated = False
-            if terminated:
+            # pythonfmu reports fmi2Terminated after every discarded step; a discard that the FMU
+            # explained with an error message is a failure, not a request to stop
+            if terminated and not any(level >= 3 for level, _ in self.messages):
                 try:
                     last = float(self._fmu.getRealStatus(_FMI2_LAST_SUCCESSFUL_TIME))
                 except Exception:

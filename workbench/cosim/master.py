@@ -250,6 +250,12 @@ class System:
         self.instances: dict[str, Any] = {}
         self._tmp: str | None = None
         self._plans: list[_Plan] = []
+        #: Where FMUs are extracted; a temporary folder of the System's own (removed at close) when None.
+        self.unzip_root: Path | None = None
+        #: Preallocated recorder rows (``record_shape()``), e.g. shared with a watching process; None: allocated here.
+        self.record_buffer: np.ndarray | None = None
+        #: Told of every phase and FMI call (see :mod:`workbench.cosim.isolate`); None in-process: no cost.
+        self.watch: Any = None
 
     def n_signals(self) -> int:
         """Number of values in the signal vector (connection sources and recorded variables)."""
@@ -263,16 +269,25 @@ class System:
         from workbench.cosim.fmi import FMUInstance
 
         sc = self.scenario
-        self._tmp = tempfile.mkdtemp(prefix="wb_cosim_")
+        if self.unzip_root is None:
+            self._tmp = tempfile.mkdtemp(prefix="wb_cosim_")
+        root = Path(self._tmp) if self.unzip_root is None else Path(self.unzip_root)
+        watch = self.watch
         unzip: dict[Path, Path] = {}
         for i, spec in enumerate(sc.fmus):
             p = Path(self.paths[spec.name]).resolve()
             if p not in unzip:
-                unzip[p] = Path(self._tmp) / f"fmu{len(unzip)}"
+                unzip[p] = root / f"fmu{len(unzip)}"
             inst = FMUInstance(self.models[spec.name], spec.name, unzip_dir=unzip[p])
             self.instances[spec.name] = inst
+            if watch is not None:
+                watch.mark(i, "load")
             inst.load()
+            if watch is not None:
+                watch.mark(i, "instantiate")
             inst.instantiate(logging_on=self.options.logging_on)
+            if watch is not None:
+                watch.mark(i, "set parameters")
             params = spec.parameter_dict()
             seed_var = inst.model.variable("seed")
             if "seed" not in params and seed_var is not None and seed_var.kind == "integer" and seed_var.settable:
@@ -298,7 +313,9 @@ class System:
             need(f, v)
         n_real = sum(1 for vs in needed.values() for v in vs if v.kind == "real")
         n_slow = sum(1 for vs in needed.values() for v in vs if v.kind != "real")
-        self.y = np.zeros(n_real + n_slow)
+        # one element more than the signals: a constant 1 that marks a recorded row as written
+        self.y = np.zeros(n_real + n_slow + 1)
+        self.y[-1] = 1.0
         self.index: dict[str, int] = {}
         off = 0
         plans = []
@@ -354,6 +371,9 @@ class System:
                 pl.writer = None
         self._plans = plans
         self.record_index = np.array([self.index[n] for n in self.record_names], dtype=np.intp)
+        if self.watch is not None:
+            for k, pl in enumerate(plans):
+                self.watch.wrap(k, pl)
 
     # -- signal exchange (also used outside the hot loop) ---------------------------
 
@@ -377,9 +397,21 @@ class System:
         for v, i in pl.slow_out:
             self.y[i] = float(pl.inst.get(v))
 
+    def record_shape(self) -> tuple[int, int]:
+        """Shape of the recorder's rows: (points + 1, signals + 1), known before instantiation."""
+        sc = self.scenario
+        n = n_steps(sc.start, sc.stop, sc.step)
+        refs = set()
+        for c in sc.connections:
+            refs.add(c.src)
+        refs.update(self.record_names)
+        return n // sc.record_every + 2, len(refs) + 1
+
     def initialize(self) -> None:
         """Set up the experiment, run initialisation mode and propagate initial values."""
         sc = self.scenario
+        if self.watch is not None:
+            self.watch.mark(0, "initialization")
         for pl in self._plans:
             pl.inst.setup_experiment(sc.start, sc.stop)
         for pl in self._plans:
@@ -408,7 +440,12 @@ class System:
         # whole signal vector per recorded point (one copyto, no index gather in the loop);
         # the recorded columns are selected once at the end. One row more than the grid: the row
         # of a step at which an FMU asked to terminate is kept even off the record_every grid.
-        full = np.full((n_rec + 1, self.y.size), np.nan)
+        if self.record_buffer is not None:
+            full = self.record_buffer
+            if full.shape != (n_rec + 1, self.y.size):
+                raise ValueError(f"record buffer of shape {full.shape}, expected {(n_rec + 1, self.y.size)}")
+        else:
+            full = np.full((n_rec + 1, self.y.size), np.nan)
         rows = list(full)
         rec_t = sc.start + np.arange(n_rec + 1) * (every * sc.step)
         y = self.y
@@ -515,6 +552,10 @@ class System:
                 hooks[1]()
             final = self.final_discrete_outputs()
             self.close(failed=status != "ok")
+        if status != "failed" and filled:
+            bad = self.first_non_finite(full[:filled], rec_t[:filled])
+            if bad is not None:
+                status, error = "failed", bad
         loop = max(w1 - loop_start, 1e-12)
         sim = done * h
         if termination is not None and not termination.completed:
@@ -531,6 +572,28 @@ class System:
             terminated_by=termination.instance.name if termination is not None else None,
             termination=str(termination) if termination is not None else None,
         )
+
+    def first_non_finite(self, rows: np.ndarray, times: np.ndarray) -> str | None:
+        """One line naming the FMU and variable that first produced a non-finite value in ``rows``, or None.
+
+        Every routed and recorded signal is in each row; the first row with a
+        NaN or infinity is searched, and in it the first FMU in sweep order.
+        """
+        ok = np.isfinite(rows[:, :-1])
+        if ok.all():
+            return None
+        r = int(np.argmin(ok.all(axis=1)))
+        order = {s.name: i for i, s in enumerate(self.scenario.fmus)}
+        names = {j: n for n, j in self.index.items()}
+        cols = [names[j] for j in np.flatnonzero(~ok[r]) if j in names]
+        if not cols:
+            return None
+        first = min(cols, key=lambda n: order.get(n.partition(".")[0], 0))
+        fmu, _, var = first.partition(".")
+        path = self.models[fmu].path.name
+        others = f" (and {len(cols) - 1} more signals)" if len(cols) > 1 else ""
+        return (f"FMU '{fmu}' ({path}): output '{var}' is {rows[r, self.index[first]]!r} at t={times[r]:.9g} s, "
+                f"a non-finite value{others}")
 
     def _complete_step(self, instance, jacobi: bool, t: float, h: float) -> None:
         """After ``instance`` asked to terminate in the step from ``t``: finish that step for the other FMUs.
@@ -578,6 +641,8 @@ class System:
 
     def close(self, failed: bool = False) -> None:
         """Terminate and free every instance (errors while closing are ignored)."""
+        if self.watch is not None:
+            self.watch.mark(0, "terminate")
         for inst in self.instances.values():
             try:
                 inst.terminate()

@@ -71,6 +71,13 @@ class MasterOptions:
         communication step and right after the last one (or the failed one):
         for tools that measure the step loop alone (``bench/instructions.py``
         switches valgrind's instruction counting on and off with them).
+    isolate : bool
+        Run the FMUs in a child process (:mod:`workbench.cosim.isolate`): a
+        crash, an ``exit()``, a hang or Ctrl-C ends the run with its results
+        kept, not the calling process. Off: in this process, nothing added to the loop.
+    timeout : float or None
+        With ``isolate``: wall-clock seconds for the whole run; when over, the
+        run fails naming the FMI call that was running.
     """
 
     fmu_dir: Path | None = None
@@ -80,6 +87,8 @@ class MasterOptions:
     progress_every: int = 200
     profile: bool = False
     loop_hooks: tuple[Callable[[], None], Callable[[], None]] | None = None
+    isolate: bool = False
+    timeout: float | None = None
 
 
 @dataclass
@@ -410,18 +419,20 @@ class System:
     def initialize(self) -> None:
         """Set up the experiment, run initialisation mode and propagate initial values."""
         sc = self.scenario
-        if self.watch is not None:
-            self.watch.mark(0, "initialization")
-        for pl in self._plans:
+        mark = self.watch.mark if self.watch is not None else (lambda k, call: None)
+        for k, pl in enumerate(self._plans):
+            mark(k, "initialization")
             pl.inst.setup_experiment(sc.start, sc.stop)
-        for pl in self._plans:
+        for k, pl in enumerate(self._plans):
+            mark(k, "initialization")
             pl.inst.enter_initialization_mode()
         for pl in self._plans:
             self._get_outputs(pl)
         for pl in self._plans:  # one sweep in declared order
             self._set_inputs(pl)
             self._get_outputs(pl)
-        for pl in self._plans:
+        for k, pl in enumerate(self._plans):
+            mark(k, "initialization")
             pl.inst.exit_initialization_mode()
         for pl in self._plans:
             self._get_outputs(pl)
@@ -592,7 +603,7 @@ class System:
         fmu, _, var = first.partition(".")
         path = self.models[fmu].path.name
         others = f" (and {len(cols) - 1} more signals)" if len(cols) > 1 else ""
-        return (f"FMU '{fmu}' ({path}): output '{var}' is {rows[r, self.index[first]]!r} at t={times[r]:.9g} s, "
+        return (f"FMU '{fmu}' ({path}): output '{var}' is {float(rows[r, self.index[first]])!r} at t={times[r]:.9g} s, "
                 f"a non-finite value{others}")
 
     def _complete_step(self, instance, jacobi: bool, t: float, h: float) -> None:
@@ -701,13 +712,20 @@ def run_scenario(scenario: Scenario, options: MasterOptions = MasterOptions()) -
     -------
     RunResult
         ``status="failed"`` (with ``error``) when an FMU failed during
-        instantiation, initialisation or a step; the samples up to then are kept.
+        instantiation, initialisation or a step (with ``options.isolate``, also
+        when it crashed, called ``exit()`` or ran past ``options.timeout``;
+        ``"interrupted"`` for Ctrl-C); the samples up to then are kept.
 
     Raises
     ------
     ScenarioError
         When the scenario does not fit its FMUs (checked before instantiating).
     """
+    if options.isolate:
+        from workbench.cosim.isolate import isolation_available, run_isolated
+
+        if isolation_available():
+            return run_isolated(scenario, options, options.timeout)
     paths = resolve_fmu_paths(scenario, options)
     system = System(scenario, paths, options)
     w0 = _time.perf_counter()

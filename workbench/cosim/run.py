@@ -28,12 +28,36 @@ def add_subcommand(subparsers) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
                    help="progress bar (auto: only on a terminal)")
+    p.add_argument("--timeout", type=timeout_seconds, default=None, metavar="SECONDS",
+                   help="wall-clock limit of the run; a hung FMU then ends it as failed, with its name")
+    p.add_argument("--in-process", action="store_true",
+                   help="run the FMUs in this process (no crash isolation; for debugging)")
     p.set_defaults(func=_main)
 
 
+def timeout_seconds(text: str) -> float:
+    """``--timeout`` argument: a number of seconds > 0."""
+    import argparse
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a number of seconds > 0, got {text!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"a number of seconds > 0, got {text!r}")
+    return v
+
+
 def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fmu_dir: str | Path | None = None,
-             build: bool = True, plots: bool = True, progress=None) -> dict[str, Any]:
+             build: bool = True, plots: bool = True, progress=None, isolate: bool = True,
+             timeout: float | None = None) -> dict[str, Any]:
     """Run a scenario file and write its outputs; return the summary dict.
+
+    With ``isolate`` (the default) the FMUs run in a child process
+    (:mod:`workbench.cosim.isolate`): a crash, ``exit()``, a hang past
+    ``timeout`` or Ctrl-C gives a failed (or interrupted) run whose results
+    up to then are written.
 
     Raises
     ------
@@ -46,10 +70,11 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
 
     scenario = load_scenario(scenario_file)
     out = Path(out_dir) if out_dir else Path("runs") / scenario.name
-    options = MasterOptions(fmu_dir=Path(fmu_dir) if fmu_dir else None, build_missing=build, progress=progress)
+    options = MasterOptions(fmu_dir=Path(fmu_dir) if fmu_dir else None, build_missing=build, progress=progress,
+                            isolate=isolate, timeout=timeout)
     result = run_scenario(scenario, options)
     summary = write_results(result, out)
-    if plots and len(result.time) > 1:
+    if plots and len(result.time) > 1 and result.status != "interrupted":
         try:
             summary["plots"] = [p.name for p in write_plots(result, out)]
         except Exception as exc:  # a plotting problem must not hide the run's outcome
@@ -62,10 +87,15 @@ def _main(args) -> int:
     bar = _ProgressBar(args.progress)
     try:
         summary = run_file(args.scenario, args.output, fmu_dir=args.fmu_dir, build=not args.no_build,
-                           plots=not args.no_plots, progress=bar.update if bar.enabled else None)
+                           plots=not args.no_plots, progress=bar.update if bar.enabled else None,
+                           isolate=not args.in_process, timeout=args.timeout)
     finally:
         bar.close()
     out = summary["output_dir"]
+    if summary["status"] == "interrupted":
+        print(f"workbench run: {summary.get('error', 'interrupted')}; results up to "
+              f"t={summary['simulated_time_s'] + summary['start']:.6g} s in {out}", file=sys.stderr)
+        return 130
     if summary["status"] not in ("ok", "terminated"):
         print(f"workbench run: error: run failed at t={summary['simulated_time_s'] + summary['start']:.6g} s: "
               f"{summary.get('error', 'unknown error')} (partial results in {out})", file=sys.stderr)

@@ -1,0 +1,364 @@
+"""The master in a child process: an FMU that crashes, calls exit(), hangs or is interrupted ends the run, not the workbench.
+
+:func:`run_isolated` does what :func:`~workbench.cosim.master.run_scenario`
+does, with the FMUs loaded and stepped in a forked child process:
+
+* The parent reads and checks everything first (model descriptions, the
+  scenario against them, the recorder's memory), then forks.
+* The child records into rows of shared memory (``mmap``), so every completed
+  communication point survives the child: a written row carries the signal
+  vector's sentinel element (see :class:`~workbench.cosim.master.System`).
+* Before each FMI call the child writes which FMU, which call and the
+  simulated time into a small shared "watch" block (a few stores per call,
+  only in the child; the in-process master does not pay them).
+* The parent waits on a pipe. When the child dies without a result, the
+  watch block names the FMU, the call and the time, and the exit status says
+  how it died (a signal such as SIGSEGV, or ``exit()`` with a status).
+* ``timeout`` (wall clock, seconds) is a watchdog over the whole run: when it
+  expires the child is stopped and the error names the FMI call that was
+  running. Ctrl-C in the parent stops the child promptly the same way
+  (status ``"interrupted"``). A child in Python code stops at once on SIGTERM
+  (and frees its FMUs); one stuck inside an FMU is killed after
+  :data:`GRACE_S`.
+* The child dies with its parent (``PR_SET_PDEATHSIG``), and the FMUs'
+  extraction folder is the parent's, removed whatever happened.
+
+POSIX only (``os.fork``); elsewhere the run is in-process.
+"""
+
+from __future__ import annotations
+
+import math
+import mmap
+import os
+import pickle
+import select
+import shutil
+import signal
+import struct
+import sys
+import tempfile
+import time as _time
+from typing import Any
+
+import numpy as np
+
+from workbench.errors import FMUError
+
+__all__ = ["run_isolated", "GRACE_S", "CALLS", "isolation_available", "die_with_parent"]
+
+#: Seconds a stopped child has to end by itself before it is killed.
+GRACE_S = 1.0
+
+#: What the watch block can say the child is doing (index = code).
+CALLS = ("starting", "load", "instantiate", "set parameters", "initialization", "set inputs", "doStep",
+         "get outputs", "terminate", "recording")
+_CODE = {c: float(i) for i, c in enumerate(CALLS)}
+
+# watch block (float64): 0 call code, 1 FMU index, 2 simulated time of the call, 3 progress t, 4 progress wall
+_N_WATCH = 5
+
+
+def isolation_available() -> bool:
+    """Whether runs can be isolated in a child process here (POSIX ``fork``)."""
+    return hasattr(os, "fork")
+
+
+def die_with_parent() -> None:
+    """Ask the kernel to kill this process when its parent dies (Linux ``PR_SET_PDEATHSIG``); a no-op elsewhere."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):  # pragma: no cover - no prctl
+        pass
+
+
+class _Watch:
+    """The child's side of the watch block: marks phases and wraps the plan's raw FMI calls."""
+
+    def __init__(self, block: memoryview):
+        self.m = block
+
+    def mark(self, k: int, call: str, t: float = math.nan) -> None:
+        m = self.m
+        m[0] = _CODE[call]
+        m[1] = float(k)
+        if t == t:
+            m[2] = t
+
+    def wrap(self, k: int, pl: Any) -> None:
+        m = self.m
+        fk = float(k)
+        step = pl.step
+        c_step, c_set, c_get = _CODE["doStep"], _CODE["set inputs"], _CODE["get outputs"]
+
+        def stepw(t: float, h: float, flag: int = 1, _s=step, _m=m, _k=fk, _c=c_step) -> int:
+            _m[0] = _c
+            _m[1] = _k
+            _m[2] = t
+            return _s(t, h, flag)
+
+        pl.step = stepw
+        for attr, code in (("writer", c_set), ("reader", c_get)):
+            fn = getattr(pl, attr)
+            if fn is None:
+                continue
+
+            def callw(_f=fn, _m=m, _k=fk, _c=code) -> int:
+                _m[0] = _c
+                _m[1] = _k
+                return _f()
+
+            setattr(pl, attr, callw)
+
+
+def _send(fd: int, obj: Any) -> None:
+    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    data = struct.pack("<Q", len(data)) + data
+    while data:
+        n = os.write(fd, data)
+        data = data[n:]
+
+
+def _messages(buf: bytes) -> list:
+    out = []
+    while len(buf) >= 8:
+        (n,) = struct.unpack("<Q", buf[:8])
+        if len(buf) < 8 + n:
+            break
+        out.append(pickle.loads(buf[8:8 + n]))
+        buf = buf[8 + n:]
+    return out
+
+
+def _child(system, watch_block: memoryview, fd: int) -> None:
+    """Body of the forked child: instantiate, run, send the result; never returns."""
+    code = 0
+    try:
+        die_with_parent()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what Ctrl-C does
+
+        def stop(signum, frame):
+            raise FMUError("stopped by the workbench")
+
+        signal.signal(signal.SIGTERM, stop)
+        system.watch = _Watch(watch_block)
+        progress = system.options.progress
+        if progress is not None:
+            from dataclasses import replace
+
+            def progress_to_parent(t: float, stop_t: float, wall: float, _m=watch_block) -> None:
+                _m[3] = t
+                _m[4] = wall
+
+            system.options = replace(system.options, progress=progress_to_parent)
+        try:
+            system.instantiate()
+        except FMUError as exc:
+            system.close(failed=True)
+            _send(fd, {"status": "failed", "error": str(exc), "phase": "instantiate"})
+            return
+        _send(fd, {"record_index": system.record_index, "index": system.index})
+        result = system.run()
+        fields = {k: getattr(result, k) for k in (
+            "status", "error", "wall_time_s", "simulated_time_s", "real_time_factor", "steps", "do_step_time_s",
+            "loop_time_s", "io_time_s", "metrics", "terminated_by", "termination")}
+        fields["time"] = result.time
+        _send(fd, fields)
+    except BaseException as exc:  # a bug in the child: report it as the run's error, in one line
+        try:
+            _send(fd, {"status": "failed", "error": f"the run's process failed: {type(exc).__name__}: {exc}"})
+        except OSError:
+            pass
+        code = 70
+    finally:
+        os._exit(code)
+
+
+def _describe_death(status: int) -> str:
+    if os.WIFSIGNALED(status):
+        sig = os.WTERMSIG(status)
+        try:
+            name = signal.Signals(sig).name
+        except ValueError:
+            name = f"signal {sig}"
+        what = {"SIGSEGV": "segmentation fault", "SIGBUS": "bus error", "SIGFPE": "arithmetic fault",
+                "SIGILL": "illegal instruction", "SIGABRT": "abort()", "SIGKILL": "killed"}.get(name, "")
+        return f"the process crashed ({name}{': ' + what if what else ''})"
+    if os.WIFEXITED(status):
+        return f"the process ended with exit({os.WEXITSTATUS(status)})"
+    return f"the process ended (status {status})"
+
+
+def _stop_child(pid: int) -> int:
+    """SIGTERM, then SIGKILL after :data:`GRACE_S`; return the wait status."""
+    try:
+        os.kill(pid, signal.SIGTERM)
+    except ProcessLookupError:
+        pass
+    deadline = _time.monotonic() + GRACE_S
+    while _time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return status
+        _time.sleep(0.01)
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    return os.waitpid(pid, 0)[1]
+
+
+def run_isolated(scenario, options, timeout: float | None = None):
+    """Run a scenario with its FMUs in a child process; return a RunResult whatever happens to the child.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    options : MasterOptions
+    timeout : float, optional
+        Wall-clock seconds for the whole run (instantiation included); the
+        run fails when they are over, naming the FMI call that was running.
+
+    Returns
+    -------
+    RunResult
+        ``status`` ``"ok"``, ``"terminated"``, ``"failed"`` (an FMU's error,
+        a crash, an ``exit()``, the timeout) or ``"interrupted"`` (Ctrl-C);
+        the samples up to the last completed communication point are kept.
+
+    Raises
+    ------
+    ScenarioError
+        When the scenario does not fit its FMUs (before anything is forked).
+    KeyboardInterrupt
+        Never: Ctrl-C gives a result with status ``"interrupted"``.
+    """
+    from workbench.cosim.master import RunResult, System, resolve_fmu_paths
+
+    paths = resolve_fmu_paths(scenario, options)
+    system = System(scenario, paths, options)
+    shape = system.record_shape()
+    nbytes = shape[0] * shape[1] * 8
+    rows_mm = mmap.mmap(-1, max(nbytes, 8))
+    watch_mm = mmap.mmap(-1, 8 * _N_WATCH)
+    rows = np.frombuffer(rows_mm, dtype=np.float64, count=shape[0] * shape[1]).reshape(shape)
+    watch = memoryview(watch_mm).cast("d")
+    watch[2] = math.nan
+    tmp = tempfile.mkdtemp(prefix="wb_cosim_")
+    system.record_buffer = rows
+    system.unzip_root = tmp
+    r, w = os.pipe()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    w0 = _time.perf_counter()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child (covered through the parent's outcomes)
+        os.close(r)
+        _child(system, watch, w)
+    os.close(w)
+    buf = b""
+    stopped = None  # "timeout" or "interrupted"
+    at = None  # the watch block when the child was stopped
+    status = None
+    progress = options.progress
+    deadline = None if timeout is None else _time.monotonic() + float(timeout)
+    try:
+        while True:
+            try:
+                wait = 0.1 if deadline is None else max(0.0, min(0.1, deadline - _time.monotonic()))
+                ready, _, _ = select.select([r], [], [], wait)
+                if ready:
+                    chunk = os.read(r, 1 << 16)
+                    if not chunk:
+                        break
+                    buf += chunk
+                if progress is not None and watch[4] > 0:
+                    progress(watch[3], scenario.stop, watch[4])
+                if deadline is not None and _time.monotonic() >= deadline:
+                    stopped, at = "timeout", (watch[0], watch[1], watch[2])
+                    status = _stop_child(pid)
+                    break
+            except KeyboardInterrupt:
+                stopped, at = "interrupted", (watch[0], watch[1], watch[2])
+                status = _stop_child(pid)
+                break
+        if stopped is not None:  # a child stopped by SIGTERM may still have sent its result
+            while True:
+                ready, _, _ = select.select([r], [], [], 0)
+                if not ready:
+                    break
+                chunk = os.read(r, 1 << 16)
+                if not chunk:
+                    break
+                buf += chunk
+        if status is None:
+            status = os.waitpid(pid, 0)[1]
+    finally:
+        os.close(r)
+        shutil.rmtree(tmp, ignore_errors=True)
+    wall = _time.perf_counter() - w0
+    msgs = _messages(buf)
+    plan = next((m for m in msgs if "record_index" in m), None)
+    final = next((m for m in msgs if "status" in m), None)
+
+    n_written = int(np.argmin(rows[:, -1] == 1.0)) if not np.all(rows[:, -1] == 1.0) else shape[0]
+    step_every = scenario.record_every * scenario.step
+    times = scenario.start + np.arange(n_written) * step_every
+    record_index = plan["record_index"] if plan is not None else np.zeros(0, dtype=np.intp)
+    names = system.record_names if plan is not None else system.record_names
+    if plan is not None:
+        data = rows[:n_written][:, record_index].copy()
+    else:
+        data = np.zeros((0, len(system.record_names)))
+        times = times[:0]
+    base = dict(scenario=scenario, names=names, wall_time_s=wall)
+    if final is not None and stopped is None:
+        t = final.pop("time", times)
+        data = data[:len(t)] if len(t) <= len(data) else data
+        res = RunResult(time=np.asarray(t)[:len(data)], data=data, **base,
+                        **{k: v for k, v in final.items() if k not in ("phase", "wall_time_s")})
+        res.wall_time_s = wall
+        return res
+    if final is not None and "time" in final:  # stopped, but it still sent what it recorded
+        t = np.asarray(final["time"])
+        times, data = t[:len(data)], data[:len(t)]
+    # the child did not end by itself: say who was doing what, from the watch block
+    code, k, t_call = (int(at[0]), int(at[1]), at[2]) if at is not None else (int(watch[0]), int(watch[1]), watch[2])
+    call = CALLS[code] if 0 <= code < len(CALLS) else "?"
+    sim = (times[-1] - scenario.start) if len(times) else 0.0
+    where = _where(system, k, call, t_call, times)
+    if stopped == "timeout":
+        error = f"{where}: no answer within the timeout of {float(timeout):g} s (wall clock); the run was stopped"
+        run_status = "failed"
+    elif stopped == "interrupted":
+        error = f"interrupted (Ctrl-C) during {where}"
+        run_status = "interrupted"
+    else:
+        error = f"{where}: {_describe_death(status)}"
+        run_status = "failed"
+    return RunResult(time=times, data=data, status=run_status, error=error, simulated_time_s=float(sim),
+                     steps=int(round(sim / scenario.step)) if scenario.step > 0 else 0, **base)
+
+
+def _where(system, k: int, call: str, t: float, times: np.ndarray) -> str:
+    fmus = system.scenario.fmus
+    if call in ("starting", "recording") or not 0 <= k < len(fmus):
+        return f"the master ({call})"
+    name = fmus[k].name
+    model = system.models[name]
+    v = "fmi3" if model.fmi_version.startswith("3") else "fmi2"
+    fmi = {"load": "loading its shared library", "instantiate": f"{v}Instantiate",
+           "set parameters": f"{v}Set* (parameters)", "initialization": "initialization",
+           "set inputs": f"{v}Set* (inputs)", "doStep": f"{v}DoStep", "get outputs": f"{v}Get* (outputs)",
+           "terminate": f"{v}Terminate / {v}FreeInstance"}.get(call, call)
+    if call == "initialization":
+        return f"FMU '{name}' ({model.path.name}): initialization (setup, enter or exit initialization mode)"
+    if call in ("doStep", "set inputs", "get outputs") and t == t:
+        return f"FMU '{name}' ({model.path.name}): {fmi} at t={t:.9g} s"
+    last = f" (last completed point t={times[-1]:.9g} s)" if len(times) else ""
+    return f"FMU '{name}' ({model.path.name}): {fmi}{last}"

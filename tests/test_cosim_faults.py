@@ -96,3 +96,170 @@ def test_discard_without_termination_request_fails(fmus, tmp_path, tmpdir_count)
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["status"] == "failed"
     assert len(read_csv(tmp_path / "out" / "results.csv")) == 6  # t = 0 .. 0.5
     assert os.listdir(tmpdir_count) == []
+
+
+# -- crashes, exit(), hangs, NaN: one line naming the FMU, the FMI call and the time; results kept ---------
+
+FAULTS = {
+    # mode: (what the line must say, rows kept: t = 0 .. 0.5)
+    1: ("fmi2DoStep at t=0.5 s: the process crashed (SIGSEGV: segmentation fault)", 6),
+    2: ("fmi2DoStep at t=0.5 s: the process ended with exit(3)", 6),
+    3: ("fmi2DoStep at t=0.5 s: no answer within the timeout of 2 s (wall clock)", 6),
+    5: ("fmi2DoStep at t=0.5 s: the process crashed (SIGABRT: abort())", 6),
+    # NaN: the run goes on to the stop time and then fails, naming the FMU, the output and the first time
+    4: ("output 'y' is nan at t=0.6 s, a non-finite value", 11),
+}
+
+
+def fault_scenario(path: Path, fmus, mode: float, t_fault: float = 0.5) -> Path:
+    return write(path, f"""
+        stop = 1.0
+        step = 0.1
+        record = ["f.y"]
+        [fmus.f]
+        fmu = "{fmus['Fault']}"
+        parameters = {{ mode = {float(mode)}, t_fault = {t_fault} }}
+    """)
+
+
+@pytest.mark.parametrize("mode", sorted(FAULTS), ids=["segfault", "exit", "hang", "nan", "abort"])
+def test_fault_reported_in_one_line_with_results_kept(mode, fmus, tmp_path, tmpdir_count):
+    expected, rows = FAULTS[mode]
+    sc = fault_scenario(tmp_path / "fault.toml", fmus, mode)
+    t0 = time.monotonic()
+    p = cli("run", str(sc), "-o", str(tmp_path / "out"), "--no-plots", "--timeout", "2", tmp=tmpdir_count, cwd=tmp_path)
+    assert time.monotonic() - t0 < 30
+    assert p.returncode == 1, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
+    assert "FMU 'f' (Fault.fmu)" in lines[0] and expected in lines[0], lines[0]
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "failed" and expected in summary["error"]
+    res = read_csv(tmp_path / "out" / "results.csv")
+    assert len(res) == rows
+    # every kept row is a completed step: y is the time reached (exact: the FMU copies t + h)
+    good = res["time"] <= 0.5 + 1e-12
+    np.testing.assert_array_equal(res["f.y"][good], res["time"][good])
+    assert os.listdir(tmpdir_count) == []  # the child's FMU extraction is removed whatever happened
+
+
+def test_ctrl_c_ends_a_hung_run_promptly_and_keeps_results(fmus, tmp_path, tmpdir_count):
+    sc = fault_scenario(tmp_path / "hang.toml", fmus, 3)
+    env = dict(os.environ, TMPDIR=str(tmpdir_count))
+    p = subprocess.Popen([sys.executable, "-c", _CLI, "run", str(sc), "-o", str(tmp_path / "out"), "--no-plots"],
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    out = tmp_path / "out"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.2)
+        if len(list(tmpdir_count.glob("wb_cosim_*/fmu0/*"))) and time.monotonic() > deadline - 57:
+            break
+    time.sleep(1.0)  # well inside the hung doStep from t = 0.5 s
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    err = p.communicate(timeout=30)[1]
+    assert time.monotonic() - t0 < 5  # the child is killed after a 1 s grace
+    assert p.returncode == 130, err
+    assert "interrupted" in err and "FMU 'f'" in err and len(err.strip().splitlines()) == 1
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+    assert len(read_csv(out / "results.csv")) == 6
+    assert os.listdir(tmpdir_count) == []
+
+
+def test_isolated_run_equals_in_process_run(fmus, tmp_path):
+    """The child-process path records the same numbers as the in-process master (NaN aside, exact)."""
+    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.scenario import load_scenario
+
+    sc = load_scenario(fault_scenario(tmp_path / "ok.toml", fmus, 0))
+    a = run_scenario(sc, MasterOptions(build_missing=False))
+    b = run_scenario(sc, MasterOptions(build_missing=False, isolate=True))
+    assert a.status == b.status == "ok" and a.names == b.names
+    np.testing.assert_array_equal(a.time, b.time)
+    np.testing.assert_array_equal(a.data, b.data)
+
+
+# -- batches: a crash or a hang fails its run only; the report is written --------------------------------
+
+
+def test_batch_with_crashing_and_hanging_runs_finishes(fmus, tmp_path, tmpdir_count):
+    import csv
+
+    fault_scenario(tmp_path / "base.toml", fmus, 0)
+    m = write(tmp_path / "faults.toml", """
+        scenario = "base.toml"
+        [axes.mode]
+        key = "fmus.f.parameters.mode"
+        values = [0.0, 1.0, 2.0, 3.0]
+    """)
+    p = cli("batch", str(m), "-o", str(tmp_path / "out"), "--workers", "2", "--timeout", "3", "--progress", "off",
+            tmp=tmpdir_count, cwd=tmp_path, timeout=180)
+    assert p.returncode == 1, p.stderr
+    assert "Traceback" not in p.stderr
+    assert (tmp_path / "out" / "index.html").is_file()
+    rows = {r["run_id"]: r for r in csv.DictReader(open(tmp_path / "out" / "summary.csv"))}
+    assert rows["mode-0.0"]["status"] == "ok"
+    for mode, what in (("1.0", "SIGSEGV"), ("2.0", "exit(3)"), ("3.0", "timeout of 3 s")):
+        r = rows[f"mode-{mode}"]
+        assert r["status"] == "failed"
+        # the FMU, the FMI call and the simulated time are in summary.csv
+        assert "FMU 'f' (Fault.fmu): fmi2DoStep at t=0.5 s" in r["error"] and what in r["error"], r["error"]
+    assert os.listdir(tmpdir_count) == []
+
+
+def _descendants(pid: int) -> set[int]:
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            kids = Path(f"/proc/{p}/task/{p}/children").read_text().split()
+        except OSError:
+            continue
+        for k in map(int, kids):
+            if k not in out:
+                out.add(k)
+                todo.append(k)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_kill_9_of_batch_leaves_no_worker_behind(fmus, tmp_path, tmpdir_count):
+    fault_scenario(tmp_path / "base.toml", fmus, 3)  # every run hangs
+    m = write(tmp_path / "hang.toml", """
+        scenario = "base.toml"
+        [axes.seed]
+        key = "seed"
+        values = [0, 1, 2, 3]
+    """)
+    env = dict(os.environ, TMPDIR=str(tmpdir_count))
+    p = subprocess.Popen([sys.executable, "-c", _CLI, "batch", str(m), "-o", str(tmp_path / "out"), "--workers", "2",
+                          "--progress", "off"], cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 90
+    kids: set[int] = set()
+    while time.monotonic() < deadline:  # two workers, each with its run's child process
+        kids = _descendants(p.pid)
+        if len(list(tmpdir_count.glob("wb_cosim_*"))) >= 2 and len(kids) >= 4:
+            break
+        time.sleep(0.2)
+    assert len(kids) >= 4, kids
+    p.kill()
+    p.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(k) for k in kids):
+        time.sleep(0.1)
+    assert not [k for k in kids if _alive(k)], "processes of the killed batch still run"
+    # the killed runs could not remove their FMU folders; the next run removes those of dead processes
+    assert len(list(tmpdir_count.glob("wb_cosim_*"))) >= 2
+    ok = fault_scenario(tmp_path / "ok.toml", fmus, 0)
+    r = cli("run", str(ok), "-o", str(tmp_path / "ok"), "--no-plots", tmp=tmpdir_count, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert os.listdir(tmpdir_count) == []

@@ -34,6 +34,12 @@ def _workers(text: str) -> int:
     return n
 
 
+def _timeout(text: str) -> float:
+    from workbench.cosim.run import timeout_seconds
+
+    return timeout_seconds(text)
+
+
 def _common(p) -> None:
     p.add_argument("--workers", type=_workers, default=2, help="local worker processes (default 2, at least 1)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -43,6 +49,8 @@ def _common(p) -> None:
     p.add_argument("--force", action="store_true", help="rerun runs that already have results")
     p.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
+    p.add_argument("--timeout", type=_timeout, default=None, metavar="SECONDS",
+                   help="wall-clock limit per run: a run past it (a hung FMU) fails, naming the FMU, and the batch goes on")
     p.add_argument("--report-only", action="store_true",
                    help="run nothing: write the report from the results already in the output folder")
 
@@ -86,7 +94,7 @@ def _run(matrix: Path, args) -> int:
     out = Path(args.output) if args.output else Path("runs") / load_matrix(matrix).name
     opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
-                        progress=args.progress)
+                        progress=args.progress, timeout=args.timeout)
     if args.report_only:
         from workbench.batch.execute import collect_batch
 

@@ -55,6 +55,9 @@ class BatchOptions:
         ``"auto"`` (a rich progress bar when stderr is a terminal), ``"on"`` or ``"off"``.
     connect_timeout : float
         Seconds to wait for a Dask scheduler.
+    timeout : float or None
+        Wall-clock seconds per run: a run past them (a hung FMU) fails, naming
+        the FMI call, and the batch goes on. None: no limit.
     """
 
     workers: int = 2
@@ -63,6 +66,7 @@ class BatchOptions:
     force: bool = False
     progress: str = "auto"
     connect_timeout: float = 5.0
+    timeout: float | None = None
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,7 @@ class RunTask:
     fmu_dir: str
     coords: tuple[tuple[str, str], ...]
     scenario_hash: str
+    timeout: float | None = None
 
 
 @dataclass(frozen=True)
@@ -183,7 +188,9 @@ def execute_run(task: RunTask) -> RunOutcome:
         from workbench.cosim.scenario import load_scenario
 
         scenario = load_scenario(task.scenario_file)
-        result = run_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False))
+        # in a child process of this worker: a crash, exit() or hang inside an FMU fails this run only
+        result = run_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
+                                                      isolate=True, timeout=task.timeout))
         summary = write_results(result, out)
         outcome = RunOutcome(
             task.run_id, coords, task.scenario_hash, summary["status"],
@@ -204,7 +211,7 @@ def execute_run(task: RunTask) -> RunOutcome:
 
 
 def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None,
-                  only: dict | None = None):
+                  only: dict | None = None, timeout: float | None = None):
     """Load and expand a matrix, write and validate every run's scenario, build the FMUs.
 
     Returns
@@ -255,7 +262,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
             check_against_models(sc, models)
         except WorkbenchError as exc:
             raise ScenarioError(f"{matrix.path}: run {run.run_id}: {exc}") from None
-        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(snap_dir), run.coords, digest))
+        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(snap_dir), run.coords, digest, timeout))
     return matrix, tasks
 
 
@@ -299,6 +306,15 @@ class _Progress:
             self._p.stop()
 
 
+def _worker_init(parent: int) -> None:
+    """Start of a local worker: it dies with the batch process, even when that is killed with SIGKILL."""
+    from workbench.cosim.isolate import die_with_parent
+
+    die_with_parent()
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
+
+
 def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], None]) -> None:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -306,7 +322,8 @@ def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], 
 
     ctx = mp.get_context("spawn")  # a clean interpreter per worker: no inherited FMU or thread state
     lost: list[RunTask] = []
-    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx) as pool:
+    init = dict(initializer=_worker_init, initargs=(os.getpid(),))
+    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx, **init) as pool:
         futures = {pool.submit(execute_run, t): t for t in tasks}
         for fut in as_completed(futures):
             try:
@@ -320,7 +337,7 @@ def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], 
     try:
         for t in sorted(lost, key=lambda t: order[t.run_id]):
             if pool is None:
-                pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+                pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, **init)
             try:
                 done(pool.submit(execute_run, t).result())
             except BrokenProcessPool:
@@ -418,7 +435,7 @@ def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOption
     t0 = time.perf_counter()
     if options.scheduler:
         _connect(options.scheduler, options.connect_timeout).close()  # fail fast, before validation work
-    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only)
+    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only, options.timeout)
     outcomes: dict[str, RunOutcome] = {}
     todo = []
     for t in tasks:

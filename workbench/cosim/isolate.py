@@ -37,7 +37,6 @@ import shutil
 import signal
 import struct
 import sys
-import tempfile
 import time as _time
 from typing import Any
 
@@ -238,7 +237,7 @@ def run_isolated(scenario, options, timeout: float | None = None):
     KeyboardInterrupt
         Never: Ctrl-C gives a result with status ``"interrupted"``.
     """
-    from workbench.cosim.master import RunResult, System, resolve_fmu_paths
+    from workbench.cosim.master import RunResult, System, extraction_dir, resolve_fmu_paths
 
     paths = resolve_fmu_paths(scenario, options)
     system = System(scenario, paths, options)
@@ -249,7 +248,7 @@ def run_isolated(scenario, options, timeout: float | None = None):
     rows = np.frombuffer(rows_mm, dtype=np.float64, count=shape[0] * shape[1]).reshape(shape)
     watch = memoryview(watch_mm).cast("d")
     watch[2] = math.nan
-    tmp = tempfile.mkdtemp(prefix="wb_cosim_")
+    tmp = extraction_dir()
     system.record_buffer = rows
     system.unzip_root = tmp
     r, w = os.pipe()

@@ -43,7 +43,7 @@ from workbench.cosim.fmi import TerminationRequest
 from workbench.cosim.scenario import Scenario, check_against_models, expand_record, n_steps
 from workbench.errors import FMUError, ScenarioError
 
-__all__ = ["MasterOptions", "RunResult", "System", "run_scenario", "check_memory", "memory_limit", "resolve_fmu_paths", "read_models", "derived_seed"]
+__all__ = ["MasterOptions", "RunResult", "System", "run_scenario", "check_memory", "memory_limit", "extraction_dir", "resolve_fmu_paths", "read_models", "derived_seed"]
 
 
 @dataclass(frozen=True)
@@ -279,7 +279,7 @@ class System:
 
         sc = self.scenario
         if self.unzip_root is None:
-            self._tmp = tempfile.mkdtemp(prefix="wb_cosim_")
+            self._tmp = extraction_dir()
         root = Path(self._tmp) if self.unzip_root is None else Path(self.unzip_root)
         watch = self.watch
         unzip: dict[Path, Path] = {}
@@ -665,6 +665,47 @@ class System:
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = None
+
+
+def _process_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (a dead process not yet reaped)."""
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rpartition(")")[2].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+def extraction_dir() -> str:
+    """A new temporary folder for a run's extracted FMUs, ``wb_cosim_<pid>_*``.
+
+    Folders of processes that no longer exist (a run killed with SIGKILL cannot
+    remove its own) are removed first, so the temporary folder holds at most
+    the folders of the runs alive.
+    """
+    import os
+    import re
+
+    root = Path(tempfile.gettempdir())
+    try:
+        entries = list(root.glob("wb_cosim_*"))
+    except OSError:
+        entries = []
+    for e in entries:
+        m = re.match(r"wb_cosim_(\d+)_", e.name)
+        if m is None or int(m.group(1)) == os.getpid():
+            continue
+        if not _process_alive(int(m.group(1))):
+            shutil.rmtree(e, ignore_errors=True)
+    return tempfile.mkdtemp(prefix=f"wb_cosim_{os.getpid()}_")
 
 
 def memory_limit() -> int:

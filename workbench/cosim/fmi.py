@@ -103,6 +103,9 @@ class TerminationRequest(Exception):
         return abs(self.time - self.step_end) <= 1e-9 * max(1.0, abs(self.step_end))
 
 
+#: Largest finite Float32 magnitude.
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 #: How many log messages each instance keeps (the latest ones).
 _MAX_MESSAGES = 50
 
@@ -132,6 +135,9 @@ class VariableInfo:
         Start value as written in the model description.
     initial : str or None
         ``exact``, ``approx``, ``calculated`` or None.
+    description : str or None
+    array : bool
+        An FMI 3 array variable (it has dimensions): not a scalar signal.
     """
 
     name: str
@@ -144,6 +150,7 @@ class VariableInfo:
     start: str | None = None
     initial: str | None = None
     description: str | None = None
+    array: bool = False
 
     @property
     def settable(self) -> bool:
@@ -245,6 +252,7 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
                 start=v.start,
                 initial=v.initial,
                 description=v.description,
+                array=bool(getattr(v, "dimensions", None)),
             )
         )
     return ModelInfo(
@@ -335,6 +343,7 @@ class FMUInstance:
         self._state = "new"
         self.messages: deque = _HUB.queue(instance_name) if not self._fmi3 else deque(maxlen=_MAX_MESSAGES)
         self.messages.clear()
+        self._names = {v.value_reference: v.name for v in model.variables}
         # FMI 3 has one get/set function per type: the access type of each value reference
         self._access = {v.value_reference: _FMI3_ACCESS_TYPE.get(v.type, v.type) for v in model.variables}
 
@@ -575,9 +584,20 @@ class FMUInstance:
                 buf[pos32] = a32
                 return st
         else:
+            names32 = [self._names.get(vrs[i], str(vrs[i])) for i in pos32]
+            mag = np.zeros(n32)
+            messages = self.messages
+
             def call() -> int:
                 np.take(buf, idx64, out=b64)
-                a32[:] = buf[pos32]
+                src = buf[pos32]
+                np.abs(src, out=mag)
+                if mag.max(initial=0.0) > _FLOAT32_MAX:  # would become infinite: refuse, do not round to inf
+                    j = int(np.argmax(mag))
+                    messages.append((3, f"value {float(src[j])!r} for Float32 input '{names32[j]}' is outside "
+                                        f"the Float32 range (magnitude at most {_FLOAT32_MAX:.8g})"))
+                    return 3
+                a32[:] = src
                 st = f64() if f64 is not None else 0
                 return max(st, f32())
 

@@ -43,7 +43,8 @@ from workbench.cosim.fmi import TerminationRequest
 from workbench.cosim.scenario import Scenario, check_against_models, expand_record, n_steps
 from workbench.errors import FMUError, ScenarioError
 
-__all__ = ["MasterOptions", "RunResult", "System", "run_scenario", "check_memory", "memory_limit", "extraction_dir", "resolve_fmu_paths", "read_models", "derived_seed"]
+__all__ = ["MasterOptions", "RunResult", "System", "run_scenario", "check_memory", "memory_limit", "extraction_dir",
+           "integer_range", "resolve_fmu_paths", "read_models", "derived_seed"]
 
 
 @dataclass(frozen=True)
@@ -113,6 +114,10 @@ class RunResult:
         The FMU that asked to terminate.
     termination : str or None
         One line saying which FMU asked to terminate, and when.
+    exact : dict of str to numpy.ndarray
+        The recorded integer variables as exact Python ints (object arrays,
+        one value per recorded point): Int64 and UInt64 values beyond 2**53
+        that ``data`` (float64) cannot hold exactly.
     wall_time_s : float
         Wall time of initialisation plus the step loop.
     simulated_time_s : float
@@ -145,6 +150,7 @@ class RunResult:
     metrics: dict[str, Any] = field(default_factory=dict)
     terminated_by: str | None = None
     termination: str | None = None
+    exact: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -231,7 +237,7 @@ class _Plan:
     """Pre-bound calls and buffers of one FMU for the step loop."""
 
     __slots__ = ("inst", "step", "reader", "writer", "idx", "u", "gain", "offset", "scaled", "direct",
-                 "slow_in", "slow_out")
+                 "slow_in", "slow_out", "int_rec", "gets")
 
 
 class System:
@@ -265,6 +271,8 @@ class System:
         self.record_buffer: np.ndarray | None = None
         #: Told of every phase and FMI call (see :mod:`workbench.cosim.isolate`); None in-process: no cost.
         self.watch: Any = None
+        self._int_rows: np.ndarray | None = None
+        self.exact_names: tuple[str, ...] = ()
 
     def n_signals(self) -> int:
         """Number of values in the signal vector (connection sources and recorded variables)."""
@@ -351,6 +359,15 @@ class System:
                 self.index[f"{spec.name}.{v.name}"] = off
                 pl.slow_out.append((v, off))
                 off += 1
+        # integer signals also travel as exact Python ints (Int64 / UInt64 beyond 2**53 included)
+        self.yi: dict[int, int] = {}
+        int_cols = [n for n in self.record_names if self.models[n.partition(".")[0]].variable(
+            n.partition(".")[2]).kind == "integer"]
+        self.exact_names = tuple(int_cols)
+        for spec, pl in zip(sc.fmus, plans):
+            pl.int_rec = [(int_cols.index(f"{spec.name}.{v.name}"), i) for v, i in pl.slow_out
+                          if f"{spec.name}.{v.name}" in int_cols]
+            pl.gets = 0
         # inputs
         for spec, pl in zip(sc.fmus, plans):
             conns = [c for c in sc.connections if c.dst_fmu == spec.name]
@@ -359,7 +376,7 @@ class System:
             # lets a slave store a run of consecutive inputs at once
             real_in = sorted((c for c in conns if model.variable(c.dst_var).kind == "real"),
                              key=lambda c: model.variable(c.dst_var).value_reference)
-            pl.slow_in = [(model.variable(c.dst_var), self.index[c.src]) for c in conns
+            pl.slow_in = [(model.variable(c.dst_var), self.index[c.src], c) for c in conns
                           if model.variable(c.dst_var).kind != "real"]
             if real_in:
                 pl.idx = np.array([self.index[c.src] for c in real_in], dtype=np.intp)
@@ -393,18 +410,40 @@ class System:
                 np.multiply(pl.u, pl.gain, out=pl.u)
                 np.add(pl.u, pl.offset, out=pl.u)
             pl.inst.check(pl.writer(), "setReal")
-        for v, i in pl.slow_in:
-            value = self.y[i]
+        for v, i, c in pl.slow_in:
             if v.kind == "integer":
-                pl.inst.set_integer([v.value_reference], [int(value)])
+                value = self.yi[i] if i in self.yi else int(self.y[i])
+                lo, hi = integer_range(v.type)
+                if not lo <= value <= hi:
+                    raise FMUError(f"{self.scenario.path}: {c.key}: {c.src} = {value} is outside the range of "
+                                   f"{v.type} input {c.dst} ({lo} .. {hi})")
+                pl.inst.set_integer([v.value_reference], [value])
             else:
-                pl.inst.set_boolean([v.value_reference], [bool(value)])
+                pl.inst.set_boolean([v.value_reference], [bool(self.y[i])])
 
     def _get_outputs(self, pl: _Plan) -> None:
         if pl.reader is not None:
             pl.inst.check(pl.reader(), "getReal")
+        y, yi = self.y, self.yi
         for v, i in pl.slow_out:
-            self.y[i] = float(pl.inst.get(v))
+            value = pl.inst.get(v)
+            y[i] = float(value)
+            if v.kind == "integer":
+                yi[i] = int(value)
+        if pl.int_rec and self._int_rows is not None:
+            pl.gets += 1
+            if pl.gets % self.scenario.record_every == 0:
+                row = pl.gets // self.scenario.record_every
+                if row < len(self._int_rows):
+                    for j, i in pl.int_rec:
+                        self._int_rows[row, j] = yi[i]
+
+    def _record_ints(self, row: int) -> None:
+        """Write the current exact integer values into row ``row`` of the integer recorder."""
+        if self._int_rows is not None:
+            for pl in self._plans:
+                for j, i in pl.int_rec:
+                    self._int_rows[row, j] = self.yi[i]
 
     def record_shape(self) -> tuple[int, int]:
         """Shape of the recorder's rows: (points + 1, signals + 1), known before instantiation."""
@@ -459,6 +498,8 @@ class System:
             full = np.full((n_rec + 1, self.y.size), np.nan)
         rows = list(full)
         rec_t = sc.start + np.arange(n_rec + 1) * (every * sc.step)
+        # exact integer columns (object array of Python ints), filled on the slow integer path only
+        self._int_rows = np.zeros((n_rec + 1, len(self.exact_names)), dtype=object) if self.exact_names else None
         y = self.y
         take, copyto = y.take, np.copyto  # the bound method: no Python-level dispatch of np.take
         mul, add = np.multiply, np.add
@@ -480,6 +521,10 @@ class System:
             self.initialize()
             copyto(rows[0], y)
             filled = 1
+            if self._int_rows is not None:
+                self._record_ints(0)
+                for pl in self._plans:
+                    pl.gets = 0
             if hooks is not None:
                 hooks[0]()
                 hooked = True
@@ -551,6 +596,7 @@ class System:
                     self._complete_step(req.instance, jacobi, start + done * h, h)
                     done += 1
                     copyto(rows[filled], y)
+                    self._record_ints(filled)
                     rec_t[filled] = start + done * h
                     filled += 1
             except FMUError as exc:
@@ -580,6 +626,8 @@ class System:
             steps=done, do_step_time_s=t_step, io_time_s=t_io if prof else None,
             loop_time_s=loop if done else 0.0,
             metrics={"final_outputs": final} if final else {},
+            exact={n: self._int_rows[:filled, j].copy() for j, n in enumerate(self.exact_names)}
+            if self._int_rows is not None else {},
             terminated_by=termination.instance.name if termination is not None else None,
             termination=str(termination) if termination is not None else None,
         )
@@ -665,6 +713,18 @@ class System:
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = None
+
+
+#: Value ranges of the FMI integer types (FMI 2 Integer and enumerations are Int32; FMI 3 enumerations Int64).
+_INT_RANGES = {"Int8": 8, "Int16": 16, "Int32": 32, "Int64": 64, "Integer": 32, "Enumeration": 64}
+
+
+def integer_range(type_name: str) -> tuple[int, int]:
+    """(lowest, highest) value of an FMI integer type (``Int8`` .. ``UInt64``, ``Integer``, ``Enumeration``)."""
+    if type_name.startswith("UInt"):
+        return 0, 2 ** int(type_name[4:]) - 1
+    bits = _INT_RANGES.get(type_name, 64)
+    return -(2 ** (bits - 1)), 2 ** (bits - 1) - 1
 
 
 def _process_alive(pid: int) -> bool:

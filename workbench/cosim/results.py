@@ -126,15 +126,28 @@ def summarize(result, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
     return summary
 
 
-def write_csv(path: str | os.PathLike, time: np.ndarray, names: Sequence[str], data: np.ndarray) -> Path:
-    """Write ``time`` and the columns of ``data`` as CSV with header ``time,<names>``."""
+def write_csv(path: str | os.PathLike, time: np.ndarray, names: Sequence[str], data: np.ndarray,
+              exact: dict[str, np.ndarray] | None = None) -> Path:
+    """Write ``time`` and the columns of ``data`` as CSV with header ``time,<names>``.
+
+    ``exact`` (name -> integer values) replaces those columns with their exact
+    integers (Int64 and UInt64 values beyond 2**53 included).
+    """
     path = Path(path)
     header = ",".join(["time", *names])
     table = np.column_stack([np.asarray(time, dtype=float), np.asarray(data, dtype=float).reshape(len(time), len(names))])
+    exact = {n: v for n, v in (exact or {}).items() if n in names and len(v) == len(time)}
     with open(path, "w", newline="\n") as fh:
         fh.write(header + "\n")
-        if len(table):
+        if len(table) and not exact:
             np.savetxt(fh, table, delimiter=",", fmt="%.17g")
+        elif len(table):
+            cols = [np.char.mod("%.17g", table[:, 0])]
+            for j, n in enumerate(names):
+                cols.append(np.array([str(int(x)) for x in exact[n]]) if n in exact
+                            else np.char.mod("%.17g", table[:, j + 1]))
+            for row in zip(*cols):
+                fh.write(",".join(row) + "\n")
     return path
 
 
@@ -161,7 +174,7 @@ def write_results(result, out_dir: str | os.PathLike, hooks: Iterable[MetricsHoo
     """Write ``out_dir/results.csv`` and ``out_dir/summary.json``; return the summary."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "results.csv", result.time, result.names, result.data)
+    write_csv(out / "results.csv", result.time, result.names, result.data, getattr(result, "exact", None))
     summary = summarize(result, hooks)
     write_summary(out / "summary.json", summary)
     return summary

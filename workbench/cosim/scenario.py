@@ -54,6 +54,7 @@ from workbench.errors import ScenarioError
 __all__ = [
     "ALGORITHMS",
     "MAX_EXTENDS",
+    "CONVERSIONS",
     "MAX_STEPS",
     "FILE_PARAMETERS",
     "check_file_kind",
@@ -89,7 +90,11 @@ FILE_PARAMETERS = {
 _TOP_KEYS = ("name", "extends", "start", "stop", "step", "algorithm", "seed",
              "fmus", "connections", "record", "record_every", "metrics", "description")
 _FMU_KEYS = ("fmu", "parameters", "order")
-_CONN_KEYS = ("from", "to", "gain", "offset")
+_CONN_KEYS = ("from", "to", "gain", "offset", "convert")
+
+#: What a connection's ``convert`` may say: ``"checked"`` connects integers of different types (width
+#: or signedness), failing the run on a value outside the target's range.
+CONVERSIONS = ("checked",)
 _METRIC_KEYS = ("reference", "actual")
 
 
@@ -138,6 +143,7 @@ class Connection:
     gain: float = 1.0
     offset: float = 0.0
     key: str = "connections"
+    convert: str | None = None
 
     @property
     def src(self) -> str:
@@ -572,7 +578,10 @@ def _parse_connections(data: dict, src: _Src, names: set[str]) -> tuple[Connecti
         df, dv = _split_ref(c["to"], f"{key}.to", src, names)
         gain = _number(c, "gain", _Prefixed(src, key), default=1.0)
         offset = _number(c, "offset", _Prefixed(src, key), default=0.0)
-        out.append(Connection(sf, sv, df, dv, gain, offset, key))
+        convert = c.get("convert")
+        if convert is not None and convert not in CONVERSIONS:
+            src.fail(f"{key}.convert", f"one of {', '.join(repr(x) for x in CONVERSIONS)}, got {convert!r}")
+        out.append(Connection(sf, sv, df, dv, gain, offset, key, convert))
     return tuple(out)
 
 
@@ -587,6 +596,16 @@ class _Prefixed:
 
 
 # -- validation against model descriptions ---------------------------------------------
+
+
+def _a(word: str) -> str:
+    """``word`` with its English indefinite article ("an integer", "a real", "an output")."""
+    return ("an " if word[:1].lower() in "aeiou" else "a ") + word
+
+
+def _int_type(v) -> str:
+    """The integer type of a variable as FMI 3 names it (an FMI 2 Integer is an Int32)."""
+    return "Int32" if v.type == "Integer" else v.type
 
 
 def _compatible(src_kind: str, dst_kind: str) -> bool:
@@ -625,9 +644,15 @@ def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
         for pname, value in spec.parameters:
             key = f"fmus.{spec.name}.parameters.{pname}"
             v = var(spec.name, pname, key)
+            if v.causality == "structuralParameter":
+                raise ScenarioError(f"{f}: {key}: a parameter the workbench can set, '{pname}' is a structural "
+                                    "parameter (FMI 3 Configuration Mode is not supported)")
+            if v.array:
+                raise ScenarioError(f"{f}: {key}: a scalar parameter, '{pname}' is an FMI 3 array "
+                                    "(array variables are not supported)")
             if not v.settable:
                 raise ScenarioError(f"{f}: {key}: a parameter or input of '{spec.name}', "
-                                    f"got a {v.causality} {v.variability} variable")
+                                    f"got {_a(v.causality)} {v.variability} variable")
             ok = {
                 "real": isinstance(value, (int, float)) and not isinstance(value, bool),
                 "integer": isinstance(value, int) and not isinstance(value, bool),
@@ -635,23 +660,34 @@ def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
                 "string": isinstance(value, str),
             }.get(v.kind, False)
             if not ok:
-                raise ScenarioError(f"{f}: {key}: a {v.kind} value for {v.type} variable '{pname}', "
-                                    f"got {type(value).__name__} {value!r}")
+                raise ScenarioError(f"{f}: {key}: {_a(v.kind)} value for {v.type} variable '{pname}', "
+                                    f"got {_a(type(value).__name__)} {value!r}")
 
     targets: dict[str, str] = {}
     for c in scenario.connections:
         s = var(c.src_fmu, c.src_var, f"{c.key}.from")
         d = var(c.dst_fmu, c.dst_var, f"{c.key}.to")
+        for end, v, ref in (("from", s, c.src), ("to", d, c.dst)):
+            if v.array:
+                raise ScenarioError(f"{f}: {c.key}.{end}: a scalar variable, {ref} is an FMI 3 array "
+                                    "(array variables are not supported)")
         if s.causality != "output":
-            raise ScenarioError(f"{f}: {c.key}.from: an output variable, {c.src} has causality {s.causality}")
+            raise ScenarioError(f"{f}: {c.key}.from: an output variable, {c.src} is {_a(s.causality)}")
         if d.causality != "input":
-            raise ScenarioError(f"{f}: {c.key}.to: an input variable, {c.dst} has causality {d.causality}")
+            raise ScenarioError(f"{f}: {c.key}.to: an input variable, {c.dst} is {_a(d.causality)}")
         if c.dst in targets:
             raise ScenarioError(f"{f}: {c.key}.to: an input connected once, {c.dst} is already "
                                 f"connected by {targets[c.dst]}")
         targets[c.dst] = c.key
+        if s.kind == "string" or d.kind == "string":
+            raise ScenarioError(f"{f}: {c.key}: a real, integer or boolean variable at both ends, {c.src} is "
+                                f"{s.type} and {c.dst} is {d.type} (string connections are not supported)")
         if not _compatible(s.kind, d.kind):
             raise ScenarioError(f"{f}: {c.key}: compatible types, {c.src} is {s.type} and {c.dst} is {d.type}")
+        if s.kind == d.kind == "integer" and _int_type(s) != _int_type(d) and c.convert is None:
+            raise ScenarioError(f"{f}: {c.key}: integers of one type at both ends, {c.src} is {_int_type(s)} and "
+                                f"{c.dst} is {_int_type(d)}; add convert = \"checked\" to convert them, "
+                                "failing the run on a value outside the target's range")
         if (c.gain != 1.0 or c.offset != 0.0) and d.kind != "real":
             raise ScenarioError(f"{f}: {c.key}.gain: gain 1 and offset 0 for a non-real input {c.dst}")
 
@@ -659,14 +695,22 @@ def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
         fmu, _, name = ref.partition(".")
         if name != "*":
             v = var(fmu, name, f"record[{i}]")
+            if v.array:
+                raise ScenarioError(f"{f}: record[{i}]: a scalar variable, {ref} is an FMI 3 array "
+                                    "(array variables are not supported)")
             if v.kind not in ("real", "integer", "boolean"):
                 raise ScenarioError(f"{f}: record[{i}]: a real, integer or boolean variable, {ref} is {v.type}")
+        else:
+            outs = models[fmu].outputs()
+            if outs and not any(v.kind in ("real", "integer", "boolean") for v in outs):
+                raise ScenarioError(f"{f}: record[{i}]: an FMU with scalar real, integer or boolean outputs, "
+                                    f"the outputs of '{fmu}' are {', '.join(sorted({v.type + (' arrays' if v.array else '') for v in outs}))}")
     if scenario.metrics is not None:
         for key, refs in (("reference", scenario.metrics.reference), ("actual", scenario.metrics.actual)):
             for i, ref in enumerate(refs):
                 fmu, _, name = ref.partition(".")
                 v = var(fmu, name, f"metrics.{key}[{i}]")
-                if v.kind != "real":
+                if v.kind != "real" or v.array:
                     raise ScenarioError(f"{f}: metrics.{key}[{i}]: a real variable, {ref} is {v.type}")
 
 

@@ -263,3 +263,37 @@ def test_kill_9_of_batch_leaves_no_worker_behind(fmus, tmp_path, tmpdir_count):
     r = cli("run", str(ok), "-o", str(tmp_path / "ok"), "--no-plots", tmp=tmpdir_count, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert os.listdir(tmpdir_count) == []
+
+
+# -- nothing left in the temporary folder: validate, SSP runs (valid and refused) ---------------------------
+
+
+def test_validate_and_ssp_leave_nothing_in_the_temporary_folder(fmus, tmp_path, tmpdir_count):
+    sc = fault_scenario(tmp_path / "ok.toml", fmus, 0)
+    cache = tmp_path / "cache" / "ssp"
+    for _ in range(2):  # a second call finds nothing left by the first
+        p = cli("validate", str(fmus["Fault"]), tmp=tmpdir_count, cwd=tmp_path)
+        assert "Traceback" not in p.stderr
+        assert os.listdir(tmpdir_count) == []
+    ssp = tmp_path / "ok.ssp"
+    p = cli("export", "ssp", str(sc), "-o", str(ssp), tmp=tmpdir_count, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert os.listdir(tmpdir_count) == []
+    p = cli("run", str(ssp), "-o", str(tmp_path / "out"), "--no-plots", tmp=tmpdir_count, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert os.listdir(tmpdir_count) == []
+    assert len(list(cache.glob("wb_ssp_*"))) == 1  # the extraction is kept in the bounded cache, not in the temp folder
+    # a refused archive leaves no extraction behind
+    import zipfile
+
+    bad = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "SystemStructure.ssd":
+                data = data.replace(b'.fmu"', b'_nope.fmu"', 1)  # a component whose FMU is not in the archive
+            zout.writestr(item, data)
+    p = cli("run", str(bad), "-o", str(tmp_path / "bad"), "--no-plots", tmp=tmpdir_count, cwd=tmp_path)
+    assert p.returncode == 2 and "nope" in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert os.listdir(tmpdir_count) == []
+    assert len(list(cache.glob("wb_ssp_*"))) == 1

@@ -359,6 +359,8 @@ class FMUInstance:
                 unzip = str(given)  # already extracted (shared by instances of one FMU)
             else:
                 unzip = extract(str(self.model.path), unzipdir=None if given is None else str(given))
+                if given is None:
+                    self._owned_unzip = unzip  # a temporary folder of this instance: removed by free()
             kwargs = dict(
                 guid=self.model.guid,
                 unzipDirectory=unzip,
@@ -425,8 +427,14 @@ class FMUInstance:
             self._state = "terminated"
 
     def free(self) -> None:
-        """Free the instance and unload its library; never raises."""
+        """Free the instance, unload its library and remove its own extraction folder; never raises."""
         if self._fmu is None:
+            owned = getattr(self, "_owned_unzip", None)
+            if owned:
+                import shutil
+
+                shutil.rmtree(owned, ignore_errors=True)
+                self._owned_unzip = None
             return
         try:
             if self._state != "fatal" and self._handle is not None:
@@ -438,6 +446,12 @@ class FMUInstance:
         self._fmu = None
         self._handle = None
         self._state = "freed"
+        owned = getattr(self, "_owned_unzip", None)
+        if owned:
+            import shutil
+
+            shutil.rmtree(owned, ignore_errors=True)
+            self._owned_unzip = None
 
     # -- values -------------------------------------------------------------------
 

@@ -23,7 +23,8 @@ import tomllib
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["MAX_TOML_BYTES", "MAX_NESTING", "MAX_NAME_LENGTH", "read_toml", "nesting_depth", "check_name"]
+__all__ = ["MAX_TOML_BYTES", "MAX_NESTING", "MAX_NAME_LENGTH", "read_toml", "nesting_depth", "check_name",
+           "a_value"]
 
 #: Largest TOML file the workbench reads, bytes (the paper's matrix is about 2 kB, a model file 20 kB).
 MAX_TOML_BYTES = 4 * 1024 * 1024
@@ -173,3 +174,16 @@ def check_name(name: Any) -> str | None:
     if name.strip() in (".", ".."):
         return f"a name other than '.' or '..' (it names an output folder), got {name!r}"
     return None
+
+
+_TOML_KINDS = {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+               dict: "a table"}
+
+
+def a_value(value: Any) -> str:
+    """What a parsed TOML value is, in English with its article ("an array", "a table", "an integer")."""
+    for t, words in _TOML_KINDS.items():
+        if type(value) is t:
+            return words
+    name = type(value).__name__
+    return ("an " if name[:1].lower() in "aeiou" else "a ") + name

@@ -61,6 +61,7 @@ from pathlib import Path
 from typing import Any
 
 from workbench.errors import ScenarioError, WorkbenchError
+from workbench.inputs import a_value
 
 __all__ = ["MAX_RUNS", "Axis", "RunSpec", "Matrix", "load_matrix", "write_run_scenarios", "scenario_hash", "STANDARD_AXES"]
 
@@ -244,7 +245,7 @@ def _parse_axis(path: Path, name: str, spec: Any, base: dict, base_path: Path) -
         for i, (vname, v) in enumerate(items):
             vwhere = f"{where}.values[{i}]" if isinstance(values, list) else f"{where}.values.{vname}"
             if not _is_scalar(v):
-                raise ScenarioError(f"{path}: {vwhere}: a number, boolean or string, got {type(v).__name__}")
+                raise ScenarioError(f"{path}: {vwhere}: a number, boolean or string, got {a_value(v)}")
             names.append(vname)
             overrides.append(((key, _resolve_value(path, key, v)),))
     else:
@@ -258,7 +259,7 @@ def _parse_axis(path: Path, name: str, spec: Any, base: dict, base_path: Path) -
             for k, v in sets.items():
                 key = _check_key(path, f"{vwhere}.{k}", k, base, base_path)
                 if not _is_scalar(v):
-                    raise ScenarioError(f"{path}: {vwhere}.{k}: a number, boolean or string, got {type(v).__name__}")
+                    raise ScenarioError(f"{path}: {vwhere}.{k}: a number, boolean or string, got {a_value(v)}")
                 ov.append((key, _resolve_value(path, key, v)))
             names.append(vname)
             overrides.append(tuple(ov))
@@ -328,7 +329,7 @@ def load_matrix(path: str | Path, only: dict | None = None) -> Matrix:
     for k, v in _flatten(sets):
         key = _check_key(path, f"set.{k}", k, base, base_path)
         if not _is_scalar(v):
-            raise ScenarioError(f"{path}: set.{k}: a number, boolean or string, got {type(v).__name__}")
+            raise ScenarioError(f"{path}: set.{k}: a number, boolean or string, got {a_value(v)}")
         common.append((key, _resolve_value(path, key, v)))
     axes_t = data.get("axes")
     if not isinstance(axes_t, dict) or not axes_t:

@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from workbench.errors import ScenarioError
+from workbench.inputs import a_value
 
 __all__ = [
     "ALGORITHMS",
@@ -521,11 +522,11 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
                 value = str(p)
                 file_params.append(pname)
             elif isinstance(value, dict) or isinstance(value, list):
-                src.fail(pkey, f"a number, boolean or string, got {type(value).__name__}")
+                src.fail(pkey, f"a number, boolean or string, got {a_value(value)}")
             elif isinstance(value, float) and not math.isfinite(value):
                 src.fail(pkey, f"a finite number, got {value!r}")
             elif not isinstance(value, (int, float, bool, str)):
-                src.fail(pkey, f"a number, boolean or string, got {type(value).__name__}")
+                src.fail(pkey, f"a number, boolean or string, got {a_value(value)}")
             resolved.append((pname, value))
         specs.append((float(order), i, FMUSpec(name, source, is_builtin, tuple(resolved), float(order),
                                                tuple(file_params))))
@@ -553,7 +554,7 @@ def _parse_refs(d: dict, name: str, src: _Src, names: set[str], prefix: str = ""
         return ()
     v = d[name]
     if not isinstance(v, list):
-        src.fail(key, f"a list of 'fmu.variable' strings, got {type(v).__name__}")
+        src.fail(key, f"a list of 'fmu.variable' strings, got {a_value(v)}")
     for i, item in enumerate(v):
         _split_ref(item, f"{key}[{i}]", src, names, allow_star)
     return tuple(v)
@@ -661,7 +662,7 @@ def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
             }.get(v.kind, False)
             if not ok:
                 raise ScenarioError(f"{f}: {key}: {_a(v.kind)} value for {v.type} variable '{pname}', "
-                                    f"got {_a(type(value).__name__)} {value!r}")
+                                    f"got {a_value(value)} {value!r}")
 
     targets: dict[str, str] = {}
     for c in scenario.connections:

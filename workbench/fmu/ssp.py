@@ -371,7 +371,7 @@ def _parameters(comp, root_dir: Path, file: Path, where: str) -> list[tuple[str,
                     value = {"Real": float, "Integer": int, "String": str,
                              "Boolean": lambda s: {"true": True, "false": False, "1": True, "0": False}[s]}[tag](text)
                 except (ValueError, KeyError):
-                    raise ScenarioError(f"{file}: {where}.parameters.{name}: a {tag} value, got {text!r}") from None
+                    raise ScenarioError(f"{file}: {where}.parameters.{name}: {'an' if tag == 'Integer' else 'a'} {tag} value, got {text!r}") from None
                 out.append((name, value))
                 break
             else:

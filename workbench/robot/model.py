@@ -38,6 +38,7 @@ from typing import Mapping
 import numpy as np
 
 from workbench.errors import ModelFileError
+from workbench.inputs import a_value
 from workbench.robot import dynamics as dyn
 from workbench.robot.kinematics import Configuration, forward_kinematics
 from workbench.robot.prototype import Geometry, Prototype
@@ -198,7 +199,7 @@ def load_model(path: str | Path) -> DynamicModel:
         raise ModelFileError(path, "parameters", "expected a [parameters] table with at least one parameter")
     prov = data.get("provenance", {})
     if not isinstance(prov, dict):
-        raise ModelFileError(path, "provenance", f"expected a table, got {type(prov).__name__}")
+        raise ModelFileError(path, "provenance", f"expected a table, got {a_value(prov)}")
     keys, columns, values, stds, combos = [], [], [], [], []
     for key, entry in params.items():
         where = f"parameters.{key}"

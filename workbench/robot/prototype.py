@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from workbench.errors import ModelFileError
+from workbench.inputs import a_value
 
 __all__ = [
     "Geometry",
@@ -225,7 +226,7 @@ class _Reader:
             return None
         value = self.data[key]
         if not isinstance(value, dict):
-            self.fail(key, f"expected a table, got {type(value).__name__}")
+            self.fail(key, f"expected a table, got {a_value(value)}")
         return _Reader(self.path, value, self._key(key) + ".", self.readers)
 
     def number(self, key: str, default: Any = ..., positive=False, nonnegative=False) -> float:

@@ -536,7 +536,7 @@ def write_report(batch, options: dict | None = None) -> Path:
     protos = [p for p in protos if p in ("1", "2", "3")]
     sections = []
     ok = sum(o.status == "ok" for o in batch.outcomes)
-    failed = [o for o in batch.outcomes if o.status != "ok"]
+    failed = [o for o in batch.outcomes if o.status not in ("ok", "terminated")]  # a termination request is a normal end
     m = batch.matrix
     sections.append(f"<h1>Batch report: {html.escape(m.name)}</h1>"
                     f"<p>{html.escape(m.description)}</p>"

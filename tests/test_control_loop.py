@@ -111,7 +111,7 @@ def test_same_scenario_and_seed_give_bit_identical_results(fmu_dir, tmp_path, ca
 @pytest.mark.parametrize("param, text", [
     ('variant = "pid"', "variant"),
     ("Kp2 = -1.0", "Kp2"),
-    ('model = "/nonexistent/identified.toml"', "not found (expected a model file)"),
+    ('model = "/nonexistent/identified.toml"', "model file not found"),
 ])
 def test_bad_controller_setting_fails_with_one_line(fmu_dir, tmp_path, capsys, param, text):
     scenario = _short(tmp_path, "pdplus_prototype1.toml", 0.01, f"fmus.ctrl.parameters.{param}")

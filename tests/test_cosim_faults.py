@@ -297,3 +297,40 @@ def test_validate_and_ssp_leave_nothing_in_the_temporary_folder(fmus, tmp_path, 
     assert p.returncode == 2 and "nope" in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
     assert os.listdir(tmpdir_count) == []
     assert len(list(cache.glob("wb_ssp_*"))) == 1
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_ctrl_c_of_batch_ends_promptly(fmus, tmp_path, tmpdir_count):
+    fault_scenario(tmp_path / "base.toml", fmus, 3)  # every run hangs
+    m = write(tmp_path / "hang.toml", """
+        scenario = "base.toml"
+        [axes.seed]
+        key = "seed"
+        values = [0, 1, 2, 3]
+    """)
+
+    def session():  # a terminal's Ctrl-C goes to the whole foreground process group
+        os.setsid()
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    env = dict(os.environ, TMPDIR=str(tmpdir_count))
+    p = subprocess.Popen([sys.executable, "-c", _CLI, "batch", str(m), "-o", str(tmp_path / "out"), "--workers", "2",
+                          "--progress", "off"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, preexec_fn=session)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and len(list(tmpdir_count.glob("wb_cosim_*"))) < 2:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    kids = _descendants(p.pid)
+    t0 = time.monotonic()
+    os.killpg(p.pid, signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert time.monotonic() - t0 < 15, "Ctrl-C must not wait for the runs not started"
+    assert p.returncode == 130 and "Traceback" not in err, err
+    states = [json.loads(f.read_text())["status"] for f in (tmp_path / "out" / "runs").glob("*/run.json")]
+    assert states.count("interrupted") == 2 and len(states) == 2, states  # the two runs in progress
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(k) for k in kids):
+        time.sleep(0.1)
+    assert not [k for k in kids if _alive(k)]
+    assert os.listdir(tmpdir_count) == []

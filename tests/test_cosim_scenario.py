@@ -169,5 +169,5 @@ def test_extends_cycle(tmp_path):
 
 def test_extends_missing_file(tmp_path):
     a = write(tmp_path / "a.toml", 'extends = "nope.toml"\nstop = 1.0\n')
-    with pytest.raises(ScenarioError, match=r"a.toml: extends: .*nope.toml not found \(expected a scenario file\)"):
+    with pytest.raises(ScenarioError, match=r"a.toml: extends: scenario file .*nope.toml not found"):
         load_scenario(a)

@@ -92,7 +92,7 @@ def _scan_depth(text: str, limit: int) -> bool:
 
 
 def read_toml(path: str | os.PathLike, what: str, fail: Fail, *, referrer: Path | None = None,
-              key: str | None = None) -> dict:
+              key: str | None = None, hint: str | None = None) -> dict:
     """Read a TOML file within the limits of this module.
 
     Parameters
@@ -108,6 +108,8 @@ def read_toml(path: str | os.PathLike, what: str, fail: Fail, *, referrer: Path 
     referrer : Path, optional
         The file that names ``path`` (an ``extends``), and ``key`` the key
         that names it: a missing file is reported there.
+    hint : str, optional
+        What may be given instead, added to "not found" ("1, 2, 3 or the path of a .toml file").
 
     Returns
     -------
@@ -118,9 +120,10 @@ def read_toml(path: str | os.PathLike, what: str, fail: Fail, *, referrer: Path 
     try:
         st = p.stat()
     except FileNotFoundError:
+        more = f"; expected {hint}" if hint else ""
         if referrer is not None:
-            raise fail(referrer, key, f"{p} not found (expected a {what})") from None
-        raise fail(p, None, f"not found (expected a {what})") from None
+            raise fail(referrer, key, f"{what} {p} not found{more}") from None
+        raise fail(p, None, f"{what} not found{more}") from None
     except OSError as exc:
         raise fail(p, None, f"cannot be read ({exc.strerror})") from None
     if stat.S_ISDIR(st.st_mode):

@@ -180,6 +180,10 @@ def execute_run(task: RunTask) -> RunOutcome:
     """
     out = Path(task.out_dir)
     coords = dict(task.coords)
+    from workbench.cosim.isolate import stop_requested
+
+    if stop_requested():  # this worker got Ctrl-C: start nothing more
+        return RunOutcome(task.run_id, coords, task.scenario_hash, "interrupted", "not run: the batch was interrupted")
     for stale in ("run.json", "results.csv", "summary.json"):
         (out / stale).unlink(missing_ok=True)
     try:
@@ -308,9 +312,14 @@ class _Progress:
 
 def _worker_init(parent: int) -> None:
     """Start of a local worker: it dies with the batch process, even when that is killed with SIGKILL."""
-    from workbench.cosim.isolate import die_with_parent
+    import signal
+
+    from workbench.cosim.isolate import die_with_parent, request_stop
 
     die_with_parent()
+    # Ctrl-C reaches the workers too: the run in progress stops (recorded as interrupted, with its
+    # results) and the runs still queued here are not started
+    signal.signal(signal.SIGINT, request_stop)
     if os.getppid() != parent:  # the parent died before the request took effect
         os._exit(1)
 
@@ -325,11 +334,17 @@ def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], 
     init = dict(initializer=_worker_init, initargs=(os.getpid(),))
     with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx, **init) as pool:
         futures = {pool.submit(execute_run, t): t for t in tasks}
-        for fut in as_completed(futures):
-            try:
-                done(fut.result())
-            except BrokenProcessPool:
-                lost.append(futures[fut])
+        try:
+            for fut in as_completed(futures):
+                try:
+                    done(fut.result())
+                except BrokenProcessPool:
+                    lost.append(futures[fut])
+        except KeyboardInterrupt:
+            # Ctrl-C: the runs in progress stop by themselves (their workers got it too, and record
+            # "interrupted" with their results); the runs not started are dropped
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
     # A worker died (a crash inside an FMU, or killed): the pool lost every unfinished run. Run those
     # again one at a time, so the run that kills its worker is the one recorded as failed.
     order = {t.run_id: i for i, t in enumerate(tasks)}

@@ -226,7 +226,7 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
 
     path = Path(path)
     if not path.is_file():
-        raise FMUError(f"{path}: not found (expected a .fmu file)")
+        raise FMUError(f"{path}: FMU file not found")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions on bad archives

@@ -44,7 +44,8 @@ import numpy as np
 
 from workbench.errors import FMUError
 
-__all__ = ["run_isolated", "GRACE_S", "CALLS", "isolation_available", "die_with_parent"]
+__all__ = ["run_isolated", "GRACE_S", "CALLS", "isolation_available", "die_with_parent", "request_stop",
+           "stop_requested"]
 
 #: Seconds a stopped child has to end by itself before it is killed.
 GRACE_S = 1.0
@@ -56,6 +57,22 @@ _CODE = {c: float(i) for i, c in enumerate(CALLS)}
 
 # watch block (float64): 0 call code, 1 FMU index, 2 simulated time of the call, 3 progress t, 4 progress wall
 _N_WATCH = 5
+
+
+_STOP = {"requested": False}
+
+
+def request_stop(signum: int | None = None, frame: Any = None) -> None:
+    """Ask the runs of this process to stop as after Ctrl-C (a signal handler for batch workers).
+
+    The run in progress is stopped within 0.1 s and recorded as ``"interrupted"``; see :func:`stop_requested`.
+    """
+    _STOP["requested"] = True
+
+
+def stop_requested() -> bool:
+    """Whether :func:`request_stop` was called in this process."""
+    return _STOP["requested"]
 
 
 def isolation_available() -> bool:
@@ -278,6 +295,8 @@ def run_isolated(scenario, options, timeout: float | None = None):
                     buf += chunk
                 if progress is not None and watch[4] > 0:
                     progress(watch[3], scenario.stop, watch[4])
+                if _STOP["requested"]:
+                    raise KeyboardInterrupt
                 if deadline is not None and _time.monotonic() >= deadline:
                     stopped, at = "timeout", (watch[0], watch[1], watch[2])
                     status = _stop_child(pid)

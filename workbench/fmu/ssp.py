@@ -397,7 +397,7 @@ def load_ssp(path: str | Path):
 
     path = Path(path).resolve()
     if not path.exists():
-        raise ScenarioError(f"{path}: not found (expected an .ssp archive, an SSP folder or an .ssd file)")
+        raise ScenarioError(f"{path}: SSP file not found; expected an .ssp archive, an SSP folder or an .ssd file")
     if path.is_dir():
         root_dir, ssd = path, path / "SystemStructure.ssd"
     elif path.suffix == ".ssd":

@@ -137,7 +137,7 @@ def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
 
     path = Path(path)
     if not path.is_file():
-        raise FMUError(f"{path}: not found (expected a .fmu file)")
+        raise FMUError(f"{path}: FMU file not found")
     problems: list[str] = []
     notes: list[str] = []
     try:

@@ -395,5 +395,5 @@ def load_prototype(spec: int | str | Path) -> Prototype:
     from workbench.inputs import read_toml
 
     path = prototype_path(spec)
-    data = read_toml(path, "prototype file (1, 2, 3 or the path of a .toml file)", ModelFileError)
+    data = read_toml(path, "prototype file", ModelFileError, hint="1, 2, 3 or the path of a .toml file")
     return parse_prototype(data, str(path))

@@ -107,11 +107,13 @@ FAULTS = {
     3: ("fmi2DoStep at t=0.5 s: no answer within the timeout of 2 s (wall clock)", 6),
     5: ("fmi2DoStep at t=0.5 s: the process crashed (SIGABRT: abort())", 6),
     # NaN: the run goes on to the stop time and then fails, naming the FMU, the output and the first time
-    4: ("output 'y' is nan at t=0.6 s, a non-finite value", 11),
+    4: ("output 'y' is nan at t=0.6 s, a non-finite value routed or in the metrics", 11),
 }
 
 
-def fault_scenario(path: Path, fmus, mode: float, t_fault: float = 0.5) -> Path:
+def fault_scenario(path: Path, fmus, mode: float, t_fault: float = 0.5, route: bool = True) -> Path:
+    # y is routed back to the FMU's own input u (echoed as yu): a NaN in it is fatal
+    conn = '[[connections]]\nfrom = "f.y"\nto = "f.u"' if route else ""
     return write(path, f"""
         stop = 1.0
         step = 0.1
@@ -119,7 +121,17 @@ def fault_scenario(path: Path, fmus, mode: float, t_fault: float = 0.5) -> Path:
         [fmus.f]
         fmu = "{fmus['Fault']}"
         parameters = {{ mode = {float(mode)}, t_fault = {t_fault} }}
+        {conn}
     """)
+
+
+def test_nan_only_recorded_is_a_visible_warning(fmus, tmp_path, tmpdir_count):
+    sc = fault_scenario(tmp_path / "nan.toml", fmus, 4, route=False)
+    p = cli("run", str(sc), "-o", str(tmp_path / "out"), "--no-plots", tmp=tmpdir_count, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "warning: FMU 'f' (Fault.fmu): output 'y' is nan at t=0.6 s, a non-finite value recorded" in p.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "ok" and "output 'y' is nan" in summary["warnings"][0]
 
 
 @pytest.mark.parametrize("mode", sorted(FAULTS), ids=["segfault", "exit", "hang", "nan", "abort"])
@@ -334,3 +346,12 @@ def test_ctrl_c_of_batch_ends_promptly(fmus, tmp_path, tmpdir_count):
         time.sleep(0.1)
     assert not [k for k in kids if _alive(k)]
     assert os.listdir(tmpdir_count) == []
+
+
+def test_nan_in_a_metric_variable_fails_the_run(fmus, tmp_path, tmpdir_count):
+    sc = fault_scenario(tmp_path / "m.toml", fmus, 4, route=False)
+    sc.write_text(sc.read_text() + '\n[metrics]\nreference = ["f.y"]\nactual = ["f.yu"]\n')
+    p = cli("run", str(sc), "-o", str(tmp_path / "out"), "--no-plots", tmp=tmpdir_count, cwd=tmp_path)
+    assert p.returncode == 1 and "output 'y' is nan at t=0.6 s, a non-finite value routed or in the metrics" in p.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["rms_error_mm"] is None  # never "ok" with a null RMS

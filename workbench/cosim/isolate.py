@@ -182,7 +182,7 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
         result = system.run()
         fields = {k: getattr(result, k) for k in (
             "status", "error", "wall_time_s", "simulated_time_s", "real_time_factor", "steps", "do_step_time_s",
-            "loop_time_s", "io_time_s", "metrics", "terminated_by", "termination", "exact")}
+            "loop_time_s", "io_time_s", "metrics", "terminated_by", "termination", "exact", "warnings")}
         fields["time"] = result.time
         _send(fd, fields)
     except BaseException as exc:  # a bug in the child: report it as the run's error, in one line

@@ -118,6 +118,9 @@ class RunResult:
         The recorded integer variables as exact Python ints (object arrays,
         one value per recorded point): Int64 and UInt64 values beyond 2**53
         that ``data`` (float64) cannot hold exactly.
+    warnings : tuple of str
+        Problems that did not fail the run (a non-finite value in a variable
+        that is only recorded), one line each.
     wall_time_s : float
         Wall time of initialisation plus the step loop.
     simulated_time_s : float
@@ -151,6 +154,7 @@ class RunResult:
     terminated_by: str | None = None
     termination: str | None = None
     exact: dict[str, np.ndarray] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -609,10 +613,13 @@ class System:
                 hooks[1]()
             final = self.final_discrete_outputs()
             self.close(failed=status != "ok")
+        warnings: list[str] = []
         if status != "failed" and filled:
             bad = self.first_non_finite(full[:filled], rec_t[:filled])
-            if bad is not None:
-                status, error = "failed", bad
+            if bad is not None and bad[1]:
+                status, error = "failed", bad[0]
+            elif bad is not None:
+                warnings.append(bad[0])
         loop = max(w1 - loop_start, 1e-12)
         sim = done * h
         if termination is not None and not termination.completed:
@@ -630,29 +637,45 @@ class System:
             if self._int_rows is not None else {},
             terminated_by=termination.instance.name if termination is not None else None,
             termination=str(termination) if termination is not None else None,
+            warnings=tuple(warnings),
         )
 
-    def first_non_finite(self, rows: np.ndarray, times: np.ndarray) -> str | None:
-        """One line naming the FMU and variable that first produced a non-finite value in ``rows``, or None.
+    def first_non_finite(self, rows: np.ndarray, times: np.ndarray) -> tuple[str, bool] | None:
+        """The FMU and variable that first produced a non-finite value in ``rows``: (one line, fatal), or None.
 
-        Every routed and recorded signal is in each row; the first row with a
-        NaN or infinity is searched, and in it the first FMU in sweep order.
+        Every routed and recorded signal is in each row. A NaN or infinity in a
+        signal that is routed to another FMU or enters the metrics is fatal
+        (the first such in time, then the first FMU in sweep order); one in a
+        signal that is only recorded is reported as a warning.
         """
         ok = np.isfinite(rows[:, :-1])
         if ok.all():
             return None
-        r = int(np.argmin(ok.all(axis=1)))
-        order = {s.name: i for i, s in enumerate(self.scenario.fmus)}
         names = {j: n for n, j in self.index.items()}
-        cols = [names[j] for j in np.flatnonzero(~ok[r]) if j in names]
-        if not cols:
-            return None
-        first = min(cols, key=lambda n: order.get(n.partition(".")[0], 0))
-        fmu, _, var = first.partition(".")
-        path = self.models[fmu].path.name
-        others = f" (and {len(cols) - 1} more signals)" if len(cols) > 1 else ""
-        return (f"FMU '{fmu}' ({path}): output '{var}' is {float(rows[r, self.index[first]])!r} at t={times[r]:.9g} s, "
-                f"a non-finite value{others}")
+        sc = self.scenario
+        vital = {c.src for c in sc.connections}
+        if sc.metrics is not None:
+            vital.update(sc.metrics.reference)
+            vital.update(sc.metrics.actual)
+        order = {s.name: i for i, s in enumerate(sc.fmus)}
+        for fatal in (True, False):
+            cols = np.array([j for j in range(ok.shape[1]) if j in names and (names[j] in vital) == fatal],
+                             dtype=np.intp)
+            if cols.size == 0:
+                continue
+            sub = ok[:, cols]
+            if sub.all():
+                continue
+            r = int(np.argmin(sub.all(axis=1)))
+            bad = [names[int(j)] for j in cols[~sub[r]]]
+            first = min(bad, key=lambda n: order.get(n.partition(".")[0], 0))
+            fmu, _, var = first.partition(".")
+            others = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+            role = "routed or in the metrics" if fatal else "recorded"
+            return (f"FMU '{fmu}' ({self.models[fmu].path.name}): output '{var}' is "
+                    f"{float(rows[r, self.index[first]])!r} at t={times[r]:.9g} s, a non-finite value {role}{others}",
+                    fatal)
+        return None
 
     def _complete_step(self, instance, jacobi: bool, t: float, h: float) -> None:
         """After ``instance`` asked to terminate in the step from ``t``: finish that step for the other FMUs.

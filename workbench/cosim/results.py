@@ -94,6 +94,8 @@ def summarize(result, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
     }
     if result.error:
         summary["error"] = result.error
+    if getattr(result, "warnings", ()):
+        summary["warnings"] = list(result.warnings)
     if getattr(result, "termination", None):
         summary["termination"] = result.termination
         summary["terminated_by"] = result.terminated_by

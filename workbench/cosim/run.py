@@ -100,6 +100,8 @@ def _main(args) -> int:
         print(f"workbench run: error: run failed at t={summary['simulated_time_s'] + summary['start']:.6g} s: "
               f"{summary.get('error', 'unknown error')} (partial results in {out})", file=sys.stderr)
         return 1
+    for w in summary.get("warnings", []):
+        print(f"workbench run: warning: {w}", file=sys.stderr)
     how = "ok" if summary["status"] == "ok" else f"terminated ({summary['termination']})"
     line = (f"{summary['scenario']}: {how}, {summary['simulated_time_s']:.6g} s simulated in "
             f"{summary['wall_time_s']:.3g} s (real-time factor {summary['real_time_factor'] or 0:.3g})")

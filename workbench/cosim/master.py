@@ -24,7 +24,17 @@ Algorithms:
 
 An ``FMUError`` (discard, error or fatal from any FMU) stops the run cleanly:
 the samples up to the last completed communication point are kept and the
-result says ``status="failed"`` with the FMU's own messages.
+result says ``status="failed"`` with the FMU's own messages. A request to
+terminate (FMI 2 discard with ``fmi2Terminated``, FMI 3 ``terminateSimulation``)
+is a normal end: the step is finished for every FMU, its row kept, and the
+result says ``status="terminated"``. After the loop, a NaN or infinity in a
+routed or metric signal fails the run naming the FMU, the variable and the
+first time (a recorded-only one is a warning). Integer signals also travel as
+exact Python ints (``RunResult.exact``), range-checked into narrower inputs.
+
+``MasterOptions(isolate=True)`` runs all this in a child process
+(:mod:`workbench.cosim.isolate`); the loop itself is the same code, and the
+in-process path carries none of the child's bookkeeping.
 """
 
 from __future__ import annotations

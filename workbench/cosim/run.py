@@ -3,8 +3,15 @@
 Builds the workbench FMUs the scenario names (when missing or outdated), runs
 the master, writes ``DIR/results.csv``, ``DIR/summary.json`` and PNG plots,
 and shows a progress bar (simulated time, real-time factor) when stderr is a
-terminal. Exits non-zero with one line on stderr when the scenario is invalid
-(status 2) or the run failed (status 1; results up to the failure are kept).
+terminal. The FMUs run in a child process (:mod:`workbench.cosim.isolate`;
+``--in-process`` turns that off): a crash, an ``exit()`` or a hang past
+``--timeout`` inside an FMU fails the run, it does not end the command.
+
+Exit status: 0 when the run reached its stop time or an FMU asked to
+terminate (status ``terminated``); 2 with one line on stderr when the
+scenario is invalid (nothing runs); 1 when the run failed (one line naming
+the FMU, the FMI call and the time; results up to the failure are kept);
+130 after Ctrl-C (results kept, status ``interrupted``).
 """
 
 from __future__ import annotations

@@ -162,11 +162,9 @@ def test_ctrl_c_ends_a_hung_run_promptly_and_keeps_results(fmus, tmp_path, tmpdi
                          stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     out = tmp_path / "out"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and p.poll() is None:
-        time.sleep(0.2)
-        if len(list(tmpdir_count.glob("wb_cosim_*/fmu0/*"))) and time.monotonic() > deadline - 57:
-            break
+    deadline = time.monotonic() + 60  # until the child has extracted the FMU (then it reaches t = 0.5 s at once)
+    while time.monotonic() < deadline and p.poll() is None and not list(tmpdir_count.glob("wb_cosim_*/fmu0/*.xml")):
+        time.sleep(0.1)
     time.sleep(1.0)  # well inside the hung doStep from t = 0.5 s
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)

@@ -12,11 +12,29 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["add_subcommand", "batch_main", "parse_only"]
+__all__ = ["add_subcommand", "batch_main", "parse_only", "workers_option", "timeout_option"]
+
+
+def workers_option(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a whole number of worker processes >= 1, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"a number of worker processes >= 1, got {n}")
+    return n
+
+
+def timeout_option(text: str) -> float:
+    from workbench.cosim.run import timeout_seconds
+
+    return timeout_seconds(text)
 
 
 def _common(p) -> None:
-    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--workers", type=workers_option, default=2, help="local worker processes (default 2, at least 1)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster at ADDRESS (tcp://host:8786) instead")
     p.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2",
@@ -24,6 +42,8 @@ def _common(p) -> None:
     p.add_argument("--force", action="store_true", help="rerun runs that already have results")
     p.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
+    p.add_argument("--timeout", type=timeout_option, default=None, metavar="SECONDS",
+                   help="wall-clock limit per run: a run past it (a hung FMU) fails, naming the FMU, and the batch goes on")
     p.add_argument("--report-only", action="store_true",
                    help="run nothing: write the report from the results already in the output folder")
 
@@ -60,7 +80,7 @@ def _run(matrix: Path, args) -> int:
     out = Path(args.output) if args.output else Path("runs") / load_matrix(matrix).name
     opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
-                        progress=args.progress)
+                        progress=args.progress, timeout=args.timeout)
     if args.report_only:
         from workbench.batch.execute import collect_batch
 
@@ -72,7 +92,7 @@ def _run(matrix: Path, args) -> int:
     print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "
           f"{result.n_skipped} reused; {result.wall_time_s:.1f} s")
     for o in result.outcomes:
-        if o.status != "ok":
+        if o.status not in ("ok", "terminated"):
             print(f"  failed: {o.run_id}: {o.error}", file=sys.stderr)
     print(f"report: {index}")
     print(f"summary: {index.parent / 'summary.csv'}")

@@ -55,6 +55,9 @@ class BatchOptions:
         ``"auto"`` (a rich progress bar when stderr is a terminal), ``"on"`` or ``"off"``.
     connect_timeout : float
         Seconds to wait for a Dask scheduler.
+    timeout : float or None
+        Wall-clock seconds per run: a run past them (a hung FMU) fails, naming
+        the FMI call, and the batch goes on. None: no limit.
     """
 
     workers: int = 2
@@ -63,6 +66,7 @@ class BatchOptions:
     force: bool = False
     progress: str = "auto"
     connect_timeout: float = 5.0
+    timeout: float | None = None
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,7 @@ class RunTask:
     fmu_dir: str
     coords: tuple[tuple[str, str], ...]
     scenario_hash: str
+    timeout: float | None = None
 
 
 @dataclass(frozen=True)
@@ -131,7 +136,7 @@ class BatchResult:
     @property
     def n_failed(self) -> int:
         """Number of failed runs."""
-        return sum(o.status != "ok" for o in self.outcomes)
+        return sum(o.status not in ("ok", "terminated") for o in self.outcomes)
 
     @property
     def n_skipped(self) -> int:
@@ -175,6 +180,10 @@ def execute_run(task: RunTask) -> RunOutcome:
     """
     out = Path(task.out_dir)
     coords = dict(task.coords)
+    from workbench.cosim.isolate import stop_requested
+
+    if stop_requested():  # this worker got Ctrl-C: start nothing more
+        return RunOutcome(task.run_id, coords, task.scenario_hash, "interrupted", "not run: the batch was interrupted")
     for stale in ("run.json", "results.csv", "summary.json"):
         (out / stale).unlink(missing_ok=True)
     try:
@@ -183,11 +192,13 @@ def execute_run(task: RunTask) -> RunOutcome:
         from workbench.cosim.scenario import load_scenario
 
         scenario = load_scenario(task.scenario_file)
-        result = run_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False))
+        # in a child process of this worker: a crash, exit() or hang inside an FMU fails this run only
+        result = run_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
+                                                      isolate=True, timeout=task.timeout))
         summary = write_results(result, out)
         outcome = RunOutcome(
             task.run_id, coords, task.scenario_hash, summary["status"],
-            _one_line(summary.get("error", "")) if summary["status"] != "ok" else "",
+            _one_line(summary.get("error", "")) if summary["status"] not in ("ok", "terminated") else "",
             summary.get("rms_error_mm"), summary.get("max_error_mm"), summary.get("wall_time_s"),
             summary.get("real_time_factor"),
         )
@@ -204,7 +215,7 @@ def execute_run(task: RunTask) -> RunOutcome:
 
 
 def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None,
-                  only: dict | None = None, variables: dict | None = None):
+                  only: dict | None = None, timeout: float | None = None, variables: dict | None = None):
     """Load and expand a matrix, write and validate every run's scenario, build the FMUs.
 
     Returns
@@ -255,7 +266,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
             check_against_models(sc, models)
         except WorkbenchError as exc:
             raise ScenarioError(f"{matrix.path}: run {run.run_id}: {exc}") from None
-        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(snap_dir), run.coords, digest))
+        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(snap_dir), run.coords, digest, timeout))
     return matrix, tasks
 
 
@@ -299,6 +310,20 @@ class _Progress:
             self._p.stop()
 
 
+def _worker_init(parent: int) -> None:
+    """Start of a local worker: it dies with the batch process, even when that is killed with SIGKILL."""
+    import signal
+
+    from workbench.cosim.isolate import die_with_parent, request_stop
+
+    die_with_parent()
+    # Ctrl-C reaches the workers too: the run in progress stops (recorded as interrupted, with its
+    # results) and the runs still queued here are not started
+    signal.signal(signal.SIGINT, request_stop)
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
+
+
 def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], None]) -> None:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -306,13 +331,20 @@ def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], 
 
     ctx = mp.get_context("spawn")  # a clean interpreter per worker: no inherited FMU or thread state
     lost: list[RunTask] = []
-    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx) as pool:
+    init = dict(initializer=_worker_init, initargs=(os.getpid(),))
+    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx, **init) as pool:
         futures = {pool.submit(execute_run, t): t for t in tasks}
-        for fut in as_completed(futures):
-            try:
-                done(fut.result())
-            except BrokenProcessPool:
-                lost.append(futures[fut])
+        try:
+            for fut in as_completed(futures):
+                try:
+                    done(fut.result())
+                except BrokenProcessPool:
+                    lost.append(futures[fut])
+        except KeyboardInterrupt:
+            # Ctrl-C: the runs in progress stop by themselves (their workers got it too, and record
+            # "interrupted" with their results); the runs not started are dropped
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
     # A worker died (a crash inside an FMU, or killed): the pool lost every unfinished run. Run those
     # again one at a time, so the run that kills its worker is the one recorded as failed.
     order = {t.run_id: i for i, t in enumerate(tasks)}
@@ -320,7 +352,7 @@ def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], 
     try:
         for t in sorted(lost, key=lambda t: order[t.run_id]):
             if pool is None:
-                pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+                pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, **init)
             try:
                 done(pool.submit(execute_run, t).result())
             except BrokenProcessPool:
@@ -421,12 +453,12 @@ def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOption
     t0 = time.perf_counter()
     if options.scheduler:
         _connect(options.scheduler, options.connect_timeout).close()  # fail fast, before validation work
-    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only, variables)
+    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only, options.timeout, variables)
     outcomes: dict[str, RunOutcome] = {}
     todo = []
     for t in tasks:
         prev = None if options.force else read_outcome(t.out_dir)
-        if (prev is not None and prev.status == "ok" and prev.scenario_hash == t.scenario_hash
+        if (prev is not None and prev.status in ("ok", "terminated") and prev.scenario_hash == t.scenario_hash
                 and (Path(t.out_dir) / "results.csv").is_file()):
             outcomes[t.run_id] = RunOutcome(**{**asdict(prev), "skipped": True})
         else:

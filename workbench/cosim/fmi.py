@@ -31,6 +31,8 @@ import numpy as np
 from workbench.errors import FMUError
 
 __all__ = [
+    "TerminationRequest",
+    "STATUS_TERMINATE",
     "VariableInfo",
     "ModelInfo",
     "FMUInstance",
@@ -68,6 +70,42 @@ _FMI3_INT_TYPES = ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64
 _FMI3_ACCESS_TYPE = {**{t: t for t in _FMI3_INT_TYPES}, "Enumeration": "Int64", "Integer": "Int32",
                      "Float64": "Float64", "Float32": "Float32", "Real": "Float64"}
 
+#: Pseudo status the FMI 3 stepper returns when the FMU set ``terminateSimulation`` (above every FMI status,
+#: so that the master's ``status > 1`` test, its only check on the hot path, catches it).
+STATUS_TERMINATE = 16
+
+#: ``fmi2StatusKind`` values of FMI 2.
+_FMI2_LAST_SUCCESSFUL_TIME = 2
+_FMI2_TERMINATED = 3
+
+
+class TerminationRequest(Exception):
+    """An FMU asked to end the simulation (FMI 2: Discard with ``fmi2Terminated``; FMI 3: ``terminateSimulation``).
+
+    Attributes
+    ----------
+    instance : FMUInstance
+        The FMU that asked.
+    time : float
+        The time it reached (FMI 2 ``fmi2LastSuccessfulTime``, FMI 3
+        ``lastSuccessfulTime``; the end of the step when it does not say).
+    step_end : float
+        The end of the communication step it was asked to do.
+    """
+
+    def __init__(self, instance: "FMUInstance", time: float, step_end: float):
+        self.instance, self.time, self.step_end = instance, time, step_end
+        super().__init__(f"FMU '{instance.name}' ({instance.model.path.name}) requested termination at t={time:.9g} s")
+
+    @property
+    def completed(self) -> bool:
+        """True when the FMU reached the end of its communication step before it asked to stop."""
+        return abs(self.time - self.step_end) <= 1e-9 * max(1.0, abs(self.step_end))
+
+
+#: Largest finite Float32 magnitude.
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 #: How many log messages each instance keeps (the latest ones).
 _MAX_MESSAGES = 50
 
@@ -97,6 +135,9 @@ class VariableInfo:
         Start value as written in the model description.
     initial : str or None
         ``exact``, ``approx``, ``calculated`` or None.
+    description : str or None
+    array : bool
+        An FMI 3 array variable (it has dimensions): not a scalar signal.
     """
 
     name: str
@@ -109,6 +150,7 @@ class VariableInfo:
     start: str | None = None
     initial: str | None = None
     description: str | None = None
+    array: bool = False
 
     @property
     def settable(self) -> bool:
@@ -184,7 +226,7 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
 
     path = Path(path)
     if not path.is_file():
-        raise FMUError(f"{path}: file: an existing .fmu file")
+        raise FMUError(f"{path}: FMU file not found")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions on bad archives
@@ -210,6 +252,7 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
                 start=v.start,
                 initial=v.initial,
                 description=v.description,
+                array=bool(getattr(v, "dimensions", None)),
             )
         )
     return ModelInfo(
@@ -305,6 +348,7 @@ class FMUInstance:
         #: the log categories the FMU used so far (FMI 2 and 3)
         self.log_categories: set[str] = _HUB.categories.setdefault(instance_name, set()) if not self._fmi3 else set()
         self.log_categories.clear()
+        self._names = {v.value_reference: v.name for v in model.variables}
         # FMI 3 has one get/set function per type: the access type of each value reference
         self._access = {v.value_reference: _FMI3_ACCESS_TYPE.get(v.type, v.type) for v in model.variables}
 
@@ -320,6 +364,8 @@ class FMUInstance:
                 unzip = str(given)  # already extracted (shared by instances of one FMU)
             else:
                 unzip = extract(str(self.model.path), unzipdir=None if given is None else str(given))
+                if given is None:
+                    self._owned_unzip = unzip  # a temporary folder of this instance: removed by free()
             kwargs = dict(
                 guid=self.model.guid,
                 unzipDirectory=unzip,
@@ -387,8 +433,14 @@ class FMUInstance:
             self._state = "terminated"
 
     def free(self) -> None:
-        """Free the instance and unload its library; never raises."""
+        """Free the instance, unload its library and remove its own extraction folder; never raises."""
         if self._fmu is None:
+            owned = getattr(self, "_owned_unzip", None)
+            if owned:
+                import shutil
+
+                shutil.rmtree(owned, ignore_errors=True)
+                self._owned_unzip = None
             return
         try:
             if self._state != "fatal" and self._handle is not None:
@@ -400,6 +452,12 @@ class FMUInstance:
         self._fmu = None
         self._handle = None
         self._state = "freed"
+        owned = getattr(self, "_owned_unzip", None)
+        if owned:
+            import shutil
+
+            shutil.rmtree(owned, ignore_errors=True)
+            self._owned_unzip = None
 
     # -- values -------------------------------------------------------------------
 
@@ -546,9 +604,20 @@ class FMUInstance:
                 buf[pos32] = a32
                 return st
         else:
+            names32 = [self._names.get(vrs[i], str(vrs[i])) for i in pos32]
+            mag = np.zeros(n32)
+            messages = self.messages
+
             def call() -> int:
                 np.take(buf, idx64, out=b64)
-                a32[:] = buf[pos32]
+                src = buf[pos32]
+                np.abs(src, out=mag)
+                if mag.max(initial=0.0) > _FLOAT32_MAX:  # would become infinite: refuse, do not round to inf
+                    j = int(np.argmax(mag))
+                    messages.append((3, f"value {float(src[j])!r} for Float32 input '{names32[j]}' is outside "
+                                        f"the Float32 range (magnitude at most {_FLOAT32_MAX:.8g})"))
+                    return 3
+                a32[:] = src
                 st = f64() if f64 is not None else 0
                 return max(st, f32())
 
@@ -568,14 +637,12 @@ class FMUInstance:
             handle = self._handle
 
             terminate = outs[1]
-            messages = self.messages
+            self._last3 = outs[3]
 
             def step3(t: float, h: float, flag: int = 1, _f=f, _h=handle, _r=refs) -> int:
                 st = _f(_h, t, h, bool(flag), *_r)
                 if terminate.value and st <= 1:
-                    # the FMU asks to end the simulation: stop the run like a discard, saying why
-                    messages.append((2, f"FMU requested termination (terminateSimulation) at t={t + h:.9g}"))
-                    return 2
+                    return STATUS_TERMINATE  # the FMU asks to end the simulation (see check_step)
                 return st
 
             step3._keep = outs
@@ -589,6 +656,34 @@ class FMUInstance:
         """Raise :class:`FMUError` if ``status`` (from a raw call) is discard or worse."""
         if status > 1:
             raise self._status_error(what, status)
+
+    def check_step(self, status: int, t: float, h: float) -> None:
+        """Check a raw doStep's status: :class:`TerminationRequest` for a request to stop, else as :meth:`check`.
+
+        FMI 2: a Discard is a request to stop when ``fmi2GetBooleanStatus(fmi2Terminated)``
+        is true and the FMU logged no error (then ``fmi2LastSuccessfulTime`` is the
+        time reached). FMI 3: the
+        stepper's :data:`STATUS_TERMINATE`. Any other Discard fails the run.
+        """
+        if status <= 1:
+            return
+        if status == STATUS_TERMINATE:
+            last = float(self._last3.value) if getattr(self, "_last3", None) is not None else t + h
+            raise TerminationRequest(self, last if last > t else t + h, t + h)
+        if status == 2 and not self._fmi3:
+            try:
+                terminated = bool(self._fmu.getBooleanStatus(_FMI2_TERMINATED))
+            except Exception:  # an FMU that cannot say has not asked
+                terminated = False
+            # pythonfmu reports fmi2Terminated after every discarded step; a discard that the FMU
+            # explained with an error message is a failure, not a request to stop
+            if terminated and not any(level >= 3 for level, _ in self.messages):
+                try:
+                    last = float(self._fmu.getRealStatus(_FMI2_LAST_SUCCESSFUL_TIME))
+                except Exception:
+                    last = t + h
+                raise TerminationRequest(self, last, t + h)
+        self.check(status, f"doStep at t={t:.9g}")
 
     def _call(self, what: str, fn: Callable, *args, **kwargs):
         try:

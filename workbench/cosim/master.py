@@ -24,7 +24,17 @@ Algorithms:
 
 An ``FMUError`` (discard, error or fatal from any FMU) stops the run cleanly:
 the samples up to the last completed communication point are kept and the
-result says ``status="failed"`` with the FMU's own messages.
+result says ``status="failed"`` with the FMU's own messages. A request to
+terminate (FMI 2 discard with ``fmi2Terminated``, FMI 3 ``terminateSimulation``)
+is a normal end: the step is finished for every FMU, its row kept, and the
+result says ``status="terminated"``. After the loop, a NaN or infinity in a
+routed or metric signal fails the run naming the FMU, the variable and the
+first time (a recorded-only one is a warning). Integer signals also travel as
+exact Python ints (``RunResult.exact``), range-checked into narrower inputs.
+
+``MasterOptions(isolate=True)`` runs all this in a child process
+(:mod:`workbench.cosim.isolate`); the loop itself is the same code, and the
+in-process path carries none of the child's bookkeeping.
 """
 
 from __future__ import annotations
@@ -39,10 +49,12 @@ from typing import Any, Callable
 
 import numpy as np
 
+from workbench.cosim.fmi import TerminationRequest
 from workbench.cosim.scenario import Scenario, check_against_models, expand_record, n_steps
 from workbench.errors import FMUError, ScenarioError
 
-__all__ = ["MasterOptions", "RunResult", "System", "run_scenario", "resolve_fmu_paths", "read_models", "derived_seed"]
+__all__ = ["MasterOptions", "RunResult", "System", "run_scenario", "check_memory", "memory_limit", "extraction_dir",
+           "integer_range", "resolve_fmu_paths", "read_models", "derived_seed"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +82,13 @@ class MasterOptions:
         communication step and right after the last one (or the failed one):
         for tools that measure the step loop alone (``bench/instructions.py``
         switches valgrind's instruction counting on and off with them).
+    isolate : bool
+        Run the FMUs in a child process (:mod:`workbench.cosim.isolate`): a
+        crash, an ``exit()``, a hang or Ctrl-C ends the run with its results
+        kept, not the calling process. Off: in this process, nothing added to the loop.
+    timeout : float or None
+        With ``isolate``: wall-clock seconds for the whole run; when over, the
+        run fails naming the FMI call that was running.
     """
 
     fmu_dir: Path | None = None
@@ -79,6 +98,8 @@ class MasterOptions:
     progress_every: int = 200
     profile: bool = False
     loop_hooks: tuple[Callable[[], None], Callable[[], None]] | None = None
+    isolate: bool = False
+    timeout: float | None = None
 
 
 @dataclass
@@ -95,9 +116,21 @@ class RunResult:
     data : numpy.ndarray
         Shape (len(time), len(names)).
     status : str
-        ``"ok"`` or ``"failed"``.
+        ``"ok"`` (the stop time was reached), ``"terminated"`` (an FMU asked to
+        end the simulation: a normal end, at ``simulated_time_s``) or ``"failed"``.
     error : str or None
         One-line reason when failed.
+    terminated_by : str or None
+        The FMU that asked to terminate.
+    termination : str or None
+        One line saying which FMU asked to terminate, and when.
+    exact : dict of str to numpy.ndarray
+        The recorded integer variables as exact Python ints (object arrays,
+        one value per recorded point): Int64 and UInt64 values beyond 2**53
+        that ``data`` (float64) cannot hold exactly.
+    warnings : tuple of str
+        Problems that did not fail the run (a non-finite value in a variable
+        that is only recorded), one line each.
     wall_time_s : float
         Wall time of initialisation plus the step loop.
     simulated_time_s : float
@@ -128,11 +161,20 @@ class RunResult:
     loop_time_s: float = 0.0
     io_time_s: float | None = None
     metrics: dict[str, Any] = field(default_factory=dict)
+    terminated_by: str | None = None
+    termination: str | None = None
+    exact: dict[str, np.ndarray] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
         """True when the run reached the stop time."""
         return self.status == "ok"
+
+    @property
+    def succeeded(self) -> bool:
+        """True when the run ended normally: at the stop time, or where an FMU asked to terminate."""
+        return self.status in ("ok", "terminated")
 
     @property
     def overhead_share(self) -> float:
@@ -209,7 +251,7 @@ class _Plan:
     """Pre-bound calls and buffers of one FMU for the step loop."""
 
     __slots__ = ("inst", "step", "reader", "writer", "idx", "u", "gain", "offset", "scaled", "direct",
-                 "slow_in", "slow_out")
+                 "slow_in", "slow_out", "int_rec", "gets")
 
 
 class System:
@@ -232,10 +274,24 @@ class System:
         self.models = models if models is not None else read_models(scenario, paths)
         check_against_models(scenario, self.models)
         self.record_names = tuple(expand_record(scenario, self.models))
+        check_memory(scenario, self.n_signals())
         self.paths = paths
         self.instances: dict[str, Any] = {}
         self._tmp: str | None = None
         self._plans: list[_Plan] = []
+        #: Where FMUs are extracted; a temporary folder of the System's own (removed at close) when None.
+        self.unzip_root: Path | None = None
+        #: Preallocated recorder rows (``record_shape()``), e.g. shared with a watching process; None: allocated here.
+        self.record_buffer: np.ndarray | None = None
+        #: Told of every phase and FMI call (see :mod:`workbench.cosim.isolate`); None in-process: no cost.
+        self.watch: Any = None
+        self._int_rows: np.ndarray | None = None
+        self.exact_names: tuple[str, ...] = ()
+
+    def n_signals(self) -> int:
+        """Number of values in the signal vector (connection sources and recorded variables)."""
+        refs = {c.src for c in self.scenario.connections} | set(self.record_names)
+        return len(refs)
 
     # -- set-up ------------------------------------------------------------------
 
@@ -244,16 +300,25 @@ class System:
         from workbench.cosim.fmi import FMUInstance
 
         sc = self.scenario
-        self._tmp = tempfile.mkdtemp(prefix="wb_cosim_")
+        if self.unzip_root is None:
+            self._tmp = extraction_dir()
+        root = Path(self._tmp) if self.unzip_root is None else Path(self.unzip_root)
+        watch = self.watch
         unzip: dict[Path, Path] = {}
         for i, spec in enumerate(sc.fmus):
             p = Path(self.paths[spec.name]).resolve()
             if p not in unzip:
-                unzip[p] = Path(self._tmp) / f"fmu{len(unzip)}"
+                unzip[p] = root / f"fmu{len(unzip)}"
             inst = FMUInstance(self.models[spec.name], spec.name, unzip_dir=unzip[p])
             self.instances[spec.name] = inst
+            if watch is not None:
+                watch.mark(i, "load")
             inst.load()
+            if watch is not None:
+                watch.mark(i, "instantiate")
             inst.instantiate(logging_on=self.options.logging_on)
+            if watch is not None:
+                watch.mark(i, "set parameters")
             params = spec.parameter_dict()
             seed_var = inst.model.variable("seed")
             if "seed" not in params and seed_var is not None and seed_var.kind == "integer" and seed_var.settable:
@@ -279,7 +344,9 @@ class System:
             need(f, v)
         n_real = sum(1 for vs in needed.values() for v in vs if v.kind == "real")
         n_slow = sum(1 for vs in needed.values() for v in vs if v.kind != "real")
-        self.y = np.zeros(n_real + n_slow)
+        # one element more than the signals: a constant 1 that marks a recorded row as written
+        self.y = np.zeros(n_real + n_slow + 1)
+        self.y[-1] = 1.0
         self.index: dict[str, int] = {}
         off = 0
         plans = []
@@ -306,6 +373,15 @@ class System:
                 self.index[f"{spec.name}.{v.name}"] = off
                 pl.slow_out.append((v, off))
                 off += 1
+        # integer signals also travel as exact Python ints (Int64 / UInt64 beyond 2**53 included)
+        self.yi: dict[int, int] = {}
+        int_cols = [n for n in self.record_names if self.models[n.partition(".")[0]].variable(
+            n.partition(".")[2]).kind == "integer"]
+        self.exact_names = tuple(int_cols)
+        for spec, pl in zip(sc.fmus, plans):
+            pl.int_rec = [(int_cols.index(f"{spec.name}.{v.name}"), i) for v, i in pl.slow_out
+                          if f"{spec.name}.{v.name}" in int_cols]
+            pl.gets = 0
         # inputs
         for spec, pl in zip(sc.fmus, plans):
             conns = [c for c in sc.connections if c.dst_fmu == spec.name]
@@ -314,7 +390,7 @@ class System:
             # lets a slave store a run of consecutive inputs at once
             real_in = sorted((c for c in conns if model.variable(c.dst_var).kind == "real"),
                              key=lambda c: model.variable(c.dst_var).value_reference)
-            pl.slow_in = [(model.variable(c.dst_var), self.index[c.src]) for c in conns
+            pl.slow_in = [(model.variable(c.dst_var), self.index[c.src], c) for c in conns
                           if model.variable(c.dst_var).kind != "real"]
             if real_in:
                 pl.idx = np.array([self.index[c.src] for c in real_in], dtype=np.intp)
@@ -335,6 +411,9 @@ class System:
                 pl.writer = None
         self._plans = plans
         self.record_index = np.array([self.index[n] for n in self.record_names], dtype=np.intp)
+        if self.watch is not None:
+            for k, pl in enumerate(plans):
+                self.watch.wrap(k, pl)
 
     # -- signal exchange (also used outside the hot loop) ---------------------------
 
@@ -345,32 +424,68 @@ class System:
                 np.multiply(pl.u, pl.gain, out=pl.u)
                 np.add(pl.u, pl.offset, out=pl.u)
             pl.inst.check(pl.writer(), "setReal")
-        for v, i in pl.slow_in:
-            value = self.y[i]
+        for v, i, c in pl.slow_in:
             if v.kind == "integer":
-                pl.inst.set_integer([v.value_reference], [int(value)])
+                value = self.yi[i] if i in self.yi else int(self.y[i])
+                lo, hi = integer_range(v.type)
+                if not lo <= value <= hi:
+                    raise FMUError(f"{self.scenario.path}: {c.key}: {c.src} = {value} is outside the range of "
+                                   f"{v.type} input {c.dst} ({lo} .. {hi})")
+                pl.inst.set_integer([v.value_reference], [value])
             else:
-                pl.inst.set_boolean([v.value_reference], [bool(value)])
+                pl.inst.set_boolean([v.value_reference], [bool(self.y[i])])
 
     def _get_outputs(self, pl: _Plan) -> None:
         if pl.reader is not None:
             pl.inst.check(pl.reader(), "getReal")
+        y, yi = self.y, self.yi
         for v, i in pl.slow_out:
-            self.y[i] = float(pl.inst.get(v))
+            value = pl.inst.get(v)
+            y[i] = float(value)
+            if v.kind == "integer":
+                yi[i] = int(value)
+        if pl.int_rec and self._int_rows is not None:
+            pl.gets += 1
+            if pl.gets % self.scenario.record_every == 0:
+                row = pl.gets // self.scenario.record_every
+                if row < len(self._int_rows):
+                    for j, i in pl.int_rec:
+                        self._int_rows[row, j] = yi[i]
+
+    def _record_ints(self, row: int) -> None:
+        """Write the current exact integer values into row ``row`` of the integer recorder."""
+        if self._int_rows is not None:
+            for pl in self._plans:
+                for j, i in pl.int_rec:
+                    self._int_rows[row, j] = self.yi[i]
+
+    def record_shape(self) -> tuple[int, int]:
+        """Shape of the recorder's rows: (points + 1, signals + 1), known before instantiation."""
+        sc = self.scenario
+        n = n_steps(sc.start, sc.stop, sc.step)
+        refs = set()
+        for c in sc.connections:
+            refs.add(c.src)
+        refs.update(self.record_names)
+        return n // sc.record_every + 2, len(refs) + 1
 
     def initialize(self) -> None:
         """Set up the experiment, run initialisation mode and propagate initial values."""
         sc = self.scenario
-        for pl in self._plans:
+        mark = self.watch.mark if self.watch is not None else (lambda k, call: None)
+        for k, pl in enumerate(self._plans):
+            mark(k, "initialization")
             pl.inst.setup_experiment(sc.start, sc.stop)
-        for pl in self._plans:
+        for k, pl in enumerate(self._plans):
+            mark(k, "initialization")
             pl.inst.enter_initialization_mode()
         for pl in self._plans:
             self._get_outputs(pl)
         for pl in self._plans:  # one sweep in declared order
             self._set_inputs(pl)
             self._get_outputs(pl)
-        for pl in self._plans:
+        for k, pl in enumerate(self._plans):
+            mark(k, "initialization")
             pl.inst.exit_initialization_mode()
         for pl in self._plans:
             self._get_outputs(pl)
@@ -387,10 +502,18 @@ class System:
         every = sc.record_every
         n_rec = n // every + 1
         # whole signal vector per recorded point (one copyto, no index gather in the loop);
-        # the recorded columns are selected once at the end
-        full = np.full((n_rec, self.y.size), np.nan)
+        # the recorded columns are selected once at the end. One row more than the grid: the row
+        # of a step at which an FMU asked to terminate is kept even off the record_every grid.
+        if self.record_buffer is not None:
+            full = self.record_buffer
+            if full.shape != (n_rec + 1, self.y.size):
+                raise ValueError(f"record buffer of shape {full.shape}, expected {(n_rec + 1, self.y.size)}")
+        else:
+            full = np.full((n_rec + 1, self.y.size), np.nan)
         rows = list(full)
-        rec_t = sc.start + np.arange(n_rec) * (every * sc.step)
+        rec_t = sc.start + np.arange(n_rec + 1) * (every * sc.step)
+        # exact integer columns (object array of Python ints), filled on the slow integer path only
+        self._int_rows = np.zeros((n_rec + 1, len(self.exact_names)), dtype=object) if self.exact_names else None
         y = self.y
         take, copyto = y.take, np.copyto  # the bound method: no Python-level dispatch of np.take
         mul, add = np.multiply, np.add
@@ -402,7 +525,7 @@ class System:
         gs = [(p.writer, p.idx if not p.direct else None, p.u, p.gain, p.offset, p.scaled, p.step, p.reader,
                p.slow_in, p.slow_out, p) for p in self._plans]
         jacobi = sc.algorithm == "jacobi"
-        status, error = "ok", None
+        status, error, termination = "ok", None, None
         done = filled = 0
         t_step = t_io = 0.0
         w0 = pc()
@@ -412,6 +535,10 @@ class System:
             self.initialize()
             copyto(rows[0], y)
             filled = 1
+            if self._int_rows is not None:
+                self._record_ints(0)
+                for pl in self._plans:
+                    pl.gets = 0
             if hooks is not None:
                 hooks[0]()
                 hooked = True
@@ -442,7 +569,7 @@ class System:
                     t2 = pc()
                     t_step += t2 - t1
                     if st > 1:
-                        p.inst.check(st, f"doStep at t={t:.9g}")
+                        p.inst.check_step(st, t, h)
                     if rd is not None:
                         st = rd()
                         if prof:
@@ -457,7 +584,7 @@ class System:
                         st = step(t, h, 1)
                         t_step += pc() - t1
                         if st > 1:
-                            p.inst.check(st, f"doStep at t={t:.9g}")
+                            p.inst.check_step(st, t, h)
                     for wr, idx, u, g, o, scaled, step, rd, slow_in, slow_out, p in gs:
                         if rd is not None:
                             if prof:
@@ -476,6 +603,18 @@ class System:
                     filled += 1
                 if progress is not None and done % pevery == 0:
                     progress(start + done * h, sc.stop, pc() - w0)
+        except TerminationRequest as req:
+            status, termination = "terminated", req
+            try:
+                if req.completed:  # finish the communication step for every FMU, then keep its row
+                    self._complete_step(req.instance, jacobi, start + done * h, h)
+                    done += 1
+                    copyto(rows[filled], y)
+                    self._record_ints(filled)
+                    rec_t[filled] = start + done * h
+                    filled += 1
+            except FMUError as exc:
+                status, error = "failed", f"{req}; then {exc}"
         except FMUError as exc:
             status, error = "failed", str(exc)
         finally:
@@ -484,8 +623,17 @@ class System:
                 hooks[1]()
             final = self.final_discrete_outputs()
             self.close(failed=status != "ok")
+        warnings: list[str] = []
+        if status != "failed" and filled:
+            bad = self.first_non_finite(full[:filled], rec_t[:filled])
+            if bad is not None and bad[1]:
+                status, error = "failed", bad[0]
+            elif bad is not None:
+                warnings.append(bad[0])
         loop = max(w1 - loop_start, 1e-12)
         sim = done * h
+        if termination is not None and not termination.completed:
+            sim = max(0.0, termination.time - start)
         if progress is not None:
             progress(start + sim, sc.stop, w1 - w0)
         return RunResult(
@@ -495,7 +643,73 @@ class System:
             steps=done, do_step_time_s=t_step, io_time_s=t_io if prof else None,
             loop_time_s=loop if done else 0.0,
             metrics={"final_outputs": final} if final else {},
+            exact={n: self._int_rows[:filled, j].copy() for j, n in enumerate(self.exact_names)}
+            if self._int_rows is not None else {},
+            terminated_by=termination.instance.name if termination is not None else None,
+            termination=str(termination) if termination is not None else None,
+            warnings=tuple(warnings),
         )
+
+    def first_non_finite(self, rows: np.ndarray, times: np.ndarray) -> tuple[str, bool] | None:
+        """The FMU and variable that first produced a non-finite value in ``rows``: (one line, fatal), or None.
+
+        Every routed and recorded signal is in each row. A NaN or infinity in a
+        signal that is routed to another FMU or enters the metrics is fatal
+        (the first such in time, then the first FMU in sweep order); one in a
+        signal that is only recorded is reported as a warning.
+        """
+        ok = np.isfinite(rows[:, :-1])
+        if ok.all():
+            return None
+        names = {j: n for n, j in self.index.items()}
+        sc = self.scenario
+        vital = {c.src for c in sc.connections}
+        if sc.metrics is not None:
+            vital.update(sc.metrics.reference)
+            vital.update(sc.metrics.actual)
+        order = {s.name: i for i, s in enumerate(sc.fmus)}
+        for fatal in (True, False):
+            cols = np.array([j for j in range(ok.shape[1]) if j in names and (names[j] in vital) == fatal],
+                             dtype=np.intp)
+            if cols.size == 0:
+                continue
+            sub = ok[:, cols]
+            if sub.all():
+                continue
+            r = int(np.argmin(sub.all(axis=1)))
+            bad = [names[int(j)] for j in cols[~sub[r]]]
+            first = min(bad, key=lambda n: order.get(n.partition(".")[0], 0))
+            fmu, _, var = first.partition(".")
+            others = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+            role = "routed or in the metrics" if fatal else "recorded"
+            return (f"FMU '{fmu}' ({self.models[fmu].path.name}): output '{var}' is "
+                    f"{float(rows[r, self.index[first]])!r} at t={times[r]:.9g} s, a non-finite value {role}{others}",
+                    fatal)
+        return None
+
+    def _complete_step(self, instance, jacobi: bool, t: float, h: float) -> None:
+        """After ``instance`` asked to terminate in the step from ``t``: finish that step for the other FMUs.
+
+        Gauss-Seidel: read the asking FMU's outputs, then set, step and read the
+        FMUs after it in the sweep. Jacobi: step the FMUs after it, then read
+        every FMU. A further request to terminate in the same step is the same end.
+        """
+        plans = self._plans
+        k = next(i for i, pl in enumerate(plans) if pl.inst is instance)
+        if not jacobi:
+            self._get_outputs(plans[k])
+        for pl in plans[k + 1:]:
+            if not jacobi:
+                self._set_inputs(pl)
+            try:
+                pl.inst.check_step(pl.step(t, h, 1), t, h)
+            except TerminationRequest:
+                pass
+            if not jacobi:
+                self._get_outputs(pl)
+        if jacobi:
+            for pl in plans:
+                self._get_outputs(pl)
 
     def final_discrete_outputs(self) -> dict[str, dict[str, Any]]:
         """Current values of every FMU's discrete real, integer and boolean outputs (reports such as gains used).
@@ -519,6 +733,8 @@ class System:
 
     def close(self, failed: bool = False) -> None:
         """Terminate and free every instance (errors while closing are ignored)."""
+        if self.watch is not None:
+            self.watch.mark(0, "terminate")
         for inst in self.instances.values():
             try:
                 inst.terminate()
@@ -530,6 +746,91 @@ class System:
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = None
+
+
+#: Value ranges of the FMI integer types (FMI 2 Integer and enumerations are Int32; FMI 3 enumerations Int64).
+_INT_RANGES = {"Int8": 8, "Int16": 16, "Int32": 32, "Int64": 64, "Integer": 32, "Enumeration": 64}
+
+
+def integer_range(type_name: str) -> tuple[int, int]:
+    """(lowest, highest) value of an FMI integer type (``Int8`` .. ``UInt64``, ``Integer``, ``Enumeration``)."""
+    if type_name.startswith("UInt"):
+        return 0, 2 ** int(type_name[4:]) - 1
+    bits = _INT_RANGES.get(type_name, 64)
+    return -(2 ** (bits - 1)), 2 ** (bits - 1) - 1
+
+
+def _process_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (a dead process not yet reaped)."""
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rpartition(")")[2].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+def extraction_dir() -> str:
+    """A new temporary folder for a run's extracted FMUs, ``wb_cosim_<pid>_*``.
+
+    Folders of processes that no longer exist (a run killed with SIGKILL cannot
+    remove its own) are removed first, so the temporary folder holds at most
+    the folders of the runs alive.
+    """
+    import os
+    import re
+
+    root = Path(tempfile.gettempdir())
+    try:
+        entries = list(root.glob("wb_cosim_*"))
+    except OSError:
+        entries = []
+    for e in entries:
+        m = re.match(r"wb_cosim_(\d+)_", e.name)
+        if m is None or int(m.group(1)) == os.getpid():
+            continue
+        if not _process_alive(int(m.group(1))):
+            shutil.rmtree(e, ignore_errors=True)
+    return tempfile.mkdtemp(prefix=f"wb_cosim_{os.getpid()}_")
+
+
+def memory_limit() -> int:
+    """Bytes a run's recorder may take: half of this machine's physical memory."""
+    import os
+
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return 8 * 1024**3
+
+
+def check_memory(scenario: Scenario, n_signals: int) -> None:
+    """Refuse a run whose recorder would not fit in memory (before anything is instantiated).
+
+    The recorder keeps ``n_steps / record_every + 1`` points of ``n_signals + 1`` float64 values.
+
+    Raises
+    ------
+    ScenarioError
+        Stating the points, the signals, the bytes needed and the limit.
+    """
+    n = n_steps(scenario.start, scenario.stop, scenario.step)
+    points = n // scenario.record_every + 1
+    need = points * (n_signals + 1) * 8
+    limit = memory_limit()
+    if need > limit:
+        raise ScenarioError(
+            f"{scenario.path}: stop: a run whose results fit in memory; {n} steps of {scenario.step:g} s "
+            f"recorded every {scenario.record_every} give {points} points x {n_signals + 1} values = "
+            f"{need / 2**30:.4g} GiB, more than the {limit / 2**30:.3g} GiB allowed (half of this machine's memory); "
+            "shorten the run or raise record_every")
 
 
 def run_scenario(scenario: Scenario, options: MasterOptions = MasterOptions()) -> RunResult:
@@ -545,13 +846,20 @@ def run_scenario(scenario: Scenario, options: MasterOptions = MasterOptions()) -
     -------
     RunResult
         ``status="failed"`` (with ``error``) when an FMU failed during
-        instantiation, initialisation or a step; the samples up to then are kept.
+        instantiation, initialisation or a step (with ``options.isolate``, also
+        when it crashed, called ``exit()`` or ran past ``options.timeout``;
+        ``"interrupted"`` for Ctrl-C); the samples up to then are kept.
 
     Raises
     ------
     ScenarioError
         When the scenario does not fit its FMUs (checked before instantiating).
     """
+    if options.isolate:
+        from workbench.cosim.isolate import isolation_available, run_isolated
+
+        if isolation_available():
+            return run_isolated(scenario, options, options.timeout)
     paths = resolve_fmu_paths(scenario, options)
     system = System(scenario, paths, options)
     w0 = _time.perf_counter()

@@ -50,9 +50,15 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from workbench.errors import ScenarioError
+from workbench.inputs import a_value
 
 __all__ = [
     "ALGORITHMS",
+    "MAX_EXTENDS",
+    "CONVERSIONS",
+    "MAX_STEPS",
+    "FILE_PARAMETERS",
+    "check_file_kind",
     "FMUSpec",
     "Connection",
     "Metrics",
@@ -66,10 +72,30 @@ __all__ = [
 #: Master algorithms a scenario may name.
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
+#: Longest chain of ``extends`` (a file and the files it extends).
+MAX_EXTENDS = 16
+
+#: Most communication steps a scenario may ask for (about 32 years at 1 ms); the recorder's
+#: memory is checked against the machine's when the FMUs' signals are known (see the master).
+MAX_STEPS = 10**12
+
+#: Parameters of the workbench's own FMUs that name a file, and the kind of file:
+#: a ``file:`` value must load as that kind.
+FILE_PARAMETERS = {
+    ("trajectory", "trajectory_file"): "trajectory",
+    ("plant", "prototype"): "prototype",
+    ("controller", "prototype"): "prototype",
+    ("controller", "model"): "model",
+}
+
 _TOP_KEYS = ("name", "extends", "start", "stop", "step", "algorithm", "seed",
              "fmus", "connections", "record", "record_every", "metrics", "description")
 _FMU_KEYS = ("fmu", "parameters", "order")
-_CONN_KEYS = ("from", "to", "gain", "offset")
+_CONN_KEYS = ("from", "to", "gain", "offset", "convert")
+
+#: What a connection's ``convert`` may say: ``"checked"`` connects integers of different types (width
+#: or signedness), failing the run on a value outside the target's range.
+CONVERSIONS = ("checked",)
 _METRIC_KEYS = ("reference", "actual")
 
 
@@ -90,6 +116,9 @@ class FMUSpec:
         absolute paths (without the prefix).
     order : float
         Position in the sweep (ties keep file order).
+    file_parameters : tuple of str
+        The parameters given as ``file:`` (their values are absolute paths of
+        regular files; for the workbench's own FMUs, files of the expected kind).
     """
 
     name: str
@@ -97,6 +126,7 @@ class FMUSpec:
     builtin: bool
     parameters: tuple[tuple[str, Any], ...] = ()
     order: float = math.inf
+    file_parameters: tuple[str, ...] = ()
 
     def parameter_dict(self) -> dict[str, Any]:
         """Return the parameters as a new dict."""
@@ -114,6 +144,7 @@ class Connection:
     gain: float = 1.0
     offset: float = 0.0
     key: str = "connections"
+    convert: str | None = None
 
     @property
     def src(self) -> str:
@@ -189,6 +220,8 @@ def n_steps(start: float, stop: float, step: float) -> int:
     ends at ``start + n * step <= stop``.
     """
     r = (stop - start) / step
+    if not math.isfinite(r):
+        return MAX_STEPS + 1 if r > 0 else 0
     n = round(r)
     return int(n) if abs(r - n) <= 1e-9 * max(1.0, abs(r)) else int(math.floor(r))
 
@@ -215,17 +248,14 @@ class _Src:
         raise ScenarioError(f"{self.file(key)}: {key}: {expected}")
 
 
+def _scenario_fail(path: Path, key: str | None, expected: str) -> ScenarioError:
+    return ScenarioError(f"{path}: {key or '(file)'}: {expected}")
+
+
 def _read_toml(path: Path, key: str, referrer: Path | None) -> dict:
-    if not path.is_file():
-        where = referrer if referrer is not None else path
-        raise ScenarioError(f"{where}: {key}: an existing scenario file ({path})")
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: (file): valid TOML ({exc})") from None
-    except OSError as exc:
-        raise ScenarioError(f"{path}: (file): a readable file ({exc.strerror})") from None
+    from workbench.inputs import read_toml
+
+    return read_toml(path, "scenario file", _scenario_fail, referrer=referrer, key=key)
 
 
 class _PathValue:
@@ -278,7 +308,12 @@ def _merge(base: dict, over: dict, src: _Src, origin: Path, prefix: str = "") ->
 
 
 def _load_merged(path: Path, src: _Src, chain: tuple[Path, ...], referrer: Path | None) -> tuple[dict, list[Path]]:
+    if len(chain) >= MAX_EXTENDS:
+        raise ScenarioError(f"{chain[0]}: extends: a chain of at most {MAX_EXTENDS} files, "
+                            f"{chain[-1].name} extends a file at depth {len(chain) + 1}")
     data = _read_toml(path, "extends", referrer)
+    if not chain:
+        _refuse_matrix(path, data)
     _annotate_paths(data, path)
     files: list[Path] = []
     merged: dict = {}
@@ -293,6 +328,35 @@ def _load_merged(path: Path, src: _Src, chain: tuple[Path, ...], referrer: Path 
         merged, files = _load_merged(target, src, (*chain, path), path)
     merged = _merge(merged, data, src, path)
     return merged, [*files, path]
+
+
+def _refuse_matrix(path: Path, data: dict) -> None:
+    """A matrix file given where a scenario is expected: say which command it is for."""
+    if "fmus" not in data and ("axes" in data or "scenario" in data):
+        raise ScenarioError(f"{path}: a scenario file, this is a matrix file (axes, scenario): "
+                            f"run it with 'workbench batch {path.name}'")
+
+
+def check_file_kind(path: Path, kind: str) -> str | None:
+    """Why ``path`` is not a readable file of ``kind`` (``trajectory``, ``prototype``, ``model``), or None."""
+    from workbench.errors import WorkbenchError
+
+    try:
+        if kind == "trajectory":
+            from workbench.robot.trajectory import load_trajectory
+
+            load_trajectory(path)
+        elif kind == "prototype":
+            from workbench.robot.prototype import load_prototype
+
+            load_prototype(path)
+        elif kind == "model":
+            from workbench.robot.model import load_model
+
+            load_model(path)
+    except WorkbenchError as exc:
+        return str(exc)
+    return None
 
 
 # -- validation of the file's own content --------------------------------------------
@@ -344,17 +408,18 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
         builtin_names = registry_names()
     builtin = tuple(builtin_names)
     src = _Src(path)
-    if not path.is_file():
-        raise ScenarioError(f"{path}: (file): an existing scenario file")
     data, files = _load_merged(path, src, (), None)
 
     for k in data:
         if k not in _TOP_KEYS:
             src.fail(k, f"a known key ({', '.join(_TOP_KEYS)})")
 
+    from workbench.inputs import check_name
+
     name = data.get("name", path.stem)
-    if not isinstance(name, str) or not name.strip():
-        src.fail("name", "a non-empty string")
+    problem = check_name(name)
+    if problem:
+        src.fail("name", problem)
     start = _number(data, "start", src, default=0.0)
     stop = _number(data, "stop", src, required=True)
     step = _number(data, "step", src, required=True)
@@ -364,6 +429,9 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
         src.fail("stop", f"a stop time after start ({start:g} s), got {stop:g}")
     if n_steps(start, stop, step) < 1:
         src.fail("step", f"a step no longer than stop - start ({stop - start:g} s), got {step:g}")
+    if n_steps(start, stop, step) > MAX_STEPS:
+        src.fail("step", f"at most {MAX_STEPS:.0e} communication steps, (stop - start) / step = "
+                         f"{(stop - start) / step:.4g}")
     algorithm = data.get("algorithm", "gauss-seidel")
     if algorithm not in ALGORITHMS:
         src.fail("algorithm", f"one of {', '.join(repr(a) for a in ALGORITHMS)}, got {algorithm!r}")
@@ -421,7 +489,7 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
         if isinstance(fmu, _PathValue):
             p = fmu.resolve()
             if not p.is_file():
-                raise ScenarioError(f"{fmu.origin}: {key}.fmu: an existing .fmu file, {p} does not exist")
+                raise ScenarioError(f"{fmu.origin}: {key}.fmu: an existing .fmu file, {p} not found")
             source, is_builtin = str(p), False
         elif isinstance(fmu, str):
             if fmu not in builtin:
@@ -437,21 +505,31 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
         if not isinstance(params, dict):
             src.fail(f"{key}.parameters", "a table of name = value")
         resolved = []
+        file_params = []
         for pname, value in params.items():
             pkey = f"{key}.parameters.{pname}"
             if isinstance(value, _PathValue):
                 p = value.resolve()
                 if not p.exists():
-                    raise ScenarioError(f"{value.origin}: {pkey}: an existing file, {p} does not exist")
+                    raise ScenarioError(f"{value.origin}: {pkey}: an existing file, {p} not found")
+                if not p.is_file():
+                    raise ScenarioError(f"{value.origin}: {pkey}: a regular file, {p} is not one")
+                kind = FILE_PARAMETERS.get((source, pname)) if is_builtin else None
+                if kind is not None:
+                    problem = check_file_kind(p, kind)
+                    if problem:
+                        raise ScenarioError(f"{value.origin}: {pkey}: a {kind} file ({problem})")
                 value = str(p)
+                file_params.append(pname)
             elif isinstance(value, dict) or isinstance(value, list):
-                src.fail(pkey, f"a number, boolean or string, got {type(value).__name__}")
+                src.fail(pkey, f"a number, boolean or string, got {a_value(value)}")
             elif isinstance(value, float) and not math.isfinite(value):
                 src.fail(pkey, f"a finite number, got {value!r}")
             elif not isinstance(value, (int, float, bool, str)):
-                src.fail(pkey, f"a number, boolean or string, got {type(value).__name__}")
+                src.fail(pkey, f"a number, boolean or string, got {a_value(value)}")
             resolved.append((pname, value))
-        specs.append((float(order), i, FMUSpec(name, source, is_builtin, tuple(resolved), float(order))))
+        specs.append((float(order), i, FMUSpec(name, source, is_builtin, tuple(resolved), float(order),
+                                               tuple(file_params))))
     specs.sort(key=lambda t: (t[0], t[1]))
     return tuple(s for _, _, s in specs)
 
@@ -476,7 +554,7 @@ def _parse_refs(d: dict, name: str, src: _Src, names: set[str], prefix: str = ""
         return ()
     v = d[name]
     if not isinstance(v, list):
-        src.fail(key, f"a list of 'fmu.variable' strings, got {type(v).__name__}")
+        src.fail(key, f"a list of 'fmu.variable' strings, got {a_value(v)}")
     for i, item in enumerate(v):
         _split_ref(item, f"{key}[{i}]", src, names, allow_star)
     return tuple(v)
@@ -501,7 +579,10 @@ def _parse_connections(data: dict, src: _Src, names: set[str]) -> tuple[Connecti
         df, dv = _split_ref(c["to"], f"{key}.to", src, names)
         gain = _number(c, "gain", _Prefixed(src, key), default=1.0)
         offset = _number(c, "offset", _Prefixed(src, key), default=0.0)
-        out.append(Connection(sf, sv, df, dv, gain, offset, key))
+        convert = c.get("convert")
+        if convert is not None and convert not in CONVERSIONS:
+            src.fail(f"{key}.convert", f"one of {', '.join(repr(x) for x in CONVERSIONS)}, got {convert!r}")
+        out.append(Connection(sf, sv, df, dv, gain, offset, key, convert))
     return tuple(out)
 
 
@@ -516,6 +597,16 @@ class _Prefixed:
 
 
 # -- validation against model descriptions ---------------------------------------------
+
+
+def _a(word: str) -> str:
+    """``word`` with its English indefinite article ("an integer", "a real", "an output")."""
+    return ("an " if word[:1].lower() in "aeiou" else "a ") + word
+
+
+def _int_type(v) -> str:
+    """The integer type of a variable as FMI 3 names it (an FMI 2 Integer is an Int32)."""
+    return "Int32" if v.type == "Integer" else v.type
 
 
 def _compatible(src_kind: str, dst_kind: str) -> bool:
@@ -554,9 +645,15 @@ def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
         for pname, value in spec.parameters:
             key = f"fmus.{spec.name}.parameters.{pname}"
             v = var(spec.name, pname, key)
+            if v.causality == "structuralParameter":
+                raise ScenarioError(f"{f}: {key}: a parameter the workbench can set, '{pname}' is a structural "
+                                    "parameter (FMI 3 Configuration Mode is not supported)")
+            if v.array:
+                raise ScenarioError(f"{f}: {key}: a scalar parameter, '{pname}' is an FMI 3 array "
+                                    "(array variables are not supported)")
             if not v.settable:
                 raise ScenarioError(f"{f}: {key}: a parameter or input of '{spec.name}', "
-                                    f"got a {v.causality} {v.variability} variable")
+                                    f"got {_a(v.causality)} {v.variability} variable")
             ok = {
                 "real": isinstance(value, (int, float)) and not isinstance(value, bool),
                 "integer": isinstance(value, int) and not isinstance(value, bool),
@@ -564,23 +661,34 @@ def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
                 "string": isinstance(value, str),
             }.get(v.kind, False)
             if not ok:
-                raise ScenarioError(f"{f}: {key}: a {v.kind} value for {v.type} variable '{pname}', "
-                                    f"got {type(value).__name__} {value!r}")
+                raise ScenarioError(f"{f}: {key}: {_a(v.kind)} value for {v.type} variable '{pname}', "
+                                    f"got {a_value(value)} {value!r}")
 
     targets: dict[str, str] = {}
     for c in scenario.connections:
         s = var(c.src_fmu, c.src_var, f"{c.key}.from")
         d = var(c.dst_fmu, c.dst_var, f"{c.key}.to")
+        for end, v, ref in (("from", s, c.src), ("to", d, c.dst)):
+            if v.array:
+                raise ScenarioError(f"{f}: {c.key}.{end}: a scalar variable, {ref} is an FMI 3 array "
+                                    "(array variables are not supported)")
         if s.causality != "output":
-            raise ScenarioError(f"{f}: {c.key}.from: an output variable, {c.src} has causality {s.causality}")
+            raise ScenarioError(f"{f}: {c.key}.from: an output variable, {c.src} is {_a(s.causality)}")
         if d.causality != "input":
-            raise ScenarioError(f"{f}: {c.key}.to: an input variable, {c.dst} has causality {d.causality}")
+            raise ScenarioError(f"{f}: {c.key}.to: an input variable, {c.dst} is {_a(d.causality)}")
         if c.dst in targets:
             raise ScenarioError(f"{f}: {c.key}.to: an input connected once, {c.dst} is already "
                                 f"connected by {targets[c.dst]}")
         targets[c.dst] = c.key
+        if s.kind == "string" or d.kind == "string":
+            raise ScenarioError(f"{f}: {c.key}: a real, integer or boolean variable at both ends, {c.src} is "
+                                f"{s.type} and {c.dst} is {d.type} (string connections are not supported)")
         if not _compatible(s.kind, d.kind):
             raise ScenarioError(f"{f}: {c.key}: compatible types, {c.src} is {s.type} and {c.dst} is {d.type}")
+        if s.kind == d.kind == "integer" and _int_type(s) != _int_type(d) and c.convert is None:
+            raise ScenarioError(f"{f}: {c.key}: integers of one type at both ends, {c.src} is {_int_type(s)} and "
+                                f"{c.dst} is {_int_type(d)}; add convert = \"checked\" to convert them, "
+                                "failing the run on a value outside the target's range")
         if (c.gain != 1.0 or c.offset != 0.0) and d.kind != "real":
             raise ScenarioError(f"{f}: {c.key}.gain: gain 1 and offset 0 for a non-real input {c.dst}")
 
@@ -588,14 +696,22 @@ def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
         fmu, _, name = ref.partition(".")
         if name != "*":
             v = var(fmu, name, f"record[{i}]")
+            if v.array:
+                raise ScenarioError(f"{f}: record[{i}]: a scalar variable, {ref} is an FMI 3 array "
+                                    "(array variables are not supported)")
             if v.kind not in ("real", "integer", "boolean"):
                 raise ScenarioError(f"{f}: record[{i}]: a real, integer or boolean variable, {ref} is {v.type}")
+        else:
+            outs = models[fmu].outputs()
+            if outs and not any(v.kind in ("real", "integer", "boolean") for v in outs):
+                raise ScenarioError(f"{f}: record[{i}]: an FMU with scalar real, integer or boolean outputs, "
+                                    f"the outputs of '{fmu}' are {', '.join(sorted({v.type + (' arrays' if v.array else '') for v in outs}))}")
     if scenario.metrics is not None:
         for key, refs in (("reference", scenario.metrics.reference), ("actual", scenario.metrics.actual)):
             for i, ref in enumerate(refs):
                 fmu, _, name = ref.partition(".")
                 v = var(fmu, name, f"metrics.{key}[{i}]")
-                if v.kind != "real":
+                if v.kind != "real" or v.array:
                     raise ScenarioError(f"{f}: metrics.{key}[{i}]: a real variable, {ref} is {v.type}")
 
 

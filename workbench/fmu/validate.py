@@ -189,7 +189,7 @@ def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
 
     path = Path(path)
     if not path.is_file():
-        raise FMUError(f"{path}: file: an existing .fmu file")
+        raise FMUError(f"{path}: FMU file not found")
     problems: list[str] = []
     notes: list[str] = []
     try:

@@ -9,7 +9,6 @@ Table IV, in SI units. :func:`load_prototype` turns it into an immutable
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from workbench.errors import ModelFileError
+from workbench.inputs import a_value
 
 __all__ = [
     "Geometry",
@@ -241,8 +241,19 @@ class Prototype:
 class _Reader:
     """Typed access to a parsed TOML table with errors naming file and key."""
 
-    def __init__(self, path: str, data: dict, prefix: str = ""):
+    def __init__(self, path: str, data: dict, prefix: str = "", readers: list | None = None):
         self.path, self.data, self.prefix = path, data, prefix
+        self.used: set[str] = set()
+        self.readers = readers if readers is not None else []
+        self.readers.append(self)
+
+    def check_unknown(self) -> None:
+        """Refuse keys that no part of the parser read (misspelt or meaningless here), in every table read."""
+        for r in self.readers:
+            for k in r.data:
+                if k not in r.used:
+                    known = ", ".join(sorted(r.used)) or "none"
+                    r.fail(k, f"a known key of this table ({known}); is it misspelt?")
 
     def _key(self, key: str) -> str:
         return f"{self.prefix}{key}"
@@ -251,19 +262,22 @@ class _Reader:
         raise ModelFileError(self.path, self._key(key), expected)
 
     def has(self, key: str) -> bool:
+        self.used.add(key)
         return key in self.data
 
     def table(self, key: str, required: bool = True) -> "_Reader | None":
+        self.used.add(key)
         if key not in self.data:
             if required:
                 self.fail(key, "missing table; expected a [" + self._key(key) + "] section")
             return None
         value = self.data[key]
         if not isinstance(value, dict):
-            self.fail(key, f"expected a table, got {type(value).__name__}")
-        return _Reader(self.path, value, self._key(key) + ".")
+            self.fail(key, f"expected a table, got {a_value(value)}")
+        return _Reader(self.path, value, self._key(key) + ".", self.readers)
 
     def number(self, key: str, default: Any = ..., positive=False, nonnegative=False) -> float:
+        self.used.add(key)
         if key not in self.data:
             if default is ...:
                 self.fail(key, "missing key; expected a number")
@@ -278,6 +292,7 @@ class _Reader:
         return float(value)
 
     def vector(self, key: str, n: int, default: Any = ..., positive=False, nonnegative=False):
+        self.used.add(key)
         if key not in self.data:
             if default is ...:
                 self.fail(key, f"missing key; expected a list of {n} numbers")
@@ -294,6 +309,7 @@ class _Reader:
         return tuple(float(v) for v in value)
 
     def string(self, key: str, default: Any = ..., choices=None) -> str:
+        self.used.add(key)
         if key not in self.data:
             if default is ...:
                 self.fail(key, "missing key; expected a string")
@@ -405,8 +421,11 @@ def parse_prototype(data: dict, source: str = "<prototype>") -> Prototype:
             current_noise=mt.number("current_noise", nonnegative=True),
             current_offset=mt.number("current_offset", nonnegative=True),
         )
+    name = top.string("name", Path(source).stem)
+    description = top.string("description", "")
+    top.check_unknown()
     return Prototype(
-        name=top.string("name", Path(source).stem),
+        name=name,
         geometry=geometry,
         slider=slider,
         rod=rod,
@@ -414,7 +433,7 @@ def parse_prototype(data: dict, source: str = "<prototype>") -> Prototype:
         J=J,
         friction=friction,
         revolute_friction=revolute,
-        description=top.string("description", ""),
+        description=description,
         source=str(source),
         measurement=measurement,
     )
@@ -438,15 +457,8 @@ def load_prototype(spec: int | str | Path) -> Prototype:
     ModelFileError
         When the file is missing, is not valid TOML, or a key is invalid.
     """
+    from workbench.inputs import read_toml
+
     path = prototype_path(spec)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ModelFileError(path, None, "prototype file not found; expected 1, 2, 3 or the path of a .toml file") from None
-    except OSError as exc:
-        raise ModelFileError(path, None, f"cannot read the file ({exc.strerror})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelFileError(path, None, f"not valid TOML ({exc})") from None
+    data = read_toml(path, "prototype file", ModelFileError, hint="1, 2, 3 or the path of a .toml file")
     return parse_prototype(data, str(path))

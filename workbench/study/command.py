@@ -21,6 +21,8 @@ __all__ = ["add_subcommand", "study_main"]
 
 def add_subcommand(subparsers) -> None:
     """Add ``study``."""
+    from workbench.batch.command import timeout_option, workers_option
+
     s = subparsers.add_parser("study", help="run the paper's study end to end and write its report",
                               description="Identify Model 1 and Model 2 per prototype and seed, run Prototypes 1-3 x "
                                           "test trajectories 1-4 x {Model 1, Model 2, references} x seeds, and "
@@ -29,7 +31,7 @@ def add_subcommand(subparsers) -> None:
     s.add_argument("--matrix", default=None, help="a study matrix file (default: scenarios/paper/matrix.toml)")
     s.add_argument("--sweep", action="store_true",
                    help="run the identification noise sweep (scenarios/paper/noise_sweep.toml)")
-    s.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    s.add_argument("--workers", type=workers_option, default=2, help="local worker processes (default 2, at least 1)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the co-simulations on a Dask distributed cluster at ADDRESS instead")
     s.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2",
@@ -37,6 +39,8 @@ def add_subcommand(subparsers) -> None:
     s.add_argument("--force", action="store_true", help="rerun runs that already have results")
     s.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
     s.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
+    s.add_argument("--timeout", type=timeout_option, default=None, metavar="SECONDS",
+                   help="wall-clock limit per run: a run past it (a hung FMU) fails, naming the FMU, and the study goes on")
     s.add_argument("--report-only", action="store_true",
                    help="run nothing: write the report from the results already in the output folder")
     s.set_defaults(func=study_main)
@@ -57,7 +61,8 @@ def study_main(args) -> int:
     console = Console(stderr=True)
     opts = StudyOptions(matrix=matrix, output=out, workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
-                        progress=args.progress, only=parse_only(args.only), report_only=args.report_only)
+                        progress=args.progress, only=parse_only(args.only), report_only=args.report_only,
+                        timeout=args.timeout)
     res = run_study(opts, progress=lambda msg: console.print(f"[dim]{msg}[/dim]"))
     b = res.batch
     n = len(b.outcomes)
@@ -66,7 +71,7 @@ def study_main(args) -> int:
     for line in _verdict_lines(res.index.parent / "verdict.csv"):
         print(line)
     for o in b.outcomes:
-        if o.status != "ok":
+        if o.status not in ("ok", "terminated"):
             print(f"  failed: {o.run_id}: {o.error}", file=sys.stderr)
     print(f"report: {res.index}")
     print(f"summary: {res.index.parent / 'summary.csv'}")

@@ -59,6 +59,8 @@ class StudyOptions:
         Axis name -> value names to keep.
     report_only : bool
         Run nothing: write the report from what the output folder holds.
+    timeout : float or None
+        Wall-clock limit per run (s): a run past it fails, naming the FMU.
     """
 
     matrix: Path = field(default_factory=default_matrix)
@@ -70,6 +72,7 @@ class StudyOptions:
     progress: str = "auto"
     only: dict = field(default_factory=dict)
     report_only: bool = False
+    timeout: float | None = None
 
 
 @dataclass(frozen=True)
@@ -160,7 +163,7 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
         batch = collect_batch(options.matrix, out, only=options.only, variables=variables)
     else:
         bopts = BatchOptions(workers=options.workers, scheduler=options.scheduler, fmu_dir=options.fmu_dir,
-                             force=options.force, progress=options.progress)
+                             force=options.force, progress=options.progress, timeout=options.timeout)
         batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables)
     index = write_study_report(batch, idents, models_root, t_id)
     return StudyResult(batch, idents, index, t_id, time.perf_counter() - t0)

@@ -534,3 +534,16 @@ def test_rig_fmus_validate_clean(name, fmu_dir):
     assert name in registry_names()
     report = validate(fmu_dir / f"{name}.fmu")
     assert report.problems == [], report.problems
+
+
+def test_rig_file_refuses_misspelt_keys(tmp_path):
+    """Unknown keys in the rig's own tables are refused like those of a prototype file."""
+    from workbench.errors import ModelFileError
+    from workbench.robot.prototype import models_dir
+    from workbench.robot.rig import load_rig
+
+    text = (models_dir() / "prototypes" / "rig.toml").read_text()
+    bad = tmp_path / "rig.toml"
+    bad.write_text(text.replace("[rig.transmission]", "[rig.transmission]\nstiffnes = 1.0", 1))
+    with pytest.raises(ModelFileError, match="stiffnes"):
+        load_rig(str(bad))

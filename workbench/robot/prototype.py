@@ -423,6 +423,7 @@ def parse_prototype(data: dict, source: str = "<prototype>") -> Prototype:
         )
     name = top.string("name", Path(source).stem)
     description = top.string("description", "")
+    top.has("rig")  # a rig file's own tables: read and checked by workbench.robot.rig
     top.check_unknown()
     return Prototype(
         name=name,

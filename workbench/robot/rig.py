@@ -283,8 +283,8 @@ def parse_rig(data: dict, source: str = "<rig>") -> Rig:
         When a key is missing or a value is not what a rig needs (the message
         names the file, the key and what was expected).
     """
-    # the prototype's tables, then the rig's own: each reader refuses the keys it does not know
-    nominal = parse_prototype({k: v for k, v in data.items() if k != "rig"}, source)
+    # the prototype's tables (its parser leaves [rig] to this one), then the rig's own
+    nominal = parse_prototype(data, source)
     top = _Reader(source, {k: v for k, v in data.items() if k == "rig"})
     if nominal.measurement is None:
         top.fail("measurement", "missing table; a rig needs the drives' [measurement] chain (screw lead, encoder, rated torque)")
@@ -318,8 +318,7 @@ def parse_rig(data: dict, source: str = "<rig>") -> Rig:
     e = rig.table("encoder")
     encoder = EncoderSpec(position_step=meas.position_step,
                           velocity=e.string("velocity", "backward-difference", choices=("backward-difference",)))
-    if hasattr(top, "check_unknown"):
-        top.check_unknown()
+    top.check_unknown()
     return Rig(nominal, transmission, payload, ripple, drive, encoder, meas, str(source))
 
 

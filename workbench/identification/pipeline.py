@@ -275,6 +275,12 @@ def _samples(record: Record, prototype: Prototype, options: IdentificationOption
     return measure(record, prototype.measurement, options.noise, options.filter, stream=stream)
 
 
+#: Random workspace poses and their configurations, per (geometry, number, seed): drawn once per process.
+_POSES: dict = {}
+#: Keeps the 70 rigid-body parameters of a 79-vector, zeroes J and friction.
+_RIGID_BODY = np.r_[np.ones(70), np.zeros(dyn.N_PARAMETERS - 70)]
+
+
 def least_rigid_body_eigenvalue(model: DynamicModel, geometry, n_poses: int = 1000, seed: int = 0) -> float:
     """Least eigenvalue (kg) of a model's rigid-body mass matrix ``M - diag(J)`` over random workspace poses.
 
@@ -290,12 +296,6 @@ def least_rigid_body_eigenvalue(model: DynamicModel, geometry, n_poses: int = 10
     q, cfg = _POSES[key]
     m = dyn.mass_matrix(geometry, model.equivalent_vector() * _RIGID_BODY, q, cfg)
     return float(np.min(np.linalg.eigvalsh(m)))
-
-
-_POSES: dict = {}
-
-
-_RIGID_BODY = np.r_[np.ones(70), np.zeros(dyn.N_PARAMETERS - 70)]
 
 
 def _versions() -> dict:
@@ -372,7 +372,7 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
         "simplification": options.simplify.describe(),
         "feasibility_rule": (f"removed base parameters {options.sdp.removed}; kept within {options.sdp.n_std:g} std of "
                              f"a consistent set (pseudo-inertias PSD, masses >= {options.sdp.min_mass:g} kg, "
-                             "J, Fc, Fv >= 0) and the paper's sign check"),
+                             "J, Fc, Fv >= 0); the paper's sign check reported beside it"),
         "filter": f"Butterworth order {options.filter.order}, cut-off {options.filter.cutoff} Hz, filtfilt; central differences; "
                   f"trim {options.filter.trim} s, decimate by {options.filter.decimate}, equations with |dq| < {options.filter.min_speed} m/s left out",
         "controller": options.experiment.describe(),
@@ -429,9 +429,9 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
     return Identification(
         prototype=prototype, base=base, reduction=red, complete=complete, reduced=reduced,
         true_base=true_base, validation_error=np.array(errs), validation_error_exact=np.array(errs_x),
-        reduced_error=reduced_error, held_out_force_rms=float(np.sqrt(np.mean(held_exact.tau ** 2))), complete_check=c1, least_eigenvalue=eig, reduced_estimate=np.array(red.reduced.result.values),
-        reduced_checks=tuple(reduced_checks),
-        n_samples=int(ident.size), options=options,
+        reduced_error=reduced_error, held_out_force_rms=float(np.sqrt(np.mean(held_exact.tau ** 2))),
+        complete_check=c1, least_eigenvalue=eig, reduced_estimate=np.array(red.reduced.result.values),
+        reduced_checks=tuple(reduced_checks), n_samples=int(ident.size), options=options,
     )
 
 

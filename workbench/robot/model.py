@@ -46,7 +46,7 @@ import numpy as np
 from workbench.errors import ModelFileError
 from workbench.inputs import a_value
 from workbench.robot import dynamics as dyn
-from workbench.robot.kinematics import Configuration, forward_kinematics
+from workbench.robot.kinematics import Configuration
 from workbench.robot.prototype import Geometry, Prototype
 
 __all__ = ["MODEL_KINDS", "DynamicModel", "true_model", "load_model", "save_model", "format_combination"]

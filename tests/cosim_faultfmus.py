@@ -9,7 +9,7 @@
   the time reached; FMI 3 by returning ``fmi3OK`` with ``terminateSimulation``.
   A time event inside a communication step ends the step there.
 * ``Fault`` (FMI 2): output ``y = t`` (the time reached), input ``u`` with output
-  ``yu = u``; from ``t >= t_fault`` its ``fmi2DoStep`` does what the parameter ``mode``
+  ``yu = u``, a string parameter ``label`` (stored, unused); from ``t >= t_fault`` its ``fmi2DoStep`` does what the parameter ``mode``
   says: 1 segmentation fault, 2 ``exit(3)``, 3 hang (sleeps forever), 4 ``y``
   becomes NaN, 5 ``abort()``, 6 return ``fmi2Discard`` without asking to terminate.
 * ``Ints3`` (FMI 3): Int64 output ``i64``, UInt64 output ``u64`` (start values from
@@ -72,10 +72,10 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 fmi2Status fmi2Get##N(fmi2Component c, const fmi2ValueReference vr[], size_t n, T v[]) { return n ? fmi2Error : fmi2OK; } \
 fmi2Status fmi2Set##N(fmi2Component c, const fmi2ValueReference vr[], size_t n, const T v[]) { return n ? fmi2Error : fmi2OK; }
 NONE(fmi2Boolean, Boolean)
-NONE(fmi2String, String)
 '''
 
 STAIR2 = FMI2_HEAD + r'''
+NONE(fmi2String, String)
 typedef struct { int counter; double time, next_event; int terminated; } Model;
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
@@ -129,8 +129,20 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
 
 FAULT2 = FMI2_HEAD + r'''
 #include <signal.h>
-/* reals: 0 y (output), 1 t_fault, 2 mode (parameters), 3 u (input), 4 yu (output) */
-typedef struct { double r[5]; double time; } Model;
+/* reals: 0 y (output), 1 t_fault, 2 mode (parameters), 3 u (input), 4 yu (output); string: 0 label (parameter) */
+typedef struct { double r[5]; double time; char label[256]; } Model;
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; v[i] = ((Model *)c)->label; }
+    return fmi2OK;
+}
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != 0) return fmi2Error;
+        strncpy(((Model *)c)->label, v[i] ? v[i] : "", 255);
+    }
+    return fmi2OK;
+}
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
                               const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean loggingOn) {
@@ -419,7 +431,9 @@ MODELS = {
             ("t_fault", "parameter", "fixed", ' initial="exact"', ' start="1e300"'),
             ("mode", "parameter", "fixed", ' initial="exact"', ' start="0"'),
             ("u", "input", "continuous", "", ' start="0"'),
-            ("yu", "output", "continuous", ' initial="calculated"', "")])),
+            ("yu", "output", "continuous", ' initial="calculated"', "")]))
+        + '\n    <ScalarVariable name="label" valueReference="0" causality="parameter" variability="fixed">'
+          '<String start=""/></ScalarVariable>',
         '''    <Outputs><Unknown index="1"/><Unknown index="5" dependencies="4"/></Outputs>
     <InitialUnknowns><Unknown index="5" dependencies="4"/></InitialUnknowns>''')),
     "Stair3": (3, STAIR3, _md3("Stair3", '''    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>

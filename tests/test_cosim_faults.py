@@ -353,3 +353,35 @@ def test_nan_in_a_metric_variable_fails_the_run(fmus, tmp_path, tmpdir_count):
     assert p.returncode == 1 and "output 'y' is nan at t=0.6 s, a non-finite value routed or in the metrics" in p.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["rms_error_mm"] is None  # never "ok" with a null RMS
+
+
+def test_ssp_export_never_packs_arbitrary_files(fmus, tmp_path, tmpdir_count):
+    import zipfile
+
+    def export(label: str) -> tuple[subprocess.CompletedProcess, Path]:
+        sc = write(tmp_path / "s.toml", f"""
+            stop = 1.0
+            step = 0.1
+            [fmus.f]
+            fmu = "{fmus['Fault']}"
+            parameters = {{ label = "{label}" }}
+        """)
+        out = tmp_path / "x.ssp"
+        out.unlink(missing_ok=True)
+        return cli("export", "ssp", str(sc), "-o", str(out), tmp=tmpdir_count, cwd=tmp_path), out
+
+    # a file: parameter of another tool's FMU outside the scenario's folder is refused, nothing written
+    p, out = export("file:/etc/passwd")
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert "fmus.f.parameters.label: a file inside the scenario's folder" in p.stderr and "/etc/passwd" in p.stderr
+    assert not out.exists()
+    # a plain string that happens to name a file is a string: never packed
+    p, out = export("/etc/passwd")
+    assert p.returncode == 0, p.stderr
+    assert not [n for n in zipfile.ZipFile(out).namelist() if "passwd" in n]
+    # a file: parameter inside the scenario's folder is packed
+    (tmp_path / "data.txt").write_text("1 2 3\n")
+    p, out = export("file:data.txt")
+    assert p.returncode == 0, p.stderr
+    assert [n for n in zipfile.ZipFile(out).namelist() if n.endswith("data.txt")]
+    assert os.listdir(tmpdir_count) == []

@@ -324,27 +324,23 @@ def run_isolated(scenario, options, timeout: float | None = None):
     plan = next((m for m in msgs if "record_index" in m), None)
     final = next((m for m in msgs if "status" in m), None)
 
-    n_written = int(np.argmin(rows[:, -1] == 1.0)) if not np.all(rows[:, -1] == 1.0) else shape[0]
-    step_every = scenario.record_every * scenario.step
-    times = scenario.start + np.arange(n_written) * step_every
-    record_index = plan["record_index"] if plan is not None else np.zeros(0, dtype=np.intp)
-    names = system.record_names if plan is not None else system.record_names
+    # the rows the child completed: each carries the signal vector's sentinel 1.0 (unwritten rows are zeros)
+    written = rows[:, -1] == 1.0
+    n_written = shape[0] if written.all() else int(np.argmin(written))
+    times = scenario.start + np.arange(n_written) * (scenario.record_every * scenario.step)
     if plan is not None:
-        data = rows[:n_written][:, record_index].copy()
-    else:
+        data = rows[:n_written][:, plan["record_index"]].copy()
+    else:  # it ended before its plan was built: nothing was recorded
         data = np.zeros((0, len(system.record_names)))
         times = times[:0]
-    base = dict(scenario=scenario, names=names, wall_time_s=wall)
-    if final is not None and stopped is None:
-        t = final.pop("time", times)
-        data = data[:len(t)] if len(t) <= len(data) else data
-        res = RunResult(time=np.asarray(t)[:len(data)], data=data, **base,
-                        **{k: v for k, v in final.items() if k not in ("phase", "wall_time_s")})
-        res.wall_time_s = wall
-        return res
-    if final is not None and "time" in final:  # stopped, but it still sent what it recorded
-        t = np.asarray(final["time"])
-        times, data = t[:len(data)], data[:len(t)]
+    base = dict(scenario=scenario, names=system.record_names, wall_time_s=wall)
+    if final is not None and "time" in final:  # the child's own times (the last row may be off the grid)
+        t = np.asarray(final.pop("time"))
+        n = min(len(t), len(data))
+        times, data = t[:n], data[:n]
+    if final is not None and stopped is None:  # it ended by itself: its own result
+        fields = {k: v for k, v in final.items() if k not in ("phase", "wall_time_s")}
+        return RunResult(time=times, data=data, **base, **fields)
     # the child did not end by itself: say who was doing what, from the watch block
     code, k, t_call = (int(at[0]), int(at[1]), at[2]) if at is not None else (int(watch[0]), int(watch[1]), watch[2])
     call = CALLS[code] if 0 <= code < len(CALLS) else "?"

@@ -12,6 +12,7 @@
   ``yu = u``, a string parameter ``label`` (stored, unused); from ``t >= t_fault`` its ``fmi2DoStep`` does what the parameter ``mode``
   says: 1 segmentation fault, 2 ``exit(3)``, 3 hang (sleeps forever), 4 ``y``
   becomes NaN, 5 ``abort()``, 6 return ``fmi2Discard`` without asking to terminate.
+* ``Crash`` (FMI 2): ``Fault`` whose defaults (``mode = 1``, ``t_fault = 0``) crash the first step.
 * ``Ints3`` (FMI 3): Int64 output ``i64``, UInt64 output ``u64`` (start values from
   the parameters ``i64_start``, ``u64_start``, incremented by ``inc`` each step),
   Int8 input ``i8`` echoed to Int8 output ``i8_out``, Int64 input ``i64_in`` echoed to
@@ -421,6 +422,10 @@ def _md3(name: str, variables: str, structure: str) -> str:
 '''
 
 
+#: The Fault model with defaults that crash its first step (for tools that run an FMU with its defaults).
+CRASH2 = FAULT2.replace("if (m) { m->r[1] = 1e300; }", "if (m) { m->r[1] = 0.0; m->r[2] = 1.0; }")
+assert CRASH2 != FAULT2
+
 MODELS = {
     "Stair2": (2, STAIR2, _md2("Stair2", '''    <ScalarVariable name="counter" valueReference="0" causality="output" variability="discrete" initial="exact">
       <Integer start="1"/></ScalarVariable>''', '''    <Outputs><Unknown index="1"/></Outputs>''')),
@@ -436,6 +441,7 @@ MODELS = {
           '<String start=""/></ScalarVariable>',
         '''    <Outputs><Unknown index="1"/><Unknown index="5" dependencies="4"/></Outputs>
     <InitialUnknowns><Unknown index="5" dependencies="4"/></InitialUnknowns>''')),
+    "Crash": None,  # filled below: Fault's description under another name
     "Stair3": (3, STAIR3, _md3("Stair3", '''    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>
     <Int32 name="counter" valueReference="1" causality="output" variability="discrete" initial="exact" start="1"/>''',
                                '''    <Output valueReference="1"/>''')),
@@ -455,6 +461,9 @@ MODELS = {
     <Int64 name="i64_echo" valueReference="12" causality="output" variability="discrete" initial="calculated"/>''',
                              "\n".join(f'    <Output valueReference="{v}"/>' for v in (1, 2, 7, 9, 10, 12)))),
 }
+
+MODELS["Crash"] = (2, CRASH2, MODELS["Fault"][2].replace('"Fault"', '"Crash"').replace(
+    str(uuid.uuid5(uuid.NAMESPACE_URL, "Fault")), str(uuid.uuid5(uuid.NAMESPACE_URL, "Crash"))))
 
 _BUILD3 = '''<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">

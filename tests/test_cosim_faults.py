@@ -385,3 +385,12 @@ def test_ssp_export_never_packs_arbitrary_files(fmus, tmp_path, tmpdir_count):
     assert p.returncode == 0, p.stderr
     assert [n for n in zipfile.ZipFile(out).namelist() if n.endswith("data.txt")]
     assert os.listdir(tmpdir_count) == []
+
+
+def test_validate_survives_an_fmu_that_crashes(fmus, tmp_path, tmpdir_count):
+    p = cli("validate", str(fmus["Crash"]), tmp=tmpdir_count, cwd=tmp_path)
+    assert "Traceback" not in p.stderr
+    assert p.returncode != 0
+    text = p.stdout + p.stderr
+    assert "the FMU ended the process while it was stepped with default parameters: the process crashed (SIGSEGV" in text
+    assert os.listdir(tmpdir_count) == []

@@ -44,7 +44,7 @@ import numpy as np
 
 from workbench.errors import FMUError
 
-__all__ = ["run_isolated", "GRACE_S", "CALLS", "isolation_available", "die_with_parent", "request_stop",
+__all__ = ["run_isolated", "call_isolated", "IsolatedCall", "GRACE_S", "CALLS", "isolation_available", "die_with_parent", "request_stop",
            "stop_requested"]
 
 #: Seconds a stopped child has to end by itself before it is killed.
@@ -193,6 +193,92 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
         code = 70
     finally:
         os._exit(code)
+
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class IsolatedCall:
+    """Outcome of :func:`call_isolated`.
+
+    Attributes
+    ----------
+    value : object
+        What the function returned (None when it did not return).
+    notes : tuple
+        What it reported through its ``note`` argument before it returned or died.
+    death : str or None
+        How the child ended when it did not return: a crash, an ``exit()``, or the timeout.
+    """
+
+    value: Any
+    notes: tuple
+    death: str | None
+
+
+def call_isolated(fn, *args, timeout: float = 60.0) -> IsolatedCall:
+    """Call ``fn(note, *args)`` in a forked child: a crash or ``exit()`` inside it does not end this process.
+
+    ``note(obj)`` sends a picklable object to the parent as it goes (a stage
+    reached, say), so that the parent knows how far the child got. The result
+    must be picklable. On a platform without ``fork`` the call is direct.
+    """
+    if not isolation_available():
+        notes: list = []
+        return IsolatedCall(fn(notes.append, *args), tuple(notes), None)
+    r, w = os.pipe()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child
+        os.close(r)
+        code = 0
+        try:
+            die_with_parent()
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            value = fn(lambda obj: _send(w, ("note", obj)), *args)
+            _send(w, ("value", value))
+        except BaseException as exc:
+            try:
+                _send(w, ("error", f"{type(exc).__name__}: {exc}"))
+            except OSError:
+                pass
+            code = 70
+        finally:
+            os._exit(code)
+    os.close(w)
+    buf = b""
+    deadline = _time.monotonic() + timeout
+    status = None
+    try:
+        while True:
+            ready, _, _ = select.select([r], [], [], max(0.0, min(0.1, deadline - _time.monotonic())))
+            if ready:
+                chunk = os.read(r, 1 << 16)
+                if not chunk:
+                    break
+                buf += chunk
+            if _time.monotonic() >= deadline:
+                status = _stop_child(pid)
+                break
+        if status is None:
+            status = os.waitpid(pid, 0)[1]
+    except KeyboardInterrupt:
+        _stop_child(pid)
+        raise
+    finally:
+        os.close(r)
+    msgs = _messages(buf)
+    notes = tuple(obj for kind, obj in msgs if kind == "note")
+    for kind, obj in msgs:
+        if kind == "value":
+            return IsolatedCall(obj, notes, None)
+        if kind == "error":
+            return IsolatedCall(None, notes, f"it raised {obj}")
+    if _time.monotonic() >= deadline:
+        return IsolatedCall(None, notes, f"no answer within {timeout:g} s (wall clock)")
+    return IsolatedCall(None, notes, _describe_death(status))
 
 
 def _describe_death(status: int) -> str:

@@ -73,25 +73,60 @@ def _static_checks(model, problems: list[str]) -> None:
 
 
 def _run_once(model, problems: list[str], notes: list[str]) -> None:
+    """Load, instantiate, initialise and step the FMU once in a child process (a crash is a finding)."""
+    import shutil
+
+    from workbench.cosim.isolate import call_isolated
+    from workbench.cosim.master import extraction_dir
+
+    tmp = extraction_dir()  # the parent's: removed even when the child dies
+    try:
+        out = call_isolated(_run_once_here, model, Path(tmp) / "fmu", timeout=RUN_TIMEOUT_S)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if out.death is None:
+        p, n = out.value
+        problems.extend(p)
+        notes.extend(n)
+        return
+    stage = out.notes[-1] if out.notes else "load"
+    problems.append(f"the FMU ended the process while it was {_STAGE_WORDS.get(stage, stage)} with default "
+                    f"parameters: {out.death}")
+
+
+#: Seconds ``workbench validate`` lets an FMU take for load, initialisation and one step.
+RUN_TIMEOUT_S = 60.0
+
+_STAGE_WORDS = {"load": "loaded", "instantiate": "instantiated", "initialise": "initialised", "step": "stepped"}
+
+
+def _run_once_here(note, model, unzip_dir: Path) -> tuple[list[str], list[str]]:
     from fmpy import read_model_description
 
     from workbench.cosim.fmi import FMUInstance
+
+    problems: list[str] = []
+    notes: list[str] = []
 
     md = read_model_description(str(model.path), validate=False)
     de = md.defaultExperiment
     h = float(de.stepSize) if de is not None and de.stepSize else 1e-3
     t0 = float(de.startTime) if de is not None and de.startTime else 0.0
-    inst = FMUInstance(model, "validate")
+    inst = FMUInstance(model, "validate", unzip_dir=unzip_dir)
     stage = "load"
     try:
+        note(stage)
         inst.load()
         stage = "instantiate"
+        note(stage)
         inst.instantiate(logging_on=True)
         stage = "initialise"
+        note(stage)
         inst.setup_experiment(t0)
         inst.enter_initialization_mode()
         inst.exit_initialization_mode()
         stage = "step"
+        note(stage)
         inst.do_step(t0, h)
         for v in model.outputs():
             if v.kind == "real":
@@ -110,6 +145,7 @@ def _run_once(model, problems: list[str], notes: list[str]) -> None:
             line = f"the FMU logged ({label}): {msg}"
             (problems if status >= 1 else notes).append(line)
         inst.free()
+    return problems, notes
 
 
 def validate(path: str | Path, *, run: bool = True) -> ValidationReport:

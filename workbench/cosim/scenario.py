@@ -331,10 +331,17 @@ def _load_merged(path: Path, src: _Src, chain: tuple[Path, ...], referrer: Path 
 
 
 def _refuse_matrix(path: Path, data: dict) -> None:
-    """A matrix file given where a scenario is expected: say which command it is for."""
-    if "fmus" not in data and ("axes" in data or "scenario" in data):
-        raise ScenarioError(f"{path}: a scenario file, this is a matrix file (axes, scenario): "
+    """Another kind of workbench file given where a scenario is expected: say what it is (and its command)."""
+    if "fmus" in data:
+        return
+    if "axes" in data or "scenario" in data:
+        raise ScenarioError(f"{path}: (file): a scenario file, this is a matrix file (axes, scenario): "
                             f"run it with 'workbench batch {path.name}'")
+    for kind, keys in (("prototype", ("geometry", "bodies")), ("model", ("kind", "parameters")),
+                       ("trajectory", ("nH", "q0"))):
+        if all(k in data for k in keys):
+            raise ScenarioError(f"{path}: (file): a scenario file, this is a {kind} file ({', '.join(keys)}); "
+                                f"a scenario names it as a file: parameter of an FMU")
 
 
 def check_file_kind(path: Path, kind: str) -> str | None:

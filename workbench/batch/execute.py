@@ -180,8 +180,9 @@ def execute_run(task: RunTask) -> RunOutcome:
     """
     out = Path(task.out_dir)
     coords = dict(task.coords)
-    from workbench.cosim.isolate import stop_requested
+    from workbench.cosim.isolate import enable_warm_up, stop_requested
 
+    enable_warm_up()  # a worker runs many runs: keep what their children import (Exudyn, the control laws)
     if stop_requested():  # this worker got Ctrl-C: start nothing more
         return RunOutcome(task.run_id, coords, task.scenario_hash, "interrupted", "not run: the batch was interrupted")
     for stale in ("run.json", "results.csv", "summary.json"):

@@ -44,7 +44,7 @@ import numpy as np
 
 from workbench.errors import FMUError
 
-__all__ = ["run_isolated", "call_isolated", "IsolatedCall", "GRACE_S", "CALLS", "isolation_available", "die_with_parent", "request_stop",
+__all__ = ["run_isolated", "call_isolated", "IsolatedCall", "warm_up", "enable_warm_up", "GRACE_S", "CALLS", "isolation_available", "die_with_parent", "request_stop",
            "stop_requested"]
 
 #: Seconds a stopped child has to end by itself before it is killed.
@@ -151,9 +151,61 @@ def _messages(buf: bytes) -> list:
     return out
 
 
+def _library_roots() -> tuple[str, ...]:
+    """Folders whose modules the parent may import ahead of its next run (site-packages, the workbench)."""
+    import site
+    import sysconfig
+
+    roots = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"],
+             os.path.dirname(os.path.dirname(os.path.abspath(__file__)))}
+    try:
+        roots.update(site.getsitepackages())
+    except AttributeError:  # pragma: no cover
+        pass
+    return tuple(os.path.join(os.path.abspath(r), "") for r in roots)
+
+
+def _new_library_modules(before: set[str]) -> list[str]:
+    """Modules the child imported (the FMUs' own Python: Exudyn, the control laws...) from library folders."""
+    roots = _library_roots()
+    out = []
+    for name, mod in list(sys.modules.items()):
+        if name in before or mod is None:
+            continue
+        f = getattr(mod, "__file__", None)
+        if f and os.path.abspath(f).startswith(roots):
+            out.append(name)
+    return out
+
+
+_WARM = {"enabled": False}
+
+
+def enable_warm_up() -> None:
+    """Let this process import what its runs' children needed (see :func:`warm_up`): for processes that
+    run many runs one after another, such as batch workers. A single ``workbench run`` does not."""
+    _WARM["enabled"] = True
+
+
+def warm_up(modules: list[str]) -> None:
+    """Import, in this process, the library modules a finished child needed, so that the next child
+    (forked from here) starts with them loaded: each run's child would otherwise import Exudyn and the
+    control laws again (about 2 s a run). Modules that fail to import are left out."""
+    import importlib
+
+    for name in sorted(modules, key=lambda n: n.count(".")):
+        if name in sys.modules:
+            continue
+        try:
+            importlib.import_module(name)
+        except BaseException:  # noqa: BLE001 - a module that cannot load here is simply not warmed
+            sys.modules.pop(name, None)
+
+
 def _child(system, watch_block: memoryview, fd: int) -> None:
     """Body of the forked child: instantiate, run, send the result; never returns."""
     code = 0
+    before = set(sys.modules)
     try:
         die_with_parent()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what Ctrl-C does
@@ -184,6 +236,8 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
             "status", "error", "wall_time_s", "simulated_time_s", "real_time_factor", "steps", "do_step_time_s",
             "loop_time_s", "io_time_s", "metrics", "terminated_by", "termination", "exact", "warnings")}
         fields["time"] = result.time
+        if _WARM["enabled"]:
+            fields["warm"] = _new_library_modules(before)
         _send(fd, fields)
     except BaseException as exc:  # a bug in the child: report it as the run's error, in one line
         try:
@@ -424,6 +478,9 @@ def run_isolated(scenario, options, timeout: float | None = None):
         t = np.asarray(final.pop("time"))
         n = min(len(t), len(data))
         times, data = t[:n], data[:n]
+    if final is not None and final.get("warm"):
+        warm_up(final.pop("warm"))
+    final = {k: v for k, v in final.items() if k != "warm"} if final is not None else None
     if final is not None and stopped is None:  # it ended by itself: its own result
         fields = {k: v for k, v in final.items() if k not in ("phase", "wall_time_s")}
         return RunResult(time=times, data=data, **base, **fields)

@@ -51,6 +51,9 @@ def _common(p) -> None:
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
     p.add_argument("--timeout", type=_timeout, default=None, metavar="SECONDS",
                    help="wall-clock limit per run: a run past it (a hung FMU) fails, naming the FMU, and the batch goes on")
+    p.add_argument("--in-process", action="store_true",
+                   help="run each run in its worker process, not in a child of it: a little faster, but an FMU "
+                        "that crashes takes its worker down")
     p.add_argument("--report-only", action="store_true",
                    help="run nothing: write the report from the results already in the output folder")
 
@@ -94,7 +97,7 @@ def _run(matrix: Path, args) -> int:
     out = Path(args.output) if args.output else Path("runs") / load_matrix(matrix).name
     opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
-                        progress=args.progress, timeout=args.timeout)
+                        progress=args.progress, timeout=args.timeout, isolate=not args.in_process)
     if args.report_only:
         from workbench.batch.execute import collect_batch
 

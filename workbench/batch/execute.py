@@ -58,6 +58,10 @@ class BatchOptions:
     timeout : float or None
         Wall-clock seconds per run: a run past them (a hung FMU) fails, naming
         the FMI call, and the batch goes on. None: no limit.
+    isolate : bool
+        Each run in a child process of its worker (a crash fails that run
+        only). Off: in the worker itself, about 0.2-0.5 s a run faster, but a
+        crash takes the worker down (its runs are then rerun one at a time).
     """
 
     workers: int = 2
@@ -67,6 +71,7 @@ class BatchOptions:
     progress: str = "auto"
     connect_timeout: float = 5.0
     timeout: float | None = None
+    isolate: bool = True
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,7 @@ class RunTask:
     coords: tuple[tuple[str, str], ...]
     scenario_hash: str
     timeout: float | None = None
+    isolate: bool = True
 
 
 @dataclass(frozen=True)
@@ -195,7 +201,7 @@ def execute_run(task: RunTask) -> RunOutcome:
         scenario = load_scenario(task.scenario_file)
         # in a child process of this worker: a crash, exit() or hang inside an FMU fails this run only
         result = run_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
-                                                      isolate=True, timeout=task.timeout))
+                                                      isolate=task.isolate, timeout=task.timeout))
         summary = write_results(result, out)
         outcome = RunOutcome(
             task.run_id, coords, task.scenario_hash, summary["status"],
@@ -216,7 +222,7 @@ def execute_run(task: RunTask) -> RunOutcome:
 
 
 def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None,
-                  only: dict | None = None, timeout: float | None = None):
+                  only: dict | None = None, timeout: float | None = None, isolate: bool = True):
     """Load and expand a matrix, write and validate every run's scenario, build the FMUs.
 
     Returns
@@ -267,7 +273,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
             check_against_models(sc, models)
         except WorkbenchError as exc:
             raise ScenarioError(f"{matrix.path}: run {run.run_id}: {exc}") from None
-        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(snap_dir), run.coords, digest, timeout))
+        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(snap_dir), run.coords, digest, timeout, isolate))
     return matrix, tasks
 
 
@@ -451,7 +457,7 @@ def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOption
     t0 = time.perf_counter()
     if options.scheduler:
         _connect(options.scheduler, options.connect_timeout).close()  # fail fast, before validation work
-    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only, options.timeout)
+    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only, options.timeout, options.isolate)
     outcomes: dict[str, RunOutcome] = {}
     todo = []
     for t in tasks:

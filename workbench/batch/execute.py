@@ -317,6 +317,13 @@ class _Progress:
             self._p.stop()
 
 
+#: Modules a worker imports when it starts, before it forks its first run: what the workbench's own FMUs
+#: load (Exudyn, the control laws, python-control). A run's child then starts with them, as every later
+#: run's child does after :func:`workbench.cosim.isolate.warm_up`.
+_PRELOAD = ("fmpy", "pythonfmu", "workbench.plant.plant", "workbench.control.configure",
+            "workbench.control.evaluation", "workbench.control.gains", "control")
+
+
 def _worker_init(parent: int) -> None:
     """Start of a local worker: it dies with the batch process, even when that is killed with SIGKILL."""
     import signal
@@ -327,6 +334,13 @@ def _worker_init(parent: int) -> None:
     # Ctrl-C reaches the workers too: the run in progress stops (recorded as interrupted, with its
     # results) and the runs still queued here are not started
     signal.signal(signal.SIGINT, request_stop)
+    import importlib
+
+    for name in _PRELOAD:
+        try:
+            importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - an optional module missing here is imported (or not) by the run
+            pass
     if os.getppid() != parent:  # the parent died before the request took effect
         os._exit(1)
 

@@ -9,9 +9,10 @@
   the time reached; FMI 3 by returning ``fmi3OK`` with ``terminateSimulation``.
   A time event inside a communication step ends the step there.
 * ``Fault`` (FMI 2): output ``y = t`` (the time reached), input ``u`` with output
-  ``yu = u``; from ``t >= t_fault`` its ``fmi2DoStep`` does what the parameter ``mode``
+  ``yu = u``, a string parameter ``label`` (stored, unused); from ``t >= t_fault`` its ``fmi2DoStep`` does what the parameter ``mode``
   says: 1 segmentation fault, 2 ``exit(3)``, 3 hang (sleeps forever), 4 ``y``
   becomes NaN, 5 ``abort()``, 6 return ``fmi2Discard`` without asking to terminate.
+* ``Crash`` (FMI 2): ``Fault`` whose defaults (``mode = 1``, ``t_fault = 0``) crash the first step.
 * ``Ints3`` (FMI 3): Int64 output ``i64``, UInt64 output ``u64`` (start values from
   the parameters ``i64_start``, ``u64_start``, incremented by ``inc`` each step),
   Int8 input ``i8`` echoed to Int8 output ``i8_out``, Int64 input ``i64_in`` echoed to
@@ -72,10 +73,10 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 fmi2Status fmi2Get##N(fmi2Component c, const fmi2ValueReference vr[], size_t n, T v[]) { return n ? fmi2Error : fmi2OK; } \
 fmi2Status fmi2Set##N(fmi2Component c, const fmi2ValueReference vr[], size_t n, const T v[]) { return n ? fmi2Error : fmi2OK; }
 NONE(fmi2Boolean, Boolean)
-NONE(fmi2String, String)
 '''
 
 STAIR2 = FMI2_HEAD + r'''
+NONE(fmi2String, String)
 typedef struct { int counter; double time, next_event; int terminated; } Model;
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
@@ -129,8 +130,20 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
 
 FAULT2 = FMI2_HEAD + r'''
 #include <signal.h>
-/* reals: 0 y (output), 1 t_fault, 2 mode (parameters), 3 u (input), 4 yu (output) */
-typedef struct { double r[5]; double time; } Model;
+/* reals: 0 y (output), 1 t_fault, 2 mode (parameters), 3 u (input), 4 yu (output); string: 0 label (parameter) */
+typedef struct { double r[5]; double time; char label[256]; } Model;
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
+    for (size_t i = 0; i < n; i++) { if (vr[i] != 0) return fmi2Error; v[i] = ((Model *)c)->label; }
+    return fmi2OK;
+}
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
+    for (size_t i = 0; i < n; i++) {
+        if (vr[i] != 0) return fmi2Error;
+        strncpy(((Model *)c)->label, v[i] ? v[i] : "", 255);
+    }
+    return fmi2OK;
+}
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String res,
                               const fmi2CallbackFunctions *cb, fmi2Boolean visible, fmi2Boolean loggingOn) {
@@ -409,6 +422,10 @@ def _md3(name: str, variables: str, structure: str) -> str:
 '''
 
 
+#: The Fault model with defaults that crash its first step (for tools that run an FMU with its defaults).
+CRASH2 = FAULT2.replace("if (m) { m->r[1] = 1e300; }", "if (m) { m->r[1] = 0.0; m->r[2] = 1.0; }")
+assert CRASH2 != FAULT2
+
 MODELS = {
     "Stair2": (2, STAIR2, _md2("Stair2", '''    <ScalarVariable name="counter" valueReference="0" causality="output" variability="discrete" initial="exact">
       <Integer start="1"/></ScalarVariable>''', '''    <Outputs><Unknown index="1"/></Outputs>''')),
@@ -419,9 +436,12 @@ MODELS = {
             ("t_fault", "parameter", "fixed", ' initial="exact"', ' start="1e300"'),
             ("mode", "parameter", "fixed", ' initial="exact"', ' start="0"'),
             ("u", "input", "continuous", "", ' start="0"'),
-            ("yu", "output", "continuous", ' initial="calculated"', "")])),
+            ("yu", "output", "continuous", ' initial="calculated"', "")]))
+        + '\n    <ScalarVariable name="label" valueReference="0" causality="parameter" variability="fixed">'
+          '<String start=""/></ScalarVariable>',
         '''    <Outputs><Unknown index="1"/><Unknown index="5" dependencies="4"/></Outputs>
     <InitialUnknowns><Unknown index="5" dependencies="4"/></InitialUnknowns>''')),
+    "Crash": None,  # filled below: Fault's description under another name
     "Stair3": (3, STAIR3, _md3("Stair3", '''    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>
     <Int32 name="counter" valueReference="1" causality="output" variability="discrete" initial="exact" start="1"/>''',
                                '''    <Output valueReference="1"/>''')),
@@ -441,6 +461,9 @@ MODELS = {
     <Int64 name="i64_echo" valueReference="12" causality="output" variability="discrete" initial="calculated"/>''',
                              "\n".join(f'    <Output valueReference="{v}"/>' for v in (1, 2, 7, 9, 10, 12)))),
 }
+
+MODELS["Crash"] = (2, CRASH2, MODELS["Fault"][2].replace('"Fault"', '"Crash"').replace(
+    str(uuid.uuid5(uuid.NAMESPACE_URL, "Fault")), str(uuid.uuid5(uuid.NAMESPACE_URL, "Crash"))))
 
 _BUILD3 = '''<?xml version="1.0" encoding="UTF-8"?>
 <fmiBuildDescription fmiVersion="3.0">

@@ -58,6 +58,10 @@ class BatchOptions:
     timeout : float or None
         Wall-clock seconds per run: a run past them (a hung FMU) fails, naming
         the FMI call, and the batch goes on. None: no limit.
+    isolate : bool
+        Each run in a child process of its worker (a crash fails that run
+        only). Off: in the worker itself, about 0.2-0.5 s a run faster, but a
+        crash takes the worker down (its runs are then rerun one at a time).
     """
 
     workers: int = 2
@@ -67,6 +71,7 @@ class BatchOptions:
     progress: str = "auto"
     connect_timeout: float = 5.0
     timeout: float | None = None
+    isolate: bool = True
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,7 @@ class RunTask:
     coords: tuple[tuple[str, str], ...]
     scenario_hash: str
     timeout: float | None = None
+    isolate: bool = True
 
 
 @dataclass(frozen=True)
@@ -180,8 +186,9 @@ def execute_run(task: RunTask) -> RunOutcome:
     """
     out = Path(task.out_dir)
     coords = dict(task.coords)
-    from workbench.cosim.isolate import stop_requested
+    from workbench.cosim.isolate import enable_warm_up, stop_requested
 
+    enable_warm_up()  # a worker runs many runs: keep what their children import (Exudyn, the control laws)
     if stop_requested():  # this worker got Ctrl-C: start nothing more
         return RunOutcome(task.run_id, coords, task.scenario_hash, "interrupted", "not run: the batch was interrupted")
     for stale in ("run.json", "results.csv", "summary.json"):
@@ -194,7 +201,7 @@ def execute_run(task: RunTask) -> RunOutcome:
         scenario = load_scenario(task.scenario_file)
         # in a child process of this worker: a crash, exit() or hang inside an FMU fails this run only
         result = run_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
-                                                      isolate=True, timeout=task.timeout))
+                                                      isolate=task.isolate, timeout=task.timeout))
         summary = write_results(result, out)
         outcome = RunOutcome(
             task.run_id, coords, task.scenario_hash, summary["status"],
@@ -215,7 +222,8 @@ def execute_run(task: RunTask) -> RunOutcome:
 
 
 def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None,
-                  only: dict | None = None, timeout: float | None = None, variables: dict | None = None):
+                  only: dict | None = None, timeout: float | None = None, isolate: bool = True,
+                  variables: dict | None = None):
     """Load and expand a matrix, write and validate every run's scenario, build the FMUs.
 
     Returns
@@ -266,7 +274,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
             check_against_models(sc, models)
         except WorkbenchError as exc:
             raise ScenarioError(f"{matrix.path}: run {run.run_id}: {exc}") from None
-        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(snap_dir), run.coords, digest, timeout))
+        tasks.append(RunTask(run.run_id, str(f), str(f.parent), str(snap_dir), run.coords, digest, timeout, isolate))
     return matrix, tasks
 
 
@@ -310,6 +318,13 @@ class _Progress:
             self._p.stop()
 
 
+#: Modules a worker imports when it starts, before it forks its first run: what the workbench's own FMUs
+#: load (Exudyn, the control laws, python-control). A run's child then starts with them, as every later
+#: run's child does after :func:`workbench.cosim.isolate.warm_up`.
+_PRELOAD = ("fmpy", "pythonfmu", "workbench.plant.plant", "workbench.control.configure",
+            "workbench.control.evaluation", "workbench.control.gains", "control")
+
+
 def _worker_init(parent: int) -> None:
     """Start of a local worker: it dies with the batch process, even when that is killed with SIGKILL."""
     import signal
@@ -320,6 +335,13 @@ def _worker_init(parent: int) -> None:
     # Ctrl-C reaches the workers too: the run in progress stops (recorded as interrupted, with its
     # results) and the runs still queued here are not started
     signal.signal(signal.SIGINT, request_stop)
+    import importlib
+
+    for name in _PRELOAD:
+        try:
+            importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - an optional module missing here is imported (or not) by the run
+            pass
     if os.getppid() != parent:  # the parent died before the request took effect
         os._exit(1)
 
@@ -453,7 +475,8 @@ def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOption
     t0 = time.perf_counter()
     if options.scheduler:
         _connect(options.scheduler, options.connect_timeout).close()  # fail fast, before validation work
-    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only, options.timeout, variables)
+    matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only, options.timeout, options.isolate,
+                                  variables)
     outcomes: dict[str, RunOutcome] = {}
     todo = []
     for t in tasks:

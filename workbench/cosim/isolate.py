@@ -44,7 +44,7 @@ import numpy as np
 
 from workbench.errors import FMUError
 
-__all__ = ["run_isolated", "GRACE_S", "CALLS", "isolation_available", "die_with_parent", "request_stop",
+__all__ = ["run_isolated", "call_isolated", "IsolatedCall", "warm_up", "enable_warm_up", "GRACE_S", "CALLS", "isolation_available", "die_with_parent", "request_stop",
            "stop_requested"]
 
 #: Seconds a stopped child has to end by itself before it is killed.
@@ -151,9 +151,61 @@ def _messages(buf: bytes) -> list:
     return out
 
 
+def _library_roots() -> tuple[str, ...]:
+    """Folders whose modules the parent may import ahead of its next run (site-packages, the workbench)."""
+    import site
+    import sysconfig
+
+    roots = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"],
+             os.path.dirname(os.path.dirname(os.path.abspath(__file__)))}
+    try:
+        roots.update(site.getsitepackages())
+    except AttributeError:  # pragma: no cover
+        pass
+    return tuple(os.path.join(os.path.abspath(r), "") for r in roots)
+
+
+def _new_library_modules(before: set[str]) -> list[str]:
+    """Modules the child imported (the FMUs' own Python: Exudyn, the control laws...) from library folders."""
+    roots = _library_roots()
+    out = []
+    for name, mod in list(sys.modules.items()):
+        if name in before or mod is None:
+            continue
+        f = getattr(mod, "__file__", None)
+        if f and os.path.abspath(f).startswith(roots):
+            out.append(name)
+    return out
+
+
+_WARM = {"enabled": False}
+
+
+def enable_warm_up() -> None:
+    """Let this process import what its runs' children needed (see :func:`warm_up`): for processes that
+    run many runs one after another, such as batch workers. A single ``workbench run`` does not."""
+    _WARM["enabled"] = True
+
+
+def warm_up(modules: list[str]) -> None:
+    """Import, in this process, the library modules a finished child needed, so that the next child
+    (forked from here) starts with them loaded: each run's child would otherwise import Exudyn and the
+    control laws again (about 2 s a run). Modules that fail to import are left out."""
+    import importlib
+
+    for name in sorted(modules, key=lambda n: n.count(".")):
+        if name in sys.modules:
+            continue
+        try:
+            importlib.import_module(name)
+        except BaseException:  # noqa: BLE001 - a module that cannot load here is simply not warmed
+            sys.modules.pop(name, None)
+
+
 def _child(system, watch_block: memoryview, fd: int) -> None:
     """Body of the forked child: instantiate, run, send the result; never returns."""
     code = 0
+    before = set(sys.modules)
     try:
         die_with_parent()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what Ctrl-C does
@@ -184,6 +236,8 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
             "status", "error", "wall_time_s", "simulated_time_s", "real_time_factor", "steps", "do_step_time_s",
             "loop_time_s", "io_time_s", "metrics", "terminated_by", "termination", "exact", "warnings")}
         fields["time"] = result.time
+        if _WARM["enabled"]:
+            fields["warm"] = _new_library_modules(before)
         _send(fd, fields)
     except BaseException as exc:  # a bug in the child: report it as the run's error, in one line
         try:
@@ -193,6 +247,92 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
         code = 70
     finally:
         os._exit(code)
+
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class IsolatedCall:
+    """Outcome of :func:`call_isolated`.
+
+    Attributes
+    ----------
+    value : object
+        What the function returned (None when it did not return).
+    notes : tuple
+        What it reported through its ``note`` argument before it returned or died.
+    death : str or None
+        How the child ended when it did not return: a crash, an ``exit()``, or the timeout.
+    """
+
+    value: Any
+    notes: tuple
+    death: str | None
+
+
+def call_isolated(fn, *args, timeout: float = 60.0) -> IsolatedCall:
+    """Call ``fn(note, *args)`` in a forked child: a crash or ``exit()`` inside it does not end this process.
+
+    ``note(obj)`` sends a picklable object to the parent as it goes (a stage
+    reached, say), so that the parent knows how far the child got. The result
+    must be picklable. On a platform without ``fork`` the call is direct.
+    """
+    if not isolation_available():
+        notes: list = []
+        return IsolatedCall(fn(notes.append, *args), tuple(notes), None)
+    r, w = os.pipe()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child
+        os.close(r)
+        code = 0
+        try:
+            die_with_parent()
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            value = fn(lambda obj: _send(w, ("note", obj)), *args)
+            _send(w, ("value", value))
+        except BaseException as exc:
+            try:
+                _send(w, ("error", f"{type(exc).__name__}: {exc}"))
+            except OSError:
+                pass
+            code = 70
+        finally:
+            os._exit(code)
+    os.close(w)
+    buf = b""
+    deadline = _time.monotonic() + timeout
+    status = None
+    try:
+        while True:
+            ready, _, _ = select.select([r], [], [], max(0.0, min(0.1, deadline - _time.monotonic())))
+            if ready:
+                chunk = os.read(r, 1 << 16)
+                if not chunk:
+                    break
+                buf += chunk
+            if _time.monotonic() >= deadline:
+                status = _stop_child(pid)
+                break
+        if status is None:
+            status = os.waitpid(pid, 0)[1]
+    except KeyboardInterrupt:
+        _stop_child(pid)
+        raise
+    finally:
+        os.close(r)
+    msgs = _messages(buf)
+    notes = tuple(obj for kind, obj in msgs if kind == "note")
+    for kind, obj in msgs:
+        if kind == "value":
+            return IsolatedCall(obj, notes, None)
+        if kind == "error":
+            return IsolatedCall(None, notes, f"it raised {obj}")
+    if _time.monotonic() >= deadline:
+        return IsolatedCall(None, notes, f"no answer within {timeout:g} s (wall clock)")
+    return IsolatedCall(None, notes, _describe_death(status))
 
 
 def _describe_death(status: int) -> str:
@@ -324,27 +464,26 @@ def run_isolated(scenario, options, timeout: float | None = None):
     plan = next((m for m in msgs if "record_index" in m), None)
     final = next((m for m in msgs if "status" in m), None)
 
-    n_written = int(np.argmin(rows[:, -1] == 1.0)) if not np.all(rows[:, -1] == 1.0) else shape[0]
-    step_every = scenario.record_every * scenario.step
-    times = scenario.start + np.arange(n_written) * step_every
-    record_index = plan["record_index"] if plan is not None else np.zeros(0, dtype=np.intp)
-    names = system.record_names if plan is not None else system.record_names
+    # the rows the child completed: each carries the signal vector's sentinel 1.0 (unwritten rows are zeros)
+    written = rows[:, -1] == 1.0
+    n_written = shape[0] if written.all() else int(np.argmin(written))
+    times = scenario.start + np.arange(n_written) * (scenario.record_every * scenario.step)
     if plan is not None:
-        data = rows[:n_written][:, record_index].copy()
-    else:
+        data = rows[:n_written][:, plan["record_index"]].copy()
+    else:  # it ended before its plan was built: nothing was recorded
         data = np.zeros((0, len(system.record_names)))
         times = times[:0]
-    base = dict(scenario=scenario, names=names, wall_time_s=wall)
-    if final is not None and stopped is None:
-        t = final.pop("time", times)
-        data = data[:len(t)] if len(t) <= len(data) else data
-        res = RunResult(time=np.asarray(t)[:len(data)], data=data, **base,
-                        **{k: v for k, v in final.items() if k not in ("phase", "wall_time_s")})
-        res.wall_time_s = wall
-        return res
-    if final is not None and "time" in final:  # stopped, but it still sent what it recorded
-        t = np.asarray(final["time"])
-        times, data = t[:len(data)], data[:len(t)]
+    base = dict(scenario=scenario, names=system.record_names, wall_time_s=wall)
+    if final is not None and "time" in final:  # the child's own times (the last row may be off the grid)
+        t = np.asarray(final.pop("time"))
+        n = min(len(t), len(data))
+        times, data = t[:n], data[:n]
+    if final is not None and final.get("warm"):
+        warm_up(final.pop("warm"))
+    final = {k: v for k, v in final.items() if k != "warm"} if final is not None else None
+    if final is not None and stopped is None:  # it ended by itself: its own result
+        fields = {k: v for k, v in final.items() if k not in ("phase", "wall_time_s")}
+        return RunResult(time=times, data=data, **base, **fields)
     # the child did not end by itself: say who was doing what, from the watch block
     code, k, t_call = (int(at[0]), int(at[1]), at[2]) if at is not None else (int(watch[0]), int(watch[1]), watch[2])
     call = CALLS[code] if 0 <= code < len(CALLS) else "?"

@@ -41,6 +41,9 @@ def add_subcommand(subparsers) -> None:
     s.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
     s.add_argument("--timeout", type=timeout_option, default=None, metavar="SECONDS",
                    help="wall-clock limit per run: a run past it (a hung FMU) fails, naming the FMU, and the study goes on")
+    s.add_argument("--in-process", action="store_true",
+                   help="run each run in its worker process, not in a child of it: a little faster, but an FMU "
+                        "that crashes takes its worker down")
     s.add_argument("--report-only", action="store_true",
                    help="run nothing: write the report from the results already in the output folder")
     s.set_defaults(func=study_main)
@@ -62,7 +65,7 @@ def study_main(args) -> int:
     opts = StudyOptions(matrix=matrix, output=out, workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
                         progress=args.progress, only=parse_only(args.only), report_only=args.report_only,
-                        timeout=args.timeout)
+                        timeout=args.timeout, isolate=not args.in_process)
     res = run_study(opts, progress=lambda msg: console.print(f"[dim]{msg}[/dim]"))
     b = res.batch
     n = len(b.outcomes)

@@ -61,6 +61,8 @@ class StudyOptions:
         Run nothing: write the report from what the output folder holds.
     timeout : float or None
         Wall-clock limit per run (s): a run past it fails, naming the FMU.
+    isolate : bool
+        Step each run's FMUs in a child of its worker (a crashing FMU fails that run only).
     """
 
     matrix: Path = field(default_factory=default_matrix)
@@ -73,6 +75,7 @@ class StudyOptions:
     only: dict = field(default_factory=dict)
     report_only: bool = False
     timeout: float | None = None
+    isolate: bool = True
 
 
 @dataclass(frozen=True)
@@ -163,7 +166,8 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
         batch = collect_batch(options.matrix, out, only=options.only, variables=variables)
     else:
         bopts = BatchOptions(workers=options.workers, scheduler=options.scheduler, fmu_dir=options.fmu_dir,
-                             force=options.force, progress=options.progress, timeout=options.timeout)
+                             force=options.force, progress=options.progress, timeout=options.timeout,
+                             isolate=options.isolate)
         batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables)
     index = write_study_report(batch, idents, models_root, t_id)
     return StudyResult(batch, idents, index, t_id, time.perf_counter() - t0)

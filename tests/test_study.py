@@ -71,10 +71,14 @@ def test_study_matrices_and_their_identifications(tmp_path):
     assert {j.level for j in study_jobs(sweep)} == {"0.25", "1", "4", "16"}
 
 
-def test_study_matrix_outside_the_study_says_which_command(capsys):
-    assert cli_main(["batch", str(default_matrix()), "-o", "/nonexistent/never"]) != 0
+def test_study_matrix_outside_the_study_says_which_command(capsys, tmp_path):
+    assert cli_main(["batch", str(default_matrix()), "-o", str(tmp_path / "b")]) != 0
     err = capsys.readouterr().err
     assert "{identified}" in err and "workbench study" in err and len(err.strip().splitlines()) == 1
+    assert cli_main(["run", str(default_matrix()), "-o", str(tmp_path / "r")]) != 0
+    err = capsys.readouterr().err
+    assert "workbench study --matrix matrix.toml" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r").exists() and not (tmp_path / "b").exists()
 
 
 def test_exclude_refuses_unknown_axes_and_values(tmp_path):

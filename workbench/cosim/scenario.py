@@ -335,8 +335,10 @@ def _refuse_matrix(path: Path, data: dict) -> None:
     if "fmus" in data:
         return
     if "axes" in data or "scenario" in data:
+        # a study matrix names the models the study identifies ({identified}); any other runs as a batch
+        command = "workbench study --matrix" if "{identified}" in repr(data.get("axes")) else "workbench batch"
         raise ScenarioError(f"{path}: (file): a scenario file, this is a matrix file (axes, scenario): "
-                            f"run it with 'workbench batch {path.name}'")
+                            f"run it with '{command} {path.name}'")
     for kind, keys in (("prototype", ("geometry", "bodies")), ("model", ("kind", "parameters")),
                        ("trajectory", ("nH", "q0"))):
         if all(k in data for k in keys):

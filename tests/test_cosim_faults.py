@@ -394,3 +394,24 @@ def test_validate_survives_an_fmu_that_crashes(fmus, tmp_path, tmpdir_count):
     text = p.stdout + p.stderr
     assert "the FMU ended the process while it was stepped with default parameters: the process crashed (SIGSEGV" in text
     assert os.listdir(tmpdir_count) == []
+
+
+def test_per_call_watchdog_ends_a_hung_run_without_a_timeout(fmus, tmp_path, tmpdir_count):
+    """No --timeout: the watchdog of one FMI call stops a hung doStep, names it and keeps the rows.
+
+    The limit is set to 1.5 s here (the default, CALL_TIMEOUT_S, is ten minutes); the Fault FMU
+    hangs in doStep from t = 0.5 s, and every step before it returns at once.
+    """
+    from workbench.cosim.isolate import CALL_TIMEOUT_S, run_isolated
+    from workbench.cosim.master import MasterOptions
+    from workbench.cosim.scenario import load_scenario
+
+    assert CALL_TIMEOUT_S >= 60.0  # a default no legitimate call of the workbench's FMUs comes near
+    sc = load_scenario(fault_scenario(tmp_path / "hang.toml", fmus, 3))
+    t0 = time.monotonic()
+    res = run_isolated(sc, MasterOptions(build_missing=False), timeout=None, call_timeout=1.5)
+    assert time.monotonic() - t0 < 20
+    assert res.status == "failed"
+    assert "FMU 'f' (Fault.fmu): fmi2DoStep at t=0.5 s: no answer within 1.5 s" in res.error
+    assert "the limit of one FMI call" in res.error
+    assert len(res.time) == 6  # t = 0 .. 0.5, the completed points

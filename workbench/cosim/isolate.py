@@ -16,7 +16,9 @@ does, with the FMUs loaded and stepped in a forked child process:
   how it died (a signal such as SIGSEGV, or ``exit()`` with a status).
 * ``timeout`` (wall clock, seconds) is a watchdog over the whole run: when it
   expires the child is stopped and the error names the FMI call that was
-  running. Ctrl-C in the parent stops the child promptly the same way
+  running. ``call_timeout`` (default :data:`CALL_TIMEOUT_S`) watches each
+  FMI call (each phase of the set-up): one that does not return in time is a
+  hang, so a hung FMU ends its run even without ``timeout``. Ctrl-C in the parent stops the child promptly the same way
   (status ``"interrupted"``). A child in Python code stops at once on SIGTERM
   (and frees its FMUs); one stuck inside an FMU is killed after
   :data:`GRACE_S`.
@@ -44,8 +46,8 @@ import numpy as np
 
 from workbench.errors import FMUError
 
-__all__ = ["run_isolated", "call_isolated", "IsolatedCall", "warm_up", "enable_warm_up", "GRACE_S", "CALLS", "isolation_available", "die_with_parent", "request_stop",
-           "stop_requested"]
+__all__ = ["run_isolated", "call_isolated", "IsolatedCall", "warm_up", "enable_warm_up", "GRACE_S", "CALLS",
+           "CALL_TIMEOUT_S", "isolation_available", "die_with_parent", "request_stop", "stop_requested"]
 
 #: Seconds a stopped child has to end by itself before it is killed.
 GRACE_S = 1.0
@@ -55,8 +57,16 @@ CALLS = ("starting", "load", "instantiate", "set parameters", "initialization", 
          "get outputs", "terminate", "recording")
 _CODE = {c: float(i) for i, c in enumerate(CALLS)}
 
-# watch block (float64): 0 call code, 1 FMU index, 2 simulated time of the call, 3 progress t, 4 progress wall
-_N_WATCH = 5
+# watch block (float64): 0 call code, 1 FMU index, 2 simulated time of the call, 3 progress t, 4 progress wall,
+# 5 calls begun (the per-call watchdog sees the child move on)
+_N_WATCH = 6
+
+#: Default of the per-call watchdog (wall clock, seconds): one FMI call (or one phase of the set-up, such as
+#: instantiating and initialising an FMU) that does not return in this time is a hang, and its run fails
+#: naming it. No call of the workbench's own FMUs takes more than a few seconds (building the plant); ten
+#: minutes leaves room for any reasonable third-party FMU, and makes a batch with a hung run finish without
+#: --timeout.
+CALL_TIMEOUT_S = 600.0
 
 
 _STOP = {"requested": False}
@@ -105,6 +115,7 @@ class _Watch:
         m[1] = float(k)
         if t == t:
             m[2] = t
+        m[5] += 1.0
 
     def wrap(self, k: int, pl: Any) -> None:
         m = self.m
@@ -116,6 +127,7 @@ class _Watch:
             _m[0] = _c
             _m[1] = _k
             _m[2] = t
+            _m[5] += 1.0
             return _s(t, h, flag)
 
         pl.step = stepw
@@ -127,6 +139,7 @@ class _Watch:
             def callw(_f=fn, _m=m, _k=fk, _c=code) -> int:
                 _m[0] = _c
                 _m[1] = _k
+                _m[5] += 1.0
                 return _f()
 
             setattr(pl, attr, callw)
@@ -369,7 +382,7 @@ def _stop_child(pid: int) -> int:
     return os.waitpid(pid, 0)[1]
 
 
-def run_isolated(scenario, options, timeout: float | None = None):
+def run_isolated(scenario, options, timeout: float | None = None, call_timeout: float | None = CALL_TIMEOUT_S):
     """Run a scenario with its FMUs in a child process; return a RunResult whatever happens to the child.
 
     Parameters
@@ -423,6 +436,7 @@ def run_isolated(scenario, options, timeout: float | None = None):
     status = None
     progress = options.progress
     deadline = None if timeout is None else _time.monotonic() + float(timeout)
+    calls_seen, call_since = watch[5], _time.monotonic()  # the per-call watchdog
     try:
         while True:
             try:
@@ -437,8 +451,15 @@ def run_isolated(scenario, options, timeout: float | None = None):
                     progress(watch[3], scenario.stop, watch[4])
                 if _STOP["requested"]:
                     raise KeyboardInterrupt
-                if deadline is not None and _time.monotonic() >= deadline:
+                now = _time.monotonic()
+                if deadline is not None and now >= deadline:
                     stopped, at = "timeout", (watch[0], watch[1], watch[2])
+                    status = _stop_child(pid)
+                    break
+                if watch[5] != calls_seen:
+                    calls_seen, call_since = watch[5], now
+                elif call_timeout is not None and now - call_since >= call_timeout:
+                    stopped, at = "call timeout", (watch[0], watch[1], watch[2])
                     status = _stop_child(pid)
                     break
             except KeyboardInterrupt:
@@ -491,6 +512,10 @@ def run_isolated(scenario, options, timeout: float | None = None):
     where = _where(system, k, call, t_call, times)
     if stopped == "timeout":
         error = f"{where}: no answer within the timeout of {float(timeout):g} s (wall clock); the run was stopped"
+        run_status = "failed"
+    elif stopped == "call timeout":
+        error = (f"{where}: no answer within {float(call_timeout):g} s (wall clock), the limit of one FMI call; "
+                 "the run was stopped")
         run_status = "failed"
     elif stopped == "interrupted":
         error = f"interrupted (Ctrl-C) during {where}"

@@ -33,3 +33,21 @@ def random_task_poses(n: int, seed: int = 0):
     roll = rng.uniform(-0.25, 0.25, n)
     pitch = rng.uniform(-0.25, 0.25, n)
     return z, roll, pitch
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """With ``WORKBENCH_NO_SKIPS=1`` (as ``.ci/run`` sets it) a skipped test fails the session.
+
+    Every dependency of the suite is required, so a skip means a broken install
+    or an environment the suite does not expect; CI must not read that as green.
+    """
+    if os.environ.get("WORKBENCH_NO_SKIPS") != "1" or exitstatus != 0:
+        return
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    skipped = reporter.stats.get("skipped", []) if reporter is not None else []
+    if skipped:
+        reporter.ensure_newline()
+        reporter.write_line(f"WORKBENCH_NO_SKIPS=1: {len(skipped)} test(s) skipped, which fails this run:", red=True)
+        for rep in skipped:
+            reporter.write_line(f"  {rep.nodeid}: {rep.longrepr[-1] if isinstance(rep.longrepr, tuple) else rep.longrepr}")
+        session.exitstatus = 1

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-control = pytest.importorskip("control")
+import control
 
 from workbench.control.configure import ControllerSettings, linearise, prepare
 from workbench.control.gains import closed_loop_bandwidth_hz, design_gains, loop_margins, loop_transfer

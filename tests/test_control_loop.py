@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("exudyn")
-pytest.importorskip("pythonfmu")
-pytest.importorskip("fmpy")
+import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from cosim_testfmus import write
 

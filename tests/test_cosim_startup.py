@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-pytest.importorskip("exudyn")
-pytest.importorskip("pythonfmu")
-pytest.importorskip("fmpy")
+import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from workbench.cosim.master import run_scenario
 from workbench.cosim.scenario import load_scenario

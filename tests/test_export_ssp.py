@@ -127,7 +127,7 @@ def run_libcosim(ssp: Path, names: list[str], tmp: Path, where: str = "elsewhere
     ``where``: ``"root"`` (extracted, run from its folder), ``"elsewhere"`` (extracted, run from
     another folder) or ``"zip"`` (the .ssp itself, from another folder).
     """
-    pytest.importorskip("libcosimpy")
+    import libcosimpy  # noqa: F401  (required: fails, never skips)
     root = tmp / f"extracted_{where}"
     with zipfile.ZipFile(ssp) as z:
         z.extractall(root)

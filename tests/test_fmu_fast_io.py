@@ -2,7 +2,7 @@
 
 import pytest
 
-pytest.importorskip("pythonfmu")
+import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from workbench.fmu.controller_slave import Controller3PRS
 from workbench.fmu.trajectory_slave import Trajectory
@@ -71,7 +71,7 @@ def test_non_real_variables_keep_pythonfmus_errors():
 
 def test_lazy_outputs_are_refreshed_only_when_read():
     """The plant slave's pose (lazy) is computed on a read that includes it, not on reads of q, dq."""
-    pytest.importorskip("exudyn")
+    import exudyn  # noqa: F401  (required: fails, never skips)
     from workbench.fmu.plant_slave import Plant3PRS
 
     s = Plant3PRS(instance_name="plant", resources="/tmp", visible=False)

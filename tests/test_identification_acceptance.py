@@ -32,10 +32,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-pytest.importorskip("exudyn")
-pytest.importorskip("pythonfmu")
-pytest.importorskip("fmpy")
-pytest.importorskip("cvxpy")
+import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+import cvxpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from workbench.identification import experiment as exp
 from workbench.identification.pipeline import IdentificationOptions, identify, load_trajectories

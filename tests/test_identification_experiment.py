@@ -25,7 +25,7 @@ def traj():
 
 @pytest.fixture(scope="module")
 def fmu_dir(tmp_path_factory):
-    pytest.importorskip("pythonfmu")
+    import pythonfmu  # noqa: F401  (required: fails, never skips)
     from workbench.fmu.build import build_fmu
 
     d = tmp_path_factory.mktemp("identexpfmus")

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip("exudyn")
+import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from workbench.errors import WorkbenchError, WorkspaceError
 from workbench.plant import Plant, PlantInputError, PlantOptions

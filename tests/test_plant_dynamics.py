@@ -12,7 +12,7 @@ motion at the end of the step, with the step's constant force).
 import numpy as np
 import pytest
 
-pytest.importorskip("exudyn")
+import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from workbench.plant import Plant
 from workbench.robot import dynamics as dyn

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip("exudyn")
-pytest.importorskip("pythonfmu")
-fmpy = pytest.importorskip("fmpy")
+import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+import fmpy
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException

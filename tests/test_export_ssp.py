@@ -170,9 +170,9 @@ def test_libcosim_runs_exported_loop_like_the_workbench(impl, test_fmus, tmp_pat
     ours = np.column_stack([wb[n][1:] for n in names])
     assert np.ptp(ours[:, 0]) > 0.1  # the loop moves: not comparing constants
     # both are Jacobi schemes on exact (ZOH) steps with the gain/offset as ssc:LinearTransformation:
-    # they differ only by round-off
+    # they differ only by round-off (measured 1.4e-16); 1e-12 leaves four orders for other hosts' libm
     print(f"RMS libcosim - workbench ({impl} loop):", np.sqrt(np.mean((lc - ours) ** 2)))
-    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
+    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-12
 
 
 @pytest.mark.parametrize("where", ["root", "elsewhere", "zip"])
@@ -195,8 +195,8 @@ def test_libcosim_runs_exported_robot_loop_like_the_workbench(where, tmp_path):
     assert np.ptp(ours) > 1e-4  # the sliders move (m)
     print(f"RMS libcosim ({where}) - workbench, m:", np.sqrt(np.mean((lc - ours) ** 2)))
     # same FMUs, same Jacobi schedule, same parameters (applied by libcosim from the SSD):
-    # the slider positions agree to the solver's round-off, far below 1e-6 m
-    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
+    # the slider positions agree to the solver's round-off (measured 2.8e-16 m); 1e-12 m: four orders of margin
+    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-12
 
 
 def test_reimported_robot_archive_gives_the_same_run(tmp_path):
@@ -346,7 +346,8 @@ def test_libcosim_runs_exported_paper_loop_like_the_workbench(tmp_path):
     assert np.all(np.isfinite(lc))
     print("RMS libcosim - workbench (paper loop, workbench controller FMU), m:", np.sqrt(np.mean((lc - ours) ** 2)))
     # same FMUs, Jacobi schedule and parameters in both masters: slider positions to round-off
-    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
+    # (measured 9.9e-17 m); 1e-12 m: four orders of margin
+    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-12
 
 
 def native_loop_scenario(tmp: Path) -> tuple[Path, Path]:
@@ -399,5 +400,5 @@ def test_libcosim_runs_exported_paper_loop_with_native_controller(tmp_path):
     assert np.all(np.isfinite(lc))
     print("RMS libcosim - workbench (native controller), m:", np.sqrt(np.mean((lc - ours) ** 2)))
     # same FMUs (the C controller is deterministic), Jacobi schedule and parameters in both masters:
-    # slider positions agree to round-off, far below 1e-6 m
-    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-6
+    # slider positions agree to round-off (measured 1.0e-16 m); 1e-12 m: four orders of margin
+    assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-12

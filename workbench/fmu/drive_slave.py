@@ -18,7 +18,11 @@ actuator force over the coming step, the lag's *mean* over ``[t, t + h]``
 lagged force's impulse exactly); ``fm1..fm3`` (N): the force "measured"
 from the motor current at ``t + h``, the lag's state plus white noise and
 a constant offset per drive (levels of the rig file's ``[measurement]``
-table, as fractions of the rated force; seeded by ``seed``).
+table, as fractions of the rated force; seeded by ``seed``). The offsets
+are drawn from ``seed`` alone; ``stream`` (default 0) selects the white
+noise's sequence: 0 continues the offsets' generator, another value draws
+it from ``(seed, stream)``, so the runs of one experiment series share
+their drives' offsets and have independent noise.
 
 Parameters: ``rig`` (the rig file: "rig" or a path), Booleans ``lag``,
 ``saturation``, ``quantisation``, ``delay`` (which effects are on; all
@@ -60,6 +64,7 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
         self.quantisation = True
         self.delay = True
         self.seed = 0
+        self.stream = 0
         self._u = [0.0, 0.0, 0.0]
         self._y = [0.0] * 6  # f(3), fm(3)
         self._state = None  # per drive: lag state, delay line
@@ -72,6 +77,8 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
             self.register_variable(Boolean(name, causality=par, variability=fixed, description=text))
         self.register_variable(Integer("seed", causality=par, variability=fixed,
                                        description="seed of the current-measurement noise and offsets"))
+        self.register_variable(Integer("stream", causality=par, variability=fixed,
+                                       description="0: noise from the seed's generator; else from (seed, stream)"))
         for j, i in enumerate(_LEGS):
             self.register_variable(UnitReal(f"u{i}", "N", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                             start=0.0, description=f"force command of drive {i} (N)",
@@ -84,7 +91,7 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
                                             initial=Fmi2Initial.calculated, description=text,
                                             getter=(lambda k=k: self._y[k])))
         # in initialisation the drives hold the robot at the first command (see _compute_initial_outputs)
-        switches = ("rig", "saturation", "quantisation", "seed")
+        switches = ("rig", "saturation", "quantisation", "seed", "stream")
         self._initial_dependencies = {**{f"f{i}": (f"u{i}", *switches) for i in _LEGS},
                                       **{f"fm{i}": (f"u{i}", *switches) for i in _LEGS}}
         outputs = [v for v in self.vars.values() if v.causality == Fmi2Causality.output]
@@ -113,7 +120,7 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
         rng = np.random.Generator(np.random.PCG64(int(self.seed)))
         self._offsets = [float(x) for x in rated * m.current_offset * rng.standard_normal(3)]
         self._sigma = rated * m.current_noise
-        self._rng = rng
+        self._rng = rng if int(self.stream) == 0 else np.random.default_rng([int(self.seed), int(self.stream)])
         self._state = None
 
     def _compute_initial_outputs(self):

@@ -17,6 +17,20 @@ acceleration output: the records' exact ``ddq`` (used only by the noise-free
 mode and the exact held-out error) is the central difference of the plant's
 ``dq``.
 
+``engine="rig"`` runs the experiment on the rig (``models/prototypes/rig.toml``)
+through its own loop and measurement chain,
+``scenarios/identification/rig.toml`` (rig plant, motor-side encoder and
+drive FMUs, PD+ with the rig's nominal model, Prototype 3's). The record's
+``q`` and ``tau`` are then what the rig measures: the encoders' readings
+(whole counts) and the forces measured from the motor currents (the drive
+FMU's ``fm``, with its noise and offsets, seeded by
+``ExperimentOptions.drive_seed``); its ``dq`` and ``ddq`` are the readings'
+plain central differences (not used by the regression). The plant's own
+states and the applied force are kept in ``Record.exact``, for the held-out
+exact error only. :func:`measure` of such a record filters and
+differentiates the readings as for the virtual prototypes, without a second
+pass of a measurement chain.
+
 ``engine="direct"`` keeps the first implementation: :class:`workbench.plant.Plant`
 driven from Python by PD plus the prototype's inverse dynamics along the
 reference as feed-forward (same gains). It is about 3x faster than the
@@ -73,6 +87,9 @@ __all__ = [
     "ENGINES",
     "CONTROLLERS",
     "FMUS",
+    "RIG_FMUS",
+    "RIG_CHAIN",
+    "rig_scenario_file",
     "ExperimentOptions",
     "scenario_file",
     "NoiseOptions",
@@ -92,11 +109,15 @@ __all__ = [
 
 
 #: Modes of :func:`simulate`.
-ENGINES = ("cosim", "direct")
+ENGINES = ("cosim", "direct", "rig")
 #: Controller variants of the engine mode (the controller FMU's ``variant``).
 CONTROLLERS = ("pdplus", "pd")
 #: The workbench FMUs an experiment scenario uses.
 FMUS = ("controller", "plant", "trajectory")
+#: The workbench FMUs a rig experiment uses (the paper base's sensor stays in the rig scenario, unconnected).
+RIG_FMUS = ("controller", "rig_plant", "trajectory", "encoder", "drive", "sensor")
+#: The record's ``meta["measured"]`` of a rig experiment: its q and tau went through the rig's own chain.
+RIG_CHAIN = "rig"
 
 
 @dataclass(frozen=True)
@@ -113,7 +134,8 @@ class ExperimentOptions:
         PD gains (N/m, N s/m).
     engine : str
         ``"cosim"``: a scenario through :mod:`workbench.cosim` (default);
-        ``"direct"``: the plant driven from Python.
+        ``"direct"``: the plant driven from Python; ``"rig"``: the rig's loop
+        and measurement chain (``scenarios/identification/rig.toml``).
     controller : str
         Engine mode: ``"pdplus"`` (PD+ with the prototype's true model) or ``"pd"``.
     feedforward : bool
@@ -123,6 +145,11 @@ class ExperimentOptions:
         :func:`workbench.fmu.build.default_fmu_dir`.
     build : bool
         Engine mode: build them there when missing or outdated.
+    drive_seed : int
+        Rig: seed of the drives' current noise and offsets (the identification seed).
+    drive_stream : int
+        Rig: the run's own white-noise stream (0: the seed's generator; the
+        offsets are the seed's in every stream).
     """
 
     step: float = 1e-3
@@ -134,9 +161,16 @@ class ExperimentOptions:
     feedforward: bool = True
     fmu_dir: str | None = None
     build: bool = True
+    drive_seed: int = 0
+    drive_stream: int = 0
 
     def describe(self) -> str:
         """One line for the provenance of a model."""
+        if self.engine == "rig":
+            return (f"the rig's loop: PD+ (eq. 13) with the rig's nominal model (Prototype 3), Kp = {self.kp:g} N/m, "
+                    f"Kd = {self.kd:g} N s/m, step {self.step:g} s; rig plant, encoder and drive FMUs "
+                    "(scenarios/identification/rig.toml); regression on the encoders' readings and the forces "
+                    f"measured from current (drive seed {self.drive_seed})")
         if self.engine == "cosim":
             law = "PD+ (eq. 13) with the prototype's true model" if self.controller == "pdplus" else "PD"
             return (f"{law}, Kp = {self.kp:g} N/m, Kd = {self.kd:g} N s/m, step {self.step:g} s; "
@@ -189,7 +223,13 @@ class Record:
     qd : ndarray, shape (N, 3)
         Reference.
     meta : dict
-        prototype, trajectory digest, step, engine, controller.
+        prototype, trajectory digest, step, engine, controller; a rig
+        experiment's ``measured`` is :data:`RIG_CHAIN`.
+    exact : dict or None
+        A rig experiment: the plant's own ``q, dq, ddq`` and the applied
+        force ``tau`` (keys of those names) at the same times, while ``q`` and
+        ``tau`` above are the rig's measurements. None otherwise (the fields
+        above are exact).
     """
 
     name: str
@@ -200,6 +240,12 @@ class Record:
     tau: np.ndarray
     qd: np.ndarray
     meta: dict
+    exact: dict | None = None
+
+    @property
+    def measured(self) -> bool:
+        """Whether ``q`` and ``tau`` are a rig's own measurements (no chain is to be applied to them)."""
+        return self.meta.get("measured") == RIG_CHAIN
 
 
 @dataclass(frozen=True)
@@ -230,6 +276,11 @@ def scenario_file() -> Path:
     return models_dir().parent / "scenarios" / "identification" / "pdplus.toml"
 
 
+def rig_scenario_file() -> Path:
+    """The base scenario of an identification experiment on the rig, ``scenarios/identification/rig.toml``."""
+    return scenario_file().parent / "rig.toml"
+
+
 def simulate(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions = ExperimentOptions(), name: str = "run", progress=None) -> Record:
     """Track ``traj`` on the virtual prototype and record ``q``, ``dq`` and the applied forces.
 
@@ -250,6 +301,8 @@ def simulate(prototype: Prototype, traj: FourierTrajectory, options: ExperimentO
         return _simulate_direct(prototype, traj, options, name, progress)
     if options.controller not in CONTROLLERS:
         raise IdentificationError(f"experiment options: controller {options.controller!r}, expected one of {', '.join(CONTROLLERS)}")
+    if options.engine == "rig":
+        return _simulate_rig(prototype, traj, options, name, progress)
     return _simulate_cosim(prototype, traj, options, name, progress)
 
 
@@ -299,6 +352,78 @@ def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: Expe
             "engine": "cosim", "controller": options.controller,
             "tracking_rms_mm": float(1e3 * np.sqrt(np.mean((q - qd) ** 2)))}
     return Record(name, t, q, dq, np.gradient(dq, h, axis=0), cols("plant.f"), qd, meta)
+
+
+def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, options: ExperimentOptions, progress):
+    """Run a generated scenario that extends ``base``; return the master's result."""
+    import tempfile
+
+    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.scenario import load_scenario
+
+    with tempfile.TemporaryDirectory(prefix="wb-ident-") as tmp:
+        sfile = Path(tmp) / "scenario.toml"
+        sfile.write_text(f"extends = {json.dumps(str(base))}\n" + lines.replace("{tmp}", tmp))
+        try:
+            scenario = load_scenario(sfile)
+            cb = (lambda t, stop, wall: progress(t / stop)) if progress is not None else None
+            mopts = MasterOptions(fmu_dir=Path(options.fmu_dir) if options.fmu_dir else None, build_missing=options.build,
+                                  progress=cb, progress_every=1000)
+            result = run_scenario(scenario, mopts)
+        except WorkbenchError as exc:
+            raise IdentificationError(f"experiment {name} on {prototype.name}: {exc}") from None
+    if not result.ok:
+        raise IdentificationError(f"experiment {name} on {prototype.name}: the co-simulation failed at "
+                                  f"t = {result.simulated_time_s:.4g} s: {result.error}")
+    return result
+
+
+def _simulate_rig(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions, name: str, progress) -> Record:
+    """One experiment through the rig's loop; the record holds what the rig measures (see the module)."""
+    h = options.step
+    n = int(round(options.periods * traj.period / h))
+    if n < 3:
+        raise IdentificationError(f"experiment {name}: {n} steps are too few")
+    ref = prototype.source or prototype.name
+    gains = "\n".join(f"fmus.ctrl.parameters.Kp{i} = {options.kp!r}\nfmus.ctrl.parameters.Kd{i} = {options.kd!r}" for i in (1, 2, 3))
+    tname = f"{name}.toml"
+    lines = (f"name = {json.dumps(f'ident-{name}-{prototype.name}')}\n"
+             f"stop = {n * h!r}\nstep = {h!r}\n"
+             f"fmus.ctrl.parameters.variant = {json.dumps(options.controller)}\n"
+             f"fmus.plant.parameters.prototype = {json.dumps('file:' + str(Path(ref).resolve()))}\n"
+             f"fmus.enc.parameters.rig = {json.dumps('file:' + str(Path(ref).resolve()))}\n"
+             f"fmus.drive.parameters.rig = {json.dumps('file:' + str(Path(ref).resolve()))}\n"
+             f"fmus.drive.parameters.seed = {int(options.drive_seed)}\n"
+             f"fmus.drive.parameters.stream = {int(options.drive_stream)}\n"
+             f"fmus.plant.parameters.internal_step = {h!r}\n"
+             f"fmus.traj.parameters.trajectory_file = {json.dumps('file:{tmp}/' + tname)}\n"
+             f"{gains}\n")
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="wb-ident-traj-") as tdir:
+        (Path(tdir) / tname).write_text(trajectory_to_toml(traj))
+        result = _run_generated(prototype, name, rig_scenario_file(), lines.replace("{tmp}", tdir), options, progress)
+    col = {nm: j for j, nm in enumerate(result.names)}
+
+    def cols(prefix: str, rows: slice) -> np.ndarray:
+        try:
+            return result.data[rows, [col[f"{prefix}{i}"] for i in (1, 2, 3)]].copy()
+        except KeyError as exc:
+            raise IdentificationError(f"experiment {name}: {rig_scenario_file()} does not record {exc}") from None
+
+    # Row k holds the outputs after the step to t_k: the encoders' reading of t_(k-1) (they run first) and the
+    # current at t_k. A controller's log at its tick k pairs the reading of t_k (row k + 1) with the current at t_k.
+    now, nxt = slice(1, n), slice(2, n + 1)
+    t = np.asarray(result.time[now], dtype=float)
+    q, fm = cols("enc.q", nxt), cols("drive.fm", now)
+    qx, dqx, f, qd = cols("plant.q", now), cols("plant.dq", now), cols("drive.f", now), cols("traj.qd", now)
+    dq = np.gradient(q, h, axis=0)
+    meta = {"prototype": prototype.name, "trajectory": trajectory_digest(traj), "step": h, "name": name,
+            "engine": "rig", "controller": options.controller, "measured": RIG_CHAIN,
+            "drive_seed": int(options.drive_seed), "drive_stream": int(options.drive_stream),
+            "tracking_rms_mm": float(1e3 * np.sqrt(np.mean((qx - qd) ** 2)))}
+    exact = {"q": qx, "dq": dqx, "ddq": np.gradient(dqx, h, axis=0), "tau": f}
+    return Record(name, t, q, dq, np.gradient(dq, h, axis=0), fm, qd, meta, exact)
 
 
 def _simulate_direct(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions, name: str, progress) -> Record:
@@ -353,6 +478,9 @@ def drive_readings(record: Record, chain: MeasurementChain, noise: NoiseOptions 
         (drawn from the seed alone, so the same in every run of that seed).
     """
     _check_record(record)
+    if record.measured:
+        raise IdentificationError(f"data {record.name}: measured on the rig already; a second measurement chain "
+                                  "would measure the measurements")
     if not noise.level >= 0:
         raise IdentificationError(f"measurement: level {noise.level!r}, expected a number >= 0")
     rng = np.random.default_rng([noise.seed, stream])
@@ -368,6 +496,10 @@ def drive_readings(record: Record, chain: MeasurementChain, noise: NoiseOptions 
 def measure(record: Record, chain: MeasurementChain, noise: NoiseOptions = NoiseOptions(),
             filt: FilterOptions = FilterOptions(), stream: int = 0) -> Samples:
     """Measurements of a record through a drive's measurement chain, filtered, differentiated and decimated.
+
+    A rig experiment's record (``record.measured``) holds the rig's own
+    readings already: they are filtered, differentiated and decimated as
+    they are, and ``chain``, the noise seed and ``stream`` are not used.
 
     Parameters
     ----------
@@ -387,7 +519,14 @@ def measure(record: Record, chain: MeasurementChain, noise: NoiseOptions = Noise
     from scipy.signal import butter, filtfilt
 
     h = float(record.meta.get("step", record.t[1] - record.t[0]))
-    q, tau = drive_readings(record, chain, noise, stream)
+    if record.measured:
+        _check_record(record)
+        if noise.level != 1.0:
+            raise IdentificationError(f"measurement: level {noise.level!r} for data {record.name} measured on the rig: "
+                                      "the rig's chain is its own (its file's levels); expected level 1")
+        q, tau = record.q, record.tau
+    else:
+        q, tau = drive_readings(record, chain, noise, stream)
     nyq = 0.5 / h
     if not 0 < filt.cutoff < nyq:
         raise IdentificationError(f"filter cut-off {filt.cutoff} Hz must lie in (0, {nyq:g}) Hz")
@@ -407,11 +546,13 @@ def exact_samples(record: Record, filt: FilterOptions = FilterOptions(), filtere
     With ``filtered`` all four pass through the zero-phase low-pass filter
     (parallel filtering): it removes the plant's small step-to-step chatter
     (about 1 N, alternating at the step rate) near velocity reversals, which
-    the rigid-body model does not describe.
+    the rigid-body model does not describe. A rig experiment's exact signals
+    are the plant's own states and applied forces (``record.exact``).
     """
     _check_record(record)
     h = float(record.meta.get("step", record.t[1] - record.t[0]))
-    sig = [record.q, record.dq, record.ddq, record.tau]
+    src = record.exact if record.exact is not None else {k: getattr(record, k) for k in ("q", "dq", "ddq", "tau")}
+    sig = [src["q"], src["dq"], src["ddq"], src["tau"]]
     if filtered:
         from scipy.signal import butter, filtfilt
 
@@ -442,8 +583,9 @@ def save_record(record: Record, path: str | Path) -> Path:
     """Write a record as ``.npz`` (arrays plus the metadata as JSON)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    extra = {f"exact_{k}": v for k, v in (record.exact or {}).items()}
     np.savez_compressed(path, t=record.t, q=record.q, dq=record.dq, ddq=record.ddq, tau=record.tau, qd=record.qd,
-                        meta=np.array(json.dumps(record.meta)))
+                        meta=np.array(json.dumps(record.meta)), **extra)
     return path
 
 
@@ -461,6 +603,7 @@ def load_record(path: str | Path, prototype: Prototype | None = None, traj: Four
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in ("t", "q", "dq", "ddq", "tau", "qd")}
             meta = json.loads(str(data["meta"]))
+            exact = {k: data[f"exact_{k}"] for k in ("q", "dq", "ddq", "tau")} if "exact_q" in data.files else None
     except FileNotFoundError:
         raise IdentificationError(f"{path}: data file not found; simulate the data first (without --reuse-data)") from None
     except (KeyError, ValueError, OSError) as exc:
@@ -469,6 +612,6 @@ def load_record(path: str | Path, prototype: Prototype | None = None, traj: Four
         raise IdentificationError(f"{path}: meta.prototype: data of {meta.get('prototype')!r}, expected {prototype.name!r}")
     if traj is not None and meta.get("trajectory") != trajectory_digest(traj):
         raise IdentificationError(f"{path}: meta.trajectory: data of another trajectory than the current file; simulate again")
-    rec = Record(str(meta.get("name", path.stem)), meta=meta, **arrays)
+    rec = Record(str(meta.get("name", path.stem)), meta=meta, exact=exact, **arrays)
     _check_record(rec)
     return rec

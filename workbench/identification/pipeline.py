@@ -214,7 +214,7 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     import shutil
     import tempfile
 
-    from workbench.identification.experiment import FMUS
+    from workbench.identification.experiment import FMUS, RIG_FMUS
 
     if workers < 1:
         raise IdentificationError(f"workers: expected 1 or more, got {workers}")
@@ -222,10 +222,10 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     records = {}
     with tempfile.TemporaryDirectory(prefix="wb-ident-fmus-") as tmp:
         xopts = options.experiment
-        if xopts.engine == "cosim":
+        if xopts.engine in ("cosim", "rig"):
             from workbench.fmu.build import build_fmu, fmu_path
 
-            for fmu in FMUS:
+            for fmu in (RIG_FMUS if xopts.engine == "rig" else FMUS):
                 src = build_fmu(fmu, xopts.fmu_dir) if xopts.build else fmu_path(fmu, xopts.fmu_dir)
                 try:
                     shutil.copyfile(src, Path(tmp) / src.name)
@@ -237,16 +237,17 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
             import multiprocessing as mp
 
             with cf.ProcessPoolExecutor(min(workers, len(trajs)), mp_context=mp.get_context("spawn")) as pool:
-                futures = {pool.submit(simulate, prototype, traj, xopts, name): name for name, traj in trajs.items()}
+                futures = {pool.submit(simulate, prototype, traj, _run_options(xopts, k), name): name
+                           for k, (name, traj) in enumerate(trajs.items())}
                 for fut in cf.as_completed(futures):
                     records[futures[fut]] = fut.result()
                     if progress:
                         progress(futures[fut], 1.0)
             records = {name: records[name] for name in trajs}
         else:
-            for name, traj in trajs.items():
+            for k, (name, traj) in enumerate(trajs.items()):
                 cb = (lambda f, n=name: progress(n, f)) if progress else None
-                records[name] = simulate(prototype, traj, xopts, name=name, progress=cb)
+                records[name] = simulate(prototype, traj, _run_options(xopts, k), name=name, progress=cb)
                 if progress:
                     progress(name, 1.0)
     if data_dir is not None:
@@ -255,10 +256,24 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     return records
 
 
+def _run_options(xopts: ExperimentOptions, k: int) -> ExperimentOptions:
+    """The options of the ``k``-th run: on the rig, its own noise stream of the drives."""
+    return replace(xopts, drive_stream=k + 1) if xopts.engine == "rig" else xopts
+
+
 def load_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path) -> dict[str, Record]:
-    """Read the records written by :func:`simulate_data`, checking they match the prototype and trajectories."""
+    """Read the records written by :func:`simulate_data`, checking they match the prototype and trajectories.
+
+    Rig records must also be of the options' engine and drive seed.
+    """
     trajs = load_trajectories(options, prototype.geometry)
-    return {name: load_record(Path(data_dir) / f"{name}.npz", prototype, traj) for name, traj in trajs.items()}
+    out = {name: load_record(Path(data_dir) / f"{name}.npz", prototype, traj) for name, traj in trajs.items()}
+    if options.experiment.engine == "rig":
+        for name, rec in out.items():
+            if not rec.measured or rec.meta.get("drive_seed") != options.experiment.drive_seed:
+                raise IdentificationError(f"{Path(data_dir) / name}.npz: meta.drive_seed: data of drive seed "
+                                          f"{rec.meta.get('drive_seed')!r}, expected {options.experiment.drive_seed}")
+    return out
 
 
 def relative_error(pred: np.ndarray, tau: np.ndarray) -> float:
@@ -473,6 +488,11 @@ def _fallback(red: ReductionResult, base: BaseParameters, options: Identificatio
 
 def _describe_chain(prototype: Prototype, options: IdentificationOptions) -> str:
     m = prototype.measurement
+    if options.experiment.engine == "rig" and not options.noise_free:
+        return (f"the rig's own chain (models/prototypes/rig.toml): motor-side encoder readings of "
+                f"{1e6 * m.position_step:.4g} um counts, force from current with white noise {100 * m.current_noise:.3g} % "
+                f"and offset {100 * m.current_offset:.3g} % (std) of the rated {m.rated_force:.0f} N, drive seed "
+                f"{options.experiment.drive_seed}")
     if options.noise_free or m is None:
         return "exact plant states and forces"
     lv = options.noise.level

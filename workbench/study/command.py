@@ -5,8 +5,11 @@ prototype once per seed (five by default), runs ``scenarios/paper/matrix.toml``
 with them and writes ``DIR/index.html`` (the verdicts first) and
 ``DIR/summary.csv``. ``--sweep`` runs ``scenarios/paper/noise_sweep.toml``
 instead (identification noise levels x prototypes x test trajectories x
-seeds; default output ``runs/noise_sweep``); ``--matrix FILE`` any study
-matrix. A second call reuses the identifications and runs whose inputs did
+seeds; default output ``runs/noise_sweep``); ``--rig`` runs the paper's
+Section V on the rig, ``scenarios/rig/matrix.toml`` (Model 1 and Model 2
+identified on the rig through its own measurement chain per seed, the test
+trajectories, the references and the effect ablation; default output
+``runs/rig``); ``--matrix FILE`` any study matrix. A second call reuses the identifications and runs whose inputs did
 not change. Exit status: 0 when every run succeeded, 1 when some failed
 (the report lists them), 2 for a bad matrix or a failed identification.
 """
@@ -25,10 +28,14 @@ def add_subcommand(subparsers) -> None:
                               description="Identify Model 1 and Model 2 per prototype and seed, run Prototypes 1-3 x "
                                           "test trajectories 1-4 x {Model 1, Model 2, references} x seeds, and "
                                           "write a report that gives the verdict on the paper's claim first.")
-    s.add_argument("-o", "--output", default=None, help="output folder (default: runs/paper, runs/noise_sweep with --sweep)")
+    s.add_argument("-o", "--output", default=None,
+                   help="output folder (default: runs/paper, runs/noise_sweep with --sweep, runs/rig with --rig)")
     s.add_argument("--matrix", default=None, help="a study matrix file (default: scenarios/paper/matrix.toml)")
     s.add_argument("--sweep", action="store_true",
                    help="run the identification noise sweep (scenarios/paper/noise_sweep.toml)")
+    s.add_argument("--rig", action="store_true",
+                   help="run the paper's Section V on the rig prototype, with the effect ablation "
+                        "(scenarios/rig/matrix.toml; default output runs/rig)")
     s.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     s.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the co-simulations on a Dask distributed cluster at ADDRESS instead")
@@ -48,12 +55,15 @@ def study_main(args) -> int:
 
     from workbench.batch.command import parse_only
     from workbench.errors import ScenarioError
-    from workbench.study.run import StudyOptions, default_matrix, noise_sweep_matrix, run_study
+    from workbench.study.run import StudyOptions, default_matrix, noise_sweep_matrix, rig_matrix, run_study
 
-    if args.sweep and args.matrix:
-        raise ScenarioError("--sweep and --matrix: give one of them")
-    matrix = Path(args.matrix) if args.matrix else noise_sweep_matrix() if args.sweep else default_matrix()
-    out = Path(args.output) if args.output else Path("runs/noise_sweep" if args.sweep else "runs/paper")
+    rig = getattr(args, "rig", False)
+    if sum(map(bool, (args.sweep, args.matrix, rig))) > 1:
+        raise ScenarioError("--sweep, --rig and --matrix: give one of them")
+    matrix = (Path(args.matrix) if args.matrix else noise_sweep_matrix() if args.sweep else rig_matrix() if rig
+              else default_matrix())
+    out = Path(args.output) if args.output else Path("runs/noise_sweep" if args.sweep else "runs/rig" if rig
+                                                     else "runs/paper")
     console = Console(stderr=True)
     opts = StudyOptions(matrix=matrix, output=out, workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,

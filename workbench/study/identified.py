@@ -17,6 +17,13 @@ model class (rigid body, ``J``, linear friction at its high-speed asymptote):
 the best Model 1 could be, which separates the error of the model class
 from the error of the estimates.
 
+The rig (prototype axis value :data:`RIG`, ``models/prototypes/rig.toml``)
+is identified through its own loop and measurement chain (engine ``"rig"``
+of :mod:`workbench.identification.experiment`): its drives' current noise
+is part of the co-simulation, so its seven runs are simulated once per
+identification seed (the drive seed), into
+``<out>/identification/data/rig/seed<S>``.
+
 Every identification also writes ``summary.json`` beside its models (sizes,
 kept parameters, feasibility, least eigenvalues, held-out errors, time),
 read back by :func:`read_summary` for the report.
@@ -31,15 +38,54 @@ from pathlib import Path
 from typing import Callable
 
 __all__ = [
+    "RIG",
+    "is_rig",
+    "identification_options",
     "IdentificationJob",
     "IdentificationSummary",
     "model_folder",
     "true_linear_file",
+    "data_folder",
     "simulate_prototype_data",
     "run_identification",
     "identify_all",
     "read_summary",
 ]
+
+
+#: The prototype axis value of the rig.
+RIG = "rig"
+
+
+def is_rig(prototype: str) -> bool:
+    """Whether a prototype axis value names the rig (identified through its own chain)."""
+    return str(prototype) == RIG
+
+
+def identification_options(prototype: str, seed: int, level: str = "1", simplify: bool = True,
+                           fmu_dir: str | None = None):
+    """The identification options of a study job: the default ones, seeded; on the rig, its own loop and chain."""
+    from workbench.errors import IdentificationError
+    from workbench.identification.experiment import ExperimentOptions
+    from workbench.identification.pipeline import IdentificationOptions
+    from workbench.identification.simplification import SimplificationOptions
+
+    opts = IdentificationOptions(experiment=ExperimentOptions(fmu_dir=fmu_dir))
+    opts = replace(opts, noise=replace(opts.noise, seed=seed, level=float(level)))
+    if is_rig(prototype):
+        if float(level) != 1.0:
+            raise IdentificationError(f"the rig: noise level {level}: the rig measures through its own chain; "
+                                      "expected level 1")
+        opts = replace(opts, experiment=replace(opts.experiment, engine="rig", drive_seed=seed))
+    if not simplify:
+        opts = replace(opts, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
+    return opts
+
+
+def data_folder(data_root: str | Path, prototype: str, seed: int) -> Path:
+    """Where a prototype's identification runs are kept: one folder, or one per seed on the rig."""
+    folder = Path(data_root) / f"prototype{prototype}" if not is_rig(prototype) else Path(data_root) / RIG
+    return folder / f"seed{seed}" if is_rig(prototype) else folder
 
 
 @dataclass(frozen=True)
@@ -99,16 +145,18 @@ def true_linear_file(root: str | Path, prototype: str) -> Path:
 
 
 def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str | None = None,
-                            workers: int = 2) -> Path:
-    """Simulate a prototype's identification runs once into ``data_root/prototypeN`` (kept when still valid)."""
+                            workers: int = 2, seed: int = 0) -> Path:
+    """Simulate a prototype's identification runs once into ``data_root/prototypeN`` (kept when still valid).
+
+    The rig's runs depend on the seed (its drives' noise): ``data_root/rig/seed<S>``.
+    """
     from workbench.errors import IdentificationError
-    from workbench.identification.experiment import ExperimentOptions
-    from workbench.identification.pipeline import IdentificationOptions, load_data, simulate_data
+    from workbench.identification.pipeline import load_data, simulate_data
     from workbench.robot.prototype import load_prototype
 
     proto = load_prototype(prototype)
-    folder = Path(data_root) / f"prototype{prototype}"
-    opts = IdentificationOptions(experiment=ExperimentOptions(fmu_dir=fmu_dir))
+    folder = data_folder(data_root, prototype, seed)
+    opts = identification_options(prototype, seed if is_rig(prototype) else 0, fmu_dir=fmu_dir)
     try:
         load_data(proto, opts, folder)
         return folder
@@ -120,18 +168,14 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
 
 def run_identification(job: IdentificationJob, data_root: str | Path, models_root: str | Path) -> IdentificationSummary:
     """Identify one job from the simulated data and write its models and ``summary.json``."""
-    from workbench.identification.pipeline import IdentificationOptions, identify, load_data
-    from workbench.identification.simplification import SimplificationOptions
+    from workbench.identification.pipeline import identify, load_data
     from workbench.robot.model import save_model
     from workbench.robot.prototype import load_prototype
 
     t0 = time.perf_counter()
     proto = load_prototype(job.prototype)
-    opts = IdentificationOptions()
-    opts = replace(opts, noise=replace(opts.noise, seed=job.seed, level=float(job.level)))
-    if not job.simplify:
-        opts = replace(opts, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
-    records = load_data(proto, opts, Path(data_root) / f"prototype{job.prototype}")
+    opts = identification_options(job.prototype, job.seed, job.level, job.simplify)
+    records = load_data(proto, opts, data_folder(data_root, job.prototype, job.seed))
     res = identify(proto, records, opts)
     out = model_folder(models_root, job)
     header = (f"Identified by `workbench study` (prototype {job.prototype}, identification seed {job.seed}, "
@@ -198,8 +242,10 @@ def identify_all(jobs: list[IdentificationJob], data_root: str | Path, models_ro
     models_root = Path(models_root)
     prototypes = list(dict.fromkeys(j.prototype for j in jobs))
     for p in prototypes:
-        say(f"simulating the identification runs of prototype {p}")
-        simulate_prototype_data(p, data_root, fmu_dir, workers)
+        seeds = sorted({j.seed for j in jobs if j.prototype == p}) if is_rig(p) else [0]
+        for seed in seeds:
+            say(f"simulating the identification runs of prototype {p}" + (f", seed {seed}" if is_rig(p) else ""))
+            simulate_prototype_data(p, data_root, fmu_dir, workers, seed=seed)
         _write_true_linear(models_root, p)
     todo = [j for j in jobs if read_summary(models_root, j) is None or not (model_folder(models_root, j) / "reduced.toml").is_file()]
     done = {j: read_summary(models_root, j) for j in jobs if j not in todo}

@@ -8,6 +8,11 @@ matrix has one, is the measurement chain's level, otherwise 1), runs them
 (:mod:`.identified`), runs the batch with ``{identified}`` pointing at their
 models, and writes ``summary.csv`` (with ``ident_seed`` and
 ``n_parameters``) and ``index.html`` (:mod:`.report`).
+
+The rig's study (``scenarios/rig/matrix.toml``, :func:`rig_matrix`) has the
+prototype axis value ``rig`` and an ablation axis, :data:`ABLATION_AXIS`:
+its value :data:`ABLATION_BASE` is the whole rig, the others switch effects
+off; the verdict, the tables and the figures use the whole rig only.
 """
 
 from __future__ import annotations
@@ -17,11 +22,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["StudyOptions", "StudyResult", "default_matrix", "noise_sweep_matrix", "study_jobs", "run_study",
-           "NOISE_AXIS", "IDENTIFIED_MODELS"]
+__all__ = ["StudyOptions", "StudyResult", "default_matrix", "noise_sweep_matrix", "rig_matrix", "study_jobs",
+           "run_study", "NOISE_AXIS", "IDENTIFIED_MODELS", "ABLATION_AXIS", "ABLATION_BASE"]
 
 #: The matrix axis that sets the identification's noise level (a multiplier of the measurement chain).
 NOISE_AXIS = "ident_noise"
+#: The rig matrix's axis of switched-off effects, and its value with every effect on.
+ABLATION_AXIS = "effects"
+ABLATION_BASE = "all"
 #: Model axis values whose controller uses identified models, and whether their identification simplifies.
 IDENTIFIED_MODELS = {"complete": True, "reduced": True, "complete-nosimp": False, "reduced-nosimp": False}
 
@@ -34,6 +42,11 @@ def default_matrix() -> Path:
 def noise_sweep_matrix() -> Path:
     """The repository's ``scenarios/paper/noise_sweep.toml``."""
     return Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "noise_sweep.toml"
+
+
+def rig_matrix() -> Path:
+    """The repository's ``scenarios/rig/matrix.toml``: the paper's Section V on the rig, with the ablation."""
+    return Path(__file__).resolve().parents[2] / "scenarios" / "rig" / "matrix.toml"
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,8 @@ PAPER_CLAIMS = {
     "1": (-14.6, "Table V: Model 2 lower by 11-18 % per trajectory (mean -14.6 %); the text calls them similar"),
     "2": (-10.0, "Section IV-C: Model 2 lower by 10 % (the published Table VI repeats Table V)"),
     "3": (-18.0, "Section IV-C: Model 2 lower by 18 % (Table VII: -5 to -27 % per trajectory)"),
+    # the rig stands in for the actual robot: Table IX, -42 to -66 % per trajectory, mean -57.0 %
+    "rig": (-57.0, "Table IX (the actual robot): Model 2 lower by 42-66 % per trajectory (mean -57.0 %)"),
 }
 
 

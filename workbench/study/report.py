@@ -122,12 +122,16 @@ def _mean_ci(values: list[float]) -> tuple[float, float, float]:
 
 
 def _rms_index(batch) -> dict[tuple[str, str, str, str, str], float]:
-    """(prototype, level, model, trajectory, seed) -> RMS (mm) of the ok runs."""
+    """(prototype, level, model, trajectory, seed) -> RMS (mm) of the ok runs (of the whole rig, for the rig)."""
+    from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
+
     out = {}
     for o in batch.outcomes:
         if o.status != "ok" or o.rms_error_mm is None or not math.isfinite(o.rms_error_mm):
             continue
         c = o.coords
+        if c.get(ABLATION_AXIS, ABLATION_BASE) != ABLATION_BASE:  # the rig's ablation: its own section
+            continue
         out[(c.get("prototype", ""), c.get("ident_noise", "1"), c.get("model", ""), c.get("trajectory", ""),
              c.get("seed", "0"))] = float(o.rms_error_mm)
     return out
@@ -174,7 +178,8 @@ def _verdicts(rms, protos, levels, out: Path, idents=()) -> str:
         means: dict[tuple[str, str], list[float]] = {}
         for (m, t, s), x in sub.items():
             means.setdefault((m, t), []).append(x)
-        d = diagnosis(p, {k: float(np.mean(x)) for k, x in means.items()})
+        d = diagnosis(p, {k: float(np.mean(x)) for k, x in means.items()},
+                      own="the rig's nominal model (Prototype 3's)" if p == "rig" else "the prototype's own model")
         rows.append([p, _f(v.paper, 3), _f(v.mean, 3), _f(v.low, 3), _f(v.high, 3), str(v.n_seeds), v.word,
                      d.dominant, _f(d.model1_vs_true, 3), _f(d.class_ratio, 3), _f(d.estimate_ratio, 3)])
         interval = (f"[{v.low:+.2f}, {v.high:+.2f}] %" if math.isfinite(v.low) else "no interval (fewer than 2 seeds)")
@@ -263,7 +268,7 @@ def _tables_rms(rms, protos, level, out: Path) -> str:
     parts, csv_rows = [], []
     trajs = sorted({k[3] for k in rms}, key=_num)
     for p in protos:
-        tno = {"1": "V", "2": "VI", "3": "VII"}.get(p, "")
+        tno = {"1": "V", "2": "VI", "3": "VII", "rig": "IX"}.get(p, "")
         cells = {}
         for (pp, lv, m, t, s), v in rms.items():
             if pp == p and lv == level:
@@ -294,6 +299,9 @@ def _tables_rms(rms, protos, level, out: Path) -> str:
             rel.append((f"{100 * (np.mean(b) - np.mean(a)) / np.mean(a):+.2f} %" if a and b else "-") + pr)
         rows.append(rel)
         note = " The paper's Table VI repeats Table V digit for digit; its text gives 10 % for Prototype 2." if p == "2" else ""
+        if p == "rig":
+            note = (" The paper's values are Table IX, the actual robot, whose stand-in the rig is; \"PD+ true model\" "
+                    "is PD+ with the rig's nominal model (Prototype 3's).")
         parts.append(f"<h3>Prototype {html.escape(p)} (Table {tno} analogue)</h3><p class='note'>RMS tracking error "
                      f"of eq. (16), mm: mean over seeds [95 % interval] (the paper's value).{note}</p>"
                      + _table(header, rows))
@@ -370,7 +378,12 @@ def _table_viii(idents, models_root: Path, protos) -> str:
         if not f.is_file():
             continue
         m = load_model(f)
-        true = m.true_values(load_prototype(p))
+        if p == "rig":  # the rig's plant: the nominal data with the payload on the platform
+            from workbench.robot.rig import load_rig
+
+            true = m.true_values(load_rig("rig").plant_prototype())
+        else:
+            true = m.true_values(load_prototype(p))
         from workbench.robot.model import format_combination
 
         for j, key in enumerate(m.keys):
@@ -383,7 +396,9 @@ def _table_viii(idents, models_root: Path, protos) -> str:
     return ("<h2>Relevant parameters (Table VIII analogue)</h2><p class='note'>Model 2 of the first seed per "
             "prototype: each parameter, the standard parameters it combines (their names as in "
             "workbench/robot/dynamics.py: m, mx.. Izz per body 1-7, J, Fc, Fv per joint), its unit, value and "
-            "standard deviation, and the true value computed from the prototype file.</p>"
+            "standard deviation, and the true value computed from the prototype file (the rig: its nominal data "
+            "with the payload; friction at the Stribeck law's high-speed asymptote, ripple and elasticity have no "
+            "counterpart in the model).</p>"
             + _table(["prototype", "parameter", "combines", "unit", "value", "std", "std %", "true value"], rows, left=3))
 
 
@@ -457,8 +472,12 @@ def figure_prototype(prototype, q=(0.30, 0.20, 0.26)) -> bytes:
 
 
 def _pick(batch, **want):
+    from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
+
+    want.setdefault(ABLATION_AXIS, ABLATION_BASE)
+    defaults = {"ident_noise": "1", ABLATION_AXIS: ABLATION_BASE}
     for o in batch.outcomes:
-        if o.status == "ok" and all(o.coords.get(k, "1" if k == "ident_noise" else "") == v for k, v in want.items()):
+        if o.status == "ok" and all(o.coords.get(k, defaults.get(k, "")) == v for k, v in want.items()):
             return o
     return None
 
@@ -648,6 +667,10 @@ def write_study_report(batch, idents, models_root: str | Path, identification_ti
     parts.append("<h3>Fig. 8: prediction error against model size</h3>" + _img(png, cap, "fig8.png", out))
     png, cap = _fig9(batch, protos)
     parts.append("<h3>Fig. 9: joint error, Model 1 against Model 2</h3>" + _img(png, cap, "fig9.png", out))
+    if "rig" in protos:
+        from workbench.study.rig_report import rig_sections
+
+        parts.append(rig_sections(batch, out, (_f, _table, _write_csv, MODEL_LABELS)))
     if failed:
         parts.append("<h2>Failed runs</h2>" + _table(["run", "error"], [[o.run_id, o.error] for o in failed], left=2))
     parts.append(_footer())

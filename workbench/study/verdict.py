@@ -136,8 +136,11 @@ class Diagnosis:
     text: str
 
 
-def diagnosis(prototype: str, rms: dict[tuple[str, str], float]) -> Diagnosis:
-    """Diagnose from ``rms[(model, trajectory)]`` (mm, mean over seeds) of one prototype."""
+def diagnosis(prototype: str, rms: dict[tuple[str, str], float], own: str = "the prototype's own model") -> Diagnosis:
+    """Diagnose from ``rms[(model, trajectory)]`` (mm, mean over seeds) of one prototype.
+
+    ``own`` names the "true" reference in the text (on the rig: its nominal model).
+    """
     trajs = sorted({k[1] for k in rms})
 
     def ratio(a: str, b: str) -> float:
@@ -150,7 +153,7 @@ def diagnosis(prototype: str, rms: dict[tuple[str, str], float]) -> Diagnosis:
     if not (math.isfinite(cls) and math.isfinite(est)):
         return Diagnosis(m1_true, cls, est, "", "the reference runs (true, true-linear) are missing")
     dominant = "model class" if abs(math.log(cls)) >= abs(math.log(est)) else "estimates"
-    text = (f"PD+ with the prototype's own model tracks {m1_true:.3g} times better than with Model 1. The "
+    text = (f"PD+ with {own} tracks {m1_true:.3g} times better than with Model 1. The "
             f"identification's model class alone (true parameters, linear friction) costs a factor {cls:.3g}; "
             f"the estimated values on top of it a factor {est:.3g}: the {dominant} dominate"
             + (" (the identification's linear friction law against the plant's friction)." if dominant == "model class"

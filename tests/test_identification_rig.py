@@ -1,0 +1,155 @@
+"""Identification on the rig: the experiment records what the rig measures; the rig study's matrix and flag."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from workbench.batch.matrix import load_matrix
+from workbench.errors import IdentificationError
+from workbench.identification.experiment import (
+    ExperimentOptions,
+    FilterOptions,
+    NoiseOptions,
+    drive_readings,
+    load_record,
+    measure,
+    save_record,
+    simulate,
+)
+from workbench.identification.pipeline import IdentificationOptions, load_data, load_trajectories
+from workbench.robot.prototype import load_prototype
+from workbench.study.identified import data_folder, identification_options, is_rig
+from workbench.study.rig_report import path_error_mm
+from workbench.study.run import ABLATION_AXIS, rig_matrix, study_jobs
+
+SEED = 3
+
+
+@pytest.fixture(scope="module")
+def rig_record():
+    """1.5 s of identification trajectory 1 on the whole rig, drive seed 3, noise stream 2."""
+    rig = load_prototype("rig")
+    traj = load_trajectories(IdentificationOptions(), rig.geometry)["ident_1"]
+    opts = ExperimentOptions(engine="rig", periods=1.5 / traj.period, drive_seed=SEED, drive_stream=2)
+    return rig, simulate(rig, traj, opts, name="ident_1")
+
+
+def test_rig_record_holds_the_encoder_readings_and_the_force_from_current(rig_record):
+    rig, rec = rig_record
+    m = rig.measurement
+    assert rec.measured and rec.exact is not None and rec.meta["drive_seed"] == SEED
+    # q: whole encoder counts (1.25 um); 1e-6 of a count is rounding of q = n * step in doubles
+    counts = rec.q / m.position_step
+    assert np.max(np.abs(counts - np.round(counts))) < 1e-6
+    # ... of the motor side: near the slider (spring deflection, about 10 um, plus a count), not equal to it
+    dev = np.abs(rec.q - rec.exact["q"])
+    assert dev.max() < 50e-6 and dev.max() > m.position_step
+    # tau: the drives' force from current = applied force + the seed's offsets + white noise of 0.5 % rated.
+    # The offsets are the drive FMU's first draws of its seed (workbench/fmu/drive_slave.py).
+    offsets = m.rated_force * m.current_offset * np.random.Generator(np.random.PCG64(SEED)).standard_normal(3)
+    e = rec.tau - rec.exact["tau"]
+    n = e.shape[0]
+    sigma = m.rated_force * m.current_noise
+    # the mean error: the offsets to 5 standard errors of the noise plus 0.5 N for the lag (the current at the
+    # tick against the step's mean force: T / h = 0.08 of a step-to-step change of a few newtons)
+    assert np.all(np.abs(e.mean(axis=0) - offsets) < 5 * sigma / np.sqrt(n) + 0.5)
+    assert np.all(np.abs(e.std(axis=0) / sigma - 1) < 0.1)  # 1500 samples: 10 % is over 5 sd of the std
+
+
+def test_measure_of_a_rig_record_filters_the_readings_without_a_second_chain(rig_record):
+    from scipy.signal import butter, filtfilt
+
+    rig, rec = rig_record
+    filt = FilterOptions()
+    a = measure(rec, rig.measurement, NoiseOptions(seed=0), filt, stream=0)
+    b = measure(rec, rig.measurement, NoiseOptions(seed=9), filt, stream=5)
+    for k in ("q", "dq", "ddq", "tau"):
+        assert np.array_equal(getattr(a, k), getattr(b, k))  # no noise is added: seeds do not matter
+    bb, aa = butter(filt.order, filt.cutoff / (0.5 / rec.meta["step"]))
+    k0 = int(round(filt.trim / rec.meta["step"]))
+    assert np.array_equal(a.q, filtfilt(bb, aa, rec.q, axis=0)[k0:rec.t.shape[0] - k0:filt.decimate])
+    assert np.array_equal(a.tau, filtfilt(bb, aa, rec.tau, axis=0)[k0:rec.t.shape[0] - k0:filt.decimate])
+    with pytest.raises(IdentificationError, match="second measurement chain"):
+        drive_readings(rec, rig.measurement)
+    with pytest.raises(IdentificationError, match="level 1"):
+        measure(rec, rig.measurement, NoiseOptions(level=2.0))
+
+
+def test_rig_record_round_trip_and_seed_check(rig_record, tmp_path):
+    rig, rec = rig_record
+    save_record(rec, tmp_path / "ident_1.npz")
+    back = load_record(tmp_path / "ident_1.npz", rig)
+    assert back.measured and all(np.array_equal(back.exact[k], rec.exact[k]) for k in rec.exact)
+    assert np.array_equal(back.tau, rec.tau)
+    opts = identification_options("rig", SEED + 1)
+    opts = replace(opts, trajectories=("ident_1",), validation="ident_1")
+    with pytest.raises(IdentificationError, match="drive_seed"):
+        load_data(rig, opts, tmp_path)
+
+
+def test_study_options_of_the_rig_and_of_a_prototype():
+    o = identification_options("rig", 2)
+    assert is_rig("rig") and o.experiment.engine == "rig" and o.experiment.drive_seed == 2 and o.noise.seed == 2
+    p = identification_options("3", 2)
+    assert p.experiment.engine == "cosim" and p.noise.seed == 2
+    assert replace(p, experiment=replace(p.experiment, fmu_dir=None)) == replace(
+        IdentificationOptions(), noise=NoiseOptions(seed=2))  # the prototypes' options are as before
+    assert data_folder("d", "rig", 4).parts[-2:] == ("rig", "seed4")
+    assert data_folder("d", "3", 4).parts[-1] == "prototype3"
+    with pytest.raises(IdentificationError, match="own chain"):
+        identification_options("rig", 0, level="4")
+
+
+def test_rig_matrix_expands_as_documented(tmp_path):
+    m = load_matrix(rig_matrix(), variables={"identified": str(tmp_path), "ident_noise": "1"})
+    runs = m.runs
+
+    def count(**want):
+        return sum(all(r.coord(k) == v for k, v in want.items()) for r in runs)
+
+    # the whole rig: 4 trajectories x (2 models x 5 seeds + 3 references x seed 0)
+    assert count(effects="all") == 4 * (2 * 5 + 3)
+    # the ablation: 8 values (7 effects and "none") x 4 trajectories x 2 models at seed 0, and "true" with none
+    effects = ("none", "elasticity", "lag", "saturation", "quantisation", "delay", "ripple", "payload")
+    for e in effects:
+        assert count(effects=e, model="complete") == 4 and count(effects=e, model="reduced") == 4
+        assert all(r.coord("seed") == "0" for r in runs if r.coord(ABLATION_AXIS) == e)
+    assert count(effects="none", model="true") == 4
+    assert len(runs) == 52 + 8 * 8 + 4
+    jobs = study_jobs(m)
+    assert [(j.prototype, j.seed, j.level, j.simplify) for j in jobs] == [("rig", s, "1", True) for s in range(5)]
+    run = next(r for r in runs if r.coord("model") == "reduced" and r.coord("seed") == "4")
+    over = dict(run.overrides)
+    assert over["fmus.ctrl.parameters.model"] == f"file:{tmp_path}/noise1/prototyperig/seed4/reduced.toml"
+    assert over["fmus.ctrl.parameters.prototype"] == "3"
+    none = dict(next(r for r in runs if r.coord("effects") == "none").overrides)
+    off = [k for k, v in none.items() if v is False]
+    assert len(off) == 9  # every switch of tests/test_rig.py's "every effect off"
+    lag = dict(next(r for r in runs if r.coord("effects") == "lag").overrides)
+    assert [k for k, v in lag.items() if v is False] == ["fmus.drive.parameters.lag"]
+
+
+def test_study_flag_rig_selects_the_rig_matrix(monkeypatch):
+    import workbench.study.run as run_mod
+    from workbench.cli import main as cli_main
+
+    seen = {}
+
+    def fake(options, progress=None):
+        seen["options"] = options
+        raise IdentificationError("stop here")
+
+    monkeypatch.setattr(run_mod, "run_study", fake)
+    assert cli_main(["study", "--rig", "--progress", "off"]) != 0
+    assert seen["options"].matrix == rig_matrix() and str(seen["options"].output) == "runs/rig"
+    seen.clear()
+    assert cli_main(["study", "--rig", "--sweep"]) != 0 and not seen
+
+
+def test_path_error_is_the_platform_displacement():
+    g = load_prototype("rig").geometry
+    qd = np.array([[0.25, 0.25, 0.25], [0.30, 0.22, 0.27]])
+    assert path_error_mm(g, qd, qd) == 0.0
+    # the three sliders 1 mm higher lift the platform by 1 mm without turning it
+    assert path_error_mm(g, qd + 1e-3, qd) == pytest.approx(1.0, abs=1e-9)

@@ -1,0 +1,220 @@
+"""The rig's sections of the study report: Section V's path errors, Fig. 5 on the rig, and the effect ablation.
+
+:func:`rig_sections` returns the HTML of what the paper's Section V reports
+beyond Tables VIII and IX (which the general report writes for the rig as
+for any prototype, with Table IX beside): the path error (the maximum
+Cartesian error of the platform, forward kinematics of the true slider
+positions against the desired ones) beside the paper's 2 mm and 3.5 mm, a
+Fig. 5 analogue (actuator 1's force on Prototype 3 and on the rig, same
+trajectory and controller) and the ablation table (each rig effect off in
+turn; ``effects`` axis of ``scenarios/rig/matrix.toml``). It also writes
+``path_error.csv`` and ``ablation.csv``.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["EFFECT_LABELS", "path_error_mm", "rig_sections"]
+
+#: The ablation axis's values, in the order of the table, and what each switches off.
+EFFECT_LABELS = {
+    "all": "none off (the whole rig)",
+    "elasticity": "elastic transmission",
+    "lag": "current-loop lag",
+    "saturation": "saturation at the rated force",
+    "quantisation": "quantisation (encoder counts and command)",
+    "delay": "computation delay",
+    "ripple": "friction ripple",
+    "payload": "payload",
+    "none": "every effect (the rig is Prototype 3)",
+}
+
+
+def path_error_mm(geometry, q: np.ndarray, qd: np.ndarray) -> float:
+    """Maximum over samples of the distance (mm) between the platform centroids at ``q`` and at ``qd`` (N, 3)."""
+    from workbench.robot import kinematics as kin
+
+    a = kin.forward_kinematics(geometry, np.asarray(q, float)).centroid
+    b = kin.forward_kinematics(geometry, np.asarray(qd, float)).centroid
+    return float(1e3 * np.max(np.linalg.norm(a - b, axis=1)))
+
+
+def _outcomes(batch, **want):
+    from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
+
+    for o in batch.outcomes:
+        if o.status != "ok":
+            continue
+        c = dict(o.coords)
+        c.setdefault(ABLATION_AXIS, ABLATION_BASE)
+        if all(c.get(k, "") == v for k, v in want.items()):
+            yield o
+
+
+def _columns(batch, o, names):
+    from workbench.batch.report import read_results_csv
+
+    t, cols = read_results_csv(Path(batch.out_dir) / "runs" / o.run_id / "results.csv")
+    if not all(n in cols for n in names):
+        return t, None
+    return t, cols
+
+
+def _path_errors(batch, geometry, out: Path, helpers) -> str:
+    from workbench.batch.paper_data import PATH_ERRORS_MM
+
+    _f, _table, _write_csv, labels = helpers
+    need = [f"plant.q{i}" for i in (1, 2, 3)] + [f"traj.qd{i}" for i in (1, 2, 3)]
+    cells: dict[tuple[str, str], list[float]] = {}
+    csv_rows = []
+    for o in _outcomes(batch, prototype="rig", effects="all"):
+        m = o.coords.get("model", "")
+        _, cols = _columns(batch, o, need)
+        if cols is None:
+            continue
+        q = np.column_stack([cols[f"plant.q{i}"] for i in (1, 2, 3)])
+        qd = np.column_stack([cols[f"traj.qd{i}"] for i in (1, 2, 3)])
+        e = path_error_mm(geometry, q, qd)
+        cells.setdefault((m, o.coords.get("trajectory", "")), []).append(e)
+        csv_rows.append([o.run_id, m, o.coords.get("trajectory", ""), o.coords.get("seed", ""), _f(e, 6)])
+    _write_csv(out / "path_error.csv", ["run", "model", "trajectory", "seed", "path_error_mm"], csv_rows)
+    if not cells:
+        return "<p class='note'>Path error: no ok rig runs record plant.q and traj.qd.</p>"
+    trajs = sorted({t for _, t in cells}, key=lambda x: (len(x), x))
+    rows = []
+    for m in ("complete", "reduced", "true", "true-linear", "pd"):
+        if not any((m, t) in cells for t in trajs):
+            continue
+        per = [float(np.mean(cells[(m, t)])) if (m, t) in cells else math.nan for t in trajs]
+        worst = max((max(cells[(m, t)]) for t in trajs if (m, t) in cells), default=math.nan)
+        paper = PATH_ERRORS_MM.get(m)
+        rows.append([labels.get(m, m), *[_f(x, 3) for x in per], _f(worst, 3),
+                     f"within {paper:g}" if paper is not None else ""])
+    return ("<h3>Path error (Section V)</h3><p class='note'>Maximum Cartesian error of the platform (mm): the "
+            "distance between the platform centroid by forward kinematics of the true slider positions (plant.q, "
+            "the positions eq. 16 uses; the encoders read them within the spring deflection and a count, a few "
+            "um) and of the desired ones, maximum over the run (200 Hz samples). Per trajectory the mean over "
+            "seeds; then the largest of any run. The paper: Model 2 within 2 mm, Model 1 within 3.5 mm, "
+            "\"further tests\" on the actual robot.</p>"
+            + _table(["model", *[f"traj {t}" for t in trajs], "largest (mm)", "paper (mm)"], rows))
+
+
+def _fig5_rig(batch, helpers) -> tuple[bytes | None, str]:
+    from workbench.study.report import _plt
+
+    need = ["drive.f1", "ctrl.tau1"]
+    pair = []
+    for eff in ("none", "all"):
+        o = next(iter(_outcomes(batch, prototype="rig", model="true", effects=eff, trajectory="1")), None)
+        if o is None:
+            return None, "Fig. 5 analogue (Section V): needs the nominal PD+ runs on trajectory 1 with effects none and all"
+        t, cols = _columns(batch, o, need)
+        if cols is None:
+            return None, f"Fig. 5 analogue: run {o.run_id} does not record {', '.join(need)}"
+        pair.append((o, t, cols))
+    plt = _plt()
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(13, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+    (o0, t0, c0), (o1, t1, c1) = pair
+    ax.plot(t0, c0["drive.f1"], color="k", lw=2.0, label="Prototype 3 (the rig with every effect off)")
+    ax.plot(t1, c1["drive.f1"], color="tab:orange", lw=1.0, label="the rig (drive output, applied force)")
+    n = min(len(t0), len(t1))
+    ax2.plot(t1[:n], c1["drive.f1"][:n] - c0["drive.f1"][:n], color="tab:orange", lw=0.9, label="rig - Prototype 3")
+    ax.set_ylabel("actuator 1 force (N)")
+    ax2.set_ylabel("difference (N)")
+    ax2.set_xlabel("time (s)")
+    for a in (ax, ax2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8, loc="upper right")
+    ax.set_title("Fig. 5 analogue (Section V): actuator 1, PD+ with the nominal model, test trajectory 1", fontsize=10)
+    d = c1["drive.f1"][:n] - c0["drive.f1"][:n]
+    return _png(fig), (f"Runs {o0.run_id} and {o1.run_id}: the force applied to slider 1 on Prototype 3 and on the "
+                       f"rig, same trajectory and controller (the paper compares the virtual and the actual robot so). "
+                       f"RMS difference {np.sqrt(np.mean(d ** 2)):.3g} N, largest {np.max(np.abs(d)):.3g} N; the "
+                       f"payload's weight and the ripple show as offset and oscillation.")
+
+
+def _png(fig) -> bytes:
+    from workbench.study.report import _png as png
+
+    return png(fig)
+
+
+def _ablation(batch, out: Path, helpers) -> str:
+    _f, _table, _write_csv, labels = helpers
+    cells: dict[tuple[str, str, str], float] = {}
+    for o in _outcomes(batch, prototype="rig", seed="0"):
+        if o.rms_error_mm is None or not math.isfinite(o.rms_error_mm):
+            continue
+        cells[(o.coords.get("effects", "all"), o.coords.get("model", ""), o.coords.get("trajectory", ""))] = float(o.rms_error_mm)
+    effects = [e for e in EFFECT_LABELS if any(k[0] == e for k in cells)]
+    if len(effects) < 2:
+        return ""
+    trajs = sorted({k[2] for k in cells}, key=lambda x: (len(x), x))
+    models = [m for m in ("complete", "reduced") if any(k[1] == m for k in cells)]
+
+    def mean(e, m):
+        v = [cells.get((e, m, t)) for t in trajs]
+        return float(np.mean(v)) if all(x is not None for x in v) else math.nan
+
+    rows, csv_rows = [], []
+    base = {m: mean("all", m) for m in models}
+    for e in effects:
+        r = [e, EFFECT_LABELS[e]]
+        for m in models:
+            v = mean(e, m)
+            r += [_f(v, 4), f"{100 * (v - base[m]) / base[m]:+.1f} %" if e != "all" and base[m] else ""]
+            for t in trajs:
+                csv_rows.append([e, m, t, _f(cells.get((e, m, t)), 6)])
+        if len(models) == 2:
+            a, b = mean(e, "complete"), mean(e, "reduced")
+            r.append(f"{100 * (b - a) / a:+.1f} %" if a else "-")
+        rows.append(r)
+    _write_csv(out / "ablation.csv", ["effect_off", "model", "trajectory", "rms_mm"], csv_rows)
+    single = [e for e in effects if e not in ("all", "none")]
+    text = []
+    for m in models:
+        if not single or not math.isfinite(base[m]):
+            continue
+        gains = {e: base[m] - mean(e, m) for e in single}
+        top = max(gains, key=gains.get)
+        worst = min(gains, key=gains.get)
+        text.append(f"{labels.get(m, m)}: switching off the {EFFECT_LABELS[top]} lowers the RMS most, "
+                    f"{base[m]:.4g} to {mean(top, m):.4g} mm ({-100 * gains[top] / base[m]:+.1f} %)"
+                    + (f"; switching off the {EFFECT_LABELS[worst]} raises it by {-100 * gains[worst] / base[m]:.1f} %"
+                       if gains[worst] < 0 else "") + ".")
+    header = ["effect off", "what"] + sum(([f"{labels.get(m, m)} RMS (mm)", "vs whole rig"] for m in models), [])
+    if len(models) == 2:
+        header.append("Model 2 vs Model 1")
+    return ("<h2>Effect ablation (issue 16, item 4)</h2><p class='note'>RMS tracking error of eq. (16), mm, mean over "
+            "test trajectories 1-4, identification seed 0: the rig with one effect switched off in turn in the loop "
+            "(and with every effect off, where the rig is Prototype 3). The models are those identified on the "
+            "whole rig, so the table shows what each effect costs each model in tracking; it does not re-identify "
+            "without the effect. Per trajectory in ablation.csv.</p>"
+            + _table(header, rows, left=2) + "".join(f"<p>{html.escape(x)}</p>" for x in text))
+
+
+def rig_sections(batch, out: Path, helpers) -> str:
+    """The rig's sections (HTML): path errors, the Fig. 5 analogue of Section V and the ablation.
+
+    ``helpers`` is ``(format, table, write_csv, model_labels)`` of :mod:`.report`.
+    """
+    from workbench.robot.prototype import load_prototype
+    from workbench.study.report import _img
+
+    geometry = load_prototype("rig").geometry
+    parts = ["<h2>Section V on the rig</h2><p class='note'>The rig (models/prototypes/rig.toml) stands in for the "
+             "paper's actual robot: Prototype 3 with an elastic transmission, drives (lag, saturation, command "
+             "quantisation, one-sample delay), motor-side encoders, friction ripple and a payload, each magnitude "
+             "from a physical source stated in the file; no value was chosen to bring the errors near Table IX. "
+             "Both models are identified on it from its own measurements; the controller knows the nominal data "
+             "(Prototype 3's). \"PD+ true model\" on the rig is PD+ with that nominal model.</p>"]
+    parts.append(_path_errors(batch, geometry, out, helpers))
+    png, cap = _fig5_rig(batch, helpers)
+    parts.append("<h3>Fig. 5 analogue: Prototype 3 against the rig</h3>" + _img(png, cap, "fig5_rig.png", out))
+    parts.append(_ablation(batch, out, helpers))
+    return "".join(parts)

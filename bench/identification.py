@@ -7,7 +7,8 @@ target of the whole (simulation in 2 processes, fit and reduction) is 10 s. With
 identification is timed; otherwise the seven runs are simulated first into a
 temporary folder, by default through the co-simulation engine with PD+
 (``--engine direct`` drives the plant from Python, ``--controller pd`` uses
-the cheaper PD loop). The machine is shared: the reference workloads of
+the cheaper PD loop; ``--prototype rig --engine rig``: the rig's loop and
+measurement chain). The machine is shared: the reference workloads of
 ``bench/calibrate.py`` are printed before and after.
 """
 
@@ -25,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from calibrate import calibration_line  # noqa: E402
 
-from workbench.identification.experiment import CONTROLLERS, ENGINES
+from workbench.identification.experiment import CONTROLLERS, ENGINES, FMUS, RIG_FMUS
 from workbench.identification.pipeline import IdentificationOptions, identify, load_data, simulate_data
 from workbench.robot.prototype import load_prototype
 
@@ -45,7 +46,7 @@ def main() -> None:
     print(calibration_line())
     from workbench.fmu.build import build_fmu
 
-    for name in ("controller", "plant", "trajectory"):
+    for name in (RIG_FMUS if args.engine == "rig" else FMUS):
         build_fmu(name)  # outside the timing
     proto = load_prototype(args.prototype)
     opts = IdentificationOptions()

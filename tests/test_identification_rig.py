@@ -115,19 +115,36 @@ def test_rig_matrix_expands_as_documented(tmp_path):
     for e in effects:
         assert count(effects=e, model="complete") == 4 and count(effects=e, model="reduced") == 4
         assert all(r.coord("seed") == "0" for r in runs if r.coord(ABLATION_AXIS) == e)
+        assert count(effects=e, model="complete-reid") == 4 and count(effects=e, model="reduced-reid") == 4
     assert count(effects="none", model="true") == 4
-    assert len(runs) == 52 + 8 * 8 + 4
+    assert count(effects="all", model="complete-reid") == 0
+    assert len(runs) == 52 + 8 * 4 * 4 + 4
     jobs = study_jobs(m)
-    assert [(j.prototype, j.seed, j.level, j.simplify) for j in jobs] == [("rig", s, "1", True) for s in range(5)]
+    # five seeds on the whole rig, then one re-identification per ablation value (seed 0)
+    assert [(j.prototype, j.seed, j.level, j.simplify, j.effects) for j in jobs if j.effects == "all"] == [
+        ("rig", s, "1", True, "all") for s in range(5)]
+    assert sorted(j.effects for j in jobs if j.effects != "all") == sorted(effects)
+    assert all(j.seed == 0 for j in jobs if j.effects != "all")
+    reid = next(r for r in runs if r.coord("model") == "reduced-reid" and r.coord("effects") == "lag")
+    assert dict(reid.overrides)["fmus.ctrl.parameters.model"] == (
+        f"file:{tmp_path}/rig-off-lag/prototyperig/seed0/reduced.toml")
+    from workbench.study.identified import model_folder
+
+    job = next(j for j in jobs if j.effects == "lag")
+    assert model_folder(tmp_path, job) == tmp_path / "rig-off-lag" / "prototyperig" / "seed0"
     run = next(r for r in runs if r.coord("model") == "reduced" and r.coord("seed") == "4")
     over = dict(run.overrides)
     assert over["fmus.ctrl.parameters.model"] == f"file:{tmp_path}/noise1/prototyperig/seed4/reduced.toml"
     assert over["fmus.ctrl.parameters.prototype"] == "3"
-    none = dict(next(r for r in runs if r.coord("effects") == "none").overrides)
-    off = [k for k, v in none.items() if v is False]
-    assert len(off) == 9  # every switch of tests/test_rig.py's "every effect off"
-    lag = dict(next(r for r in runs if r.coord("effects") == "lag").overrides)
-    assert [k for k, v in lag.items() if v is False] == ["fmus.drive.parameters.lag"]
+    # each ablation value switches off in the loop what the re-identification's experiments switch off
+    from workbench.identification.experiment import RIG_SWITCHES
+    from workbench.study.identified import rig_off
+
+    for e in effects:
+        over = dict(next(r for r in runs if r.coord("effects") == e).overrides)
+        off = sorted(k for k, v in over.items() if v is False)
+        assert off == sorted(k for x in rig_off(e) for k in RIG_SWITCHES[x])
+    assert len(rig_off("none")) == 8 and sum(len(RIG_SWITCHES[x]) for x in rig_off("none")) == 9
 
 
 def test_study_flag_rig_selects_the_rig_matrix(monkeypatch):
@@ -153,3 +170,25 @@ def test_path_error_is_the_platform_displacement():
     assert path_error_mm(g, qd, qd) == 0.0
     # the three sliders 1 mm higher lift the platform by 1 mm without turning it
     assert path_error_mm(g, qd + 1e-3, qd) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_rig_experiment_with_every_effect_off_is_the_prototype3_experiment():
+    """The rig's loop with its effects off records Prototype 3's experiment: the exact states and forces.
+
+    The bound is the foundation's (tests/test_rig.py, every effect off against the Prototype 3
+    loop): 1e-9 m and 1e-9 N, i.e. rounding of the same arithmetic.
+    """
+    from workbench.study.identified import rig_off
+
+    rig, p3 = load_prototype("rig"), load_prototype("3")
+    traj = load_trajectories(IdentificationOptions(), rig.geometry)["ident_2"]
+    periods = 1.0 / traj.period
+    a = simulate(rig, traj, ExperimentOptions(engine="rig", periods=periods, rig_off=rig_off("none")), name="ident_2")
+    b = simulate(p3, traj, ExperimentOptions(engine="cosim", periods=periods), name="ident_2")
+    n = a.t.shape[0]  # the rig's record ends a step earlier (the encoder reading of the last step is not in it)
+    assert np.allclose(a.t, b.t[:n], rtol=0, atol=1e-12)
+    assert np.max(np.abs(a.exact["q"] - b.q[:n])) < 1e-9
+    assert np.max(np.abs(a.exact["tau"] - b.tau[:n])) < 1e-9
+    assert np.max(np.abs(a.q - b.q[:n])) < 1e-9  # no counts, no spring: the reading is the slider's position
+    with pytest.raises(IdentificationError, match="rig_off"):
+        simulate(rig, traj, ExperimentOptions(engine="rig", periods=periods, rig_off=("gearbox",)))

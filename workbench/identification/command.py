@@ -9,6 +9,9 @@ co-simulation engine (:mod:`workbench.identification.experiment`).
 ``--reuse-data`` identifies from the runs already in ``DIR/data``;
 ``--install`` also writes the two models and the report to
 ``models/identified/prototypeN/``, where the controllers find them.
+``--prototype rig`` (or another rig file) runs the experiments on the rig
+through its own loop and measurement chain (engine ``"rig"``; ``--seed`` is
+the drives' noise seed; the noise level must be 1).
 """
 
 from __future__ import annotations
@@ -61,6 +64,11 @@ def run_identify(args: argparse.Namespace) -> int:
         raise IdentificationError(f"--noise-level {args.noise_level}: expected a finite number >= 0")
     options = IdentificationOptions(noise_free=args.noise_free)
     options = replace(options, noise=replace(options.noise, seed=args.seed, level=args.noise_level))
+    if _is_rig_file(args.prototype):
+        if args.noise_level != 1.0:
+            raise IdentificationError(f"--noise-level {args.noise_level:g}: the rig measures through its own chain "
+                                      "(its file's levels); expected 1")
+        options = replace(options, experiment=replace(options.experiment, engine="rig", drive_seed=args.seed))
     if args.no_simplify:
         options = replace(options, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
     console = Console(stderr=True)
@@ -103,3 +111,15 @@ def run_identify(args: argparse.Namespace) -> int:
     what = "loading the data" if args.reuse_data else "simulation"
     print(f"report: {report} and {html_path(report)}   ({what} {t_sim:.1f} s, identification {t_id:.1f} s)")
     return 0
+
+
+def _is_rig_file(spec: str) -> bool:
+    """Whether ``--prototype`` names a rig file (a ``[rig]`` table beside the prototype's)."""
+    import tomllib
+
+    from workbench.robot.prototype import prototype_path
+
+    try:
+        return "rig" in tomllib.loads(prototype_path(spec).read_text())
+    except (OSError, tomllib.TOMLDecodeError):
+        return False

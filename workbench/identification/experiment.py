@@ -89,6 +89,7 @@ __all__ = [
     "FMUS",
     "RIG_FMUS",
     "RIG_CHAIN",
+    "RIG_SWITCHES",
     "rig_scenario_file",
     "ExperimentOptions",
     "scenario_file",
@@ -116,6 +117,18 @@ CONTROLLERS = ("pdplus", "pd")
 FMUS = ("controller", "plant", "trajectory")
 #: The workbench FMUs a rig experiment uses (the paper base's sensor stays in the rig scenario, unconnected).
 RIG_FMUS = ("controller", "rig_plant", "trajectory", "encoder", "drive", "sensor")
+#: The rig's effects an experiment can switch off, and the scenario keys each sets false
+#: (scenarios/rig/base.toml; "quantisation" is the encoders' counts and the drives' command).
+RIG_SWITCHES = {
+    "elasticity": ("fmus.plant.parameters.elasticity",),
+    "ripple": ("fmus.plant.parameters.ripple",),
+    "payload": ("fmus.plant.parameters.payload",),
+    "lag": ("fmus.drive.parameters.lag",),
+    "saturation": ("fmus.drive.parameters.saturation",),
+    "quantisation": ("fmus.drive.parameters.quantisation", "fmus.enc.parameters.quantisation"),
+    "delay": ("fmus.drive.parameters.delay",),
+    "differentiation": ("fmus.enc.parameters.differentiate",),
+}
 #: The record's ``meta["measured"]`` of a rig experiment: its q and tau went through the rig's own chain.
 RIG_CHAIN = "rig"
 
@@ -150,6 +163,9 @@ class ExperimentOptions:
     drive_stream : int
         Rig: the run's own white-noise stream (0: the seed's generator; the
         offsets are the seed's in every stream).
+    rig_off : tuple of str
+        Rig: effects switched off in the experiments (keys of
+        :data:`RIG_SWITCHES`; empty: the whole rig).
     """
 
     step: float = 1e-3
@@ -163,6 +179,7 @@ class ExperimentOptions:
     build: bool = True
     drive_seed: int = 0
     drive_stream: int = 0
+    rig_off: tuple[str, ...] = ()
 
     def describe(self) -> str:
         """One line for the provenance of a model."""
@@ -170,7 +187,8 @@ class ExperimentOptions:
             return (f"the rig's loop: PD+ (eq. 13) with the rig's nominal model (Prototype 3), Kp = {self.kp:g} N/m, "
                     f"Kd = {self.kd:g} N s/m, step {self.step:g} s; rig plant, encoder and drive FMUs "
                     "(scenarios/identification/rig.toml); regression on the encoders' readings and the forces "
-                    f"measured from current (drive seed {self.drive_seed})")
+                    f"measured from current (drive seed {self.drive_seed})"
+                    + (f"; effects off: {', '.join(self.rig_off)}" if self.rig_off else ""))
         if self.engine == "cosim":
             law = "PD+ (eq. 13) with the prototype's true model" if self.controller == "pdplus" else "PD"
             return (f"{law}, Kp = {self.kp:g} N/m, Kd = {self.kd:g} N s/m, step {self.step:g} s; "
@@ -386,6 +404,10 @@ def _simulate_rig(prototype: Prototype, traj: FourierTrajectory, options: Experi
         raise IdentificationError(f"experiment {name}: {n} steps are too few")
     ref = prototype.source or prototype.name
     gains = "\n".join(f"fmus.ctrl.parameters.Kp{i} = {options.kp!r}\nfmus.ctrl.parameters.Kd{i} = {options.kd!r}" for i in (1, 2, 3))
+    unknown = [e for e in options.rig_off if e not in RIG_SWITCHES]
+    if unknown:
+        raise IdentificationError(f"experiment options: rig_off {unknown[0]!r}, expected some of {', '.join(RIG_SWITCHES)}")
+    gains += "".join(f"\n{key} = false" for e in options.rig_off for key in RIG_SWITCHES[e])
     tname = f"{name}.toml"
     lines = (f"name = {json.dumps(f'ident-{name}-{prototype.name}')}\n"
              f"stop = {n * h!r}\nstep = {h!r}\n"
@@ -421,6 +443,7 @@ def _simulate_rig(prototype: Prototype, traj: FourierTrajectory, options: Experi
     meta = {"prototype": prototype.name, "trajectory": trajectory_digest(traj), "step": h, "name": name,
             "engine": "rig", "controller": options.controller, "measured": RIG_CHAIN,
             "drive_seed": int(options.drive_seed), "drive_stream": int(options.drive_stream),
+            "rig_off": sorted(options.rig_off),
             "tracking_rms_mm": float(1e3 * np.sqrt(np.mean((qx - qd) ** 2)))}
     exact = {"q": qx, "dq": dqx, "ddq": np.gradient(dqx, h, axis=0), "tau": f}
     return Record(name, t, q, dq, np.gradient(dq, h, axis=0), fm, qd, meta, exact)

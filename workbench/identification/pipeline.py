@@ -273,6 +273,9 @@ def load_data(prototype: Prototype, options: IdentificationOptions, data_dir: st
             if not rec.measured or rec.meta.get("drive_seed") != options.experiment.drive_seed:
                 raise IdentificationError(f"{Path(data_dir) / name}.npz: meta.drive_seed: data of drive seed "
                                           f"{rec.meta.get('drive_seed')!r}, expected {options.experiment.drive_seed}")
+            if rec.meta.get("rig_off", []) != sorted(options.experiment.rig_off):
+                raise IdentificationError(f"{Path(data_dir) / name}.npz: meta.rig_off: data with effects "
+                                          f"{rec.meta.get('rig_off')!r} off, expected {sorted(options.experiment.rig_off)}")
     return out
 
 

@@ -22,7 +22,10 @@ is identified through its own loop and measurement chain (engine ``"rig"``
 of :mod:`workbench.identification.experiment`): its drives' current noise
 is part of the co-simulation, so its seven runs are simulated once per
 identification seed (the drive seed), into
-``<out>/identification/data/rig/seed<S>``.
+``<out>/identification/data/rig/seed<S>``. The ablation's re-identifications
+on the rig with an effect off (job ``effects``, a value of the rig matrix's
+``effects`` axis) go to ``data/rig/off-<effects>/seed<S>`` and
+``{identified}/rig-off-<effects>/prototyperig/seed<S>/``.
 
 Every identification also writes ``summary.json`` beside its models (sizes,
 kept parameters, feasibility, least eigenvalues, held-out errors, time),
@@ -40,6 +43,7 @@ from typing import Callable
 __all__ = [
     "RIG",
     "is_rig",
+    "rig_off",
     "identification_options",
     "IdentificationJob",
     "IdentificationSummary",
@@ -62,9 +66,33 @@ def is_rig(prototype: str) -> bool:
     return str(prototype) == RIG
 
 
+def rig_off(effects: str) -> tuple[str, ...]:
+    """The rig effects an ablation value switches off: none for ``"all"``, every one for ``"none"``, else itself.
+
+    Raises
+    ------
+    IdentificationError
+        For a value that names no effect.
+    """
+    from workbench.errors import IdentificationError
+    from workbench.identification.experiment import RIG_SWITCHES
+
+    if effects == "all":
+        return ()
+    if effects == "none":
+        return tuple(RIG_SWITCHES)
+    if effects not in RIG_SWITCHES:
+        raise IdentificationError(f"the rig's ablation: effects {effects!r}, expected all, none or one of "
+                                  f"{', '.join(RIG_SWITCHES)}")
+    return (effects,)
+
+
 def identification_options(prototype: str, seed: int, level: str = "1", simplify: bool = True,
-                           fmu_dir: str | None = None):
-    """The identification options of a study job: the default ones, seeded; on the rig, its own loop and chain."""
+                           fmu_dir: str | None = None, effects: str = "all"):
+    """The identification options of a study job: the default ones, seeded; on the rig, its own loop and chain.
+
+    ``effects`` (the rig only): an ablation value, the effects switched off in the experiments (:func:`rig_off`).
+    """
     from workbench.errors import IdentificationError
     from workbench.identification.experiment import ExperimentOptions
     from workbench.identification.pipeline import IdentificationOptions
@@ -76,16 +104,20 @@ def identification_options(prototype: str, seed: int, level: str = "1", simplify
         if float(level) != 1.0:
             raise IdentificationError(f"the rig: noise level {level}: the rig measures through its own chain; "
                                       "expected level 1")
-        opts = replace(opts, experiment=replace(opts.experiment, engine="rig", drive_seed=seed))
+        opts = replace(opts, experiment=replace(opts.experiment, engine="rig", drive_seed=seed, rig_off=rig_off(effects)))
+    elif effects != "all":
+        raise IdentificationError(f"prototype {prototype}: effects {effects!r}: only the rig has effects to switch off")
     if not simplify:
         opts = replace(opts, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
     return opts
 
 
-def data_folder(data_root: str | Path, prototype: str, seed: int) -> Path:
-    """Where a prototype's identification runs are kept: one folder, or one per seed on the rig."""
-    folder = Path(data_root) / f"prototype{prototype}" if not is_rig(prototype) else Path(data_root) / RIG
-    return folder / f"seed{seed}" if is_rig(prototype) else folder
+def data_folder(data_root: str | Path, prototype: str, seed: int, effects: str = "all") -> Path:
+    """Where a prototype's identification runs are kept: one folder, or one per seed (and ablation value) on the rig."""
+    if not is_rig(prototype):
+        return Path(data_root) / f"prototype{prototype}"
+    folder = Path(data_root) / RIG
+    return (folder if effects == "all" else folder / f"off-{effects}") / f"seed{seed}"
 
 
 @dataclass(frozen=True)
@@ -103,12 +135,16 @@ class IdentificationJob:
     simplify : bool
         Apply the simplification step of Fig. 1 (the study's default); the
         report's comparison identifies once without it.
+    effects : str
+        The rig's ablation: ``"all"`` (the whole rig; every prototype), or the
+        effect switched off in the experiments (:func:`rig_off`).
     """
 
     prototype: str
     seed: int
     level: str = "1"
     simplify: bool = True
+    effects: str = "all"
 
 
 @dataclass(frozen=True)
@@ -131,11 +167,14 @@ class IdentificationSummary:
     wall_time_s: float
     reduction_sizes: list
     reduction_errors: list
+    effects: str = "all"
 
 
 def model_folder(root: str | Path, job: IdentificationJob) -> Path:
     """Where a job's models go (the layout the matrix files reference)."""
     sub = f"noise{job.level}" if job.simplify else "nosimplify"
+    if job.effects != "all":
+        sub = f"rig-off-{job.effects}"
     return Path(root) / sub / f"prototype{job.prototype}" / f"seed{job.seed}"
 
 
@@ -145,7 +184,7 @@ def true_linear_file(root: str | Path, prototype: str) -> Path:
 
 
 def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str | None = None,
-                            workers: int = 2, seed: int = 0) -> Path:
+                            workers: int = 2, seed: int = 0, effects: str = "all") -> Path:
     """Simulate a prototype's identification runs once into ``data_root/prototypeN`` (kept when still valid).
 
     The rig's runs depend on the seed (its drives' noise): ``data_root/rig/seed<S>``.
@@ -155,8 +194,8 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
     from workbench.robot.prototype import load_prototype
 
     proto = load_prototype(prototype)
-    folder = data_folder(data_root, prototype, seed)
-    opts = identification_options(prototype, seed if is_rig(prototype) else 0, fmu_dir=fmu_dir)
+    folder = data_folder(data_root, prototype, seed, effects)
+    opts = identification_options(prototype, seed if is_rig(prototype) else 0, fmu_dir=fmu_dir, effects=effects)
     try:
         load_data(proto, opts, folder)
         return folder
@@ -174,12 +213,13 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
 
     t0 = time.perf_counter()
     proto = load_prototype(job.prototype)
-    opts = identification_options(job.prototype, job.seed, job.level, job.simplify)
-    records = load_data(proto, opts, data_folder(data_root, job.prototype, job.seed))
+    opts = identification_options(job.prototype, job.seed, job.level, job.simplify, effects=job.effects)
+    records = load_data(proto, opts, data_folder(data_root, job.prototype, job.seed, job.effects))
     res = identify(proto, records, opts)
     out = model_folder(models_root, job)
     header = (f"Identified by `workbench study` (prototype {job.prototype}, identification seed {job.seed}, "
-              f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}).")
+              f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}"
+              + (f", rig effects off: {job.effects}" if job.effects != "all" else "") + ").")
     save_model(res.complete, out / "complete.toml", header=header)
     save_model(res.reduced, out / "reduced.toml", header=header)
     red = res.reduction
@@ -195,6 +235,7 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
         wall_time_s=time.perf_counter() - t0,
         reduction_sizes=[len(s.kept) for s in red.steps],
         reduction_errors=[float(e) for e in res.validation_error_exact],
+        effects=job.effects,
     )
     (out / "summary.json").write_text(json.dumps(asdict(summary), indent=1) + "\n")
     return summary
@@ -242,10 +283,11 @@ def identify_all(jobs: list[IdentificationJob], data_root: str | Path, models_ro
     models_root = Path(models_root)
     prototypes = list(dict.fromkeys(j.prototype for j in jobs))
     for p in prototypes:
-        seeds = sorted({j.seed for j in jobs if j.prototype == p}) if is_rig(p) else [0]
-        for seed in seeds:
-            say(f"simulating the identification runs of prototype {p}" + (f", seed {seed}" if is_rig(p) else ""))
-            simulate_prototype_data(p, data_root, fmu_dir, workers, seed=seed)
+        runs = sorted({(j.effects, j.seed) for j in jobs if j.prototype == p}) if is_rig(p) else [("all", 0)]
+        for effects, seed in runs:
+            say(f"simulating the identification runs of prototype {p}" + (f", seed {seed}" if is_rig(p) else "")
+                + (f", {effects} off" if effects != "all" else ""))
+            simulate_prototype_data(p, data_root, fmu_dir, workers, seed=seed, effects=effects)
         _write_true_linear(models_root, p)
     todo = [j for j in jobs if read_summary(models_root, j) is None or not (model_folder(models_root, j) / "reduced.toml").is_file()]
     done = {j: read_summary(models_root, j) for j in jobs if j not in todo}
@@ -259,6 +301,8 @@ def identify_all(jobs: list[IdentificationJob], data_root: str | Path, models_ro
                     done[j] = fut.result()
                 except WorkbenchError as exc:
                     raise IdentificationError(f"identification of prototype {j.prototype}, seed {j.seed}, noise level "
-                                              f"{j.level}: {exc}") from None
-                say(f"identified prototype {j.prototype}, seed {j.seed}, level {j.level}")
+                                              f"{j.level}" + (f", {j.effects} off" if j.effects != "all" else "")
+                                              + f": {exc}") from None
+                say(f"identified prototype {j.prototype}, seed {j.seed}, level {j.level}"
+                    + (f", {j.effects} off" if j.effects != "all" else ""))
     return [done[j] for j in jobs]

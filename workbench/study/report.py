@@ -28,15 +28,18 @@ from pathlib import Path
 import numpy as np
 
 from workbench.batch.report import read_results_csv, write_summary_csv
-from workbench.study.run import IDENTIFIED_MODELS
+from workbench.study.run import ABLATION_AXIS, ABLATION_BASE, IDENTIFIED_MODELS, REIDENTIFIED_MODELS
 from workbench.study.verdict import diagnosis, verdict
 
 __all__ = ["write_study_report", "figure_prototype", "MODEL_LABELS"]
 
 MODEL_LABELS = {"complete": "Model 1 (complete)", "reduced": "Model 2 (relevant)",
                 "complete-nosimp": "Model 1, not simplified", "reduced-nosimp": "Model 2, not simplified",
-                "true": "PD+ true model", "true-linear": "PD+ true parameters, linear friction", "pd": "PD"}
-_ORDER = ("complete", "reduced", "complete-nosimp", "reduced-nosimp", "true", "true-linear", "pd")
+                "true": "PD+ true model", "true-linear": "PD+ true parameters, linear friction", "pd": "PD",
+                "complete-reid": "Model 1 identified without the effect",
+                "reduced-reid": "Model 2 identified without the effect"}
+_ORDER = ("complete", "reduced", "complete-nosimp", "reduced-nosimp", "true", "true-linear", "pd", "complete-reid",
+          "reduced-reid")
 _REPO = Path(__file__).resolve().parents[2]
 
 
@@ -123,8 +126,6 @@ def _mean_ci(values: list[float]) -> tuple[float, float, float]:
 
 def _rms_index(batch) -> dict[tuple[str, str, str, str, str], float]:
     """(prototype, level, model, trajectory, seed) -> RMS (mm) of the ok runs (of the whole rig, for the rig)."""
-    from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
-
     out = {}
     for o in batch.outcomes:
         if o.status != "ok" or o.rms_error_mm is None or not math.isfinite(o.rms_error_mm):
@@ -141,13 +142,14 @@ def _summary_columns(batch, idents, models_root: Path) -> dict[str, dict[str, ob
     from workbench.robot.model import load_model
     from workbench.study.identified import true_linear_file
 
-    by = {(s.prototype, str(s.seed), s.level, s.simplify): s for s in idents}
+    by = {(s.prototype, str(s.seed), s.level, s.simplify, s.effects): s for s in idents}
     ident_seed, n_par, noise = {}, {}, {}
     sizes: dict[str, int] = {}
     for o in batch.outcomes:
         c = o.coords
         m, p, s, lv = c.get("model", ""), c.get("prototype", ""), c.get("seed", "0"), c.get("ident_noise", "1")
-        key = (p, s, lv, IDENTIFIED_MODELS.get(m))
+        eff = c.get(ABLATION_AXIS, ABLATION_BASE) if m in REIDENTIFIED_MODELS else ABLATION_BASE
+        key = (p, s, lv, IDENTIFIED_MODELS.get(m), eff)
         noise[o.run_id] = lv if m in IDENTIFIED_MODELS else ""
         if m in IDENTIFIED_MODELS and key in by:
             ident_seed[o.run_id] = int(s)
@@ -472,8 +474,6 @@ def figure_prototype(prototype, q=(0.30, 0.20, 0.26)) -> bytes:
 
 
 def _pick(batch, **want):
-    from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
-
     want.setdefault(ABLATION_AXIS, ABLATION_BASE)
     defaults = {"ident_noise": "1", ABLATION_AXIS: ABLATION_BASE}
     for o in batch.outcomes:
@@ -636,6 +636,8 @@ def write_study_report(batch, idents, models_root: str | Path, identification_ti
     out.mkdir(parents=True, exist_ok=True)
     models_root = Path(models_root)
     write_summary_csv(batch, out / "summary.csv", _summary_columns(batch, idents, models_root))
+    ablation_idents = [s for s in idents if s.effects != ABLATION_BASE]  # the rig's ablation: its own section
+    idents = [s for s in idents if s.effects == ABLATION_BASE]
     rms = _rms_index(batch)
     protos = sorted({o.coords.get("prototype", "") for o in batch.outcomes}, key=_num)
     levels = sorted({k[1] for k in rms} or {"1"}, key=_num)
@@ -670,7 +672,7 @@ def write_study_report(batch, idents, models_root: str | Path, identification_ti
     if "rig" in protos:
         from workbench.study.rig_report import rig_sections
 
-        parts.append(rig_sections(batch, out, (_f, _table, _write_csv, MODEL_LABELS)))
+        parts.append(rig_sections(batch, out, (_f, _table, _write_csv, MODEL_LABELS), ablation_idents))
     if failed:
         parts.append("<h2>Failed runs</h2>" + _table(["run", "error"], [[o.run_id, o.error] for o in failed], left=2))
     parts.append(_footer())

@@ -144,64 +144,83 @@ def _png(fig) -> bytes:
     return png(fig)
 
 
-def _ablation(batch, out: Path, helpers) -> str:
+def _ablation(batch, out: Path, helpers, ablation_idents=()) -> str:
     _f, _table, _write_csv, labels = helpers
     cells: dict[tuple[str, str, str], float] = {}
     for o in _outcomes(batch, prototype="rig", seed="0"):
         if o.rms_error_mm is None or not math.isfinite(o.rms_error_mm):
             continue
         cells[(o.coords.get("effects", "all"), o.coords.get("model", ""), o.coords.get("trajectory", ""))] = float(o.rms_error_mm)
+    for (e, m, t), v in list(cells.items()):  # the whole procedure on the whole rig is the study's own run
+        if e == "all" and m in ("complete", "reduced"):
+            cells.setdefault((e, f"{m}-reid", t), v)
     effects = [e for e in EFFECT_LABELS if any(k[0] == e for k in cells)]
     if len(effects) < 2:
         return ""
-    trajs = sorted({k[2] for k in cells}, key=lambda x: (len(x), x))
-    models = [m for m in ("complete", "reduced") if any(k[1] == m for k in cells)]
+    trajs = sorted({k[2] for k in cells if k[0] == "all"}, key=lambda x: (len(x), x))
+    models = [m for m in ("complete", "reduced", "complete-reid", "reduced-reid")
+              if any(k[1] == m and k[0] != "all" for k in cells)]
 
     def mean(e, m):
         v = [cells.get((e, m, t)) for t in trajs]
-        return float(np.mean(v)) if all(x is not None for x in v) else math.nan
+        return float(np.mean(v)) if v and all(x is not None for x in v) else math.nan
 
+    size = {s.effects: s.reduced_size for s in ablation_idents if s.seed == 0}
     rows, csv_rows = [], []
     base = {m: mean("all", m) for m in models}
     for e in effects:
         r = [e, EFFECT_LABELS[e]]
         for m in models:
             v = mean(e, m)
-            r += [_f(v, 4), f"{100 * (v - base[m]) / base[m]:+.1f} %" if e != "all" and base[m] else ""]
+            r += [_f(v, 4), f"{100 * (v - base[m]) / base[m]:+.1f} %" if e != "all" and base[m] and math.isfinite(v) else ""]
             for t in trajs:
                 csv_rows.append([e, m, t, _f(cells.get((e, m, t)), 6)])
-        if len(models) == 2:
-            a, b = mean(e, "complete"), mean(e, "reduced")
-            r.append(f"{100 * (b - a) / a:+.1f} %" if a else "-")
+        for a, b in (("complete", "reduced"), ("complete-reid", "reduced-reid")):
+            if a in models and b in models:
+                x, y = mean(e, a), mean(e, b)
+                r.append(f"{100 * (y - x) / x:+.1f} %" if math.isfinite(x) and math.isfinite(y) and x else "-")
+        if "reduced-reid" in models:
+            r.append(str(size.get(e, "")) if e != "all" else "")
         rows.append(r)
     _write_csv(out / "ablation.csv", ["effect_off", "model", "trajectory", "rms_mm"], csv_rows)
     single = [e for e in effects if e not in ("all", "none")]
     text = []
     for m in models:
-        if not single or not math.isfinite(base[m]):
+        vals = {e: mean(e, m) for e in single}
+        vals = {e: v for e, v in vals.items() if math.isfinite(v)}
+        if not vals or not math.isfinite(base[m]):
             continue
-        gains = {e: base[m] - mean(e, m) for e in single}
-        top = max(gains, key=gains.get)
-        worst = min(gains, key=gains.get)
-        text.append(f"{labels.get(m, m)}: switching off the {EFFECT_LABELS[top]} lowers the RMS most, "
-                    f"{base[m]:.4g} to {mean(top, m):.4g} mm ({-100 * gains[top] / base[m]:+.1f} %)"
-                    + (f"; switching off the {EFFECT_LABELS[worst]} raises it by {-100 * gains[worst] / base[m]:.1f} %"
-                       if gains[worst] < 0 else "") + ".")
-    header = ["effect off", "what"] + sum(([f"{labels.get(m, m)} RMS (mm)", "vs whole rig"] for m in models), [])
-    if len(models) == 2:
-        header.append("Model 2 vs Model 1")
+        top = min(vals, key=vals.get)
+        worst = max(vals, key=vals.get)
+        how = "in the loop only" if not m.endswith("-reid") else "in the whole procedure (identified again)"
+        text.append(f"{labels.get(m.replace('-reid', ''), m)}, effect off {how}: the {EFFECT_LABELS[top]} lowers the "
+                    f"RMS most, {base[m]:.4g} to {vals[top]:.4g} mm ({100 * (vals[top] - base[m]) / base[m]:+.1f} %)"
+                    + (f"; switching off the {EFFECT_LABELS[worst]} raises it by "
+                       f"{100 * (vals[worst] - base[m]) / base[m]:.1f} %" if vals[worst] > base[m] else "") + ".")
+    head = {"complete": "Model 1, loop only", "reduced": "Model 2, loop only",
+            "complete-reid": "Model 1, re-identified", "reduced-reid": "Model 2, re-identified"}
+    header = ["effect off", "what"] + sum(([f"{head[m]} RMS (mm)", "vs whole rig"] for m in models), [])
+    header += [f"Model 2 vs Model 1 ({w})" for a, b, w in (("complete", "reduced", "loop only"),
+                                                           ("complete-reid", "reduced-reid", "re-identified"))
+               if a in models and b in models]
+    if "reduced-reid" in models:
+        header.append("re-identified Model 2 size")
     return ("<h2>Effect ablation (issue 16, item 4)</h2><p class='note'>RMS tracking error of eq. (16), mm, mean over "
-            "test trajectories 1-4, identification seed 0: the rig with one effect switched off in turn in the loop "
-            "(and with every effect off, where the rig is Prototype 3). The models are those identified on the "
-            "whole rig, so the table shows what each effect costs each model in tracking; it does not re-identify "
-            "without the effect. Per trajectory in ablation.csv.</p>"
+            "test trajectories 1-4, identification seed 0, with one rig effect switched off in turn (and every effect, "
+            "where the rig is Prototype 3). Two readings. <b>Loop only</b>: the models identified on the whole rig, "
+            "run on the rig without the effect: what the effect costs a model that was identified with it (a model "
+            "that learned the payload is wrong without it, so removing an effect can raise the error). "
+            "<b>Re-identified</b>: the paper's whole procedure on the rig without the effect (identification "
+            "experiments and test runs both without it): what the effect costs the procedure. Per trajectory in "
+            "ablation.csv.</p>"
             + _table(header, rows, left=2) + "".join(f"<p>{html.escape(x)}</p>" for x in text))
 
 
-def rig_sections(batch, out: Path, helpers) -> str:
+def rig_sections(batch, out: Path, helpers, ablation_idents=()) -> str:
     """The rig's sections (HTML): path errors, the Fig. 5 analogue of Section V and the ablation.
 
-    ``helpers`` is ``(format, table, write_csv, model_labels)`` of :mod:`.report`.
+    ``helpers`` is ``(format, table, write_csv, model_labels)`` of :mod:`.report`;
+    ``ablation_idents`` the summaries of the ablation's re-identifications.
     """
     from workbench.robot.prototype import load_prototype
     from workbench.study.report import _img
@@ -216,5 +235,5 @@ def rig_sections(batch, out: Path, helpers) -> str:
     parts.append(_path_errors(batch, geometry, out, helpers))
     png, cap = _fig5_rig(batch, helpers)
     parts.append("<h3>Fig. 5 analogue: Prototype 3 against the rig</h3>" + _img(png, cap, "fig5_rig.png", out))
-    parts.append(_ablation(batch, out, helpers))
+    parts.append(_ablation(batch, out, helpers, ablation_idents))
     return "".join(parts)

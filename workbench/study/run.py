@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Callable
 
 __all__ = ["StudyOptions", "StudyResult", "default_matrix", "noise_sweep_matrix", "rig_matrix", "study_jobs",
-           "run_study", "NOISE_AXIS", "IDENTIFIED_MODELS", "ABLATION_AXIS", "ABLATION_BASE"]
+           "run_study", "NOISE_AXIS", "IDENTIFIED_MODELS", "REIDENTIFIED_MODELS", "ABLATION_AXIS", "ABLATION_BASE"]
 
 #: The matrix axis that sets the identification's noise level (a multiplier of the measurement chain).
 NOISE_AXIS = "ident_noise"
@@ -31,7 +31,10 @@ NOISE_AXIS = "ident_noise"
 ABLATION_AXIS = "effects"
 ABLATION_BASE = "all"
 #: Model axis values whose controller uses identified models, and whether their identification simplifies.
-IDENTIFIED_MODELS = {"complete": True, "reduced": True, "complete-nosimp": False, "reduced-nosimp": False}
+IDENTIFIED_MODELS = {"complete": True, "reduced": True, "complete-nosimp": False, "reduced-nosimp": False,
+                     "complete-reid": True, "reduced-reid": True}
+#: Model axis values identified on the rig with the run's effect off (the ablation's whole procedure).
+REIDENTIFIED_MODELS = ("complete-reid", "reduced-reid")
 
 
 def default_matrix() -> Path:
@@ -131,7 +134,9 @@ def study_jobs(matrix) -> list:
                 raise ValueError
         except ValueError:
             raise ScenarioError(f"{matrix.path}: axes.{NOISE_AXIS}: noise levels >= 0, got {level!r}") from None
-        jobs.setdefault(IdentificationJob(run.coord("prototype"), s, level, simplify=IDENTIFIED_MODELS[model]), None)
+        effects = run.coord(ABLATION_AXIS, ABLATION_BASE) if model in REIDENTIFIED_MODELS else ABLATION_BASE
+        jobs.setdefault(IdentificationJob(run.coord("prototype"), s, level, simplify=IDENTIFIED_MODELS[model],
+                                          effects=effects), None)
     return list(jobs)
 
 

@@ -156,14 +156,14 @@ def test_identify_bad_data(proto1, record):
         identify(proto1, other, opts)
 
 
-@pytest.mark.parametrize("n", [1, 2, 3])
+@pytest.mark.parametrize("n", [1, 2, 3, "rig"])
 def test_committed_models(n):
     """The committed Model 2 passes the strict check again, re-run here, and is its own nearest consistent point."""
     from workbench.identification.base import base_parameters
     from workbench.identification.reduction import sdp_check
 
     proto = load_prototype(n)
-    folder = models_dir() / "identified" / f"prototype{n}"
+    folder = models_dir() / "identified" / (n if isinstance(n, str) else f"prototype{n}")
     complete, reduced = load_model(folder / "complete.toml"), load_model(folder / "reduced.toml")
     assert complete.kind == "complete" and reduced.kind == "reduced"
     assert set(reduced.keys) < set(complete.keys) or reduced.keys == complete.keys

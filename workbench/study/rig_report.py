@@ -134,8 +134,8 @@ def _fig5_rig(batch, helpers) -> tuple[bytes | None, str]:
     d = c1["drive.f1"][:n] - c0["drive.f1"][:n]
     return _png(fig), (f"Runs {o0.run_id} and {o1.run_id}: the force applied to slider 1 on Prototype 3 and on the "
                        f"rig, same trajectory and controller (the paper compares the virtual and the actual robot so). "
-                       f"RMS difference {np.sqrt(np.mean(d ** 2)):.3g} N, largest {np.max(np.abs(d)):.3g} N; the "
-                       f"payload's weight and the ripple show as offset and oscillation.")
+                       f"Difference rig - Prototype 3: mean {np.mean(d):.3g} N, RMS {np.sqrt(np.mean(d ** 2)):.3g} N, "
+                       f"largest {np.max(np.abs(d)):.3g} N (force range of Prototype 3: {np.ptp(c0['drive.f1']):.4g} N).")
 
 
 def _png(fig) -> bytes:
@@ -145,7 +145,36 @@ def _png(fig) -> bytes:
 
 
 def _ablation(batch, out: Path, helpers, ablation_idents=()) -> str:
-    _f, _table, _write_csv, labels = helpers
+    """Both ablation tables: over every trajectory, and over those on which the drives do not saturate."""
+    cells = _ablation_cells(batch)
+    if not cells:
+        return ""
+    trajs = sorted({k[2] for k in cells if k[0] == "all"}, key=lambda x: (len(x), x))
+    # a trajectory is unsaturated when switching the saturation off changes both models' RMS by less than 1 %
+    free = [t for t in trajs if all((("saturation", m, t) in cells and ("all", m, t) in cells
+                                     and abs(cells[("saturation", m, t)] / cells[("all", m, t)] - 1) < 0.01)
+                                    for m in ("complete", "reduced"))]
+    html_all = _ablation_table(cells, trajs, out, helpers, ablation_idents, write=True)
+    if not html_all:
+        return ""
+    intro = ("<h2>Effect ablation (issue 16, item 4)</h2><p class='note'>RMS tracking error of eq. (16), mm, mean over "
+             "the test trajectories, identification seed 0, with one rig effect switched off in turn (and every effect, "
+             "where the rig is Prototype 3). Two readings. <b>Loop only</b>: the models identified on the whole rig, "
+             "run on the rig without the effect: what the effect costs a model that was identified with it (a model "
+             "that learned the payload is wrong without it, so removing an effect can raise the error). "
+             "<b>Re-identified</b>: the paper's whole procedure on the rig without the effect (identification "
+             "experiments and test runs both without it): what the effect costs the procedure. Per trajectory in "
+             "ablation.csv.</p>")
+    text = intro + f"<h3>Test trajectories {', '.join(trajs)}</h3>" + html_all
+    if free and len(free) < len(trajs):
+        text += (f"<h3>Trajectories on which the drives do not saturate: {', '.join(free)}</h3><p class='note'>Those "
+                 "whose RMS changes by less than 1 % for both models when the saturation is switched off; on the "
+                 "others the saturation at the rated force hides every other effect.</p>"
+                 + _ablation_table(cells, free, out, helpers, ablation_idents, write=False))
+    return text
+
+
+def _ablation_cells(batch) -> dict:
     cells: dict[tuple[str, str, str], float] = {}
     for o in _outcomes(batch, prototype="rig", seed="0"):
         if o.rms_error_mm is None or not math.isfinite(o.rms_error_mm):
@@ -154,10 +183,14 @@ def _ablation(batch, out: Path, helpers, ablation_idents=()) -> str:
     for (e, m, t), v in list(cells.items()):  # the whole procedure on the whole rig is the study's own run
         if e == "all" and m in ("complete", "reduced"):
             cells.setdefault((e, f"{m}-reid", t), v)
+    return cells
+
+
+def _ablation_table(cells, trajs, out: Path, helpers, ablation_idents, write: bool) -> str:
+    _f, _table, _write_csv, labels = helpers
     effects = [e for e in EFFECT_LABELS if any(k[0] == e for k in cells)]
     if len(effects) < 2:
         return ""
-    trajs = sorted({k[2] for k in cells if k[0] == "all"}, key=lambda x: (len(x), x))
     models = [m for m in ("complete", "reduced", "complete-reid", "reduced-reid")
               if any(k[1] == m and k[0] != "all" for k in cells)]
 
@@ -182,7 +215,8 @@ def _ablation(batch, out: Path, helpers, ablation_idents=()) -> str:
         if "reduced-reid" in models:
             r.append(str(size.get(e, "")) if e != "all" else "")
         rows.append(r)
-    _write_csv(out / "ablation.csv", ["effect_off", "model", "trajectory", "rms_mm"], csv_rows)
+    if write:
+        _write_csv(out / "ablation.csv", ["effect_off", "model", "trajectory", "rms_mm"], csv_rows)
     single = [e for e in effects if e not in ("all", "none")]
     text = []
     for m in models:
@@ -205,15 +239,7 @@ def _ablation(batch, out: Path, helpers, ablation_idents=()) -> str:
                if a in models and b in models]
     if "reduced-reid" in models:
         header.append("re-identified Model 2 size")
-    return ("<h2>Effect ablation (issue 16, item 4)</h2><p class='note'>RMS tracking error of eq. (16), mm, mean over "
-            "test trajectories 1-4, identification seed 0, with one rig effect switched off in turn (and every effect, "
-            "where the rig is Prototype 3). Two readings. <b>Loop only</b>: the models identified on the whole rig, "
-            "run on the rig without the effect: what the effect costs a model that was identified with it (a model "
-            "that learned the payload is wrong without it, so removing an effect can raise the error). "
-            "<b>Re-identified</b>: the paper's whole procedure on the rig without the effect (identification "
-            "experiments and test runs both without it): what the effect costs the procedure. Per trajectory in "
-            "ablation.csv.</p>"
-            + _table(header, rows, left=2) + "".join(f"<p>{html.escape(x)}</p>" for x in text))
+    return _table(header, rows, left=2) + "".join(f"<p>{html.escape(x)}</p>" for x in text)
 
 
 def rig_sections(batch, out: Path, helpers, ablation_idents=()) -> str:

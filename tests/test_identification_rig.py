@@ -4,6 +4,9 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+# Imported before any FMU runs in this process: otherwise a slave imports pythonfmu from its FMU's resources, and a
+# later in-process build (tests/test_cosim_workbench_fmus.py, when run after this file) takes the subprocess path.
+import pythonfmu  # noqa: F401
 
 from workbench.batch.matrix import load_matrix
 from workbench.errors import IdentificationError

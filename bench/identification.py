@@ -61,7 +61,8 @@ def main() -> None:
             records = simulate_data(proto, opts, tmp, workers=args.workers)
             sim = time.perf_counter() - t0
             steps = sum(r.t.shape[0] for r in records.values())
-            how = f"engine, {args.controller}" if args.engine == "cosim" else "direct Plant, PD + feed-forward"
+            how = {"cosim": f"engine, {args.controller}", "rig": f"the rig's loop and measurement chain, {args.controller}",
+                   "direct": "direct Plant, PD + feed-forward"}[args.engine]
             print(f"data simulation ({how}; {len(records)} runs, {steps} steps, {args.workers} processes): {sim:.1f} s "
                   f"({1e6 * sim / steps:.0f} us/step, real-time factor {steps * opts.experiment.step / sim:.2f})")
         stages = {}

@@ -17,6 +17,16 @@ model class (rigid body, ``J``, linear friction at its high-speed asymptote):
 the best Model 1 could be, which separates the error of the model class
 from the error of the estimates.
 
+The rig (prototype axis value :data:`RIG`, ``models/prototypes/rig.toml``)
+is identified through its own loop and measurement chain (engine ``"rig"``
+of :mod:`workbench.identification.experiment`): its drives' current noise
+is part of the co-simulation, so its seven runs are simulated once per
+identification seed (the drive seed), into
+``<out>/identification/data/rig/seed<S>``. The ablation's re-identifications
+on the rig with an effect off (job ``effects``, a value of the rig matrix's
+``effects`` axis) go to ``data/rig/off-<effects>/seed<S>`` and
+``{identified}/rig-off-<effects>/prototyperig/seed<S>/``.
+
 Every identification also writes ``summary.json`` beside its models (sizes,
 kept parameters, feasibility, least eigenvalues, held-out errors, time),
 read back by :func:`read_summary` for the report.
@@ -31,15 +41,83 @@ from pathlib import Path
 from typing import Callable
 
 __all__ = [
+    "RIG",
+    "is_rig",
+    "rig_off",
+    "identification_options",
     "IdentificationJob",
     "IdentificationSummary",
     "model_folder",
     "true_linear_file",
+    "data_folder",
     "simulate_prototype_data",
     "run_identification",
     "identify_all",
     "read_summary",
 ]
+
+
+#: The prototype axis value of the rig.
+RIG = "rig"
+
+
+def is_rig(prototype: str) -> bool:
+    """Whether a prototype axis value names the rig (identified through its own chain)."""
+    return str(prototype) == RIG
+
+
+def rig_off(effects: str) -> tuple[str, ...]:
+    """The rig effects an ablation value switches off: none for ``"all"``, every one for ``"none"``, else itself.
+
+    Raises
+    ------
+    IdentificationError
+        For a value that names no effect.
+    """
+    from workbench.errors import IdentificationError
+    from workbench.identification.experiment import RIG_SWITCHES
+
+    if effects == "all":
+        return ()
+    if effects == "none":
+        return tuple(RIG_SWITCHES)
+    if effects not in RIG_SWITCHES:
+        raise IdentificationError(f"the rig's ablation: effects {effects!r}, expected all, none or one of "
+                                  f"{', '.join(RIG_SWITCHES)}")
+    return (effects,)
+
+
+def identification_options(prototype: str, seed: int, level: str = "1", simplify: bool = True,
+                           fmu_dir: str | None = None, effects: str = "all"):
+    """The identification options of a study job: the default ones, seeded; on the rig, its own loop and chain.
+
+    ``effects`` (the rig only): an ablation value, the effects switched off in the experiments (:func:`rig_off`).
+    """
+    from workbench.errors import IdentificationError
+    from workbench.identification.experiment import ExperimentOptions
+    from workbench.identification.pipeline import IdentificationOptions
+    from workbench.identification.simplification import SimplificationOptions
+
+    opts = IdentificationOptions(experiment=ExperimentOptions(fmu_dir=fmu_dir))
+    opts = replace(opts, noise=replace(opts.noise, seed=seed, level=float(level)))
+    if is_rig(prototype):
+        if float(level) != 1.0:
+            raise IdentificationError(f"the rig: noise level {level}: the rig measures through its own chain; "
+                                      "expected level 1")
+        opts = replace(opts, experiment=replace(opts.experiment, engine="rig", drive_seed=seed, rig_off=rig_off(effects)))
+    elif effects != "all":
+        raise IdentificationError(f"prototype {prototype}: effects {effects!r}: only the rig has effects to switch off")
+    if not simplify:
+        opts = replace(opts, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
+    return opts
+
+
+def data_folder(data_root: str | Path, prototype: str, seed: int, effects: str = "all") -> Path:
+    """Where a prototype's identification runs are kept: one folder, or one per seed (and ablation value) on the rig."""
+    if not is_rig(prototype):
+        return Path(data_root) / f"prototype{prototype}"
+    folder = Path(data_root) / RIG
+    return (folder if effects == "all" else folder / f"off-{effects}") / f"seed{seed}"
 
 
 @dataclass(frozen=True)
@@ -57,12 +135,16 @@ class IdentificationJob:
     simplify : bool
         Apply the simplification step of Fig. 1 (the study's default); the
         report's comparison identifies once without it.
+    effects : str
+        The rig's ablation: ``"all"`` (the whole rig; every prototype), or the
+        effect switched off in the experiments (:func:`rig_off`).
     """
 
     prototype: str
     seed: int
     level: str = "1"
     simplify: bool = True
+    effects: str = "all"
 
 
 @dataclass(frozen=True)
@@ -85,11 +167,14 @@ class IdentificationSummary:
     wall_time_s: float
     reduction_sizes: list
     reduction_errors: list
+    effects: str = "all"
 
 
 def model_folder(root: str | Path, job: IdentificationJob) -> Path:
     """Where a job's models go (the layout the matrix files reference)."""
     sub = f"noise{job.level}" if job.simplify else "nosimplify"
+    if job.effects != "all":
+        sub = f"rig-off-{job.effects}"
     return Path(root) / sub / f"prototype{job.prototype}" / f"seed{job.seed}"
 
 
@@ -99,16 +184,18 @@ def true_linear_file(root: str | Path, prototype: str) -> Path:
 
 
 def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str | None = None,
-                            workers: int = 2) -> Path:
-    """Simulate a prototype's identification runs once into ``data_root/prototypeN`` (kept when still valid)."""
+                            workers: int = 2, seed: int = 0, effects: str = "all") -> Path:
+    """Simulate a prototype's identification runs once into ``data_root/prototypeN`` (kept when still valid).
+
+    The rig's runs depend on the seed (its drives' noise): ``data_root/rig/seed<S>``.
+    """
     from workbench.errors import IdentificationError
-    from workbench.identification.experiment import ExperimentOptions
-    from workbench.identification.pipeline import IdentificationOptions, load_data, simulate_data
+    from workbench.identification.pipeline import load_data, simulate_data
     from workbench.robot.prototype import load_prototype
 
     proto = load_prototype(prototype)
-    folder = Path(data_root) / f"prototype{prototype}"
-    opts = IdentificationOptions(experiment=ExperimentOptions(fmu_dir=fmu_dir))
+    folder = data_folder(data_root, prototype, seed, effects)
+    opts = identification_options(prototype, seed if is_rig(prototype) else 0, fmu_dir=fmu_dir, effects=effects)
     try:
         load_data(proto, opts, folder)
         return folder
@@ -120,22 +207,19 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
 
 def run_identification(job: IdentificationJob, data_root: str | Path, models_root: str | Path) -> IdentificationSummary:
     """Identify one job from the simulated data and write its models and ``summary.json``."""
-    from workbench.identification.pipeline import IdentificationOptions, identify, load_data
-    from workbench.identification.simplification import SimplificationOptions
+    from workbench.identification.pipeline import identify, load_data
     from workbench.robot.model import save_model
     from workbench.robot.prototype import load_prototype
 
     t0 = time.perf_counter()
     proto = load_prototype(job.prototype)
-    opts = IdentificationOptions()
-    opts = replace(opts, noise=replace(opts.noise, seed=job.seed, level=float(job.level)))
-    if not job.simplify:
-        opts = replace(opts, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
-    records = load_data(proto, opts, Path(data_root) / f"prototype{job.prototype}")
+    opts = identification_options(job.prototype, job.seed, job.level, job.simplify, effects=job.effects)
+    records = load_data(proto, opts, data_folder(data_root, job.prototype, job.seed, job.effects))
     res = identify(proto, records, opts)
     out = model_folder(models_root, job)
     header = (f"Identified by `workbench study` (prototype {job.prototype}, identification seed {job.seed}, "
-              f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}).")
+              f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}"
+              + (f", rig effects off: {job.effects}" if job.effects != "all" else "") + ").")
     save_model(res.complete, out / "complete.toml", header=header)
     save_model(res.reduced, out / "reduced.toml", header=header)
     red = res.reduction
@@ -151,6 +235,7 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
         wall_time_s=time.perf_counter() - t0,
         reduction_sizes=[len(s.kept) for s in red.steps],
         reduction_errors=[float(e) for e in res.validation_error_exact],
+        effects=job.effects,
     )
     (out / "summary.json").write_text(json.dumps(asdict(summary), indent=1) + "\n")
     return summary
@@ -198,8 +283,11 @@ def identify_all(jobs: list[IdentificationJob], data_root: str | Path, models_ro
     models_root = Path(models_root)
     prototypes = list(dict.fromkeys(j.prototype for j in jobs))
     for p in prototypes:
-        say(f"simulating the identification runs of prototype {p}")
-        simulate_prototype_data(p, data_root, fmu_dir, workers)
+        runs = sorted({(j.effects, j.seed) for j in jobs if j.prototype == p}) if is_rig(p) else [("all", 0)]
+        for effects, seed in runs:
+            say(f"simulating the identification runs of prototype {p}" + (f", seed {seed}" if is_rig(p) else "")
+                + (f", {effects} off" if effects != "all" else ""))
+            simulate_prototype_data(p, data_root, fmu_dir, workers, seed=seed, effects=effects)
         _write_true_linear(models_root, p)
     todo = [j for j in jobs if read_summary(models_root, j) is None or not (model_folder(models_root, j) / "reduced.toml").is_file()]
     done = {j: read_summary(models_root, j) for j in jobs if j not in todo}
@@ -213,6 +301,8 @@ def identify_all(jobs: list[IdentificationJob], data_root: str | Path, models_ro
                     done[j] = fut.result()
                 except WorkbenchError as exc:
                     raise IdentificationError(f"identification of prototype {j.prototype}, seed {j.seed}, noise level "
-                                              f"{j.level}: {exc}") from None
-                say(f"identified prototype {j.prototype}, seed {j.seed}, level {j.level}")
+                                              f"{j.level}" + (f", {j.effects} off" if j.effects != "all" else "")
+                                              + f": {exc}") from None
+                say(f"identified prototype {j.prototype}, seed {j.seed}, level {j.level}"
+                    + (f", {j.effects} off" if j.effects != "all" else ""))
     return [done[j] for j in jobs]

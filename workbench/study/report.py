@@ -28,15 +28,18 @@ from pathlib import Path
 import numpy as np
 
 from workbench.batch.report import read_results_csv, write_summary_csv
-from workbench.study.run import IDENTIFIED_MODELS
+from workbench.study.run import ABLATION_AXIS, ABLATION_BASE, IDENTIFIED_MODELS, REIDENTIFIED_MODELS
 from workbench.study.verdict import diagnosis, verdict
 
 __all__ = ["write_study_report", "figure_prototype", "MODEL_LABELS"]
 
 MODEL_LABELS = {"complete": "Model 1 (complete)", "reduced": "Model 2 (relevant)",
                 "complete-nosimp": "Model 1, not simplified", "reduced-nosimp": "Model 2, not simplified",
-                "true": "PD+ true model", "true-linear": "PD+ true parameters, linear friction", "pd": "PD"}
-_ORDER = ("complete", "reduced", "complete-nosimp", "reduced-nosimp", "true", "true-linear", "pd")
+                "true": "PD+ true model", "true-linear": "PD+ true parameters, linear friction", "pd": "PD",
+                "complete-reid": "Model 1 identified without the effect",
+                "reduced-reid": "Model 2 identified without the effect"}
+_ORDER = ("complete", "reduced", "complete-nosimp", "reduced-nosimp", "true", "true-linear", "pd", "complete-reid",
+          "reduced-reid")
 _REPO = Path(__file__).resolve().parents[2]
 
 
@@ -122,12 +125,14 @@ def _mean_ci(values: list[float]) -> tuple[float, float, float]:
 
 
 def _rms_index(batch) -> dict[tuple[str, str, str, str, str], float]:
-    """(prototype, level, model, trajectory, seed) -> RMS (mm) of the ok runs."""
+    """(prototype, level, model, trajectory, seed) -> RMS (mm) of the ok runs (of the whole rig, for the rig)."""
     out = {}
     for o in batch.outcomes:
         if o.status != "ok" or o.rms_error_mm is None or not math.isfinite(o.rms_error_mm):
             continue
         c = o.coords
+        if c.get(ABLATION_AXIS, ABLATION_BASE) != ABLATION_BASE:  # the rig's ablation: its own section
+            continue
         out[(c.get("prototype", ""), c.get("ident_noise", "1"), c.get("model", ""), c.get("trajectory", ""),
              c.get("seed", "0"))] = float(o.rms_error_mm)
     return out
@@ -137,13 +142,14 @@ def _summary_columns(batch, idents, models_root: Path) -> dict[str, dict[str, ob
     from workbench.robot.model import load_model
     from workbench.study.identified import true_linear_file
 
-    by = {(s.prototype, str(s.seed), s.level, s.simplify): s for s in idents}
+    by = {(s.prototype, str(s.seed), s.level, s.simplify, s.effects): s for s in idents}
     ident_seed, n_par, noise = {}, {}, {}
     sizes: dict[str, int] = {}
     for o in batch.outcomes:
         c = o.coords
         m, p, s, lv = c.get("model", ""), c.get("prototype", ""), c.get("seed", "0"), c.get("ident_noise", "1")
-        key = (p, s, lv, IDENTIFIED_MODELS.get(m))
+        eff = c.get(ABLATION_AXIS, ABLATION_BASE) if m in REIDENTIFIED_MODELS else ABLATION_BASE
+        key = (p, s, lv, IDENTIFIED_MODELS.get(m), eff)
         noise[o.run_id] = lv if m in IDENTIFIED_MODELS else ""
         if m in IDENTIFIED_MODELS and key in by:
             ident_seed[o.run_id] = int(s)
@@ -174,7 +180,8 @@ def _verdicts(rms, protos, levels, out: Path, idents=()) -> str:
         means: dict[tuple[str, str], list[float]] = {}
         for (m, t, s), x in sub.items():
             means.setdefault((m, t), []).append(x)
-        d = diagnosis(p, {k: float(np.mean(x)) for k, x in means.items()})
+        d = diagnosis(p, {k: float(np.mean(x)) for k, x in means.items()},
+                      own="the rig's nominal model (Prototype 3's)" if p == "rig" else "the prototype's own model")
         rows.append([p, _f(v.paper, 3), _f(v.mean, 3), _f(v.low, 3), _f(v.high, 3), str(v.n_seeds), v.word,
                      d.dominant, _f(d.model1_vs_true, 3), _f(d.class_ratio, 3), _f(d.estimate_ratio, 3)])
         interval = (f"[{v.low:+.2f}, {v.high:+.2f}] %" if math.isfinite(v.low) else "no interval (fewer than 2 seeds)")
@@ -263,7 +270,7 @@ def _tables_rms(rms, protos, level, out: Path) -> str:
     parts, csv_rows = [], []
     trajs = sorted({k[3] for k in rms}, key=_num)
     for p in protos:
-        tno = {"1": "V", "2": "VI", "3": "VII"}.get(p, "")
+        tno = {"1": "V", "2": "VI", "3": "VII", "rig": "IX"}.get(p, "")
         cells = {}
         for (pp, lv, m, t, s), v in rms.items():
             if pp == p and lv == level:
@@ -294,6 +301,9 @@ def _tables_rms(rms, protos, level, out: Path) -> str:
             rel.append((f"{100 * (np.mean(b) - np.mean(a)) / np.mean(a):+.2f} %" if a and b else "-") + pr)
         rows.append(rel)
         note = " The paper's Table VI repeats Table V digit for digit; its text gives 10 % for Prototype 2." if p == "2" else ""
+        if p == "rig":
+            note = (" The paper's values are Table IX, the actual robot, whose stand-in the rig is; \"PD+ true model\" "
+                    "is PD+ with the rig's nominal model (Prototype 3's).")
         parts.append(f"<h3>Prototype {html.escape(p)} (Table {tno} analogue)</h3><p class='note'>RMS tracking error "
                      f"of eq. (16), mm: mean over seeds [95 % interval] (the paper's value).{note}</p>"
                      + _table(header, rows))
@@ -370,7 +380,12 @@ def _table_viii(idents, models_root: Path, protos) -> str:
         if not f.is_file():
             continue
         m = load_model(f)
-        true = m.true_values(load_prototype(p))
+        if p == "rig":  # the rig's plant: the nominal data with the payload on the platform
+            from workbench.robot.rig import load_rig
+
+            true = m.true_values(load_rig("rig").plant_prototype())
+        else:
+            true = m.true_values(load_prototype(p))
         from workbench.robot.model import format_combination
 
         for j, key in enumerate(m.keys):
@@ -383,7 +398,9 @@ def _table_viii(idents, models_root: Path, protos) -> str:
     return ("<h2>Relevant parameters (Table VIII analogue)</h2><p class='note'>Model 2 of the first seed per "
             "prototype: each parameter, the standard parameters it combines (their names as in "
             "workbench/robot/dynamics.py: m, mx.. Izz per body 1-7, J, Fc, Fv per joint), its unit, value and "
-            "standard deviation, and the true value computed from the prototype file.</p>"
+            "standard deviation, and the true value computed from the prototype file (the rig: its nominal data "
+            "with the payload; friction at the Stribeck law's high-speed asymptote, ripple and elasticity have no "
+            "counterpart in the model).</p>"
             + _table(["prototype", "parameter", "combines", "unit", "value", "std", "std %", "true value"], rows, left=3))
 
 
@@ -457,8 +474,10 @@ def figure_prototype(prototype, q=(0.30, 0.20, 0.26)) -> bytes:
 
 
 def _pick(batch, **want):
+    want.setdefault(ABLATION_AXIS, ABLATION_BASE)
+    defaults = {"ident_noise": "1", ABLATION_AXIS: ABLATION_BASE}
     for o in batch.outcomes:
-        if o.status == "ok" and all(o.coords.get(k, "1" if k == "ident_noise" else "") == v for k, v in want.items()):
+        if o.status == "ok" and all(o.coords.get(k, defaults.get(k, "")) == v for k, v in want.items()):
             return o
     return None
 
@@ -617,6 +636,8 @@ def write_study_report(batch, idents, models_root: str | Path, identification_ti
     out.mkdir(parents=True, exist_ok=True)
     models_root = Path(models_root)
     write_summary_csv(batch, out / "summary.csv", _summary_columns(batch, idents, models_root))
+    ablation_idents = [s for s in idents if s.effects != ABLATION_BASE]  # the rig's ablation: its own section
+    idents = [s for s in idents if s.effects == ABLATION_BASE]
     rms = _rms_index(batch)
     protos = sorted({o.coords.get("prototype", "") for o in batch.outcomes}, key=_num)
     levels = sorted({k[1] for k in rms} or {"1"}, key=_num)
@@ -648,6 +669,10 @@ def write_study_report(batch, idents, models_root: str | Path, identification_ti
     parts.append("<h3>Fig. 8: prediction error against model size</h3>" + _img(png, cap, "fig8.png", out))
     png, cap = _fig9(batch, protos)
     parts.append("<h3>Fig. 9: joint error, Model 1 against Model 2</h3>" + _img(png, cap, "fig9.png", out))
+    if "rig" in protos:
+        from workbench.study.rig_report import rig_sections
+
+        parts.append(rig_sections(batch, out, (_f, _table, _write_csv, MODEL_LABELS), ablation_idents))
     if failed:
         parts.append("<h2>Failed runs</h2>" + _table(["run", "error"], [[o.run_id, o.error] for o in failed], left=2))
     parts.append(_footer())

@@ -42,6 +42,8 @@ PAPER_CLAIMS = {
     "1": (-14.6, "Table V: Model 2 lower by 11-18 % per trajectory (mean -14.6 %); the text calls them similar"),
     "2": (-10.0, "Section IV-C: Model 2 lower by 10 % (the published Table VI repeats Table V)"),
     "3": (-18.0, "Section IV-C: Model 2 lower by 18 % (Table VII: -5 to -27 % per trajectory)"),
+    # the rig stands in for the actual robot: Table IX, -42 to -66 % per trajectory, mean -57.0 %
+    "rig": (-57.0, "Table IX (the actual robot): Model 2 lower by 42-66 % per trajectory (mean -57.0 %)"),
 }
 
 
@@ -134,8 +136,11 @@ class Diagnosis:
     text: str
 
 
-def diagnosis(prototype: str, rms: dict[tuple[str, str], float]) -> Diagnosis:
-    """Diagnose from ``rms[(model, trajectory)]`` (mm, mean over seeds) of one prototype."""
+def diagnosis(prototype: str, rms: dict[tuple[str, str], float], own: str = "the prototype's own model") -> Diagnosis:
+    """Diagnose from ``rms[(model, trajectory)]`` (mm, mean over seeds) of one prototype.
+
+    ``own`` names the "true" reference in the text (on the rig: its nominal model).
+    """
     trajs = sorted({k[1] for k in rms})
 
     def ratio(a: str, b: str) -> float:
@@ -148,7 +153,7 @@ def diagnosis(prototype: str, rms: dict[tuple[str, str], float]) -> Diagnosis:
     if not (math.isfinite(cls) and math.isfinite(est)):
         return Diagnosis(m1_true, cls, est, "", "the reference runs (true, true-linear) are missing")
     dominant = "model class" if abs(math.log(cls)) >= abs(math.log(est)) else "estimates"
-    text = (f"PD+ with the prototype's own model tracks {m1_true:.3g} times better than with Model 1. The "
+    text = (f"PD+ with {own} tracks {m1_true:.3g} times better than with Model 1. The "
             f"identification's model class alone (true parameters, linear friction) costs a factor {cls:.3g}; "
             f"the estimated values on top of it a factor {est:.3g}: the {dominant} dominate"
             + (" (the identification's linear friction law against the plant's friction)." if dominant == "model class"

@@ -236,7 +236,8 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
             import concurrent.futures as cf
             import multiprocessing as mp
 
-            with cf.ProcessPoolExecutor(min(workers, len(trajs)), mp_context=mp.get_context("spawn")) as pool:
+            with cf.ProcessPoolExecutor(min(workers, len(trajs)), mp_context=mp.get_context("spawn"),
+                                        initializer=_end_without_finalizers) as pool:
                 futures = {pool.submit(simulate, prototype, traj, _run_options(xopts, k), name): name
                            for k, (name, traj) in enumerate(trajs.items())}
                 for fut in cf.as_completed(futures):
@@ -259,6 +260,20 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
 def _run_options(xopts: ExperimentOptions, k: int) -> ExperimentOptions:
     """The options of the ``k``-th run: on the rig, its own noise stream of the drives."""
     return replace(xopts, drive_stream=k + 1) if xopts.engine == "rig" else xopts
+
+
+def _end_without_finalizers() -> None:
+    """A simulation worker ends with ``os._exit`` once its interpreter has shut down its Python side.
+
+    pythonfmu 0.7's binary reads memory it already freed when the process's C
+    libraries are finalised (it aborts about one exit in ten to twenty, with
+    "corrupted double-linked list"); the worker's results are sent by then,
+    so skipping the C finalisers loses nothing and keeps the message away.
+    """
+    import atexit
+    import os
+
+    atexit.register(os._exit, 0)
 
 
 def load_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path) -> dict[str, Record]:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["add_subcommand", "batch_main", "parse_only", "workers_option", "timeout_option"]
+__all__ = ["add_subcommand", "add_run_options", "batch_main", "parse_only", "workers_option", "timeout_option"]
 
 
 def workers_option(text: str) -> int:
@@ -33,7 +33,8 @@ def timeout_option(text: str) -> float:
     return timeout_seconds(text)
 
 
-def _common(p) -> None:
+def add_run_options(p) -> None:
+    """The options of a matrix run, shared by ``batch`` and ``study``: workers, scheduler, selection, timeouts."""
     p.add_argument("--workers", type=workers_option, default=2, help="local worker processes (default 2, at least 1)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on a Dask distributed cluster at ADDRESS (tcp://host:8786) instead")
@@ -43,7 +44,7 @@ def _common(p) -> None:
     p.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
     p.add_argument("--timeout", type=timeout_option, default=None, metavar="SECONDS",
-                   help="wall-clock limit per run: a run past it (a hung FMU) fails, naming the FMU, and the batch goes on")
+                   help="wall-clock limit per run: a run past it (a hung FMU) fails, naming the FMU, and the others go on")
     p.add_argument("--in-process", action="store_true",
                    help="run each run in its worker process, not in a child of it: a little faster, but an FMU "
                         "that crashes takes its worker down")
@@ -58,7 +59,7 @@ def add_subcommand(subparsers) -> None:
                                           "then write DIR/index.html and DIR/summary.csv.")
     p.add_argument("matrix", help="matrix TOML file")
     p.add_argument("-o", "--output", default=None, help="output folder (default: runs/<matrix name>)")
-    _common(p)
+    add_run_options(p)
     p.set_defaults(func=batch_main)
 
 

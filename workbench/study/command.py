@@ -24,7 +24,7 @@ __all__ = ["add_subcommand", "study_main"]
 
 def add_subcommand(subparsers) -> None:
     """Add ``study``."""
-    from workbench.batch.command import timeout_option, workers_option
+    from workbench.batch.command import add_run_options
 
     s = subparsers.add_parser("study", help="run the paper's study end to end and write its report",
                               description="Identify Model 1 and Model 2 per prototype and seed, run Prototypes 1-3 x "
@@ -38,21 +38,7 @@ def add_subcommand(subparsers) -> None:
     s.add_argument("--rig", action="store_true",
                    help="run the paper's Section V on the rig prototype, with the effect ablation "
                         "(scenarios/rig/matrix.toml; default output runs/rig)")
-    s.add_argument("--workers", type=workers_option, default=2, help="local worker processes (default 2, at least 1)")
-    s.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run the co-simulations on a Dask distributed cluster at ADDRESS instead")
-    s.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2",
-                   help="keep only these values of an axis (repeatable), e.g. --only seed=0,1")
-    s.add_argument("--force", action="store_true", help="rerun runs that already have results")
-    s.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
-    s.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
-    s.add_argument("--timeout", type=timeout_option, default=None, metavar="SECONDS",
-                   help="wall-clock limit per run: a run past it (a hung FMU) fails, naming the FMU, and the study goes on")
-    s.add_argument("--in-process", action="store_true",
-                   help="run each run in its worker process, not in a child of it: a little faster, but an FMU "
-                        "that crashes takes its worker down")
-    s.add_argument("--report-only", action="store_true",
-                   help="run nothing: write the report from the results already in the output folder")
+    add_run_options(s)
     s.set_defaults(func=study_main)
 
 

@@ -155,7 +155,7 @@ def diagnosis(prototype: str, rms: dict[tuple[str, str], float], own: str = "the
     dominant = "model class" if abs(math.log(cls)) >= abs(math.log(est)) else "estimates"
     text = (f"PD+ with {own} tracks {m1_true:.3g} times better than with Model 1. The "
             f"identification's model class alone (true parameters, linear friction) costs a factor {cls:.3g}; "
-            f"the estimated values on top of it a factor {est:.3g}: the {dominant} dominate"
+            f"the estimated values on top of it a factor {est:.3g}: the {dominant} {'dominates' if dominant == 'model class' else 'dominate'}"
             + (" (the identification's linear friction law against the plant's friction)." if dominant == "model class"
                else "."))
     return Diagnosis(m1_true, cls, est, dominant, text)

@@ -29,7 +29,7 @@ import uuid
 import zipfile
 from pathlib import Path
 
-from cosim_testfmus3 import C3_SOURCE
+from cosim_testfmus3 import FMI3_UNUSED
 
 __all__ = ["build_fault_fmus", "STAIR_STOP", "STAIR_STEP"]
 
@@ -197,9 +197,7 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
 
 def _fmi3_stubs() -> str:
     """The FMI 3 functions these models do not use (returning errors), taken from C3Dahlquist's source."""
-    a = C3_SOURCE.index("fmi3Status fmi3GetBinary(")
-    b = C3_SOURCE.index("fmi3Status fmi3DoStep(")
-    return C3_SOURCE[a:b]
+    return FMI3_UNUSED
 
 
 FMI3_HEAD = r'''

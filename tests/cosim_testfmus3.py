@@ -287,3 +287,8 @@ def build_fmi3_fmu(out_dir: Path) -> Path:
     if p.returncode != 0:
         raise RuntimeError(f"fmpy compile {fmu.name} failed:\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}")
     return fmu
+
+
+#: The FMI 3 functions the test FMUs do not use (most return an error), as C3Dahlquist defines them:
+#: the other C test FMUs (the fault FMUs, the validate FMUs) take them from here.
+FMI3_UNUSED = C3_SOURCE[C3_SOURCE.index("fmi3Status fmi3GetBinary("):C3_SOURCE.index("fmi3Status fmi3DoStep(")]

@@ -150,7 +150,7 @@ def linearise(prepared: Prepared, q0, step: float | None, margins: bool = True) 
     step : float or None
         Communication step (s) of the sampled loop's margins.
     margins : bool
-        Compute the loops' stability margins (python-control, ~30 ms); with
+        Compute the loops' stability margins (python-control); with
         False both margin tuples are empty (a caller that reports them later
         computes them with :func:`~workbench.control.gains.loop_margins`).
 

@@ -51,7 +51,7 @@ model is then unchanged object for object):
 * A friction ripple at the screw pitch on the motor-side position (on
   ``q_i`` when the transmission is rigid): Exudyn has no position-dependent
   friction law, so one Python force function of an ``ObjectGenericODE2``
-  evaluates the three legs at once (about 7 us per 1 ms step, bench/plant.py).
+  evaluates the three legs at once (its cost per step: bench/plant.py --rig).
 * The payload is not a plant option: :meth:`workbench.robot.rig.Rig.plant_prototype`
   merges it into the platform's mass, centre of mass and inertia (a rigid
   attachment, exactly, at no cost).
@@ -59,11 +59,10 @@ model is then unchanged object for object):
 Why this formulation: the same mechanism was first built as one
 ``ObjectKinematicTree`` (minimal leg coordinates) plus the platform, which
 has fewer coordinates (13) but whose markers and joint-reaction terms are
-costly to evaluate: a 1 ms step of Prototype 3 cost ~390 us CPU there, of
-which ~280 us in the solver (Jacobian ~70 us, joint reactions ~50 us,
-constraint equations ~40 us per Newton iteration). Rigid bodies with
-coordinate constraints, whose Jacobians Exudyn evaluates analytically and
-cheaply, cost about half of that per step for the same physics (the
+costly to evaluate: most of a step went to the solver's Jacobian, joint
+reactions and constraint equations. Rigid bodies with coordinate
+constraints, whose Jacobians Exudyn evaluates analytically and cheaply,
+cost about half of that per step for the same physics (the
 cross-check tests are unchanged). Then (same physics, identical results to
 the last digit printed): the twelve scalar ``ObjectConnectorCoordinate``
 constraints became three ``ObjectConnectorCoordinateVector`` (fewer objects

@@ -13,9 +13,9 @@ Newton Jacobian is kept across steps (:class:`_JacobianPolicy`) instead of
 being rebuilt at every ``SolveSteps`` call, the largest saving per step.
 
 Cost (Prototype 3, 1 ms step, PD-driven so that the forces change every
-step): 70-150 us of CPU time per step on the shared 2-core machine, whose
-speed changes about twofold over minutes; about 0.6 million instructions
-(valgrind's count, the same on every run), of which ~85 % in Exudyn's
+step; ``bench/plant.py`` times it, ``bench/instructions.py`` counts it):
+about 0.6 million instructions (valgrind's count, the same on every run),
+of which ~85 % in Exudyn's
 solver (about 3.1 Newton iterations per step, each one residual and
 constraint evaluation plus a solve with the kept factorisation, and a
 Jacobian with its factorisation every ~8 steps) and the rest in Python and
@@ -259,8 +259,7 @@ class _JacobianPolicy:
     that is every communication step, and keeps it (modified Newton) for the
     internal steps within that call. With a 1 ms communication step that means
     a new Jacobian and factorisation every step, the largest single cost of a
-    step (Jacobian ~65 us, factorisation ~50 us, against ~22 us per Newton
-    iteration, Prototype 3). This replaces the solver's ``InitializeStep``
+    step (each of the two costs several Newton iterations, Prototype 3). This replaces the solver's ``InitializeStep``
     (which only advances the time, sets it in the system and, for features
     the plant does not use, runs pre-step functions and the renderer) and
     decides itself, independently of where communication steps fall:

@@ -43,7 +43,7 @@ _PAIRS = ((0, 1), (1, 2), (2, 0))
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis, broadcasting (np.cross costs ~20 us a call)."""
+    """Cross product over the last axis, broadcasting (cheaper than np.cross for these small batches)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)

@@ -2,10 +2,10 @@
 
 The single-sample hot paths of a control step (the model's forces, one
 Newton step of forward kinematics, the rod-angle Jacobian) are generated
-code (:mod:`workbench.robot.codegen`). As Python they cost about 40 ns per
-operation, ~56 us for the ~1400 operations of a full model's forces; the
-same program as C, compiled once with the system's C compiler and called
-through :mod:`ctypes`, costs ~2 us per call, most of it the ctypes call.
+code (:mod:`workbench.robot.codegen`). As Python each operation is an
+interpreted statement; the same program as C, compiled once with the
+system's C compiler and called through :mod:`ctypes`, costs little more
+than the ctypes call (``bench/controller.py`` measures both).
 
 * :func:`native_kernel` compiles a :class:`~workbench.robot.codegen.Program`
   into a shared library in a cache directory (keyed by a hash of the C

@@ -308,3 +308,9 @@ def run_cli(*args: str, fmu_dir: Path | None = None, cwd: Path | None = None) ->
         env["WORKBENCH_FMU_DIR"] = str(fmu_dir)
     return subprocess.run([sys.executable, "-c", _CLI, *args], capture_output=True, text=True, env=env,
                           cwd=cwd, timeout=120)
+
+
+#: The FMI 2 functions the C test FMUs do not use (FMU state, derivatives: errors), as C_TEMPLATE defines them;
+#: the fault FMUs and the validate FMUs take them from here.
+FMI2_UNUSED = C_TEMPLATE[C_TEMPLATE.index("fmi2Status fmi2GetFMUstate("):
+                         C_TEMPLATE.index("fmi2Status fmi2DoStep(", C_TEMPLATE.index("fmi2Status fmi2GetFMUstate("))]

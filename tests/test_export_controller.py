@@ -231,24 +231,30 @@ def test_unwritable_output_via_cli(model_file, tmp_path):
 
 
 def _fmpy_taus(fmu: Path, u: np.ndarray) -> np.ndarray:
-    """Step an FMU through fmpy over rows (qd, dqd, ddqd, q, dq); forces after each step."""
+    """Step an FMI 2.0 or 3.0 FMU through fmpy over rows (qd, dqd, ddqd, q, dq); forces after each step."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
 
     md = read_model_description(str(fmu))
+    fmi3 = md.fmiVersion.startswith("3")
     vr = {v.name: v.valueReference for v in md.modelVariables}
     names = [vr[f"{p}{i}"] for p in ("qd", "dqd", "ddqd", "q", "dq") for i in (1, 2, 3)]
-    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName="ctrl")
+    s = (FMU3Slave if fmi3 else FMU2Slave)(guid=md.guid, unzipDirectory=extract(str(fmu)),
+                                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ctrl")
     s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
+    if fmi3:
+        s.enterInitializationMode(startTime=0.0)
+    else:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
     s.exitInitializationMode()
+    set_, get = (s.setFloat64, s.getFloat64) if fmi3 else (s.setReal, s.getReal)
     out = []
     for k, row in enumerate(u):
-        s.setReal(names, list(row))
+        set_(names, list(row))
         s.doStep(k * 1e-3, 1e-3)
-        out.append(s.getReal([vr["tau1"], vr["tau2"], vr["tau3"]]))
+        out.append(get([vr["tau1"], vr["tau2"], vr["tau3"]]))
     s.terminate()
     s.freeInstance()
     return np.array(out)
@@ -471,29 +477,6 @@ def test_native_export_refuses_another_geometry_in_one_line(model_file, tmp_path
     inst.free()
 
 
-def _fmpy3_taus(fmu: Path, u: np.ndarray) -> np.ndarray:
-    """Step an FMI 3.0 FMU through fmpy over rows (qd, dqd, ddqd, q, dq); forces after each step."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi3 import FMU3Slave
-
-    md = read_model_description(str(fmu))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    names = [vr[f"{p}{i}"] for p in ("qd", "dqd", "ddqd", "q", "dq") for i in (1, 2, 3)]
-    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName="ctrl3")
-    s.instantiate()
-    s.enterInitializationMode(startTime=0.0)
-    s.exitInitializationMode()
-    out = []
-    for k, row in enumerate(u):
-        s.setFloat64(names, list(row))
-        s.doStep(k * 1e-3, 1e-3)
-        out.append(s.getFloat64([vr["tau1"], vr["tau2"], vr["tau3"]]))
-    s.terminate()
-    s.freeInstance()
-    return np.array(out)
-
-
 @pytest.mark.parametrize("variant", ["pdplus", "computed_torque"])
 def test_native_fmi3_export_validates_and_equals_the_fmi2_one(variant, model_file, tmp_path):
     """--native --fmi 3: an FMI 3.0 co-simulation FMU that passes fmpy's and the workbench's validation, steps in
@@ -521,7 +504,7 @@ def test_native_fmi3_export_validates_and_equals_the_fmi2_one(variant, model_fil
     vars3 = [(v.name, v.valueReference, v.causality, v.start, v.unit) for v in md.modelVariables if v.name != "time"]
     assert vars3 == vars2
     u = recorded_inputs()
-    got, want = _fmpy3_taus(out3, u), _fmpy_taus(out2, u)
+    got, want = _fmpy_taus(out3, u), _fmpy_taus(out2, u)
     assert np.abs(want).max() > 10.0
     # the same C core compiled the same way behind either API: the same doubles (1e-12 asked)
     assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())

@@ -113,21 +113,21 @@ def test_rig_matrix_expands_as_documented(tmp_path):
 
     # the whole rig: 4 trajectories x (2 models x 5 seeds + 3 references x seed 0)
     assert count(effects="all") == 4 * (2 * 5 + 3)
-    # the ablation: 8 values (7 effects and "none") x 4 trajectories x 2 models at seed 0, and "true" with none
+    # the ablation: 8 values (7 effects and "none") x 4 trajectories x 4 models x seeds 0-2, and "true" with none
     effects = ("none", "elasticity", "lag", "saturation", "quantisation", "delay", "ripple", "payload")
     for e in effects:
-        assert count(effects=e, model="complete") == 4 and count(effects=e, model="reduced") == 4
-        assert all(r.coord("seed") == "0" for r in runs if r.coord(ABLATION_AXIS) == e)
-        assert count(effects=e, model="complete-reid") == 4 and count(effects=e, model="reduced-reid") == 4
-    assert count(effects="none", model="true") == 4
+        for model in ("complete", "reduced", "complete-reid", "reduced-reid"):
+            assert count(effects=e, model=model) == 4 * 3
+        assert {r.coord("seed") for r in runs if r.coord(ABLATION_AXIS) == e} == {"0", "1", "2"}
+    assert count(effects="none", model="true") == 4 and count(effects="none", model="true", seed="0") == 4
     assert count(effects="all", model="complete-reid") == 0
-    assert len(runs) == 52 + 8 * 4 * 4 + 4
+    assert len(runs) == 52 + 8 * 4 * 4 * 3 + 4
     jobs = study_jobs(m)
-    # five seeds on the whole rig, then one re-identification per ablation value (seed 0)
+    # five seeds on the whole rig, then one re-identification per ablation value and seed 0-2
     assert [(j.prototype, j.seed, j.level, j.simplify, j.effects) for j in jobs if j.effects == "all"] == [
         ("rig", s, "1", True, "all") for s in range(5)]
-    assert sorted(j.effects for j in jobs if j.effects != "all") == sorted(effects)
-    assert all(j.seed == 0 for j in jobs if j.effects != "all")
+    assert sorted((j.effects, j.seed) for j in jobs if j.effects != "all") == sorted(
+        (e, s) for e in effects for s in range(3))
     reid = next(r for r in runs if r.coord("model") == "reduced-reid" and r.coord("effects") == "lag")
     assert dict(reid.overrides)["fmus.ctrl.parameters.model"] == (
         f"file:{tmp_path}/rig-off-lag/prototyperig/seed0/reduced.toml")

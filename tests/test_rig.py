@@ -29,10 +29,12 @@ from workbench.robot.rig import (
     RigEffects,
     Transmission,
     backward_difference,
+    drive_limit,
     lag_step,
     load_rig,
     quantise,
     ripple_force,
+    thermal_step,
     with_payload,
 )
 
@@ -71,7 +73,9 @@ def test_rig_values_follow_from_the_measurement_table(rig):
     # the derived magnitudes stated in the file's comments (exact arithmetic of the stated values)
     assert rig.encoder.position_step == pytest.approx(0.005 / 4000, rel=1e-15)
     assert rig.ripple.period == m.screw_lead  # one ripple period per screw revolution
-    assert rig.drive.force_limit == pytest.approx(2 * math.pi * 0.9 * 1.2 / 0.005, rel=1e-15)
+    assert rig.drive.continuous_force == pytest.approx(2 * math.pi * 0.9 * 1.2 / 0.005, rel=1e-15)
+    assert rig.drive.force_limit == pytest.approx(2 * 2 * math.pi * 0.9 * 1.2 / 0.005, rel=1e-15)  # peak: 2 x
+    assert rig.drive.thermal_time_constant == pytest.approx(2.0 / math.log(4 / 3), rel=1e-15)
     assert rig.drive.command_step == pytest.approx(2 * rig.drive.force_limit / 4096, rel=1e-15)
     assert rig.drive.time_constant == pytest.approx(1 / (2 * math.pi * 2000), rel=1e-15)
     # the mode the damping was sized on: 387 Hz from k and the reduced mass of J and the slider side
@@ -85,6 +89,8 @@ def test_rig_values_follow_from_the_measurement_table(rig):
     (("stiffness = 8.0e7", "stiffness = -8.0e7"), "rig.transmission.stiffness"),
     (("amplitude = [43.0, 43.0, 43.0]", "amplitude = [43.0, 400.0, 43.0]"), "rig.ripple.amplitude"),
     (("command_bits = 12", "command_bits = 12.5"), "rig.drive.command_bits"),
+    (("peak_ratio = 2.0", "peak_ratio = 1.0"), "rig.drive.peak_ratio"),
+    (("peak_time = 2.0", "peak_time = 0.0"), "rig.drive.peak_time"),
     (("[rig.payload]\n", "[rig.tool]\n"), "rig.payload"),
 ])
 def test_a_bad_rig_file_names_file_and_key(tmp_path, edit, key):
@@ -396,11 +402,16 @@ def test_drive_fmu_against_its_definition(rig, fmu_dir):
     d = rig.drive
     h = 1e-3
     rng = np.random.default_rng(3)
-    commands = np.vstack([np.full((1, 3), 200.0), rng.uniform(-2000.0, 2000.0, (40, 3))])
+    # beyond the peak force now and then: the limit acts, and the i^2 t state moves (it stays below 1
+    # in 41 steps: the fold-back is tested on its own below)
+    commands = np.vstack([np.full((1, 3), 200.0), rng.uniform(-3500.0, 3500.0, (40, 3))])
+    assert np.any(np.abs(commands) > d.force_limit)
     got, _ = _run_drive(fmu_dir, commands, h)
-    # the definition, step by step: delay one sample (starting from the first command), saturate at
-    # the rated force, quantise to the 12-bit step, lag over the step; the output is the lag's mean
+    # the definition, step by step: delay one sample (starting from the first command), limit at the
+    # peak force (continuous force while theta >= 1), quantise to the 12-bit step, advance theta with
+    # the written command, lag over the step; the output is the lag's mean
     y = [quantise(200.0, d.command_step)] * 3
+    theta = [0.0] * 3
     line = [commands[0].tolist()]
     expected = []
     for c in commands:
@@ -408,7 +419,9 @@ def test_drive_fmu_against_its_definition(rig, fmu_dir):
         applied = line.pop(0)
         row = []
         for i in range(3):
-            cmd = quantise(max(-d.force_limit, min(d.force_limit, applied[i])), d.command_step)
+            limit = drive_limit(theta[i], d)
+            cmd = quantise(max(-limit, min(limit, applied[i])), d.command_step)
+            theta[i] = thermal_step(theta[i], cmd, h, d)
             y[i], mean = lag_step(y[i], cmd, h, d.time_constant)
             row.append(mean)
         expected.append(row)
@@ -421,6 +434,29 @@ def test_drive_fmu_against_its_definition(rig, fmu_dir):
     lag_only, _ = _run_drive(fmu_dir, commands, h, saturation=False, quantisation=False, delay=False)
     np.testing.assert_allclose(lag_only[2:], commands[2:], rtol=0,
                                atol=2 * np.max(np.abs(np.diff(commands, axis=0))) * d.time_constant / h)
+
+
+def test_drive_folds_back_to_its_continuous_force_after_the_peak_time(rig, fmu_dir):
+    """The i^2 t limit against its definition: the peak force from cold for ``peak_time``, then the continuous one on average."""
+    d = rig.drive
+    h = 1e-3
+    hold, after = 3.0, 27.0  # s: past the peak time, then long against the thermal time constant (6.95 s)
+    commands = np.full((int(round((hold + after) / h)), 3), 2.0 * d.force_limit)  # asks twice the peak
+    got, _ = _run_drive(fmu_dir, commands, h, lag=False, quantisation=False, delay=False)
+    f = got[:, 0]
+    first_fold = int(np.argmax(f < d.force_limit))
+    # theta = 4 (1 - exp(-t / tau)) reaches 1 at peak_time; theta moves once per step, so the limit
+    # folds back within one step of it
+    assert abs(first_fold * h - d.peak_time) <= 1.5 * h
+    np.testing.assert_array_equal(f[:first_fold], d.force_limit)
+    assert set(np.unique(f[first_fold:])) <= {d.force_limit, d.continuous_force}
+    # held at theta = 1, the force's mean square settles at the continuous force's square: the last
+    # 20 s (3 thermal time constants after the fold-back) within the state's one-step overshoot, 0.2 %
+    tail = f[-int(20.0 / h):]
+    assert np.sqrt(np.mean(tail ** 2)) == pytest.approx(d.continuous_force, rel=2e-3)
+    # with the saturation off, no limit at all
+    free, _ = _run_drive(fmu_dir, commands[:10], h, lag=False, quantisation=False, delay=False, saturation=False)
+    np.testing.assert_array_equal(free, commands[:10])
 
 
 def test_drive_force_from_current_has_the_stated_noise(rig, fmu_dir):

@@ -81,7 +81,7 @@ register("sensor", "sensor_slave.py", description="seeded Gaussian noise and enc
 register("plant", "plant_slave.py", description="Exudyn virtual prototype of the 3-PRS")
 register("controller", "controller_slave.py", description="PD / PD+ (eq. 13) / computed torque")
 register("rig_plant", "rig_plant_slave.py", description="Exudyn rig prototype: elastic transmission, ripple, payload")
-register("drive", "drive_slave.py", description="rig drives: computation delay, saturation, quantisation, current lag")
+register("drive", "drive_slave.py", description="rig drives: computation delay, current limit, quantisation, current lag")
 register("encoder", "encoder_slave.py", description="rig motor-side encoders: counts, velocity by difference")
 # -----------------------------------------------------------------------------------
 

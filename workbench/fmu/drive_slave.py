@@ -5,9 +5,13 @@ A pythonfmu co-simulation slave for the three drives of a rig file
 
 1. the digital controller's computation delay: the command ``u`` read at
    sample ``k`` is written at sample ``k + delay_samples``;
-2. the analogue output of the command: saturated at the rated force
-   ``force_limit`` and quantised to its ``command_bits`` over
-   ``[-force_limit, force_limit]`` (:func:`~workbench.robot.rig.quantise`);
+2. the current limit: the command saturates at the peak force
+   ``force_limit``, or at ``continuous_force`` while the drive's i^2 t state
+   is at or above 1 (:func:`~workbench.robot.rig.drive_limit`; the state
+   starts cold at 0 and follows the written command,
+   :func:`~workbench.robot.rig.thermal_step`), then is quantised to the
+   analogue output's ``command_bits`` over ``[-force_limit, force_limit]``
+   (:func:`~workbench.robot.rig.quantise`);
 3. the current loop, a first-order lag ``T df/dt = c - f`` with ``T = 1 /
    (2 pi bandwidth)``, advanced exactly over the step with the command held
    (:func:`~workbench.robot.rig.lag_step`).
@@ -72,7 +76,7 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
         par, fixed = Fmi2Causality.parameter, Fmi2Variability.fixed
         self.register_variable(String("rig", causality=par, variability=fixed,
                                       description='the rig file: "rig" or the path of a rig .toml'))
-        for name, text in (("lag", "current-loop lag"), ("saturation", "saturation at the rated force"),
+        for name, text in (("lag", "current-loop lag"), ("saturation", "current limit: peak force, i^2 t fold-back to the continuous force"),
                            ("quantisation", "quantisation of the command"), ("delay", "computation delay")):
             self.register_variable(Boolean(name, causality=par, variability=fixed, description=text))
         self.register_variable(Integer("seed", causality=par, variability=fixed,
@@ -102,9 +106,10 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
     def _configure(self) -> None:
         import numpy as np
 
-        from workbench.robot.rig import lag_step, load_rig, quantise
+        from workbench.robot.rig import drive_limit, lag_step, load_rig, quantise, thermal_step
 
-        self._lag_step, self._quantise = lag_step, quantise  # bound once: called every step
+        # bound once: called every step
+        self._lag_step, self._quantise, self._thermal_step, self._drive_limit = lag_step, quantise, thermal_step, drive_limit
         try:
             rig = load_rig(str(self.rig).strip())
         except WorkbenchError as exc:
@@ -113,7 +118,7 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
             raise RuntimeError(self._failed) from None
         d, m = rig.drive, rig.measurement
         self._T = d.time_constant if self.lag else 0.0
-        self._limit = d.force_limit if self.saturation else math.inf
+        self._drive = d
         self._qstep = d.command_step if self.quantisation else 0.0
         self._delay = d.delay_samples if self.delay else 0
         rated = m.rated_force
@@ -135,9 +140,9 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
         self._refresh_initial(final=True)
 
 
-    def _command(self, u: float) -> float:
-        """What the analogue output writes for command ``u``: saturated, then quantised."""
-        limit = self._limit
+    def _command(self, u: float, theta: float = 0.0) -> float:
+        """What the analogue output writes for command ``u`` at i^2 t state ``theta``: limited, then quantised."""
+        limit = self._drive_limit(theta, self._drive) if self.saturation else math.inf
         return self._quantise(max(-limit, min(limit, u)), self._qstep)
 
     def do_step(self, current_time, step_size):
@@ -146,8 +151,8 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
         if not all(math.isfinite(x) for x in u):
             self.log(f"drive FMU at t = {current_time:.6g} s: inputs u1..u3 must be finite, got {list(u)}", Fmi2Status.error)
             return False
-        if self._state is None:  # the drives held the robot at the first command before t0
-            self._state = [[self._command(x), [x] * self._delay] for x in u]
+        if self._state is None:  # the drives held the robot at the first command before t0, from cold
+            self._state = [[self._command(x), [x] * self._delay, 0.0] for x in u]
         noise = self._rng.standard_normal(3)
         for j in range(3):
             state = self._state[j]
@@ -157,7 +162,10 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
                 c = line.pop(0)
             else:
                 c = u[j]
-            end, mean = lag_step(state[0], self._command(c), step_size, self._T)
+            written = self._command(c, state[2])
+            if self.saturation:
+                state[2] = self._thermal_step(state[2], written, step_size, self._drive)
+            end, mean = lag_step(state[0], written, step_size, self._T)
             state[0] = end
             self._y[j] = mean
             self._y[3 + j] = end + self._offsets[j] + self._sigma * float(noise[j])

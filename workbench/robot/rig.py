@@ -31,6 +31,8 @@ __all__ = [
     "Transmission",
     "Ripple",
     "DriveSpec",
+    "drive_limit",
+    "thermal_step",
     "EncoderSpec",
     "Rig",
     "RigEffects",
@@ -95,8 +97,15 @@ class DriveSpec:
     ----------
     bandwidth : float
         -3 dB bandwidth of the current loop as a first-order lag (Hz).
-    force_limit : float
-        Saturation of the force command (N): the rated force of the [measurement] table.
+    continuous_force : float
+        The force at the drive's continuous current (N): the rated force of the
+        [measurement] table.
+    peak_ratio : float
+        Peak current over continuous current: the command saturates at
+        ``force_limit = peak_ratio continuous_force``.
+    peak_time : float
+        How long the drive gives its peak current from cold before its thermal
+        (i^2 t) protection folds the limit back to ``continuous_force`` (s).
     command_bits : int
         Resolution of the command's analogue output over ``[-force_limit, force_limit]``.
     delay_samples : int
@@ -104,7 +113,9 @@ class DriveSpec:
     """
 
     bandwidth: float
-    force_limit: float
+    continuous_force: float
+    peak_ratio: float
+    peak_time: float
     command_bits: int
     delay_samples: int
 
@@ -112,6 +123,23 @@ class DriveSpec:
     def time_constant(self) -> float:
         """``1 / (2 pi bandwidth)`` (s)."""
         return 1.0 / (2.0 * math.pi * self.bandwidth)
+
+    @property
+    def force_limit(self) -> float:
+        """The peak force, ``peak_ratio continuous_force`` (N): where the command saturates."""
+        return self.peak_ratio * self.continuous_force
+
+    @property
+    def thermal_time_constant(self) -> float:
+        """Time constant of the i^2 t state (s), from ``peak_time``.
+
+        The state ``theta`` follows ``tau dtheta/dt = (f / continuous_force)^2 - theta``
+        and the limit folds back while ``theta >= 1``. At the peak force from cold,
+        ``theta = peak_ratio^2 (1 - exp(-t / tau))`` reaches 1 at ``peak_time``, so
+        ``tau = peak_time / ln(peak_ratio^2 / (peak_ratio^2 - 1))``.
+        """
+        r2 = self.peak_ratio ** 2
+        return self.peak_time / math.log(r2 / (r2 - 1.0))
 
     @property
     def command_step(self) -> float:
@@ -260,6 +288,24 @@ def lag_step(y: float, u: float, h: float, time_constant: float) -> tuple[float,
     return u + e * a, u + e * (time_constant / h) * (1.0 - a)
 
 
+def thermal_step(theta: float, force: float, h: float, drive: DriveSpec) -> float:
+    """Advance the drive's i^2 t state over ``h`` with ``force`` held.
+
+    ``theta`` is the low-pass of ``(force / continuous_force)^2`` with the time
+    constant :attr:`DriveSpec.thermal_time_constant`, advanced exactly:
+    ``s + (theta - s) exp(-h / tau)``, ``s = (force / continuous_force)^2``. The
+    drive limits its command to ``continuous_force`` while ``theta >= 1`` and to
+    ``force_limit`` otherwise (:func:`drive_limit`).
+    """
+    s = (force / drive.continuous_force) ** 2
+    return s + (theta - s) * math.exp(-h / drive.thermal_time_constant)
+
+
+def drive_limit(theta: float, drive: DriveSpec) -> float:
+    """The command's saturation for i^2 t state ``theta``: the peak force, or the continuous one while ``theta >= 1``."""
+    return drive.continuous_force if theta >= 1.0 else drive.force_limit
+
+
 def quantise(x: float, step: float) -> float:
     """``step round(x / step)`` (``step <= 0``: ``x``)."""
     return step * round(x / step) if step > 0.0 else x
@@ -313,7 +359,11 @@ def parse_rig(data: dict, source: str = "<rig>") -> Rig:
     for key, value in (("command_bits", bits), ("delay_samples", delay)):
         if value != int(value):
             d.fail(key, f"expected a whole number, got {value!r}")
-    drive = DriveSpec(bandwidth=d.number("bandwidth", positive=True), force_limit=meas.rated_force,
+    peak_ratio = d.number("peak_ratio", positive=True)
+    if not peak_ratio > 1.0:
+        d.fail("peak_ratio", f"expected the peak current over the continuous one, above 1, got {peak_ratio!r}")
+    drive = DriveSpec(bandwidth=d.number("bandwidth", positive=True), continuous_force=meas.rated_force,
+                      peak_ratio=peak_ratio, peak_time=d.number("peak_time", positive=True),
                       command_bits=int(bits), delay_samples=int(delay))
     e = rig.table("encoder")
     encoder = EncoderSpec(position_step=meas.position_step,

@@ -26,7 +26,7 @@ EFFECT_LABELS = {
     "all": "none off (the whole rig)",
     "elasticity": "elastic transmission",
     "lag": "current-loop lag",
-    "saturation": "saturation at the rated force",
+    "saturation": "current limit (peak force, i^2 t fold-back)",
     "quantisation": "quantisation (encoder counts and command)",
     "delay": "computation delay",
     "ripple": "friction ripple",
@@ -145,48 +145,69 @@ def _png(fig) -> bytes:
 
 
 def _ablation(batch, out: Path, helpers, ablation_idents=()) -> str:
-    """Both ablation tables: over every trajectory, and over those on which the drives do not saturate."""
+    """Both ablation tables: over every trajectory, and over those on which the drives' current limit does not act."""
     cells = _ablation_cells(batch)
     if not cells:
         return ""
     trajs = sorted({k[2] for k in cells if k[0] == "all"}, key=lambda x: (len(x), x))
-    # a trajectory is unsaturated when switching the saturation off changes both models' RMS by less than 1 %
-    free = [t for t in trajs if all((("saturation", m, t) in cells and ("all", m, t) in cells
-                                     and abs(cells[("saturation", m, t)] / cells[("all", m, t)] - 1) < 0.01)
-                                    for m in ("complete", "reduced"))]
-    html_all = _ablation_table(cells, trajs, out, helpers, ablation_idents, write=True)
+    seeds = sorted({k[3] for k in cells if k[0] not in ("all",)}, key=lambda x: (len(x), x))
+    # a trajectory is free of the current limit when switching the limit off changes both models' RMS by
+    # less than 1 % on every ablation seed
+    free = [t for t in trajs if all((("saturation", m, t, s) in cells and ("all", m, t, s) in cells
+                                     and abs(cells[("saturation", m, t, s)] / cells[("all", m, t, s)] - 1) < 0.01)
+                                    for m in ("complete", "reduced") for s in seeds)]
+    html_all = _ablation_table(cells, trajs, seeds, out, helpers, ablation_idents, write=True)
     if not html_all:
         return ""
+    n = len(seeds)
     intro = ("<h2>Effect ablation (issue 16, item 4)</h2><p class='note'>RMS tracking error of eq. (16), mm, mean over "
-             "the test trajectories, identification seed 0, with one rig effect switched off in turn (and every effect, "
-             "where the rig is Prototype 3). Two readings. <b>Loop only</b>: the models identified on the whole rig, "
-             "run on the rig without the effect: what the effect costs a model that was identified with it (a model "
-             "that learned the payload is wrong without it, so removing an effect can raise the error). "
+             f"the test trajectories and over identification seeds {', '.join(seeds)}, with one rig effect switched "
+             "off in turn (and every effect, where the rig is Prototype 3). Beside each mean, the change against the "
+             "whole rig: per seed, the relative change of the trajectories' mean RMS, then its mean over the seeds "
+             f"with a Student 95 % interval ({n} seeds; an interval that contains 0 says the effect is not told apart "
+             "from the spread of the identifications). Two readings. <b>Loop only</b>: the models identified on the "
+             "whole rig, run on the rig without the effect: what the effect costs a model that was identified with "
+             "it (a model that learned the payload is wrong without it, so removing an effect can raise the error). "
              "<b>Re-identified</b>: the paper's whole procedure on the rig without the effect (identification "
-             "experiments and test runs both without it): what the effect costs the procedure. Per trajectory in "
-             "ablation.csv.</p>")
+             "experiments and test runs both without it): what the effect costs the procedure. Per trajectory and "
+             "seed in ablation.csv.</p>")
     text = intro + f"<h3>Test trajectories {', '.join(trajs)}</h3>" + html_all
     if free and len(free) < len(trajs):
-        text += (f"<h3>Trajectories on which the drives do not saturate: {', '.join(free)}</h3><p class='note'>Those "
-                 "whose RMS changes by less than 1 % for both models when the saturation is switched off; on the "
-                 "others the saturation at the rated force hides every other effect.</p>"
-                 + _ablation_table(cells, free, out, helpers, ablation_idents, write=False))
+        text += (f"<h3>Trajectories on which the drives' current limit does not act: {', '.join(free)}</h3>"
+                 "<p class='note'>Those whose RMS changes by less than 1 % for both models on every seed when the "
+                 "limit is switched off.</p>"
+                 + _ablation_table(cells, free, seeds, out, helpers, ablation_idents, write=False))
     return text
 
 
 def _ablation_cells(batch) -> dict:
-    cells: dict[tuple[str, str, str], float] = {}
-    for o in _outcomes(batch, prototype="rig", seed="0"):
+    """RMS (mm) keyed by (effect off, model, trajectory, seed) for the rig's runs."""
+    cells: dict[tuple[str, str, str, str], float] = {}
+    for o in _outcomes(batch, prototype="rig"):
         if o.rms_error_mm is None or not math.isfinite(o.rms_error_mm):
             continue
-        cells[(o.coords.get("effects", "all"), o.coords.get("model", ""), o.coords.get("trajectory", ""))] = float(o.rms_error_mm)
-    for (e, m, t), v in list(cells.items()):  # the whole procedure on the whole rig is the study's own run
+        key = (o.coords.get("effects", "all"), o.coords.get("model", ""), o.coords.get("trajectory", ""),
+               o.coords.get("seed", ""))
+        cells[key] = float(o.rms_error_mm)
+    for (e, m, t, s), v in list(cells.items()):  # the whole procedure on the whole rig is the study's own run
         if e == "all" and m in ("complete", "reduced"):
-            cells.setdefault((e, f"{m}-reid", t), v)
+            cells.setdefault((e, f"{m}-reid", t, s), v)
     return cells
 
 
-def _ablation_table(cells, trajs, out: Path, helpers, ablation_idents, write: bool) -> str:
+def _mean_interval(values) -> tuple[float, float]:
+    """Mean of ``values`` and the half-width of its Student 95 % interval (nan for fewer than 2)."""
+    from scipy.stats import t as student
+
+    v = np.asarray([x for x in values if math.isfinite(x)], float)
+    if v.size == 0:
+        return math.nan, math.nan
+    if v.size < 2:
+        return float(v.mean()), math.nan
+    return float(v.mean()), float(student.ppf(0.975, v.size - 1) * np.std(v, ddof=1) / math.sqrt(v.size))
+
+
+def _ablation_table(cells, trajs, seeds, out: Path, helpers, ablation_idents, write: bool) -> str:
     _f, _table, _write_csv, labels = helpers
     effects = [e for e in EFFECT_LABELS if any(k[0] == e for k in cells)]
     if len(effects) < 2:
@@ -194,48 +215,68 @@ def _ablation_table(cells, trajs, out: Path, helpers, ablation_idents, write: bo
     models = [m for m in ("complete", "reduced", "complete-reid", "reduced-reid")
               if any(k[1] == m and k[0] != "all" for k in cells)]
 
-    def mean(e, m):
-        v = [cells.get((e, m, t)) for t in trajs]
-        return float(np.mean(v)) if v and all(x is not None for x in v) else math.nan
+    def per_seed(e, m):
+        """Seed -> mean RMS over ``trajs`` (only seeds with every trajectory)."""
+        out_ = {}
+        for s in seeds:
+            v = [cells.get((e, m, t, s)) for t in trajs]
+            if v and all(x is not None for x in v):
+                out_[s] = float(np.mean(v))
+        return out_
 
-    size = {s.effects: s.reduced_size for s in ablation_idents if s.seed == 0}
+    def change(e, m, ref):
+        """Mean and half-interval over seeds of 100 (RMS_e - RMS_ref) / RMS_ref."""
+        a, b = per_seed(e, m), per_seed(*ref)
+        return _mean_interval([100 * (a[s] - b[s]) / b[s] for s in a if s in b and b[s]])
+
+    def pct(mi) -> str:
+        m, h = mi
+        if not math.isfinite(m):
+            return "-"
+        return f"{m:+.1f} %" + (f" [{m - h:+.1f}, {m + h:+.1f}]" if math.isfinite(h) else "")
+
+    size = {}
+    for s in ablation_idents:
+        size.setdefault(s.effects, set()).add(s.reduced_size)
     rows, csv_rows = [], []
-    base = {m: mean("all", m) for m in models}
     for e in effects:
         r = [e, EFFECT_LABELS[e]]
         for m in models:
-            v = mean(e, m)
-            r += [_f(v, 4), f"{100 * (v - base[m]) / base[m]:+.1f} %" if e != "all" and base[m] and math.isfinite(v) else ""]
+            v = per_seed(e, m)
+            r += [_f(float(np.mean(list(v.values()))) if v else math.nan, 4),
+                  pct(change(e, m, ("all", m))) if e != "all" else ""]
             for t in trajs:
-                csv_rows.append([e, m, t, _f(cells.get((e, m, t)), 6)])
+                for sd in seeds:
+                    if (e, m, t, sd) in cells:
+                        csv_rows.append([e, m, t, sd, _f(cells[(e, m, t, sd)], 6)])
         for a, b in (("complete", "reduced"), ("complete-reid", "reduced-reid")):
             if a in models and b in models:
-                x, y = mean(e, a), mean(e, b)
-                r.append(f"{100 * (y - x) / x:+.1f} %" if math.isfinite(x) and math.isfinite(y) and x else "-")
+                r.append(pct(change(e, b, (e, a))))
         if "reduced-reid" in models:
-            r.append(str(size.get(e, "")) if e != "all" else "")
+            r.append(", ".join(str(x) for x in sorted(size.get(e, ()))) if e != "all" else "")
         rows.append(r)
     if write:
-        _write_csv(out / "ablation.csv", ["effect_off", "model", "trajectory", "rms_mm"], csv_rows)
+        _write_csv(out / "ablation.csv", ["effect_off", "model", "trajectory", "seed", "rms_mm"], csv_rows)
     single = [e for e in effects if e not in ("all", "none")]
     text = []
     for m in models:
-        vals = {e: mean(e, m) for e in single}
-        vals = {e: v for e, v in vals.items() if math.isfinite(v)}
-        if not vals or not math.isfinite(base[m]):
+        vals = {e: change(e, m, ("all", m)) for e in single}
+        vals = {e: v for e, v in vals.items() if math.isfinite(v[0])}
+        if not vals:
             continue
-        top = min(vals, key=vals.get)
-        worst = max(vals, key=vals.get)
+        top = min(vals, key=lambda e: vals[e][0])
+        worst = max(vals, key=lambda e: vals[e][0])
         how = "in the loop only" if not m.endswith("-reid") else "in the whole procedure (identified again)"
+        told = lambda mi: math.isfinite(mi[1]) and abs(mi[0]) > mi[1]
         text.append(f"{labels.get(m.replace('-reid', ''), m)}, effect off {how}: the {EFFECT_LABELS[top]} lowers the "
-                    f"RMS most, {base[m]:.4g} to {vals[top]:.4g} mm ({100 * (vals[top] - base[m]) / base[m]:+.1f} %)"
-                    + (f"; switching off the {EFFECT_LABELS[worst]} raises it by "
-                       f"{100 * (vals[worst] - base[m]) / base[m]:.1f} %" if vals[worst] > base[m] else "") + ".")
+                    f"RMS most, {pct(vals[top])}" + ("" if told(vals[top]) else " (not told apart from 0)")
+                    + (f"; switching off the {EFFECT_LABELS[worst]} raises it most, {pct(vals[worst])}"
+                       + ("" if told(vals[worst]) else " (not told apart from 0)") if vals[worst][0] > 0 else "") + ".")
     head = {"complete": "Model 1, loop only", "reduced": "Model 2, loop only",
             "complete-reid": "Model 1, re-identified", "reduced-reid": "Model 2, re-identified"}
-    header = ["effect off", "what"] + sum(([f"{head[m]} RMS (mm)", "vs whole rig"] for m in models), [])
-    header += [f"Model 2 vs Model 1 ({w})" for a, b, w in (("complete", "reduced", "loop only"),
-                                                           ("complete-reid", "reduced-reid", "re-identified"))
+    header = ["effect off", "what"] + sum(([f"{head[m]} RMS (mm)", "vs whole rig [95 %]"] for m in models), [])
+    header += [f"Model 2 vs Model 1 ({w}) [95 %]" for a, b, w in (("complete", "reduced", "loop only"),
+                                                                  ("complete-reid", "reduced-reid", "re-identified"))
                if a in models and b in models]
     if "reduced-reid" in models:
         header.append("re-identified Model 2 size")
@@ -253,7 +294,7 @@ def rig_sections(batch, out: Path, helpers, ablation_idents=()) -> str:
 
     geometry = load_prototype("rig").geometry
     parts = ["<h2>Section V on the rig</h2><p class='note'>The rig (models/prototypes/rig.toml) stands in for the "
-             "paper's actual robot: Prototype 3 with an elastic transmission, drives (lag, saturation, command "
+             "paper's actual robot: Prototype 3 with an elastic transmission, drives (lag, current limit, command "
              "quantisation, one-sample delay), motor-side encoders, friction ripple and a payload, each magnitude "
              "from a physical source stated in the file; no value was chosen to bring the errors near Table IX. "
              "Both models are identified on it from its own measurements; the controller knows the nominal data "

@@ -67,6 +67,7 @@ from pathlib import Path
 from typing import Any
 
 from workbench.errors import ScenarioError, WorkbenchError
+from workbench.extends import load_extended
 from workbench.inputs import a_value
 
 __all__ = ["MAX_RUNS", "Axis", "RunSpec", "Matrix", "load_matrix", "write_run_scenarios", "scenario_hash", "STANDARD_AXES"]
@@ -162,28 +163,9 @@ def _read(path: Path, referrer: Path | None, key: str, what: str = "scenario fil
     return read_toml(path, what, _fail, referrer=referrer, key=key if referrer else None)
 
 
-def _deep_merge(base: dict, over: dict) -> dict:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
-
-
-def _raw_scenario(path: Path, chain: tuple[Path, ...] = ()) -> dict:
-    """The base scenario's tables merged over ``extends`` (values unvalidated)."""
-    from workbench.cosim.scenario import MAX_EXTENDS
-
-    if len(chain) >= MAX_EXTENDS:
-        raise ScenarioError(f"{chain[0]}: extends: a chain of at most {MAX_EXTENDS} files, "
-                            f"{chain[-1].name} extends a file at depth {len(chain) + 1}")
-    data = _read(path, chain[-1] if chain else None, "extends")
-    ext = data.pop("extends", None)
-    if isinstance(ext, str) and ext:
-        target = (path.parent / ext).resolve()
-        if target in chain or target == path:
-            raise ScenarioError(f"{path}: extends: a scenario that does not extend itself")
-        return _deep_merge(_raw_scenario(target, (*chain, path)), data)
-    return data
+def _raw_scenario(path: Path) -> dict:
+    """The base scenario merged over what it ``extends`` (values unvalidated), by the rule of :mod:`workbench.extends`."""
+    return load_extended(path, what="scenario file", fail=_fail).data
 
 
 def _has_key(data: dict, dotted: str) -> bool:

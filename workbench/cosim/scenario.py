@@ -37,8 +37,8 @@ File format (all times in s)::
     reference = ["traj.qd1", "traj.qd2", "traj.qd3"]
     actual = ["plant.q1", "plant.q2", "plant.q3"]
 
-Tables merge deeply across ``extends``; any other value (lists included) is
-replaced by the extending file's value.
+``extends`` merges by the one rule of :mod:`workbench.extends` (tables key by
+key, any other value, lists included, replaced by the extending file's value).
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from workbench.errors import ScenarioError
+from workbench.extends import MAX_EXTENDS, load_extended
 from workbench.inputs import a_value
 
 __all__ = [
@@ -71,9 +72,6 @@ __all__ = [
 
 #: Master algorithms a scenario may name.
 ALGORITHMS = ("gauss-seidel", "jacobi")
-
-#: Longest chain of ``extends`` (a file and the files it extends).
-MAX_EXTENDS = 16
 
 #: Most communication steps a scenario may ask for (about 32 years at 1 ms); the recorder's
 #: memory is checked against the machine's when the FMUs' signals are known (see the master).
@@ -252,12 +250,6 @@ def _scenario_fail(path: Path, key: str | None, expected: str) -> ScenarioError:
     return ScenarioError(f"{path}: {key or '(file)'}: {expected}")
 
 
-def _read_toml(path: Path, key: str, referrer: Path | None) -> dict:
-    from workbench.inputs import read_toml
-
-    return read_toml(path, "scenario file", _scenario_fail, referrer=referrer, key=key)
-
-
 class _PathValue:
     """A relative path string together with the directory it is relative to."""
 
@@ -293,41 +285,15 @@ def _looks_like_path(text: str) -> bool:
     return text.endswith(".fmu") or "/" in text or "\\" in text
 
 
-def _merge(base: dict, over: dict, src: _Src, origin: Path, prefix: str = "") -> dict:
-    out = dict(base)
-    for k, v in over.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v, src, origin, key + ".")
-        else:
-            out[k] = v
-            for stale in [s for s in src.where if s.startswith(key + ".")]:
-                del src.where[stale]
-        src.where[key] = origin
-    return out
+def _load_merged(path: Path, src: _Src) -> tuple[dict, list[Path]]:
+    def prepare(file: Path, data: dict, depth: int) -> None:
+        if depth == 0:
+            _refuse_matrix(file, data)
+        _annotate_paths(data, file)
 
-
-def _load_merged(path: Path, src: _Src, chain: tuple[Path, ...], referrer: Path | None) -> tuple[dict, list[Path]]:
-    if len(chain) >= MAX_EXTENDS:
-        raise ScenarioError(f"{chain[0]}: extends: a chain of at most {MAX_EXTENDS} files, "
-                            f"{chain[-1].name} extends a file at depth {len(chain) + 1}")
-    data = _read_toml(path, "extends", referrer)
-    if not chain:
-        _refuse_matrix(path, data)
-    _annotate_paths(data, path)
-    files: list[Path] = []
-    merged: dict = {}
-    ext = data.pop("extends", None)
-    if ext is not None:
-        if not isinstance(ext, str) or not ext:
-            raise ScenarioError(f"{path}: extends: a path (string) to another scenario file")
-        target = (path.parent / ext).resolve()
-        if target in chain or target == path:
-            cycle = " -> ".join(p.name for p in (*chain, path, target))
-            raise ScenarioError(f"{path}: extends: a scenario that does not extend itself (cycle {cycle})")
-        merged, files = _load_merged(target, src, (*chain, path), path)
-    merged = _merge(merged, data, src, path)
-    return merged, [*files, path]
+    ext = load_extended(path, what="scenario file", fail=_scenario_fail, prepare=prepare)
+    src.where.update(ext.origin)
+    return ext.data, list(ext.files)
 
 
 def _refuse_matrix(path: Path, data: dict) -> None:
@@ -417,7 +383,7 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
         builtin_names = registry_names()
     builtin = tuple(builtin_names)
     src = _Src(path)
-    data, files = _load_merged(path, src, (), None)
+    data, files = _load_merged(path, src)
 
     for k in data:
         if k not in _TOP_KEYS:

@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     from calibrate import calibration_line
 
-    from workbench.batch.command import parse_only
+    from workbench.cli.batch import parse_only
     from workbench.fmu.build import build_fmu
     from workbench.study.run import StudyOptions, default_matrix, run_study
 

@@ -37,8 +37,8 @@ import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, 
 import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import cvxpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
-from workbench.identification import experiment as exp
-from workbench.identification.pipeline import IdentificationOptions, identify, load_trajectories
+from workbench.experiments import runs
+from workbench.experiments.pipeline import IdentificationOptions, identify, load_trajectories
 
 TRAJECTORIES = ("ident_1", "ident_2")
 
@@ -51,7 +51,7 @@ def ident_options(tmp_path_factory):
     for name in ("controller", "plant", "trajectory"):
         build_fmu(name, fmus)
     return IdentificationOptions(trajectories=TRAJECTORIES,
-                                 experiment=exp.ExperimentOptions(controller="pd", fmu_dir=str(fmus)))
+                                 experiment=runs.ExperimentOptions(controller="pd", fmu_dir=str(fmus)))
 
 
 @pytest.fixture(scope="session")
@@ -60,7 +60,7 @@ def ident_records(proto1, ident_options):
     out = {}
     for name, traj in trajs.items():
         periods = 0.5 if name == ident_options.validation else 1.0
-        out[name] = exp.simulate(proto1, traj, replace(ident_options.experiment, periods=periods), name=name)
+        out[name] = runs.simulate(proto1, traj, replace(ident_options.experiment, periods=periods), name=name)
     return out
 
 
@@ -125,7 +125,7 @@ def test_noisy_true_base_values_within_3_std(white_noise_only):
 
 def test_reduced_model_is_the_image_of_a_physical_parameter_set(noisy):
     """Model 2 is feasible in the paper's sense, and its mass matrix without J is positive definite."""
-    from workbench.identification.pipeline import least_rigid_body_eigenvalue
+    from workbench.experiments.pipeline import least_rigid_body_eigenvalue
     from workbench.identification.reduction import pseudo_inertia
 
     red = noisy.reduction
@@ -153,7 +153,7 @@ def test_report_markdown_and_self_contained_html(noisy, tmp_path):
     import base64
     import re
 
-    from workbench.identification.report import html_path, write_report
+    from workbench.experiments.report import html_path, write_report
 
     md = write_report(noisy, tmp_path)
     html = html_path(md).read_text()

@@ -8,9 +8,10 @@ from numpy.testing import assert_allclose
 
 from workbench.cli import main as cli_main
 from workbench.errors import IdentificationError
-from workbench.identification import experiment as exp
+from workbench.experiments import measurement as exp
+from workbench.experiments import runs
 from workbench.identification.simplification import SimplificationOptions
-from workbench.identification.pipeline import IdentificationOptions, identify, trajectory_dir
+from workbench.experiments.pipeline import IdentificationOptions, identify, trajectory_dir
 from workbench.robot import dynamics as dyn
 from workbench.robot import load_prototype
 from workbench.robot.model import load_model
@@ -38,7 +39,7 @@ def fmu_dir(tmp_path_factory):
 def record(proto1, traj, fmu_dir):
     # 2 s of the fastest identification trajectory through the co-simulation engine (the default:
     # PD+ with the true model): enough to exercise the loop and the filters
-    return exp.simulate(proto1, traj, exp.ExperimentOptions(periods=0.2, fmu_dir=fmu_dir), name="ident_4")
+    return runs.simulate(proto1, traj, runs.ExperimentOptions(periods=0.2, fmu_dir=fmu_dir), name="ident_4")
 
 
 def test_record_tracks_and_obeys_model(proto1, record):
@@ -56,7 +57,7 @@ def test_record_tracks_and_obeys_model(proto1, record):
 def test_direct_plant_path_agrees_with_the_engine(proto1, traj, record):
     # the first implementation (Plant from Python, PD + inverse-dynamics feed-forward) as a cross-check:
     # both loops track within ~0.01 mm, so the realised motions agree to well under 0.05 mm
-    direct = exp.simulate(proto1, traj, exp.ExperimentOptions(periods=0.2, engine="direct"), name="ident_4")
+    direct = runs.simulate(proto1, traj, runs.ExperimentOptions(periods=0.2, engine="direct"), name="ident_4")
     assert direct.meta["engine"] == "direct"
     assert_allclose(direct.t, record.t, rtol=0, atol=1e-12)
     assert np.abs(direct.q - record.q).max() < 5e-5
@@ -69,7 +70,7 @@ def test_direct_plant_path_agrees_with_the_engine(proto1, traj, record):
 @pytest.mark.parametrize("field, value, text", [("engine", "matlab", "engine"), ("controller", "pid", "controller")])
 def test_bad_experiment_options(proto1, traj, field, value, text):
     with pytest.raises(IdentificationError, match=text):
-        exp.simulate(proto1, traj, replace(exp.ExperimentOptions(periods=0.01), **{field: value}))
+        runs.simulate(proto1, traj, replace(runs.ExperimentOptions(periods=0.01), **{field: value}))
 
 
 def test_measurement_noise_seeded_and_filters(proto1, record):

@@ -10,17 +10,16 @@ import pythonfmu  # noqa: F401
 
 from workbench.batch.matrix import load_matrix
 from workbench.errors import IdentificationError
-from workbench.identification.experiment import (
-    ExperimentOptions,
+from workbench.experiments.measurement import (
     FilterOptions,
     NoiseOptions,
     drive_readings,
     load_record,
     measure,
     save_record,
-    simulate,
 )
-from workbench.identification.pipeline import IdentificationOptions, load_data, load_trajectories
+from workbench.experiments.runs import ExperimentOptions, simulate
+from workbench.experiments.pipeline import IdentificationOptions, load_data, load_trajectories
 from workbench.robot.prototype import load_prototype
 from workbench.study.identified import data_folder, identification_options, is_rig
 from workbench.study.rig_report import path_error_mm
@@ -140,7 +139,7 @@ def test_rig_matrix_expands_as_documented(tmp_path):
     assert over["fmus.ctrl.parameters.model"] == f"file:{tmp_path}/noise1/prototyperig/seed4/reduced.toml"
     assert over["fmus.ctrl.parameters.prototype"] == "3"
     # each ablation value switches off in the loop what the re-identification's experiments switch off
-    from workbench.identification.experiment import RIG_SWITCHES
+    from workbench.experiments.runs import RIG_SWITCHES
     from workbench.study.identified import rig_off
 
     for e in effects:

@@ -27,9 +27,9 @@ import os
 import sys
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable
 
 from workbench.errors import ScenarioError, WorkbenchError
 
@@ -148,6 +148,29 @@ class BatchResult:
     def n_skipped(self) -> int:
         """Number of runs reused from an earlier call."""
         return sum(o.skipped for o in self.outcomes)
+
+    def to_pandas(self):
+        """One row per run, in matrix order: the axes' value names, status, errors (mm), times and ``run_id``."""
+        from workbench.tables import require_pandas
+
+        pd = require_pandas()
+        axes = list(self.matrix.axis_names)
+        rows = [[*(o.coords.get(a, "") for a in axes), o.status, o.rms_error_mm, o.max_error_mm, o.wall_time_s,
+                 o.real_time_factor, o.error, o.run_id] for o in self.outcomes]
+        return pd.DataFrame(rows, columns=[*axes, "status", "rms_error_mm", "max_error_mm", "wall_time_s",
+                                           "real_time_factor", "error", "run_id"])
+
+    def plot(self, ax=None):
+        """Eq. (16)'s RMS error of every run that succeeded, mm, one bar per run; returns the matplotlib axes."""
+        from workbench.tables import axes
+
+        ax = axes(ax, figsize=(max(6.4, 0.25 * len(self.outcomes)), 4.0))
+        done = [o for o in self.outcomes if o.status in ("ok", "terminated") and o.rms_error_mm is not None]
+        ax.bar(range(len(done)), [o.rms_error_mm for o in done])
+        ax.set_xticks(range(len(done)), [o.run_id for o in done], rotation=90, fontsize=6)
+        ax.set_ylabel("RMS error of eq. (16) (mm)")
+        ax.set_title(f"{self.matrix.name}: {len(done)} of {len(self.outcomes)} runs")
+        return ax
 
 
 def _one_line(text: str) -> str:

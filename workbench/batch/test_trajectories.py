@@ -30,7 +30,7 @@ Run ``python -m workbench.batch.test_trajectories`` to rewrite
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

@@ -1,10 +1,10 @@
-"""Identification of the 3-PRS's relevant dynamic parameters (issue 5).
+"""The mathematics of identifying the 3-PRS's relevant dynamic parameters: numpy, scipy and cvxpy on the robot model.
 
-Excitation trajectories (:mod:`.excitation`), experiments on the virtual
-prototype (:mod:`.experiment`), base parameters (:mod:`.base`), weighted least
-squares (:mod:`.wls`), reduction to a physically feasible set (:mod:`.reduction`)
-and the report (:mod:`.report`); :mod:`.pipeline` ties them together and
-:mod:`.command` is the ``workbench identify`` subcommand. Nothing heavy is
+Excitation trajectories (:mod:`.excitation`), base parameters (:mod:`.base`),
+the simplification step (:mod:`.simplification`), weighted least squares
+(:mod:`.wls`) and reduction to a physically feasible set (:mod:`.reduction`).
+Nothing here runs a simulation: the experiments that produce the data, the
+pipeline and the report are :mod:`workbench.experiments`. Nothing heavy is
 imported here.
 """
 

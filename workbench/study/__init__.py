@@ -2,7 +2,7 @@
 
 Modules: :mod:`.identified` (the seed identifications), :mod:`.verdict` (the
 rule, fixed before the data), :mod:`.run` (:func:`~.run.run_study`),
-:mod:`.report` (``index.html``), :mod:`.command` (``workbench study``).
+:mod:`.report` (``index.html``); the command is :mod:`workbench.cli.study`.
 Nothing heavy is imported here.
 """
 

@@ -19,7 +19,7 @@ from the error of the estimates.
 
 The rig (prototype axis value :data:`RIG`, ``models/prototypes/rig.toml``)
 is identified through its own loop and measurement chain (engine ``"rig"``
-of :mod:`workbench.identification.experiment`): its drives' current noise
+of :mod:`workbench.experiments.runs`): its drives' current noise
 is part of the co-simulation, so its seven runs are simulated once per
 identification seed (the drive seed), into
 ``<out>/identification/data/rig/seed<S>``. The ablation's re-identifications
@@ -75,7 +75,7 @@ def rig_off(effects: str) -> tuple[str, ...]:
         For a value that names no effect.
     """
     from workbench.errors import IdentificationError
-    from workbench.identification.experiment import RIG_SWITCHES
+    from workbench.experiments.runs import RIG_SWITCHES
 
     if effects == "all":
         return ()
@@ -94,8 +94,8 @@ def identification_options(prototype: str, seed: int, level: str = "1", simplify
     ``effects`` (the rig only): an ablation value, the effects switched off in the experiments (:func:`rig_off`).
     """
     from workbench.errors import IdentificationError
-    from workbench.identification.experiment import ExperimentOptions
-    from workbench.identification.pipeline import IdentificationOptions
+    from workbench.experiments.runs import ExperimentOptions
+    from workbench.experiments.pipeline import IdentificationOptions
     from workbench.identification.simplification import SimplificationOptions
 
     opts = IdentificationOptions(experiment=ExperimentOptions(fmu_dir=fmu_dir))
@@ -190,7 +190,7 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
     The rig's runs depend on the seed (its drives' noise): ``data_root/rig/seed<S>``.
     """
     from workbench.errors import IdentificationError
-    from workbench.identification.pipeline import load_data, simulate_data
+    from workbench.experiments.pipeline import load_data, simulate_data
     from workbench.robot.prototype import load_prototype
 
     proto = load_prototype(prototype)
@@ -207,7 +207,7 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
 
 def run_identification(job: IdentificationJob, data_root: str | Path, models_root: str | Path) -> IdentificationSummary:
     """Identify one job from the simulated data and write its models and ``summary.json``."""
-    from workbench.identification.pipeline import identify, load_data
+    from workbench.experiments.pipeline import identify, load_data
     from workbench.robot.model import save_model
     from workbench.robot.prototype import load_prototype
 

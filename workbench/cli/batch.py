@@ -3,7 +3,7 @@
 ``workbench batch MATRIX -o DIR [--workers N] [--scheduler ADDRESS]`` runs a
 matrix file (format in :mod:`workbench.batch.matrix`) and writes
 ``DIR/index.html``, ``DIR/summary.csv`` and the tables (the paper's study
-is ``workbench study``, :mod:`workbench.study.command`). Exit status: 0 when every run succeeded, 1 when some failed (the report
+is ``workbench study``, :mod:`workbench.cli.study`). Exit status: 0 when every run succeeded, 1 when some failed (the report
 lists them), 2 for a bad matrix or an unreachable scheduler.
 """
 

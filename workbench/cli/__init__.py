@@ -1,9 +1,14 @@
-"""The ``workbench`` command line: argparse subcommands contributed by the modules.
+"""The ``workbench`` command line: the top layer, one module per command, each calling public functions.
 
 Each module listed in :data:`COMMAND_MODULES` exposes ``add_subcommand(subparsers)``
 which adds its parser and sets ``func`` to a callable taking the parsed
-arguments and returning an exit code. Those modules import nothing heavy at
-import time, so ``workbench --help`` stays fast.
+arguments and returning an exit code; it turns the arguments into the typed
+options of the function it calls (``workbench.cli.identify`` builds an
+:class:`~workbench.experiments.pipeline.IdentificationOptions` for
+:func:`~workbench.experiments.identify_prototype`, and so on). Those modules import nothing heavy at
+import time, so ``workbench --help`` stays fast. The commands of the lower
+layers' own modules (``selfcheck``, ``build``, ``run``, ``export``,
+``validate``) are still contributed from there.
 
 A :class:`~workbench.errors.WorkbenchError` raised by a command is printed as one
 line on stderr and the process exits with status 2; no traceback.
@@ -33,11 +38,11 @@ COMMAND_MODULES = [
     "workbench.robot.selfcheck",
     "workbench.fmu.build",
     "workbench.cosim.run",
-    "workbench.identification.command",
+    "workbench.cli.identify",
     "workbench.fmu.export",
     "workbench.fmu.validate",
-    "workbench.batch.command",
-    "workbench.study.command",
+    "workbench.cli.batch",
+    "workbench.cli.study",
 ]
 
 

@@ -24,7 +24,7 @@ __all__ = ["add_subcommand", "study_main"]
 
 def add_subcommand(subparsers) -> None:
     """Add ``study``."""
-    from workbench.batch.command import add_run_options
+    from workbench.cli.batch import add_run_options
 
     s = subparsers.add_parser("study", help="run the paper's study end to end and write its report",
                               description="Identify Model 1 and Model 2 per prototype and seed, run Prototypes 1-3 x "
@@ -46,7 +46,7 @@ def study_main(args) -> int:
     """``workbench study``."""
     from rich.console import Console
 
-    from workbench.batch.command import parse_only
+    from workbench.cli.batch import parse_only
     from workbench.errors import ScenarioError
     from workbench.study.run import StudyOptions, default_matrix, noise_sweep_matrix, rig_matrix, run_study
 

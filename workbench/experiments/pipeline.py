@@ -19,8 +19,7 @@ import numpy as np
 from workbench.errors import IdentificationError, WorkbenchError
 from workbench.identification.base import BaseOptions, BaseParameters, base_parameters, random_samples
 from workbench.identification.excitation import ExcitationOptions, check_trajectory
-from workbench.identification.experiment import (
-    ExperimentOptions,
+from workbench.experiments.measurement import (
     FilterOptions,
     NoiseOptions,
     Record,
@@ -31,8 +30,8 @@ from workbench.identification.experiment import (
     load_record,
     measure,
     save_record,
-    simulate,
 )
+from workbench.experiments.runs import ExperimentOptions, simulate
 from workbench.identification.reduction import (
     FeasibilityCheck,
     ReductionOptions,
@@ -90,7 +89,7 @@ class IdentificationOptions:
     noise_free : bool
         Identify from the plant's exact states and forces (no noise; the
         same zero-phase filter on all of them, see
-        :func:`~workbench.identification.experiment.exact_samples`).
+        :func:`~workbench.experiments.measurement.exact_samples`).
     noise : NoiseOptions
         Scale (``level``) of the prototype's measurement chain and the seed.
     simplify : SimplificationOptions
@@ -178,6 +177,21 @@ class Identification:
     n_samples: int
     options: IdentificationOptions = field(default_factory=IdentificationOptions, compare=False)
 
+    def to_pandas(self):
+        """The base parameters as a :class:`pandas.DataFrame` indexed by key (the columns of ``parameters.csv``)."""
+        from workbench.experiments.report import parameter_rows
+        from workbench.tables import require_pandas
+
+        pd = require_pandas()
+        rows = parameter_rows(self)
+        return pd.DataFrame(rows[1:], columns=rows[0]).set_index("key")
+
+    def plot(self, ax=None):
+        """Fig. 8: the held-out force error against the number of parameters; returns the matplotlib axes."""
+        from workbench.experiments.report import plot_fig8
+
+        return plot_fig8(self, ax)
+
 
 def load_trajectories(options: IdentificationOptions, geometry) -> dict[str, FourierTrajectory]:
     """Load and check the identification and held-out trajectories.
@@ -214,7 +228,7 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     import shutil
     import tempfile
 
-    from workbench.identification.experiment import FMUS, RIG_FMUS
+    from workbench.experiments.runs import FMUS, RIG_FMUS
 
     if workers < 1:
         raise IdentificationError(f"workers: expected 1 or more, got {workers}")

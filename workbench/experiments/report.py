@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.identification.pipeline import Identification
+from workbench.experiments.pipeline import Identification
 from workbench.identification.reduction import sign_kind
 
-__all__ = ["paper_comparison", "write_report", "html_path", "fig8"]
+__all__ = ["paper_comparison", "write_report", "html_path", "fig8", "plot_fig8", "parameter_rows"]
 
 
 def _kinds(comb: dict) -> set[str]:
@@ -49,15 +49,12 @@ def paper_comparison(result: Identification) -> list[str]:
     return lines
 
 
-def fig8(result: Identification, path: str | Path) -> Path:
-    """Plot the held-out relative force error against the number of parameters (Fig. 8 analogue)."""
-    import matplotlib
+def plot_fig8(result: Identification, ax=None):
+    """Draw the held-out relative force error against the number of parameters (Fig. 8 analogue) on ``ax``."""
+    from workbench.tables import axes
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    ax = axes(ax)
     sizes = [len(s.kept) for s in result.reduction.steps]
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
     ax.semilogy(sizes, 100 * result.validation_error, "o-", label="held-out, measured (noisy, filtered)")
     ax.semilogy(sizes, 100 * result.validation_error_exact, "s--", ms=4, label="held-out, exact plant states")
     red = len(result.reduction.reduced.kept)
@@ -69,11 +66,31 @@ def fig8(result: Identification, path: str | Path) -> Path:
     ax.invert_xaxis()
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
+    return ax
+
+
+def fig8(result: Identification, path: str | Path) -> Path:
+    """Write Fig. 8 (:func:`plot_fig8`) as a PNG file; return its path."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.0))
+    plot_fig8(result, fig.add_subplot())
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
+
+
+def parameter_rows(result: Identification) -> list[list]:
+    """The rows of ``parameters.csv``, header first: every base parameter, Model 1's value and std, the true value."""
+    base, tv = result.base, result.true_base
+    comp, rdc = result.reduction.complete, result.reduction.reduced
+    rows: list[list] = [["key", "definition", "model1_value", "model1_std", "model1_rel_std_pct", "true_value",
+                         "in_model2"]]
+    for i, key in enumerate(base.keys):
+        rows.append([key, base.definitions[i], float(comp.result.values[i]), float(comp.result.std[i]),
+                     float(comp.result.rel_std[i]), float(tv[i]), int(i in rdc.kept)])
+    return rows
 
 
 def html_path(report: str | Path) -> Path:
@@ -228,15 +245,12 @@ def write_report(result: Identification, out_dir: str | Path) -> Path:
     """Write ``report.md``, ``report.html`` (self-contained), ``parameters.csv`` and ``fig8.png``; return the Markdown's path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    base = result.base
-    comp, rdc = result.reduction.complete, result.reduction.reduced
     fig8(result, out / "fig8.png")
-    tv = result.true_base
+    header, *rows = parameter_rows(result)
     with open(out / "parameters.csv", "w") as fh:
-        fh.write("key,definition,model1_value,model1_std,model1_rel_std_pct,true_value,in_model2\n")
-        for i, key in enumerate(base.keys):
-            fh.write(f"{key},\"{base.definitions[i]}\",{float(comp.result.values[i])!r},{float(comp.result.std[i])!r},"
-                     f"{float(comp.result.rel_std[i])!r},{float(tv[i])!r},{int(i in rdc.kept)}\n")
+        fh.write(",".join(header) + "\n")
+        for key, definition, *values in rows:
+            fh.write(f"{key},\"{definition}\"," + ",".join(repr(v) for v in values) + "\n")
     blocks = _blocks(result)
     path = out / "report.md"
     path.write_text(_markdown(blocks))

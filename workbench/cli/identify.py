@@ -1,0 +1,88 @@
+"""The ``workbench identify`` subcommand: simulate, identify Model 1 and Model 2, write models and report.
+
+``workbench identify --prototype N -o DIR`` writes ``DIR/data/*.npz`` (the
+simulated runs), ``DIR/complete.toml`` and ``DIR/reduced.toml`` (model files
+of :mod:`workbench.robot.model`), ``DIR/report.md`` and ``DIR/report.html``
+(self-contained, the figure embedded), ``DIR/parameters.csv`` and
+``DIR/fig8.png``, and prints where the reports are. The runs go through the
+co-simulation engine (:mod:`workbench.experiments.runs`); the job is
+:func:`workbench.experiments.job.identify_prototype`.
+``--reuse-data`` identifies from the runs already in ``DIR/data``;
+``--install`` also writes the two models and the report to
+``models/identified/prototypeN/``, where the controllers find them.
+``--prototype rig`` (or another rig file) runs the experiments on the rig
+through its own loop and measurement chain (engine ``"rig"``; ``--seed`` is
+the drives' noise seed; the noise level must be 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["add_subcommand", "run_identify"]
+
+
+def add_subcommand(subparsers) -> None:
+    """Add ``identify`` to the CLI."""
+    p = subparsers.add_parser("identify", help="identify Model 1 and Model 2 of a prototype, with a report",
+                              description="Simulate the identification runs on the virtual prototype, identify the base "
+                                          "parameters (Model 1) and reduce them to a feasible set (Model 2).")
+    p.add_argument("--prototype", required=True, help="1, 2, 3 or a prototype file")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: identify-<prototype>)")
+    p.add_argument("--reuse-data", action="store_true", help="identify from DIR/data instead of simulating again")
+    p.add_argument("--noise-free", action="store_true", help="identify from the plant's exact states and forces")
+    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise and the drives' offsets (default 0)")
+    p.add_argument("--noise-level", type=float, default=1.0, metavar="X",
+                   help="scale of the prototype's measurement chain (encoder step, current noise and offset; default 1)")
+    p.add_argument("--no-simplify", action="store_true",
+                   help="skip the simplification step of Fig. 1 (symmetric legs, straight rods)")
+    p.add_argument("--workers", type=int, default=2, help="processes for the simulated runs (default 2)")
+    p.add_argument("--install", action="store_true", help="also write the models and the report to models/identified/<prototype>/")
+    p.set_defaults(func=run_identify)
+
+
+def run_identify(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit status."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from workbench.experiments.job import IdentifyJob, identify_prototype
+    from workbench.experiments.pipeline import IDENT_TRAJECTORIES
+    from workbench.experiments.report import html_path
+
+    job = IdentifyJob(prototype=args.prototype, output=Path(args.output) if args.output else None, seed=args.seed,
+                      noise_level=args.noise_level, noise_free=args.noise_free, simplify=not args.no_simplify,
+                      reuse_data=args.reuse_data, workers=args.workers, install=args.install)
+    console = Console(stderr=True)
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
+                  TimeElapsedColumn(), console=console, transient=False) as progress:
+        sim = progress.add_task(f"simulating {args.prototype}", total=len(IDENT_TRAJECTORIES) + 1,
+                                visible=not args.reuse_data)
+        done = set()
+
+        def on_sim(name, frac):
+            progress.update(sim, description=f"simulating {name}", completed=len(done) + min(frac, 0.999))
+            if frac >= 1.0:
+                done.add(name)
+                progress.update(sim, completed=len(done))
+
+        steps: list = []  # the identification's task, added at its first message (after the data are there)
+
+        def on_step(msg):
+            if not steps:
+                steps.append(progress.add_task("identifying", total=None))
+            progress.update(steps[0], description=msg)
+
+        res = identify_prototype(job, on_simulation=on_sim, on_step=on_step)
+        if steps:
+            progress.update(steps[0], total=1, completed=1, description="identified")
+    result = res.identification
+    red = result.reduction
+    print(f"{result.prototype.name}: Model 1 {result.complete.size} parameters, held-out force error "
+          f"{100 * result.validation_error[0]:.3g} %; Model 2 {result.reduced.size} parameters "
+          f"({', '.join(result.reduced.keys)}), {100 * result.validation_error[red.reduced_index]:.3g} %")
+    what = "loading the data" if args.reuse_data else "simulation"
+    print(f"report: {res.report} and {html_path(res.report)}   ({what} {res.simulation_time_s:.1f} s, "
+          f"identification {res.identification_time_s:.1f} s)")
+    return 0

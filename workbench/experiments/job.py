@@ -1,0 +1,163 @@
+"""One prototype identified end to end, models and report written: what ``workbench identify`` and ``workbench.identify`` do.
+
+:class:`IdentifyJob` is the typed description of the job (the command line's
+flags, one field each); :func:`identify_prototype` simulates (or reloads) the
+runs, identifies Model 1 and Model 2 (:func:`~workbench.experiments.pipeline.identify`)
+and writes ``complete.toml``, ``reduced.toml`` and the report
+(:mod:`workbench.experiments.report`) into the output folder.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import tomllib
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Callable
+
+from workbench.errors import IdentificationError
+from workbench.experiments.pipeline import Identification, IdentificationOptions, identify, load_data, simulate_data
+from workbench.experiments.report import write_report
+from workbench.identification.simplification import SimplificationOptions
+from workbench.robot.model import save_model
+from workbench.robot.prototype import load_prototype, models_dir, prototype_path
+
+__all__ = ["IdentifyJob", "IdentifiedPrototype", "identify_prototype", "is_rig_file"]
+
+
+@dataclass(frozen=True)
+class IdentifyJob:
+    """What to identify and where the results go.
+
+    Attributes
+    ----------
+    prototype : str
+        ``"1"``, ``"2"``, ``"3"``, ``"rig"`` or a prototype file.
+    output : Path or None
+        Output folder; default ``identify-<prototype name>``.
+    seed : int
+        Seed of the measurement noise and the drives' offsets (a rig's drive seed).
+    noise_level : float
+        Scale of the prototype's measurement chain (finite, >= 0; a rig measures through its own chain: 1).
+    noise_free : bool
+        Identify from the plant's exact states and forces.
+    simplify : bool
+        Run the simplification step of Fig. 1 (symmetric legs, straight rods).
+    reuse_data : bool
+        Identify from the runs already in ``output/data``.
+    workers : int
+        Processes for the simulated runs.
+    install : bool
+        Also write the models and the report to ``models/identified/<prototype>/``.
+    """
+
+    prototype: str
+    output: Path | None = None
+    seed: int = 0
+    noise_level: float = 1.0
+    noise_free: bool = False
+    simplify: bool = True
+    reuse_data: bool = False
+    workers: int = 2
+    install: bool = False
+
+    def options(self) -> IdentificationOptions:
+        """The identification's options for this job; :class:`~workbench.errors.IdentificationError` for a bad level."""
+        level = self.noise_level
+        if not (isinstance(level, (int, float)) and math.isfinite(level) and level >= 0):
+            raise IdentificationError(f"--noise-level {level}: expected a finite number >= 0")
+        options = IdentificationOptions(noise_free=self.noise_free)
+        options = replace(options, noise=replace(options.noise, seed=self.seed, level=level))
+        if is_rig_file(self.prototype):
+            if level != 1.0:
+                raise IdentificationError(f"--noise-level {level:g}: the rig measures through its own chain "
+                                          "(its file's levels); expected 1")
+            options = replace(options, experiment=replace(options.experiment, engine="rig", drive_seed=self.seed))
+        if not self.simplify:
+            options = replace(options, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
+        return options
+
+    def header(self) -> str:
+        """The provenance line written at the top of the model files."""
+        return (f"Identified by `workbench identify --prototype {self.prototype}`"
+                f"{' --noise-free' if self.noise_free else ''}{'' if self.simplify else ' --no-simplify'}"
+                f" (seed {self.seed}, noise level {self.noise_level:g}); see the report of that run.")
+
+
+@dataclass(frozen=True)
+class IdentifiedPrototype:
+    """What :func:`identify_prototype` wrote.
+
+    Attributes
+    ----------
+    identification : Identification
+        Model 1, Model 2 and what the report shows (``to_pandas()``, ``plot()``).
+    output : Path
+        The output folder.
+    report : Path
+        Its ``report.md`` (``report.html`` beside it).
+    simulation_time_s, identification_time_s : float
+        Wall time of the runs (or of loading them) and of the identification.
+    """
+
+    identification: Identification
+    output: Path
+    report: Path
+    simulation_time_s: float
+    identification_time_s: float
+
+    def to_pandas(self):
+        """The base parameters as a :class:`pandas.DataFrame` (see :meth:`Identification.to_pandas`)."""
+        return self.identification.to_pandas()
+
+    def plot(self, ax=None):
+        """Fig. 8 of the identification (see :meth:`Identification.plot`)."""
+        return self.identification.plot(ax)
+
+
+def identify_prototype(job: IdentifyJob, *, on_simulation: Callable[[str, float], None] | None = None,
+                       on_step: Callable[[str], None] | None = None) -> IdentifiedPrototype:
+    """Identify one prototype and write its models and report.
+
+    Parameters
+    ----------
+    job : IdentifyJob
+    on_simulation : callable, optional
+        ``on_simulation(run name, fraction done)`` while the runs simulate.
+    on_step : callable, optional
+        ``on_step(message)`` at each step of the identification.
+
+    Returns
+    -------
+    IdentifiedPrototype
+    """
+    proto = load_prototype(job.prototype)
+    options = job.options()
+    out = Path(job.output or f"identify-{proto.name}")
+    t0 = time.perf_counter()
+    if job.reuse_data:
+        records = load_data(proto, options, out / "data")
+    else:
+        records = simulate_data(proto, options, out / "data", progress=on_simulation, workers=job.workers)
+    t_sim = time.perf_counter() - t0
+    result = identify(proto, records, options, progress=on_step)
+    t_id = time.perf_counter() - t0 - t_sim
+    header = job.header()
+    save_model(result.complete, out / "complete.toml", header=header)
+    save_model(result.reduced, out / "reduced.toml", header=header)
+    report = write_report(result, out)
+    if job.install:
+        dest = models_dir() / "identified" / proto.name
+        save_model(result.complete, dest / "complete.toml", header=header)
+        save_model(result.reduced, dest / "reduced.toml", header=header)
+        write_report(result, dest)
+    return IdentifiedPrototype(result, out, report, t_sim, t_id)
+
+
+def is_rig_file(spec: str) -> bool:
+    """Whether a prototype argument names a rig file (a ``[rig]`` table beside the prototype's)."""
+    try:
+        return "rig" in tomllib.loads(prototype_path(spec).read_text())
+    except (OSError, tomllib.TOMLDecodeError):
+        return False

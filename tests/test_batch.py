@@ -18,7 +18,8 @@ import pytest
 from cosim_testfmus import build_test_fmus, run_cli, write
 from workbench.batch.execute import BatchOptions, run_batch
 from workbench.batch.matrix import load_matrix
-from workbench.batch.report import read_results_csv, write_report
+from workbench.batch.figures import read_results_csv
+from workbench.batch.report import write_report
 from workbench.errors import ScenarioError, WorkbenchError
 
 TIMING = ("wall_time_s", "real_time_factor")
@@ -124,14 +125,14 @@ def test_local_and_dask_give_identical_summaries_and_resume_skips(setup, tmp_pat
     root, fmu_dir = setup
     local = run_batch(root / "matrix.toml", tmp_path / "local", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
     assert local.n_failed == 0
-    write_report(local, {"op_counts": False})
+    write_report(local)
 
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         dask = run_batch(root / "matrix.toml", tmp_path / "dask",
                          BatchOptions(scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, progress="off"))
-    write_report(dask, {"op_counts": False})
+    write_report(dask)
     a, b = _rows(tmp_path / "local" / "summary.csv"), _rows(tmp_path / "dask" / "summary.csv")
     assert len(a) == 4
     strip = [{k: v for k, v in r.items() if k not in TIMING} for r in a]
@@ -152,7 +153,7 @@ def test_local_and_dask_give_identical_summaries_and_resume_skips(setup, tmp_pat
 def test_report_cell_is_recomputed_from_results_csv(setup, tmp_path):
     root, fmu_dir = setup
     res = run_batch(root / "matrix.toml", tmp_path / "b", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
-    write_report(res, {"op_counts": False})
+    write_report(res)
     rows = _rows(tmp_path / "b" / "table_rms.csv")
     cell = next(r for r in rows if r["model"] == "reduced")
     values = []
@@ -166,7 +167,7 @@ def test_report_cell_is_recomputed_from_results_csv(setup, tmp_path):
     # summary.csv holds the runs' own numbers to full precision
     s = {r["run_id"]: r for r in _rows(tmp_path / "b" / "summary.csv")}
     np.testing.assert_allclose(float(s["model-reduced_seed-0"]["rms_error_mm"]), values[0], rtol=1e-12)
-    assert "Tables V-VII" in (tmp_path / "b" / "index.html").read_text()
+    assert "Tracking error over seeds" in (tmp_path / "b" / "index.html").read_text()
     # a report from the recorded results alone (nothing run) has the same numbers
     from workbench.batch.execute import collect_batch
 
@@ -180,7 +181,7 @@ def test_a_broken_run_is_recorded_and_the_others_complete(setup, tmp_path):
     status = {o.coords["trajectory"]: o for o in res.outcomes}
     assert status["1"].status == "ok" and status["3"].status == "ok"
     assert status["2"].status == "failed" and "failure injected at t=0.05" in status["2"].error
-    write_report(res, {"op_counts": False})
+    write_report(res)
     rows = {r["trajectory"]: r for r in _rows(tmp_path / "br" / "summary.csv")}
     assert rows["2"]["status"] == "failed" and "failure injected" in rows["2"]["error"]
     assert "Failed runs" in (tmp_path / "br" / "index.html").read_text()

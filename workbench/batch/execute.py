@@ -22,19 +22,17 @@ is recorded with its reason and the others go on.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
-import traceback
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
 
+from workbench.batch.task import RunOutcome, RunTask, execute_run, one_line, read_outcome, write_outcome
 from workbench.errors import ScenarioError, WorkbenchError
 
-__all__ = ["BatchOptions", "RunTask", "RunOutcome", "BatchResult", "prepare_batch", "run_batch", "execute_run",
-           "read_outcome", "collect_batch"]
+__all__ = ["BatchOptions", "BatchResult", "prepare_batch", "run_batch", "collect_batch"]
 
 
 @dataclass(frozen=True)
@@ -72,53 +70,6 @@ class BatchOptions:
     connect_timeout: float = 5.0
     timeout: float | None = None
     isolate: bool = True
-
-
-@dataclass(frozen=True)
-class RunTask:
-    """What a worker needs to run one run (picklable, paths absolute)."""
-
-    run_id: str
-    scenario_file: str
-    out_dir: str
-    fmu_dir: str
-    coords: tuple[tuple[str, str], ...]
-    scenario_hash: str
-    timeout: float | None = None
-    isolate: bool = True
-
-
-@dataclass(frozen=True)
-class RunOutcome:
-    """The outcome of one run, as recorded in its ``run.json``.
-
-    Attributes
-    ----------
-    run_id : str
-    coords : dict
-        Axis name -> value name.
-    scenario_hash : str
-    status : str
-        ``"ok"`` or ``"failed"``.
-    error : str
-        The reason when failed, else ``""``.
-    rms_error_mm, max_error_mm : float or None
-        Eq. (16) over the run, mm.
-    wall_time_s, real_time_factor : float or None
-    skipped : bool
-        Reused from an earlier call (not run now).
-    """
-
-    run_id: str
-    coords: dict
-    scenario_hash: str
-    status: str
-    error: str = ""
-    rms_error_mm: float | None = None
-    max_error_mm: float | None = None
-    wall_time_s: float | None = None
-    real_time_factor: float | None = None
-    skipped: bool = False
 
 
 @dataclass(frozen=True)
@@ -171,77 +122,6 @@ class BatchResult:
         ax.set_ylabel("RMS error of eq. (16) (mm)")
         ax.set_title(f"{self.matrix.name}: {len(done)} of {len(self.outcomes)} runs")
         return ax
-
-
-def _one_line(text: str) -> str:
-    lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
-    return " | ".join(lines)[:2000] if lines else ""
-
-
-def _write_outcome(out_dir: Path, outcome: RunOutcome) -> None:
-    d = asdict(outcome)
-    d.pop("skipped")
-    tmp = out_dir / f"run.json.{os.getpid()}"
-    tmp.write_text(json.dumps(d, indent=2) + "\n")
-    os.replace(tmp, out_dir / "run.json")
-
-
-def read_outcome(out_dir: str | Path) -> RunOutcome | None:
-    """The outcome recorded in ``out_dir/run.json``, or None when there is none."""
-    p = Path(out_dir) / "run.json"
-    try:
-        d = json.loads(p.read_text())
-        return RunOutcome(**d)
-    except (OSError, ValueError, TypeError):
-        return None
-
-
-def execute_run(task: RunTask) -> RunOutcome:
-    """Run one run in this process and record it; never raises (a failure is an outcome).
-
-    Parameters
-    ----------
-    task : RunTask
-
-    Returns
-    -------
-    RunOutcome
-    """
-    out = Path(task.out_dir)
-    coords = dict(task.coords)
-    from workbench.cosim.isolate import enable_warm_up, stop_requested
-
-    enable_warm_up()  # a worker runs many runs: keep what their children import (Exudyn, the control laws)
-    if stop_requested():  # this worker got Ctrl-C: start nothing more
-        return RunOutcome(task.run_id, coords, task.scenario_hash, "interrupted", "not run: the batch was interrupted")
-    for stale in ("run.json", "results.csv", "summary.json"):
-        (out / stale).unlink(missing_ok=True)
-    try:
-        from workbench.cosim.master import MasterOptions, run_scenario
-        from workbench.cosim.results import write_results
-        from workbench.cosim.scenario import load_scenario
-
-        scenario = load_scenario(task.scenario_file)
-        # in a child process of this worker: a crash, exit() or hang inside an FMU fails this run only
-        result = run_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
-                                                      isolate=task.isolate, timeout=task.timeout))
-        summary = write_results(result, out)
-        outcome = RunOutcome(
-            task.run_id, coords, task.scenario_hash, summary["status"],
-            _one_line(summary.get("error", "")) if summary["status"] not in ("ok", "terminated") else "",
-            summary.get("rms_error_mm"), summary.get("max_error_mm"), summary.get("wall_time_s"),
-            summary.get("real_time_factor"),
-        )
-    except WorkbenchError as exc:
-        outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed", _one_line(str(exc)))
-    except Exception as exc:  # a bug or a crash inside an FMU must not stop the other runs
-        tb = traceback.extract_tb(exc.__traceback__)
-        where = f" (at {tb[-1].filename}:{tb[-1].lineno})" if tb else ""
-        outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed",
-                             _one_line(f"{type(exc).__name__}: {exc}{where}"))
-    out.mkdir(parents=True, exist_ok=True)
-    _write_outcome(out, outcome)
-    return outcome
 
 
 def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None,
@@ -405,7 +285,7 @@ def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], 
                 pool = None
                 out = RunOutcome(t.run_id, dict(t.coords), t.scenario_hash, "failed",
                                  "the worker process died while running this run (a crash inside an FMU?)")
-                _write_outcome(Path(t.out_dir), out)
+                write_outcome(Path(t.out_dir), out)
                 done(out)
     finally:
         if pool is not None:
@@ -423,7 +303,7 @@ def _connect(scheduler: str, timeout: float):
     try:
         return Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError, ValueError) as exc:
-        reason = _one_line(str(exc)) or type(exc).__name__
+        reason = one_line(str(exc)) or type(exc).__name__
         raise WorkbenchError(f"--scheduler {scheduler}: a reachable Dask scheduler, none answered within "
                              f"{timeout:g} s ({reason})") from None
 
@@ -442,8 +322,8 @@ def _run_dask(tasks: list[RunTask], scheduler: str, timeout: float, done: Callab
                 done(fut.result())
             except Exception as exc:  # a worker that died (KilledWorker) or lost connection
                 out = RunOutcome(t.run_id, dict(t.coords), t.scenario_hash, "failed",
-                                 _one_line(f"Dask: {type(exc).__name__}: {exc}"))
-                _write_outcome(Path(t.out_dir), out)
+                                 one_line(f"Dask: {type(exc).__name__}: {exc}"))
+                write_outcome(Path(t.out_dir), out)
                 done(out)
     finally:
         client.close()

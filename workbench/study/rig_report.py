@@ -57,7 +57,7 @@ def _outcomes(batch, **want):
 
 
 def _columns(batch, o, names):
-    from workbench.batch.report import read_results_csv
+    from workbench.batch.figures import read_results_csv
 
     t, cols = read_results_csv(Path(batch.out_dir) / "runs" / o.run_id / "results.csv")
     if not all(n in cols for n in names):
@@ -66,7 +66,7 @@ def _columns(batch, o, names):
 
 
 def _path_errors(batch, geometry, out: Path, helpers) -> str:
-    from workbench.batch.paper_data import PATH_ERRORS_MM
+    from workbench.study.paper_data import PATH_ERRORS_MM
 
     _f, _table, _write_csv, labels = helpers
     need = [f"plant.q{i}" for i in (1, 2, 3)] + [f"traj.qd{i}" for i in (1, 2, 3)]
@@ -105,7 +105,7 @@ def _path_errors(batch, geometry, out: Path, helpers) -> str:
 
 
 def _fig5_rig(batch, helpers) -> tuple[bytes | None, str]:
-    from workbench.study.report import _plt
+    from workbench.batch.figures import pyplot as _plt
 
     need = ["drive.f1", "ctrl.tau1"]
     pair = []
@@ -139,7 +139,7 @@ def _fig5_rig(batch, helpers) -> tuple[bytes | None, str]:
 
 
 def _png(fig) -> bytes:
-    from workbench.study.report import _png as png
+    from workbench.batch.figures import png_bytes as png
 
     return png(fig)
 
@@ -249,7 +249,7 @@ def rig_sections(batch, out: Path, helpers, ablation_idents=()) -> str:
     ``ablation_idents`` the summaries of the ablation's re-identifications.
     """
     from workbench.robot.prototype import load_prototype
-    from workbench.study.report import _img
+    from workbench.study.page import img as _img
 
     geometry = load_prototype("rig").geometry
     parts = ["<h2>Section V on the rig</h2><p class='note'>The rig (models/prototypes/rig.toml) stands in for the "

@@ -160,7 +160,7 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
     from workbench.batch.matrix import load_matrix
     from workbench.errors import ScenarioError
     from workbench.study.identified import identify_all, read_summary
-    from workbench.study.report import write_study_report
+    from workbench.study.report import StudyReportOptions, write_study_report
 
     t0 = time.perf_counter()
     say = progress or (lambda msg: None)
@@ -187,5 +187,5 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
                              force=options.force, progress=options.progress, timeout=options.timeout,
                              isolate=options.isolate)
         batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables)
-    index = write_study_report(batch, idents, models_root, t_id)
+    index = write_study_report(batch, idents, StudyReportOptions(models_root, t_id))
     return StudyResult(batch, idents, index, t_id, time.perf_counter() - t0)

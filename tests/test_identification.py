@@ -242,7 +242,7 @@ def test_committed_reduced_models_have_a_positive_definite_rigid_body_mass_matri
     The complete models' least eigenvalue is reported (identification report, study report), not
     asserted: nothing makes a least-squares estimate physical.
     """
-    from workbench.experiments.pipeline import least_rigid_body_eigenvalue
+    from workbench.identification.checks import least_rigid_body_eigenvalue
     from workbench.robot import load_prototype
     from workbench.robot.model import load_model
     from workbench.robot.prototype import models_dir

@@ -125,7 +125,7 @@ def test_noisy_true_base_values_within_3_std(white_noise_only):
 
 def test_reduced_model_is_the_image_of_a_physical_parameter_set(noisy):
     """Model 2 is feasible in the paper's sense, and its mass matrix without J is positive definite."""
-    from workbench.experiments.pipeline import least_rigid_body_eigenvalue
+    from workbench.identification.checks import least_rigid_body_eigenvalue
     from workbench.identification.reduction import pseudo_inertia
 
     red = noisy.reduction

@@ -2,8 +2,9 @@
 
 :func:`simulate_data` runs the six identification trajectories and the
 held-out one on the plant and writes the raw records; :func:`identify`
-turns records into models: measured samples (:mod:`.experiment`), base
-parameters (:mod:`.base`), the Fig. 1 loop (:mod:`.reduction`) and the
+turns records into models: measured samples (:mod:`.measurement`), base
+parameters (:mod:`workbench.identification.base`), the Fig. 1 loop
+(:mod:`workbench.identification.reduction`) and the
 relative force-prediction error of every step on the held-out trajectory
 (Fig. 8). The result holds everything the report needs.
 """
@@ -17,7 +18,8 @@ from typing import Callable
 import numpy as np
 
 from workbench.errors import IdentificationError, WorkbenchError
-from workbench.identification.base import BaseOptions, BaseParameters, base_parameters, random_samples
+from workbench.identification.base import BaseOptions, BaseParameters, base_parameters
+from workbench.identification.checks import least_rigid_body_eigenvalue, relative_error
 from workbench.identification.excitation import ExcitationOptions, check_trajectory
 from workbench.experiments.measurement import (
     FilterOptions,
@@ -44,7 +46,6 @@ from workbench.identification.reduction import (
 from workbench.identification.simplification import SimplificationOptions
 from workbench.identification.wls import WLSOptions
 from workbench.robot import dynamics as dyn
-from workbench.robot import kinematics as kin
 from workbench.robot.model import DynamicModel, true_model
 from workbench.robot.prototype import Prototype, models_dir
 from workbench.robot.trajectory import FourierTrajectory, load_trajectory
@@ -59,8 +60,6 @@ __all__ = [
     "simulate_data",
     "load_data",
     "identify",
-    "relative_error",
-    "least_rigid_body_eigenvalue",
 ]
 
 IDENT_TRAJECTORIES = tuple(f"ident_{k}" for k in range(1, 7))
@@ -308,11 +307,6 @@ def load_data(prototype: Prototype, options: IdentificationOptions, data_dir: st
     return out
 
 
-def relative_error(pred: np.ndarray, tau: np.ndarray) -> float:
-    """Relative RMS error ``|pred - tau| / |tau|`` over all samples and joints."""
-    return float(np.linalg.norm(pred - tau) / np.linalg.norm(tau))
-
-
 def _samples(record: Record, prototype: Prototype, options: IdentificationOptions, stream: int) -> Samples:
     if options.noise_free:
         return exact_samples(record, options.filter, filtered=True)
@@ -320,29 +314,6 @@ def _samples(record: Record, prototype: Prototype, options: IdentificationOption
         raise IdentificationError(f"{prototype.source or prototype.name}: measurement: missing table; identification "
                                   "needs the drives' measurement chain (a [measurement] section, see models/prototypes)")
     return measure(record, prototype.measurement, options.noise, options.filter, stream=stream)
-
-
-#: Random workspace poses and their configurations, per (geometry, number, seed): drawn once per process.
-_POSES: dict = {}
-#: Keeps the 70 rigid-body parameters of a 79-vector, zeroes J and friction.
-_RIGID_BODY = np.r_[np.ones(70), np.zeros(dyn.N_PARAMETERS - 70)]
-
-
-def least_rigid_body_eigenvalue(model: DynamicModel, geometry, n_poses: int = 1000, seed: int = 0) -> float:
-    """Least eigenvalue (kg) of a model's rigid-body mass matrix ``M - diag(J)`` over random workspace poses.
-
-    ``J`` and the friction parameters are set to zero and ``M`` evaluated at
-    ``n_poses`` poses drawn inside the stroke (5 cm from its ends, away from
-    singular poses; :func:`~workbench.identification.base.random_samples`).
-    A physically consistent model has a positive value at every pose.
-    """
-    key = (geometry, n_poses, seed)
-    if key not in _POSES:
-        q, _, _ = random_samples(geometry, BaseOptions(n_samples=n_poses, seed=seed))
-        _POSES[key] = (q, kin.forward_kinematics(geometry, q))
-    q, cfg = _POSES[key]
-    m = dyn.mass_matrix(geometry, model.equivalent_vector() * _RIGID_BODY, q, cfg)
-    return float(np.min(np.linalg.eigvalsh(m)))
 
 
 def _versions() -> dict:

@@ -10,7 +10,7 @@ keeps the normal matrix well conditioned.
 
 Low-pass filtering before decimation leaves the residuals correlated over a
 few samples, which the textbook covariance ignores (it then understates the
-spread: with the 15 Hz filter and 100 Hz samples of :mod:`.experiment`, by
+spread: with the 15 Hz filter and 100 Hz samples of :mod:`workbench.experiments.measurement`, by
 a factor of about 1.7 in standard deviation). With
 ``WLSOptions.correlated_residuals`` the covariance is multiplied by the
 variance inflation factor of the weighted residuals,

@@ -168,6 +168,12 @@ def test_report_cell_is_recomputed_from_results_csv(setup, tmp_path):
     s = {r["run_id"]: r for r in _rows(tmp_path / "b" / "summary.csv")}
     np.testing.assert_allclose(float(s["model-reduced_seed-0"]["rms_error_mm"]), values[0], rtol=1e-12)
     assert "Tracking error over seeds" in (tmp_path / "b" / "index.html").read_text()
+    # the same outcomes as a table and a figure
+    frame = res.to_pandas()
+    assert list(frame["run_id"]) == [o.run_id for o in res.outcomes]
+    assert list(frame["rms_error_mm"]) == [o.rms_error_mm for o in res.outcomes]
+    assert list(frame.columns[:2]) == list(res.matrix.axis_names)
+    assert [p.get_height() for p in res.plot().patches] == [o.rms_error_mm for o in res.outcomes]
     # a report from the recorded results alone (nothing run) has the same numbers
     from workbench.batch.execute import collect_batch
 
@@ -208,3 +214,32 @@ def test_cli_bad_matrix_exits_2_with_one_line(setup, tmp_path):
     r = run_cli("batch", str(f), "-o", str(tmp_path / "o"), fmu_dir=fmu_dir)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "axes.x.key" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_report_says_what_it_could_not_compute(setup, tmp_path, capsys):
+    """A run whose results.csv is gone: the report is written, and says so in the page and on stderr."""
+    root, fmu_dir = setup
+    res = run_batch(root / "matrix.toml", tmp_path / "g", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
+    lost = res.outcomes[0].run_id
+    (tmp_path / "g" / "runs" / lost / "results.csv").unlink()
+    capsys.readouterr()
+    page = write_report(res).read_text()
+    err = capsys.readouterr().err
+    assert f"settled RMS of run {lost} not computed (FileNotFoundError" in err
+    assert "Settled RMS not computed for" in page and lost in page
+    # the data come first and are complete
+    assert len(_rows(tmp_path / "g" / "summary.csv")) == len(res.outcomes)
+
+
+def test_a_figure_that_fails_is_a_note_and_a_line_on_stderr(capsys):
+    from workbench.batch.figures import drawn
+
+    def broken():
+        raise KeyError("plant.q1")
+
+    fig = drawn("Fig. 9", broken)
+    assert fig.png is None and fig.failed
+    assert fig.caption == "Not drawn: KeyError: 'plant.q1'."
+    assert capsys.readouterr().err == "report: Fig. 9: not drawn (KeyError: 'plant.q1')\n"
+    ok = drawn("Fig. 1", lambda: (b"png", "caption"))
+    assert (ok.png, ok.caption, ok.failed) == (b"png", "caption", False)

@@ -175,3 +175,27 @@ def test_report_markdown_and_self_contained_html(noisy, tmp_path):
     assert len(rows) == noisy.base.rank
     for r in rows:
         float(r["model1_value"]), float(r["model1_std"]), float(r["true_value"])
+
+
+def test_identification_as_a_table_and_a_figure(noisy, tmp_path):
+    """``to_pandas()`` holds what ``parameters.csv`` holds; ``plot()`` draws Fig. 8's two curves over the reduction."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from workbench.experiments.report import write_report
+
+    write_report(noisy, tmp_path)
+    frame = noisy.to_pandas()
+    with open(tmp_path / "parameters.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(frame.index) == [r["key"] for r in rows]
+    # the CSV writes repr() of each float: read back, the values are the same floats
+    assert list(frame["model1_value"]) == [float(r["model1_value"]) for r in rows]
+    assert int(frame["in_model2"].sum()) == len(noisy.reduction.reduced.kept)
+    ax = noisy.plot()
+    lines = ax.get_lines()
+    sizes = [len(s.kept) for s in noisy.reduction.steps]
+    assert list(lines[0].get_xdata()) == sizes
+    np.testing.assert_array_equal(lines[0].get_ydata(), 100 * noisy.validation_error)

@@ -102,7 +102,9 @@ def test_import_workbench_stays_light():
     import subprocess
 
     code = ("import sys, workbench; heavy = {'exudyn', 'fmpy', 'pythonfmu', 'matplotlib', 'scipy', 'cvxpy', 'pandas'}; "
-            "print(sorted(heavy & set(sys.modules))); print(callable(workbench.run_scenario))")
+            "print(sorted(heavy & set(sys.modules))); "
+            "from workbench import load_scenario, run_scenario, identify, run_batch, export_controller; "
+            "print(all(map(callable, (load_scenario, run_scenario, identify, run_batch, export_controller))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
     assert out[0] == "[]"
     assert out[1] == "True"

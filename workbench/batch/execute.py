@@ -58,8 +58,8 @@ class BatchOptions:
         the FMI call, and the batch goes on. None: no limit.
     isolate : bool
         Each run in a child process of its worker (a crash fails that run
-        only). Off: in the worker itself, about 0.2-0.5 s a run faster, but a
-        crash takes the worker down (its runs are then rerun one at a time).
+        only). Off: in the worker itself, without starting a child per run, but
+        a crash takes the worker down (its runs are then rerun one at a time).
     """
 
     workers: int = 2

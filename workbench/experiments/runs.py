@@ -6,8 +6,8 @@ FMU -> plant FMU, the loop of ``scenarios/identification/pdplus.toml``
 (:func:`simulate`, ``engine="cosim"``, the default). The controller is the
 paper's PD+ (eq. 13) with the prototype's own ("true") model and friction
 law and the paper's gains ``Kp = 2.5e5 N/m``, ``Kd = 2.5e4 N s/m``
-(``controller="pd"``: the stiff PD baseline with the same gains, about
-twice as fast to simulate, 1 mm tracking error instead of 0.01 mm). The
+(``controller="pd"``: the stiff PD baseline with the same gains, cheaper
+per step as it evaluates no model, 1 mm tracking error instead of 0.01 mm). The
 controller's knowledge does not enter the identification: the regression
 uses only what the plant records, ``q`` (plant outputs ``q1..q3``) and the
 forces applied to it (plant outputs ``f1..f3``, its inputs ``tau`` held
@@ -33,9 +33,10 @@ pass of a measurement chain.
 
 ``engine="direct"`` keeps the first implementation: :class:`workbench.plant.Plant`
 driven from Python by PD plus the prototype's inverse dynamics along the
-reference as feed-forward (same gains). It is about 3x faster than the
-engine with PD+ (the controller FMU evaluates the model and the forward
-kinematics at the measured state every step) and serves as a cross-check.
+reference as feed-forward (same gains). It evaluates the model along the
+reference only (the engine's PD+ evaluates the model and the forward
+kinematics at the measured state every step; ``bench/identification.py``
+measures both) and serves as a cross-check.
 
 What a record then goes through (the drives' measurement chain, filtering,
 decimation) is :mod:`workbench.experiments.measurement`.

@@ -14,7 +14,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "workbench"
 
 _BELOW_ROBOT = {"errors", "inputs", "extends", "tables"}
-_ENGINE = _BELOW_ROBOT | {"robot", "control", "plant", "fmu", "cosim"}
+#: The engine: the robot model, the laws, the plant, the FMI import layer ("fmi"), our FMUs and the master.
+_ENGINE = _BELOW_ROBOT | {"robot", "control", "plant", "fmi", "fmu", "cosim"}
 
 #: Package (or top-level module) -> the workbench packages it may import (its own always).
 MAY_IMPORT = {

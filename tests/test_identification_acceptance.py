@@ -37,8 +37,8 @@ import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, 
 import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import cvxpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
-from workbench.identification import experiment as exp
-from workbench.identification.pipeline import IdentificationOptions, identify, load_trajectories
+from workbench.experiments import runs
+from workbench.experiments.pipeline import IdentificationOptions, identify, load_trajectories
 
 TRAJECTORIES = ("ident_1", "ident_2")
 
@@ -51,7 +51,7 @@ def ident_options(tmp_path_factory):
     for name in ("controller", "plant", "trajectory"):
         build_fmu(name, fmus)
     return IdentificationOptions(trajectories=TRAJECTORIES,
-                                 experiment=exp.ExperimentOptions(controller="pd", fmu_dir=str(fmus)))
+                                 experiment=runs.ExperimentOptions(controller="pd", fmu_dir=str(fmus)))
 
 
 @pytest.fixture(scope="session")
@@ -60,7 +60,7 @@ def ident_records(proto1, ident_options):
     out = {}
     for name, traj in trajs.items():
         periods = 0.5 if name == ident_options.validation else 1.0
-        out[name] = exp.simulate(proto1, traj, replace(ident_options.experiment, periods=periods), name=name)
+        out[name] = runs.simulate(proto1, traj, replace(ident_options.experiment, periods=periods), name=name)
     return out
 
 
@@ -125,7 +125,7 @@ def test_noisy_true_base_values_within_3_std(white_noise_only):
 
 def test_reduced_model_is_the_image_of_a_physical_parameter_set(noisy):
     """Model 2 is feasible in the paper's sense, and its mass matrix without J is positive definite."""
-    from workbench.identification.pipeline import least_rigid_body_eigenvalue
+    from workbench.identification.checks import least_rigid_body_eigenvalue
     from workbench.identification.reduction import pseudo_inertia
 
     red = noisy.reduction
@@ -153,7 +153,7 @@ def test_report_markdown_and_self_contained_html(noisy, tmp_path):
     import base64
     import re
 
-    from workbench.identification.report import html_path, write_report
+    from workbench.experiments.report import html_path, write_report
 
     md = write_report(noisy, tmp_path)
     html = html_path(md).read_text()
@@ -175,3 +175,27 @@ def test_report_markdown_and_self_contained_html(noisy, tmp_path):
     assert len(rows) == noisy.base.rank
     for r in rows:
         float(r["model1_value"]), float(r["model1_std"]), float(r["true_value"])
+
+
+def test_identification_as_a_table_and_a_figure(noisy, tmp_path):
+    """``to_pandas()`` holds what ``parameters.csv`` holds; ``plot()`` draws Fig. 8's two curves over the reduction."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from workbench.experiments.report import write_report
+
+    write_report(noisy, tmp_path)
+    frame = noisy.to_pandas()
+    with open(tmp_path / "parameters.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(frame.index) == [r["key"] for r in rows]
+    # the CSV writes repr() of each float: read back, the values are the same floats
+    assert list(frame["model1_value"]) == [float(r["model1_value"]) for r in rows]
+    assert int(frame["in_model2"].sum()) == len(noisy.reduction.reduced.kept)
+    ax = noisy.plot()
+    lines = ax.get_lines()
+    sizes = [len(s.kept) for s in noisy.reduction.steps]
+    assert list(lines[0].get_xdata()) == sizes
+    np.testing.assert_array_equal(lines[0].get_ydata(), 100 * noisy.validation_error)

@@ -51,6 +51,7 @@ def test_rig_study_report_agrees_with_its_runs(rig_study):
     page = (out / "index.html").read_text()
     for text in ("Table IX", "Section V on the rig", "Effect ablation", "seeds 0, 1", "Path error"):
         assert text in page, text
+    assert "The simplification step" not in page  # no identification without it here: no empty table
     rms = {(r["effects"], r["model"], r["seed"]): float(r["rms_error_mm"]) for r in _rows(out / "summary.csv")}
     ablation = _rows(out / "ablation.csv")
     # every cell of the ablation is a run's RMS (the whole rig's re-identified cells are the study's own runs)

@@ -165,8 +165,9 @@ def identification_section(idents, out: Path, rms=None) -> str:
             "point. When no set is feasible, Model 2 is the set closest to feasible, at its consistent point. "
             "The least eigenvalue of the rigid-body mass matrix M - diag(J) over 1000 random workspace poses is "
             "reported for Model 1, not asserted (the paper finds models above 12 parameters infeasible).</p>"
-            + table(header, rows, left=3)
-            + "<h3>The simplification step (symmetric legs, straight rods)</h3><p class='note'>Parameter counts, "
+            + table(header, rows, left=3))
+    if srows:  # only a matrix that identifies without the simplification too (the paper's) has this table
+        text += ("<h3>The simplification step (symmetric legs, straight rods)</h3><p class='note'>Parameter counts, "
               "tracking RMS error (eq. 16, mean over the test trajectories) and the held-out force prediction "
               "(RMS error against the plant's exact forces on the held-out run), with and without it, noise "
               "level 1, one seed.</p>"

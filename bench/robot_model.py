@@ -11,7 +11,8 @@ import time
 import numpy as np
 
 from workbench.robot import load_prototype
-from workbench.robot.codegen import SampleModel, regressor_program
+from workbench.robot.codegen import regressor_program
+from workbench.robot.sample import SampleModel
 from workbench.robot.dynamics import mass_matrix, parameter_vector, regressor
 from workbench.robot.kinematics import forward_kinematics, inverse_kinematics
 

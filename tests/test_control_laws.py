@@ -9,7 +9,8 @@ import pytest
 
 from workbench.control.configure import ControllerSettings, linearise, prepare
 from workbench.control.controller import Controller
-from workbench.control.evaluation import ModelEvaluator, rod_angle_jacobian
+from workbench.control.evaluation import ModelEvaluator
+from workbench.robot.closed_form import rod_angle_jacobian
 from workbench.control.spec import ControllerError, ControllerSpec
 from workbench.errors import ModelFileError
 from workbench.robot import closed_form as cf

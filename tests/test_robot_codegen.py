@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from workbench.robot.codegen import SampleModel, fk_step_program, model_terms_programs, regressor_program
+from workbench.robot.codegen import fk_step_program, model_terms_programs, regressor_program
+from workbench.robot.sample import SampleModel
 from workbench.robot.dynamics import coriolis_vector, gravity_vector, mass_matrix, parameter_vector, regressor
 from workbench.robot.friction import smooth_sign
 from workbench.robot.kinematics import forward_kinematics, inverse_kinematics

@@ -4,8 +4,8 @@ A :class:`Controller` binds an immutable :class:`~workbench.control.spec.Control
 to a geometry (and, for exact friction compensation, a prototype) and keeps
 the running state: the rod angles of the previous step (the warm start of
 forward kinematics, as the paper's controller solves FK every step) and
-counters. :meth:`Controller.torque` is the whole law of
-:mod:`workbench.control.spec` for one sample.
+counters. :meth:`Controller.torque` evaluates the laws of
+:mod:`workbench.control.laws` for one sample.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 from workbench.control.evaluation import ModelEvaluator
+from workbench.control.laws import control_forces, pd_forces
 from workbench.control.spec import ControllerError, ControllerSpec
 from workbench.robot.prototype import Geometry, Prototype
 
@@ -73,21 +74,12 @@ class Controller:
         ControllerError
             When an input is not finite, or forward kinematics fails at ``q``.
         """
-        kp, kd = self._kp, self._kd
-        e = (q[0] - qd[0], q[1] - qd[1], q[2] - qd[2])
-        de = (dq[0] - dqd[0], dq[1] - dqd[1], dq[2] - dqd[2])
-        pd = [kp[i] * e[i] + kd[i] * de[i] for i in range(3)]
+        pd = pd_forces(self._kp, self._kd, q, dq, qd, dqd)
         if not all(math.isfinite(v) for v in pd):
             raise ControllerError(f"controller: inputs must be finite, got q = {list(q)}, dq = {list(dq)}, "
                                   f"qd = {list(qd)}, dqd = {list(dqd)}")
         self.steps += 1
-        if self._variant == "pd":
-            return [-pd[0], -pd[1], -pd[2]]
-        if not all(math.isfinite(v) for v in ddqd):
+        if self._variant != "pd" and not all(math.isfinite(v) for v in ddqd):
             raise ControllerError(f"controller: inputs must be finite, got ddqd = {list(ddqd)}")
-        if self._variant == "pdplus":
-            ff = self.evaluator.forces(q, dq, ddqd)
-            return [ff[0] - pd[0], ff[1] - pd[1], ff[2] - pd[2]]
-        # computed torque: the model's forces at the commanded acceleration
-        v = (ddqd[0] - pd[0], ddqd[1] - pd[1], ddqd[2] - pd[2])
-        return self.evaluator.forces(q, dq, v)
+        evaluator = self.evaluator
+        return control_forces(self._variant, pd, ddqd, lambda ddq: evaluator.forces(q, dq, ddq))

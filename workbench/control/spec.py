@@ -28,13 +28,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from workbench.control.laws import VARIANTS
 from workbench.errors import WorkbenchError
 from workbench.robot.model import DynamicModel
 
 __all__ = ["VARIANTS", "FRICTION_LAWS", "ControllerError", "ControllerSpec", "as_gain_vector"]
 
-#: Control laws the controller implements.
-VARIANTS = ("pd", "pdplus", "computed_torque")
 
 #: Friction compensation choices (see the module docstring).
 FRICTION_LAWS = ("none", "model", "prototype")

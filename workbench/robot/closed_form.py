@@ -27,7 +27,7 @@ from workbench.errors import WorkspaceError
 from workbench.robot import geometry as geo
 from workbench.robot.prototype import Geometry
 
-__all__ = ["Constants", "constants", "fk_newton_step", "forward_kinematics_scalar", "fk_failure", "rod_angle_jacobian",
+__all__ = ["Constants", "constants", "fk_newton_step", "fk_failure", "rod_angle_jacobian",
            "regressor_scalar"]
 
 _PAIRS = ((0, 1), (1, 2), (2, 0))
@@ -128,56 +128,6 @@ def fk_newton_step(c: Constants, q, phi, fn: ModuleType = math):
     f = tuple((_dot(e, e) - c.lm * c.lm) / 2 for e in edges)
     (step,), _ = _solve3(rows, [f])
     return (phi[0] - step[0], phi[1] - step[1], phi[2] - step[2]), f
-
-
-def forward_kinematics_scalar(
-    c: Constants, q, phi_guess, tol: float = 1e-13, max_iter: int = 25, step=None
-) -> tuple[tuple[float, float, float], int]:
-    """Rod angles from the slider positions by Newton-Raphson (floats only).
-
-    Parameters
-    ----------
-    c : Constants
-    q : sequence of 3 floats
-    phi_guess : sequence of 3 floats
-        Previous solution (warm start).
-    tol : float
-        Threshold on the squared-edge residual, relative to ``lm**2``.
-    step : callable, optional
-        A compiled Newton step ``step(q0, q1, q2, phi0, phi1, phi2) -> (phi0..2,
-        f0..2)`` from :func:`workbench.robot.codegen.fast_function` (``"fk"``); the
-        generic :func:`fk_newton_step` by default.
-
-    Returns
-    -------
-    phi : tuple of 3 floats
-    iterations : int
-
-    Raises
-    ------
-    WorkspaceError
-        When Newton does not converge (outside the workspace).
-    """
-    phi = tuple(phi_guess)
-    lim = tol * c.lm * c.lm / 2
-    q0, q1, q2 = (float(v) for v in q)
-    for it in range(1, max_iter + 1):
-        try:
-            if step is None:
-                new, res = fk_newton_step(c, q, phi)
-            else:
-                out = step(q0, q1, q2, *phi)
-                new, res = out[:3], out[3:]
-        except ZeroDivisionError:
-            break
-        if max(abs(res[0]), abs(res[1]), abs(res[2])) < lim:
-            if all(abs(p) < 1.5 for p in phi):
-                return phi, it
-            break
-        phi = new
-        if not all(math.isfinite(p) for p in phi):
-            break
-    raise fk_failure(q)
 
 
 def fk_failure(q) -> WorkspaceError:

@@ -1,5 +1,6 @@
 """Native kernels of generated programs: same results as the Python functions, bit for bit; clean fallback."""
 
+import contextlib
 import os
 import random
 import shutil
@@ -11,6 +12,7 @@ from workbench.robot import codegen as cg
 from workbench.robot import load_prototype
 from workbench.robot import native
 from workbench.robot.model import true_model
+from workbench.robot.sample import SampleModel, fk_solver
 
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler on PATH")
 
@@ -87,19 +89,26 @@ def test_switched_off_or_no_compiler_gives_none(programs, cache, monkeypatch):
     assert not (cache / "kernels").exists() or not list((cache / "kernels").glob("*.so"))
 
 
+@contextlib.contextmanager
+def _python_only():
+    """Native kernels off for what is built inside (the Python forms of the generated code)."""
+    native.set_native(False)
+    try:
+        yield
+    finally:
+        native.set_native(None)
+
+
 @needs_cc
-def test_sample_model_same_forces_native_and_python(monkeypatch, cache):
+def test_sample_model_same_forces_native_and_python(cache):
     """The controller's evaluation path gives identical forces with and without native kernels."""
     p = load_prototype(3)
     phi = true_model(p).equivalent_vector()
     cols = [i for i in range(73) if phi[i] != 0.0]
     vals = [float(phi[i]) for i in cols]
-    native_model = cg.SampleModel(p.geometry, cols, vals)
-    assert hasattr(native_model._tau, "kernel")
-    python_model = cg.SampleModel(p.geometry, cols, vals)
-    python_model._tau = cg.regressor_program(p.geometry, cols, vals).compile("forces")
-    python_model._step = cg.fk_step_program(p.geometry).compile("fk")
-    python_model._fk_solve = None  # the Python Newton loop around the Python step
+    native_model = SampleModel(p.geometry, cols, vals)
+    with _python_only():
+        python_model = SampleModel(p.geometry, cols, vals)
     rng = np.random.default_rng(3)
     for _ in range(50):
         q = tuple(float(v) for v in rng.uniform(0.22, 0.28, 3))
@@ -107,73 +116,46 @@ def test_sample_model_same_forces_native_and_python(monkeypatch, cache):
         ddq = tuple(float(v) for v in rng.normal(0.0, 1.0, 3))
         assert native_model.forces(q, dq, ddq) == python_model.forces(q, dq, ddq)
         assert native_model.phi == python_model.phi
+        assert native_model.iterations == python_model.iterations
 
 
 @needs_cc
 def test_native_fk_solver_equals_python_loop(cache):
     """The C Newton loop of forward kinematics gives the Python loop's angles and iteration counts exactly."""
     from workbench.errors import WorkspaceError
-    from workbench.robot import closed_form as cf
 
-    p = load_prototype(1)
-    g = p.geometry
-    kernel = native.compile_kernel(cg.fk_solver_c_source(g), "fk_solve", 6, 4)
-    assert kernel is not None
-    solve = kernel.caller()
-    step = cg.fk_step_program(g).compile("fk")
-    c = cf.constants(g)
+    g = load_prototype(1).geometry
+    solve = fk_solver(g)
+    assert hasattr(solve, "kernel")
+    with _python_only():
+        python_solve = fk_solver(g)
+    assert not hasattr(python_solve, "kernel")
     rng = np.random.default_rng(11)  # seeded samples inside the stroke, warm starts near and far
-    home = cg.SampleModel(g).home_phi
+    home = SampleModel(g).home_phi
+    converged = 0
     for _ in range(200):
         q = tuple(float(v) for v in rng.uniform(0.15, 0.45, 3))
         guess = tuple(float(h + d) for h, d in zip(home, rng.normal(0.0, 0.05, 3)))
-        try:
-            phi, it = cf.forward_kinematics_scalar(c, q, guess, step=step)
-        except WorkspaceError:
-            assert solve(*q, *guess)[3] == 0.0
-            continue
-        assert solve(*q, *guess) == (*phi, float(it))
+        want = python_solve(*q, *guess)
+        converged += want[3] != 0.0
+        assert solve(*q, *guess) == want
+    assert converged > 100
     # out of reach: both fail, and the sample model raises the Python path's error
-    model = cg.SampleModel(g)
-    assert model._fk_solve is not None
     with pytest.raises(WorkspaceError, match="did not converge"):
-        model.forward((0.0, 5.0, 0.0))
-
-
-@needs_cc
-@pytest.mark.parametrize("n", [1, 2, 3])
-def test_native_prototype_friction_equals_python(n):
-    """The controller's compensation of the prototype's own friction law: C kernel == Python, exactly."""
-    from workbench.control.evaluation import ModelEvaluator
-
-    p = load_prototype(n)
-    ev = ModelEvaluator(p.geometry, true_model(p), "prototype", p)
-    assert ev._native_friction is not None
-    rng = np.random.default_rng(5)
-    for _ in range(300):
-        q = tuple(float(v) for v in rng.uniform(0.2, 0.3, 3))
-        phi = ev.solve_fk(q)
-        # speeds inside and beyond the regularisation zone (1e-3 m/s) of every law
-        dq = tuple(float(v) for v in rng.choice([1e-4, 1e-2, 0.3], 3) * rng.choice([-1.0, 1.0], 3))
-        native_f = ev._prototype_friction(q, phi, dq)
-        kernel, ev._native_friction = ev._native_friction, None
-        python_f = ev._prototype_friction(q, phi, dq)
-        ev._native_friction = kernel
-        assert native_f == python_f
+        SampleModel(g).forward((0.0, 5.0, 0.0))
 
 
 @needs_cc
 @pytest.mark.parametrize("n, friction", [(1, "model"), (2, "prototype"), (3, "prototype"), (3, "none")])
-def test_native_model_step_equals_python_path(n, friction):
+def test_native_model_step_equals_python_path(n, friction, cache):
     """ModelEvaluator.forces in one native call (FK + forces + friction) == its Python path, step by step."""
     from workbench.control.evaluation import ModelEvaluator
 
     p = load_prototype(n)
     model = true_model(p)
     fast = ModelEvaluator(p.geometry, model, friction, p)
-    slow = ModelEvaluator(p.geometry, model, friction, p)
-    assert fast._native_step is not None
-    slow._native_step = None
+    with _python_only():
+        slow = ModelEvaluator(p.geometry, model, friction, p)
     rng = np.random.default_rng(9)  # a seeded random walk: warm starts carried from step to step
     q = np.full(3, 0.25)
     for _ in range(300):
@@ -187,15 +169,17 @@ def test_native_model_step_equals_python_path(n, friction):
 
 
 @pytest.mark.parametrize("native_on", [True, False])
-def test_model_forces_recover_from_a_bad_warm_start_and_fail_cleanly(native_on):
+def test_model_forces_recover_from_a_bad_warm_start_and_fail_cleanly(native_on, cache):
     """A warm start far from the answer is retried from the level pose; out of reach is a ControllerError."""
     from workbench.control.evaluation import ModelEvaluator
     from workbench.control.spec import ControllerError
 
     p = load_prototype(3)
-    ev = ModelEvaluator(p.geometry, true_model(p), "prototype", p)
-    if not native_on:
-        ev._native_step = None
+    native.set_native(native_on)
+    try:
+        ev = ModelEvaluator(p.geometry, true_model(p), "prototype", p)
+    finally:
+        native.set_native(None)
     ref = ModelEvaluator(p.geometry, true_model(p), "prototype", p)
     q, dq, ddq = (0.25, 0.26, 0.24), (0.01, 0.0, -0.01), (0.0, 0.0, 0.0)
     want = ref.forces(q, dq, ddq)

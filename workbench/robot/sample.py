@@ -33,8 +33,15 @@ def _compiled(geometry: Geometry, columns, values, kind: str):
     return regressor_program(geometry, columns, values).compile("regressor")
 
 
-@lru_cache(maxsize=64)
 def _kernel(geometry: Geometry, columns, values, kind: str):
+    """The native kernel of a program, or None (native kernels off, or no compiler)."""
+    from workbench.robot.native import native_enabled
+
+    return _native_kernel(geometry, columns, values, kind) if native_enabled() else None
+
+
+@lru_cache(maxsize=64)
+def _native_kernel(geometry: Geometry, columns, values, kind: str):
     from workbench.robot.native import compile_kernel, native_kernel
 
     if kind == "fk_solve":

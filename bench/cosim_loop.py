@@ -54,11 +54,12 @@ def robot_cases(tmp: Path, stop: float) -> list[tuple[str, Path]]:
 
 def control_law_cost(n: int = 2000) -> dict:
     """Microseconds per call of the PD+ law alone (FK warm start + one scalar regressor), Prototype 3."""
-    from workbench.control.configure import ControllerSettings, linearise, prepare
+    from workbench.control.controller import Controller
+    from workbench.control.spec import ControllerSpec
     from workbench.robot.trajectory import load_trajectory
 
-    setup = linearise(prepare(ControllerSettings(variant="pdplus", prototype="3")), (0.25,) * 3, 1e-3)
-    ctrl, ev = setup.controller, setup.controller.evaluator
+    ctrl = Controller(ControllerSpec("pdplus", 2.5e5, 2.5e4, "true", prototype="3"), q0=(0.25,) * 3)
+    ev = ctrl.evaluator
     tr = load_trajectory(ROOT / "scenarios" / "trajectories" / "demo_slow.toml")
     q, dq, ddq = (np.asarray(x).T.tolist() for x in tr.evaluate(np.arange(n) * 1e-3))
     best = {"law": np.inf, "fk": np.inf, "regressor": np.inf}

@@ -9,7 +9,8 @@ import pytest
 
 import control
 
-from workbench.control.configure import ControllerSettings, linearise, prepare
+from workbench.control.controller import Controller
+from workbench.control.spec import ControllerSpec
 from workbench.control.gains import closed_loop_bandwidth_hz, design_gains, loop_margins, loop_transfer
 
 
@@ -55,13 +56,14 @@ def test_too_much_derivative_gain_is_flagged_unstable():
 
 
 def test_linearise_designs_on_the_mass_matrix_at_the_start_pose():
-    prepared = prepare(ControllerSettings(variant="pdplus", bandwidth_hz=8.0, damping=1.0, prototype="1"))
-    setup = linearise(prepared, (0.25, 0.25, 0.25), 1e-3)
-    m = prepared.model.mass_matrix(prepared.prototype.geometry, np.full(3, 0.25))[0]
+    setup = Controller(ControllerSpec("pdplus", 1.0, 1.0, "true", prototype="1", bandwidth_hz=8.0, damping=1.0),
+                       q0=(0.25, 0.25, 0.25))
+    m = setup.model.mass_matrix(setup.geometry, np.full(3, 0.25))[0]
     np.testing.assert_allclose(setup.masses, np.diag(m), rtol=1e-12)
     # about 250 kg per joint: 222.75 kg actuator inertia + slider 7.46 kg + rod and platform shares
     assert all(240.0 < x < 260.0 for x in setup.masses)
-    np.testing.assert_allclose(setup.spec.kp, np.diag(m) * setup.design.natural_frequency**2, rtol=1e-12)
-    ct = linearise(prepare(ControllerSettings(variant="computed_torque", bandwidth_hz=8.0)), (0.25,) * 3, 1e-3)
+    np.testing.assert_allclose(setup.kp, np.diag(m) * setup.design.natural_frequency**2, rtol=1e-12)
+    ct = Controller(ControllerSpec("computed_torque", 1.0, 1.0, "true", prototype="1", bandwidth_hz=8.0),
+                    q0=(0.25,) * 3)
     np.testing.assert_allclose(ct.masses, 1.0)
-    np.testing.assert_allclose(ct.spec.kp, ct.design.natural_frequency**2, rtol=1e-12)
+    np.testing.assert_allclose(ct.kp, ct.design.natural_frequency**2, rtol=1e-12)

@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from workbench.control.configure import ControllerSettings, linearise, prepare
 from workbench.control.controller import Controller
 from workbench.control.evaluation import ModelEvaluator
 from workbench.robot.closed_form import rod_angle_jacobian
@@ -127,33 +126,38 @@ def test_warm_started_fk_tracks_a_path():
 def test_model_file_uses_its_own_friction_columns(tmp_path):
     proto = load_prototype(1)
     path = save_model(true_model(proto), tmp_path / "identified.toml")
-    prepared = prepare(ControllerSettings(model=str(path), prototype="1"))
-    assert prepared.friction == "model"
-    setup = linearise(prepared, (0.25, 0.25, 0.25), 1e-3)
+    spec = ControllerSpec("pdplus", 2.5e5, 2.5e4, str(path), prototype="1")
+    assert spec.friction == "model"
+    ctrl = Controller(spec, q0=(0.25, 0.25, 0.25))
     q, dq, qd, dqd, ddqd = (x[0] for x in _states(1, seed=5))
-    tau = setup.controller.torque(tuple(q), tuple(dq), tuple(qd), tuple(dqd), tuple(ddqd))
-    m, c, grav, f = _direct_terms(proto, prepared.model, "model", q, dq)
+    tau = ctrl.torque(tuple(q), tuple(dq), tuple(qd), tuple(dqd), tuple(ddqd))
+    m, c, grav, f = _direct_terms(proto, ctrl.model, "model", q, dq)
     ref = m @ ddqd + c + grav + f - 2.5e5 * (q - qd) - 2.5e4 * (dq - dqd)
     np.testing.assert_allclose(tau, ref, rtol=RTOL, atol=ATOL)
 
 
-@pytest.mark.parametrize("settings, error, text", [
-    (ControllerSettings(variant="pid"), ControllerError, "variant"),
-    (ControllerSettings(kp=(2.5e5, 0.0, 2.5e5)), ControllerError, "Kp2"),
-    (ControllerSettings(kd=(2.5e4, 2.5e4, -1.0)), ControllerError, "Kd3"),
-    (ControllerSettings(bandwidth_hz=5.0, damping=0.0), ControllerError, "damping"),
-    (ControllerSettings(model="/nonexistent/model.toml"), ModelFileError, "model file not found"),
-    (ControllerSettings(prototype="9"), ModelFileError, "prototype file not found"),
+GOOD = dict(variant="pdplus", kp=2.5e5, kd=2.5e4, model="true", prototype="1")
+
+
+@pytest.mark.parametrize("change, error, text", [
+    (dict(variant="pid"), ControllerError, "variant"),
+    (dict(kp=(2.5e5, 0.0, 2.5e5)), ControllerError, "Kp2"),
+    (dict(kd=(2.5e4, 2.5e4, -1.0)), ControllerError, "Kd3"),
+    (dict(bandwidth_hz=5.0, damping=0.0), ControllerError, "damping"),
+    (dict(friction="exact"), ControllerError, "friction_compensation"),
+    (dict(prototype=""), ControllerError, "prototype"),
+    (dict(model="/nonexistent/model.toml"), ModelFileError, "model file not found"),
+    (dict(prototype="9"), ModelFileError, "prototype file not found"),
 ])
-def test_bad_settings_give_one_clear_line(settings, error, text):
+def test_bad_settings_give_one_clear_line(change, error, text):
     with pytest.raises(error) as info:
-        prepare(settings)
+        Controller(ControllerSpec(**{**GOOD, **change}), q0=(0.25, 0.25, 0.25))
     assert text in str(info.value) and "\n" not in str(info.value)
 
 
 def test_fk_outside_the_stroke_is_a_controller_error():
-    setup = linearise(prepare(ControllerSettings()), (0.25, 0.25, 0.25), 1e-3)
+    ctrl = Controller(ControllerSpec(**GOOD), q0=(0.25, 0.25, 0.25))
     with pytest.raises(ControllerError, match="outside the stroke"):
-        setup.controller.torque((0.25, 0.7, 0.25), (0.0,) * 3, (0.25,) * 3, (0.0,) * 3, (0.0,) * 3)
+        ctrl.torque((0.25, 0.7, 0.25), (0.0,) * 3, (0.25,) * 3, (0.0,) * 3, (0.0,) * 3)
     with pytest.raises(ControllerError, match="finite"):
-        setup.controller.torque((0.25, math.nan, 0.25), (0.0,) * 3, (0.25,) * 3, (0.0,) * 3, (0.0,) * 3)
+        ctrl.torque((0.25, math.nan, 0.25), (0.0,) * 3, (0.25,) * 3, (0.0,) * 3, (0.0,) * 3)

@@ -167,9 +167,13 @@ def test_bundle_is_the_workbench_law_and_its_imports_only():
     mods = bundle_modules("workbench.control.controller", "workbench.robot.model")
     assert {"workbench.control.controller", "workbench.control.evaluation", "workbench.control.spec",
             "workbench.robot.closed_form", "workbench.robot.model", "workbench.errors"} <= set(mods)
-    # nothing heavy and nothing that is not imported: no FMU, plant, co-simulation or gain design code
+    # nothing heavy and nothing that is not imported: no FMU, plant, co-simulation or batch code
     assert not [m for m in mods if m.split(".")[1:2] in (["fmu"], ["plant"], ["cosim"], ["batch"])]
-    assert "workbench.control.gains" not in mods and "workbench.control.configure" not in mods
+    # the gain design is bundled with the controller it prepares, but importing the law loads no python-control
+    loaded = subprocess.run([sys.executable, "-c", "import sys, workbench.control.controller, workbench.robot.model; "
+                             "print(sorted(m for m in ('control', 'fmpy', 'exudyn', 'pythonfmu') if m in sys.modules))"],
+                            capture_output=True, text=True, check=True)
+    assert loaded.stdout.strip() == "[]"
 
 
 def test_model_description_units_and_exact_starts(model_file, tmp_path):

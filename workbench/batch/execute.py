@@ -321,7 +321,7 @@ class _Progress:
 #: Modules a worker imports when it starts, before it forks its first run: what the workbench's own FMUs
 #: load (Exudyn, the control laws, python-control). A run's child then starts with them, as every later
 #: run's child does after :func:`workbench.cosim.isolate.warm_up`.
-_PRELOAD = ("fmpy", "pythonfmu", "workbench.plant.plant", "workbench.control.configure",
+_PRELOAD = ("fmpy", "pythonfmu", "workbench.plant.plant", "workbench.control.controller",
             "workbench.control.evaluation", "workbench.control.gains", "control")
 
 

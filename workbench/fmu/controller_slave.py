@@ -140,8 +140,8 @@ class Controller3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMi
                                                 description=f"joint {i}: {text}",
                                                 getter=(lambda key=key: self._report(key))))
         self._stable = False
-        self._margins_pending = None  # (masses, kp, kd, step) until the margins are first read
-        self._masses = None  # (masses, kp, kd) of the linearised loop until the first step
+        self._margins_pending = None  # the communication step until the margins are first read
+        self._margins_done = False  # the margins were asked for (at the first step)
         self.register_variable(Boolean("loop_stable", causality=out, variability=disc, initial=exact, start=False,
                                        description="every sampled linearised joint loop is stable",
                                        getter=lambda: self._report("loop_stable")))
@@ -152,8 +152,7 @@ class Controller3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMi
         self.register_variable(Integer("fk_iterations", causality=out, variability=disc, initial=exact, start=0,
                                        description="Newton iterations of forward kinematics, all steps",
                                        getter=lambda: self._fk_iter))
-        self._prepared = None
-        self._prepared_key = None
+        self._spec_key = None
         self._setup_key = None
         self._controller = None
         self._failed = None
@@ -164,26 +163,27 @@ class Controller3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMi
         self._failed = message
         self.log(message, Fmi2Status.error)
 
-    def _settings(self):
-        from workbench.control.configure import ControllerSettings
+    def _spec(self):
+        """The controller's description from the parameters set now."""
+        from workbench.control.spec import ControllerSpec
 
-        return ControllerSettings(
+        return ControllerSpec(
             variant=str(self.variant).strip(),
             kp=tuple(float(getattr(self, f"Kp{i}")) for i in _J),
             kd=tuple(float(getattr(self, f"Kd{i}")) for i in _J),
-            model=resolve_file(self.model, self.resources), prototype=resolve_file(self.prototype, self.resources),
-            friction_compensation=bool(self.friction_compensation),
+            model=resolve_file(self.model, self.resources),
+            friction=None if bool(self.friction_compensation) else "none",
+            prototype=resolve_file(self.prototype, self.resources),
             bandwidth_hz=float(self.bandwidth_hz), damping=float(self.damping),
         )
 
     def _compute_initial_outputs(self) -> None:
         """The law at the inputs set now, the gains fixed at the measured pose (InitialOutputsMixin)."""
-        from workbench.control.configure import linearise, prepare
+        from workbench.control.controller import Controller
 
-        settings = self._settings()
-        if settings != self._prepared_key:
-            self._prepared, self._setup_key = prepare(settings), None
-            self._prepared_key = settings
+        spec = self._spec()
+        if spec != self._spec_key:
+            self._spec_key, self._setup_key = spec, None
             # python-control (for the loop's stability margins at the first step)
             # takes seconds to import: do it here, outside the stepping loop
             import control  # noqa: F401
@@ -192,22 +192,18 @@ class Controller3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMi
         if q0 != self._setup_key:
             # the model's kernels are built here (generated code; cached per process), not in
             # the first step; the margins (python-control, tens of ms) only when first read
-            setup = linearise(self._prepared, q0, None, margins=False)
-            self._controller, self._setup_key = setup.controller, q0
+            self._controller, self._setup_key = Controller(spec, q0=q0), q0
             for j, i in enumerate(_J):
-                self._calc[f"Kp_used{i}"] = setup.spec.kp[j]
-                self._calc[f"Kd_used{i}"] = setup.spec.kd[j]
-                self._calc[f"loop_mass{i}"] = setup.masses[j]
-            self._masses = (setup.masses, setup.spec.kp, setup.spec.kd)
+                self._calc[f"Kp_used{i}"] = self._controller.kp[j]
+                self._calc[f"Kd_used{i}"] = self._controller.kd[j]
+                self._calc[f"loop_mass{i}"] = self._controller.masses[j]
         self._tau[:] = self._controller.torque(u[0:3], u[3:6], u[6:9], u[9:12], u[12:15])
         self._controller.steps = 0  # the count is of control steps; FK stays warm-started here
 
     def _report(self, key: str):
         """A report output, computing the sampled loops' margins on the first read after the first step."""
         if self._margins_pending is not None:
-            from workbench.control.gains import loop_margins
-
-            margins = loop_margins(*self._margins_pending)
+            margins = self._controller.margins(self._margins_pending)
             self._margins_pending = None
             for j, i in enumerate(_J):
                 m = margins[j]
@@ -231,9 +227,9 @@ class Controller3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMi
             self.log(f"controller FMU: cannot step after an error: {self._failed}", Fmi2Status.error)
             return False
         u = self._u
-        if self._steps == 0 and self._margins_pending is None and self._masses is not None:
-            self._margins_pending = (*self._masses, step_size)  # margins of the loop sampled at this step
-            self._masses = None
+        if self._steps == 0 and self._margins_pending is None and not self._margins_done:
+            self._margins_pending = step_size  # margins of the loop sampled at this step
+            self._margins_done = True
         try:
             self._tau[:] = self._controller.torque(u[0:3], u[3:6], u[6:9], u[9:12], u[12:15])
         except WorkbenchError as exc:

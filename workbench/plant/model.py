@@ -282,7 +282,7 @@ def _friction_laws(prototype: Prototype) -> list[tuple[int, str, dict | None, ob
             params = dict(dynamicFrictionForce=r.Fr[leg], frictionProportionalZone=r.smoothing_velocity)
 
             def law(v, leg=leg):
-                return float(r.Fr[leg] * fr.smooth_sign(v, r.smoothing_velocity))
+                return float(fr.revolute_coulomb(v, r.Fr[leg], r.smoothing_velocity))
 
             laws.append((leg, "revolute", params, law))
     return laws

@@ -8,6 +8,7 @@ from numpy.testing import assert_allclose
 
 from workbench.robot import geometry as geo
 from workbench.robot.dynamics import (
+    ACTUATOR_SLICE,
     N_PARAMETERS,
     PARAMETER_NAMES,
     coriolis_vector,
@@ -20,7 +21,7 @@ from workbench.robot.dynamics import (
 )
 from workbench.robot.friction import smooth_sign, stribeck_friction
 from workbench.robot.kinematics import body_motion, forward_kinematics, inverse_kinematics
-from workbench.robot.prototype import BodyInertia
+from workbench.robot.prototype import BodyInertia, load_prototype
 from workbench.robot.selfcheck import energy_from_positions
 
 from conftest import random_task_poses
@@ -83,15 +84,41 @@ def test_statics_sum_to_total_weight(proto1):
     assert_allclose(regressor(g, cfg.q, zero, zero, cfg) @ phi, grav, rtol=1e-14, atol=1e-12)
 
 
-def test_mass_matrix_symmetric_positive_definite(proto1):
-    g = proto1.geometry
+def _rigid_body_mass_matrices(prototype, phi, n=300, seed=2):
+    """M with the actuator inertias J set to zero (the bodies' part alone), at random workspace poses."""
+    rb = np.array(phi, dtype=float)
+    rb[ACTUATOR_SLICE] = 0.0
+    g = prototype.geometry
+    cfg = inverse_kinematics(g, *random_task_poses(n, seed=seed))
+    return mass_matrix(g, rb, cfg.q, cfg), mass_matrix(g, phi, cfg.q, cfg)
+
+
+@pytest.mark.parametrize("number", [1, 2, 3])
+def test_rigid_body_mass_matrix_positive_definite_without_J(number):
+    """M - diag(J) is symmetric positive definite, bounded below by the slider mass, at 300 random poses.
+
+    J = 222.75 kg per joint would make M positive definite whatever the bodies; the bodies' part alone
+    is ``m_slider I`` plus the rods' and the platform's kinetic energy (positive semidefinite), so its
+    eigenvalues are at least the slider mass. Round-off of the matrices (entries up to ~1e2 kg): 1e-10 kg.
+    """
+    proto = load_prototype(number)
+    phi = parameter_vector(proto)
+    m_rb, m = _rigid_body_mass_matrices(proto, phi)
+    assert_allclose(m, m_rb + np.diag(proto.J), rtol=0, atol=1e-10)  # J enters the diagonal only
+    assert_allclose(m_rb, np.swapaxes(m_rb, 1, 2), rtol=0, atol=1e-11)
+    eig = np.linalg.eigvalsh(m_rb)
+    assert eig.min() > proto.slider.mass - 1e-10
+    assert eig.max() < 1e3  # and not dominated by anything else
+
+
+def test_rigid_body_definiteness_check_can_fail(proto1):
+    """The same check rejects bodies whose inertia is not physical: the platform's mass made negative."""
     phi = parameter_vector(proto1)
-    cfg = inverse_kinematics(g, *random_task_poses(200, seed=2))
-    m = mass_matrix(g, phi, cfg.q, cfg)
-    assert_allclose(m, np.swapaxes(m, 1, 2), rtol=0, atol=1e-11)
-    eig = np.linalg.eigvalsh(m)
-    # the actuators' 222.75 kg dominate; the bodies add positive inertia
-    assert eig.min() > 222.75
+    bad = phi.copy()
+    bad[10 * geo.PLATFORM_BODY] = -bad[10 * geo.PLATFORM_BODY]
+    m_rb, m = _rigid_body_mass_matrices(proto1, bad)
+    assert np.linalg.eigvalsh(m_rb).min() < 0.0
+    assert np.linalg.eigvalsh(m).min() > 0.0  # while M with J still looks positive definite
 
 
 def test_model_terms_rebuild_the_regressor(proto1):

@@ -185,13 +185,13 @@ class Controller3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMi
         if spec != self._spec_key:
             self._spec_key, self._setup_key = spec, None
             # python-control (for the loop's stability margins at the first step)
-            # takes seconds to import: do it here, outside the stepping loop
+            # is slow to import: do it here, outside the stepping loop
             import control  # noqa: F401
         u = self._u
         q0 = tuple(u[0:3])
         if q0 != self._setup_key:
             # the model's kernels are built here (generated code; cached per process), not in
-            # the first step; the margins (python-control, tens of ms) only when first read
+            # the first step; the margins (python-control) only when first read
             self._controller, self._setup_key = Controller(spec, q0=q0), q0
             for j, i in enumerate(_J):
                 self._calc[f"Kp_used{i}"] = self._controller.kp[j]

@@ -10,8 +10,8 @@ linear solve is a 3x3 one done by cofactors, and the platform's angular
 velocity follows from its frame axes as ``w = 1/2 sum_k a_k x da_k``.
 
 The functions are generic in the number type: called with floats (and the
-:mod:`math` module as ``fn``) they are the fast path; called with sympy
-tracer variables of :mod:`workbench.robot.codegen` they record the
+:mod:`math` module as ``fn``) they are the fast path; called with the
+tracer variables of :mod:`workbench.robot.tracer` they record the
 straight-line program from which fast Python, C code and operation counts
 are generated. Tests hold them equal to the numpy
 model to round-off.

@@ -12,7 +12,7 @@ from workbench.robot.codegen import fk_step_program, model_terms_programs, regre
 from workbench.robot.sample import SampleModel
 from workbench.robot.dynamics import coriolis_vector, gravity_vector, mass_matrix, parameter_vector, regressor
 from workbench.robot.friction import smooth_sign
-from workbench.robot.kinematics import forward_kinematics, inverse_kinematics
+from workbench.robot.kinematics import inverse_kinematics
 
 from conftest import random_task_poses
 

@@ -106,7 +106,8 @@ to = "dahl.u"
 
 def run_workbench(scenario_path: Path, stop: float | None, repeat: int) -> dict:
     """Run a scenario ``repeat`` times with the workbench master; return the best figures."""
-    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.master import MasterOptions
+    from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
 
     sc = load_scenario(scenario_path)
@@ -162,11 +163,12 @@ def run_libcosim(sc, repeat: int) -> dict | None:
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
     log_output_level(CosimLogLevel.ERROR)
-    from workbench.cosim.master import read_models, resolve_fmu_paths, MasterOptions
+    from workbench.cosim.check import read_models
+    from workbench.cosim.prepare import resolve_fmu_paths
 
     if any(c.gain != 1.0 or c.offset != 0.0 for c in sc.connections):
         return {"skipped": "connection gain/offset"}
-    paths = resolve_fmu_paths(sc, MasterOptions())
+    paths = resolve_fmu_paths(sc)
     models = read_models(sc, paths)
     ns = 1e9
     best = None

@@ -122,7 +122,8 @@ def _child_plant(kind: str, prototype: str, steps: int, lib, fmu: str | None) ->
 
 
 def _child_loop(seconds: float, lib) -> None:
-    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.master import MasterOptions
+    from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
 
     sc = load_scenario(ROBOT_SCENARIO)

@@ -129,10 +129,10 @@ def bench_direct(prototype, steps: int, chunks: int, python_friction: bool = Fal
 
 
 def _instance(fmu_path, prototype: str, internal_step: float = H):
-    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.fmi import open_instance, read_model
 
     model = read_model(fmu_path)
-    inst = FMUInstance(model, "plant")
+    inst = open_instance(model, "plant")
     inst.load()
     inst.instantiate()
     inst.setup_experiment(0.0)
@@ -151,9 +151,9 @@ def fmu_engine_stepper(fmu_path, prototype: str, home: float, outputs=OUT[:6], i
     model, inst = _instance(fmu_path, prototype, internal_step)
     tau = np.zeros(3)
     y = np.zeros(len(outputs))
-    write = inst.real_writer([model.variable(f"tau{i}").value_reference for i in (1, 2, 3)], tau)
-    read = inst.real_reader([model.variable(n).value_reference for n in outputs], y)
-    step = inst.stepper()
+    write = inst.fast_path().real_writer([model.variable(f"tau{i}").value_reference for i in (1, 2, 3)], tau)
+    read = inst.fast_path().real_reader([model.variable(n).value_reference for n in outputs], y)
+    step = inst.fast_path().stepper()
     read()
     clock = {"t": 0.0}
 

@@ -179,7 +179,8 @@ def test_ctrl_c_ends_a_hung_run_promptly_and_keeps_results(fmus, tmp_path, tmpdi
 
 def test_isolated_run_equals_in_process_run(fmus, tmp_path):
     """The child-process path records the same numbers as the in-process master (NaN aside, exact)."""
-    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.master import MasterOptions
+    from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
 
     sc = load_scenario(fault_scenario(tmp_path / "ok.toml", fmus, 0))

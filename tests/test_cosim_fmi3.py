@@ -24,8 +24,9 @@ import pytest
 from cosim_testfmus import build_c_fmu, build_py_fmu, PY_GAIN, write
 from cosim_testfmus3 import build_fmi3_fmu
 from test_cosim_master import G, H, K, STOP, X0, expected
-from workbench.cosim.fmi import read_model
-from workbench.cosim.master import MasterOptions, run_scenario
+from workbench.fmi import read_model
+from workbench.cosim.master import MasterOptions
+from workbench.cosim.run import run_scenario
 from workbench.cosim.scenario import load_scenario
 
 

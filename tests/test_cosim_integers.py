@@ -14,10 +14,12 @@ import pytest
 
 from cosim_faultfmus import build_fault_fmus
 from cosim_testfmus import build_c_fmu, write
-from workbench.cosim.fmi import ModelInfo, VariableInfo
-from workbench.cosim.master import MasterOptions, run_scenario
+from workbench.fmi import ModelInfo, VariableInfo
+from workbench.cosim.master import MasterOptions
+from workbench.cosim.run import run_scenario
 from workbench.cosim.results import write_results
-from workbench.cosim.scenario import check_against_models, load_scenario
+from workbench.cosim.check import check_against_models
+from workbench.cosim.scenario import load_scenario
 from workbench.errors import ScenarioError
 
 BIG = 2**53 + 1  # the first integer float64 cannot hold
@@ -75,11 +77,12 @@ def test_integer_connection_of_other_width_refused_at_load(fmus, tmp_path):
         from = "ints.i64"
         to = "ints.i8"
     """))
-    from workbench.cosim.master import read_models, resolve_fmu_paths
+    from workbench.cosim.check import read_models
+    from workbench.cosim.prepare import resolve_fmu_paths
 
     with pytest.raises(ScenarioError, match=r"connections\[0\]: integers of one type at both ends, ints.i64 is "
                                             r"Int64 and ints.i8 is Int8; add convert = \"checked\""):
-        check_against_models(sc, read_models(sc, resolve_fmu_paths(sc, MasterOptions(build_missing=False))))
+        check_against_models(sc, read_models(sc, resolve_fmu_paths(sc, build=False)))
 
 
 @pytest.mark.parametrize("start, ok", [(100, True), (-30000, False)])
@@ -128,9 +131,10 @@ def test_float64_into_float32_overflow_fails(fmus, tmp_path):
 ])
 def test_fmi3_arrays_refused_at_load(what, extra, record, message, fmus, tmp_path):
     sc = load_scenario(ints_scenario(tmp_path / "a.toml", fmus, extra=extra, record=record))
-    from workbench.cosim.master import read_models, resolve_fmu_paths
+    from workbench.cosim.check import read_models
+    from workbench.cosim.prepare import resolve_fmu_paths
 
-    models = read_models(sc, resolve_fmu_paths(sc, MasterOptions(build_missing=False)))
+    models = read_models(sc, resolve_fmu_paths(sc, build=False))
     with pytest.raises(ScenarioError, match=message):
         check_against_models(sc, models)
 

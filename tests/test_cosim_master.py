@@ -27,7 +27,8 @@ import numpy as np
 import pytest
 
 from cosim_testfmus import build_test_fmus, run_cli, write
-from workbench.cosim.master import MasterOptions, run_scenario
+from workbench.cosim.master import MasterOptions
+from workbench.cosim.run import run_scenario
 from workbench.cosim.scenario import load_scenario
 
 K, G, X0, H, STOP = -1.0, -2.0, 1.5, 1e-3, 1.0

@@ -86,12 +86,11 @@ def test_broken_scenario_one_line_naming_file_key_expectation(tmp_path, fmus, ca
     path = write(tmp_path / f"{name}.toml", text(fmus))
     # in-process: the exception message
     with pytest.raises(ScenarioError) as info:
-        from workbench.cosim.master import MasterOptions, read_models, resolve_fmu_paths
-        from workbench.cosim.scenario import check_against_models
+        from workbench.cosim.check import check_against_models, read_models
+        from workbench.cosim.prepare import resolve_fmu_paths
 
         sc = load_scenario(path)
-        opts = MasterOptions(build_missing=False)
-        check_against_models(sc, read_models(sc, resolve_fmu_paths(sc, opts)))
+        check_against_models(sc, read_models(sc, resolve_fmu_paths(sc, build=False)))
     msg = str(info.value)
     assert "\n" not in msg
     assert msg.startswith(f"{path}: {key}"), msg

@@ -23,7 +23,7 @@ import exudyn  # noqa: F401  (a required dependency: a broken install fails, it 
 import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
-from workbench.cosim.master import run_scenario
+from workbench.cosim.run import run_scenario
 from workbench.cosim.scenario import load_scenario
 from workbench.fmu.export import ControllerExport, export_controller, export_native_controller
 from workbench.robot import load_prototype
@@ -135,7 +135,7 @@ def test_first_step_follows_the_law_at_the_initial_state(which, algorithm, contr
 def test_libcosim_first_step_and_run_match_the_workbench(controllers, tmp_path):
     """libcosim (Jacobi, from the SSP) applies the same first forces and runs the same loop as the workbench."""
     from test_export_ssp import run_libcosim
-    from workbench.fmu.ssp import export_ssp
+    from workbench.cosim.ssp_export import export_ssp
 
     sc = load_scenario(scenario(tmp_path, controllers, "portable", "jacobi", trajectory=True, stop=0.1))
     wb = run_scenario(sc)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from cosim_testfmus import run_cli, write
-from workbench.cosim.master import MasterOptions, run_scenario
+from workbench.cosim.master import MasterOptions
+from workbench.cosim.run import run_scenario
 from workbench.cosim.scenario import load_scenario
 from workbench.fmu.build import build_fmu, source_hash
 from workbench.robot.trajectory import load_trajectory
@@ -49,10 +50,10 @@ def test_build_is_cached_by_source_hash(fmu_dir):
 _LOAD_THEN_BUILD = """
 import sys, zipfile
 from pathlib import Path
-from workbench.cosim.fmi import FMUInstance, read_model
+from workbench.fmi import open_instance, read_model
 assert "pythonfmu" not in sys.modules
 m = read_model(sys.argv[1])
-inst = FMUInstance(m, "t")
+inst = open_instance(m, "t")
 inst.load(); inst.instantiate(); inst.setup_experiment(0.0)
 inst.enter_initialization_mode(); inst.exit_initialization_mode(); inst.terminate(); inst.free()
 import pythonfmu

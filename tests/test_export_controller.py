@@ -346,7 +346,7 @@ def test_both_exports_fault_alike_and_log_under_declared_categories(model_file, 
     """A step fault: discard, logged (status error) under a declared category; every later step discards too."""
     from fmpy import read_model_description
 
-    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.fmi import open_instance, read_model
     from workbench.errors import FMUError
 
     g = load_prototype(2).geometry
@@ -356,7 +356,7 @@ def test_both_exports_fault_alike_and_log_under_declared_categories(model_file, 
         declared = {c.name for c in read_model_description(str(path)).logCategories}
         model = read_model(path)
         vr = {v.name: v.value_reference for v in model.variables}
-        inst = FMUInstance(model, f"ctrl_{kind}")
+        inst = open_instance(model, f"ctrl_{kind}")
         inst.load()
         inst.instantiate()
         inst.setup_experiment(0.0)
@@ -433,9 +433,9 @@ parameters = {{ trajectory_file = "file:{ROOT / 'scenarios' / 'trajectories' / '
 def test_one_export_replaces_the_other_in_a_scenario_and_an_ssp(model_file, tmp_path):
     """The same scenario file with either export (only ``fmu =`` differs); and the native FMU dropped into the
     portable one's SSP in its place: the same runs."""
-    from workbench.cosim.master import run_scenario
+    from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
-    from workbench.fmu.ssp import export_ssp
+    from workbench.cosim.ssp_export import export_ssp
 
     exp = ControllerExport("pdplus", model_file)
     portable, native = _export("portable", exp, tmp_path / "portable.fmu"), _export("native", exp, tmp_path / "native.fmu")
@@ -461,12 +461,12 @@ def test_one_export_replaces_the_other_in_a_scenario_and_an_ssp(model_file, tmp_
 
 def test_native_export_refuses_another_geometry_in_one_line(model_file, tmp_path):
     """The geometry is a parameter of both; the native code is generated for one and refuses another (documented)."""
-    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.fmi import open_instance, read_model
     from workbench.errors import FMUError
 
     path = _export("native", ControllerExport("pdplus", model_file), tmp_path / "native.fmu")
     model = read_model(path)
-    inst = FMUInstance(model, "ctrl_geometry")
+    inst = open_instance(model, "ctrl_geometry")
     inst.load()
     inst.instantiate()
     inst.setup_experiment(0.0)
@@ -484,7 +484,7 @@ def test_native_fmi3_export_validates_and_equals_the_fmi2_one(variant, model_fil
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
 
-    from workbench.cosim.master import run_scenario
+    from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
     from workbench.fmu.validate import validate
 

@@ -15,10 +15,11 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cosim_testfmus import build_test_fmus
-from workbench.cosim.master import run_scenario
+from workbench.cosim.run import run_scenario
 from workbench.cosim.scenario import load_scenario
 from workbench.errors import ScenarioError
-from workbench.fmu.ssp import export_ssp, extract_ssp, load_ssp
+from workbench.cosim.ssp_export import export_ssp
+from workbench.cosim.ssp_import import extract_ssp, load_ssp
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -214,7 +215,7 @@ def test_reimported_robot_archive_gives_the_same_run(tmp_path):
 def test_every_unit_is_defined_with_si_exponents(tmp_path):
     import xml.etree.ElementTree as ET
 
-    from workbench.fmu.ssp import NS
+    from workbench.cosim.ssp_format import NS
 
     sc = load_scenario(robot_scenario(tmp_path))
     ssp = export_ssp(sc.path, tmp_path / "robot.ssp")
@@ -254,7 +255,7 @@ parameters = {{ mode = {mode}, e = 0.5 }}
 def test_enumerations_are_exported_as_enumerations(ball_fmu, tmp_path):
     import xml.etree.ElementTree as ET
 
-    from workbench.fmu.ssp import NS
+    from workbench.cosim.ssp_format import NS
 
     sc = load_scenario(ball_scenario(tmp_path, ball_fmu, 1))  # 1: "elastic"
     ssp = export_ssp(sc.path, tmp_path / "ball.ssp")

@@ -69,7 +69,7 @@ def test_third_party_fmus_raise_no_false_alarm(name, third_party):
 
 def test_third_party_fmus_step_through_their_events(third_party, tmp_path):
     """The workbench runs both, and their events happen inside the steps (so validate's step crossed one)."""
-    from workbench.cosim.master import run_scenario
+    from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
 
     p = tmp_path / "both.toml"
@@ -168,11 +168,11 @@ def test_every_built_fmu_validates_clean(name, built_fmus):
 
 
 def test_trajectory_fmu_without_file_stands_at_home(built_fmus):
-    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.fmi import open_instance, read_model
     from workbench.robot import load_prototype
 
     model = read_model(built_fmus / "trajectory.fmu")
-    inst = FMUInstance(model, "traj")
+    inst = open_instance(model, "traj")
     inst.load()
     inst.instantiate()
     inst.setup_experiment(0.0)

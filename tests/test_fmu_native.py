@@ -146,10 +146,10 @@ def test_native_faults_discard_and_stay_failed_with_message(proto1, tmp_path):
         fmu.terminate()
         fmu.freeInstance()
     # the messages, through the workbench's FMU layer (which collects the FMU's log)
-    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.fmi import open_instance, read_model
 
     model = read_model(path)
-    inst = FMUInstance(model, "ctrl")
+    inst = open_instance(model, "ctrl")
     inst.load()
     inst.instantiate()
     inst.setup_experiment(0.0)
@@ -160,7 +160,7 @@ def test_native_faults_discard_and_stay_failed_with_message(proto1, tmp_path):
     inst.set_real([vr[n] for n in names], list(bad))
     with pytest.raises(FMUError, match="discard.*outside the stroke|outside the stroke"):
         inst.do_step(0.0, 1e-3)
-    inst = FMUInstance(model, "ctrl2")
+    inst = open_instance(model, "ctrl2")
     inst.load()
     inst.instantiate()
     inst.setup_experiment(0.0)

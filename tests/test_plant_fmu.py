@@ -143,11 +143,11 @@ def test_fmu_equals_direct_use(plant_fmu, n):
 # fmi2Fatal; FMUInstance raises FMUError for both.
 
 def _wb_instance(plant_fmu, params, name):
-    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.fmi import open_instance, read_model
 
     path, _, unzip = plant_fmu
     model = read_model(path)
-    inst = FMUInstance(model, name, unzip_dir=unzip)
+    inst = open_instance(model, name, unzip_dir=unzip)
     inst.load()
     inst.instantiate(logging_on=True)
     inst.setup_experiment(0.0)

@@ -356,10 +356,10 @@ def test_quantise_and_backward_difference():
 
 
 def _instance(path, name, params):
-    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.fmi import open_instance, read_model
 
     model = read_model(path)
-    inst = FMUInstance(model, name)
+    inst = open_instance(model, name)
     inst.load()
     inst.instantiate()
     inst.setup_experiment(0.0)
@@ -480,7 +480,8 @@ def _off_switches():
 
 
 def test_rig_with_every_effect_off_is_prototype3(tmp_path, fmu_dir):
-    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.master import MasterOptions
+    from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
 
     assert set(RigEffects.none().__dict__.values()) == {False}

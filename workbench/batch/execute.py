@@ -194,7 +194,8 @@ def execute_run(task: RunTask) -> RunOutcome:
     for stale in ("run.json", "results.csv", "summary.json"):
         (out / stale).unlink(missing_ok=True)
     try:
-        from workbench.cosim.master import MasterOptions, run_scenario
+        from workbench.cosim.master import MasterOptions
+        from workbench.cosim.run import run_scenario
         from workbench.cosim.results import write_results
         from workbench.cosim.scenario import load_scenario
 
@@ -238,9 +239,10 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
         For any problem of the matrix or of a run's scenario (nothing has run).
     """
     from workbench.batch.matrix import load_matrix, write_run_scenarios
-    from workbench.cosim.fmi import read_model
-    from workbench.cosim.master import MasterOptions, resolve_fmu_paths
-    from workbench.cosim.scenario import check_against_models
+    from workbench.fmi import read_model
+    from workbench.cosim.master import MasterOptions
+    from workbench.cosim.prepare import resolve_fmu_paths
+    from workbench.cosim.check import check_against_models
     from workbench.fmu.build import default_fmu_dir
 
     matrix = load_matrix(matrix_file, only=only, variables=variables)
@@ -257,7 +259,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
         try:
             need = [s.source for s in sc.fmus if s.builtin and s.source not in built]
             if need:
-                paths = resolve_fmu_paths(sc, opts)
+                paths = resolve_fmu_paths(sc, fmu_dir=opts.fmu_dir, build=opts.build_missing)
                 for s in sc.fmus:
                     if s.builtin and s.source not in built:
                         built[s.source] = _snapshot(paths[s.name], snap_dir)
@@ -329,7 +331,8 @@ def _worker_init(parent: int) -> None:
     """Start of a local worker: it dies with the batch process, even when that is killed with SIGKILL."""
     import signal
 
-    from workbench.cosim.isolate import die_with_parent, request_stop
+    from workbench.cosim.isolate import request_stop
+    from workbench.fmi.child import die_with_parent
 
     die_with_parent()
     # Ctrl-C reaches the workers too: the run in progress stops (recorded as interrupted, with its

@@ -1,6 +1,6 @@
 """The master in a child process: an FMU that crashes, calls exit(), hangs or is interrupted ends the run, not the workbench.
 
-:func:`run_isolated` does what :func:`~workbench.cosim.master.run_scenario`
+:func:`run_isolated` does what :func:`~workbench.cosim.run.run_scenario`
 does, with the FMUs loaded and stepped in a forked child process:
 
 * The parent reads and checks everything first (model descriptions, the
@@ -21,7 +21,7 @@ does, with the FMUs loaded and stepped in a forked child process:
   hang, so a hung FMU ends its run even without ``timeout``. Ctrl-C in the parent stops the child promptly the same way
   (status ``"interrupted"``). A child in Python code stops at once on SIGTERM
   (and frees its FMUs); one stuck inside an FMU is killed after
-  :data:`GRACE_S`.
+  :data:`workbench.fmi.child.GRACE_S`.
 * The child dies with its parent (``PR_SET_PDEATHSIG``), and the FMUs'
   extraction folder is the parent's, removed whatever happened.
 
@@ -33,11 +33,9 @@ from __future__ import annotations
 import math
 import mmap
 import os
-import pickle
 import select
 import shutil
 import signal
-import struct
 import sys
 import time as _time
 from typing import Any
@@ -45,12 +43,10 @@ from typing import Any
 import numpy as np
 
 from workbench.errors import FMUError
+from workbench.fmi.child import describe_death, die_with_parent, messages, send, stop_child
+from workbench.fmi.extract import extraction_dir
 
-__all__ = ["run_isolated", "call_isolated", "IsolatedCall", "warm_up", "enable_warm_up", "GRACE_S", "CALLS",
-           "CALL_TIMEOUT_S", "isolation_available", "die_with_parent", "request_stop", "stop_requested"]
-
-#: Seconds a stopped child has to end by itself before it is killed.
-GRACE_S = 1.0
+__all__ = ["run_isolated", "warm_up", "enable_warm_up", "CALLS", "CALL_TIMEOUT_S", "request_stop", "stop_requested"]
 
 #: What the watch block can say the child is doing (index = code).
 CALLS = ("starting", "load", "instantiate", "set parameters", "initialization", "set inputs", "doStep",
@@ -85,24 +81,6 @@ def stop_requested() -> bool:
     return _STOP["requested"]
 
 
-def isolation_available() -> bool:
-    """Whether runs can be isolated in a child process here (POSIX ``fork``)."""
-    return hasattr(os, "fork")
-
-
-def die_with_parent() -> None:
-    """Ask the kernel to kill this process when its parent dies (Linux ``PR_SET_PDEATHSIG``); a no-op elsewhere."""
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
-    except (OSError, AttributeError):  # pragma: no cover - no prctl
-        pass
-
-
 class _Watch:
     """The child's side of the watch block: marks phases and wraps the plan's raw FMI calls."""
 
@@ -131,7 +109,7 @@ class _Watch:
             return _s(t, h, flag)
 
         pl.step = stepw
-        for attr, code in (("writer", c_set), ("reader", c_get)):
+        for attr, code in (("write", c_set), ("read", c_get)):
             fn = getattr(pl, attr)
             if fn is None:
                 continue
@@ -143,25 +121,6 @@ class _Watch:
                 return _f()
 
             setattr(pl, attr, callw)
-
-
-def _send(fd: int, obj: Any) -> None:
-    data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
-    data = struct.pack("<Q", len(data)) + data
-    while data:
-        n = os.write(fd, data)
-        data = data[n:]
-
-
-def _messages(buf: bytes) -> list:
-    out = []
-    while len(buf) >= 8:
-        (n,) = struct.unpack("<Q", buf[:8])
-        if len(buf) < 8 + n:
-            break
-        out.append(pickle.loads(buf[8:8 + n]))
-        buf = buf[8 + n:]
-    return out
 
 
 def _library_roots() -> tuple[str, ...]:
@@ -241,9 +200,9 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
             system.instantiate()
         except FMUError as exc:
             system.close(failed=True)
-            _send(fd, {"status": "failed", "error": str(exc), "phase": "instantiate"})
+            send(fd, {"status": "failed", "error": str(exc), "phase": "instantiate"})
             return
-        _send(fd, {"record_index": system.record_index, "index": system.index})
+        send(fd, {"record_index": system.record_index, "index": system.index})
         result = system.run()
         fields = {k: getattr(result, k) for k in (
             "status", "error", "wall_time_s", "simulated_time_s", "real_time_factor", "steps", "do_step_time_s",
@@ -251,10 +210,10 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
         fields["time"] = result.time
         if _WARM["enabled"]:
             fields["warm"] = _new_library_modules(before)
-        _send(fd, fields)
+        send(fd, fields)
     except BaseException as exc:  # a bug in the child: report it as the run's error, in one line
         try:
-            _send(fd, {"status": "failed", "error": f"the run's process failed: {type(exc).__name__}: {exc}"})
+            send(fd, {"status": "failed", "error": f"the run's process failed: {type(exc).__name__}: {exc}"})
         except OSError:
             pass
         code = 70
@@ -262,132 +221,14 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
         os._exit(code)
 
 
-from dataclasses import dataclass
-
-
-@dataclass(frozen=True)
-class IsolatedCall:
-    """Outcome of :func:`call_isolated`.
-
-    Attributes
-    ----------
-    value : object
-        What the function returned (None when it did not return).
-    notes : tuple
-        What it reported through its ``note`` argument before it returned or died.
-    death : str or None
-        How the child ended when it did not return: a crash, an ``exit()``, or the timeout.
-    """
-
-    value: Any
-    notes: tuple
-    death: str | None
-
-
-def call_isolated(fn, *args, timeout: float = 60.0) -> IsolatedCall:
-    """Call ``fn(note, *args)`` in a forked child: a crash or ``exit()`` inside it does not end this process.
-
-    ``note(obj)`` sends a picklable object to the parent as it goes (a stage
-    reached, say), so that the parent knows how far the child got. The result
-    must be picklable. On a platform without ``fork`` the call is direct.
-    """
-    if not isolation_available():
-        notes: list = []
-        return IsolatedCall(fn(notes.append, *args), tuple(notes), None)
-    r, w = os.pipe()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    pid = os.fork()
-    if pid == 0:  # pragma: no cover - the child
-        os.close(r)
-        code = 0
-        try:
-            die_with_parent()
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            value = fn(lambda obj: _send(w, ("note", obj)), *args)
-            _send(w, ("value", value))
-        except BaseException as exc:
-            try:
-                _send(w, ("error", f"{type(exc).__name__}: {exc}"))
-            except OSError:
-                pass
-            code = 70
-        finally:
-            os._exit(code)
-    os.close(w)
-    buf = b""
-    deadline = _time.monotonic() + timeout
-    status = None
-    try:
-        while True:
-            ready, _, _ = select.select([r], [], [], max(0.0, min(0.1, deadline - _time.monotonic())))
-            if ready:
-                chunk = os.read(r, 1 << 16)
-                if not chunk:
-                    break
-                buf += chunk
-            if _time.monotonic() >= deadline:
-                status = _stop_child(pid)
-                break
-        if status is None:
-            status = os.waitpid(pid, 0)[1]
-    except KeyboardInterrupt:
-        _stop_child(pid)
-        raise
-    finally:
-        os.close(r)
-    msgs = _messages(buf)
-    notes = tuple(obj for kind, obj in msgs if kind == "note")
-    for kind, obj in msgs:
-        if kind == "value":
-            return IsolatedCall(obj, notes, None)
-        if kind == "error":
-            return IsolatedCall(None, notes, f"it raised {obj}")
-    if _time.monotonic() >= deadline:
-        return IsolatedCall(None, notes, f"no answer within {timeout:g} s (wall clock)")
-    return IsolatedCall(None, notes, _describe_death(status))
-
-
-def _describe_death(status: int) -> str:
-    if os.WIFSIGNALED(status):
-        sig = os.WTERMSIG(status)
-        try:
-            name = signal.Signals(sig).name
-        except ValueError:
-            name = f"signal {sig}"
-        what = {"SIGSEGV": "segmentation fault", "SIGBUS": "bus error", "SIGFPE": "arithmetic fault",
-                "SIGILL": "illegal instruction", "SIGABRT": "abort()", "SIGKILL": "killed"}.get(name, "")
-        return f"the process crashed ({name}{': ' + what if what else ''})"
-    if os.WIFEXITED(status):
-        return f"the process ended with exit({os.WEXITSTATUS(status)})"
-    return f"the process ended (status {status})"
-
-
-def _stop_child(pid: int) -> int:
-    """SIGTERM, then SIGKILL after :data:`GRACE_S`; return the wait status."""
-    try:
-        os.kill(pid, signal.SIGTERM)
-    except ProcessLookupError:
-        pass
-    deadline = _time.monotonic() + GRACE_S
-    while _time.monotonic() < deadline:
-        done, status = os.waitpid(pid, os.WNOHANG)
-        if done:
-            return status
-        _time.sleep(0.01)
-    try:
-        os.kill(pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
-    return os.waitpid(pid, 0)[1]
-
-
-def run_isolated(scenario, options, timeout: float | None = None, call_timeout: float | None = CALL_TIMEOUT_S):
+def run_isolated(scenario, paths, options, timeout: float | None = None, call_timeout: float | None = CALL_TIMEOUT_S):
     """Run a scenario with its FMUs in a child process; return a RunResult whatever happens to the child.
 
     Parameters
     ----------
     scenario : Scenario
+    paths : dict of str to Path
+        The ``.fmu`` file of every FMU (see :func:`~workbench.cosim.prepare.resolve_fmu_paths`).
     options : MasterOptions
     timeout : float, optional
         Wall-clock seconds for the whole run (instantiation included); the
@@ -407,9 +248,9 @@ def run_isolated(scenario, options, timeout: float | None = None, call_timeout: 
     KeyboardInterrupt
         Never: Ctrl-C gives a result with status ``"interrupted"``.
     """
-    from workbench.cosim.master import RunResult, System, extraction_dir, resolve_fmu_paths
+    from workbench.cosim.master import System
+    from workbench.cosim.outcome import RunResult
 
-    paths = resolve_fmu_paths(scenario, options)
     system = System(scenario, paths, options)
     shape = system.record_shape()
     nbytes = shape[0] * shape[1] * 8
@@ -454,17 +295,17 @@ def run_isolated(scenario, options, timeout: float | None = None, call_timeout: 
                 now = _time.monotonic()
                 if deadline is not None and now >= deadline:
                     stopped, at = "timeout", (watch[0], watch[1], watch[2])
-                    status = _stop_child(pid)
+                    status = stop_child(pid)
                     break
                 if watch[5] != calls_seen:
                     calls_seen, call_since = watch[5], now
                 elif call_timeout is not None and now - call_since >= call_timeout:
                     stopped, at = "call timeout", (watch[0], watch[1], watch[2])
-                    status = _stop_child(pid)
+                    status = stop_child(pid)
                     break
             except KeyboardInterrupt:
                 stopped, at = "interrupted", (watch[0], watch[1], watch[2])
-                status = _stop_child(pid)
+                status = stop_child(pid)
                 break
         if stopped is not None:  # a child stopped by SIGTERM may still have sent its result
             while True:
@@ -481,7 +322,7 @@ def run_isolated(scenario, options, timeout: float | None = None, call_timeout: 
         os.close(r)
         shutil.rmtree(tmp, ignore_errors=True)
     wall = _time.perf_counter() - w0
-    msgs = _messages(buf)
+    msgs = messages(buf)
     plan = next((m for m in msgs if "record_index" in m), None)
     final = next((m for m in msgs if "status" in m), None)
 
@@ -521,7 +362,7 @@ def run_isolated(scenario, options, timeout: float | None = None, call_timeout: 
         error = f"interrupted (Ctrl-C) during {where}"
         run_status = "interrupted"
     else:
-        error = f"{where}: {_describe_death(status)}"
+        error = f"{where}: {describe_death(status)}"
         run_status = "failed"
     return RunResult(time=times, data=data, status=run_status, error=error, simulated_time_s=float(sim),
                      steps=int(round(sim / scenario.step)) if scenario.step > 0 else 0, **base)

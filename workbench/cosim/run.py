@@ -21,7 +21,61 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_subcommand", "run_file", "write_plots"]
+__all__ = ["run_scenario", "add_subcommand", "run_file", "write_plots"]
+
+
+def run_scenario(scenario, options=None):
+    """Run a scenario end to end: resolve its FMUs to files, then read, check, instantiate, initialise, step, free.
+
+    The workbench FMUs the scenario names are built here when missing or
+    outdated (``options.build_missing``, into ``options.fmu_dir``), before the
+    master (:class:`~workbench.cosim.master.System`) is given their paths.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        From :func:`~workbench.cosim.scenario.load_scenario`.
+    options : MasterOptions, optional
+
+    Returns
+    -------
+    RunResult
+        ``status="failed"`` (with ``error``) when an FMU failed during
+        instantiation, initialisation or a step (with ``options.isolate``, also
+        when it crashed, called ``exit()`` or ran past ``options.timeout``;
+        ``"interrupted"`` for Ctrl-C); the samples up to then are kept.
+
+    Raises
+    ------
+    ScenarioError
+        When the scenario does not fit its FMUs (checked before instantiating).
+    """
+    import time
+
+    import numpy as np
+
+    from workbench.cosim.master import MasterOptions, System
+    from workbench.cosim.outcome import RunResult
+    from workbench.cosim.prepare import resolve_fmu_paths
+    from workbench.errors import FMUError
+    from workbench.fmi.child import isolation_available
+
+    options = MasterOptions() if options is None else options
+    paths = resolve_fmu_paths(scenario, fmu_dir=options.fmu_dir, build=options.build_missing)
+    if options.isolate and isolation_available():
+        from workbench.cosim.isolate import run_isolated
+
+        return run_isolated(scenario, paths, options, options.timeout)
+    system = System(scenario, paths, options)
+    w0 = time.perf_counter()
+    try:
+        system.instantiate()
+    except FMUError as exc:
+        system.close(failed=True)
+        return RunResult(scenario=scenario, time=np.zeros(0), names=system.record_names,
+                         data=np.zeros((0, len(system.record_names))), status="failed", error=str(exc),
+                         wall_time_s=time.perf_counter() - w0)
+    return system.run()
 
 
 def add_subcommand(subparsers) -> None:
@@ -71,7 +125,7 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
     ScenarioError
         If the scenario is invalid (nothing is run or written).
     """
-    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.master import MasterOptions
     from workbench.cosim.results import write_results
     from workbench.cosim.scenario import load_scenario
 

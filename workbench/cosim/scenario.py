@@ -2,10 +2,10 @@
 
 A scenario says which FMUs take part, with which parameters, how their
 variables are connected, what is recorded, and the time grid. :func:`load_scenario`
-reads it into a frozen :class:`Scenario` before anything is loaded;
-:func:`check_against_models` then checks it against the FMUs' model
-descriptions (unknown variables, output-to-output links, inputs connected
-twice, incompatible types) before anything is instantiated. Every problem is a
+reads it into a frozen :class:`~workbench.cosim.scenario_types.Scenario` before anything is loaded
+(:func:`~workbench.cosim.check.check_against_models` then checks it against the FMUs' model
+descriptions before anything is instantiated); an SSP file is read by
+:mod:`workbench.cosim.ssp_import`. Every problem is a
 :class:`~workbench.errors.ScenarioError` with one line
 ``"<file>: <key>: <what was expected>"``.
 
@@ -44,186 +44,29 @@ replaced by the extending file's value.
 from __future__ import annotations
 
 import math
-import tomllib
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable
 
+from workbench.cosim.scenario_types import (ALGORITHMS, CONVERSIONS, FILE_PARAMETERS, MAX_STEPS, Connection, FMUSpec,
+                                            Metrics, Scenario, n_steps)
 from workbench.errors import ScenarioError
 from workbench.inputs import a_value
 
 __all__ = [
-    "ALGORITHMS",
     "MAX_EXTENDS",
-    "CONVERSIONS",
-    "MAX_STEPS",
-    "FILE_PARAMETERS",
     "check_file_kind",
-    "FMUSpec",
-    "Connection",
-    "Metrics",
-    "Scenario",
     "load_scenario",
-    "check_against_models",
-    "expand_record",
-    "n_steps",
 ]
-
-#: Master algorithms a scenario may name.
-ALGORITHMS = ("gauss-seidel", "jacobi")
 
 #: Longest chain of ``extends`` (a file and the files it extends).
 MAX_EXTENDS = 16
-
-#: Most communication steps a scenario may ask for (about 32 years at 1 ms); the recorder's
-#: memory is checked against the machine's when the FMUs' signals are known (see the master).
-MAX_STEPS = 10**12
-
-#: Parameters of the workbench's own FMUs that name a file, and the kind of file:
-#: a ``file:`` value must load as that kind.
-FILE_PARAMETERS = {
-    ("trajectory", "trajectory_file"): "trajectory",
-    ("plant", "prototype"): "prototype",
-    ("controller", "prototype"): "prototype",
-    ("controller", "model"): "model",
-}
 
 _TOP_KEYS = ("name", "extends", "start", "stop", "step", "algorithm", "seed",
              "fmus", "connections", "record", "record_every", "metrics", "description")
 _FMU_KEYS = ("fmu", "parameters", "order")
 _CONN_KEYS = ("from", "to", "gain", "offset", "convert")
 
-#: What a connection's ``convert`` may say: ``"checked"`` connects integers of different types (width
-#: or signedness), failing the run on a value outside the target's range.
-CONVERSIONS = ("checked",)
 _METRIC_KEYS = ("reference", "actual")
-
-
-@dataclass(frozen=True)
-class FMUSpec:
-    """One FMU of a scenario.
-
-    Attributes
-    ----------
-    name : str
-        Instance name (the key under ``[fmus]``).
-    source : str
-        A workbench FMU name when ``builtin`` is True, else an absolute ``.fmu`` path.
-    builtin : bool
-        Whether ``source`` names one of the workbench's own FMUs.
-    parameters : tuple of (str, value)
-        Start values to set before initialisation; ``file:`` strings resolved to
-        absolute paths (without the prefix).
-    order : float
-        Position in the sweep (ties keep file order).
-    file_parameters : tuple of str
-        The parameters given as ``file:`` (their values are absolute paths of
-        regular files; for the workbench's own FMUs, files of the expected kind).
-    """
-
-    name: str
-    source: str
-    builtin: bool
-    parameters: tuple[tuple[str, Any], ...] = ()
-    order: float = math.inf
-    file_parameters: tuple[str, ...] = ()
-
-    def parameter_dict(self) -> dict[str, Any]:
-        """Return the parameters as a new dict."""
-        return dict(self.parameters)
-
-
-@dataclass(frozen=True)
-class Connection:
-    """``to = gain * from + offset`` between two FMU variables."""
-
-    src_fmu: str
-    src_var: str
-    dst_fmu: str
-    dst_var: str
-    gain: float = 1.0
-    offset: float = 0.0
-    key: str = "connections"
-    convert: str | None = None
-
-    @property
-    def src(self) -> str:
-        """``"fmu.var"`` of the source."""
-        return f"{self.src_fmu}.{self.src_var}"
-
-    @property
-    def dst(self) -> str:
-        """``"fmu.var"`` of the destination."""
-        return f"{self.dst_fmu}.{self.dst_var}"
-
-
-@dataclass(frozen=True)
-class Metrics:
-    """Reference and actual variables whose RMS difference is reported (eq. 16)."""
-
-    reference: tuple[str, ...]
-    actual: tuple[str, ...]
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A validated, immutable scenario spec (not yet bound to loaded FMUs).
-
-    Attributes
-    ----------
-    path : Path
-        The scenario file.
-    name : str
-    start, stop, step : float
-        Time grid, s.
-    algorithm : str
-        One of :data:`ALGORITHMS`.
-    seed : int
-    fmus : tuple of FMUSpec
-        In sweep order.
-    connections : tuple of Connection
-    record : tuple of str
-        ``"fmu.var"`` or ``"fmu.*"`` patterns.
-    record_every : int
-    metrics : Metrics or None
-    files : tuple of Path
-        Every file merged into this spec, the extended ones first.
-    """
-
-    path: Path
-    name: str
-    start: float
-    stop: float
-    step: float
-    algorithm: str
-    seed: int
-    fmus: tuple[FMUSpec, ...]
-    connections: tuple[Connection, ...] = ()
-    record: tuple[str, ...] = ()
-    record_every: int = 1
-    metrics: Metrics | None = None
-    files: tuple[Path, ...] = ()
-
-    def fmu(self, name: str) -> FMUSpec:
-        """Return the FMU spec called ``name``."""
-        for f in self.fmus:
-            if f.name == name:
-                return f
-        raise KeyError(name)
-
-
-def n_steps(start: float, stop: float, step: float) -> int:
-    """Number of communication steps from ``start`` to ``stop``.
-
-    ``(stop - start) / step`` rounded to the nearest integer when within 1e-9
-    of it (so 1.0 / 0.001 gives 1000, not 999), else rounded down: the run
-    ends at ``start + n * step <= stop``.
-    """
-    r = (stop - start) / step
-    if not math.isfinite(r):
-        return MAX_STEPS + 1 if r > 0 else 0
-    n = round(r)
-    return int(n) if abs(r - n) <= 1e-9 * max(1.0, abs(r)) else int(math.floor(r))
 
 
 # -- reading and merging -----------------------------------------------------------
@@ -407,8 +250,8 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
         On the first problem found, naming file, key and what was expected.
     """
     path = Path(path).resolve()
-    if path.suffix in (".ssp", ".ssd") or (path / "SystemStructure.ssd").is_file():  # an SSP (workbench.fmu.ssp)
-        from workbench.fmu.ssp import load_ssp
+    if path.suffix in (".ssp", ".ssd") or (path / "SystemStructure.ssd").is_file():  # an SSP (workbench.cosim.ssp_import)
+        from workbench.cosim.ssp_import import load_ssp
 
         return load_ssp(path)
     if builtin_names is None:
@@ -603,142 +446,3 @@ class _Prefixed:
 
     def fail(self, key: str, expected: str) -> None:
         self.src.fail(f"{self.prefix}.{key}", expected)
-
-
-# -- validation against model descriptions ---------------------------------------------
-
-
-def _a(word: str) -> str:
-    """``word`` with its English indefinite article ("an integer", "a real", "an output")."""
-    return ("an " if word[:1].lower() in "aeiou" else "a ") + word
-
-
-def _int_type(v) -> str:
-    """The integer type of a variable as FMI 3 names it (an FMI 2 Integer is an Int32)."""
-    return "Int32" if v.type == "Integer" else v.type
-
-
-def _compatible(src_kind: str, dst_kind: str) -> bool:
-    return src_kind == dst_kind and src_kind in ("real", "integer", "boolean") or (
-        src_kind in ("integer", "boolean") and dst_kind == "real")
-
-
-def check_against_models(scenario: Scenario, models: Mapping[str, Any]) -> None:
-    """Check a scenario against its FMUs' model descriptions.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    models : mapping of str to :class:`~workbench.cosim.fmi.ModelInfo`
-        One entry per FMU of the scenario.
-
-    Raises
-    ------
-    ScenarioError
-        For an unknown variable, a parameter of the wrong type or that cannot
-        be set, a connection whose source is not an output or whose target is
-        not an input, an input connected twice, or incompatible types.
-    """
-    f = scenario.path
-
-    def var(ref_fmu: str, ref_var: str, key: str):
-        v = models[ref_fmu].variable(ref_var)
-        if v is None:
-            names = [x.name for x in models[ref_fmu].variables]
-            known = ", ".join(names[:12]) + (", ..." if len(names) > 12 else "")
-            raise ScenarioError(f"{f}: {key}: a variable of FMU '{ref_fmu}' ({known}), "
-                                f"got {ref_fmu}.{ref_var!s}")
-        return v
-
-    for spec in scenario.fmus:
-        for pname, value in spec.parameters:
-            key = f"fmus.{spec.name}.parameters.{pname}"
-            v = var(spec.name, pname, key)
-            if v.causality == "structuralParameter":
-                raise ScenarioError(f"{f}: {key}: a parameter the workbench can set, '{pname}' is a structural "
-                                    "parameter (FMI 3 Configuration Mode is not supported)")
-            if v.array:
-                raise ScenarioError(f"{f}: {key}: a scalar parameter, '{pname}' is an FMI 3 array "
-                                    "(array variables are not supported)")
-            if not v.settable:
-                raise ScenarioError(f"{f}: {key}: a parameter or input of '{spec.name}', "
-                                    f"got {_a(v.causality)} {v.variability} variable")
-            ok = {
-                "real": isinstance(value, (int, float)) and not isinstance(value, bool),
-                "integer": isinstance(value, int) and not isinstance(value, bool),
-                "boolean": isinstance(value, bool),
-                "string": isinstance(value, str),
-            }.get(v.kind, False)
-            if not ok:
-                raise ScenarioError(f"{f}: {key}: {_a(v.kind)} value for {v.type} variable '{pname}', "
-                                    f"got {a_value(value)} {value!r}")
-
-    targets: dict[str, str] = {}
-    for c in scenario.connections:
-        s = var(c.src_fmu, c.src_var, f"{c.key}.from")
-        d = var(c.dst_fmu, c.dst_var, f"{c.key}.to")
-        for end, v, ref in (("from", s, c.src), ("to", d, c.dst)):
-            if v.array:
-                raise ScenarioError(f"{f}: {c.key}.{end}: a scalar variable, {ref} is an FMI 3 array "
-                                    "(array variables are not supported)")
-        if s.causality != "output":
-            raise ScenarioError(f"{f}: {c.key}.from: an output variable, {c.src} is {_a(s.causality)}")
-        if d.causality != "input":
-            raise ScenarioError(f"{f}: {c.key}.to: an input variable, {c.dst} is {_a(d.causality)}")
-        if c.dst in targets:
-            raise ScenarioError(f"{f}: {c.key}.to: an input connected once, {c.dst} is already "
-                                f"connected by {targets[c.dst]}")
-        targets[c.dst] = c.key
-        if s.kind == "string" or d.kind == "string":
-            raise ScenarioError(f"{f}: {c.key}: a real, integer or boolean variable at both ends, {c.src} is "
-                                f"{s.type} and {c.dst} is {d.type} (string connections are not supported)")
-        if not _compatible(s.kind, d.kind):
-            raise ScenarioError(f"{f}: {c.key}: compatible types, {c.src} is {s.type} and {c.dst} is {d.type}")
-        if s.kind == d.kind == "integer" and _int_type(s) != _int_type(d) and c.convert is None:
-            raise ScenarioError(f"{f}: {c.key}: integers of one type at both ends, {c.src} is {_int_type(s)} and "
-                                f"{c.dst} is {_int_type(d)}; add convert = \"checked\" to convert them, "
-                                "failing the run on a value outside the target's range")
-        if (c.gain != 1.0 or c.offset != 0.0) and d.kind != "real":
-            raise ScenarioError(f"{f}: {c.key}.gain: gain 1 and offset 0 for a non-real input {c.dst}")
-
-    for i, ref in enumerate(scenario.record):
-        fmu, _, name = ref.partition(".")
-        if name != "*":
-            v = var(fmu, name, f"record[{i}]")
-            if v.array:
-                raise ScenarioError(f"{f}: record[{i}]: a scalar variable, {ref} is an FMI 3 array "
-                                    "(array variables are not supported)")
-            if v.kind not in ("real", "integer", "boolean"):
-                raise ScenarioError(f"{f}: record[{i}]: a real, integer or boolean variable, {ref} is {v.type}")
-        else:
-            outs = models[fmu].outputs()
-            if outs and not any(v.kind in ("real", "integer", "boolean") for v in outs):
-                raise ScenarioError(f"{f}: record[{i}]: an FMU with scalar real, integer or boolean outputs, "
-                                    f"the outputs of '{fmu}' are {', '.join(sorted({v.type + (' arrays' if v.array else '') for v in outs}))}")
-    if scenario.metrics is not None:
-        for key, refs in (("reference", scenario.metrics.reference), ("actual", scenario.metrics.actual)):
-            for i, ref in enumerate(refs):
-                fmu, _, name = ref.partition(".")
-                v = var(fmu, name, f"metrics.{key}[{i}]")
-                if v.kind != "real" or v.array:
-                    raise ScenarioError(f"{f}: metrics.{key}[{i}]: a real variable, {ref} is {v.type}")
-
-
-def expand_record(scenario: Scenario, models: Mapping[str, Any]) -> list[str]:
-    """Return the recorded ``"fmu.var"`` names, ``fmu.*`` expanded to that FMU's outputs.
-
-    Metric variables are appended when not recorded already, so that the RMS
-    error can be computed from the results. Order: as written, duplicates dropped.
-    """
-    out: list[str] = []
-    for ref in scenario.record:
-        fmu, _, name = ref.partition(".")
-        if name == "*":
-            out.extend(f"{fmu}.{v.name}" for v in models[fmu].outputs() if v.kind in ("real", "integer", "boolean"))
-        else:
-            out.append(ref)
-    if scenario.metrics is not None:
-        out.extend(scenario.metrics.reference)
-        out.extend(scenario.metrics.actual)
-    seen: set[str] = set()
-    return [r for r in out if not (r in seen or seen.add(r))]

@@ -22,7 +22,7 @@ interface, :func:`controller_interface`: the same variables, value
 references, start values, units and parameters, so one replaces the other
 in a scenario or an SSP.
 
-``workbench export ssp`` is :func:`workbench.fmu.ssp.export_ssp`.
+``workbench export ssp`` is :func:`workbench.cosim.ssp_export.export_ssp`.
 """
 
 from __future__ import annotations
@@ -635,7 +635,7 @@ def _main_controller(args) -> int:
 
 
 def _main_ssp(args) -> int:
-    from workbench.fmu.ssp import export_ssp
+    from workbench.cosim.ssp_export import export_ssp
 
     out = export_ssp(args.scenario, args.output, fmu_dir=args.fmu_dir)
     print(f"SSP archive: {out}")

@@ -1,6 +1,6 @@
 """File parameters of the workbench's FMUs: a relative path names a file in the FMU's own resources first.
 
-An exported SSP archive (:mod:`workbench.fmu.ssp`) puts each file a scenario
+An exported SSP archive (:mod:`workbench.cosim.ssp_export`) puts each file a scenario
 passes to one of the workbench's FMUs (a prototype, a trajectory, a model)
 into that FMU's own ``resources/files/`` and sets the parameter to the path
 relative to the resources folder. The FMU then finds it wherever the host

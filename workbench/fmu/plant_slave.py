@@ -43,7 +43,7 @@ the same way), and a fault found in ``exitInitializationMode`` (bad
 prototype, pose outside the workspace), where a return value is ignored,
 raises and gives ``fmi2Fatal``. Neither hangs or crashes the host; the
 workbench's master treats discard, error and fatal alike as a failed FMU and
-shows the logged message (:class:`workbench.cosim.fmi.FMUInstance` collects
+shows the logged message (:class:`workbench.fmi.instance.FMUInstance` collects
 it and raises :class:`~workbench.errors.FMUError` carrying it).
 
 Per-step cost: pythonfmu calls ``set_real``/``get_real`` with Python lists of

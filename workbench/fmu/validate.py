@@ -113,8 +113,8 @@ def _run_once(model, problems: list[str], notes: list[str]) -> None:
     """Load, instantiate, initialise and step the FMU once in a child process (a crash is a finding)."""
     import shutil
 
-    from workbench.cosim.isolate import call_isolated
-    from workbench.cosim.master import extraction_dir
+    from workbench.fmi.child import call_isolated
+    from workbench.fmi.extract import extraction_dir
 
     tmp = extraction_dir()  # the parent's: removed even when the child dies
     try:
@@ -140,7 +140,7 @@ _STAGE_WORDS = {"load": "loaded", "instantiate": "instantiated", "initialise": "
 def _run_once_here(note, model, unzip_dir: Path) -> tuple[list[str], list[str]]:
     from fmpy import read_model_description
 
-    from workbench.cosim.fmi import FMUInstance
+    from workbench.fmi.instance import STATUS_LABELS, open_instance
 
     problems: list[str] = []
     notes: list[str] = []
@@ -150,7 +150,7 @@ def _run_once_here(note, model, unzip_dir: Path) -> tuple[list[str], list[str]]:
     de = md.defaultExperiment
     h = float(de.stepSize) if de is not None and de.stepSize else 1e-3
     t0 = float(de.startTime) if de is not None and de.startTime else 0.0
-    inst = FMUInstance(model, "validate", unzip_dir=unzip_dir)
+    inst = open_instance(model, "validate", unzip_dir=unzip_dir)
     stage = "load"
     try:
         note(stage)
@@ -193,7 +193,7 @@ def _run_once_here(note, model, unzip_dir: Path) -> tuple[list[str], list[str]]:
         elif used and not declared:
             notes.append(f"the FMU logged under categories {', '.join(sorted(used))} and declares no LogCategories")
         for status, msg in list(inst.messages):
-            label = ("ok", "warning", "discard", "error", "fatal", "pending")[status] if 0 <= status < 6 else status
+            label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else status
             line = f"the FMU logged ({label}): {msg}"
             (problems if status >= 1 else notes).append(line)
         inst.free()
@@ -221,7 +221,7 @@ def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
     """
     from fmpy.validation import validate_fmu
 
-    from workbench.cosim.fmi import read_model
+    from workbench.fmi.model import read_model
 
     path = Path(path)
     if not path.is_file():

@@ -327,7 +327,8 @@ def simulate(prototype: Prototype, traj: FourierTrajectory, options: ExperimentO
 def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions, name: str, progress) -> Record:
     import tempfile
 
-    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.master import MasterOptions
+    from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
 
     h = options.step
@@ -376,7 +377,8 @@ def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, opti
     """Run a generated scenario that extends ``base``; return the master's result."""
     import tempfile
 
-    from workbench.cosim.master import MasterOptions, run_scenario
+    from workbench.cosim.master import MasterOptions
+    from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
 
     with tempfile.TemporaryDirectory(prefix="wb-ident-") as tmp:

@@ -1,0 +1,168 @@
+"""Whether a scenario fits its FMUs: checked against their model descriptions before anything is instantiated.
+
+:func:`read_models` reads every FMU's model description,
+:func:`check_against_models` checks the scenario against them (unknown
+variables, output-to-output links, inputs connected twice, incompatible
+types) and :func:`expand_record` lists what is recorded. Every problem is a
+:class:`~workbench.errors.ScenarioError` with one line
+``"<file>: <key>: <what was expected>"``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+from workbench.cosim.scenario_types import Scenario
+from workbench.errors import FMUError, ScenarioError
+from workbench.fmi.model import ModelInfo, read_model
+from workbench.inputs import a_value
+
+__all__ = ["read_models", "check_against_models", "expand_record"]
+
+
+def read_models(scenario: Scenario, paths: Mapping[str, Path]) -> dict[str, ModelInfo]:
+    """Read every model description; a bad FMU file is a scenario error naming the key."""
+    models = {}
+    for spec in scenario.fmus:
+        try:
+            models[spec.name] = read_model(paths[spec.name])
+        except FMUError as exc:
+            raise ScenarioError(f"{scenario.path}: fmus.{spec.name}.fmu: a valid co-simulation FMU ({exc})") from None
+    return models
+
+
+def _a(word: str) -> str:
+    """``word`` with its English indefinite article ("an integer", "a real", "an output")."""
+    return ("an " if word[:1].lower() in "aeiou" else "a ") + word
+
+
+def _int_type(v) -> str:
+    """The integer type of a variable as FMI 3 names it (an FMI 2 Integer is an Int32)."""
+    return "Int32" if v.type == "Integer" else v.type
+
+
+def _compatible(src_kind: str, dst_kind: str) -> bool:
+    return src_kind == dst_kind and src_kind in ("real", "integer", "boolean") or (
+        src_kind in ("integer", "boolean") and dst_kind == "real")
+
+
+def check_against_models(scenario: Scenario, models: Mapping[str, ModelInfo]) -> None:
+    """Check a scenario against its FMUs' model descriptions.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    models : mapping of str to :class:`~workbench.fmi.model.ModelInfo`
+        One entry per FMU of the scenario.
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown variable, a parameter of the wrong type or that cannot
+        be set, a connection whose source is not an output or whose target is
+        not an input, an input connected twice, or incompatible types.
+    """
+    f = scenario.path
+
+    def var(ref_fmu: str, ref_var: str, key: str):
+        v = models[ref_fmu].variable(ref_var)
+        if v is None:
+            names = [x.name for x in models[ref_fmu].variables]
+            known = ", ".join(names[:12]) + (", ..." if len(names) > 12 else "")
+            raise ScenarioError(f"{f}: {key}: a variable of FMU '{ref_fmu}' ({known}), "
+                                f"got {ref_fmu}.{ref_var!s}")
+        return v
+
+    for spec in scenario.fmus:
+        for pname, value in spec.parameters:
+            key = f"fmus.{spec.name}.parameters.{pname}"
+            v = var(spec.name, pname, key)
+            if v.causality == "structuralParameter":
+                raise ScenarioError(f"{f}: {key}: a parameter the workbench can set, '{pname}' is a structural "
+                                    "parameter (FMI 3 Configuration Mode is not supported)")
+            if v.array:
+                raise ScenarioError(f"{f}: {key}: a scalar parameter, '{pname}' is an FMI 3 array "
+                                    "(array variables are not supported)")
+            if not v.settable:
+                raise ScenarioError(f"{f}: {key}: a parameter or input of '{spec.name}', "
+                                    f"got {_a(v.causality)} {v.variability} variable")
+            ok = {
+                "real": isinstance(value, (int, float)) and not isinstance(value, bool),
+                "integer": isinstance(value, int) and not isinstance(value, bool),
+                "boolean": isinstance(value, bool),
+                "string": isinstance(value, str),
+            }.get(v.kind, False)
+            if not ok:
+                raise ScenarioError(f"{f}: {key}: {_a(v.kind)} value for {v.type} variable '{pname}', "
+                                    f"got {a_value(value)} {value!r}")
+
+    targets: dict[str, str] = {}
+    for c in scenario.connections:
+        s = var(c.src_fmu, c.src_var, f"{c.key}.from")
+        d = var(c.dst_fmu, c.dst_var, f"{c.key}.to")
+        for end, v, ref in (("from", s, c.src), ("to", d, c.dst)):
+            if v.array:
+                raise ScenarioError(f"{f}: {c.key}.{end}: a scalar variable, {ref} is an FMI 3 array "
+                                    "(array variables are not supported)")
+        if s.causality != "output":
+            raise ScenarioError(f"{f}: {c.key}.from: an output variable, {c.src} is {_a(s.causality)}")
+        if d.causality != "input":
+            raise ScenarioError(f"{f}: {c.key}.to: an input variable, {c.dst} is {_a(d.causality)}")
+        if c.dst in targets:
+            raise ScenarioError(f"{f}: {c.key}.to: an input connected once, {c.dst} is already "
+                                f"connected by {targets[c.dst]}")
+        targets[c.dst] = c.key
+        if s.kind == "string" or d.kind == "string":
+            raise ScenarioError(f"{f}: {c.key}: a real, integer or boolean variable at both ends, {c.src} is "
+                                f"{s.type} and {c.dst} is {d.type} (string connections are not supported)")
+        if not _compatible(s.kind, d.kind):
+            raise ScenarioError(f"{f}: {c.key}: compatible types, {c.src} is {s.type} and {c.dst} is {d.type}")
+        if s.kind == d.kind == "integer" and _int_type(s) != _int_type(d) and c.convert is None:
+            raise ScenarioError(f"{f}: {c.key}: integers of one type at both ends, {c.src} is {_int_type(s)} and "
+                                f"{c.dst} is {_int_type(d)}; add convert = \"checked\" to convert them, "
+                                "failing the run on a value outside the target's range")
+        if (c.gain != 1.0 or c.offset != 0.0) and d.kind != "real":
+            raise ScenarioError(f"{f}: {c.key}.gain: gain 1 and offset 0 for a non-real input {c.dst}")
+
+    for i, ref in enumerate(scenario.record):
+        fmu, _, name = ref.partition(".")
+        if name != "*":
+            v = var(fmu, name, f"record[{i}]")
+            if v.array:
+                raise ScenarioError(f"{f}: record[{i}]: a scalar variable, {ref} is an FMI 3 array "
+                                    "(array variables are not supported)")
+            if v.kind not in ("real", "integer", "boolean"):
+                raise ScenarioError(f"{f}: record[{i}]: a real, integer or boolean variable, {ref} is {v.type}")
+        else:
+            outs = models[fmu].outputs()
+            if outs and not any(v.kind in ("real", "integer", "boolean") for v in outs):
+                raise ScenarioError(f"{f}: record[{i}]: an FMU with scalar real, integer or boolean outputs, "
+                                    f"the outputs of '{fmu}' are {', '.join(sorted({v.type + (' arrays' if v.array else '') for v in outs}))}")
+    if scenario.metrics is not None:
+        for key, refs in (("reference", scenario.metrics.reference), ("actual", scenario.metrics.actual)):
+            for i, ref in enumerate(refs):
+                fmu, _, name = ref.partition(".")
+                v = var(fmu, name, f"metrics.{key}[{i}]")
+                if v.kind != "real" or v.array:
+                    raise ScenarioError(f"{f}: metrics.{key}[{i}]: a real variable, {ref} is {v.type}")
+
+
+def expand_record(scenario: Scenario, models: Mapping[str, ModelInfo]) -> list[str]:
+    """Return the recorded ``"fmu.var"`` names, ``fmu.*`` expanded to that FMU's outputs.
+
+    Metric variables are appended when not recorded already, so that the RMS
+    error can be computed from the results. Order: as written, duplicates dropped.
+    """
+    out: list[str] = []
+    for ref in scenario.record:
+        fmu, _, name = ref.partition(".")
+        if name == "*":
+            out.extend(f"{fmu}.{v.name}" for v in models[fmu].outputs() if v.kind in ("real", "integer", "boolean"))
+        else:
+            out.append(ref)
+    if scenario.metrics is not None:
+        out.extend(scenario.metrics.reference)
+        out.extend(scenario.metrics.actual)
+    seen: set[str] = set()
+    return [r for r in out if not (r in seen or seen.add(r))]

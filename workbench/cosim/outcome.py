@@ -1,0 +1,114 @@
+"""The outcome of one co-simulation run: :class:`RunResult`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from workbench.cosim.scenario_types import Scenario
+
+__all__ = ["RunResult"]
+
+
+@dataclass
+class RunResult:
+    """Outcome of one run.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    time : numpy.ndarray
+        Recorded communication points, s.
+    names : tuple of str
+        Recorded variables, ``"fmu.var"``, in column order.
+    data : numpy.ndarray
+        Shape (len(time), len(names)).
+    status : str
+        ``"ok"`` (the stop time was reached), ``"terminated"`` (an FMU asked to
+        end the simulation: a normal end, at ``simulated_time_s``) or ``"failed"``.
+    error : str or None
+        One-line reason when failed.
+    terminated_by : str or None
+        The FMU that asked to terminate.
+    termination : str or None
+        One line saying which FMU asked to terminate, and when.
+    exact : dict of str to numpy.ndarray
+        The recorded integer variables as exact Python ints (object arrays,
+        one value per recorded point): Int64 and UInt64 values beyond 2**53
+        that ``data`` (float64) cannot hold exactly.
+    warnings : tuple of str
+        Problems that did not fail the run (a non-finite value in a variable
+        that is only recorded), one line each.
+    wall_time_s : float
+        Wall time of initialisation plus the step loop.
+    simulated_time_s : float
+        Simulated time reached.
+    real_time_factor : float
+        ``simulated_time_s / loop wall time`` (> 1: faster than real time).
+    steps : int
+        Communication steps completed.
+    do_step_time_s : float
+        Wall time spent inside the FMUs' doStep calls.
+    loop_time_s : float
+        Wall time of the step loop.
+    io_time_s : float or None
+        Wall time inside the FMUs' get/set calls (only with ``MasterOptions.profile``).
+    """
+
+    scenario: Scenario
+    time: np.ndarray
+    names: tuple[str, ...]
+    data: np.ndarray
+    status: str = "ok"
+    error: str | None = None
+    wall_time_s: float = 0.0
+    simulated_time_s: float = 0.0
+    real_time_factor: float = 0.0
+    steps: int = 0
+    do_step_time_s: float = 0.0
+    loop_time_s: float = 0.0
+    io_time_s: float | None = None
+    metrics: dict[str, Any] = field(default_factory=dict)
+    terminated_by: str | None = None
+    termination: str | None = None
+    exact: dict[str, np.ndarray] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        """True when the run reached the stop time."""
+        return self.status == "ok"
+
+    @property
+    def succeeded(self) -> bool:
+        """True when the run ended normally: at the stop time, or where an FMU asked to terminate."""
+        return self.status in ("ok", "terminated")
+
+    @property
+    def overhead_share(self) -> float:
+        """Share of the step loop spent outside the FMUs' doStep (the master's overhead)."""
+        return 1.0 - self.do_step_time_s / self.loop_time_s if self.loop_time_s > 0 else 0.0
+
+    @property
+    def master_share(self) -> float | None:
+        """Share of the loop outside every FMU call (doStep, get, set): the master's own work.
+
+        Needs ``MasterOptions(profile=True)``; None otherwise.
+        """
+        if self.io_time_s is None or self.loop_time_s <= 0:
+            return None
+        return 1.0 - (self.do_step_time_s + self.io_time_s) / self.loop_time_s
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Recorded values of ``"fmu.var"``."""
+        try:
+            return self.data[:, self.names.index(name)]
+        except ValueError:
+            raise KeyError(name) from None
+
+    @property
+    def values(self) -> dict[str, np.ndarray]:
+        """``"fmu.var"`` -> recorded values (column views)."""
+        return {n: self.data[:, j] for j, n in enumerate(self.names)}

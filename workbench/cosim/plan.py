@@ -1,0 +1,314 @@
+"""The signal plan of a run: one float64 signal vector, and per FMU the bound calls that fill it and feed from it.
+
+Signals live in one float64 buffer ``y``: after each ``doStep`` every FMU's
+needed real variables (connection sources, recorded and metric variables)
+are read straight into its slice of ``y`` with one raw get; the inputs of an
+FMU are gathered from ``y`` with ``numpy.take`` into a fixed buffer, scaled
+(``to = gain * from + offset``) and written with one raw set (straight from
+``y`` when the sources are contiguous and unscaled). Integer and boolean
+signals take a slower per-value path, and integers also travel as exact
+Python ints (Int64 and UInt64 values beyond 2**53 included), range-checked
+into narrower inputs.
+
+:func:`build_plan` makes a :class:`SignalPlan`; each FMU's :class:`FMUPlan`
+holds its raw calls (``step``, ``read``, ``write``), which wrappers may
+replace (timing, a watching process), and then :meth:`SignalPlan.bind` makes
+each plan's ``set_inputs`` and ``get_outputs``, the two calls the step
+functions of :mod:`workbench.cosim.steps` use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+
+from workbench.cosim.scenario_types import Connection, Scenario
+from workbench.errors import FMUError
+from workbench.fmi.instance import FMUInstance
+from workbench.fmi.model import ModelInfo, VariableInfo, integer_range
+
+__all__ = ["Gather", "SlowInput", "SlowOutput", "FMUPlan", "SignalPlan", "build_plan"]
+
+
+@dataclass(eq=False, slots=True)
+class Gather:
+    """How an FMU's real inputs come from the signal vector: ``u = gain * y[idx] + offset``.
+
+    Attributes
+    ----------
+    idx : numpy.ndarray
+        Positions of the sources in ``y`` (in the inputs' value-reference order).
+    u : numpy.ndarray
+        The input buffer the writer sends (unused when ``direct``).
+    gain, offset : numpy.ndarray
+    scaled : bool
+        Some gain is not 1 or some offset not 0.
+    direct : bool
+        The sources are contiguous in ``y`` and unscaled: the writer sends that slice of ``y`` itself.
+    """
+
+    idx: np.ndarray
+    u: np.ndarray
+    gain: np.ndarray
+    offset: np.ndarray
+    scaled: bool
+    direct: bool
+
+
+@dataclass(frozen=True, slots=True)
+class SlowInput:
+    """An integer or boolean input, set value by value from ``y[index]`` (exact ints from the plan's ``yi``)."""
+
+    variable: VariableInfo
+    index: int
+    connection: Connection
+
+
+@dataclass(frozen=True, slots=True)
+class SlowOutput:
+    """An integer or boolean output, read value by value into ``y[index]``; ``column``: its exact-int column or None."""
+
+    variable: VariableInfo
+    index: int
+    column: int | None
+
+
+@dataclass(eq=False, slots=True)
+class FMUPlan:
+    """Everything the step loop does with one FMU.
+
+    Attributes
+    ----------
+    instance : FMUInstance
+    step : callable
+        ``step(t, h, 1) -> status``: the raw doStep.
+    read : callable or None
+        ``read() -> status``: the raw get of the FMU's real signals into its slice of ``y``.
+    write : callable or None
+        ``write() -> status``: the raw set of its real inputs.
+    gather : Gather or None
+        Where the real inputs come from.
+    slow_in, slow_out : tuple
+        Its integer and boolean inputs (:class:`SlowInput`) and outputs (:class:`SlowOutput`).
+    set_inputs, get_outputs : callable or None
+        Made by :meth:`SignalPlan.bind`: set every input (real and slow) from ``y``; get every
+        needed output into ``y``, checking the status. None when there is nothing to do.
+    gets : int
+        How many times ``get_outputs`` ran since the count was reset (exact integers are recorded
+        on the ``record_every`` grid of it).
+    """
+
+    instance: FMUInstance
+    step: Callable[[float, float, int], int]
+    read: Callable[[], int] | None = None
+    write: Callable[[], int] | None = None
+    gather: Gather | None = None
+    slow_in: tuple[SlowInput, ...] = ()
+    slow_out: tuple[SlowOutput, ...] = ()
+    set_inputs: Callable[[], None] | None = None
+    get_outputs: Callable[[], None] | None = None
+    gets: int = 0
+
+
+class SignalPlan:
+    """The signal vector of a run and the :class:`FMUPlan` of each FMU, in sweep order.
+
+    Attributes
+    ----------
+    y : numpy.ndarray
+        Every needed signal, then one constant 1.0 that marks a recorded row as written.
+    yi : dict of int to int
+        Exact values of the integer signals, by position in ``y``.
+    index : dict of str to int
+        ``"fmu.var"`` -> position in ``y``.
+    plans : list of FMUPlan
+    exact_names : tuple of str
+        The recorded integer variables (exact columns).
+    exact_rows : numpy.ndarray or None
+        Object array (points, exact columns) the run records exact integers into; None: not recording.
+    record_every : int
+    """
+
+    def __init__(self, scenario: Scenario, y: np.ndarray, index: dict[str, int], plans: list[FMUPlan],
+                 exact_names: tuple[str, ...]):
+        self.scenario = scenario
+        self.y, self.index, self.plans, self.exact_names = y, index, plans, exact_names
+        self.yi: dict[int, int] = {}
+        self.exact_rows: np.ndarray | None = None
+        self.record_every = scenario.record_every
+
+    def bind(self) -> None:
+        """Make every plan's ``set_inputs`` and ``get_outputs`` from its (possibly wrapped) raw calls."""
+        for p in self.plans:
+            p.set_inputs = self.inputs_setter(p)
+            p.get_outputs = self.outputs_getter(p)
+
+    def inputs_setter(self, p: FMUPlan) -> Callable[[], None] | None:
+        """The call that sets every input of ``p`` from ``y`` once (None: it has none)."""
+        write, g, slow = p.write, p.gather, p.slow_in
+        if write is None and not slow:
+            return None
+        check = p.instance.check
+        take = self.y.take  # the bound method: no Python-level dispatch of np.take
+        mul, add = np.multiply, np.add
+        gathered = g is not None and not g.direct
+        idx, u = (g.idx, g.u) if gathered else (None, None)
+        scaled = g is not None and g.scaled
+        gain, offset = (g.gain, g.offset) if g is not None else (None, None)
+        set_slow = self.set_slow
+
+        def set_inputs() -> None:
+            if write is not None:
+                if idx is not None:
+                    take(idx, None, u)  # y[idx] into u
+                    if scaled:
+                        mul(u, gain, out=u)
+                        add(u, offset, out=u)
+                st = write()
+                if st > 1:
+                    check(st, "setReal")
+            if slow:
+                set_slow(p)
+
+        return set_inputs
+
+    def outputs_getter(self, p: FMUPlan) -> Callable[[], None] | None:
+        """The call that gets every needed output of ``p`` into ``y`` once (None: it has none)."""
+        read, slow = p.read, p.slow_out
+        if read is None and not slow:
+            return None
+        check = p.instance.check
+        get_slow = self.get_slow
+
+        def get_outputs() -> None:
+            if read is not None:
+                st = read()
+                if st > 1:
+                    check(st, "getReal")
+            if slow:
+                get_slow(p)
+
+        return get_outputs
+
+    def set_slow(self, p: FMUPlan) -> None:
+        """Set the integer and boolean inputs of ``p``; an integer outside its input's range fails the run."""
+        y, yi = self.y, self.yi
+        for s in p.slow_in:
+            v = s.variable
+            if v.kind == "integer":
+                value = yi[s.index] if s.index in yi else int(y[s.index])
+                lo, hi = integer_range(v.type)
+                if not lo <= value <= hi:
+                    c = s.connection
+                    raise FMUError(f"{self.scenario.path}: {c.key}: {c.src} = {value} is outside the range of "
+                                   f"{v.type} input {c.dst} ({lo} .. {hi})")
+                p.instance.set_integer([v.value_reference], [value])
+            else:
+                p.instance.set_boolean([v.value_reference], [bool(y[s.index])])
+
+    def get_slow(self, p: FMUPlan) -> None:
+        """Get the integer and boolean outputs of ``p``; record exact integers on the ``record_every`` grid."""
+        y, yi = self.y, self.yi
+        for s in p.slow_out:
+            value = p.instance.get(s.variable)
+            y[s.index] = float(value)
+            if s.variable.kind == "integer":
+                yi[s.index] = int(value)
+        rows = self.exact_rows
+        if rows is not None and any(s.column is not None for s in p.slow_out):
+            p.gets += 1
+            if p.gets % self.record_every == 0:
+                row = p.gets // self.record_every
+                if row < len(rows):
+                    for s in p.slow_out:
+                        if s.column is not None:
+                            rows[row, s.column] = yi[s.index]
+
+    def record_exact(self, row: int) -> None:
+        """Write the current exact integer values into row ``row`` of :attr:`exact_rows`."""
+        if self.exact_rows is not None:
+            for p in self.plans:
+                for s in p.slow_out:
+                    if s.column is not None:
+                        self.exact_rows[row, s.column] = self.yi[s.index]
+
+
+def build_plan(scenario: Scenario, models: Mapping[str, ModelInfo], instances: Mapping[str, FMUInstance],
+               record_names: tuple[str, ...]) -> SignalPlan:
+    """The :class:`SignalPlan` of instantiated FMUs: the signal vector's layout and each FMU's raw calls.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    models : mapping of str to ModelInfo
+    instances : mapping of str to FMUInstance
+        Instantiated, one per FMU of the scenario.
+    record_names : tuple of str
+        The recorded ``"fmu.var"`` (see :func:`~workbench.cosim.check.expand_record`).
+    """
+    sc = scenario
+    needed: dict[str, list[VariableInfo]] = {s.name: [] for s in sc.fmus}  # what each FMU delivers into y
+
+    def need(fmu: str, var: str) -> None:
+        v = models[fmu].variable(var)
+        if v not in needed[fmu]:
+            needed[fmu].append(v)
+
+    for c in sc.connections:
+        need(c.src_fmu, c.src_var)
+    for ref in record_names:
+        f, _, v = ref.partition(".")
+        need(f, v)
+    n_real = sum(1 for vs in needed.values() for v in vs if v.kind == "real")
+    n_slow = sum(1 for vs in needed.values() for v in vs if v.kind != "real")
+    y = np.zeros(n_real + n_slow + 1)
+    y[-1] = 1.0
+    index: dict[str, int] = {}
+    off = 0
+    plans: list[FMUPlan] = []
+    for spec in sc.fmus:
+        inst = instances[spec.name]
+        fast = inst.fast_path()
+        reals = [v for v in needed[spec.name] if v.kind == "real"]
+        read = fast.real_reader([v.value_reference for v in reals], y[off:off + len(reals)]) if reals else None
+        for j, v in enumerate(reals):
+            index[f"{spec.name}.{v.name}"] = off + j
+        off += len(reals)
+        plans.append(FMUPlan(instance=inst, step=fast.stepper(), read=read))
+    # integer signals also travel as exact Python ints: the recorded ones have exact columns
+    exact_names = tuple(n for n in record_names if models[n.partition(".")[0]].variable(
+        n.partition(".")[2]).kind == "integer")
+    for spec, p in zip(sc.fmus, plans):  # slow (integer / boolean) outputs after the reals
+        slow = []
+        for v in needed[spec.name]:
+            if v.kind == "real":
+                continue
+            ref = f"{spec.name}.{v.name}"
+            index[ref] = off
+            slow.append(SlowOutput(v, off, exact_names.index(ref) if ref in exact_names else None))
+            off += 1
+        p.slow_out = tuple(slow)
+    for spec, p in zip(sc.fmus, plans):  # inputs
+        model = models[spec.name]
+        conns = [c for c in sc.connections if c.dst_fmu == spec.name]
+        # in value-reference order: usually the FMU's own declaration order, which
+        # lets a slave store a run of consecutive inputs at once
+        real_in = sorted((c for c in conns if model.variable(c.dst_var).kind == "real"),
+                         key=lambda c: model.variable(c.dst_var).value_reference)
+        p.slow_in = tuple(SlowInput(model.variable(c.dst_var), index[c.src], c) for c in conns
+                          if model.variable(c.dst_var).kind != "real")
+        if not real_in:
+            continue
+        idx = np.array([index[c.src] for c in real_in], dtype=np.intp)
+        gain = np.array([c.gain for c in real_in])
+        offset = np.array([c.offset for c in real_in])
+        scaled = bool(np.any(gain != 1.0) or np.any(offset != 0.0))
+        i0 = int(idx[0])
+        direct = not scaled and bool(np.all(idx == np.arange(i0, i0 + len(real_in))))
+        p.gather = Gather(idx=idx, u=np.zeros(len(real_in)), gain=gain, offset=offset, scaled=scaled, direct=direct)
+        vrs = [model.variable(c.dst_var).value_reference for c in real_in]
+        # contiguous, unscaled sources: set the inputs straight from y (no gather)
+        p.write = p.instance.fast_path().real_writer(vrs, y[i0:i0 + len(real_in)] if direct else p.gather.u)
+    return SignalPlan(sc, y, index, plans, exact_names)

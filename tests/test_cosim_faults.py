@@ -405,12 +405,13 @@ def test_per_call_watchdog_ends_a_hung_run_without_a_timeout(fmus, tmp_path, tmp
     """
     from workbench.cosim.isolate import CALL_TIMEOUT_S, run_isolated
     from workbench.cosim.master import MasterOptions
+    from workbench.cosim.prepare import resolve_fmu_paths
     from workbench.cosim.scenario import load_scenario
 
     assert CALL_TIMEOUT_S >= 60.0  # a default no legitimate call of the workbench's FMUs comes near
     sc = load_scenario(fault_scenario(tmp_path / "hang.toml", fmus, 3))
     t0 = time.monotonic()
-    res = run_isolated(sc, MasterOptions(build_missing=False), timeout=None, call_timeout=1.5)
+    res = run_isolated(sc, resolve_fmu_paths(sc, build=False), MasterOptions(), timeout=None, call_timeout=1.5)
     assert time.monotonic() - t0 < 20
     assert res.status == "failed"
     assert "FMU 'f' (Fault.fmu): fmi2DoStep at t=0.5 s: no answer within 1.5 s" in res.error

@@ -41,7 +41,7 @@ from workbench.cosim.check import check_against_models, expand_record, read_mode
 from workbench.cosim.outcome import RunResult
 from workbench.cosim.plan import SignalPlan, build_plan
 from workbench.cosim.scenario_types import Scenario, derived_seed, n_steps
-from workbench.cosim.steps import ALGORITHM_STEPS, Clock, timed_io, timed_step
+from workbench.cosim.steps import ALGORITHM_STEPS, Clock, get_outputs, put_inputs, timed_io
 from workbench.errors import FMUError, ScenarioError
 from workbench.fmi.extract import extraction_dir
 from workbench.fmi.instance import FMUInstance, TerminationRequest, open_instance
@@ -182,11 +182,10 @@ class System:
         self.signals.bind()
 
     def wrap_calls(self) -> None:
-        """Wrap each plan's raw calls: the watch's marks (isolated), doStep timing, get/set timing (``profile``)."""
+        """Wrap each plan's raw calls: the watch's marks (isolated), get/set timing (``profile``)."""
         for k, p in enumerate(self.signals.plans):
             if self.watch is not None:
                 self.watch.wrap(k, p)
-            p.step = timed_step(p.step, self.clock)
             if self.options.profile:
                 p.read, p.write = timed_io(p.read, self.clock), timed_io(p.write, self.clock)
 
@@ -203,15 +202,12 @@ class System:
 
         def get_all() -> None:
             for p in plans:
-                if p.get_outputs is not None:
-                    p.get_outputs()
+                get_outputs(p)
 
         def sweep() -> None:  # one sweep in declared order
             for p in plans:
-                if p.set_inputs is not None:
-                    p.set_inputs()
-                if p.get_outputs is not None:
-                    p.get_outputs()
+                put_inputs(p)
+                get_outputs(p)
 
         for k, p in enumerate(plans):
             mark(k, "initialization")
@@ -255,7 +251,7 @@ class System:
         progress, pevery = self.options.progress, max(1, int(self.options.progress_every))
         start, h = sc.start, sc.step
         algorithm = ALGORITHM_STEPS[sc.algorithm]
-        step, plans = algorithm.step, sig.plans
+        step, plans, clock = algorithm.step, sig.plans, self.clock
         status, error, termination = "ok", None, None
         done = filled = 0
         w0 = pc()
@@ -275,7 +271,7 @@ class System:
                 hooked = True
             loop_start = pc()
             for i in range(n):
-                step(plans, start + i * h, h)
+                step(plans, start + i * h, h, clock)
                 done = i + 1
                 if done % every == 0:
                     copyto(rows[filled], y)

@@ -13,8 +13,9 @@ into narrower inputs.
 :func:`build_plan` makes a :class:`SignalPlan`; each FMU's :class:`FMUPlan`
 holds its raw calls (``step``, ``read``, ``write``), which wrappers may
 replace (timing, a watching process), and then :meth:`SignalPlan.bind` makes
-each plan's ``set_inputs`` and ``get_outputs``, the two calls the step
-functions of :mod:`workbench.cosim.steps` use.
+each plan's ``put`` and ``get``, the two exchange calls the step functions of
+:mod:`workbench.cosim.steps` use (the raw calls themselves where nothing is
+to be done around them).
 """
 
 from __future__ import annotations
@@ -92,12 +93,14 @@ class FMUPlan:
         Where the real inputs come from.
     slow_in, slow_out : tuple
         Its integer and boolean inputs (:class:`SlowInput`) and outputs (:class:`SlowOutput`).
-    set_inputs, get_outputs : callable or None
-        Made by :meth:`SignalPlan.bind`: set every input (real and slow) from ``y``; get every
-        needed output into ``y``, checking the status. None when there is nothing to do.
+    put, get : callable or None
+        Made by :meth:`SignalPlan.bind`: ``put() -> status`` sets every input (real and slow) from
+        ``y``, ``get() -> status`` gets every needed output into ``y``; the status is the real
+        set's or get's, for the caller to check (see :mod:`workbench.cosim.steps`). None when there
+        is nothing to do.
     gets : int
-        How many times ``get_outputs`` ran since the count was reset (exact integers are recorded
-        on the ``record_every`` grid of it).
+        How many times ``get`` read the slow outputs since the count was reset (exact integers are
+        recorded on the ``record_every`` grid of it).
     """
 
     instance: FMUInstance
@@ -107,8 +110,8 @@ class FMUPlan:
     gather: Gather | None = None
     slow_in: tuple[SlowInput, ...] = ()
     slow_out: tuple[SlowOutput, ...] = ()
-    set_inputs: Callable[[], None] | None = None
-    get_outputs: Callable[[], None] | None = None
+    put: Callable[[], int] | None = None
+    get: Callable[[], int] | None = None
     gets: int = 0
 
 
@@ -140,17 +143,20 @@ class SignalPlan:
         self.record_every = scenario.record_every
 
     def bind(self) -> None:
-        """Make every plan's ``set_inputs`` and ``get_outputs`` from its (possibly wrapped) raw calls."""
+        """Make every plan's ``put`` and ``get`` from its (possibly wrapped) raw calls."""
         for p in self.plans:
-            p.set_inputs = self.inputs_setter(p)
-            p.get_outputs = self.outputs_getter(p)
+            p.put = self.inputs_setter(p)
+            p.get = self.outputs_getter(p)
 
-    def inputs_setter(self, p: FMUPlan) -> Callable[[], None] | None:
-        """The call that sets every input of ``p`` from ``y`` once (None: it has none)."""
+    def inputs_setter(self, p: FMUPlan) -> Callable[[], int] | None:
+        """The call that sets every input of ``p`` from ``y`` once and returns the real set's status.
+
+        The raw writer itself when the real inputs are read straight from ``y``
+        and there are no integer or boolean inputs; None when there are no inputs.
+        """
         write, g, slow = p.write, p.gather, p.slow_in
-        if write is None and not slow:
-            return None
-        check = p.instance.check
+        if not slow and (write is None or g.direct):
+            return write
         take = self.y.take  # the bound method: no Python-level dispatch of np.take
         mul, add = np.multiply, np.add
         gathered = g is not None and not g.direct
@@ -159,7 +165,8 @@ class SignalPlan:
         gain, offset = (g.gain, g.offset) if g is not None else (None, None)
         set_slow = self.set_slow
 
-        def set_inputs() -> None:
+        def put() -> int:
+            st = 0
             if write is not None:
                 if idx is not None:
                     take(idx, None, u)  # y[idx] into u
@@ -168,29 +175,33 @@ class SignalPlan:
                         add(u, offset, out=u)
                 st = write()
                 if st > 1:
-                    check(st, "setReal")
+                    return st
             if slow:
                 set_slow(p)
+            return st
 
-        return set_inputs
+        return put
 
-    def outputs_getter(self, p: FMUPlan) -> Callable[[], None] | None:
-        """The call that gets every needed output of ``p`` into ``y`` once (None: it has none)."""
+    def outputs_getter(self, p: FMUPlan) -> Callable[[], int] | None:
+        """The call that gets every needed output of ``p`` into ``y`` once and returns the real get's status.
+
+        The raw reader itself when there are no integer or boolean outputs; None when nothing is needed.
+        """
         read, slow = p.read, p.slow_out
-        if read is None and not slow:
-            return None
-        check = p.instance.check
+        if not slow:
+            return read
         get_slow = self.get_slow
 
-        def get_outputs() -> None:
+        def get() -> int:
+            st = 0
             if read is not None:
                 st = read()
                 if st > 1:
-                    check(st, "getReal")
-            if slow:
-                get_slow(p)
+                    return st
+            get_slow(p)
+            return st
 
-        return get_outputs
+        return get
 
     def set_slow(self, p: FMUPlan) -> None:
         """Set the integer and boolean inputs of ``p``; an integer outside its input's range fails the run."""

@@ -9,9 +9,11 @@
 Each :class:`Algorithm` has its ``step`` and its ``complete``: after an FMU
 asked to terminate in the middle of a step, finish that step for the others.
 A step does no name lookups, builds no dicts or strings and allocates nothing
-on the real-signal path; what it calls is each plan's ``set_inputs``,
-``step`` and ``get_outputs`` (:mod:`workbench.cosim.plan`). Timing is not in
-the step: :func:`timed_step` and :func:`timed_io` wrap the raw calls.
+on the real-signal path; what it calls is each plan's ``put``, ``step`` and
+``get`` (:mod:`workbench.cosim.plan`), checking each status, and it adds the
+doStep wall time to a :class:`Clock` (``RunResult.do_step_time_s``). The
+optional profile of the gets and sets is not in the step: :func:`timed_io`
+wraps the raw calls.
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ from typing import Callable, Sequence
 from workbench.cosim.plan import FMUPlan
 from workbench.fmi.instance import TerminationRequest
 
-__all__ = ["Clock", "timed_step", "timed_io", "Algorithm", "ALGORITHM_STEPS", "gauss_seidel_step", "jacobi_step",
-           "complete_gauss_seidel", "complete_jacobi"]
+__all__ = ["Clock", "timed_io", "put_inputs", "get_outputs", "Algorithm", "ALGORITHM_STEPS", "gauss_seidel_step",
+           "jacobi_step", "complete_gauss_seidel", "complete_jacobi"]
 
 
 class Clock:
@@ -33,7 +35,7 @@ class Clock:
     Attributes
     ----------
     step : float
-        Inside doStep.
+        Inside doStep (accumulated by the step functions).
     io : float
         Inside the raw gets and sets (accumulated only by calls wrapped with :func:`timed_io`).
     """
@@ -43,19 +45,6 @@ class Clock:
     def __init__(self) -> None:
         self.step = 0.0
         self.io = 0.0
-
-
-def timed_step(step: Callable[[float, float, int], int], clock: Clock) -> Callable[[float, float, int], int]:
-    """``step`` that adds its wall time to ``clock.step``."""
-    pc = time.perf_counter
-
-    def step_timed(t: float, h: float, flag: int) -> int:
-        t0 = pc()
-        st = step(t, h, flag)
-        clock.step += pc() - t0
-        return st
-
-    return step_timed
 
 
 def timed_io(call: Callable[[], int] | None, clock: Clock) -> Callable[[], int] | None:
@@ -73,30 +62,64 @@ def timed_io(call: Callable[[], int] | None, clock: Clock) -> Callable[[], int] 
     return io_timed
 
 
-def gauss_seidel_step(plans: Sequence[FMUPlan], t: float, h: float) -> None:
-    """One Gauss-Seidel step from ``t``: set, step and get each FMU in turn."""
+def put_inputs(p: FMUPlan) -> None:
+    """Set every input of ``p`` from the signal vector (outside the step functions: initialisation, completion)."""
+    if p.put is not None:
+        st = p.put()
+        if st > 1:
+            p.instance.check(st, "setReal")
+
+
+def get_outputs(p: FMUPlan) -> None:
+    """Get every needed output of ``p`` into the signal vector (outside the step functions)."""
+    if p.get is not None:
+        st = p.get()
+        if st > 1:
+            p.instance.check(st, "getReal")
+
+
+def gauss_seidel_step(plans: Sequence[FMUPlan], t: float, h: float, clock: Clock) -> None:
+    """One Gauss-Seidel step from ``t``: set, step and get each FMU in turn (doStep time into ``clock``)."""
+    pc = time.perf_counter
     for p in plans:
-        if p.set_inputs is not None:
-            p.set_inputs()
+        put = p.put
+        if put is not None:
+            st = put()
+            if st > 1:
+                p.instance.check(st, "setReal")
+        t0 = pc()
         st = p.step(t, h, 1)
+        clock.step += pc() - t0
         if st > 1:
             p.instance.check_step(st, t, h)
-        if p.get_outputs is not None:
-            p.get_outputs()
+        get = p.get
+        if get is not None:
+            st = get()
+            if st > 1:
+                p.instance.check(st, "getReal")
 
 
-def jacobi_step(plans: Sequence[FMUPlan], t: float, h: float) -> None:
+def jacobi_step(plans: Sequence[FMUPlan], t: float, h: float, clock: Clock) -> None:
     """One Jacobi step from ``t``: set every FMU's inputs, step every FMU, get every FMU's outputs."""
+    pc = time.perf_counter
     for p in plans:
-        if p.set_inputs is not None:
-            p.set_inputs()
+        put = p.put
+        if put is not None:
+            st = put()
+            if st > 1:
+                p.instance.check(st, "setReal")
     for p in plans:
+        t0 = pc()
         st = p.step(t, h, 1)
+        clock.step += pc() - t0
         if st > 1:
             p.instance.check_step(st, t, h)
     for p in plans:
-        if p.get_outputs is not None:
-            p.get_outputs()
+        get = p.get
+        if get is not None:
+            st = get()
+            if st > 1:
+                p.instance.check(st, "getReal")
 
 
 def _step_rest(p: FMUPlan, t: float, h: float) -> None:
@@ -109,14 +132,11 @@ def _step_rest(p: FMUPlan, t: float, h: float) -> None:
 
 def complete_gauss_seidel(plans: Sequence[FMUPlan], k: int, t: float, h: float) -> None:
     """After FMU ``k`` asked to terminate in the step from ``t``: get its outputs, then set, step and get the rest."""
-    if plans[k].get_outputs is not None:
-        plans[k].get_outputs()
+    get_outputs(plans[k])
     for p in plans[k + 1:]:
-        if p.set_inputs is not None:
-            p.set_inputs()
+        put_inputs(p)
         _step_rest(p, t, h)
-        if p.get_outputs is not None:
-            p.get_outputs()
+        get_outputs(p)
 
 
 def complete_jacobi(plans: Sequence[FMUPlan], k: int, t: float, h: float) -> None:
@@ -124,15 +144,14 @@ def complete_jacobi(plans: Sequence[FMUPlan], k: int, t: float, h: float) -> Non
     for p in plans[k + 1:]:
         _step_rest(p, t, h)
     for p in plans:
-        if p.get_outputs is not None:
-            p.get_outputs()
+        get_outputs(p)
 
 
 @dataclass(frozen=True)
 class Algorithm:
     """A master algorithm: its step and how it completes a step an FMU asked to end in."""
 
-    step: Callable[[Sequence[FMUPlan], float, float], None]
+    step: Callable[[Sequence[FMUPlan], float, float, Clock], None]
     complete: Callable[[Sequence[FMUPlan], int, float, float], None]
 
 

@@ -1,0 +1,94 @@
+"""The master sets each input once per exchange: a spy FMU counts the writes of its real input.
+
+``PySpy`` has a real input ``u`` and an integer input ``k`` (so its inputs take
+both the fast real path and the slow per-value path), and outputs the number of
+times ``u`` was set (``n_sets``) beside ``y = u + 1`` and ``j = k + 1``. Two spies
+feed each other. Initialisation sets every input twice (one sweep in
+initialisation mode, one after it), then every communication step sets it once,
+so after step ``n`` the count is exactly ``2 + n`` (an integer count: compared
+exactly). Before the fix, an FMU with an integer input got its real inputs
+written twice per step, ``2 + 2 n``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim_testfmus import build_py_fmu, write
+from workbench.cosim.master import MasterOptions
+from workbench.cosim.run import run_scenario
+from workbench.cosim.scenario import load_scenario
+
+PY_SPY = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+
+
+class PySpy(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.u_value = 0.0
+        self.n_sets = 0
+        self.k = 0
+        self.register_variable(Real("u", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                    getter=lambda: self.u_value, setter=self.set_u))
+        self.register_variable(Integer("k", causality=Fmi2Causality.input, variability=Fmi2Variability.discrete))
+        self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                    getter=lambda: self.u_value + 1.0))
+        self.register_variable(Integer("j", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+                                       getter=lambda: self.k + 1))
+        self.register_variable(Integer("n_sets", causality=Fmi2Causality.output,
+                                       variability=Fmi2Variability.discrete))
+
+    def set_u(self, value):
+        self.u_value = value
+        self.n_sets += 1
+
+    def do_step(self, t, h):
+        return True
+'''
+
+STEPS = 20
+
+
+@pytest.fixture(scope="module")
+def spy_fmu(tmp_path_factory):
+    return build_py_fmu("PySpy", PY_SPY, tmp_path_factory.mktemp("spy"))
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_each_real_input_is_written_once_per_step(spy_fmu, tmp_path, algorithm):
+    path = write(tmp_path / "spy.toml", f"""
+        stop = {STEPS * 0.01}
+        step = 0.01
+        algorithm = "{algorithm}"
+        record = ["a.n_sets", "b.n_sets", "a.j", "b.y"]
+
+        [fmus.a]
+        fmu = "{spy_fmu}"
+
+        [fmus.b]
+        fmu = "{spy_fmu}"
+
+        [[connections]]
+        from = "a.y"
+        to = "b.u"
+
+        [[connections]]
+        from = "a.j"
+        to = "b.k"
+
+        [[connections]]
+        from = "b.y"
+        to = "a.u"
+
+        [[connections]]
+        from = "b.j"
+        to = "a.k"
+    """)
+    res = run_scenario(load_scenario(path), MasterOptions(isolate=False))
+    assert res.ok, res.error
+    expected = 2 + np.arange(STEPS + 1)
+    np.testing.assert_array_equal(res["a.n_sets"], expected)
+    np.testing.assert_array_equal(res["b.n_sets"], expected)
+    assert res.exact["a.n_sets"].tolist() == expected.tolist()

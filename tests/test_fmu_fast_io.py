@@ -1,59 +1,67 @@
-"""FastRealMixin: planned get/set of Real variables behaves like pythonfmu's own get_real/set_real."""
+"""FastRealMixin: planned get/set of Real variables behaves like pythonfmu's own get_real/set_real.
+
+The reference is pythonfmu's own path, :meth:`pythonfmu.Fmi2Slave.get_real` and
+``set_real`` called on the same slave: every planned read or write (kept-list
+slices, kept-list indices, bound getters and setters, in any order of value
+references) must give exactly the same floats (compared exactly: both paths
+copy the same Python floats, no arithmetic).
+"""
 
 import pytest
 
 import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+from pythonfmu import Fmi2Slave
 
 from workbench.fmu.controller_slave import Controller3PRS
 from workbench.fmu.trajectory_slave import Trajectory
 from workbench.robot import load_prototype
+
+INPUTS = [f"{p}{i}" for p in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
 
 
 def _vr(slave, name):
     return next(v.value_reference for v in slave.vars.values() if v.name == name)
 
 
-def _stepping(slave):
-    """The slave as after initialisation (its outputs are no longer recomputed on a read)."""
-    slave._before_exit = False
-    return slave
+def _controller():
+    c = Controller3PRS(instance_name="ctrl", resources="/tmp", visible=False)
+    c.exit_initialization_mode()
+    return c
 
 
-def test_inputs_by_item_assignment_and_outputs_by_index():
-    c = _stepping(Controller3PRS(instance_name="ctrl", resources="/tmp", visible=False))
-    names = [f"{p}{i}" for p in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
-    vrs = [_vr(c, n) for n in names]
+def test_inputs_set_through_the_plans_read_back_through_pythonfmu():
+    c = _controller()
+    vrs = [_vr(c, n) for n in INPUTS]
     values = [0.1 * k for k in range(15)]
     c.set_real(vrs, values)
-    assert c._u == values  # the planned path wrote into the input list
-    assert c.get_real(vrs) == values  # read back through the bound getters
-    # the same list again, reversed: another plan, same meaning
-    c.set_real(vrs[::-1], values)
-    assert c._u == values[::-1]
-    c._tau[:] = [1.0, 2.0, 3.0]
-    tau_vrs = [_vr(c, f"tau{i}") for i in (3, 1, 2)]
-    assert c.get_real(tau_vrs) == [3.0, 1.0, 2.0]
-    # a list mixing kept outputs and other Reals goes through the getters
-    assert c.get_real([tau_vrs[0], _vr(c, "Kp1")]) == [3.0, 2.5e5]
-
-
-def test_consecutive_value_references_copy_a_slice():
-    """In declaration order the kept inputs/outputs are one slice: same values, list length kept."""
-    c = _stepping(Controller3PRS(instance_name="ctrl", resources="/tmp", visible=False))
-    store, index = c._real_store
-    in_order = sorted(index, key=index.get)
-    part = in_order[3:9]  # six consecutive inputs from the fourth on
-    c.set_real(part, [float(k) for k in range(6)])
-    assert isinstance(c._set_plans[tuple(part)][1], slice)
-    assert len(c._u) == len(index) and c._u[3:9] == [float(k) for k in range(6)]
-    home = load_prototype(1).geometry.home  # the inputs' start values: at rest at home
-    assert c._u[:3] == [home] * 3 and all(v == 0.0 for v in c._u[9:])
-    c._tau[:] = [4.0, 5.0, 6.0]
-    outs, out_index = c._real_outputs
-    tau_in_order = sorted(out_index, key=out_index.get)
-    got = c.get_real(tau_in_order)
-    assert got == [4.0, 5.0, 6.0] and got is not c._tau  # a copy, not the slave's own list
+    assert Fmi2Slave.get_real(c, vrs) == values
+    assert c.get_real(vrs) == values
+    c.set_real(vrs[::-1], values)  # the same list reversed: another plan, same meaning
+    assert Fmi2Slave.get_real(c, vrs[::-1]) == values
     assert c.get_real([]) == [] and c.set_real([], []) is None  # no value references: nothing to do
+
+
+def test_consecutive_inputs_set_a_slice_and_leave_the_others():
+    c = _controller()
+    vrs = sorted(_vr(c, n) for n in INPUTS)
+    before = Fmi2Slave.get_real(c, vrs)
+    home = load_prototype(1).geometry.home  # the inputs' start values: at rest at home
+    assert before[:3] == [home] * 3 and all(v == 0.0 for v in before[9:])
+    part = vrs[3:9]  # six consecutive inputs from the fourth on
+    c.set_real(part, [float(k) for k in range(6)])
+    assert Fmi2Slave.get_real(c, vrs) == before[:3] + [float(k) for k in range(6)] + before[9:]
+
+
+def test_outputs_read_through_the_plans_equal_pythonfmus_in_any_order():
+    c = _controller()
+    c.set_real([_vr(c, n) for n in INPUTS], [0.01 * k for k in range(15)])
+    assert c.do_step(0.0, 1e-3)
+    taus = [_vr(c, f"tau{i}") for i in (1, 2, 3)]
+    for order in (taus, taus[::-1], [taus[2], taus[0], taus[1]], [taus[0], _vr(c, "Kp1")]):
+        assert c.get_real(order) == Fmi2Slave.get_real(c, order)
+    got = c.get_real(taus)
+    got[0] = -1.0  # a copy, not the slave's own list
+    assert c.get_real(taus) == Fmi2Slave.get_real(c, taus)
 
 
 def test_non_real_variables_keep_pythonfmus_errors():
@@ -69,8 +77,8 @@ def test_non_real_variables_keep_pythonfmus_errors():
     assert home[0] == home[1] == home[2] > 0.0  # standing still at the home pose
 
 
-def test_lazy_outputs_are_refreshed_only_when_read():
-    """The plant slave's pose (lazy) is computed on a read that includes it, not on reads of q, dq."""
+def test_lazy_outputs_are_current_when_read():
+    """The plant slave's pose (computed only when read) is current in a read that mixes it with the sliders."""
     import exudyn  # noqa: F401  (required: fails, never skips)
     from workbench.fmu.plant_slave import Plant3PRS
 
@@ -78,12 +86,10 @@ def test_lazy_outputs_are_refreshed_only_when_read():
     s.prototype = "1"
     s.exit_initialization_mode()
     s.set_real([_vr(s, f"tau{i}") for i in (1, 2, 3)], [130.0, 125.0, 128.0])
-    assert s.do_step(0.0, 1e-3)
     q_vrs = [_vr(s, n) for n in ("q1", "q2", "q3", "dq1", "dq2", "dq3")]
-    assert s.get_real(q_vrs) == list(s._plant.slider_states())
-    assert s._pose_stale  # reading the sliders left the pose alone
     mixed = [_vr(s, "q1"), _vr(s, "z"), _vr(s, "yaw")]
-    pose = s._plant.pose()
-    assert s.get_real(mixed) == [s._plant.slider_states()[0], pose[2], pose[5]]
-    assert not s._pose_stale
+    for t in (0.0, 1e-3):
+        assert s.do_step(t, 1e-3)
+        assert s.get_real(q_vrs) == Fmi2Slave.get_real(s, q_vrs)  # the sliders alone first
+        assert s.get_real(mixed) == Fmi2Slave.get_real(s, mixed)  # then the pose, after a step
     s.terminate()

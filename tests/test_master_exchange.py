@@ -1,4 +1,4 @@
-"""The master sets each input once per exchange: a spy FMU counts the writes of its real input.
+"""The master's exchange and close, seen from a spy FMU: each input set once per exchange; terminate only after a normal end.
 
 ``PySpy`` has a real input ``u`` and an integer input ``k`` (so its inputs take
 both the fast real path and the slow per-value path), and outputs the number of
@@ -8,6 +8,12 @@ initialisation mode, one after it), then every communication step sets it once,
 so after step ``n`` the count is exactly ``2 + n`` (an integer count: compared
 exactly). Before the fix, an FMU with an integer input got its real inputs
 written twice per step, ``2 + 2 n``.
+
+The spy also writes the word ``terminated`` into the file its ``terminate_file``
+parameter names when the master calls its terminate function: after a run
+that ends normally it must be there, after a failed run (another FMU returns
+an error) it must not (:meth:`workbench.cosim.master.System.close` with
+``failed=True`` frees without terminating).
 """
 
 from __future__ import annotations
@@ -15,13 +21,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim_testfmus import build_py_fmu, write
+from cosim_testfmus import PY_FAIL, build_py_fmu, write
 from workbench.cosim.master import MasterOptions
 from workbench.cosim.run import run_scenario
 from workbench.cosim.scenario import load_scenario
 
 PY_SPY = '''
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 
 
 class PySpy(Fmi2Slave):
@@ -30,6 +36,9 @@ class PySpy(Fmi2Slave):
         self.u_value = 0.0
         self.n_sets = 0
         self.k = 0
+        self.terminate_file = ""
+        self.register_variable(String("terminate_file", causality=Fmi2Causality.parameter,
+                                      variability=Fmi2Variability.tunable))
         self.register_variable(Real("u", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                     getter=lambda: self.u_value, setter=self.set_u))
         self.register_variable(Integer("k", causality=Fmi2Causality.input, variability=Fmi2Variability.discrete))
@@ -46,6 +55,11 @@ class PySpy(Fmi2Slave):
 
     def do_step(self, t, h):
         return True
+
+    def terminate(self):
+        if self.terminate_file:
+            with open(self.terminate_file, "a") as fh:
+                fh.write("terminated")
 '''
 
 STEPS = 20
@@ -54,6 +68,11 @@ STEPS = 20
 @pytest.fixture(scope="module")
 def spy_fmu(tmp_path_factory):
     return build_py_fmu("PySpy", PY_SPY, tmp_path_factory.mktemp("spy"))
+
+
+@pytest.fixture(scope="module")
+def fail_fmu(tmp_path_factory):
+    return build_py_fmu("PyFail", PY_FAIL, tmp_path_factory.mktemp("fail"))
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
@@ -92,3 +111,33 @@ def test_each_real_input_is_written_once_per_step(spy_fmu, tmp_path, algorithm):
     np.testing.assert_array_equal(res["a.n_sets"], expected)
     np.testing.assert_array_equal(res["b.n_sets"], expected)
     assert res.exact["a.n_sets"].tolist() == expected.tolist()
+
+
+@pytest.mark.parametrize("fails", [False, True])
+def test_terminate_is_called_after_a_normal_end_only(spy_fmu, fail_fmu, tmp_path, fails):
+    marker = tmp_path / "terminated.txt"
+    path = write(tmp_path / "close.toml", f"""
+        stop = 0.1
+        step = 0.01
+        record = ["spy.n_sets", "fail.y"]
+
+        [fmus.spy]
+        fmu = "{spy_fmu}"
+        parameters = {{ terminate_file = "{marker}" }}
+
+        [fmus.fail]
+        fmu = "{fail_fmu}"
+        parameters = {{ t_fail = {0.05 if fails else 1.0} }}
+
+        [[connections]]
+        from = "fail.y"
+        to = "spy.u"
+    """)
+    res = run_scenario(load_scenario(path), MasterOptions(isolate=False))
+    if fails:
+        assert res.status == "failed" and "failure injected" in res.error
+        assert len(res.time) == 6  # t = 0 .. 0.05: the points before the failed step are kept
+        assert not marker.exists()
+    else:
+        assert res.ok, res.error
+        assert marker.read_text() == "terminated"

@@ -14,7 +14,7 @@ Rows:
   instead of the built-in C++ connector.
 * "FMU, engine calls": the built plant FMU through the FMI functions bound
   once, as the workbench's co-simulation master calls them
-  (:meth:`workbench.cosim.fmi.FMUInstance.real_writer` / ``real_reader`` /
+  (:meth:`workbench.fmi.raw.RawCalls.real_writer` / ``real_reader`` /
   ``stepper``: setReal of tau, doStep, getReal), reading q and dq (what a
   controller needs) or all 15 outputs.
 * "FMU, fmpy FMU2Slave": the same through fmpy's ``FMU2Slave`` convenience

@@ -97,10 +97,11 @@ def test_first_step_holds_the_robot_at_rest(which, algorithm, controllers, tmp_p
     f = first_forces(r)
     # PD+ at the initial state: no error, no velocity, no acceleration, so tau = G(q0) of the
     # controller's (true) model, evaluated by generated code in another operation order than
-    # gravity_vector: equal to round-off (1e-9 N on ~130 N)
-    assert_allclose(f, holding, rtol=0, atol=1e-9)
+    # gravity_vector: equal to round-off (measured 5.7e-14 N, one ulp at ~300 N; 1e-12 N: about 20 ulp)
+    assert_allclose(f, holding, rtol=0, atol=1e-12)
     assert abs(f.sum() - WEIGHT) < 1e-3  # the three sliders carry the weight (385.435 N to 6 digits)
-    # held: the sliders stay at home (to the solver's tolerance, far below a micrometre)
+    # held: the sliders stay at home (to the solver's tolerance: measured 7.2e-8 m with Gauss-Seidel,
+    # 8.7e-11 m with Jacobi; far below a micrometre)
     q = np.column_stack([r[f"plant.q{i}"] for i in (1, 2, 3)])
     assert np.abs(q - g.home).max() < 1e-7
 
@@ -122,8 +123,9 @@ def test_first_step_follows_the_law_at_the_initial_state(which, algorithm, contr
     want = model.forces(g, q0, np.zeros((1, 3)), ddqd0[None, :])[0]
     f = first_forces(r)
     # the law at the initial state (the PD terms vanish: q = qd, dq = dqd = 0 at t = 0); model
-    # forces of ~1e2 N by generated code vs the regressor: round-off, 1e-8 N
-    assert_allclose(f, want, rtol=0, atol=1e-8)
+    # forces of ~1e2 N by generated code vs the regressor: round-off (measured 5.7e-14 N, one ulp at
+    # ~300 N; 1e-12 N: about 20 ulp)
+    assert_allclose(f, want, rtol=0, atol=1e-12)
     # the stated bound: within |M(q0) ddqd(0)| of the holding force (here under 0.2 kN per slider);
     # before, a Jacobi master applied 62.6 kN (portable export) or 0 N (native) over this step
     holding = model.gravity_vector(g, q0)[0]
@@ -146,10 +148,12 @@ def test_libcosim_first_step_and_run_match_the_workbench(controllers, tmp_path):
     names = [f"plant.{p}{i}" for p in ("f", "q") for i in (1, 2, 3)]
     lc = run_libcosim(ssp, names, tmp_path)  # values after each step
     ours = np.column_stack([wb[n][1:] for n in names])
-    # same FMUs and the same Jacobi schedule: the first step's forces are the same doubles, the
-    # slider positions agree to the solver's round-off (far below a micrometre)
-    assert_allclose(lc[0, :3], ours[0, :3], rtol=0, atol=1e-9)
+    # same FMUs and the same Jacobi schedule: the first step's forces are the same doubles (measured
+    # difference 0 N: compared exactly), the slider positions agree to the solver's round-off
+    # (measured 1.3e-16 m RMS; 1e-12 m leaves four orders for other hosts' libm, as in test_export_ssp)
+    assert_allclose(lc[0, :3], ours[0, :3], rtol=0, atol=0)
     assert np.abs(lc[0, :3]).max() < 800.0
     rms = np.sqrt(np.mean((lc[:, 3:] - ours[:, 3:]) ** 2))
-    print(f"libcosim first-step forces {lc[0, :3]} N; RMS q libcosim - workbench {rms:.3g} m")
-    assert rms < 1e-9
+    print(f"libcosim first-step forces {lc[0, :3]} N; RMS q libcosim - workbench {rms:.3g} m; "
+          f"max first-step force difference {np.abs(lc[0, :3] - ours[0, :3]).max():.3g} N")
+    assert rms < 1e-12

@@ -134,7 +134,7 @@ def test_fmu_equals_direct_use(plant_fmu, n):
     assert worst < 1e-12
 
 
-# Fault tests go through the workbench's own FMU layer (workbench.cosim.fmi):
+# Fault tests go through the workbench's own FMU layer (workbench.fmi):
 # it installs a logger callback per instance, collects the FMU's messages and
 # raises FMUError carrying them, so the check does not depend on what fmpy's
 # default logger printed to stdout (which other tests in the same process

@@ -1,7 +1,20 @@
-"""Co-simulation engine: scenario files, the FMI layer, the master algorithm and results on disk.
+"""Co-simulation engine: scenarios, their FMU files, the master and its algorithms, SSP, results on disk.
 
-Nothing heavy is imported here; import the submodules (``workbench.cosim.scenario``,
-``workbench.cosim.master``, ...) where needed.
+Above the FMI import layer (:mod:`workbench.fmi`) and the workbench's own FMUs
+(:mod:`workbench.fmu`, whose builder :mod:`workbench.cosim.prepare` calls):
+
+* :mod:`~workbench.cosim.scenario_types` (what a scenario is), :mod:`~workbench.cosim.scenario` (TOML
+  files), :mod:`~workbench.cosim.ssp_import` and :mod:`~workbench.cosim.ssp_export` (SSP 1.0);
+* :mod:`~workbench.cosim.check` (a scenario against its FMUs' model descriptions),
+  :mod:`~workbench.cosim.prepare` (the workbench's FMUs resolved to built files);
+* :mod:`~workbench.cosim.plan` (the signal vector and each FMU's bound calls),
+  :mod:`~workbench.cosim.steps` (one step function per algorithm), :mod:`~workbench.cosim.master`
+  (the :class:`~workbench.cosim.master.System` that runs them), :mod:`~workbench.cosim.isolate` (the
+  same in a child process), :mod:`~workbench.cosim.outcome` (the run's result);
+* :mod:`~workbench.cosim.run` (``run_scenario`` and ``workbench run``), :mod:`~workbench.cosim.results`
+  (results on disk).
+
+Nothing heavy is imported here; import the submodules where needed.
 """
 
 __all__: list[str] = []

@@ -75,9 +75,8 @@ def fail_fmu(tmp_path_factory):
     return build_py_fmu("PyFail", PY_FAIL, tmp_path_factory.mktemp("fail"))
 
 
-@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-def test_each_real_input_is_written_once_per_step(spy_fmu, tmp_path, algorithm):
-    path = write(tmp_path / "spy.toml", f"""
+def spy_pair(spy_fmu, tmp_path, algorithm):
+    return write(tmp_path / "spy.toml", f"""
         stop = {STEPS * 0.01}
         step = 0.01
         algorithm = "{algorithm}"
@@ -105,7 +104,11 @@ def test_each_real_input_is_written_once_per_step(spy_fmu, tmp_path, algorithm):
         from = "b.j"
         to = "a.k"
     """)
-    res = run_scenario(load_scenario(path), MasterOptions(isolate=False))
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_each_real_input_is_written_once_per_step(spy_fmu, tmp_path, algorithm):
+    res = run_scenario(load_scenario(spy_pair(spy_fmu, tmp_path, algorithm)), MasterOptions(isolate=False))
     assert res.ok, res.error
     expected = 2 + np.arange(STEPS + 1)
     np.testing.assert_array_equal(res["a.n_sets"], expected)
@@ -141,3 +144,16 @@ def test_terminate_is_called_after_a_normal_end_only(spy_fmu, fail_fmu, tmp_path
     else:
         assert res.ok, res.error
         assert marker.read_text() == "terminated"
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_profiling_wraps_the_calls_and_changes_no_value(spy_fmu, tmp_path, algorithm):
+    """``profile=True`` times the gets and sets (a wrapper around them): the same values, bit for bit."""
+    sc = load_scenario(spy_pair(spy_fmu, tmp_path, algorithm))
+    plain = run_scenario(sc, MasterOptions(isolate=False))
+    timed = run_scenario(sc, MasterOptions(isolate=False, profile=True))
+    assert plain.ok and timed.ok
+    np.testing.assert_array_equal(timed.data, plain.data)
+    assert plain.io_time_s is None and plain.master_share is None
+    assert timed.io_time_s > 0.0 and timed.do_step_time_s > 0.0
+    assert 0.0 <= timed.master_share <= 1.0

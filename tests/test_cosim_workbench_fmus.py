@@ -47,8 +47,12 @@ def test_build_is_cached_by_source_hash(fmu_dir):
     assert (fmu_dir / "trajectory.fmu.hash").read_text().strip() == source_hash("trajectory")
 
 
+# The script ends with os._exit: a process that ran a pythonfmu FMU can corrupt the heap when the
+# interpreter tears down ("corrupted double-linked list", SIGABRT after the last line was printed;
+# the same defect as in test_export_ssp's libcosim runner). What is checked here is the build,
+# which is complete by then.
 _LOAD_THEN_BUILD = """
-import sys, zipfile
+import os, sys, zipfile
 from pathlib import Path
 from workbench.fmi import open_instance, read_model
 assert "pythonfmu" not in sys.modules
@@ -61,6 +65,8 @@ print("embedded" if "resources" in Path(pythonfmu.__file__).parts else "installe
 from workbench.fmu.build import build_fmu
 q = build_fmu("trajectory", sys.argv[2], force=True)
 print(sum(n.startswith("binaries/") for n in zipfile.ZipFile(q).namelist()))
+sys.stdout.flush()
+os._exit(0)
 """
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from abc import ABC, abstractmethod
 from collections import deque
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -59,7 +60,7 @@ class TerminationRequest(Exception):
         return abs(self.time - self.step_end) <= 1e-9 * max(1.0, abs(self.step_end))
 
 
-class FMUInstance:
+class FMUInstance(ABC):
     """One instance of a co-simulation FMU, driven through fmpy's low-level API.
 
     Use :func:`open_instance`, which picks the FMI 2 or FMI 3 implementation.
@@ -98,49 +99,49 @@ class FMUInstance:
 
     # -- what each FMI version provides ----------------------------------------------
 
+    @abstractmethod
     def new_log(self) -> tuple[deque, set[str]]:
         """The (empty) message queue and category set of this instance."""
-        raise NotImplementedError
 
+    @abstractmethod
     def new_slave(self, **kwargs):
         """The fmpy slave object of this FMI version."""
-        raise NotImplementedError
 
+    @abstractmethod
     def instantiate_slave(self, logging_on: bool) -> None:
         """Call the FMI instantiate function."""
-        raise NotImplementedError
 
+    @abstractmethod
     def new_fast_path(self) -> RawCalls:
         """The raw calls of this FMI version."""
-        raise NotImplementedError
 
+    @abstractmethod
     def setup_experiment(self, start_time: float, stop_time: float | None = None) -> None:
         """Set start and stop time."""
-        raise NotImplementedError
 
+    @abstractmethod
     def enter_initialization_mode(self) -> None:
         """Enter initialisation mode."""
-        raise NotImplementedError
 
+    @abstractmethod
     def get_real(self, vrs: Sequence[int]) -> list[float]:
         """Return real values of the value references ``vrs``."""
-        raise NotImplementedError
 
+    @abstractmethod
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
         """Set real values."""
-        raise NotImplementedError
 
+    @abstractmethod
     def get_integer(self, vrs: Sequence[int]) -> list[int]:
         """Return integer values."""
-        raise NotImplementedError
 
+    @abstractmethod
     def set_integer(self, vrs: Sequence[int], values: Sequence[int]) -> None:
         """Set integer values."""
-        raise NotImplementedError
 
+    @abstractmethod
     def termination_request(self, status: int, t: float, h: float) -> TerminationRequest | None:
         """The request to stop that a raw doStep's ``status`` (above warning) stands for, or None."""
-        raise NotImplementedError
 
     # -- life cycle ---------------------------------------------------------------
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+from abc import ABC, abstractmethod
 from collections import deque
 from typing import Callable, Mapping, Sequence
 
@@ -43,7 +44,7 @@ def _check_buffer(vrs: Sequence[int], buf: np.ndarray) -> None:
         raise ValueError("buffer must be a contiguous float64 array matching the value references")
 
 
-class RawCalls:
+class RawCalls(ABC):
     """Pre-bound raw calls of one instantiated FMU (see the module docstring).
 
     Parameters
@@ -103,13 +104,13 @@ class RawCalls:
         """Return a no-argument call that sets ``vrs`` from ``values`` (see :meth:`real_reader`)."""
         return self.bind(self.SET_REAL, vrs, values)
 
+    @abstractmethod
     def stepper(self) -> Callable[[float, float, int], int]:
         """Return ``step(t, h, 1) -> status``: a raw doStep call without Python checks.
 
         The third argument is ``noSetFMUStatePriorToCurrentPoint`` (always 1 for
         the workbench's master).
         """
-        raise NotImplementedError
 
 
 class RawCalls2(RawCalls):

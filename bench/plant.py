@@ -14,7 +14,7 @@ Rows:
   instead of the built-in C++ connector.
 * "FMU, engine calls": the built plant FMU through the FMI functions bound
   once, as the workbench's co-simulation master calls them
-  (:meth:`workbench.cosim.fmi.FMUInstance.real_writer` / ``real_reader`` /
+  (:meth:`workbench.fmi.raw.RawCalls.real_writer` / ``real_reader`` /
   ``stepper``: setReal of tau, doStep, getReal), reading q and dq (what a
   controller needs) or all 15 outputs.
 * "FMU, fmpy FMU2Slave": the same through fmpy's ``FMU2Slave`` convenience
@@ -129,10 +129,10 @@ def bench_direct(prototype, steps: int, chunks: int, python_friction: bool = Fal
 
 
 def _instance(fmu_path, prototype: str, internal_step: float = H):
-    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.fmi import open_instance, read_model
 
     model = read_model(fmu_path)
-    inst = FMUInstance(model, "plant")
+    inst = open_instance(model, "plant")
     inst.load()
     inst.instantiate()
     inst.setup_experiment(0.0)
@@ -151,9 +151,9 @@ def fmu_engine_stepper(fmu_path, prototype: str, home: float, outputs=OUT[:6], i
     model, inst = _instance(fmu_path, prototype, internal_step)
     tau = np.zeros(3)
     y = np.zeros(len(outputs))
-    write = inst.real_writer([model.variable(f"tau{i}").value_reference for i in (1, 2, 3)], tau)
-    read = inst.real_reader([model.variable(n).value_reference for n in outputs], y)
-    step = inst.stepper()
+    write = inst.fast_path().real_writer([model.variable(f"tau{i}").value_reference for i in (1, 2, 3)], tau)
+    read = inst.fast_path().real_reader([model.variable(n).value_reference for n in outputs], y)
+    step = inst.fast_path().stepper()
     read()
     clock = {"t": 0.0}
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from cosim_testfmus import run_cli, write
-from workbench.cosim.master import MasterOptions, run_scenario
+from workbench.cosim.master import MasterOptions
+from workbench.cosim.run import run_scenario
 from workbench.cosim.scenario import load_scenario
 from workbench.fmu.build import build_fmu, source_hash
 from workbench.robot.trajectory import load_trajectory
@@ -46,13 +47,17 @@ def test_build_is_cached_by_source_hash(fmu_dir):
     assert (fmu_dir / "trajectory.fmu.hash").read_text().strip() == source_hash("trajectory")
 
 
+# The script ends with os._exit: a process that ran a pythonfmu FMU can corrupt the heap when the
+# interpreter tears down ("corrupted double-linked list", SIGABRT after the last line was printed;
+# the same defect as in test_export_ssp's libcosim runner). What is checked here is the build,
+# which is complete by then.
 _LOAD_THEN_BUILD = """
-import sys, zipfile
+import os, sys, zipfile
 from pathlib import Path
-from workbench.cosim.fmi import FMUInstance, read_model
+from workbench.fmi import open_instance, read_model
 assert "pythonfmu" not in sys.modules
 m = read_model(sys.argv[1])
-inst = FMUInstance(m, "t")
+inst = open_instance(m, "t")
 inst.load(); inst.instantiate(); inst.setup_experiment(0.0)
 inst.enter_initialization_mode(); inst.exit_initialization_mode(); inst.terminate(); inst.free()
 import pythonfmu
@@ -60,6 +65,8 @@ print("embedded" if "resources" in Path(pythonfmu.__file__).parts else "installe
 from workbench.fmu.build import build_fmu
 q = build_fmu("trajectory", sys.argv[2], force=True)
 print(sum(n.startswith("binaries/") for n in zipfile.ZipFile(q).namelist()))
+sys.stdout.flush()
+os._exit(0)
 """
 
 

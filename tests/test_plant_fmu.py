@@ -134,7 +134,7 @@ def test_fmu_equals_direct_use(plant_fmu, n):
     assert worst < 1e-12
 
 
-# Fault tests go through the workbench's own FMU layer (workbench.cosim.fmi):
+# Fault tests go through the workbench's own FMU layer (workbench.fmi):
 # it installs a logger callback per instance, collects the FMU's messages and
 # raises FMUError carrying them, so the check does not depend on what fmpy's
 # default logger printed to stdout (which other tests in the same process
@@ -143,11 +143,11 @@ def test_fmu_equals_direct_use(plant_fmu, n):
 # fmi2Fatal; FMUInstance raises FMUError for both.
 
 def _wb_instance(plant_fmu, params, name):
-    from workbench.cosim.fmi import FMUInstance, read_model
+    from workbench.fmi import open_instance, read_model
 
     path, _, unzip = plant_fmu
     model = read_model(path)
-    inst = FMUInstance(model, name, unzip_dir=unzip)
+    inst = open_instance(model, name, unzip_dir=unzip)
     inst.load()
     inst.instantiate(logging_on=True)
     inst.setup_experiment(0.0)

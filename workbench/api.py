@@ -14,8 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from workbench.batch.execute import BatchOptions, BatchResult
-from workbench.cosim.master import MasterOptions, RunResult
-from workbench.cosim.scenario import Scenario, load_scenario
+from workbench.cosim.master import MasterOptions
+from workbench.cosim.outcome import RunResult
+from workbench.cosim.scenario import load_scenario
+from workbench.cosim.scenario_types import Scenario
 from workbench.experiments.job import IdentifiedPrototype, IdentifyJob, identify_prototype
 
 __all__ = ["ScenarioRun", "load_scenario", "run_scenario", "identify", "run_batch"]
@@ -81,7 +83,7 @@ def run_scenario(scenario: str | Path | Scenario, output: str | Path | None = No
     -------
     ScenarioRun
     """
-    from workbench.cosim.master import run_scenario as run_master
+    from workbench.cosim.run import run_scenario as run_master
     from workbench.cosim.results import summarize, write_results
 
     if not isinstance(scenario, Scenario):

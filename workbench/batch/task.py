@@ -112,7 +112,8 @@ def execute_run(task: RunTask) -> RunOutcome:
     for stale in ("run.json", "results.csv", "summary.json"):
         (out / stale).unlink(missing_ok=True)
     try:
-        from workbench.cosim.master import MasterOptions, run_scenario
+        from workbench.cosim.master import MasterOptions
+        from workbench.cosim.run import run_scenario
         from workbench.cosim.results import write_results
         from workbench.cosim.scenario import load_scenario
 

@@ -148,6 +148,12 @@ def _child(argv) -> None:
         _child_plant(a.case, a.prototype, a.steps, lib, a.fmu)
     else:
         _child_loop(a.seconds, lib)
+    # The count is collected (wb_count_stop) and the FMUs are freed. Skip the interpreter's teardown:
+    # in it a heap defect of a loaded extension or FMU binary sometimes aborts the process ("corrupted
+    # double-linked list", depending on the memory layout), which would fail a run whose count is done.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 # -- parent ---------------------------------------------------------------------------

@@ -75,7 +75,7 @@ def _best(fn, repeat: int) -> float:
 
 def bench_python(model_file: Path, u: np.ndarray, repeat: int) -> float:
     """us per :meth:`Controller.torque`."""
-    from workbench.fmu.export import ControllerExport, workbench_controller
+    from workbench.fmu.export_request import ControllerExport, workbench_controller
 
     ctrl = workbench_controller(ControllerExport("pdplus", model_file))
     rows = [tuple(map(list, r.reshape(5, 3))) for r in u]
@@ -179,7 +179,9 @@ def main(argv: list[str] | None = None) -> int:
     from calibrate import calibration_line
 
     from workbench.fmu.c_host import build_c_host
-    from workbench.fmu.export import ControllerExport, export_controller, export_native_controller
+    from workbench.fmu.export_request import ControllerExport
+    from workbench.fmu.native_export import export_native_controller
+    from workbench.fmu.portable_export import export_controller
     from workbench.robot import load_prototype
     from workbench.robot.model import save_model, true_model
 

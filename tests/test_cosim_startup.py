@@ -25,7 +25,9 @@ import fmpy  # noqa: F401  (a required dependency: a broken install fails, it do
 
 from workbench.cosim.run import run_scenario
 from workbench.cosim.scenario import load_scenario
-from workbench.fmu.export import ControllerExport, export_controller, export_native_controller
+from workbench.fmu.export_request import ControllerExport
+from workbench.fmu.native_export import export_native_controller
+from workbench.fmu.portable_export import export_controller
 from workbench.robot import load_prototype
 from workbench.robot.model import load_model, save_model, true_model
 

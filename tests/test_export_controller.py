@@ -18,7 +18,9 @@ from numpy.testing import assert_allclose
 from workbench.control.controller import Controller
 from workbench.control.spec import ControllerSpec
 from workbench.errors import WorkbenchError
-from workbench.fmu.export import DEFAULT_GAINS, ControllerExport, bundle_modules, export_controller
+from workbench.fmu.bundle import bundle_modules
+from workbench.fmu.export_request import DEFAULT_GAINS, ControllerExport
+from workbench.fmu.portable_export import export_controller
 from workbench.robot import load_prototype
 from workbench.robot.model import load_model, save_model, true_model
 
@@ -296,7 +298,7 @@ def test_native_export_refuses_prototype_friction_in_one_line(model_file, tmp_pa
 
 
 def _export(kind: str, exp: ControllerExport, out: Path) -> Path:
-    from workbench.fmu.export import export_native_controller
+    from workbench.fmu.native_export import export_native_controller
 
     return export_controller(exp, out) if kind == "portable" else export_native_controller(exp, out).path
 

@@ -353,7 +353,8 @@ def test_libcosim_runs_exported_paper_loop_like_the_workbench(tmp_path):
 
 def native_loop_scenario(tmp: Path) -> tuple[Path, Path]:
     """The paper's loop on Prototype 2 with the NATIVE PD+ controller FMU (Model 2 when identified), by path."""
-    from workbench.fmu.export import ControllerExport, export_native_controller
+    from workbench.fmu.export_request import ControllerExport
+    from workbench.fmu.native_export import export_native_controller
     from workbench.robot import load_prototype
     from workbench.robot.model import save_model, true_model
 

@@ -6,9 +6,8 @@ arguments and returning an exit code; it turns the arguments into the typed
 options of the function it calls (``workbench.cli.identify`` builds an
 :class:`~workbench.experiments.pipeline.IdentificationOptions` for
 :func:`~workbench.experiments.identify_prototype`, and so on). Those modules import nothing heavy at
-import time, so ``workbench --help`` stays fast. The commands of the lower
-layers' own modules (``selfcheck``, ``build``, ``run``, ``export``,
-``validate``) are still contributed from there.
+import time, so ``workbench --help`` stays fast. No module below this
+package reads the command line (none imports argparse).
 
 A :class:`~workbench.errors.WorkbenchError` raised by a command is printed as one
 line on stderr and the process exits with status 2; no traceback.
@@ -35,12 +34,12 @@ __all__ = ["COMMAND_MODULES", "build_parser", "main"]
 
 #: Modules that contribute subcommands, in the order ``--help`` lists them.
 COMMAND_MODULES = [
-    "workbench.robot.selfcheck",
-    "workbench.fmu.build",
-    "workbench.cosim.run",
+    "workbench.cli.selfcheck",
+    "workbench.cli.build",
+    "workbench.cli.run",
     "workbench.cli.identify",
-    "workbench.fmu.export",
-    "workbench.fmu.validate",
+    "workbench.cli.export",
+    "workbench.cli.validate",
     "workbench.cli.batch",
     "workbench.cli.study",
 ]

@@ -28,7 +28,7 @@ def workers_option(text: str) -> int:
 
 
 def timeout_option(text: str) -> float:
-    from workbench.cosim.run import timeout_seconds
+    from workbench.cli.run import timeout_seconds
 
     return timeout_seconds(text)
 

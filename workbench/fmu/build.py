@@ -1,4 +1,4 @@
-"""Registry and builder of the workbench's own FMUs; the ``workbench build`` subcommand.
+"""Registry and builder of the workbench's own FMUs (``workbench build``: :mod:`workbench.cli.build`).
 
 Each registered FMU is a pythonfmu slave script in ``workbench/fmu/`` (a .py
 file defining one ``Fmi2Slave`` subclass) plus optional project files.
@@ -36,7 +36,6 @@ __all__ = [
     "build_fmu",
     "build_all",
     "fmu_path",
-    "add_subcommand",
 ]
 
 _FMU_DIR = Path(__file__).resolve().parent
@@ -247,33 +246,3 @@ def build_all(out_dir: str | os.PathLike | None = None, force: bool = False) -> 
         except FMUError as exc:
             results[name] = exc
     return results
-
-
-def add_subcommand(subparsers) -> None:
-    """Add ``workbench build [-o DIR] [--force] [NAME ...]``."""
-    p = subparsers.add_parser("build", help="build every FMU the workbench ships",
-                              description="Build the workbench's own FMUs (only those whose sources changed).")
-    p.add_argument("names", nargs="*", metavar="NAME", help=f"FMUs to build (default: all of {', '.join(REGISTRY)})")
-    p.add_argument("-o", "--output", default=None, help="output folder (default: the repository's fmus/)")
-    p.add_argument("--force", action="store_true", help="rebuild even when up to date")
-    p.set_defaults(func=_main)
-
-
-def _main(args) -> int:
-    if args.names:
-        results: dict[str, Path | FMUError] = {}
-        for n in args.names:
-            try:
-                results[n] = build_fmu(n, args.output, args.force)
-            except FMUError as exc:
-                results[n] = exc
-    else:
-        results = build_all(args.output, args.force)
-    failed = 0
-    for name, res in results.items():
-        if isinstance(res, FMUError):
-            failed += 1
-            print(f"workbench build: error: {res}", file=sys.stderr)
-        else:
-            print(f"{name}: {res}")
-    return 2 if failed else 0

@@ -1,6 +1,6 @@
 """The portable controller FMU's slave: the workbench's own control law, bundled, with the model as parameters.
 
-This script is copied into an exported FMU by :mod:`workbench.fmu.export`
+This script is copied into an exported FMU by :mod:`workbench.fmu.portable_export`
 (under a name carrying the bundle's hash) beside ``controller_spec.json`` and
 a copy of the workbench modules the law needs (``workbench.control.*``, the
 robot model, the errors), renamed to a package ``wb3prs_<hash>``; it does not
@@ -26,7 +26,7 @@ never depends directly on an input in a step (the model description says
 ``dependencies=""``).
 
 The variables (names, value references, order, start values, units) are
-those of :func:`workbench.fmu.export.controller_interface`, shared with the
+those of :func:`workbench.fmu.controller_interface.controller_interface`, shared with the
 native export, so either replaces the other in a scenario or an SSP.
 
 Faults: a bad parameter (or inputs outside the workspace) at the end of
@@ -74,7 +74,7 @@ class WorkbenchController(Fmi2Slave):
         self._failed = None
         self._initialising = True  # until exit_initialization_mode: tau follows every set
         self._stale = True
-        # the one interface of both exports (workbench.fmu.export.controller_interface): inputs q, dq,
+        # the one interface of both exports (workbench.fmu.controller_interface.controller_interface): inputs q, dq,
         # qd, dqd, ddqd (value references 0..14), tau1..3 (15..17), the Real parameters in the spec's
         # order, then the String parameters variant and friction_compensation
         for prefix in _INPUTS:

@@ -5,7 +5,7 @@ pythonfmu 0.7 writes every output into ``ModelStructure/Outputs`` without a
 every input), writes no ``InitialUnknowns``, a time-based GUID (``uuid1``)
 and the build time. The functions here rewrite that part of a model
 description from what the FMU actually does; the workbench's slaves use them
-through :class:`StructureMixin`, the exports (:mod:`workbench.fmu.export`,
+through :class:`StructureMixin`, the exports (:mod:`workbench.fmu.portable_export`,
 :mod:`workbench.fmu.native`) call :func:`set_model_structure` and
 :func:`content_guid` directly.
 

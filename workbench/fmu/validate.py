@@ -1,4 +1,4 @@
-"""``workbench validate FMU``: what fmpy and the workbench find wrong in an FMU, in plain words.
+"""What fmpy and the workbench find wrong in an FMU, in plain words.
 
 :func:`validate` runs fmpy's own validation of the model description
 (:func:`fmpy.validation.validate_fmu`) and then the workbench's checks:
@@ -27,20 +27,19 @@ everywhere, but FMI does not ask for it), FMI 2 aliases, FMI 3 array
 variables (the workbench's master neither connects nor records them) and
 structural parameters (kept at their start values).
 
-Each problem and note is one line. The command exits 0 when there is no
-problem (notes do not count), 1 otherwise.
+Each problem and note is one line. ``workbench validate FMU``
+(:mod:`workbench.cli.validate`) prints them.
 """
 
 from __future__ import annotations
 
 import re
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from workbench.errors import FMUError
 
-__all__ = ["ValidationReport", "validate", "add_subcommand"]
+__all__ = ["ValidationReport", "validate"]
 
 _DIMENSIONLESS = re.compile(r"dimensionless|\(1\)|\(-\)", re.IGNORECASE)
 
@@ -241,28 +240,3 @@ def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
     if run:
         _run_once(model, problems, notes)
     return ValidationReport(path, problems, notes)
-
-
-def add_subcommand(subparsers) -> None:
-    """Add ``workbench validate FMU``."""
-    p = subparsers.add_parser("validate", help="what fmpy and the workbench find wrong in an FMU",
-                              description="Validate an FMU: fmpy's checks, units, start values, "
-                                          "initial values of outputs, and one step with default parameters.")
-    p.add_argument("fmu", help="the .fmu file")
-    p.add_argument("--no-run", action="store_true", help="only check the model description")
-    p.add_argument("-v", "--verbose", action="store_true", help="also print what was checked")
-    p.set_defaults(func=_main)
-
-
-def _main(args) -> int:
-    report = validate(args.fmu, run=not args.no_run)
-    if args.verbose:
-        for n in report.notes:
-            print(f"note: {n}")
-    for line in report.problems:
-        print(f"{report.path.name}: {line}")
-    if report.ok:
-        hint = "" if args.verbose else " (-v shows what was checked and the notes)"
-        print(f"{report.path.name}: no problems found{hint}")
-        return 0
-    return 1

@@ -1,6 +1,6 @@
 """Self-check of the robot model: the consistency checks of the model, as numbers.
 
-``workbench selfcheck --prototype N`` prints them. Each check compares two
+``workbench selfcheck --prototype N`` (:mod:`workbench.cli.selfcheck`) prints them. Each check compares two
 independent computations (inverse against forward kinematics, analytical
 against finite-difference velocities, actuator power against the rate of the
 energy computed from positions only, statics against the total weight).
@@ -8,7 +8,6 @@ energy computed from positions only, statics against the total weight).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -22,9 +21,9 @@ from workbench.robot.kinematics import (
     inverse_kinematics,
     singularity_measure,
 )
-from workbench.robot.prototype import Prototype, load_prototype
+from workbench.robot.prototype import Prototype
 
-__all__ = ["SelfCheck", "energy_from_positions", "run_selfcheck", "add_subcommand"]
+__all__ = ["SelfCheck", "energy_from_positions", "run_selfcheck"]
 
 
 @dataclass(frozen=True)
@@ -177,29 +176,3 @@ def run_selfcheck(prototype: Prototype, n_poses: int = 300, seed: int = 0) -> Se
         max_condition=float(singularity_measure(g, ik).max()),
         n_poses=n_poses,
     )
-
-
-def _command(args) -> int:
-    for spec in args.prototype:
-        proto = load_prototype(spec)
-        t0 = time.perf_counter()
-        report = run_selfcheck(proto, n_poses=args.poses)
-        print(f"robot model self-check: {proto.name} ({proto.source})")
-        for line in report.lines()[1:]:
-            print("  " + line)
-        print(f"  {'elapsed_s':24s} {time.perf_counter() - t0:24.3f}")
-    return 0
-
-
-def add_subcommand(subparsers) -> None:
-    """Add ``workbench selfcheck`` to the command line."""
-    p = subparsers.add_parser("selfcheck", help="print the robot model's self-check for a prototype")
-    p.add_argument("--prototype", "-p", action="append", default=None,
-                   help="1, 2, 3 or a prototype file (repeatable; default: all three)")
-    p.add_argument("--poses", type=int, default=300, help="number of random poses (default 300)")
-    p.set_defaults(func=lambda a: _command(a) if a.prototype else _command(_with_all(a)))
-
-
-def _with_all(args):
-    args.prototype = ["1", "2", "3"]
-    return args

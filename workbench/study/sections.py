@@ -278,7 +278,7 @@ def sweep_section(rms, idents, protos, levels, out: Path) -> str:
 
 
 def table_viii_section(idents, models_root: Path, protos) -> str:
-    from workbench.fmu.export import column_unit
+    from workbench.fmu.controller_interface import column_unit
     from workbench.robot.model import load_model
     from workbench.robot.prototype import load_prototype
     from workbench.study.paper_data import TABLE_VIII

@@ -1,0 +1,53 @@
+"""The ``workbench build`` subcommand: build the workbench's own FMUs (only those whose sources changed).
+
+``workbench build [-o DIR] [--force] [NAME ...]`` calls
+:func:`workbench.fmu.build.build_fmu` for each name (default: every
+registered FMU, :func:`workbench.fmu.build.build_all`), prints one line per
+FMU built or up to date, and one error line per FMU that failed. Exit
+status: 0 when all built, 2 otherwise.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from workbench.errors import FMUError
+
+__all__ = ["add_subcommand", "build_main"]
+
+
+def add_subcommand(subparsers) -> None:
+    """Add ``workbench build [-o DIR] [--force] [NAME ...]``."""
+    from workbench.fmu.build import registry_names
+
+    p = subparsers.add_parser("build", help="build every FMU the workbench ships",
+                              description="Build the workbench's own FMUs (only those whose sources changed).")
+    p.add_argument("names", nargs="*", metavar="NAME",
+                   help=f"FMUs to build (default: all of {', '.join(registry_names())})")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: the repository's fmus/)")
+    p.add_argument("--force", action="store_true", help="rebuild even when up to date")
+    p.set_defaults(func=build_main)
+
+
+def build_main(args) -> int:
+    """Build the FMUs ``args`` names; print each outcome; return the exit status."""
+    from workbench.fmu.build import build_all, build_fmu
+
+    if args.names:
+        results: dict[str, Path | FMUError] = {}
+        for n in args.names:
+            try:
+                results[n] = build_fmu(n, args.output, args.force)
+            except FMUError as exc:
+                results[n] = exc
+    else:
+        results = build_all(args.output, args.force)
+    failed = 0
+    for name, res in results.items():
+        if isinstance(res, FMUError):
+            failed += 1
+            print(f"workbench build: error: {res}", file=sys.stderr)
+        else:
+            print(f"{name}: {res}")
+    return 2 if failed else 0

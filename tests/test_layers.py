@@ -1,44 +1,63 @@
-"""The layers point one way: each package imports only the packages below it (README, "What is where").
+"""The layers point one way: one rule, :data:`MAY_IMPORT`, for every package and top-level module of ``workbench/``.
 
 Every import is read with ``ast`` from the source, those inside functions
-included, so that a lazy import cannot reach up unseen. The rule is checked
-for the packages listed in :data:`MAY_IMPORT`.
+included, so that a lazy import cannot reach up unseen. The README's table
+"what each layer may import" is this rule, row by row (checked here too).
 """
 
 import ast
+import re
 import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "workbench"
+README = ROOT.parent / "README.md"
 
-_BELOW_ROBOT = {"errors", "inputs", "extends", "tables"}
-#: The engine: the robot model, the laws, the plant, the FMI import layer ("fmi"), our FMUs and the master.
-_ENGINE = _BELOW_ROBOT | {"robot", "control", "plant", "fmi", "fmu", "cosim"}
+_BOTTOM = {"errors", "inputs", "extends", "tables"}
+_FMU = _BOTTOM | {"robot", "plant", "control", "fmi"}
+_COSIM = _FMU | {"fmu"}
+_EXPERIMENTS = _COSIM | {"cosim", "identification"}
+_BATCH = _COSIM | {"cosim"}
+_STUDY = _EXPERIMENTS | _BATCH | {"experiments", "batch"}
+_API = _STUDY | {"study"}
 
-#: Package (or top-level module) -> the workbench packages it may import (its own always).
+#: Package (or top-level module; ``__init__`` is ``workbench/__init__.py``) -> the workbench packages it may
+#: import besides itself. Bottom to top: data flows one way.
 MAY_IMPORT = {
     "errors": set(),
     "inputs": {"errors"},
     "extends": {"errors", "inputs"},
     "tables": set(),
-    "identification": {"errors", "robot"},
-    "experiments": _ENGINE | {"identification"},
-    "batch": _ENGINE,
-    "study": _ENGINE | {"identification", "experiments", "batch"},
-    "api": _ENGINE | {"identification", "experiments", "batch"},
-    "cli": _ENGINE | {"identification", "experiments", "batch", "study", "api", "__init__"},
+    "robot": _BOTTOM,
+    "plant": _BOTTOM | {"robot"},
+    "control": _BOTTOM | {"robot"},
+    "identification": _BOTTOM | {"robot"},
+    "fmi": {"errors"},
+    "fmu": _FMU,
+    "cosim": _COSIM,
+    "experiments": _EXPERIMENTS,
+    "batch": _BATCH,
+    "study": _STUDY,
+    "api": _API,
+    "cli": _API | {"api", "__init__"},
+    "__init__": {"errors"},
+    "__main__": {"cli"},
 }
 
-#: Third-party packages a package may import, where the rule limits them.
+#: Third-party packages a layer may import, where the rule limits them (the standard library is always allowed).
 MAY_IMPORT_THIRD_PARTY = {
-    "identification": {"numpy", "scipy", "cvxpy"},
     "errors": set(),
     "inputs": set(),
     "extends": set(),
     "tables": {"pandas", "matplotlib"},
+    "identification": {"numpy", "scipy", "cvxpy"},
+    "fmi": {"numpy", "fmpy"},
 }
+
+#: Modules of the engine that run a scenario once its FMU files are known: they never reach the builders.
+MASTER_MODULES = ("master", "plan", "steps", "isolate", "check", "outcome", "scenario_types")
 
 
 def _files(package: str) -> list[Path]:
@@ -70,6 +89,12 @@ def _workbench_target(module: str) -> str | None:
     return p[1] if len(p) > 1 else "__init__"
 
 
+def test_the_rule_names_every_package_and_module():
+    """A new package or top-level module of ``workbench/`` is not left outside the rule."""
+    present = {p.stem for p in ROOT.glob("*.py")} | {p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file()}
+    assert present == set(MAY_IMPORT)
+
+
 @pytest.mark.parametrize("package", sorted(MAY_IMPORT))
 def test_package_imports_only_the_layers_below(package):
     allowed = MAY_IMPORT[package] | {package}
@@ -78,12 +103,59 @@ def test_package_imports_only_the_layers_below(package):
     assert bad == []
 
 
+def test_no_layer_imports_one_that_may_import_it():
+    """The rule itself is one-way: no two layers may import each other, directly or through others."""
+    def reach(package, seen=()):
+        return {q for p in MAY_IMPORT[package] - set(seen) for q in {p} | reach(p, (*seen, package))}
+
+    assert sorted(p for p in MAY_IMPORT if p in reach(p)) == []
+
+
 @pytest.mark.parametrize("package", sorted(MAY_IMPORT_THIRD_PARTY))
 def test_package_third_party_imports(package):
     allowed = MAY_IMPORT_THIRD_PARTY[package]
     bad = sorted(f"{f.relative_to(ROOT.parent)} imports {m}" for f in _files(package) for m in imports_of(f)
                  if m.split(".")[0] not in ("workbench", *sys.stdlib_module_names, *allowed))
     assert bad == []
+
+
+def test_only_the_command_line_reads_the_command_line():
+    """No module below ``cli`` imports argparse: the lower layers take typed options, not a Namespace."""
+    bad = sorted(str(f.relative_to(ROOT.parent)) for p in MAY_IMPORT if p != "cli" for f in _files(p)
+                 if "argparse" in imports_of(f))
+    assert bad == []
+
+
+@pytest.mark.parametrize("name", MASTER_MODULES)
+def test_the_master_does_not_reach_the_builders(name):
+    """The master runs FMU files it is given; only ``cosim.prepare`` (FMU files resolved) calls ``fmu``."""
+    imports = imports_of(ROOT / "cosim" / f"{name}.py")
+    assert sorted(m for m in imports if m.startswith("workbench.fmu") or m == "workbench.cosim.prepare") == []
+
+
+def _readme_rows() -> list[list[str]]:
+    text = README.read_text()
+    start = text.index("| layer | may import from the workbench |")
+    rows = []
+    for line in text[start:].splitlines()[2:]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in line.strip("|").split("|")])
+    return rows
+
+
+def _names(cell: str) -> set[str]:
+    return set(re.findall(r"`([^`]+)`", cell))
+
+
+def test_the_readme_table_is_the_rule():
+    """README, "what each layer may import": one row per layer, the same sets as :data:`MAY_IMPORT`."""
+    rows = _readme_rows()
+    table = {next(iter(_names(r[0]))): _names(r[1]) for r in rows}
+    assert [len(_names(r[0])) for r in rows] == [1] * len(rows)
+    assert table == MAY_IMPORT
+    third = {next(iter(_names(r[0]))): _names(r[2]) for r in rows if r[2] != "any"}
+    assert third == MAY_IMPORT_THIRD_PARTY
 
 
 def test_the_check_sees_imports_inside_functions(tmp_path, monkeypatch):

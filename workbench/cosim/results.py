@@ -65,14 +65,12 @@ def tracking_error_metrics(actual: np.ndarray, reference: np.ndarray) -> dict[st
 
 
 def versions() -> dict[str, str]:
-    """Versions of the workbench, fmpy and numpy (and Python)."""
+    """Versions of the workbench (its installed distribution's), fmpy and numpy (and Python)."""
     import platform
     from importlib.metadata import PackageNotFoundError, version
 
-    import workbench
-
-    out = {"workbench": workbench.__version__, "numpy": np.__version__, "python": platform.python_version()}
-    for pkg in ("fmpy", "pythonfmu"):
+    out = {"workbench": "unknown", "numpy": np.__version__, "python": platform.python_version()}
+    for pkg in ("workbench", "fmpy", "pythonfmu"):
         try:
             out[pkg] = version(pkg)
         except PackageNotFoundError:  # pragma: no cover

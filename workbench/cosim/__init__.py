@@ -11,7 +11,7 @@ Above the FMI import layer (:mod:`workbench.fmi`) and the workbench's own FMUs
   :mod:`~workbench.cosim.steps` (one step function per algorithm), :mod:`~workbench.cosim.master`
   (the :class:`~workbench.cosim.master.System` that runs them), :mod:`~workbench.cosim.isolate` (the
   same in a child process), :mod:`~workbench.cosim.outcome` (the run's result);
-* :mod:`~workbench.cosim.run` (``run_scenario`` and ``workbench run``), :mod:`~workbench.cosim.results`
+* :mod:`~workbench.cosim.run` (``run_scenario``, ``run_file``: a scenario end to end), :mod:`~workbench.cosim.results`
   (results on disk).
 
 Nothing heavy is imported here; import the submodules where needed.

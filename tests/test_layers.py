@@ -126,6 +126,14 @@ def test_only_the_command_line_reads_the_command_line():
     assert bad == []
 
 
+def test_every_command_is_a_module_of_the_command_line():
+    """``workbench COMMAND`` is parsed in ``workbench/cli/COMMAND.py``, and every such module is a command."""
+    from workbench.cli import COMMAND_MODULES
+
+    files = {f"workbench.cli.{f.stem}" for f in (ROOT / "cli").glob("*.py") if f.stem != "__init__"}
+    assert sorted(COMMAND_MODULES) == sorted(files)
+
+
 @pytest.mark.parametrize("name", MASTER_MODULES)
 def test_the_master_does_not_reach_the_builders(name):
     """The master runs FMU files it is given; only ``cosim.prepare`` (FMU files resolved) calls ``fmu``."""

@@ -11,7 +11,6 @@ from workbench.errors import WorkbenchError, WorkspaceError
 from workbench.plant import Plant, PlantInputError, PlantOptions
 from workbench.robot import dynamics as dyn
 from workbench.robot import friction as fr
-from workbench.robot import geometry as geo
 from workbench.robot import kinematics as kin
 from workbench.robot import load_prototype
 

@@ -10,7 +10,6 @@ import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, 
 import fmpy
 
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 from workbench.plant import Plant, PlantOptions

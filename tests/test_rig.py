@@ -202,13 +202,11 @@ def _frictionless_elastic_rig(rig):
 
 def _energy_function(plant, tr):
     """Kinetic energy 0.5 v' M v (Exudyn's mass matrix of all 27 coordinates) plus the springs' energy."""
-    run = plant._run
-    model, solver = run.model, run.solver
+    model = plant.exudyn_model
     o, ro = model.motor_offset, model.rod_offsets
 
     def energy():
-        solver.ComputeMassMatrix(model.mbs)
-        m = np.asarray(solver.GetSystemMassMatrix())
+        m = plant.mass_matrix()
         v = np.asarray(model.mbs.systemData.GetODE2Coordinates_t())
         c = np.asarray(model.mbs.systemData.GetODE2Coordinates())
         spring = sum(0.5 * tr.stiffness * (c[o + i] - c[ro[i] + 2]) ** 2 for i in range(3))

@@ -2,16 +2,19 @@
 
 Importing this package does not import Exudyn; the model is built on
 :meth:`Plant.reset`. Use :class:`Plant` with :class:`PlantOptions`.
+
+Modules: :mod:`~workbench.plant.plant` (the steppable plant),
+:mod:`~workbench.plant.options`, :mod:`~workbench.plant.outputs`,
+:mod:`~workbench.plant.errors`, :mod:`~workbench.plant.solver` (the implicit
+solver and its Jacobian policy), :mod:`~workbench.plant.model` (the Exudyn
+model), :mod:`~workbench.plant.friction` and :mod:`~workbench.plant.rig` (the
+friction connectors and the rig's transmission and ripple in that model),
+:mod:`~workbench.plant.exudyn_import` (the first import of Exudyn).
 """
 
-from workbench.plant.plant import (
-    BodyStates,
-    Plant,
-    PlantError,
-    PlantInputError,
-    PlantOptions,
-    PlantOutputs,
-    PlantSolverError,
-)
+from workbench.plant.errors import PlantError, PlantInputError, PlantSolverError
+from workbench.plant.options import PlantOptions
+from workbench.plant.outputs import BodyStates, PlantOutputs
+from workbench.plant.plant import Plant
 
 __all__ = ["Plant", "PlantOptions", "PlantOutputs", "BodyStates", "PlantError", "PlantInputError", "PlantSolverError"]

@@ -30,31 +30,12 @@ Structure (one Exudyn ``MainSystem``, 24 coordinates, 21 constraint equations, 3
   platform frame of geometry.py and its node at the centre of mass, so that
   its weight is a constant ``LoadCoordinate`` on the node's ``z``; joined to
   the end of each rod by an ``ObjectJointSpherical``.
-* Friction: one ``ObjectConnectorCoordinateSpringDamperExt`` per prismatic
-  joint (between a ground coordinate and the rod node's ``z``) and, for
-  Prototype 3, per revolute joint (on the turning angle; the slider does not
-  rotate, so that angle's rate is the relative rate ``dphi_i``, and the law
-  being odd, the sign of leg 3's angle does not matter).
+* Friction: one connector per joint with friction, built-in C++ laws where
+  they exist (:mod:`workbench.plant.friction`).
 
-The rig's options (:mod:`workbench.robot.rig`, off for Prototypes 1-3, whose
-model is then unchanged object for object):
-
-* An elastic transmission: ``J`` leaves the rod nodes' point mass and becomes
-  a motor side of its own, one ``NodeGenericODE2`` of three coordinates
-  ``x_m,i`` (the motor angle as slider-equivalent travel) with the constant
-  mass matrix ``diag(J)`` and no weight, in an ``ObjectGenericODE2`` whose
-  force vector carries the actuator forces; per leg an
-  ``ObjectConnectorCoordinateSpringDamper`` (built-in, C++) of the ball
-  screw's axial stiffness and damping joins ``x_m,i`` to ``q_i``. 27
-  coordinates, 21 constraints, 6 DOF. The springs start preloaded by the
-  static forces (see :class:`~workbench.plant.Plant`).
-* A friction ripple at the screw pitch on the motor-side position (on
-  ``q_i`` when the transmission is rigid): Exudyn has no position-dependent
-  friction law, so one Python force function of an ``ObjectGenericODE2``
-  evaluates the three legs at once (its cost per step: bench/plant.py --rig).
-* The payload is not a plant option: :meth:`workbench.robot.rig.Rig.plant_prototype`
-  merges it into the platform's mass, centre of mass and inertia (a rigid
-  attachment, exactly, at no cost).
+The rig's options, an elastic transmission and a friction ripple, are added
+by :mod:`workbench.plant.rig`; off (Prototypes 1-3), the model is unchanged
+object for object.
 
 Why this formulation: the same mechanism was first built as one
 ``ObjectKinematicTree`` (minimal leg coordinates) plus the platform, which
@@ -73,23 +54,6 @@ above; together ~10 % of the solver's time per step. Seven rigid bodies
 with prismatic and revolute joint objects (49 coordinates, 46 constraints)
 also work but leave no coordinate equal to the revolute rate, so revolute
 friction would need a Python user function.
-
-Why the built-in friction connector: with ``frictionProportionalZone = v_eps``
-its law (Exudyn docs, CoordinateSpringDamperExt, "CASE 1") is, with
-``fd, fso, fv, v_exp`` its parameters,
-
-    |v| <= v_eps:  (fd + fso) v / v_eps
-    |v| >  v_eps:  sign(v) (fd + fso exp(-(|v| - v_eps) / v_exp) + fv (|v| - v_eps))
-
-and with ``fd = Fc + Fv v_eps``, ``fso = (Fs - Fc) exp(-v_eps / vs)``,
-``v_exp = vs``, ``fv = Fv`` this is exactly :mod:`workbench.robot.friction`
-(linear model: ``Fs = Fc``; Coulomb torque: ``Fv = 0``) for a Stribeck
-exponent ``ds = 1``, the value of every paper prototype. It is evaluated in
-C++ with an analytic Jacobian. ``fso`` is negative when ``Fs < Fc`` (as in
-Table IV); Exudyn's parameter range check refuses that although the formula
-holds for any sign, so the check is switched off while that connector is
-added. For ``ds != 1`` the law has no built-in equivalent and the same
-connector gets a Python ``springForceUserFunction`` that calls friction.py.
 """
 
 from __future__ import annotations
@@ -99,12 +63,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workbench.robot import friction as fr
+from workbench.plant.friction import add_friction_connectors
+from workbench.plant.rig import MOTOR_FORCE_SLOTS, add_elastic_transmission, add_ripple
 from workbench.robot import geometry as geo
 from workbench.robot.kinematics import Configuration
 from workbench.robot.prototype import Prototype
 
-__all__ = ["ExudynModel", "build_model", "connector_friction_parameters", "rod_node_frames"]
+__all__ = ["ExudynModel", "build_model", "rod_node_frames"]
 
 #: Where the actuator forces sit in the force vector of the rigid model's actuator object
 #: (``q_i`` of each rod node: entries 2, 8, 14 of 18).
@@ -234,60 +199,6 @@ def rod_node_frames() -> list[tuple[np.ndarray, int, float]]:
     return frames
 
 
-def connector_friction_parameters(Fc: float, Fv: float, Fs: float, vs: float, v_eps: float) -> dict:
-    """Parameters of ``CoordinateSpringDamperExt`` that reproduce friction.py's law (``ds = 1``).
-
-    Parameters
-    ----------
-    Fc, Fv, Fs, vs : float
-        Coulomb level, viscous coefficient, zero-speed level and Stribeck
-        velocity of :func:`workbench.robot.friction.stribeck_friction`; pass
-        ``Fs = Fc`` (and any ``vs > 0``) for the linear model.
-    v_eps : float
-        Regularisation velocity (``smoothing_velocity``).
-
-    Returns
-    -------
-    dict
-        Keyword arguments for ``ObjectConnectorCoordinateSpringDamperExt``.
-    """
-    return dict(
-        dynamicFrictionForce=Fc + Fv * v_eps,
-        staticFrictionOffsetForce=(Fs - Fc) * math.exp(-v_eps / vs),
-        exponentialDecayStatic=vs,
-        viscousFrictionFactor=Fv,
-        frictionProportionalZone=v_eps,
-    )
-
-
-def _friction_laws(prototype: Prototype) -> list[tuple[int, str, dict | None, object]]:
-    """Per friction connector: (leg, "prismatic" or "revolute", built-in parameters or None, Python law)."""
-    laws = []
-    f = prototype.friction
-    if f.model != "none":
-        for leg in range(3):
-            if f.model == "linear":
-                Fs, vs, ds = f.Fc[leg], 1.0, 1.0
-            else:
-                Fs, vs, ds = f.Fs[leg], f.vs[leg], f.ds[leg]
-            params = connector_friction_parameters(f.Fc[leg], f.Fv[leg], Fs, vs, f.smoothing_velocity) if ds == 1.0 else None
-
-            def law(v, leg=leg):
-                return float(fr.prismatic_friction(f, np.array([v if i == leg else 0.0 for i in range(3)]))[leg])
-
-            laws.append((leg, "prismatic", params, law))
-    r = prototype.revolute_friction
-    if r is not None:
-        for leg in range(3):
-            params = dict(dynamicFrictionForce=r.Fr[leg], frictionProportionalZone=r.smoothing_velocity)
-
-            def law(v, leg=leg):
-                return float(fr.revolute_coulomb(v, r.Fr[leg], r.smoothing_velocity))
-
-            laws.append((leg, "revolute", params, law))
-    return laws
-
-
 def build_model(prototype: Prototype, config: Configuration, force_python_friction: bool = False,
                 transmission=None, ripple=None, preload=None) -> ExudynModel:
     """Build and assemble the Exudyn model at rest at a configuration.
@@ -372,40 +283,28 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
         angle_ref.append(float(ref[index]))
         offsets_c.append(c)
 
-    # J's weight taken off again (J is inertia, not weight), at the node where its
-    # point mass sits, and the actuator forces, on each q_i: one generalized force
-    # vector on the three rod nodes (entries 2, 8, 14), written once per step.
     motor_node = None
-    springs = []
+    springs = ()
     if transmission is None:
+        # J's weight taken off again (J is inertia, not weight), at the node where its
+        # point mass sits, and the actuator forces, on each q_i: one generalized force
+        # vector on the three rod nodes (entries 2, 8, 14), written once per step.
         load_offsets = [float(prototype.J[leg] * g.gravity) for leg in range(3)]
         forces = np.zeros(18)
         forces[list(_RIGID_FORCE_SLOTS)] = load_offsets
         actuator_forces = mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=rod_nodes, forceVector=forces.tolist()))
         force_slots = _RIGID_FORCE_SLOTS
     else:
-        # The motor side: one generic node with the three x_m,i (J is inertia, not
-        # weight: no gravity on it), the actuator forces as its force vector, and per
-        # leg the screw's axial spring and damper between x_m,i and q_i (built-in C++).
-        k = float(transmission.stiffness)
-        pre = np.zeros(3) if preload is None else np.asarray(preload, dtype=float).reshape(3)
-        xm0 = [float(config.q[0, leg] + pre[leg] / k) for leg in range(3)]
-        motor_node = mbs.AddNode(ei.NodeGenericODE2(referenceCoordinates=[0.0] * 3, initialCoordinates=xm0,
-                                                     initialCoordinates_t=[0.0] * 3, numberOfODE2Coordinates=3))
+        # The motor side: one generic node with the three x_m,i, the actuator forces as
+        # its force vector, and per leg the screw's spring and damper (workbench.plant.rig).
+        motor = add_elastic_transmission(mbs, prototype, config, transmission, preload, rod_nodes)
+        motor_node, actuator_forces, springs = motor.node, motor.actuator_forces, motor.springs
         load_offsets = [0.0, 0.0, 0.0]
-        actuator_forces = mbs.AddObject(ei.ObjectGenericODE2(
-            nodeNumbers=[motor_node], massMatrix=np.diag(np.asarray(prototype.J, dtype=float)),
-            forceVector=[0.0] * 3))
-        force_slots = (0, 1, 2)
-        for leg in range(3):
-            m_motor = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=motor_node, coordinate=leg))
-            m_slider = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=rod_nodes[leg], coordinate=2))
-            springs.append(mbs.AddObject(ei.ObjectConnectorCoordinateSpringDamper(
-                markerNumbers=[m_motor, m_slider], stiffness=k, damping=float(transmission.damping))))
+        force_slots = MOTOR_FORCE_SLOTS
     ripple_object = ripple_function = None
     if ripple is not None:
-        ripple_object, ripple_function = _add_ripple(mbs, ei, ripple, [motor_node] if motor_node is not None else rod_nodes,
-                                    (0, 1, 2) if motor_node is not None else _RIGID_FORCE_SLOTS)
+        added = add_ripple(mbs, ripple, [motor_node] if motor_node is not None else rod_nodes, force_slots)
+        ripple_object, ripple_function = added.object, added.function
     # The rails and revolute axes: per rod, one linear constraint object fixing the
     # node's x, y and the two angles that do not turn (c = -X q_node - offset = 0;
     # the marker's coordinates include the reference values).
@@ -440,71 +339,15 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
         m_plat = mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=platform, localPosition=local_joints[leg].tolist()))
         mbs.AddObject(ei.ObjectJointSpherical(markerNumbers=[m_rod, m_plat], constrainedAxes=[1, 1, 1]))
 
-    connectors, coords = [], []
-    mechanism = "none"
-    laws = _friction_laws(prototype)
-    if laws:
-        mechanisms = set()
-        for leg, kind, params, law in laws:
-            coordinate = 2 if kind == "prismatic" else angle_index[leg]
-            m_coord = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=rod_nodes[leg], coordinate=coordinate))
-            if params is None or force_python_friction:
-                def user(mbs_, t, item, disp, vel, *args, law=law):
-                    return law(vel)
-
-                obj = ei.ObjectConnectorCoordinateSpringDamperExt(markerNumbers=[m_ground, m_coord], springForceUserFunction=user)
-                mechanisms.add("python")
-            else:
-                obj = ei.ObjectConnectorCoordinateSpringDamperExt(markerNumbers=[m_ground, m_coord], **params)
-                mechanisms.add("builtin")
-            checks = exu.special.exceptions.parameterRangeChecks
-            exu.special.exceptions.parameterRangeChecks = False  # fso < 0 when Fs < Fc, see module docstring
-            try:
-                connectors.append(mbs.AddObject(obj))
-            finally:
-                exu.special.exceptions.parameterRangeChecks = checks
-            coords.append((leg, coordinate))
-        mechanism = "python" if "python" in mechanisms else "builtin"
+    friction = add_friction_connectors(mbs, prototype, m_ground, rod_nodes, angle_index,
+                                       force_python=force_python_friction)
     mbs.Assemble()
     rod_offsets = [int(mbs.GetNodeODE2Index(n)) for n in rod_nodes]
-    friction_coordinates = [rod_offsets[leg] + k for leg, k in coords]
+    friction_coordinates = [rod_offsets[leg] + k for leg, k in friction.coordinates]
     return ExudynModel(
         sc, mbs, rod_nodes, rod_offsets, angle_index, angle_sign, angle_ref, np.array(offsets_c), rods,
-        actuator_forces, load_offsets, platform, platform_node, com, int(mbs.GetNodeODE2Index(platform_node)), connectors,
-        friction_coordinates, mechanism, tuple(force_slots), motor_node,
-        None if motor_node is None else int(mbs.GetNodeODE2Index(motor_node)), tuple(springs), ripple_object,
+        actuator_forces, load_offsets, platform, platform_node, com, int(mbs.GetNodeODE2Index(platform_node)),
+        friction.objects, friction_coordinates, friction.mechanism, tuple(force_slots), motor_node,
+        None if motor_node is None else int(mbs.GetNodeODE2Index(motor_node)), springs, ripple_object,
         ripple_function,
     )
-
-
-def _add_ripple(mbs, ei, ripple, nodes: list, slots: tuple) -> tuple[int, object]:
-    """The friction ripple (workbench.robot.rig.ripple_force) as one ``ObjectGenericODE2`` force function.
-
-    There is no built-in position-dependent friction in Exudyn; one Python
-    function for the three legs (entries ``slots`` of the nodes' coordinates)
-    costs one call per residual evaluation. Its Jacobian is Exudyn's numerical
-    one (the function is smooth but for the ``sign`` ramp).
-    """
-    n = 6 * len(nodes) if len(nodes) > 1 else 3
-    i1, i2, i3 = slots
-    a1, a2, a3 = (float(a) for a in ripple.amplitude)
-    p1, p2, p3 = (float(p) for p in ripple.phase)
-    w = 2.0 * math.pi / ripple.period
-    v_eps = ripple.smoothing_velocity
-    sin = math.sin
-    zero = [0.0] * n
-
-    def clip(v):
-        s = v / v_eps
-        return 1.0 if s > 1.0 else (-1.0 if s < -1.0 else s)
-
-    def force(mbs_, t, item, q, q_t):
-        # the same law as rig.ripple_force, as scalar code (this runs in the Newton loop);
-        # a generalized force: minus the friction along the motion
-        f = list(zero)
-        f[i1] = -a1 * sin(w * q[i1] + p1) * clip(q_t[i1])
-        f[i2] = -a2 * sin(w * q[i2] + p2) * clip(q_t[i2])
-        f[i3] = -a3 * sin(w * q[i3] + p3) * clip(q_t[i3])
-        return f
-
-    return mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=nodes, forceUserFunction=force)), force

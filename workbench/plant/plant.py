@@ -1,34 +1,31 @@
 """The virtual prototype as a steppable plant: reset to a pose, apply forces, advance by h.
 
 A :class:`Plant` holds an immutable :class:`~workbench.robot.prototype.Prototype`
-and :class:`PlantOptions` (what to simulate and how) apart from the running
-Exudyn instance it creates on :meth:`Plant.reset`. Stepping is incremental, as
-co-simulation needs: one persistent ``exudyn.MainSolverImplicitSecondOrder``
-(generalized-alpha), initialised once per reset; each :meth:`Plant.step` sets
-the actuator forces, moves the solver's end time to ``t + h`` and calls
-``SolveSteps``, which takes internal steps of ``options.internal_step`` (the
-last one shortened when ``h`` is no multiple of it). The actuator forces are
-held constant over a communication step (zero-order hold). The factorised
-Newton Jacobian is kept across steps (:class:`_JacobianPolicy`) instead of
-being rebuilt at every ``SolveSteps`` call, the largest saving per step.
+and :class:`~workbench.plant.options.PlantOptions` (what to simulate and how)
+apart from the running Exudyn instance it creates on :meth:`Plant.reset`: the
+model (:func:`~workbench.plant.model.build_model`) and its solver
+(:func:`~workbench.plant.solver.implicit_solver`). Stepping is incremental, as
+co-simulation needs: each :meth:`Plant.step` sets the actuator forces, moves
+the solver's end time to ``t + h`` and calls ``SolveSteps``, which takes
+internal steps of ``options.internal_step`` (the last one shortened when ``h``
+is no multiple of it). The actuator forces are held constant over a
+communication step (zero-order hold).
 
 Cost (Prototype 3, 1 ms step, PD-driven so that the forces change every
-step; ``bench/plant.py`` times it, ``bench/instructions.py`` counts it):
-about 0.6 million instructions (valgrind's count, the same on every run),
-of which ~85 % in Exudyn's
-solver (about 3.1 Newton iterations per step, each one residual and
-constraint evaluation plus a solve with the kept factorisation, and a
-Jacobian with its factorisation every ~8 steps) and the rest in Python and
-its calls into Exudyn (the actuator force update, the Jacobian-policy
-callback, reading the state, checks). :meth:`Plant.advance` is the lean
-step for callers that read only some outputs (the plant FMU);
-:meth:`Plant.step` also builds :class:`PlantOutputs`. ``bench/plant.py``
-times it, ``bench/instructions.py`` counts its instructions.
+step): about 0.6 million instructions (valgrind's count, the same on every
+run), of which ~85 % in Exudyn's solver (about 3.1 Newton iterations per
+step, each one residual and constraint evaluation plus a solve with the kept
+factorisation, and a Jacobian with its factorisation every ~8 steps) and the
+rest in Python and its calls into Exudyn (the actuator force update, the
+Jacobian-policy callback, reading the state, checks). :meth:`Plant.advance`
+is the lean step for callers that read only some outputs (the plant FMU);
+:meth:`Plant.step` also builds :class:`~workbench.plant.outputs.PlantOutputs`.
+``bench/plant.py`` times it, ``bench/instructions.py`` counts its instructions.
 
 Threads: a Plant may be built and stepped from any thread, including a
 host's own (non-Python) worker threads calling into an FMU, with nothing
-imported beforehand. :func:`load_exudyn` makes that so; see there why the
-first import of Exudyn needs care.
+imported beforehand. :func:`~workbench.plant.exudyn_import.load_exudyn` makes
+that so; see there why the first import of Exudyn needs care.
 """
 
 from __future__ import annotations
@@ -38,203 +35,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from workbench.errors import WorkbenchError, WorkspaceError
+from workbench.errors import WorkspaceError
+from workbench.plant.errors import PlantError, PlantInputError, PlantSolverError
+from workbench.plant.exudyn_import import load_exudyn
+from workbench.plant.options import PlantOptions
+from workbench.plant.outputs import BodyStates, PlantOutputs
 from workbench.robot import geometry as geo
 from workbench.robot import kinematics as kin
 from workbench.robot.prototype import Prototype
-from workbench.robot.rig import Ripple, Transmission
 
-__all__ = ["load_exudyn", "PlantOptions", "PlantOutputs", "BodyStates", "Plant", "PlantError", "PlantInputError",
-           "PlantSolverError"]
-
-
-class PlantError(WorkbenchError):
-    """The plant cannot go on: bad input or a failed step."""
-
-
-class PlantInputError(PlantError):
-    """An input to the plant (force, step, option) is not what it needs."""
-
-
-class PlantSolverError(PlantError):
-    """The Exudyn solver failed to advance the plant (no convergence, non-finite state)."""
-
-
-
-def load_exudyn():
-    """Import Exudyn, the first time on a short-lived Python thread, and return the module.
-
-    Exudyn is a pybind11 extension. The first pybind11 extension imported in
-    a process creates pybind11's shared "internals", and with them stores the
-    importing thread's ``PyThreadState`` in a thread-specific slot of that OS
-    thread (``get_internals``: ``PYBIND11_TLS_REPLACE_VALUE(internals->tstate,
-    PyThreadState_Get())``). pybind11's ``gil_scoped_acquire`` later trusts that
-    slot: Exudyn's solver acquires the GIL that way to call the plant's
-    Python callback (the Jacobian policy) inside ``SolveSteps``. When the
-    first import runs on a host's own C++ worker thread (libcosim calls FMUs
-    that way), pythonfmu wraps each FMI call in ``PyGILState_Ensure`` /
-    ``PyGILState_Release``, which creates a temporary thread state and deletes
-    it when the call returns: the slot then points at freed memory, and the
-    next ``SolveSteps`` on that OS thread crashes (exit 139) or deadlocks.
-    Importing on a Python thread of our own, which ends right after, keeps
-    the slot on a thread that no longer runs; every other thread finds its
-    slot empty and pybind11 falls back to the calling thread's live state.
-    """
-    import sys
-
-    module = sys.modules.get("exudyn")
-    if module is not None:
-        return module
-    import threading
-
-    failure: list[BaseException] = []
-
-    def load() -> None:
-        try:
-            import exudyn  # noqa: F401
-        except BaseException as exc:  # re-raised in the caller's thread
-            failure.append(exc)
-
-    worker = threading.Thread(target=load, name="workbench-exudyn-import", daemon=True)
-    worker.start()
-    worker.join()
-    if failure:
-        raise failure[0]
-    return sys.modules["exudyn"]
-
-@dataclass(frozen=True)
-class PlantOptions:
-    """How the plant is simulated.
-
-    Attributes
-    ----------
-    internal_step : float
-        Step of the implicit integrator (s).
-    spectral_radius : float
-        Generalized-alpha spectral radius at infinite frequency (1: no
-        numerical damping, energy-conserving trapezoidal rule for the
-        unconstrained part; lower values damp high-frequency noise).
-    newton_relative_tolerance : float
-        Relative tolerance of the Newton iteration of each step.
-    newton_absolute_tolerance : float
-        Absolute tolerance of the Newton iteration.
-    check_stroke : bool
-        Raise :class:`~workbench.errors.WorkspaceError` when a slider leaves
-        its stroke (the model has no end stops).
-    stroke_margin : float
-        How far past the stroke (m) a slider may go before that error.
-    python_friction : bool
-        Evaluate friction with a Python user function instead of the built-in
-        C++ law (for cross-checks and benchmarks; same result).
-    jacobian_max_age : int
-        Keep the factorised Newton Jacobian across internal steps for at most
-        this many steps (1: a new one every step). See :class:`_JacobianPolicy`.
-    jacobian_update_iterations : int
-        Also compute a new Jacobian when the previous internal step needed at
-        least this many Newton iterations (the old one has gone stale).
-    transmission : workbench.robot.rig.Transmission or None
-        The rig's elastic transmission: the actuator inertia ``J`` as a
-        motor-side coordinate per leg joined to its slider by the ball screw's
-        axial stiffness and damping, the actuator force on the motor side
-        (see :mod:`workbench.plant.model`). The plant starts at rest in
-        equilibrium under gravity (springs preloaded by ``G(q0)``). None (the
-        default): the rigid transmission of Prototypes 1-3, exactly as before.
-    ripple : workbench.robot.rig.Ripple or None
-        The rig's friction ripple at the screw pitch, on the motor-side
-        position (a Python force function; see ``bench/plant.py`` for its cost).
-    """
-
-    internal_step: float = 1e-3
-    spectral_radius: float = 0.9
-    newton_relative_tolerance: float = 1e-8
-    newton_absolute_tolerance: float = 1e-10
-    check_stroke: bool = True
-    stroke_margin: float = 0.0
-    python_friction: bool = False
-    jacobian_max_age: int = 20
-    jacobian_update_iterations: int = 4
-    transmission: Transmission | None = None
-    ripple: Ripple | None = None
-
-    def __post_init__(self):
-        for name in ("internal_step", "newton_relative_tolerance", "newton_absolute_tolerance"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise PlantInputError(f"plant option {name}: expected a positive finite number, got {value!r}")
-        for name in ("jacobian_max_age", "jacobian_update_iterations"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
-                raise PlantInputError(f"plant option {name}: expected an integer >= 1, got {value!r}")
-        if not 0.0 <= self.spectral_radius <= 1.0:
-            raise PlantInputError(f"plant option spectral_radius: expected a number in [0, 1], got {self.spectral_radius!r}")
-        if self.transmission is not None and not isinstance(self.transmission, Transmission):
-            raise PlantInputError(f"plant option transmission: expected a workbench.robot.rig.Transmission or None, "
-                                  f"got {type(self.transmission).__name__}")
-        if self.ripple is not None and not isinstance(self.ripple, Ripple):
-            raise PlantInputError(f"plant option ripple: expected a workbench.robot.rig.Ripple or None, "
-                                  f"got {type(self.ripple).__name__}")
-
-
-@dataclass(frozen=True)
-class PlantOutputs:
-    """The plant's state and outputs at time ``t``.
-
-    Attributes
-    ----------
-    t : float
-        Simulation time (s).
-    q, dq, ddq : ndarray, shape (3,)
-        Slider positions (m), velocities (m/s) and accelerations (m/s^2).
-    phi, dphi : ndarray, shape (3,)
-        Revolute angles of the rods from the vertical (rad) and their rates.
-    pose : ndarray, shape (6,)
-        Platform pose ``x, y, z, roll, pitch, yaw`` (m, rad), conventions of
-        :mod:`workbench.robot.geometry`.
-    tau : ndarray, shape (3,)
-        Actuator forces applied over the last step (N), along ``+z``.
-    """
-
-    t: float
-    q: np.ndarray
-    dq: np.ndarray
-    ddq: np.ndarray
-    phi: np.ndarray
-    dphi: np.ndarray
-    pose: np.ndarray
-    tau: np.ndarray
-
-    @classmethod
-    def _make(cls, t, q, dq, ddq, phi, dphi, pose, tau) -> "PlantOutputs":
-        """Build without the frozen dataclass ``__init__`` (one ``object.__setattr__`` per field);
-        the plant makes one of these every communication step."""
-        obj = object.__new__(cls)
-        obj.__dict__.update(t=t, q=q, dq=dq, ddq=ddq, phi=phi, dphi=dphi, pose=pose, tau=tau)
-        return obj
-
-
-@dataclass(frozen=True)
-class BodyStates:
-    """Position and motion of the 7 bodies as Exudyn computes them (world frame).
-
-    Body order is the paper's numbering minus one
-    (:data:`workbench.robot.geometry.BODY_NAMES`); positions and velocities are
-    of each body frame's origin.
-
-    Attributes
-    ----------
-    origins, velocities, angular_velocities : ndarray, shape (7, 3)
-    rotations : ndarray, shape (7, 3, 3)
-        Columns are the body axes in world coordinates.
-    """
-
-    origins: np.ndarray
-    rotations: np.ndarray
-    velocities: np.ndarray
-    angular_velocities: np.ndarray
+__all__ = ["Plant"]
 
 
 @dataclass
 class _Running:
+    """The running Exudyn instance of a :class:`Plant` between two resets, and the state read after each step."""
+
     model: object
     solver: object
     settings: object
@@ -250,63 +66,6 @@ class _Running:
     velocities: list = field(default_factory=list)
     pose: tuple | None = None  # computed on first request after a step
     forces: object = None  # numpy buffer of the actuator force vector, written every step
-
-
-class _JacobianPolicy:
-    """When the Newton iteration of an internal step gets a new Jacobian (Exudyn ``InitializeStep`` user function).
-
-    Exudyn's ``SolveSteps`` requests a new Jacobian at the start of every call,
-    that is every communication step, and keeps it (modified Newton) for the
-    internal steps within that call. With a 1 ms communication step that means
-    a new Jacobian and factorisation every step, the largest single cost of a
-    step (each of the two costs several Newton iterations, Prototype 3). This replaces the solver's ``InitializeStep``
-    (which only advances the time, sets it in the system and, for features
-    the plant does not use, runs pre-step functions and the renderer) and
-    decides itself, independently of where communication steps fall:
-
-    * a new Jacobian at the first step, when the last one is
-      ``max_age`` internal steps old, or when the previous step needed
-      ``update_iterations`` or more Newton iterations;
-    * otherwise the last factorised Jacobian is kept.
-
-    The answer stays the converged Newton solution to the same tolerances (a
-    stale Jacobian only costs iterations; Exudyn's modified Newton still
-    recomputes it when the contraction is poor), so the results agree with a
-    new Jacobian per step to the Newton tolerance, and results do not depend
-    on the communication step. Measured (Prototype 3, 1 ms): 2.4 Newton
-    iterations per step with a new Jacobian every step, 3.1 with this policy
-    (max_age 20, update_iterations 4), one Jacobian every ~8 steps.
-    """
-
-    __slots__ = ("max_age", "update_iterations", "age", "last_count", "first", "it", "conv", "set_time")
-
-    def __init__(self, max_age: int, update_iterations: int, solver, mbs):
-        self.max_age = max_age
-        self.update_iterations = update_iterations
-        self.age = 0
-        self.last_count = -1
-        self.first = True
-        # The solver's iteration and convergence records and the system time
-        # setter, fetched once: each pybind attribute access builds a new wrapper.
-        self.it = solver.it
-        self.conv = solver.conv
-        self.set_time = mbs.systemData.SetTime
-
-    def __call__(self, solver, mbs, settings) -> bool:
-        solver.UpdateCurrentTime(mbs, settings)
-        it = self.it
-        self.set_time(it.currentTime)
-        count = it.newtonJacobiCount
-        if count != self.last_count:  # a Jacobian was computed during the last step
-            self.age = 0
-        self.age += 1
-        update = self.first or self.age > self.max_age or it.newtonSteps >= self.update_iterations
-        self.first = False
-        if update:
-            self.age = 0
-        self.conv.jacobianUpdateRequested = update
-        self.last_count = count + 1 if update else count
-        return True
 
 
 class Plant:
@@ -365,6 +124,7 @@ class Plant:
         exu = load_exudyn()
 
         from workbench.plant.model import build_model
+        from workbench.plant.solver import implicit_solver
 
         self.close()
         g = self.prototype.geometry
@@ -396,28 +156,12 @@ class Plant:
             raise PlantInputError("plant reset: deflection needs an elastic transmission (PlantOptions.transmission)")
         model = build_model(self.prototype, config, force_python_friction=self.options.python_friction,
                             transmission=self.options.transmission, ripple=self.options.ripple, preload=preload)
-        settings = exu.SimulationSettings()
-        ti = settings.timeIntegration
-        ti.numberOfSteps = 1
-        ti.endTime = self.options.internal_step
-        ti.verboseMode = 0
-        ti.stepInformation = 0
-        ti.generalizedAlpha.spectralRadius = self.options.spectral_radius
-        ti.newton.relativeTolerance = self.options.newton_relative_tolerance
-        ti.newton.absoluteTolerance = self.options.newton_absolute_tolerance
-        ti.adaptiveStep = True
-        settings.solution.file.write = False
-        settings.solution.sensors.active = False
-        settings.linearSolver.solverType = exu.LinearSolverType.EXUdense
-        solver = exu.MainSolverImplicitSecondOrder()
-        if self.options.jacobian_max_age > 1:
-            solver.SetUserFunctionInitializeStep(
-                model.mbs, _JacobianPolicy(self.options.jacobian_max_age, self.options.jacobian_update_iterations,
-                                           solver, model.mbs))
+        integration = implicit_solver(self.options, model.mbs)
+        solver = integration.solver
         sd = model.mbs.systemData
         i0 = model.platform_offset
         ref = np.asarray(sd.GetODE2Coordinates(exu.ConfigurationType.Reference))[i0:i0 + 6]
-        run = _Running(model, solver, settings, iteration=solver.it, system_data=sd, platform_index=i0,
+        run = _Running(model, solver, integration.settings, iteration=solver.it, system_data=sd, platform_index=i0,
                        platform_reference=ref.tolist())
         run.coordinates = sd.GetODE2Coordinates().tolist()
         run.velocities = sd.GetODE2Coordinates_t().tolist()
@@ -655,6 +399,19 @@ class Plant:
         """Exudyn's count of degrees of freedom and redundant constraints."""
         run = self._require(allow_failed=True)
         return dict(run.model.mbs.ComputeSystemDegreeOfFreedom(verbose=False))
+
+    def mass_matrix(self) -> np.ndarray:
+        """Exudyn's mass matrix of all the model's ODE2 coordinates at the current state.
+
+        Returns
+        -------
+        ndarray, shape (n, n)
+            ``n`` = 24 with the rigid transmission, 27 with the elastic one
+            (order of the system's ODE2 vector, see :class:`~workbench.plant.model.ExudynModel`).
+        """
+        run = self._require(allow_failed=True)
+        run.solver.ComputeMassMatrix(run.model.mbs)
+        return np.asarray(run.solver.GetSystemMassMatrix())
 
     @property
     def friction_mechanism(self) -> str:

@@ -8,7 +8,7 @@ import pytest
 import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from workbench.errors import WorkbenchError, WorkspaceError
-from workbench.plant import Plant, PlantInputError, PlantOptions
+from workbench.plant import Plant, PlantError, PlantInputError, PlantOptions
 from workbench.robot import dynamics as dyn
 from workbench.robot import friction as fr
 from workbench.robot import kinematics as kin
@@ -202,6 +202,8 @@ def test_bad_inputs_raise_workbench_errors(p1):
     with pytest.raises(WorkbenchError, match="reset"):
         plant.step([0.0, 0.0, 0.0], 1e-3)
     plant.reset()
+    with pytest.raises(PlantError, match="after the first step"):
+        plant.mass_matrix()  # the solver starts with the first forces
     with pytest.raises(PlantInputError, match="finite"):
         plant.step([math.nan, 0.0, 0.0], 1e-3)
     with pytest.raises(PlantInputError, match="finite"):

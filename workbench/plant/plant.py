@@ -408,8 +408,15 @@ class Plant:
         ndarray, shape (n, n)
             ``n`` = 24 with the rigid transmission, 27 with the elastic one
             (order of the system's ODE2 vector, see :class:`~workbench.plant.model.ExudynModel`).
+
+        Raises
+        ------
+        PlantError
+            Before the first step: the solver is initialised with the first forces.
         """
         run = self._require(allow_failed=True)
+        if not run.initialized:
+            raise PlantError("plant: the mass matrix is available after the first step (the solver starts there)")
         run.solver.ComputeMassMatrix(run.model.mbs)
         return np.asarray(run.solver.GetSystemMassMatrix())
 

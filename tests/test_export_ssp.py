@@ -102,7 +102,7 @@ LIBCOSIM_RUNNER = textwrap.dedent('''
 
     root, n, out, names = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:]
     # a fresh interpreter that never imports Exudyn itself: libcosim's worker threads instantiate
-    # and step the plant FMU, whose first import of Exudyn happens there (workbench.plant.load_exudyn)
+    # and step the plant FMU, whose first import of Exudyn happens there (workbench.plant.exudyn_import.load_exudyn)
     assert "exudyn" not in sys.modules
     log_output_level(CosimLogLevel.ERROR)
     ex = CosimExecution.from_ssp_file(root)  # an .ssp zip or an extracted folder, from any working directory

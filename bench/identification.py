@@ -27,7 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from calibrate import calibration_line  # noqa: E402
 
 from workbench.experiments.runs import CONTROLLERS, ENGINES, FMUS, RIG_FMUS
-from workbench.experiments.pipeline import IdentificationOptions, identify, load_data, simulate_data
+from workbench.experiments.data import load_data, simulate_data
+from workbench.experiments.pipeline import IdentificationOptions, identify
 from workbench.robot.prototype import load_prototype
 
 __all__ = ["main"]

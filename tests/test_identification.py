@@ -7,7 +7,8 @@ from numpy.testing import assert_allclose
 from workbench.errors import IdentificationError
 from workbench.identification import base as bp
 from workbench.identification import excitation as ex
-from workbench.experiments.pipeline import IDENT_TRAJECTORIES, VALIDATION_TRAJECTORY, trajectory_dir
+from workbench.experiments.data import trajectory_dir
+from workbench.experiments.pipeline import IDENT_TRAJECTORIES, VALIDATION_TRAJECTORY
 from workbench.identification.reduction import (
     FeasibilityCheck,
     ReductionOptions,

@@ -38,7 +38,8 @@ import fmpy  # noqa: F401  (a required dependency: a broken install fails, it do
 import cvxpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from workbench.experiments import runs
-from workbench.experiments.pipeline import IdentificationOptions, identify, load_trajectories
+from workbench.experiments.data import load_trajectories
+from workbench.experiments.pipeline import IdentificationOptions, identify
 
 TRAJECTORIES = ("ident_1", "ident_2")
 

@@ -11,7 +11,8 @@ from workbench.errors import IdentificationError
 from workbench.experiments import measurement as exp
 from workbench.experiments import runs
 from workbench.identification.simplification import SimplificationOptions
-from workbench.experiments.pipeline import IdentificationOptions, identify, trajectory_dir
+from workbench.experiments.data import trajectory_dir
+from workbench.experiments.pipeline import IdentificationOptions, identify
 from workbench.robot import dynamics as dyn
 from workbench.robot import load_prototype
 from workbench.robot.model import load_model

@@ -19,7 +19,8 @@ from workbench.experiments.measurement import (
     save_record,
 )
 from workbench.experiments.runs import ExperimentOptions, simulate
-from workbench.experiments.pipeline import IdentificationOptions, load_data, load_trajectories
+from workbench.experiments.data import load_data, load_trajectories
+from workbench.experiments.pipeline import IdentificationOptions
 from workbench.robot.prototype import load_prototype
 from workbench.study.identified import data_folder, identification_options, is_rig
 from workbench.study.rig_report import path_error_mm

@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Callable
 
 from workbench.errors import IdentificationError
-from workbench.experiments.pipeline import Identification, IdentificationOptions, identify, load_data, simulate_data
+from workbench.experiments.data import load_data, simulate_data
+from workbench.experiments.pipeline import Identification, IdentificationOptions, identify
 from workbench.experiments.report import write_report
 from workbench.identification.simplification import SimplificationOptions
 from workbench.robot.model import save_model

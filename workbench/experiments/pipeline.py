@@ -1,8 +1,7 @@
 """The identification pipeline of one prototype: data, base parameters, Model 1, reduction to Model 2, validation.
 
-:func:`simulate_data` runs the six identification trajectories and the
-held-out one on the plant and writes the raw records; :func:`identify`
-turns records into models: measured samples (:mod:`.measurement`), base
+The records come from :mod:`.data` (the trajectories run on the plant);
+:func:`identify` turns them into models: measured samples (:mod:`.measurement`), base
 parameters (:mod:`workbench.identification.base`), the Fig. 1 loop
 (:mod:`workbench.identification.reduction`) and the
 relative force-prediction error of every step on the held-out trajectory
@@ -12,15 +11,14 @@ relative force-prediction error of every step on the held-out trajectory
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from workbench.errors import IdentificationError, WorkbenchError
+from workbench.errors import IdentificationError
 from workbench.identification.base import BaseOptions, BaseParameters, base_parameters
 from workbench.identification.checks import least_rigid_body_eigenvalue, relative_error
-from workbench.identification.excitation import ExcitationOptions, check_trajectory
+from workbench.identification.excitation import ExcitationOptions
 from workbench.experiments.measurement import (
     FilterOptions,
     NoiseOptions,
@@ -29,11 +27,9 @@ from workbench.experiments.measurement import (
     concatenate,
     equation_mask,
     exact_samples,
-    load_record,
     measure,
-    save_record,
 )
-from workbench.experiments.runs import ExperimentOptions, simulate
+from workbench.experiments.runs import ExperimentOptions
 from workbench.identification.reduction import (
     FeasibilityCheck,
     ReductionOptions,
@@ -47,18 +43,13 @@ from workbench.identification.simplification import SimplificationOptions
 from workbench.identification.wls import WLSOptions
 from workbench.robot import dynamics as dyn
 from workbench.robot.model import DynamicModel, true_model
-from workbench.robot.prototype import Prototype, models_dir
-from workbench.robot.trajectory import FourierTrajectory, load_trajectory
+from workbench.robot.prototype import Prototype
 
 __all__ = [
     "IDENT_TRAJECTORIES",
     "VALIDATION_TRAJECTORY",
     "IdentificationOptions",
     "Identification",
-    "trajectory_dir",
-    "load_trajectories",
-    "simulate_data",
-    "load_data",
     "identify",
 ]
 
@@ -66,11 +57,6 @@ IDENT_TRAJECTORIES = tuple(f"ident_{k}" for k in range(1, 7))
 VALIDATION_TRAJECTORY = "ident_validation"
 #: Regularisation of sign(dq) in the Coulomb columns (m/s), as the prototypes use.
 SMOOTHING_VELOCITY = 1e-3
-
-
-def trajectory_dir() -> Path:
-    """The repository's ``scenarios/trajectories`` folder."""
-    return models_dir().parent / "scenarios" / "trajectories"
 
 
 @dataclass(frozen=True)
@@ -190,121 +176,6 @@ class Identification:
         from workbench.experiments.report import plot_fig8
 
         return plot_fig8(self, ax)
-
-
-def load_trajectories(options: IdentificationOptions, geometry) -> dict[str, FourierTrajectory]:
-    """Load and check the identification and held-out trajectories.
-
-    Raises
-    ------
-    IdentificationError
-        A file is missing or invalid, or a trajectory leaves the workspace.
-    """
-    folder = Path(options.trajectories_dir) if options.trajectories_dir else trajectory_dir()
-    out = {}
-    for name in (*options.trajectories, options.validation):
-        path = folder / f"{name}.toml"
-        try:
-            traj = load_trajectory(path)
-        except WorkbenchError as exc:
-            raise IdentificationError(str(exc)) from None
-        check_trajectory(traj, geometry, options.excitation, name=str(path))
-        out[name] = traj
-    return out
-
-
-def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path | None = None,
-                  progress: Callable[[str, float], None] | None = None, workers: int = 1) -> dict[str, Record]:
-    """Run every trajectory on the plant; write ``<data_dir>/<name>.npz`` when ``data_dir`` is given.
-
-    In engine mode the FMUs are built (when outdated) once, then copied to a
-    private folder for all the runs: the runs use one build, and a rebuild in
-    the shared FMU folder meanwhile (another process, an edited package)
-    cannot swap an FMU under a run. With ``workers > 1`` the runs are spread
-    over that many processes (the records are the same: the runs are
-    deterministic and independent).
-    """
-    import shutil
-    import tempfile
-
-    from workbench.experiments.runs import FMUS, RIG_FMUS
-
-    if workers < 1:
-        raise IdentificationError(f"workers: expected 1 or more, got {workers}")
-    trajs = load_trajectories(options, prototype.geometry)
-    records = {}
-    with tempfile.TemporaryDirectory(prefix="wb-ident-fmus-") as tmp:
-        xopts = options.experiment
-        if xopts.engine in ("cosim", "rig"):
-            from workbench.fmu.build import build_fmu, fmu_path
-
-            for fmu in (RIG_FMUS if xopts.engine == "rig" else FMUS):
-                src = build_fmu(fmu, xopts.fmu_dir) if xopts.build else fmu_path(fmu, xopts.fmu_dir)
-                try:
-                    shutil.copyfile(src, Path(tmp) / src.name)
-                except OSError as exc:
-                    raise IdentificationError(f"{src}: a built {fmu} FMU (run 'workbench build'): {exc.strerror}") from None
-            xopts = replace(xopts, fmu_dir=tmp, build=False)
-        if workers > 1:
-            import concurrent.futures as cf
-            import multiprocessing as mp
-
-            with cf.ProcessPoolExecutor(min(workers, len(trajs)), mp_context=mp.get_context("spawn"),
-                                        initializer=_end_without_finalizers) as pool:
-                futures = {pool.submit(simulate, prototype, traj, _run_options(xopts, k), name): name
-                           for k, (name, traj) in enumerate(trajs.items())}
-                for fut in cf.as_completed(futures):
-                    records[futures[fut]] = fut.result()
-                    if progress:
-                        progress(futures[fut], 1.0)
-            records = {name: records[name] for name in trajs}
-        else:
-            for k, (name, traj) in enumerate(trajs.items()):
-                cb = (lambda f, n=name: progress(n, f)) if progress else None
-                records[name] = simulate(prototype, traj, _run_options(xopts, k), name=name, progress=cb)
-                if progress:
-                    progress(name, 1.0)
-    if data_dir is not None:
-        for name, rec in records.items():
-            save_record(rec, Path(data_dir) / f"{name}.npz")
-    return records
-
-
-def _run_options(xopts: ExperimentOptions, k: int) -> ExperimentOptions:
-    """The options of the ``k``-th run: on the rig, its own noise stream of the drives."""
-    return replace(xopts, drive_stream=k + 1) if xopts.engine == "rig" else xopts
-
-
-def _end_without_finalizers() -> None:
-    """A simulation worker ends with ``os._exit`` once its interpreter has shut down its Python side.
-
-    pythonfmu 0.7's binary reads memory it already freed when the process's C
-    libraries are finalised (it aborts about one exit in ten to twenty, with
-    "corrupted double-linked list"); the worker's results are sent by then,
-    so skipping the C finalisers loses nothing and keeps the message away.
-    """
-    import atexit
-    import os
-
-    atexit.register(os._exit, 0)
-
-
-def load_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path) -> dict[str, Record]:
-    """Read the records written by :func:`simulate_data`, checking they match the prototype and trajectories.
-
-    Rig records must also be of the options' engine and drive seed.
-    """
-    trajs = load_trajectories(options, prototype.geometry)
-    out = {name: load_record(Path(data_dir) / f"{name}.npz", prototype, traj) for name, traj in trajs.items()}
-    if options.experiment.engine == "rig":
-        for name, rec in out.items():
-            if not rec.measured or rec.meta.get("drive_seed") != options.experiment.drive_seed:
-                raise IdentificationError(f"{Path(data_dir) / name}.npz: meta.drive_seed: data of drive seed "
-                                          f"{rec.meta.get('drive_seed')!r}, expected {options.experiment.drive_seed}")
-            if rec.meta.get("rig_off", []) != sorted(options.experiment.rig_off):
-                raise IdentificationError(f"{Path(data_dir) / name}.npz: meta.rig_off: data with effects "
-                                          f"{rec.meta.get('rig_off')!r} off, expected {sorted(options.experiment.rig_off)}")
-    return out
 
 
 def _samples(record: Record, prototype: Prototype, options: IdentificationOptions, stream: int) -> Samples:

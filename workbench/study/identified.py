@@ -190,7 +190,7 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
     The rig's runs depend on the seed (its drives' noise): ``data_root/rig/seed<S>``.
     """
     from workbench.errors import IdentificationError
-    from workbench.experiments.pipeline import load_data, simulate_data
+    from workbench.experiments.data import load_data, simulate_data
     from workbench.robot.prototype import load_prototype
 
     proto = load_prototype(prototype)
@@ -207,7 +207,8 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
 
 def run_identification(job: IdentificationJob, data_root: str | Path, models_root: str | Path) -> IdentificationSummary:
     """Identify one job from the simulated data and write its models and ``summary.json``."""
-    from workbench.experiments.pipeline import identify, load_data
+    from workbench.experiments.data import load_data
+    from workbench.experiments.pipeline import identify
     from workbench.robot.model import save_model
     from workbench.robot.prototype import load_prototype
 

@@ -1,0 +1,146 @@
+"""The identification data: the trajectories, run on the plant, and their records written and read.
+
+:func:`load_trajectories` reads and checks the six identification
+trajectories and the held-out one; :func:`simulate_data` runs them on the
+plant (:mod:`.runs`) and writes the raw records; :func:`load_data` reads them
+back, checking they belong to the prototype and the options. The
+identification itself is :func:`workbench.experiments.pipeline.identify`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable
+
+from workbench.errors import IdentificationError, WorkbenchError
+from workbench.experiments.measurement import Record, load_record, save_record
+from workbench.experiments.runs import ExperimentOptions, simulate
+from workbench.identification.excitation import check_trajectory
+from workbench.robot.prototype import Prototype, models_dir
+from workbench.robot.trajectory import FourierTrajectory, load_trajectory
+
+if TYPE_CHECKING:  # the options type only: the pipeline is not needed to make or read the data
+    from workbench.experiments.pipeline import IdentificationOptions
+
+__all__ = ["trajectory_dir", "load_trajectories", "simulate_data", "load_data"]
+
+
+def trajectory_dir() -> Path:
+    """The repository's ``scenarios/trajectories`` folder."""
+    return models_dir().parent / "scenarios" / "trajectories"
+
+
+def load_trajectories(options: IdentificationOptions, geometry) -> dict[str, FourierTrajectory]:
+    """Load and check the identification and held-out trajectories.
+
+    Raises
+    ------
+    IdentificationError
+        A file is missing or invalid, or a trajectory leaves the workspace.
+    """
+    folder = Path(options.trajectories_dir) if options.trajectories_dir else trajectory_dir()
+    out = {}
+    for name in (*options.trajectories, options.validation):
+        path = folder / f"{name}.toml"
+        try:
+            traj = load_trajectory(path)
+        except WorkbenchError as exc:
+            raise IdentificationError(str(exc)) from None
+        check_trajectory(traj, geometry, options.excitation, name=str(path))
+        out[name] = traj
+    return out
+
+
+def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path | None = None,
+                  progress: Callable[[str, float], None] | None = None, workers: int = 1) -> dict[str, Record]:
+    """Run every trajectory on the plant; write ``<data_dir>/<name>.npz`` when ``data_dir`` is given.
+
+    In engine mode the FMUs are built (when outdated) once, then copied to a
+    private folder for all the runs: the runs use one build, and a rebuild in
+    the shared FMU folder meanwhile (another process, an edited package)
+    cannot swap an FMU under a run. With ``workers > 1`` the runs are spread
+    over that many processes (the records are the same: the runs are
+    deterministic and independent).
+    """
+    import shutil
+    import tempfile
+
+    from workbench.experiments.runs import FMUS, RIG_FMUS
+
+    if workers < 1:
+        raise IdentificationError(f"workers: expected 1 or more, got {workers}")
+    trajs = load_trajectories(options, prototype.geometry)
+    records = {}
+    with tempfile.TemporaryDirectory(prefix="wb-ident-fmus-") as tmp:
+        xopts = options.experiment
+        if xopts.engine in ("cosim", "rig"):
+            from workbench.fmu.build import build_fmu, fmu_path
+
+            for fmu in (RIG_FMUS if xopts.engine == "rig" else FMUS):
+                src = build_fmu(fmu, xopts.fmu_dir) if xopts.build else fmu_path(fmu, xopts.fmu_dir)
+                try:
+                    shutil.copyfile(src, Path(tmp) / src.name)
+                except OSError as exc:
+                    raise IdentificationError(f"{src}: a built {fmu} FMU (run 'workbench build'): {exc.strerror}") from None
+            xopts = replace(xopts, fmu_dir=tmp, build=False)
+        if workers > 1:
+            import concurrent.futures as cf
+            import multiprocessing as mp
+
+            with cf.ProcessPoolExecutor(min(workers, len(trajs)), mp_context=mp.get_context("spawn"),
+                                        initializer=_end_without_finalizers) as pool:
+                futures = {pool.submit(simulate, prototype, traj, _run_options(xopts, k), name): name
+                           for k, (name, traj) in enumerate(trajs.items())}
+                for fut in cf.as_completed(futures):
+                    records[futures[fut]] = fut.result()
+                    if progress:
+                        progress(futures[fut], 1.0)
+            records = {name: records[name] for name in trajs}
+        else:
+            for k, (name, traj) in enumerate(trajs.items()):
+                cb = (lambda f, n=name: progress(n, f)) if progress else None
+                records[name] = simulate(prototype, traj, _run_options(xopts, k), name=name, progress=cb)
+                if progress:
+                    progress(name, 1.0)
+    if data_dir is not None:
+        for name, rec in records.items():
+            save_record(rec, Path(data_dir) / f"{name}.npz")
+    return records
+
+
+def _run_options(xopts: ExperimentOptions, k: int) -> ExperimentOptions:
+    """The options of the ``k``-th run: on the rig, its own noise stream of the drives."""
+    return replace(xopts, drive_stream=k + 1) if xopts.engine == "rig" else xopts
+
+
+def _end_without_finalizers() -> None:
+    """A simulation worker ends with ``os._exit`` once its interpreter has shut down its Python side.
+
+    pythonfmu 0.7's binary reads memory it already freed when the process's C
+    libraries are finalised (it aborts about one exit in ten to twenty, with
+    "corrupted double-linked list"); the worker's results are sent by then,
+    so skipping the C finalisers loses nothing and keeps the message away.
+    """
+    import atexit
+    import os
+
+    atexit.register(os._exit, 0)
+
+
+def load_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path) -> dict[str, Record]:
+    """Read the records written by :func:`simulate_data`, checking they match the prototype and trajectories.
+
+    Rig records must also be of the options' engine and drive seed.
+    """
+    trajs = load_trajectories(options, prototype.geometry)
+    out = {name: load_record(Path(data_dir) / f"{name}.npz", prototype, traj) for name, traj in trajs.items()}
+    if options.experiment.engine == "rig":
+        for name, rec in out.items():
+            if not rec.measured or rec.meta.get("drive_seed") != options.experiment.drive_seed:
+                raise IdentificationError(f"{Path(data_dir) / name}.npz: meta.drive_seed: data of drive seed "
+                                          f"{rec.meta.get('drive_seed')!r}, expected {options.experiment.drive_seed}")
+            if rec.meta.get("rig_off", []) != sorted(options.experiment.rig_off):
+                raise IdentificationError(f"{Path(data_dir) / name}.npz: meta.rig_off: data with effects "
+                                          f"{rec.meta.get('rig_off')!r} off, expected {sorted(options.experiment.rig_off)}")
+    return out

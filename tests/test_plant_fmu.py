@@ -7,7 +7,7 @@ import pytest
 
 import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
-import fmpy
+import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave

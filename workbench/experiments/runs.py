@@ -192,41 +192,19 @@ def simulate(prototype: Prototype, traj: FourierTrajectory, options: ExperimentO
 
 
 def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions, name: str, progress) -> Record:
-    import tempfile
-
-    from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import run_scenario
-    from workbench.cosim.scenario import load_scenario
-
     h = options.step
     n = int(round(options.periods * traj.period / h))
     ref = prototype.source or prototype.name
     gains = "\n".join(f"fmus.ctrl.parameters.Kp{i} = {options.kp!r}\nfmus.ctrl.parameters.Kd{i} = {options.kd!r}" for i in (1, 2, 3))
-    with tempfile.TemporaryDirectory(prefix="wb-ident-") as tmp:
-        tfile = Path(tmp) / f"{name}.toml"
-        tfile.write_text(trajectory_to_toml(traj))
-        sfile = Path(tmp) / "scenario.toml"
-        sfile.write_text(
-            f"extends = {json.dumps(str(scenario_file()))}\n"
-            f"name = {json.dumps(f'ident-{name}-{prototype.name}')}\n"
-            f"stop = {n * h!r}\nstep = {h!r}\n"
-            f"fmus.ctrl.parameters.variant = {json.dumps(options.controller)}\n"
-            f"fmus.ctrl.parameters.prototype = {json.dumps(ref)}\n"
-            f"fmus.plant.parameters.prototype = {json.dumps(ref)}\n"
-            f"fmus.plant.parameters.internal_step = {h!r}\n"
-            f"fmus.traj.parameters.trajectory_file = {json.dumps('file:' + str(tfile))}\n"
-            f"{gains}\n")
-        try:
-            scenario = load_scenario(sfile)
-            cb = (lambda t, stop, wall: progress(t / stop)) if progress is not None else None
-            mopts = MasterOptions(fmu_dir=Path(options.fmu_dir) if options.fmu_dir else None, build_missing=options.build,
-                                  progress=cb, progress_every=1000)
-            result = run_scenario(scenario, mopts)
-        except WorkbenchError as exc:
-            raise IdentificationError(f"experiment {name} on {prototype.name}: {exc}") from None
-    if not result.ok:
-        raise IdentificationError(f"experiment {name} on {prototype.name}: the co-simulation failed at "
-                                  f"t = {result.simulated_time_s:.4g} s: {result.error}")
+    lines = (f"name = {json.dumps(f'ident-{name}-{prototype.name}')}\n"
+             f"stop = {n * h!r}\nstep = {h!r}\n"
+             f"fmus.ctrl.parameters.variant = {json.dumps(options.controller)}\n"
+             f"fmus.ctrl.parameters.prototype = {json.dumps(ref)}\n"
+             f"fmus.plant.parameters.prototype = {json.dumps(ref)}\n"
+             f"fmus.plant.parameters.internal_step = {h!r}\n"
+             f"fmus.traj.parameters.trajectory_file = {json.dumps('file:{tmp}/' + name + '.toml')}\n"
+             f"{gains}\n")
+    result = _run_generated(prototype, name, scenario_file(), lines, options, progress, trajectory=traj)
     col = {nm: j for j, nm in enumerate(result.names)}
 
     def cols(prefix: str) -> np.ndarray:
@@ -240,8 +218,13 @@ def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: Expe
     return Record(name, t, q, dq, np.gradient(dq, h, axis=0), cols("plant.f"), qd, meta)
 
 
-def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, options: ExperimentOptions, progress):
-    """Run a generated scenario that extends ``base``; return the master's result."""
+def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, options: ExperimentOptions, progress,
+                   trajectory: FourierTrajectory | None = None):
+    """Run a generated scenario that extends ``base``; return the master's result.
+
+    ``{tmp}`` in ``lines`` is the run's temporary folder; ``trajectory``, when given, is
+    written there as ``{name}.toml`` for the scenario to name.
+    """
     import tempfile
 
     from workbench.cosim.master import MasterOptions
@@ -249,6 +232,8 @@ def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, opti
     from workbench.cosim.scenario import load_scenario
 
     with tempfile.TemporaryDirectory(prefix="wb-ident-") as tmp:
+        if trajectory is not None:
+            (Path(tmp) / f"{name}.toml").write_text(trajectory_to_toml(trajectory))
         sfile = Path(tmp) / "scenario.toml"
         sfile.write_text(f"extends = {json.dumps(str(base))}\n" + lines.replace("{tmp}", tmp))
         try:
@@ -277,7 +262,6 @@ def _simulate_rig(prototype: Prototype, traj: FourierTrajectory, options: Experi
     if unknown:
         raise IdentificationError(f"experiment options: rig_off {unknown[0]!r}, expected some of {', '.join(RIG_SWITCHES)}")
     gains += "".join(f"\n{key} = false" for e in options.rig_off for key in RIG_SWITCHES[e])
-    tname = f"{name}.toml"
     lines = (f"name = {json.dumps(f'ident-{name}-{prototype.name}')}\n"
              f"stop = {n * h!r}\nstep = {h!r}\n"
              f"fmus.ctrl.parameters.variant = {json.dumps(options.controller)}\n"
@@ -287,13 +271,9 @@ def _simulate_rig(prototype: Prototype, traj: FourierTrajectory, options: Experi
              f"fmus.drive.parameters.seed = {int(options.drive_seed)}\n"
              f"fmus.drive.parameters.stream = {int(options.drive_stream)}\n"
              f"fmus.plant.parameters.internal_step = {h!r}\n"
-             f"fmus.traj.parameters.trajectory_file = {json.dumps('file:{tmp}/' + tname)}\n"
+             f"fmus.traj.parameters.trajectory_file = {json.dumps('file:{tmp}/' + name + '.toml')}\n"
              f"{gains}\n")
-    import tempfile
-
-    with tempfile.TemporaryDirectory(prefix="wb-ident-traj-") as tdir:
-        (Path(tdir) / tname).write_text(trajectory_to_toml(traj))
-        result = _run_generated(prototype, name, rig_scenario_file(), lines.replace("{tmp}", tdir), options, progress)
+    result = _run_generated(prototype, name, rig_scenario_file(), lines, options, progress, trajectory=traj)
     col = {nm: j for j, nm in enumerate(result.names)}
 
     def cols(prefix: str, rows: slice) -> np.ndarray:

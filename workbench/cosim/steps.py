@@ -80,6 +80,8 @@ def get_outputs(p: FMUPlan) -> None:
 
 def gauss_seidel_step(plans: Sequence[FMUPlan], t: float, h: float, clock: Clock) -> None:
     """One Gauss-Seidel step from ``t``: set, step and get each FMU in turn (doStep time into ``clock``)."""
+    # put_inputs / get_outputs written out: this is the default algorithm's loop, and the two calls per
+    # FMU and step they would add show in bench/instructions.py (the Jacobi step below calls them)
     pc = time.perf_counter
     for p in plans:
         put = p.put
@@ -103,11 +105,7 @@ def jacobi_step(plans: Sequence[FMUPlan], t: float, h: float, clock: Clock) -> N
     """One Jacobi step from ``t``: set every FMU's inputs, step every FMU, get every FMU's outputs."""
     pc = time.perf_counter
     for p in plans:
-        put = p.put
-        if put is not None:
-            st = put()
-            if st > 1:
-                p.instance.check(st, "setReal")
+        put_inputs(p)
     for p in plans:
         t0 = pc()
         st = p.step(t, h, 1)
@@ -115,11 +113,7 @@ def jacobi_step(plans: Sequence[FMUPlan], t: float, h: float, clock: Clock) -> N
         if st > 1:
             p.instance.check_step(st, t, h)
     for p in plans:
-        get = p.get
-        if get is not None:
-            st = get()
-            if st > 1:
-                p.instance.check(st, "getReal")
+        get_outputs(p)
 
 
 def _step_rest(p: FMUPlan, t: float, h: float) -> None:

@@ -10,6 +10,8 @@ and the native controller FMU) and counted (the paper's Table II):
   ``W[:, cols] @ p`` with the parameter values as inputs or folded constants;
   :func:`trace_model_forces` records the same forces on a caller's tape;
 * :func:`model_terms_programs`: ``M``, ``C`` and ``G`` of a model;
+* :func:`regressor_form_program`: a model's forces in the regressor form
+  ``tau = Y(q, dq, ddq) phi``, its parameters as inputs, only its columns computed;
 * :func:`fk_step_program`: one Newton step of forward kinematics, and
   :func:`fk_newton_loop` the whole iteration with its retry from the level
   pose (:class:`~workbench.robot.newton.NewtonLoop`);
@@ -19,7 +21,7 @@ and the native controller FMU) and counted (the paper's Table II):
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from workbench.robot import closed_form as cf
 from workbench.robot.newton import NewtonLoop
@@ -30,6 +32,7 @@ __all__ = [
     "regressor_program",
     "trace_model_forces",
     "model_terms_programs",
+    "regressor_form_program",
     "fk_step_program",
     "fk_newton_loop",
     "rod_jacobian_program",
@@ -156,6 +159,40 @@ def model_terms_programs(geometry: Geometry, columns: Sequence[int], values: Seq
             outs[i][k] = acc
     m = tape.program([outs[i][k] for i in range(3) for k in range(3)], [*q, *phi, *sg])
     return {"M": m, "C": c, "G": g}
+
+
+def regressor_form_program(geometry: Geometry, basis: Sequence[Mapping[int, float]]) -> Program:
+    """Program of a model's forces in the regressor form ``tau = Y(q, dq, ddq) phi``.
+
+    Parameters
+    ----------
+    geometry : Geometry
+        Its lengths are folded in as constants.
+    basis : sequence of mappings
+        One per model parameter: ``{regressor column index: weight}``; column
+        ``j`` of ``Y`` is ``sum_k weight_k W[:, k]`` (one entry of weight 1
+        for a parameter that multiplies one column).
+
+    Inputs are ``q0..2, phi0..2, dq0..2, ddq0..2, sg0..2`` then the parameter
+    values ``p0..``, which are not folded in: the program is the regressor
+    times the identified vector, as a controller evaluates it. One trace
+    computes every column, so the kinematics the columns share is computed
+    once, and dead-code elimination keeps only what the model's columns need.
+    """
+    tape = Tape()
+    q, phi, dq, ddq, sg = (tape.inputs(name, 3) for name in ("q", "phi", "dq", "ddq", "sg"))
+    p = tape.inputs("p", len(basis))
+    w = cf.regressor_scalar(_constants(geometry), q, phi, dq, ddq, fn=tape, sign=_sign_by(dq, sg))
+    out = []
+    for i in range(3):
+        acc = 0.0
+        for pj, weights in zip(p, basis):
+            y = 0.0
+            for col, wt in weights.items():
+                y = y + w[i][int(col)] * float(wt)
+            acc = acc + y * pj
+        out.append(acc)
+    return tape.program(out, [*q, *phi, *dq, *ddq, *sg, *p])
 
 
 def fk_step_program(geometry: Geometry) -> Program:

@@ -1,4 +1,4 @@
-"""Table II analogue: operations and time to evaluate M, C, G of a model from generated closed-form code.
+"""Table II analogue: operations (and time) to evaluate a model from generated code, as M, C, G and as Y phi.
 
 The straight-line code comes from :func:`workbench.robot.codegen.model_terms_programs`
 (a tracer over :mod:`workbench.robot.closed_form` with constant folding,
@@ -23,6 +23,14 @@ count ``+``, ``-`` and negations; multiplications ``*`` and ``/``; ``sin``,
 share the kinematic subexpressions, which a joint program would compute
 once).
 
+The second form, :func:`count_regressor_form`, is the regressor form
+``tau = Y(q, dq, ddq) phi`` (:func:`workbench.robot.codegen.regressor_form_program`):
+one program for the whole force, the identified values as inputs (not
+folded), only the model's columns computed and the kinematics they share
+computed once. Friction columns are left out here too, so both forms count
+the same physics (rigid bodies and ``J``); ``ddq`` is an input of this form,
+while ``M`` is counted as its nine entries, without the product ``M ddq``.
+
 The rod angles ``phi`` (from forward kinematics, needed by both models) are
 inputs, not counted. The counts depend on how the expressions are written (this parametrisation:
 rod angles as dependent coordinates, 3x3 cofactor solves), so they are
@@ -36,7 +44,7 @@ import math
 import time
 from dataclasses import dataclass
 
-__all__ = ["TermCount", "ModelCount", "count_model", "TERMS"]
+__all__ = ["TermCount", "ModelCount", "count_model", "RegressorCount", "count_regressor_form", "rigid_basis", "TERMS"]
 
 TERMS = ("M", "C", "G", "M+C+G")
 _N_RIGID = 73  # 70 body parameters + J1..J3; 73..78 are friction
@@ -101,7 +109,7 @@ def _arguments(program, sample: dict) -> tuple:
     return tuple(out)
 
 
-def count_model(name: str, geometry, columns, values) -> ModelCount:
+def count_model(name: str, geometry, columns, values, timed: bool = True) -> ModelCount:
     """Count and time the generated M, C, G code of one model.
 
     Parameters
@@ -113,6 +121,8 @@ def count_model(name: str, geometry, columns, values) -> ModelCount:
         The model's regressor columns (:attr:`~workbench.robot.model.DynamicModel.column_indices`).
     values : sequence of float
         The parameter values.
+    timed : bool
+        Time the generated Python (otherwise ``microseconds`` is NaN).
 
     Returns
     -------
@@ -132,9 +142,94 @@ def count_model(name: str, geometry, columns, values) -> ModelCount:
     for key in ("M", "C", "G"):
         p = progs[key]
         cnt = p.count()
-        us = _time_us(p.compile(f"term_{key}"), _arguments(p, sample))
+        us = _time_us(p.compile(f"term_{key}"), _arguments(p, sample)) if timed else math.nan
         out[key] = TermCount(cnt.additions, cnt.multiplications, cnt.functions, us)
         total_a, total_m, total_f, total_us = (total_a + cnt.additions, total_m + cnt.multiplications,
                                                total_f + cnt.functions, total_us + us)
     out["M+C+G"] = TermCount(total_a, total_m, total_f, total_us)
     return ModelCount(name, sum(1 for c in cols if c < _N_RIGID), out)
+
+
+@dataclass(frozen=True)
+class RegressorCount:
+    """Operations of a model's forces in the regressor form ``tau = Y(q, dq, ddq) phi``.
+
+    Attributes
+    ----------
+    model : str
+    n_parameters : int
+        The model's parameters that have a rigid-body or ``J`` column (the ones counted).
+    additions, multiplications, functions : int
+        ``+/-``, ``x/÷`` and ``sin/cos/sqrt`` of the one program.
+    microseconds : float
+        Time of one evaluation of the generated Python (NaN when not timed).
+    """
+
+    model: str
+    n_parameters: int
+    additions: int
+    multiplications: int
+    functions: int
+    microseconds: float
+
+    @property
+    def operations(self) -> int:
+        """``+/-`` and ``x/÷`` together (what the paper's 5998 and 574 add up)."""
+        return self.additions + self.multiplications
+
+
+def rigid_basis(model) -> list[dict[int, float]]:
+    """Per parameter of a model, its rigid-body and ``J`` columns with their weights; parameters without any dropped.
+
+    Parameters
+    ----------
+    model : DynamicModel
+
+    Returns
+    -------
+    list of dict
+        ``{regressor column index: weight}``, in the model's parameter order.
+    """
+    import numpy as np
+
+    out = []
+    for row in np.asarray(model.basis):
+        cols = {int(k): float(row[k]) for k in np.flatnonzero(row) if k < _N_RIGID}
+        if cols:
+            out.append(cols)
+    return out
+
+
+def count_regressor_form(name: str, geometry, model, timed: bool = False) -> RegressorCount:
+    """Count (and time) a model's forces in the regressor form, its friction columns left out.
+
+    Parameters
+    ----------
+    name : str
+        Label.
+    geometry : Geometry
+    model : DynamicModel
+        Its own parameters (tied ones multiply their weighted sum of columns).
+    timed : bool
+        Time the generated Python.
+
+    Returns
+    -------
+    RegressorCount
+    """
+    import numpy as np
+
+    from workbench.robot.codegen import regressor_form_program
+    from workbench.robot.kinematics import forward_kinematics
+
+    basis = rigid_basis(model)
+    prog = regressor_form_program(geometry, basis)
+    cnt = prog.count()
+    us = math.nan
+    if timed:
+        cfg = forward_kinematics(geometry, [0.27, 0.22, 0.25])
+        keep = [j for j, row in enumerate(np.asarray(model.basis)) if np.any(row[:_N_RIGID])]
+        sample = {"q": cfg.q[0], "phi": cfg.phi[0], "dq": (0.1, -0.05, 0.08), "ddq": (0.3, -0.2, 0.1),
+                  "sg": (1.0, -1.0, 1.0), "p": [float(model.values[j]) for j in keep]}
+        us = _time_us(prog.compile("regressor_form"), _arguments(prog, sample))
+    return RegressorCount(name, len(basis), cnt.additions, cnt.multiplications, cnt.functions, us)

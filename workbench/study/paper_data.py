@@ -7,13 +7,21 @@ RMS errors are in mm.
 
 from __future__ import annotations
 
-__all__ = ["TABLE_II", "RMS_TABLES", "TABLE_VIII", "TABLE_IX", "PATH_ERRORS_MM"]
+__all__ = ["TABLE_II", "TABLE_II_SIZES", "table_ii_total", "RMS_TABLES", "TABLE_VIII", "TABLE_IX", "PATH_ERRORS_MM"]
 
 #: Table II: (additions/subtractions, multiplications/divisions) per term and model.
 TABLE_II = {
     "complete": {"M": (639, 838), "C": (1247, 2989), "G": (91, 197), "M+C+G": (1974, 4024)},
     "reduced": {"M": (46, 140), "C": (59, 222), "G": (31, 76), "M+C+G": (136, 438)},
 }
+#: The sizes of the models Table II counts: Model 1 the 28 base parameters, Model 2 the 12 relevant ones.
+TABLE_II_SIZES = {"complete": 28, "reduced": 12}
+
+
+def table_ii_total(model: str, term: str = "M+C+G") -> int:
+    """A Table II row's ``+/-`` and ``x/÷`` together: M+C+G is 5998 operations for Model 1, 574 for Model 2."""
+    additions, multiplications = TABLE_II[model][term]
+    return additions + multiplications
 
 #: Table IX: RMS error of eq. (16) on the actual robot, mm, per model and test trajectory 1-4.
 TABLE_IX = {"complete": (0.8679, 1.4869, 1.2938, 1.5737), "reduced": (0.5026, 0.6211, 0.4935, 0.5379)}

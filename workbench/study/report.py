@@ -30,7 +30,7 @@ from typing import Callable
 
 from workbench.batch.figures import drawn
 from workbench.batch.report import write_summary_csv
-from workbench.study import figures, sections
+from workbench.study import figures, sections, table_ii
 from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_csv
 from workbench.study.run import ABLATION_BASE
 
@@ -107,7 +107,7 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
     parts.append(_section("Tables V-VII", lambda: sections.rms_section(rms, protos, level, out)))
     parts.append(_section("Noise sweep", lambda: sections.sweep_section(rms, idents, protos, levels, out)))
     parts.append(_section("Table VIII", lambda: sections.table_viii_section(idents, models_root, protos)))
-    parts.append(_section("Table II", lambda: sections.table_ii_section(idents, models_root, protos)))
+    parts.append(_section("Table II", lambda: table_ii.table_ii_section(idents, models_root, protos, out)))
     parts.append("<h2>Figures</h2>")
     parts.append(_figure("Fig. 4: the virtual prototype", "fig4.png", out, lambda: (
         figures.figure_prototype(load_prototype(protos[0] if protos else 1)),

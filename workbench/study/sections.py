@@ -1,4 +1,4 @@
-"""The sections of the study's report: the verdicts, the identifications, Tables V-VIII and II, the noise sweep.
+"""The sections of the study's report: the verdicts, the identifications, Tables V-VIII, the noise sweep.
 
 Each section function returns its HTML and writes its CSV beside the report;
 the data are the batch's outcomes (:func:`rms_index`) and the
@@ -19,7 +19,7 @@ from workbench.study.run import ABLATION_AXIS, ABLATION_BASE, IDENTIFIED_MODELS,
 from workbench.study.verdict import diagnosis, verdict
 
 __all__ = ["mean_ci", "rms_index", "summary_columns", "verdicts_section", "identification_section", "rms_section",
-           "sweep_section", "table_viii_section", "table_ii_section"]
+           "sweep_section", "table_viii_section"]
 
 
 def _t975(n: int) -> float:
@@ -316,36 +316,3 @@ def table_viii_section(idents, models_root: Path, protos) -> str:
             "counterpart in the model).</p>"
             + table(["prototype", "parameter", "combines", "unit", "value", "std", "std %", "true value"], rows, left=3))
 
-
-def table_ii_section(idents, models_root: Path, protos) -> str:
-    from workbench.study.opcount import TERMS, count_model
-    from workbench.study.paper_data import TABLE_II
-    from workbench.robot.model import load_model
-    from workbench.robot.prototype import load_prototype
-    from workbench.study.identified import IdentificationJob, model_folder
-
-    # the first prototype with identified models (their size is the same for every prototype of a study)
-    p, seed = next(((p, min(s.seed for s in idents if s.prototype == p and s.level == "1" and s.simplify))
-                    for p in protos if any(s.prototype == p and s.level == "1" and s.simplify for s in idents)),
-                   (None, None))
-    if p is None:
-        return ""
-    folder = model_folder(models_root, IdentificationJob(p, seed, "1"))
-    counts = {}
-    for kind in ("complete", "reduced"):
-        m = load_model(folder / f"{kind}.toml").expanded()
-        counts[kind] = count_model(kind, load_prototype(p).geometry, m.column_indices, m.values)
-    rows = []
-    for term in TERMS:
-        r = [term]
-        for kind in ("complete", "reduced"):
-            c = counts[kind].terms[term]
-            pa, pm = TABLE_II[kind][term]
-            r += [f"{c.additions} / {c.multiplications}", f"{pa} / {pm}"]
-        rows.append(r)
-    sizes = f"Model 1 {counts['complete'].n_parameters}, Model 2 {counts['reduced'].n_parameters} parameters"
-    return ("<h2>Cost of the model (Table II analogue)</h2><p class='note'>Additions / multiplications of the "
-            f"generated straight-line code for M, C and G, Prototype {html.escape(p)}, seed {seed} ({sizes}); "
-            "the paper's counts beside (574 against 5998 operations for M + C + G). Our counts depend on how the "
-            "expressions are written, so compare Model 1 with Model 2 here, not digit for digit with the paper.</p>"
-            + table(["term", "Model 1 (ours)", "Model 1 (paper)", "Model 2 (ours)", "Model 2 (paper)"], rows))

@@ -158,31 +158,62 @@ def fig6(batch) -> tuple[bytes | None, str]:
     return png_bytes(fig), "Fig. 6 analogue: the test trajectories (eq. 15, nH = 11) and the tilt they give the platform."
 
 
+_STYLES = (("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."), ("v", (0, (5, 1, 1, 1))))
+
+
 def fig8(idents, protos) -> tuple[bytes | None, str]:
-    """Fig. 8 analogue: the held-out force error along the reduction, first seed per prototype."""
-    curves = {}
+    """Fig. 8 analogue: the held-out force error along the reduction path, one panel per prototype, every seed.
+
+    The x axis is the number of parameters (integer ticks, from Model 1's size
+    down to one); each seed's path has its own marker and line style; Model 2,
+    the size the loop chose, is marked on its path and labelled with its size.
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
+
+    paths = {}
     for p in protos:
-        s = sorted((x for x in idents if x.prototype == p and x.level == "1" and x.simplify), key=lambda x: x.seed)
-        if s and s[0].reduction_sizes:
-            curves[p] = s[0]
-    if not curves:
+        s = sorted((x for x in idents if x.prototype == p and x.level == "1" and x.simplify
+                    and getattr(x, "effects", "all") == "all" and x.reduction_sizes), key=lambda x: x.seed)
+        if s:
+            paths[p] = s
+    if not paths:
         return None, "Fig. 8 analogue: no identification summaries"
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(13, 4.5))
-    for p, s in curves.items():
-        line = ax.plot(s.reduction_sizes, 100 * np.array(s.reduction_errors), "o-", ms=4, label=f"Prototype {p}")[0]
-        ax.plot([s.reduced_size], [100 * s.held_out_error[1]], "*", ms=14, color=line.get_color(),
-                label=f"Prototype {p}: Model 2 ({s.reduced_size} parameters)")
-    ax.set_xlabel("number of parameters")
-    ax.set_ylabel("held-out relative force error (%)")
-    ax.set_yscale("log")
-    ax.invert_xaxis()
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, ncol=2)
-    ax.set_title("Fig. 8 analogue: force prediction error along the reduction (first seed per prototype)",
-                 fontsize=10)
-    return png_bytes(fig), ("Relative RMS force error on the held-out trajectory at each step of the reduction loop "
-                       "(estimates against the plant's exact forces); the star is Model 2 at its consistent values.")
+    fig, axes = plt.subplots(1, len(paths), figsize=(max(6.0, 4.6 * len(paths)), 4.4), sharey=True, squeeze=False)
+    top = max(max(x.reduction_sizes) for s in paths.values() for x in s)
+    for ax, (p, seeds) in zip(axes[0], paths.items()):
+        for k, x in enumerate(seeds):
+            marker, ls = _STYLES[k % len(_STYLES)]
+            sizes = np.asarray(x.reduction_sizes)
+            err = 100 * np.asarray(x.reduction_errors)
+            line = ax.plot(sizes, err, marker=marker, ls=ls, ms=4, lw=1.2, mfc="none",
+                           label=f"seed {x.seed}: Model 2 = {x.reduced_size}"
+                                 + ("" if x.feasible_found else " (no feasible set)"))[0]
+            at = np.flatnonzero(sizes == x.reduced_size)
+            y = float(err[at[0]]) if at.size else 100 * float(x.held_out_error[1])
+            ax.plot([x.reduced_size], [y], marker="*", ms=15, color=line.get_color(), mec="k", mew=0.6, ls="none")
+            ax.annotate(f"{x.reduced_size}", (x.reduced_size, y), xytext=(0, 9 + 9 * k), textcoords="offset points",
+                        ha="center", fontsize=8, color=line.get_color(), fontweight="bold")
+        ax.axvline(12, color="0.5", ls=":", lw=1)
+        ax.text(12, 0.02, " the paper's Model 2 (12)", transform=ax.get_xaxis_transform(), rotation=90,
+                va="bottom", ha="right", fontsize=7, color="0.35")
+        ax.set_xlim(top + 0.7, 0.3)  # the path runs from Model 1's size (left) down to one parameter
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True, nbins=min(top, 15)))
+        ax.set_yscale("log")
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 3.0, 5.0)))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.grid(alpha=0.3, which="both")
+        ax.set_xlabel("number of parameters")
+        ax.set_title(f"Prototype {p}", fontsize=10)
+        ax.legend(fontsize=7, loc="upper left")
+    axes[0][0].set_ylabel("held-out relative force error (%)")
+    seeds = sorted({x.seed for s in paths.values() for x in s})
+    return png_bytes(fig), (f"Relative RMS force error on the held-out trajectory (the estimates against the "
+                            f"plant's exact forces) at each step of the reduction loop, from Model 1's "
+                            f"{top} parameters down to one, identification seed{'s' if len(seeds) > 1 else ''} "
+                            f"{', '.join(map(str, seeds))}; the star and the number are Model 2, the size the loop "
+                            "chose, the dotted line the paper's 12.")
 
 
 def fig9(batch, protos) -> tuple[bytes | None, str]:

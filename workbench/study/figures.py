@@ -15,11 +15,11 @@ from workbench.batch.figures import first_ok_run, joint_error_png, png_bytes, py
 from workbench.study.page import MODEL_LABELS, num_key
 from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
 
-__all__ = ["figure_prototype", "pick_run", "trajectory_files", "fig5", "fig6", "fig8", "fig9"]
+__all__ = ["figure_prototype", "pick_run", "describe_run", "trajectory_files", "fig5", "fig6", "fig8", "fig9"]
 
 
-def figure_prototype(prototype, q=(0.30, 0.20, 0.26)) -> bytes:
-    """Fig. 4 analogue: the virtual prototype at a pose (rails, sliders, rods, platform), matplotlib 3D."""
+def figure_prototype(prototype, q=(0.30, 0.20, 0.26), dpi: int = 110) -> bytes:
+    """Fig. 4 analogue: the virtual prototype at a pose (rails, sliders, rods, platform), matplotlib 3D, at ``dpi``."""
     from workbench.robot import kinematics as kin
     from workbench.robot.geometry import radial_axes
 
@@ -48,13 +48,30 @@ def figure_prototype(prototype, q=(0.30, 0.20, 0.26)) -> bytes:
     ax.set_title(f"{prototype.name} at q = {', '.join(f'{x:.2f}' for x in q)} m "
                  f"(roll {np.degrees(cfg.rpy[0, 0]):.1f}, pitch {np.degrees(cfg.rpy[0, 1]):.1f} deg)", fontsize=10)
     ax.legend(fontsize=8, loc="upper left")
-    return png_bytes(fig)
+    return png_bytes(fig, dpi)
 
 
 def pick_run(batch, **want):
     """The first ok run matching ``want``; the noise level 1 and the whole rig unless ``want`` says otherwise."""
     want.setdefault(ABLATION_AXIS, ABLATION_BASE)
     return first_ok_run(batch.outcomes, {"ident_noise": "1", ABLATION_AXIS: ABLATION_BASE}, **want)
+
+
+def describe_run(o) -> str:
+    """What a run is, in words: its controller and model, prototype, test trajectory and seed."""
+    c = o.coords
+    model = c.get("model", "")
+    label = MODEL_LABELS.get(model, model)
+    text = (f"{label} on Prototype {c.get('prototype', '')}" if model in ("true", "true-linear", "pd")
+            else f"PD+ with {label} on Prototype {c.get('prototype', '')}")
+    if "trajectory" in c:
+        text += f", test trajectory {c['trajectory']}"
+    if "seed" in c:
+        text += (f", seed {c['seed']} (the loop's sensor noise" + ("" if model in ("true", "true-linear", "pd")
+                                                                  else " and the identification") + ")")
+    if c.get("ident_noise", "1") != "1":
+        text += f", identification noise level {c['ident_noise']}"
+    return text
 
 
 def fig5(batch, models_root: Path, protos) -> tuple[bytes | None, str]:
@@ -101,9 +118,9 @@ def fig5(batch, models_root: Path, protos) -> tuple[bytes | None, str]:
         a.legend(fontsize=8, loc="upper right")
         a.grid(alpha=0.3)
     ax.set_title(f"Fig. 5 analogue: actuator 1 of prototype {p}, trajectory {o.coords.get('trajectory', '')}", fontsize=10)
-    return png_bytes(fig), (f"Run {o.run_id}: the force applied to slider 1 against the inverse-dynamics prediction of "
-                       f"the seed-{seed} models from the plant's positions and velocities (accelerations by central "
-                       "differences); below, each prediction's error.")
+    return png_bytes(fig), (f"{describe_run(o)}: the force applied to slider 1 against the inverse-dynamics "
+                            f"prediction of the models identified with seed {seed}, from the plant's positions and "
+                            "velocities (accelerations by central differences); below, each prediction's error.")
 
 
 def trajectory_files(batch) -> dict[str, Path]:
@@ -155,6 +172,7 @@ def fig6(batch) -> tuple[bytes | None, str]:
         ax.legend(fontsize=7, loc="upper right")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
+    fig.tight_layout(h_pad=1.2)  # room for each row's titles above the tick labels of the row before
     return png_bytes(fig), "Fig. 6 analogue: the test trajectories (eq. 15, nH = 11) and the tilt they give the platform."
 
 
@@ -229,5 +247,7 @@ def fig9(batch, protos) -> tuple[bytes | None, str]:
         title = (f"Fig. 9 analogue: joint 1 absolute error, prototype {p}, trajectory "
                  f"{a.coords.get('trajectory', '')}, seed {a.coords.get('seed', '')}")
         runs = [(o, MODEL_LABELS[o.coords["model"]], color) for o, color in ((a, "tab:red"), (b, "tab:blue"))]
-        return joint_error_png(batch.out_dir, runs, title), f"Runs {a.run_id} and {b.run_id}."
+        return joint_error_png(batch.out_dir, runs, title), (
+            f"{describe_run(a)}, against the same with {MODEL_LABELS[b.coords['model']]}: the absolute tracking "
+            "error of joint 1.")
     return None, "Fig. 9 analogue: needs ok runs of Model 1 and Model 2"

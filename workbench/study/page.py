@@ -49,11 +49,19 @@ def relative(path: Path) -> str:
         return Path(path).name
 
 
-def img(png: bytes | None, caption: str, name: str, out: Path) -> str:
+def img(png: bytes | None, caption: str, name: str, out: Path, scale: float = 1.0) -> str:
+    """A figure embedded in the page (and written as ``out/name``).
+
+    The image is shown at its own size divided by ``scale`` (2 for a figure
+    rendered at twice the resolution it is shown at), never wider than the page.
+    """
     if png is None:
         return f"<p class='note'>{html.escape(caption)}</p>"
     (out / name).write_bytes(png)
-    return (f"<figure><img alt='{html.escape(caption)}' src='data:image/png;base64,{base64.b64encode(png).decode()}'>"
+    width = int.from_bytes(png[16:20], "big") if png[12:16] == b"IHDR" else 0  # the PNG header's pixel width
+    style = f" style='width: {width / scale:.0f}px'" if width and scale != 1.0 else ""
+    return (f"<figure><img alt='{html.escape(caption)}'{style} "
+            f"src='data:image/png;base64,{base64.b64encode(png).decode()}'>"
             f"<figcaption>{html.escape(caption)} ({html.escape(name)})</figcaption></figure>")
 
 
@@ -80,8 +88,10 @@ table { border-collapse: collapse; margin: 8px 0 12px 0; font-size: 0.8em; }
 .wrap { overflow-x: auto; max-width: 100%; }
 th, td { border: 1px solid #ccc; padding: 3px 7px; text-align: right; vertical-align: top; }
 th { background: #f0f3f7; } td.l, th.l { text-align: left; }
-.note { color: #555; font-size: 0.9em; } figure { margin: 10px 0 18px 0; } img { width: 100%; border: 1px solid #eee; }
+.note { color: #555; font-size: 0.9em; } figure { margin: 10px 0 18px 0; }
+img { max-width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { color: #555; font-size: 0.85em; }
+ul.keeps { font-size: 0.8em; padding-left: 1.4em; } ul.keeps li { overflow-wrap: anywhere; }
 .verdicts { display: flex; gap: 12px; flex-wrap: wrap; }
 .verdict { flex: 1 1 340px; border: 2px solid #999; border-radius: 6px; padding: 4px 14px; }
 .verdict h3 span { text-transform: uppercase; letter-spacing: 0.05em; }

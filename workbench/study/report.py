@@ -30,7 +30,7 @@ from typing import Callable
 
 from workbench.batch.figures import drawn
 from workbench.batch.report import write_summary_csv
-from workbench.study import figures, sections, table_ii
+from workbench.study import figures, paper_gap, sections, table_ii
 from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_csv
 from workbench.study.run import ABLATION_BASE
 
@@ -63,9 +63,23 @@ def _section(title: str, make: Callable[[], str]) -> str:
         return f"<h2>{html.escape(title)}</h2><p class='note'>Not written: {html.escape(reason)}.</p>"
 
 
-def _figure(title: str, name: str, out: Path, make) -> str:
+def _figure(title: str, name: str, out: Path, make, scale: float = 1.0) -> str:
     fig = drawn(title, make)
-    return f"<h3>{html.escape(title)}</h3>" + img(fig.png, fig.caption, name, out)
+    return f"<h3>{html.escape(title)}</h3>" + img(fig.png, fig.caption, name, out, scale)
+
+
+def _cost(batch, idents, options: StudyReportOptions) -> str:
+    """What this call took, and what the study's parts cost when they were made (a reused part costs nothing now)."""
+    made_id = sum(float(s.wall_time_s) for s in idents if s.wall_time_s is not None)
+    times = [float(o.wall_time_s) for o in batch.outcomes if o.wall_time_s is not None]
+    t_id = options.identification_time_s
+    reused = f", {batch.n_skipped} of {len(batch.outcomes)} runs reused" if batch.n_skipped else ""
+    now = (f"This call took {t_id + batch.wall_time_s:.1f} s (identifications {t_id:.1f} s, runs "
+           f"{batch.wall_time_s:.1f} s{reused})." if math.isfinite(t_id)
+           else f"This call's runs took {batch.wall_time_s:.1f} s{reused}.")
+    return (now + f" The study's parts cost, when they were made: {len(idents)} identifications {made_id:.1f} s and "
+            f"{len(times)} runs {sum(times):.1f} s, each part's own wall time summed (the worker processes ran "
+            "them side by side, so the wall time of a first call is less).")
 
 
 def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
@@ -85,6 +99,7 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     models_root = Path(options.models_root)
     write_summary_csv(batch, out / "summary.csv", sections.summary_columns(batch, idents, models_root))
+    all_idents = list(idents)
     ablation_idents = [s for s in idents if s.effects != ABLATION_BASE]  # the rig's ablation: its own section
     idents = [s for s in idents if s.effects == ABLATION_BASE]
     rms = sections.rms_index(batch)
@@ -98,20 +113,20 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
     parts = [f"<h1>The paper's study: {html.escape(m.name)}</h1>",
              f"<p>{html.escape(m.description)}. Matrix <code>{html.escape(relative(m.path))}</code>: "
              f"{len(batch.outcomes)} runs ({ok} ok, {len(failed)} failed, {batch.n_skipped} reused), "
-             f"prototypes {', '.join(protos)}, seeds {', '.join(seeds)}; identifications "
-             f"{options.identification_time_s:.1f} s, runs {batch.wall_time_s:.1f} s. Data: "
+             f"prototypes {', '.join(protos)}, seeds {', '.join(seeds)}. {_cost(batch, all_idents, options)} Data: "
              "<a href='summary.csv'>summary.csv</a>, <a href='verdict.csv'>verdict.csv</a>, "
              "<a href='identification.csv'>identification.csv</a>, <a href='table_rms.csv'>table_rms.csv</a>.</p>"]
     parts.append(_section("Verdicts", lambda: sections.verdicts_section(rms, protos, levels, out, idents)))
     parts.append(_section("Identifications", lambda: sections.identification_section(idents, out, rms)))
     parts.append(_section("Tables V-VII", lambda: sections.rms_section(rms, protos, level, out)))
+    parts.append(_section("Differences from the paper", lambda: paper_gap.paper_gap_section(rms, protos, level)))
     parts.append(_section("Noise sweep", lambda: sections.sweep_section(rms, idents, protos, levels, out)))
     parts.append(_section("Table VIII", lambda: sections.table_viii_section(idents, models_root, protos)))
     parts.append(_section("Table II", lambda: table_ii.table_ii_section(idents, models_root, protos, out)))
     parts.append("<h2>Figures</h2>")
     parts.append(_figure("Fig. 4: the virtual prototype", "fig4.png", out, lambda: (
-        figures.figure_prototype(load_prototype(protos[0] if protos else 1)),
-        "Fig. 4 analogue: rails, sliders, rods and platform of the Exudyn prototype at a tilted pose")))
+        figures.figure_prototype(load_prototype(protos[0] if protos else 1), dpi=220),
+        "Fig. 4 analogue: rails, sliders, rods and platform of the Exudyn prototype at a tilted pose"), scale=2))
     parts.append(_figure("Fig. 5: force of the virtual prototype against the models", "fig5.png", out,
                          lambda: figures.fig5(batch, models_root, protos)))
     parts.append(_figure("Fig. 6: test trajectories", "fig6.png", out, lambda: figures.fig6(batch)))

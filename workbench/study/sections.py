@@ -123,6 +123,13 @@ def verdicts_section(rms, protos, levels, out: Path, idents=()) -> str:
     return "<h2>Verdict</h2><div class='verdicts'>" + "".join(blocks) + f"</div><p class='note'>{rule}</p>"
 
 
+def _kept_list(rows: list[list[str]]) -> str:
+    """The last column of the identification rows (Model 2's parameters) as a list below the table: it wraps as text."""
+    items = "".join(f"<li>Prototype {html.escape(r[0])}, noise level {html.escape(r[1])}, seed {html.escape(r[2])} "
+                    f"({html.escape(r[4])}): {html.escape(r[-1])}</li>" for r in rows)
+    return f"<p class='note'>Model 2 keeps:</p><ul class='keeps'>{items}</ul>" if rows else ""
+
+
 def identification_section(idents, out: Path, rms=None) -> str:
     rows = []
     for s in idents:
@@ -165,7 +172,7 @@ def identification_section(idents, out: Path, rms=None) -> str:
             "point. When no set is feasible, Model 2 is the set closest to feasible, at its consistent point. "
             "The least eigenvalue of the rigid-body mass matrix M - diag(J) over 1000 random workspace poses is "
             "reported for Model 1, not asserted (the paper finds models above 12 parameters infeasible).</p>"
-            + table(header, rows, left=3))
+            + table(header[:-1], [r[:-1] for r in rows], left=3) + _kept_list(rows))
     if srows:  # only a matrix that identifies without the simplification too (the paper's) has this table
         text += ("<h3>The simplification step (symmetric legs, straight rods)</h3><p class='note'>Parameter counts, "
               "tracking RMS error (eq. 16, mean over the test trajectories) and the held-out force prediction "

@@ -1,0 +1,140 @@
+"""Where our tracking errors differ from the paper's by more than a factor, and what the reference runs say about why.
+
+Tables V-VII put our RMS errors beside the paper's. Where ours is more than
+:data:`FACTOR` times the paper's (or less than its inverse), the reference runs
+of the same prototype and trajectory tell where the error comes from:
+
+* PD+ with the prototype's own model (``true``): the loop with a perfect
+  model. When it alone gives at least :data:`FLOOR` of our error, the floor is
+  the plant and the trajectory (the loop's gains and step, the sensor chain),
+  not the identification;
+* PD+ with the true parameters and linear friction (``true-linear``): the best
+  the identification's model class can do. When it gives that share and
+  ``true`` does not, the model class is the cause (linear friction against the
+  plant's friction law);
+* otherwise the identified values are.
+
+The numbers in the sentences are the batch's, never written in the code.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["FACTOR", "FLOOR", "Gap", "paper_gaps", "paper_gap_section"]
+
+#: A cell is explained when ours and the paper's differ by more than this factor.
+FACTOR = 2.0
+#: A reference explains the error when it gives at least this share of ours.
+FLOOR = 0.8
+
+
+@dataclass(frozen=True)
+class Gap:
+    """One prototype and trajectory where our error and the paper's differ by more than :data:`FACTOR`.
+
+    Attributes
+    ----------
+    prototype, trajectory : str
+    ours : dict
+        Model (``complete``, ``reduced``) -> our mean RMS (mm) over the seeds, for the models past the factor.
+    paper : dict
+        Model -> the paper's RMS (mm).
+    true, true_linear : float
+        The reference runs' mean RMS (mm); NaN when missing.
+    cause : str
+        ``"plant and trajectory"``, ``"model class"``, ``"estimates"`` or ``""`` (references missing).
+    """
+
+    prototype: str
+    trajectory: str
+    ours: dict
+    paper: dict
+    true: float
+    true_linear: float
+    cause: str
+
+
+def _mean(rms, p: str, level: str, model: str, t: str) -> float:
+    v = [x for (pp, lv, m, tt, _s), x in rms.items() if pp == p and lv == level and m == model and tt == t]
+    return float(np.mean(v)) if v else math.nan
+
+
+def paper_gaps(rms, protos, level: str = "1") -> list[Gap]:
+    """The cells past the factor, per prototype and trajectory, with the references' verdict.
+
+    Parameters
+    ----------
+    rms : dict
+        ``(prototype, level, model, trajectory, seed) -> RMS`` (mm), as :func:`workbench.study.sections.rms_index`.
+    protos : sequence of str
+    level : str
+        The identification noise level of the comparison.
+    """
+    from workbench.study.paper_data import RMS_TABLES
+
+    out = []
+    trajs = sorted({k[3] for k in rms if k[3].isdigit()}, key=int)
+    for p in protos:
+        paper_p = RMS_TABLES.get(p, {})
+        for t in trajs:
+            k = int(t) - 1
+            ours, paper = {}, {}
+            for m in ("complete", "reduced"):
+                if m not in paper_p or not 0 <= k < len(paper_p[m]):
+                    continue
+                o, pv = _mean(rms, p, level, m, t), paper_p[m][k]
+                if math.isfinite(o) and pv > 0 and not (1 / FACTOR <= o / pv <= FACTOR):
+                    ours[m], paper[m] = o, pv
+            if not ours:
+                continue
+            tr, tl = _mean(rms, p, level, "true", t), _mean(rms, p, level, "true-linear", t)
+            low = min(ours.values())
+            if not (math.isfinite(tr) and math.isfinite(tl)):
+                cause = ""
+            elif tr >= FLOOR * low:
+                cause = "plant and trajectory"
+            elif tl >= FLOOR * low:
+                cause = "model class"
+            else:
+                cause = "estimates"
+            out.append(Gap(p, t, ours, paper, tr, tl, cause))
+    return out
+
+
+def _sentence(g: Gap) -> str:
+    from workbench.study.page import MODEL_LABELS
+
+    cells = "; ".join(f"{MODEL_LABELS.get(m, m)} {v:.3g} mm against the paper's {g.paper[m]:.3g} mm "
+                      f"({v / g.paper[m]:.2g} times)" for m, v in g.ours.items())
+    head = f"Prototype {html.escape(g.prototype)}, trajectory {html.escape(g.trajectory)}: {cells}. "
+    if not g.cause:
+        return head + "The reference runs (true, true-linear) are missing, so the report cannot say why."
+    refs = (f"PD+ with the prototype's own model gives {g.true:.3g} mm, with the true parameters and linear "
+            f"friction {g.true_linear:.3g} mm")
+    share = f"{100 * FLOOR:.0f} %"
+    why = {
+        "plant and trajectory": f"a perfect model tracks within {share} of our error, so the error is set by the "
+                                "plant and the trajectory (the loop's gains and step, the sensor chain), not by the "
+                                "identification; the paper's loop reached its values with identified models, so its "
+                                "prototype and loop allowed less",
+        "model class": f"the identification's model class alone (linear friction against the plant's friction "
+                       f"law) comes within {share} of our error, while the plant's own model tracks better",
+        "estimates": f"neither reference comes within {share} of our error: the identified values are the cause",
+    }[g.cause]
+    return head + refs + ": " + why + "."
+
+
+def paper_gap_section(rms, protos, level: str = "1") -> str:
+    """The sentences for Tables V-VII (HTML); empty when no cell is past the factor."""
+    gaps = paper_gaps(rms, protos, level)
+    if not gaps:
+        return ""
+    return (f"<h3>Where ours and the paper's differ by more than {FACTOR:g} times</h3><p class='note'>Means over "
+            f"the seeds; the reference runs of the same prototype and trajectory say why (a reference within "
+            f"{100 * FLOOR:.0f} % of our error explains it; workbench/study/paper_gap.py).</p><ul>"
+            + "".join(f"<li>{_sentence(g)}</li>" for g in gaps) + "</ul>")

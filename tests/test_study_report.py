@@ -38,6 +38,13 @@ def test_paper_gaps_name_the_cause_from_the_references(true, true_linear, cause)
     assert f"{g.ours['complete']:.3g} mm" in text and f"{g.true:.3g} mm" in text
 
 
+def test_ours_below_the_paper_is_the_lower_floor():
+    # ours at a third of the paper's, the perfect model at 0.9 of ours: the floor, not the identification
+    gaps = paper_gaps(_rms("1", 1 / 3, 0.9, 0.9), ["1"])
+    assert [g.cause for g in gaps] == ["lower floor"]
+    assert "lower floor" in paper_gap_section(_rms("1", 1 / 3, 0.9, 0.9), ["1"])
+
+
 def test_no_sentence_within_the_factor():
     assert paper_gaps(_rms("3", 0.9 * FACTOR, 0.9, 0.9), ["3"]) == []
     assert paper_gap_section(_rms("3", 0.9 * FACTOR, 0.9, 0.9), ["3"]) == ""

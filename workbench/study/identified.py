@@ -42,6 +42,7 @@ from typing import Callable
 
 __all__ = [
     "RIG",
+    "SIMULATION_TIME_FILE",
     "is_rig",
     "rig_off",
     "identification_options",
@@ -59,6 +60,8 @@ __all__ = [
 
 #: The prototype axis value of the rig.
 RIG = "rig"
+#: Beside a prototype's simulated identification runs: the wall time their simulation took.
+SIMULATION_TIME_FILE = "simulation_time.json"
 
 
 def is_rig(prototype: str) -> bool:
@@ -201,7 +204,10 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
         return folder
     except IdentificationError:
         pass
+    t0 = time.perf_counter()
     simulate_data(proto, opts, folder, workers=workers)
+    # what the simulation cost when made, for a later call's report (which reuses the data)
+    (folder / SIMULATION_TIME_FILE).write_text(json.dumps({"wall_time_s": time.perf_counter() - t0}) + "\n")
     return folder
 
 

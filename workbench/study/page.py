@@ -91,6 +91,7 @@ th { background: #f0f3f7; } td.l, th.l { text-align: left; }
 .note { color: #555; font-size: 0.9em; } figure { margin: 10px 0 18px 0; }
 img { max-width: 100%; height: auto; border: 1px solid #eee; }
 figcaption { color: #555; font-size: 0.85em; }
+@media (max-width: 900px) { body { padding: 0 8px; } table { font-size: 0.72em; } th, td { padding: 2px 4px; } }
 ul.keeps { font-size: 0.8em; padding-left: 1.4em; } ul.keeps li { overflow-wrap: anywhere; }
 .verdicts { display: flex; gap: 12px; flex-wrap: wrap; }
 .verdict { flex: 1 1 340px; border: 2px solid #999; border-radius: 6px; padding: 4px 14px; }

@@ -1,8 +1,8 @@
 """Where our tracking errors differ from the paper's by more than a factor, and what the reference runs say about why.
 
 Tables V-VII put our RMS errors beside the paper's. Where ours is more than
-:data:`FACTOR` times the paper's (or less than its inverse), the reference runs
-of the same prototype and trajectory tell where the error comes from:
+:data:`FACTOR` times the paper's, the reference runs of the same prototype and
+trajectory tell where the error comes from:
 
 * PD+ with the prototype's own model (``true``): the loop with a perfect
   model. When it alone gives at least :data:`FLOOR` of our error, the floor is
@@ -12,7 +12,12 @@ of the same prototype and trajectory tell where the error comes from:
   the identification's model class can do. When it gives that share and
   ``true`` does not, the model class is the cause (linear friction against the
   plant's friction law);
-* otherwise the identified values are.
+* otherwise the identified values are, by the factor between ours and
+  ``true-linear``.
+
+Where ours is less than the paper's divided by :data:`FACTOR`, the perfect
+model's error says how much lower our plant and loop set the floor than the
+paper's result (the paper gives no such reference).
 
 The numbers in the sentences are the batch's, never written in the code.
 """
@@ -47,7 +52,8 @@ class Gap:
     true, true_linear : float
         The reference runs' mean RMS (mm); NaN when missing.
     cause : str
-        ``"plant and trajectory"``, ``"model class"``, ``"estimates"`` or ``""`` (references missing).
+        ``"plant and trajectory"``, ``"model class"``, ``"estimates"``; ``"lower floor"`` where ours is
+        below the paper's; ``""`` when the references are missing.
     """
 
     prototype: str
@@ -96,6 +102,8 @@ def paper_gaps(rms, protos, level: str = "1") -> list[Gap]:
             low = min(ours.values())
             if not (math.isfinite(tr) and math.isfinite(tl)):
                 cause = ""
+            elif all(o < paper[m] for m, o in ours.items()):
+                cause = "lower floor"
             elif tr >= FLOOR * low:
                 cause = "plant and trajectory"
             elif tl >= FLOOR * low:
@@ -117,14 +125,21 @@ def _sentence(g: Gap) -> str:
     refs = (f"PD+ with the prototype's own model gives {g.true:.3g} mm, with the true parameters and linear "
             f"friction {g.true_linear:.3g} mm")
     share = f"{100 * FLOOR:.0f} %"
+    low = min(g.ours.values())
     why = {
         "plant and trajectory": f"a perfect model tracks within {share} of our error, so the error is set by the "
                                 "plant and the trajectory (the loop's gains and step, the sensor chain), not by the "
                                 "identification; the paper's loop reached its values with identified models, so its "
                                 "prototype and loop allowed less",
         "model class": f"the identification's model class alone (linear friction against the plant's friction "
-                       f"law) comes within {share} of our error, while the plant's own model tracks better",
-        "estimates": f"neither reference comes within {share} of our error: the identified values are the cause",
+                       f"law) comes within {share} of our error, while the plant's own model tracks "
+                       f"{low / g.true:.2g} times better",
+        "estimates": f"neither reference comes within {share} of our error, so the identified values are the cause: "
+                     f"they cost a factor {low / g.true_linear:.2g} over the true parameters in the same model "
+                     f"class, which itself costs a factor {g.true_linear / g.true:.2g} over the plant's own model",
+        "lower floor": f"with a perfect model our loop tracks {min(g.paper.values()) / g.true:.2g} times below the "
+                       "paper's result, so our plant and loop set a lower floor than the paper's did (the paper "
+                       "gives no such reference); the lower error is not the identification's merit",
     }[g.cause]
     return head + refs + ": " + why + "."
 

@@ -70,14 +70,25 @@ def _figure(title: str, name: str, out: Path, make, scale: float = 1.0) -> str:
 
 def _cost(batch, idents, options: StudyReportOptions) -> str:
     """What this call took, and what the study's parts cost when they were made (a reused part costs nothing now)."""
+    import json
+
+    from workbench.study.identified import SIMULATION_TIME_FILE
+
     made_id = sum(float(s.wall_time_s) for s in idents if s.wall_time_s is not None)
     times = [float(o.wall_time_s) for o in batch.outcomes if o.wall_time_s is not None]
+    sims = []
+    for f in sorted((Path(batch.out_dir) / "identification" / "data").rglob(SIMULATION_TIME_FILE)):
+        try:
+            sims.append(float(json.loads(f.read_text())["wall_time_s"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    sim = (f"the simulated identification experiments {sum(sims):.1f} s ({len(sims)} sets), " if sims else "")
     t_id = options.identification_time_s
     reused = f", {batch.n_skipped} of {len(batch.outcomes)} runs reused" if batch.n_skipped else ""
     now = (f"This call took {t_id + batch.wall_time_s:.1f} s (identifications {t_id:.1f} s, runs "
            f"{batch.wall_time_s:.1f} s{reused})." if math.isfinite(t_id)
            else f"This call's runs took {batch.wall_time_s:.1f} s{reused}.")
-    return (now + f" The study's parts cost, when they were made: {len(idents)} identifications {made_id:.1f} s and "
+    return (now + f" The study's parts cost, when they were made: {sim}{len(idents)} identifications {made_id:.1f} s and "
             f"{len(times)} runs {sum(times):.1f} s, each part's own wall time summed (the worker processes ran "
             "them side by side, so the wall time of a first call is less).")
 

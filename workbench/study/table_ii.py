@@ -108,8 +108,9 @@ def _geometry(prototype: str):
     return load_prototype(prototype).geometry
 
 
-def _pair(a: int, m: int) -> str:
-    return f"{a} / {m}"
+def _pair(*counts: int) -> str:
+    """``a / m`` kept on one line (non-breaking spaces): a table cell that wraps it reads as three numbers."""
+    return "\u00a0/\u00a0".join(str(c) for c in counts)
 
 
 def _ratio(a: float, b: float) -> str:
@@ -160,14 +161,14 @@ def table_ii_section(idents, models_root: Path, protos, out: Path | None = None)
                         ModelCost(p, seed, kind, m.size, *_split(m), None, count_regressor_form(kind, geometry, m)))
     if not costs:
         return ""
-    header = ["prototype (seed)", "model", "parameters", "rigid-body / J / friction", *[f"{t} (a)" for t in TERMS],
-              "operations (a)", "Y phi (b)", "operations (b)"]
+    header = ["prototype (seed)", "model", "size", "rigid / J / friction", *[f"{t} (a)" for t in TERMS],
+              "total (a)", "Y phi (b)", "total (b)"]
     rows, csv_rows = [], []
     for c in costs:
         label = MODEL_LABELS.get(c.kind, _LABELS.get(c.kind, c.kind))
         terms = [c.terms.terms[t] for t in TERMS]
         r = c.regressor
-        rows.append([f"{c.prototype} ({c.seed})", label, str(c.size), f"{c.rigid} / {c.drive} / {c.friction}",
+        rows.append([f"{c.prototype} ({c.seed})", label, str(c.size), _pair(c.rigid, c.drive, c.friction),
                      *[_pair(t.additions, t.multiplications) for t in terms], str(c.generated_operations),
                      _pair(r.additions, r.multiplications), str(r.operations)])
         csv_rows.append([c.prototype, str(c.seed), c.kind, str(c.size), str(c.rigid), str(c.drive), str(c.friction),
@@ -188,8 +189,8 @@ def table_ii_section(idents, models_root: Path, protos, out: Path | None = None)
             "counted in each. (b) The regressor form tau = Y(q, dq, ddq) phi: one program with the identified "
             "values as inputs, only the model's columns computed and the kinematics they share computed once. "
             "Friction columns are in neither form (they are not M, C or G); the rod angles from forward "
-            "kinematics are inputs to both. \"parameters\" is the model file's size, split by the columns its "
-            "parameters multiply.</p>" + table(header, rows, left=2)
+            "kinematics are inputs to both. Size: the model file's parameters, split by the columns they multiply "
+            "(rigid-body, J, friction); total: +/- and x/÷ together.</p>" + table(header, rows, left=2)
             + _sentences(costs, per_seed))
 
 
@@ -199,18 +200,19 @@ def _sentences(costs: list[ModelCost], per_seed: dict[str, list[ModelCost]]) -> 
 
     p1, p2 = table_ii_total("complete"), table_ii_total("reduced")
     parts = [f"The paper: Model 1 ({TABLE_II_SIZES['complete']} parameters) costs {p1} operations for M + C + G, "
-             f"Model 2 ({TABLE_II_SIZES['reduced']} parameters, three of them rigid-body, Table VIII) {p2}, "
-             f"{_ratio(p1, p2)} times fewer."]
+             f"Model 2 ({TABLE_II_SIZES['reduced']} parameters, three of them rigid-body, Table VIII) {p2}: "
+             f"Model 1 / Model 2 = {_ratio(p1, p2)}."]
     by = {(c.prototype, c.kind): c for c in costs}
     for p in dict.fromkeys(c.prototype for c in costs):
+        mine = [by[(p, k)] for k in KINDS if (p, k) in by]
+        text = f"Prototype {html.escape(p)}: " + "; ".join(
+            f"{_LABELS.get(c.kind, c.kind)} ({c.size} parameters, {c.rigid} rigid-body) {c.generated_operations} "
+            f"operations in form (a), {c.regressor.operations} in form (b)" for c in mine) + "."
         a, b = by.get((p, "complete")), by.get((p, "reduced"))
-        if a is None or b is None:
-            continue
-        text = (f"Prototype {html.escape(p)}: Model 1 ({a.size} parameters, {a.rigid} rigid-body) "
-                f"{a.generated_operations} in form (a) and {a.regressor.operations} in form (b); Model 2 "
-                f"({b.size}, {b.rigid} rigid-body) {b.generated_operations} and {b.regressor.operations}: "
-                f"{_ratio(a.generated_operations, b.generated_operations)} and "
-                f"{_ratio(a.regressor.operations, b.regressor.operations)} times fewer.")
+        if a is not None and b is not None:
+            text += (f" Model 1 / Model 2: {_ratio(a.generated_operations, b.generated_operations)} in form (a), "
+                     f"{_ratio(a.regressor.operations, b.regressor.operations)} in form (b) (the paper: "
+                     f"{_ratio(p1, p2)}).")
         seeds = sorted(per_seed.get(p, []), key=lambda c: c.seed)
         if len(seeds) > 1:
             text += (" Model 2 over the seeds, size: operations (b): "

@@ -51,7 +51,7 @@ def paper_comparison(result: Identification) -> list[str]:
 
 def plot_fig8(result: Identification, ax=None):
     """Draw the held-out relative force error against the number of parameters (Fig. 8 analogue) on ``ax``."""
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
     from workbench.tables import axes
 
@@ -61,12 +61,17 @@ def plot_fig8(result: Identification, ax=None):
     ax.semilogy(sizes, 100 * result.validation_error_exact, "s--", ms=4, label="held-out, exact plant states")
     red = len(result.reduction.reduced.kept)
     ax.axvline(red, color="k", lw=0.8, ls=":")
+    ax.plot([red], [100 * result.validation_error[result.reduction.reduced_index]], "*", ms=14, color="C0", mec="k",
+            mew=0.6, label=f"Model 2 ({red} parameters)")
     ax.text(red, 0.98, f" Model 2 ({red})", va="top", fontsize=8, transform=ax.get_xaxis_transform())
     ax.set_xlabel("number of parameters in the model")
     ax.set_ylabel("relative RMS error of predicted forces (%)")
     ax.set_title(f"{result.prototype.name}: force prediction vs model size")
     ax.set_xlim(max(sizes) + 0.7, 0.3)  # from Model 1's size (left) down to one parameter
     ax.xaxis.set_major_locator(MaxNLocator(integer=True, nbins=min(max(sizes), 15)))
+    ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 3.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     return ax

@@ -126,7 +126,8 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
              f"{len(batch.outcomes)} runs ({ok} ok, {len(failed)} failed, {batch.n_skipped} reused), "
              f"prototypes {', '.join(protos)}, seeds {', '.join(seeds)}. {_cost(batch, all_idents, options)} Data: "
              "<a href='summary.csv'>summary.csv</a>, <a href='verdict.csv'>verdict.csv</a>, "
-             "<a href='identification.csv'>identification.csv</a>, <a href='table_rms.csv'>table_rms.csv</a>.</p>"]
+             "<a href='identification.csv'>identification.csv</a>, <a href='table_rms.csv'>table_rms.csv</a>, "
+             "<a href='table_ii.csv'>table_ii.csv</a>.</p>"]
     parts.append(_section("Verdicts", lambda: sections.verdicts_section(rms, protos, levels, out, idents)))
     parts.append(_section("Identifications", lambda: sections.identification_section(idents, out, rms)))
     parts.append(_section("Tables V-VII", lambda: sections.rms_section(rms, protos, level, out)))

@@ -4,14 +4,15 @@
 
 * ``summary.csv``: one row per run (the batch columns, then ``ident_seed``,
   ``n_parameters`` and ``ident_noise``);
-* ``verdict.csv``, ``identification.csv``, ``table_rms.csv`` and, for a
-  noise sweep, ``noise_sweep.csv``;
+* ``verdict.csv``, ``identification.csv``, ``table_rms.csv``, ``table_ii.csv``
+  and, for a noise sweep, ``noise_sweep.csv``;
 * ``index.html``, self-contained (figures embedded): the verdict per
   prototype (:mod:`.verdict`), the identifications (Model 2's size and
   parameters per seed, feasibility, least eigenvalues of ``M - diag(J)``,
-  the simplification's effect), Tables V-VII, the noise sweep, Tables VIII
-  and II, Figs. 4, 5, 6, 8, 9, and a footer with the commit, the package
-  versions and the date. Paths are written relative to the repository or
+  the simplification's effect), Tables V-VII with why ours differs from the
+  paper's where it does by more than 2x (:mod:`.paper_gap`), the noise sweep,
+  Tables VIII and II (both forms, :mod:`.table_ii`), Figs. 4, 5, 6, 8, 9,
+  and a footer with the commit, the package versions and the date. Paths are written relative to the repository or
   the report, never as the machine's absolute paths.
 
 The prototypes, seeds and noise levels are those of the batch's results.

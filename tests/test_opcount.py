@@ -89,3 +89,42 @@ def test_committed_models_cost_follows_their_columns(prototype):
 
 def test_paper_totals_from_table_ii():
     assert (table_ii_total("complete"), table_ii_total("reduced")) == (5998, 574)
+
+
+def test_table_ii_section_counts_each_model_beside_the_paper(tmp_path):
+    # the committed models laid out as a study's identification; a Model 2 with fewer columns on seed 1
+    import csv
+    import shutil
+    from dataclasses import replace
+
+    from workbench.robot.model import save_model
+    from workbench.robot.prototype import load_prototype
+    from workbench.study.identified import IdentificationJob, IdentificationSummary, model_folder
+    from workbench.study.table_ii import table_ii_section
+
+    idents = []
+    for seed in (0, 1):
+        folder = model_folder(tmp_path, IdentificationJob("1", seed, "1"))
+        folder.mkdir(parents=True)
+        shutil.copy(MODELS / "prototype1" / "complete.toml", folder / "complete.toml")
+        m = load_model(MODELS / "prototype1" / "reduced.toml")
+        if seed == 1:  # drop the first two parameters
+            keep = list(range(2, m.size))
+            m = replace(m, keys=tuple(m.keys[k] for k in keep), columns=tuple(m.columns[k] for k in keep),
+                        values=m.values[keep], std=m.std[keep], combinations=tuple(m.combinations[k] for k in keep),
+                        weights=tuple(m.weights[k] for k in keep) if m.weights else ())
+        save_model(m, folder / "reduced.toml")
+        idents.append(IdentificationSummary("1", seed, "1", True, 21, m.size, list(m.keys), True, "", True, {}, [0, 0],
+                                            [0, 0], 1.0, [], []))
+    text = table_ii_section(idents, tmp_path, ["1"], tmp_path)
+    assert "5998" in text and "574" in text and "10.4" in text
+    with open(tmp_path / "table_ii.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["model"] for r in rows] == ["complete", "reduced"] and rows[0]["n_parameters"] == "21"
+    g = load_prototype(1).geometry
+    small = count_regressor_form("reduced", g, load_model(model_folder(tmp_path, IdentificationJob("1", 1, "1"))
+                                                          / "reduced.toml"))
+    full = int(rows[1]["regressor_additions"]) + int(rows[1]["regressor_multiplications"])
+    assert small.operations < full
+    # the other seed's Model 2, size and count, in the sentence that follows the table
+    assert f"19: {small.operations}" in text and f"21: {full}" in text

@@ -51,6 +51,9 @@ class ModelCost:
         Form (a).
     regressor : RegressorCount
         Form (b).
+    drive_operations : int
+        Form (b) of the model's ``J`` parameters alone: the rest of form (b) is its rigid-body parameters
+        and the kinematics they need.
     """
 
     prototype: str
@@ -62,6 +65,7 @@ class ModelCost:
     friction: int
     terms: object
     regressor: object
+    drive_operations: int = 0
 
     @property
     def generated_operations(self) -> int:
@@ -86,6 +90,15 @@ def _split(model) -> tuple[int, int, int]:
     return rigid, drive, friction
 
 
+def _drive_operations(geometry, model) -> int:
+    """Form (b) of a model's parameters on ``J`` columns only."""
+    from workbench.robot.codegen import regressor_form_program
+    from workbench.study.opcount import rigid_basis
+
+    c = regressor_form_program(geometry, [b for b in rigid_basis(model) if min(b) >= 70]).count()
+    return c.additions + c.multiplications
+
+
 def model_costs(model_file: Path, prototype: str, seed: int, kind: str, geometry) -> ModelCost:
     """Both forms' counts for one model file."""
     from workbench.robot.model import load_model
@@ -95,7 +108,7 @@ def model_costs(model_file: Path, prototype: str, seed: int, kind: str, geometry
     e = m.expanded()
     terms = count_model(kind, geometry, e.column_indices, e.values, timed=False)
     reg = count_regressor_form(kind, geometry, m)
-    return ModelCost(prototype, seed, kind, m.size, *_split(m), terms, reg)
+    return ModelCost(prototype, seed, kind, m.size, *_split(m), terms, reg, _drive_operations(geometry, m))
 
 
 def _geometry(prototype: str):
@@ -209,6 +222,10 @@ def _sentences(costs: list[ModelCost], per_seed: dict[str, list[ModelCost]]) -> 
             f"{_LABELS.get(c.kind, c.kind)} ({c.size} parameters, {c.rigid} rigid-body) {c.generated_operations} "
             f"operations in form (a), {c.regressor.operations} in form (b)" for c in mine) + "."
         a, b = by.get((p, "complete")), by.get((p, "reduced"))
+        if b is not None:
+            text += (f" Of Model 2's {b.regressor.operations} operations in form (b), its {b.drive} J parameters "
+                     f"take {b.drive_operations}; its {b.rigid} rigid-body parameters, with the kinematics they "
+                     "need, the rest.")
         if a is not None and b is not None:
             text += (f" Model 1 / Model 2: {_ratio(a.generated_operations, b.generated_operations)} in form (a), "
                      f"{_ratio(a.regressor.operations, b.regressor.operations)} in form (b) (the paper: "

@@ -34,8 +34,10 @@ def test_paper_gaps_name_the_cause_from_the_references(true, true_linear, cause)
     g = gaps[0]
     assert g.ours["complete"] == pytest.approx(3.0 * RMS_TABLES["2"]["complete"][2], rel=1e-12)
     text = paper_gap_section(_rms("2", 3.0, true, true_linear), ["2"])
-    # the sentence's numbers are the data's: our mean and the true model's mean, as printed
-    assert f"{g.ours['complete']:.3g} mm" in text and f"{g.true:.3g} mm" in text
+    # the numbers are the data's: our mean and the true model's mean in the table, the factors in the sentence
+    assert f">{g.ours['complete']:.3g}<" in text and f">{g.true:.3g}<" in text
+    if cause == "estimates":
+        assert f"factor {min(g.ours.values()) / g.true_linear:.2g} over" in text
 
 
 def test_ours_below_the_paper_is_the_lower_floor():

@@ -114,42 +114,55 @@ def paper_gaps(rms, protos, level: str = "1") -> list[Gap]:
     return out
 
 
-def _sentence(g: Gap) -> str:
-    from workbench.study.page import MODEL_LABELS
+def _span(values) -> str:
+    """A factor or the range of factors, two digits: ``4.5`` or ``4-4.5``."""
+    lo, hi = f"{min(values):.2g}", f"{max(values):.2g}"
+    return lo if lo == hi else f"{lo}-{hi}"
 
-    cells = "; ".join(f"{MODEL_LABELS.get(m, m)} {v:.3g} mm against the paper's {g.paper[m]:.3g} mm "
-                      f"({v / g.paper[m]:.2g} times)" for m, v in g.ours.items())
-    head = f"Prototype {html.escape(g.prototype)}, trajectory {html.escape(g.trajectory)}: {cells}. "
-    if not g.cause:
-        return head + "The reference runs (true, true-linear) are missing, so the report cannot say why."
-    refs = (f"PD+ with the prototype's own model gives {g.true:.3g} mm, with the true parameters and linear "
-            f"friction {g.true_linear:.3g} mm")
+
+def _why(p: str, group: list[Gap]) -> str:
+    """One sentence for the trajectories of a prototype that share a cause."""
+    trajs = ", ".join(g.trajectory for g in group)
+    head = f"Prototype {html.escape(p)}, trajector{'ies' if len(group) > 1 else 'y'} {html.escape(trajs)}: "
+    cause = group[0].cause
+    if not cause:
+        return head + "the reference runs (true, true-linear) are missing, so the report cannot say why."
     share = f"{100 * FLOOR:.0f} %"
-    low = min(g.ours.values())
-    why = {
-        "plant and trajectory": f"a perfect model tracks within {share} of our error, so the error is set by the "
-                                "plant and the trajectory (the loop's gains and step, the sensor chain), not by the "
-                                "identification; the paper's loop reached its values with identified models, so its "
-                                "prototype and loop allowed less",
-        "model class": f"the identification's model class alone (linear friction against the plant's friction "
-                       f"law) comes within {share} of our error, while the plant's own model tracks "
-                       f"{low / g.true:.2g} times better",
-        "estimates": f"neither reference comes within {share} of our error, so the identified values are the cause: "
-                     f"they cost a factor {low / g.true_linear:.2g} over the true parameters in the same model "
-                     f"class, which itself costs a factor {g.true_linear / g.true:.2g} over the plant's own model",
-        "lower floor": f"with a perfect model our loop tracks {min(g.paper.values()) / g.true:.2g} times below the "
-                       "paper's result, so our plant and loop set a lower floor than the paper's did (the paper "
-                       "gives no such reference); the lower error is not the identification's merit",
-    }[g.cause]
-    return head + refs + ": " + why + "."
+    low = [min(g.ours.values()) for g in group]
+    if cause == "plant and trajectory":
+        return head + (f"a perfect model (PD+ with the prototype's own model) tracks within {share} of our error, "
+                       "so the error is set by the plant and the trajectory (the loop's gains and step, the sensor "
+                       "chain), not by the identification; the paper reached its values with identified models, so "
+                       "its prototype and loop allowed less.")
+    if cause == "model class":
+        return head + (f"the identification's model class alone (the true parameters with linear friction, against "
+                       f"the plant's friction law) comes within {share} of our error, while the plant's own model "
+                       f"tracks {_span([x / g.true for x, g in zip(low, group)])} times better.")
+    if cause == "estimates":
+        return head + (f"neither reference comes within {share} of our error, so the identified values are the "
+                       f"cause: they cost a factor {_span([x / g.true_linear for x, g in zip(low, group)])} over the "
+                       f"true parameters in the same model class, which itself costs a factor "
+                       f"{_span([g.true_linear / g.true for g in group])} over the plant's own model.")
+    return head + (f"with a perfect model our loop tracks {_span([min(g.paper.values()) / g.true for g in group])} "
+                   "times below the paper's result, so our plant and loop set a lower floor than the paper's did "
+                   "(the paper gives no such reference); the lower error is not the identification's merit.")
 
 
 def paper_gap_section(rms, protos, level: str = "1") -> str:
-    """The sentences for Tables V-VII (HTML); empty when no cell is past the factor."""
+    """The table and sentences for Tables V-VII (HTML); empty when no cell is past the factor."""
+    from workbench.study.page import MODEL_LABELS, fmt, table
+
     gaps = paper_gaps(rms, protos, level)
     if not gaps:
         return ""
+    rows = [[g.prototype, g.trajectory, MODEL_LABELS.get(m, m), fmt(v, 3), fmt(g.paper[m], 3), fmt(v / g.paper[m], 2),
+             fmt(g.true, 3), fmt(g.true_linear, 3), g.cause or "-"] for g in gaps for m, v in g.ours.items()]
+    groups: dict[tuple[str, str], list[Gap]] = {}
+    for g in gaps:
+        groups.setdefault((g.prototype, g.cause), []).append(g)
     return (f"<h3>Where ours and the paper's differ by more than {FACTOR:g} times</h3><p class='note'>Means over "
-            f"the seeds; the reference runs of the same prototype and trajectory say why (a reference within "
-            f"{100 * FLOOR:.0f} % of our error explains it; workbench/study/paper_gap.py).</p><ul>"
-            + "".join(f"<li>{_sentence(g)}</li>" for g in gaps) + "</ul>")
+            f"the seeds, mm; the reference runs of the same prototype and trajectory say why (a reference within "
+            f"{100 * FLOOR:.0f} % of our error explains it; workbench/study/paper_gap.py).</p>"
+            + table(["prototype", "trajectory", "model", "ours", "paper", "ours / paper", "PD+ true model",
+                     "PD+ true parameters, linear friction", "cause"], rows, left=3)
+            + "<ul>" + "".join(f"<li>{_why(p, grp)}</li>" for (p, _c), grp in groups.items()) + "</ul>")

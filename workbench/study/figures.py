@@ -15,11 +15,11 @@ from workbench.batch.figures import first_ok_run, joint_error_png, png_bytes, py
 from workbench.study.page import MODEL_LABELS, num_key
 from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
 
-__all__ = ["figure_prototype", "pick_run", "trajectory_files", "fig5", "fig6", "fig8", "fig9"]
+__all__ = ["figure_prototype", "pick_run", "describe_run", "trajectory_files", "fig5", "fig6", "fig8", "fig9"]
 
 
-def figure_prototype(prototype, q=(0.30, 0.20, 0.26)) -> bytes:
-    """Fig. 4 analogue: the virtual prototype at a pose (rails, sliders, rods, platform), matplotlib 3D."""
+def figure_prototype(prototype, q=(0.30, 0.20, 0.26), dpi: int = 110) -> bytes:
+    """Fig. 4 analogue: the virtual prototype at a pose (rails, sliders, rods, platform), matplotlib 3D, at ``dpi``."""
     from workbench.robot import kinematics as kin
     from workbench.robot.geometry import radial_axes
 
@@ -48,13 +48,30 @@ def figure_prototype(prototype, q=(0.30, 0.20, 0.26)) -> bytes:
     ax.set_title(f"{prototype.name} at q = {', '.join(f'{x:.2f}' for x in q)} m "
                  f"(roll {np.degrees(cfg.rpy[0, 0]):.1f}, pitch {np.degrees(cfg.rpy[0, 1]):.1f} deg)", fontsize=10)
     ax.legend(fontsize=8, loc="upper left")
-    return png_bytes(fig)
+    return png_bytes(fig, dpi)
 
 
 def pick_run(batch, **want):
     """The first ok run matching ``want``; the noise level 1 and the whole rig unless ``want`` says otherwise."""
     want.setdefault(ABLATION_AXIS, ABLATION_BASE)
     return first_ok_run(batch.outcomes, {"ident_noise": "1", ABLATION_AXIS: ABLATION_BASE}, **want)
+
+
+def describe_run(o) -> str:
+    """What a run is, in words: its controller and model, prototype, test trajectory and seed."""
+    c = o.coords
+    model = c.get("model", "")
+    label = MODEL_LABELS.get(model, model)
+    text = (f"{label} on Prototype {c.get('prototype', '')}" if model in ("true", "true-linear", "pd")
+            else f"PD+ with {label} on Prototype {c.get('prototype', '')}")
+    if "trajectory" in c:
+        text += f", test trajectory {c['trajectory']}"
+    if "seed" in c:
+        text += (f", seed {c['seed']} (the loop's sensor noise" + ("" if model in ("true", "true-linear", "pd")
+                                                                  else " and the identification") + ")")
+    if c.get("ident_noise", "1") != "1":
+        text += f", identification noise level {c['ident_noise']}"
+    return text
 
 
 def fig5(batch, models_root: Path, protos) -> tuple[bytes | None, str]:
@@ -101,9 +118,9 @@ def fig5(batch, models_root: Path, protos) -> tuple[bytes | None, str]:
         a.legend(fontsize=8, loc="upper right")
         a.grid(alpha=0.3)
     ax.set_title(f"Fig. 5 analogue: actuator 1 of prototype {p}, trajectory {o.coords.get('trajectory', '')}", fontsize=10)
-    return png_bytes(fig), (f"Run {o.run_id}: the force applied to slider 1 against the inverse-dynamics prediction of "
-                       f"the seed-{seed} models from the plant's positions and velocities (accelerations by central "
-                       "differences); below, each prediction's error.")
+    return png_bytes(fig), (f"{describe_run(o)}: the force applied to slider 1 against the inverse-dynamics "
+                            f"prediction of the models identified with seed {seed}, from the plant's positions and "
+                            "velocities (accelerations by central differences); below, each prediction's error.")
 
 
 def trajectory_files(batch) -> dict[str, Path]:
@@ -155,34 +172,66 @@ def fig6(batch) -> tuple[bytes | None, str]:
         ax.legend(fontsize=7, loc="upper right")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
+    fig.tight_layout(h_pad=1.2)  # room for each row's titles above the tick labels of the row before
     return png_bytes(fig), "Fig. 6 analogue: the test trajectories (eq. 15, nH = 11) and the tilt they give the platform."
 
 
+_STYLES = (("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."), ("v", (0, (5, 1, 1, 1))))
+
+
 def fig8(idents, protos) -> tuple[bytes | None, str]:
-    """Fig. 8 analogue: the held-out force error along the reduction, first seed per prototype."""
-    curves = {}
+    """Fig. 8 analogue: the held-out force error along the reduction path, one panel per prototype, every seed.
+
+    The x axis is the number of parameters (integer ticks, from Model 1's size
+    down to one); each seed's path has its own marker and line style; Model 2,
+    the size the loop chose, is marked on its path and labelled with its size.
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
+
+    paths = {}
     for p in protos:
-        s = sorted((x for x in idents if x.prototype == p and x.level == "1" and x.simplify), key=lambda x: x.seed)
-        if s and s[0].reduction_sizes:
-            curves[p] = s[0]
-    if not curves:
+        s = sorted((x for x in idents if x.prototype == p and x.level == "1" and x.simplify
+                    and getattr(x, "effects", "all") == "all" and x.reduction_sizes), key=lambda x: x.seed)
+        if s:
+            paths[p] = s
+    if not paths:
         return None, "Fig. 8 analogue: no identification summaries"
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(13, 4.5))
-    for p, s in curves.items():
-        line = ax.plot(s.reduction_sizes, 100 * np.array(s.reduction_errors), "o-", ms=4, label=f"Prototype {p}")[0]
-        ax.plot([s.reduced_size], [100 * s.held_out_error[1]], "*", ms=14, color=line.get_color(),
-                label=f"Prototype {p}: Model 2 ({s.reduced_size} parameters)")
-    ax.set_xlabel("number of parameters")
-    ax.set_ylabel("held-out relative force error (%)")
-    ax.set_yscale("log")
-    ax.invert_xaxis()
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, ncol=2)
-    ax.set_title("Fig. 8 analogue: force prediction error along the reduction (first seed per prototype)",
-                 fontsize=10)
-    return png_bytes(fig), ("Relative RMS force error on the held-out trajectory at each step of the reduction loop "
-                       "(estimates against the plant's exact forces); the star is Model 2 at its consistent values.")
+    fig, axes = plt.subplots(1, len(paths), figsize=(max(6.0, 4.6 * len(paths)), 4.4), sharey=True, squeeze=False)
+    top = max(max(x.reduction_sizes) for s in paths.values() for x in s)
+    for ax, (p, seeds) in zip(axes[0], paths.items()):
+        for k, x in enumerate(seeds):
+            marker, ls = _STYLES[k % len(_STYLES)]
+            sizes = np.asarray(x.reduction_sizes)
+            err = 100 * np.asarray(x.reduction_errors)
+            line = ax.plot(sizes, err, marker=marker, ls=ls, ms=4, lw=1.2, mfc="none",
+                           label=f"seed {x.seed}: Model 2 = {x.reduced_size}"
+                                 + ("" if x.feasible_found else " (no feasible set)"))[0]
+            at = np.flatnonzero(sizes == x.reduced_size)
+            y = float(err[at[0]]) if at.size else 100 * float(x.held_out_error[1])
+            ax.plot([x.reduced_size], [y], marker="*", ms=15, color=line.get_color(), mec="k", mew=0.6, ls="none")
+            ax.annotate(f"{x.reduced_size}", (x.reduced_size, y), xytext=(0, 9 + 9 * k), textcoords="offset points",
+                        ha="center", fontsize=8, color=line.get_color(), fontweight="bold")
+        ax.axvline(12, color="0.5", ls=":", lw=1)
+        ax.text(12, 0.02, " the paper's Model 2 (12)", transform=ax.get_xaxis_transform(), rotation=90,
+                va="bottom", ha="right", fontsize=7, color="0.35")
+        ax.set_xlim(top + 0.7, 0.3)  # the path runs from Model 1's size (left) down to one parameter
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True, nbins=min(top, 15)))
+        ax.set_yscale("log")
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 3.0, 5.0)))
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.grid(alpha=0.3, which="both")
+        ax.set_xlabel("number of parameters")
+        ax.set_title(f"Prototype {p}", fontsize=10)
+        ax.legend(fontsize=7, loc="upper left")
+    axes[0][0].set_ylabel("held-out relative force error (%)")
+    seeds = sorted({x.seed for s in paths.values() for x in s})
+    return png_bytes(fig), (f"Relative RMS force error on the held-out trajectory (the estimates against the "
+                            f"plant's exact forces) at each step of the reduction loop, from Model 1's "
+                            f"{top} parameters down to one, identification seed{'s' if len(seeds) > 1 else ''} "
+                            f"{', '.join(map(str, seeds))}; the star and the number are Model 2, the size the loop "
+                            "chose, the dotted line the paper's 12.")
 
 
 def fig9(batch, protos) -> tuple[bytes | None, str]:
@@ -198,5 +247,7 @@ def fig9(batch, protos) -> tuple[bytes | None, str]:
         title = (f"Fig. 9 analogue: joint 1 absolute error, prototype {p}, trajectory "
                  f"{a.coords.get('trajectory', '')}, seed {a.coords.get('seed', '')}")
         runs = [(o, MODEL_LABELS[o.coords["model"]], color) for o, color in ((a, "tab:red"), (b, "tab:blue"))]
-        return joint_error_png(batch.out_dir, runs, title), f"Runs {a.run_id} and {b.run_id}."
+        return joint_error_png(batch.out_dir, runs, title), (
+            f"{describe_run(a)}, against the same with {MODEL_LABELS[b.coords['model']]}: the absolute tracking "
+            "error of joint 1.")
     return None, "Fig. 9 analogue: needs ok runs of Model 1 and Model 2"

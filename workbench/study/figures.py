@@ -20,31 +20,18 @@ __all__ = ["figure_prototype", "pick_run", "trajectory_files", "fig5", "fig6", "
 
 def figure_prototype(prototype, q=(0.30, 0.20, 0.26)) -> bytes:
     """Fig. 4 analogue: the virtual prototype at a pose (rails, sliders, rods, platform), matplotlib 3D."""
+    from workbench.batch.robot_drawing import RobotDrawing
     from workbench.robot import kinematics as kin
-    from workbench.robot.geometry import radial_axes
 
     plt = pyplot()
     g = prototype.geometry
     cfg = kin.forward_kinematics(g, np.asarray(q, float))
-    u = radial_axes()
-    s = np.asarray(cfg.joints)[0]
     fig = plt.figure(figsize=(7.5, 7))
     ax = fig.add_subplot(projection="3d")
-    lo, hi = g.stroke
-    for i in range(3):
-        base = g.rb * u[i]
-        ax.plot(*np.column_stack([base + [0, 0, lo - 0.05], base + [0, 0, hi + 0.05]]), color="0.35", lw=4,
-                solid_capstyle="butt", label="rails" if i == 0 else None)
-        b = base + [0, 0, q[i]]
-        ax.scatter(*b, s=160, marker="s", color="tab:blue", label="sliders" if i == 0 else None)
-        ax.plot(*np.column_stack([b, s[i]]), color="tab:orange", lw=3, label="rods" if i == 0 else None)
-    tri = np.vstack([s, s[:1]])
-    ax.plot(*tri.T, color="tab:green", lw=2)
-    ax.add_collection3d(__import__("mpl_toolkits.mplot3d.art3d", fromlist=["Poly3DCollection"]).Poly3DCollection(
-        [s], alpha=0.35, facecolor="tab:green", label="platform"))
-    ax.scatter(*s.T, s=40, color="k", label="spherical joints")
+    drawing = RobotDrawing(ax, g)
+    drawing.set_pose(cfg)
+    drawing.set_view(float(cfg.joints[0, :, 2].max()))
     ax.set_xlabel("x (m)"), ax.set_ylabel("y (m)"), ax.set_zlabel("z (m)")
-    ax.set_box_aspect((1, 1, 1.6))
     ax.set_title(f"{prototype.name} at q = {', '.join(f'{x:.2f}' for x in q)} m "
                  f"(roll {np.degrees(cfg.rpy[0, 0]):.1f}, pitch {np.degrees(cfg.rpy[0, 1]):.1f} deg)", fontsize=10)
     ax.legend(fontsize=8, loc="upper left")

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.batch.robot_drawing import RobotDrawing
+from workbench.batch.robot_drawing import CENTRE_COLOUR, RobotDrawing
 from workbench.errors import WorkbenchError
 
 __all__ = ["ROBOT_PLANTS", "MAX_DURATION_S", "AnimationOptions", "RobotRecording", "AnimationResult",
@@ -92,8 +92,8 @@ class AnimationOptions:
             raise WorkbenchError(f"animation magnification: expected a factor >= 1, got {self.magnify!r}")
         if not (20 <= self.dpi <= 300):
             raise WorkbenchError(f"animation dpi: expected 20 to 300, got {self.dpi!r}")
-        if self.max_bytes < 100_000:
-            raise WorkbenchError(f"animation size limit: expected at least 100000 bytes, got {self.max_bytes!r}")
+        if self.max_bytes < 10_000:
+            raise WorkbenchError(f"animation size limit: expected at least 10000 bytes, got {self.max_bytes!r}")
 
 
 @dataclass(frozen=True)
@@ -175,32 +175,31 @@ def _nice_floor(x: float) -> float:
     return float((5 if m >= 5 else 2 if m >= 2 else 1) * 10**e)
 
 
-def magnification(configs: list[tuple]) -> float:
+def magnification(configs: list[tuple], errors: list[np.ndarray | None]) -> float:
     """The automatic factor: a round number (at least 1) that draws the largest platform error at an eighth of the path.
 
-    ``configs`` holds ``(actual, desired)`` configurations per recording (``desired`` None: no reference). The
-    path's size is the largest extent of the desired centre's path, at least 2 cm.
+    ``configs`` holds ``(actual, desired)`` configurations per recording (``desired`` None: no reference),
+    ``errors`` the platform errors (mm) at every sample. The path's size is the largest extent of the
+    desired centre's path, at least 2 cm.
     """
-    worst, extent = 0.0, _MIN_EXTENT_M
-    for actual, desired in configs:
-        if desired is not None:
-            worst = max(worst, float(np.max(np.linalg.norm(actual.centroid - desired.centroid, axis=1))))
-            extent = max(extent, float(np.max(np.ptp(desired.centroid, axis=0))))
+    worst = max([float(np.max(e)) / 1000.0 for e in errors if e is not None] or [0.0])
+    extent = max([_MIN_EXTENT_M] + [float(np.max(np.ptp(d.centroid, axis=0))) for _, d in configs if d is not None])
     if not worst > 0:
         return 1.0
     return max(1.0, _nice_floor(extent / 8.0 / worst))
 
 
-def _plant_geometry(spec):
-    """The geometry of a robot plant's prototype (the rig file's nominal prototype for the rig)."""
+def _plant_prototype(spec) -> tuple[str, object]:
+    """The name and geometry of a robot plant's prototype (for the rig, of the rig file's nominal prototype)."""
     value = str(spec.parameter_dict().get("prototype", ROBOT_PLANTS[spec.source])).strip()
     if spec.source == "rig_plant":
         from workbench.robot.rig import load_rig
 
-        return load_rig(value).nominal.geometry
+        return f"rig {Path(value).stem}", load_rig(value).nominal.geometry
     from workbench.robot.prototype import load_prototype
 
-    return load_prototype(value).geometry
+    p = load_prototype(value)
+    return p.name, p.geometry
 
 
 def robot_recordings(scenario, time: np.ndarray, columns: dict[str, np.ndarray],
@@ -241,8 +240,9 @@ def robot_recordings(scenario, time: np.ndarray, columns: dict[str, np.ndarray],
         m = scenario.metrics
         if m is not None and tuple(m.actual) == tuple(names) and all(r in columns for r in m.reference):
             qd = np.column_stack([columns[r] for r in m.reference])
-        text = label if label is not None else f"{scenario.name}: {spec.name} ({spec.source})"
-        out.append(RobotRecording(text, _plant_geometry(spec), np.asarray(time, float), q, qd))
+        name, geometry = _plant_prototype(spec)
+        text = label if label is not None else f"{scenario.name} ({spec.name}: {name})"
+        out.append(RobotRecording(text, geometry, np.asarray(time, float), q, qd))
     return out
 
 
@@ -285,8 +285,10 @@ class _Panel:
     one with its deviation from the desired drawn ``magnify`` times, in mm about the path's middle.
     """
 
-    def __init__(self, fig, cell, rec: RobotRecording, configs: tuple, t: np.ndarray, magnify: float,
-                 err_top: float):
+    def __init__(self, fig, cell, rec: RobotRecording, configs: tuple, t: np.ndarray, error: np.ndarray | None,
+                 magnify: float, err_top: float):
+        from matplotlib.ticker import MaxNLocator
+
         actual, desired = configs
         self.config = actual
         self.t = t
@@ -317,6 +319,8 @@ class _Panel:
             setter(-half[k], half[k])
         z.set_box_aspect((1, 1, 1.4))
         z.tick_params(labelsize=5, pad=-3)
+        for axis in (z.xaxis, z.yaxis, z.zaxis):
+            axis.set_major_locator(MaxNLocator(4))
         self.shown = (shown - mid) * 1000.0
         self.desired = (desired.centroid - mid) * 1000.0 if desired is not None else None
         moving = []
@@ -333,7 +337,7 @@ class _Panel:
         self.strip = s = fig.add_subplot(gs[1, :])
         self.cursor = None
         if self.err is not None:
-            s.plot(t, self.err, color="tab:red", lw=0.8)
+            s.plot(rec.time, error, color="tab:red", lw=0.8)
             s.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1e-3)
             s.set_ylim(0, err_top)
             s.tick_params(labelsize=6)
@@ -403,8 +407,12 @@ class AnimationScene:
         self.configs = [(_fk(r.geometry, r.q[s], "recorded"),
                          _fk(r.geometry, r.qd[s], "reference") if r.qd is not None else None)
                         for r, s in zip(recordings, self.samples)]
+        # the platform error at every recorded sample (mm), for the error curve and the automatic factor
+        self.errors = [np.linalg.norm(_fk(r.geometry, r.q, "recorded").centroid
+                                      - _fk(r.geometry, r.qd, "reference").centroid, axis=1) * 1000.0
+                       if r.qd is not None else None for r in recordings]
         self.magnify = (self.options.magnify if self.options.magnify is not None
-                        else magnification(self.configs))
+                        else magnification(self.configs, self.errors))
         self.fig = None
         self.panels: list[_Panel] = []
 
@@ -418,11 +426,11 @@ class AnimationScene:
         n = len(self.recordings)
         self.fig = fig = plt.figure(figsize=(6.4 * n, 5.2), dpi=dpi)
         grid = fig.add_gridspec(1, n, left=0.45 / (6.4 * n), right=1 - 0.15 / (6.4 * n), bottom=0.08, top=0.9, wspace=0.12)
-        errs = [float(np.max(np.linalg.norm(a.centroid - d.centroid, axis=1))) * 1000.0
-                for a, d in self.configs if d is not None]
+        errs = [float(np.max(e)) for e in self.errors if e is not None]
         err_top = 1.1 * max(errs) if errs and max(errs) > 0 else 1.0
-        self.panels = [_Panel(fig, grid[k], r, c, r.time[s], self.magnify, err_top)
-                       for k, (r, s, c) in enumerate(zip(self.recordings, self.samples, self.configs))]
+        self.panels = [_Panel(fig, grid[k], r, c, r.time[s], e, self.magnify, err_top)
+                       for k, (r, s, c, e) in enumerate(zip(self.recordings, self.samples, self.configs,
+                                                            self.errors))]
         head = [self.title] if self.title else []
         if any(r.qd is not None for r in self.recordings):
             head.append(f"platform error drawn x{self.magnify:g}")
@@ -524,9 +532,19 @@ def _writer_classes():
         palette = None
 
         def set_palette_from_canvas(self) -> None:
-            """The palette of the frames: 128 colours of the canvas as it is (median cut, no dithering)."""
+            """The frames' palette: 120 colours of the canvas as it is (median cut), and the markers' own colours.
+
+            The markers are a few pixels of the frame: a median cut could merge their colours into others.
+            """
+            from matplotlib.colors import to_rgb
+
             im = Image.fromarray(_canvas_rgba(self.fig)[..., :3])
-            self.palette = im.quantize(colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            adaptive = im.quantize(colors=120, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            colours = adaptive.getpalette()[: 3 * 120]
+            for c in (CENTRE_COLOUR, "tab:red", "black", "white"):
+                colours += [round(255 * x) for x in to_rgb(c)]
+            self.palette = Image.new("P", (1, 1))
+            self.palette.putpalette(colours)
 
         def grab_frame(self, **savefig_kwargs):
             im = Image.frombuffer("RGBA", self.fig.canvas.get_width_height(), self.fig.canvas.buffer_rgba(),
@@ -534,8 +552,12 @@ def _writer_classes():
             self._frames.append(im.quantize(palette=self.palette, dither=Image.Dither.NONE))
 
         def finish(self):
+            # a GIF counts time in hundredths of a second: frame k ends at round(100 (k + 1) / fps) cs, so
+            # that 15 fps alternates 70 and 60 ms and keeps its clock
+            ends = np.round(np.arange(1, len(self._frames) + 1) * 100.0 / self.fps).astype(int) * 10
+            durations = np.diff(ends, prepend=0).tolist()
             self._frames[0].save(self.outfile, save_all=True, append_images=self._frames[1:],
-                                 duration=int(round(1000 / self.fps)), loop=0, optimize=True)
+                                 duration=durations, loop=0, optimize=True)
             self._frames = []
 
         def abort(self) -> None:

@@ -13,6 +13,11 @@ terminate (status ``terminated``); 2 with one line on stderr when the
 scenario is invalid (nothing runs); 1 when the run failed (one line naming
 the FMU, the FMI call and the time; results up to the failure are kept);
 130 after Ctrl-C (results kept, status ``interrupted``).
+
+``--animate`` then writes ``DIR/animation.gif`` of the robot plant
+(:mod:`workbench.batch.animation`; ``--fps``, ``--duration``, ``--magnify``),
+also for a failed run (what it recorded), or says in one line that there is
+nothing to animate.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ import argparse
 import math
 import sys
 
-__all__ = ["add_subcommand", "run_main", "timeout_seconds", "ProgressBar"]
+__all__ = ["add_subcommand", "run_main", "animate", "timeout_seconds", "ProgressBar"]
 
 
 def add_subcommand(subparsers) -> None:
@@ -39,6 +44,13 @@ def add_subcommand(subparsers) -> None:
                    help="wall-clock limit of the run; a hung FMU then ends it as failed, with its name")
     p.add_argument("--in-process", action="store_true",
                    help="run the FMUs in this process (no crash isolation; for debugging)")
+    p.add_argument("--animate", action="store_true",
+                   help="also write DIR/animation.gif of the robot (and animation.mp4 when ffmpeg is there)")
+    p.add_argument("--fps", type=float, default=20.0, help="animation frames per second (default 20)")
+    p.add_argument("--duration", type=float, default=None, metavar="SECONDS",
+                   help="animation length (default: the run's, at most 15 s; a longer run plays faster)")
+    p.add_argument("--magnify", type=float, default=None, metavar="FACTOR",
+                   help="draw the platform's path error this many times (default: a round factor that shows it)")
     p.set_defaults(func=run_main)
 
 
@@ -57,6 +69,11 @@ def run_main(args) -> int:
     """Run the scenario of ``args``; print its outcome; return the exit status."""
     from workbench.cosim.run import run_file
 
+    animation = None
+    if args.animate:  # options checked before the run (a bad value: one line, exit 2)
+        from workbench.batch.animation import AnimationOptions
+
+        animation = AnimationOptions(fps=args.fps, duration=args.duration, magnify=args.magnify)
     bar = ProgressBar(args.progress)
     try:
         summary = run_file(args.scenario, args.output, fmu_dir=args.fmu_dir, build=not args.no_build,
@@ -72,6 +89,8 @@ def run_main(args) -> int:
     if summary["status"] not in ("ok", "terminated"):
         print(f"workbench run: error: run failed at t={summary['simulated_time_s'] + summary['start']:.6g} s: "
               f"{summary.get('error', 'unknown error')} (partial results in {out})", file=sys.stderr)
+        if animation is not None:
+            animate(args.scenario, out, animation)
         return 1
     for w in summary.get("warnings", []):
         print(f"workbench run: warning: {w}", file=sys.stderr)
@@ -82,7 +101,24 @@ def run_main(args) -> int:
         line += f", RMS error {summary['rms_error_mm']:.4g} mm, max {summary['max_error_mm']:.4g} mm"
     print(line)
     print(f"results: {out}/results.csv, {out}/summary.json")
+    if animation is not None:
+        animate(args.scenario, out, animation)
     return 0
+
+
+def animate(scenario, out, options) -> None:
+    """``--animate``: write ``out/animation.gif`` of the run and print what it is (or that there is nothing to animate)."""
+    from workbench.batch.animation import NothingToAnimate, animate_run
+
+    try:
+        r = animate_run(out, scenario, options)
+    except NothingToAnimate as exc:
+        print(f"workbench run: {exc}")
+        return
+    mp4 = f" and {r.mp4}" if r.mp4 is not None else " (no MP4: ffmpeg is not on this machine)"
+    speed = f", played at {r.speed:.3g}x" if abs(r.speed - 1) > 1e-6 else ""
+    print(f"animation: {r.gif}{mp4}: {r.frames} frames at {r.fps:g} fps ({r.duration_s:.3g} s{speed}), "
+          f"platform error drawn x{r.magnify:g}, {r.size_bytes / 1e6:.2f} MB, rendered in {r.render_time_s:.1f} s")
 
 
 class ProgressBar:

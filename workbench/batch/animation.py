@@ -278,6 +278,12 @@ def _frame_samples(time: np.ndarray, n: int) -> np.ndarray:
     return np.where(want - time[k - 1] <= time[k] - want, k - 1, k)
 
 
+#: The readout above the error curve: per quantity its name, where the name starts and where its number ends
+#: (points from the left), and its unit.
+_READOUT = (("t =", 0.0, 42.0, "s"), ("platform error", 70.0, 160.0, "mm"), ("joint error", 195.0, 272.0, "mm"))
+_READOUT_PT = 7.0
+
+
 class _Panel:
     """One recording's part of the figure: the robot in 3D, a zoom on the platform's path, the error over time.
 
@@ -347,10 +353,18 @@ class _Panel:
             (self.cursor,) = s.plot([t[0], t[0]], [0, err_top], color="k", lw=0.8)
         else:
             s.axis("off")
-        self.clock = s.text(0.0, 1.06, "", transform=s.transAxes, fontsize=7, family="monospace")
+        # the line above the error curve: the words are still (drawn once), only the numbers are drawn per frame
+        # (glyphs are what a frame's drawing costs most), each ending where its unit begins
+        self.numbers = []
+        for name, x_pt, end, unit in _READOUT[: 3 if self.err is not None else 1]:
+            for words, x in ((name, x_pt), (unit, end + 2)):
+                s.annotate(words, (0.0, 1.06), xycoords="axes fraction", xytext=(x, 0), textcoords="offset points",
+                           fontsize=_READOUT_PT)
+            self.numbers.append(s.annotate("", (0.0, 1.06), xycoords="axes fraction", xytext=(end, 0),
+                                           textcoords="offset points", fontsize=_READOUT_PT, ha="right"))
         self.in_robot = list(self.robot.moving)  # the centre marker last: on top of everything (the tests find it)
         self.in_zoom = moving
-        self.in_strip = [self.clock] + ([self.cursor] if self.cursor is not None else [])
+        self.in_strip = self.numbers + ([self.cursor] if self.cursor is not None else [])
         for a in self.in_robot + self.in_zoom + self.in_strip:
             a.set_animated(True)
 
@@ -359,13 +373,13 @@ class _Panel:
         self.robot.set_pose(self.config, j)
         self.actual_trace.set_data_3d(*self.shown[: j + 1].T)
         self.actual_head.set_data_3d(*self.shown[j:j + 1].T)
-        text = f"t = {self.t[j]:6.2f} s"
+        self.numbers[0].set_text(f"{self.t[j]:.2f}")
         if self.desired is not None:
             self.desired_trace.set_data_3d(*self.desired[: j + 1].T)
             self.desired_head.set_data_3d(*self.desired[j:j + 1].T)
-            text += f"   platform error {self.err[j]:.3f} mm   joint error {self.joint_err[j]:.3f} mm"
+            self.numbers[1].set_text(f"{self.err[j]:.3f}")
+            self.numbers[2].set_text(f"{self.joint_err[j]:.3f}")
             self.cursor.set_xdata([self.t[j], self.t[j]])
-        self.clock.set_text(text)
 
     def draw(self) -> None:
         """Draw the moving artists over the restored background, in a fixed order."""

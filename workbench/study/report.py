@@ -10,7 +10,7 @@
   prototype (:mod:`.verdict`), the identifications (Model 2's size and
   parameters per seed, feasibility, least eigenvalues of ``M - diag(J)``,
   the simplification's effect), Tables V-VII, the noise sweep, Tables VIII
-  and II, Figs. 4, 5, 6, 8, 9, and a footer with the commit, the package
+  and II, Figs. 4, 5, 6, 8, 9, the animations (:mod:`.animations`), and a footer with the commit, the package
   versions and the date. Paths are written relative to the repository or
   the report, never as the machine's absolute paths.
 
@@ -30,7 +30,7 @@ from typing import Callable
 
 from workbench.batch.figures import drawn
 from workbench.batch.report import write_summary_csv
-from workbench.study import figures, sections
+from workbench.study import animations, figures, sections
 from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_csv
 from workbench.study.run import ABLATION_BASE
 
@@ -119,6 +119,7 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
                          lambda: figures.fig8(idents, protos)))
     parts.append(_figure("Fig. 9: joint error, Model 1 against Model 2", "fig9.png", out,
                          lambda: figures.fig9(batch, protos)))
+    parts.append(_section("Animations", lambda: animations.animations_section(batch, protos, out)))
     if "rig" in protos:
         from workbench.study.rig_report import rig_sections
 

@@ -66,7 +66,7 @@ class AnimationOptions:
         time, capped at :data:`MAX_DURATION_S` (a longer run plays faster, the speed-up is shown).
     magnify : float or None
         Factor by which the platform's deviation from its desired path is drawn; None: a round factor
-        (1, 2 or 5 times a power of ten) that draws the largest error at an eighth of the path's size.
+        (1, 2 or 5 times a power of ten) that draws the largest error at a quarter of the path's size.
     dpi : float
         Pixels per inch of the frames (a panel is 6.4 x 5.2 inches).
     max_bytes : int
@@ -176,7 +176,7 @@ def _nice_floor(x: float) -> float:
 
 
 def magnification(configs: list[tuple], errors: list[np.ndarray | None]) -> float:
-    """The automatic factor: a round number (at least 1) that draws the largest platform error at an eighth of the path.
+    """The automatic factor: a round number (at least 1) that draws the largest platform error at a quarter of the path.
 
     ``configs`` holds ``(actual, desired)`` configurations per recording (``desired`` None: no reference),
     ``errors`` the platform errors (mm) at every sample. The path's size is the largest extent of the
@@ -186,7 +186,7 @@ def magnification(configs: list[tuple], errors: list[np.ndarray | None]) -> floa
     extent = max([_MIN_EXTENT_M] + [float(np.max(np.ptp(d.centroid, axis=0))) for _, d in configs if d is not None])
     if not worst > 0:
         return 1.0
-    return max(1.0, _nice_floor(extent / 8.0 / worst))
+    return max(1.0, _nice_floor(extent / 4.0 / worst))
 
 
 def _plant_prototype(spec) -> tuple[str, object]:
@@ -292,7 +292,7 @@ class _Panel:
     """
 
     def __init__(self, fig, cell, rec: RobotRecording, configs: tuple, t: np.ndarray, error: np.ndarray | None,
-                 magnify: float, err_top: float):
+                 magnify: float, err_top: float, others: list[tuple] = ()):
         from matplotlib.ticker import MaxNLocator
 
         actual, desired = configs
@@ -343,7 +343,11 @@ class _Panel:
         self.strip = s = fig.add_subplot(gs[1, :])
         self.cursor = None
         if self.err is not None:
-            s.plot(rec.time, error, color="tab:red", lw=0.8)
+            for other_time, other, other_label in others:
+                s.plot(other_time, other, color="0.65", lw=0.6, label=other_label)
+            s.plot(rec.time, error, color="tab:red", lw=0.8, label="this panel" if others else None)
+            if others:
+                s.legend(fontsize=5, loc="upper right", frameon=False, ncol=len(others) + 1)
             s.set_xlim(t[0], t[-1] if t[-1] > t[0] else t[0] + 1e-3)
             s.set_ylim(0, err_top)
             s.tick_params(labelsize=6)
@@ -442,7 +446,11 @@ class AnimationScene:
         grid = fig.add_gridspec(1, n, left=0.45 / (6.4 * n), right=1 - 0.15 / (6.4 * n), bottom=0.08, top=0.9, wspace=0.12)
         errs = [float(np.max(e)) for e in self.errors if e is not None]
         err_top = 1.1 * max(errs) if errs and max(errs) > 0 else 1.0
-        self.panels = [_Panel(fig, grid[k], r, c, r.time[s], e, self.magnify, err_top)
+        def others(k: int) -> list[tuple]:  # the other panels' error curves, in grey beside each panel's own
+            return [(r.time, e, r.label.split(":")[0]) for i, (r, e) in enumerate(zip(self.recordings, self.errors))
+                    if i != k and e is not None]
+
+        self.panels = [_Panel(fig, grid[k], r, c, r.time[s], e, self.magnify, err_top, others(k))
                        for k, (r, s, c, e) in enumerate(zip(self.recordings, self.samples, self.configs,
                                                             self.errors))]
         head = [self.title] if self.title else []

@@ -152,3 +152,69 @@ def test_the_plant_of_a_scenario_and_its_recorded_columns(scenario, geometry):
     del cols["plant.q2"]
     with pytest.raises(NothingToAnimate, match="does not record plant.q2"):
         robot_recordings(sc, t, cols)
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    from workbench.fmu.build import build_fmu
+
+    d = tmp_path_factory.mktemp("animfmus")
+    for name in ("controller", "plant", "trajectory"):
+        build_fmu(name, d)
+    return d
+
+
+def _cli(capsys, *args):
+    from workbench.cli import main
+
+    code = main(["run", *args, "--no-plots", "--progress", "off"])
+    out = capsys.readouterr()
+    return code, out.out.strip().splitlines(), out.err.strip().splitlines()
+
+
+def test_run_animate_writes_the_gif_of_the_run(fmu_dir, tmp_path, capsys):
+    from pathlib import Path
+
+    examples = Path(__file__).resolve().parents[1] / "scenarios" / "examples"
+    sc = write(tmp_path / "short.toml", f"""
+        extends = "{examples / 'pdplus_prototype1.toml'}"
+        stop = 0.3
+        record = ["traj.qd1", "traj.qd2", "traj.qd3", "plant.q1", "plant.q2", "plant.q3"]
+    """)
+    out = tmp_path / "out"
+    code, lines, err = _cli(capsys, str(sc), "-o", str(out), "--fmu-dir", str(fmu_dir), "--no-build", "--animate",
+                            "--fps", "10")
+    assert code == 0, err
+    (line,) = [x for x in lines if x.startswith("animation:")]
+    assert f"{out / 'animation.gif'}" in line and "3 frames at 10 fps" in line and "platform error drawn x" in line
+    frames = _frames(out / "animation.gif")
+    assert len(frames) == 3 and frames[0].shape[:2] == (416, 512)  # a panel of 6.4 x 5.2 in at 80 dpi
+
+
+def test_run_animate_without_a_robot_plant_says_so_in_one_line(fmu_dir, tmp_path, capsys):
+    write(tmp_path / "traj.toml", """
+        f = 0.5
+        nH = 1
+        q0 = [0.30, 0.31, 0.32]
+        a = [[0.01], [0.0], [0.0]]
+        b = [[0.0], [0.0], [0.0]]
+    """)
+    sc = write(tmp_path / "traj_only.toml", """
+        stop = 0.1
+        step = 0.01
+        record = ["traj.qd1"]
+        [fmus.traj]
+        fmu = "trajectory"
+        parameters = { trajectory_file = "file:traj.toml" }
+    """)
+    code, lines, err = _cli(capsys, str(sc), "-o", str(tmp_path / "o"), "--fmu-dir", str(fmu_dir), "--no-build",
+                            "--animate")
+    assert code == 0, err
+    assert lines[-1:] == [
+        "workbench run: nothing to animate: scenario traj_only.toml has no robot plant (an FMU 'plant' or 'rig_plant')"]
+    assert not (tmp_path / "o" / "animation.gif").exists()
+
+
+def test_run_animate_refuses_a_bad_option_before_running(tmp_path, capsys):
+    code, lines, err = _cli(capsys, str(tmp_path / "never_read.toml"), "--animate", "--fps", "0")
+    assert code == 2 and err == ["workbench run: error: animation fps: expected a number in (0, 50], got 0.0"]

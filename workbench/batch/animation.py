@@ -12,7 +12,8 @@ actual one, whose deviation from it is magnified by a stated factor so that a
 sub-millimetre error can be seen; the frame shows the time and the error.
 
 Each frame shows one recorded sample (the one nearest the frame's instant;
-the first and the last frames show the first and last samples). Rendering
+the first and the last frames show the first and last samples), the paths
+traced through every recorded sample up to it. Rendering
 draws the still parts (axes, rails, full desired path, error curve) once and
 per frame only what moves, into the canvas' buffer (blitting), which
 matplotlib's Pillow writer (and its ffmpeg writer, for ``animation.mp4``
@@ -291,13 +292,13 @@ class _Panel:
     one with its deviation from the desired drawn ``magnify`` times, in mm about the path's middle.
     """
 
-    def __init__(self, fig, cell, rec: RobotRecording, configs: tuple, t: np.ndarray, error: np.ndarray | None,
-                 magnify: float, err_top: float, others: list[tuple] = ()):
+    def __init__(self, fig, cell, rec: RobotRecording, configs: tuple, samples: np.ndarray, centres: tuple,
+                 error: np.ndarray | None, magnify: float, err_top: float, others: list[tuple] = ()):
         from matplotlib.ticker import MaxNLocator
 
         actual, desired = configs
         self.config = actual
-        self.t = t
+        self.t = t = rec.time[samples]
         gs = cell.subgridspec(2, 2, height_ratios=[4.0, 1.0], width_ratios=[1.45, 1.0], hspace=0.22, wspace=0.05)
         self.ax = ax = fig.add_subplot(gs[0, 0], projection="3d", computed_zorder=False)
         ax.set_title(rec.label, fontsize=9, loc="left")
@@ -307,16 +308,17 @@ class _Panel:
             axis.set_label_text(f"{name} (m)", fontsize=7)
             axis.labelpad = -6
         ax.tick_params(labelsize=6, pad=-2)
-        c = actual.centroid
+        # the paths at every recorded sample (a frame shows them up to its sample)
+        self.samples = samples
+        c, d = centres
         self.err = self.joint_err = None
         shown = c
         if desired is not None:
-            d = desired.centroid
-            self.err = np.linalg.norm(c - d, axis=1) * 1000.0
+            self.err = np.linalg.norm(actual.centroid - desired.centroid, axis=1) * 1000.0
             self.joint_err = np.max(np.abs(actual.q - desired.q), axis=1) * 1000.0
             shown = d + magnify * (c - d)
         # the zoom: mm about the middle of the paths
-        both = np.vstack([shown] + ([desired.centroid] if desired is not None else []))
+        both = np.vstack([shown] + ([d] if d is not None else []))
         mid = 0.5 * (both.min(axis=0) + both.max(axis=0))
         half = np.maximum(0.55 * (both.max(axis=0) - both.min(axis=0)) * 1000.0, 2.0)
         self.zoom = z = fig.add_subplot(gs[0, 1], projection="3d", computed_zorder=False)
@@ -328,7 +330,7 @@ class _Panel:
         for axis in (z.xaxis, z.yaxis, z.zaxis):
             axis.set_major_locator(MaxNLocator(4))
         self.shown = (shown - mid) * 1000.0
-        self.desired = (desired.centroid - mid) * 1000.0 if desired is not None else None
+        self.desired = (d - mid) * 1000.0 if d is not None else None
         moving = []
         if self.desired is not None:
             z.plot(*self.desired.T, color="0.6", lw=0.7, ls=":")  # the whole desired path, still
@@ -375,12 +377,13 @@ class _Panel:
     def update(self, j: int) -> None:
         """Move every moving artist to frame ``j``."""
         self.robot.set_pose(self.config, j)
-        self.actual_trace.set_data_3d(*self.shown[: j + 1].T)
-        self.actual_head.set_data_3d(*self.shown[j:j + 1].T)
+        k = self.samples[j]
+        self.actual_trace.set_data_3d(*self.shown[: k + 1].T)
+        self.actual_head.set_data_3d(*self.shown[k:k + 1].T)
         self.numbers[0].set_text(f"{self.t[j]:.2f}")
         if self.desired is not None:
-            self.desired_trace.set_data_3d(*self.desired[: j + 1].T)
-            self.desired_head.set_data_3d(*self.desired[j:j + 1].T)
+            self.desired_trace.set_data_3d(*self.desired[: k + 1].T)
+            self.desired_head.set_data_3d(*self.desired[k:k + 1].T)
             self.numbers[1].set_text(f"{self.err[j]:.3f}")
             self.numbers[2].set_text(f"{self.joint_err[j]:.3f}")
             self.cursor.set_xdata([self.t[j], self.t[j]])
@@ -426,9 +429,10 @@ class AnimationScene:
                          _fk(r.geometry, r.qd[s], "reference") if r.qd is not None else None)
                         for r, s in zip(recordings, self.samples)]
         # the platform error at every recorded sample (mm), for the error curve and the automatic factor
-        self.errors = [np.linalg.norm(_fk(r.geometry, r.q, "recorded").centroid
-                                      - _fk(r.geometry, r.qd, "reference").centroid, axis=1) * 1000.0
-                       if r.qd is not None else None for r in recordings]
+        self.centres = [(_fk(r.geometry, r.q, "recorded").centroid,
+                         _fk(r.geometry, r.qd, "reference").centroid if r.qd is not None else None)
+                        for r in recordings]
+        self.errors = [np.linalg.norm(c - d, axis=1) * 1000.0 if d is not None else None for c, d in self.centres]
         self.magnify = (self.options.magnify if self.options.magnify is not None
                         else magnification(self.configs, self.errors))
         self.fig = None
@@ -450,9 +454,9 @@ class AnimationScene:
             return [(r.time, e, r.label.split(":")[0]) for i, (r, e) in enumerate(zip(self.recordings, self.errors))
                     if i != k and e is not None]
 
-        self.panels = [_Panel(fig, grid[k], r, c, r.time[s], e, self.magnify, err_top, others(k))
-                       for k, (r, s, c, e) in enumerate(zip(self.recordings, self.samples, self.configs,
-                                                            self.errors))]
+        self.panels = [_Panel(fig, grid[k], r, c, s, m, e, self.magnify, err_top, others(k))
+                       for k, (r, s, c, m, e) in enumerate(zip(self.recordings, self.samples, self.configs,
+                                                               self.centres, self.errors))]
         head = [self.title] if self.title else []
         if any(r.qd is not None for r in self.recordings):
             head.append(f"platform error drawn x{self.magnify:g}")

@@ -218,3 +218,31 @@ def test_run_animate_without_a_robot_plant_says_so_in_one_line(fmu_dir, tmp_path
 def test_run_animate_refuses_a_bad_option_before_running(tmp_path, capsys):
     code, lines, err = _cli(capsys, str(tmp_path / "never_read.toml"), "--animate", "--fps", "0")
     assert code == 2 and err == ["workbench run: error: animation fps: expected a number in (0, 50], got 0.0"]
+
+
+def test_the_study_report_says_where_model_2_did_not_run(plant_run, tmp_path):
+    """The study's section from its runs' folders: Model 1's run animated, Model 2's failed run said in its place."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from workbench.study import animations
+
+    proto, t, q, qd, pose = plant_run
+    examples = Path(__file__).resolve().parents[1] / "scenarios" / "examples"
+    run = tmp_path / "runs" / "p1-complete"
+    write(run / "scenario.toml", f'extends = "{examples / "pdplus_prototype1.toml"}"\n')
+    names = [f"traj.qd{i}" for i in (1, 2, 3)] + [f"plant.q{i}" for i in (1, 2, 3)]
+    np.savetxt(run / "results.csv", np.column_stack([t, qd, q]), delimiter=",", header=",".join(["time"] + names),
+               comments="")
+    coords = {"prototype": "1", "trajectory": "1", "seed": "0"}
+    outcomes = [SimpleNamespace(run_id="p1-complete", status="ok", error="", coords={**coords, "model": "complete"}),
+                SimpleNamespace(run_id="p1-reduced", status="failed", error="the controller FMU failed at t=0.2 s",
+                                coords={**coords, "model": "reduced"})]
+    batch = SimpleNamespace(outcomes=outcomes, out_dir=tmp_path)
+    page = animations.animations_section(batch, ["1"], tmp_path)
+    assert "data:image/gif;base64," in page
+    assert ("Model 2 (relevant) did not run for prototype 1 on test trajectory 1, seed 0: its run p1-reduced failed: "
+            "the controller FMU failed at t=0.2 s.") in page
+    frames = _frames(tmp_path / "animation_prototype1.gif")
+    assert frames[0].shape[1] == 512  # one panel: Model 1's
+    assert "(reused" not in page and "(reused" in animations.animations_section(batch, ["1"], tmp_path)

@@ -129,6 +129,8 @@ def test_small_study_report_answers_first_without_machine_paths(small_study):
     assert page.index("Verdict") < page.index("Table V") < page.index("Table VIII") < page.index("Table II")
     for fig in ("fig4.png", "fig5.png", "fig8.png", "fig9.png"):
         assert (out / fig).is_file() and fig in page
+    # test trajectory 1 under Model 1 and Model 2 side by side (tests/test_animation.py checks the frames)
+    assert (out / "animation_prototype1.gif").is_file() and "data:image/gif;base64," in page
     assert "Commit " in page and "numpy " in page  # the footer
     repo = str(Path(__file__).resolve().parents[1])
     assert str(out) not in page and repo not in page

@@ -272,6 +272,14 @@ def _fk(geometry, q: np.ndarray, what: str):
         raise NothingToAnimate(f"cannot animate the {what} slider positions: {exc}") from None
 
 
+def _take(config, index: np.ndarray):
+    """The poses ``index`` of a :class:`~workbench.robot.kinematics.Configuration`."""
+    from workbench.robot.kinematics import Configuration
+
+    return Configuration(*(getattr(config, n)[index] for n in ("q", "phi", "joints", "centroid", "rotation", "rpy")),
+                         config.iterations)
+
+
 def _frame_samples(time: np.ndarray, n: int) -> np.ndarray:
     """The recorded sample nearest each of ``n`` evenly spaced instants from the first to the last sample."""
     want = np.linspace(time[0], time[-1], n)
@@ -425,13 +433,12 @@ class AnimationScene:
         self.n_frames = max(2, int(round(self.duration * self.options.fps)))
         self.speed = span / self.duration if self.duration > 0 else 1.0
         self.samples = [_frame_samples(r.time, self.n_frames) for r in recordings]
-        self.configs = [(_fk(r.geometry, r.q[s], "recorded"),
-                         _fk(r.geometry, r.qd[s], "reference") if r.qd is not None else None)
-                        for r, s in zip(recordings, self.samples)]
-        # the platform error at every recorded sample (mm), for the error curve and the automatic factor
-        self.centres = [(_fk(r.geometry, r.q, "recorded").centroid,
-                         _fk(r.geometry, r.qd, "reference").centroid if r.qd is not None else None)
-                        for r in recordings]
+        full = [(_fk(r.geometry, r.q, "recorded"), _fk(r.geometry, r.qd, "reference") if r.qd is not None else None)
+                for r in recordings]
+        # the poses the frames show; the platform centre's paths and error (mm) at every recorded sample
+        self.configs = [tuple(_take(c, s) if c is not None else None for c in pair)
+                        for pair, s in zip(full, self.samples)]
+        self.centres = [tuple(c.centroid if c is not None else None for c in pair) for pair in full]
         self.errors = [np.linalg.norm(c - d, axis=1) * 1000.0 if d is not None else None for c, d in self.centres]
         self.magnify = (self.options.magnify if self.options.magnify is not None
                         else magnification(self.configs, self.errors))
@@ -447,9 +454,11 @@ class AnimationScene:
             plt.close(self.fig)
         n = len(self.recordings)
         self.fig = fig = plt.figure(figsize=(6.4 * n, 5.2), dpi=dpi)
-        grid = fig.add_gridspec(1, n, left=0.45 / (6.4 * n), right=1 - 0.15 / (6.4 * n), bottom=0.08, top=0.9, wspace=0.12)
+        grid = fig.add_gridspec(1, n, left=0.45 / (6.4 * n), right=1 - 0.15 / (6.4 * n), bottom=0.08, top=0.9,
+                                wspace=0.12)
         errs = [float(np.max(e)) for e in self.errors if e is not None]
         err_top = 1.1 * max(errs) if errs and max(errs) > 0 else 1.0
+
         def others(k: int) -> list[tuple]:  # the other panels' error curves, in grey beside each panel's own
             return [(r.time, e, r.label.split(":")[0]) for i, (r, e) in enumerate(zip(self.recordings, self.errors))
                     if i != k and e is not None]

@@ -145,6 +145,8 @@ class AnimationResult:
         The GIF's size.
     render_time_s : float
         Wall time of drawing and writing (all attempts).
+    render_cpu_s : float
+        CPU time of this process over the same (on a loaded machine, the wall time's share that was ours).
     samples : ndarray of int
         The recorded sample each frame shows.
     """
@@ -159,6 +161,7 @@ class AnimationResult:
     dpi: float
     size_bytes: int
     render_time_s: float
+    render_cpu_s: float
     samples: np.ndarray = field(repr=False)
 
 
@@ -526,7 +529,7 @@ class AnimationScene:
         A GIF over ``options.max_bytes`` is rendered again at a resolution lowered by the ratio (twice at most).
         """
         gif = Path(gif)
-        w0 = _time.perf_counter()
+        w0, c0 = _time.perf_counter(), _time.process_time()
         dpi = self.options.dpi
         for attempt in range(3):
             self._render(gif, Path(mp4) if mp4 is not None else None, dpi)
@@ -540,7 +543,7 @@ class AnimationScene:
                                  f"({size} at {dpi:.0f} dpi); ask for fewer frames (fps, duration)")
         return AnimationResult(gif, Path(mp4) if mp4 is not None else None, self.n_frames, self.options.fps,
                                self.duration, self.speed, self.magnify, dpi, size,
-                               _time.perf_counter() - w0, self.samples[0])
+                               _time.perf_counter() - w0, _time.process_time() - c0, self.samples[0])
 
     def close(self) -> None:
         """Close the figure."""

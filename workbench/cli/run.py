@@ -118,7 +118,8 @@ def animate(scenario, out, options) -> None:
     mp4 = f" and {r.mp4}" if r.mp4 is not None else " (no MP4: ffmpeg is not on this machine)"
     speed = f", played at {r.speed:.3g}x" if abs(r.speed - 1) > 1e-6 else ""
     print(f"animation: {r.gif}{mp4}: {r.frames} frames at {r.fps:g} fps ({r.duration_s:.3g} s{speed}), "
-          f"platform error drawn x{r.magnify:g}, {r.size_bytes / 1e6:.2f} MB, rendered in {r.render_time_s:.1f} s")
+          f"platform error drawn x{r.magnify:g}, {r.size_bytes / 1e6:.2f} MB, rendered in {r.render_time_s:.1f} s "
+          f"({r.render_cpu_s:.1f} s CPU)")
 
 
 class ProgressBar:

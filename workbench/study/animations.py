@@ -31,7 +31,9 @@ REPORT_ANIMATION = AnimationOptions(mp4=False)
 #: The test trajectory the report animates.
 TRAJECTORY = "1"
 
-_CODE = [Path(__file__).resolve().parents[1] / "batch" / n for n in ("animation.py", "robot_drawing.py")]
+#: The code an animation depends on: a change re-renders it.
+_CODE = [Path(__file__).resolve(), *(Path(__file__).resolve().parents[1] / "batch" / n
+                                    for n in ("animation.py", "robot_drawing.py"))]
 
 
 def _key(run_dirs: list[Path], labels: list[str], title: str) -> str:
@@ -62,7 +64,7 @@ def _one(batch, p: str, out: Path) -> str:
         res = animate(recs, gif, REPORT_ANIMATION, title=title)
         made = {"key": key, "frames": res.frames, "fps": res.fps, "duration_s": res.duration_s,
                 "magnify": res.magnify, "size_bytes": res.size_bytes, "render_time_s": res.render_time_s,
-                "dpi": res.dpi}
+                "render_cpu_s": res.render_cpu_s, "dpi": res.dpi}
         meta.write_text(json.dumps(made, indent=1) + "\n")
         reused = False
     data = base64.b64encode(gif.read_bytes()).decode()
@@ -70,7 +72,8 @@ def _one(batch, p: str, out: Path) -> str:
                + (f" and {MODEL_LABELS['reduced']} (run {b.run_id})" if b is not None else "")
                + f". {made['frames']} frames at {made['fps']:g} fps ({made['duration_s']:.3g} s), the platform's "
                f"deviation from its desired path drawn x{made['magnify']:g} in the zoom; "
-               f"{made['size_bytes'] / 1e6:.2f} MB, rendered in {made['render_time_s']:.1f} s"
+               f"{made['size_bytes'] / 1e6:.2f} MB, rendered in {made['render_time_s']:.1f} s "
+               f"({made['render_cpu_s']:.1f} s CPU)"
                + (" (reused: its runs did not change)" if reused else "") + f" ({gif.name}).")
     img = f"<img alt='{html.escape(caption)}' src='data:image/gif;base64,{data}'>"
     if b is None:

@@ -77,8 +77,8 @@ def _one(batch, p: str, out: Path) -> str:
                + (" (reused: its runs did not change)" if reused else "") + f" ({gif.name}).")
     img = f"<img alt='{html.escape(caption)}' src='data:image/gif;base64,{data}'>"
     if b is None:
-        failed = next((o for o in batch.outcomes if o.coords.get("prototype") == p and o.coords.get("model") == "reduced"
-                       and o.coords.get("trajectory") == TRAJECTORY and o.coords.get("seed") == seed), None)
+        want = {"prototype": p, "model": "reduced", "trajectory": TRAJECTORY, "seed": seed}
+        failed = next((o for o in batch.outcomes if all(o.coords.get(k) == v for k, v in want.items())), None)
         why = (f"its run {failed.run_id} failed: {failed.error}" if failed is not None and failed.status != "ok"
                else "the study has no run of it")
         img = (f"<div style='display:flex;gap:12px;align-items:center'>{img}<p class='note' style='max-width:"

@@ -199,7 +199,7 @@ def _plant_prototype(spec) -> tuple[str, object]:
     if spec.source == "rig_plant":
         from workbench.robot.rig import load_rig
 
-        return f"rig {Path(value).stem}", load_rig(value).nominal.geometry
+        return Path(value).stem, load_rig(value).nominal.geometry
     from workbench.robot.prototype import load_prototype
 
     p = load_prototype(value)

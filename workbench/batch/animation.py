@@ -304,7 +304,7 @@ class _Panel:
     """
 
     def __init__(self, fig, cell, rec: RobotRecording, configs: tuple, samples: np.ndarray, centres: tuple,
-                 error: np.ndarray | None, magnify: float, err_top: float, others: list[tuple] = ()):
+                 error: np.ndarray | None, magnify: float, err_top: float, zoom: tuple, others: list[tuple] = ()):
         from matplotlib.ticker import MaxNLocator
 
         actual, desired = configs
@@ -328,10 +328,8 @@ class _Panel:
             self.err = np.linalg.norm(actual.centroid - desired.centroid, axis=1) * 1000.0
             self.joint_err = np.max(np.abs(actual.q - desired.q), axis=1) * 1000.0
             shown = d + magnify * (c - d)
-        # the zoom: mm about the middle of the paths
-        both = np.vstack([shown] + ([d] if d is not None else []))
-        mid = 0.5 * (both.min(axis=0) + both.max(axis=0))
-        half = np.maximum(0.55 * (both.max(axis=0) - both.min(axis=0)) * 1000.0, 2.0)
+        # the zoom: mm about the middle of the paths (one box for every panel)
+        mid, half = zoom
         self.zoom = z = fig.add_subplot(gs[0, 1], projection="3d", computed_zorder=False)
         z.set_title("platform centre (mm)", fontsize=8, pad=22)
         for k, setter in enumerate((z.set_xlim, z.set_ylim, z.set_zlim)):
@@ -466,7 +464,12 @@ class AnimationScene:
             return [(r.time, e, r.label.split(":")[0]) for i, (r, e) in enumerate(zip(self.recordings, self.errors))
                     if i != k and e is not None]
 
-        self.panels = [_Panel(fig, grid[k], r, c, s, m, e, self.magnify, err_top, others(k))
+        # the zoom's box: the paths of every panel (desired, and actual with the error magnified), 10 % margin
+        paths = [p for c, d in self.centres for p in ((d, d + self.magnify * (c - d)) if d is not None else (c,))]
+        lo = np.min([p.min(axis=0) for p in paths], axis=0)
+        hi = np.max([p.max(axis=0) for p in paths], axis=0)
+        zoom = (0.5 * (lo + hi), np.maximum(0.55 * (hi - lo) * 1000.0, 2.0))
+        self.panels = [_Panel(fig, grid[k], r, c, s, m, e, self.magnify, err_top, zoom, others(k))
                        for k, (r, s, c, m, e) in enumerate(zip(self.recordings, self.samples, self.configs,
                                                                self.centres, self.errors))]
         head = [self.title] if self.title else []

@@ -12,7 +12,8 @@
   the simplification's effect), Tables V-VII with why ours differs from the
   paper's where it does by more than 2x (:mod:`.paper_gap`), the noise sweep,
   Tables VIII and II (both forms, :mod:`.table_ii`), Figs. 4, 5, 6, 8, 9,
-  and a footer with the commit, the package versions and the date. Paths are written relative to the repository or
+  the animations (:mod:`.animations`), and a footer with the commit, the
+  package versions and the date. Paths are written relative to the repository or
   the report, never as the machine's absolute paths.
 
 The prototypes, seeds and noise levels are those of the batch's results.
@@ -31,7 +32,7 @@ from typing import Callable
 
 from workbench.batch.figures import drawn
 from workbench.batch.report import write_summary_csv
-from workbench.study import figures, paper_gap, sections, table_ii
+from workbench.study import animations, figures, paper_gap, sections, table_ii
 from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_csv
 from workbench.study.run import ABLATION_BASE
 
@@ -147,6 +148,7 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
                          lambda: figures.fig8(idents, protos)))
     parts.append(_figure("Fig. 9: joint error, Model 1 against Model 2", "fig9.png", out,
                          lambda: figures.fig9(batch, protos)))
+    parts.append(_section("Animations", lambda: animations.animations_section(batch, protos, out)))
     if "rig" in protos:
         from workbench.study.rig_report import rig_sections
 

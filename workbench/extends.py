@@ -134,7 +134,9 @@ def _load(path: Path, origin: dict[str, Path], chain: tuple[Path, ...], referrer
     if ext is not None:
         if not isinstance(ext, str) or not ext:
             raise fail(path, "extends", f"a path (string) to another {what}")
-        target = (path.parent / ext).resolve()
+        from workbench.inputs import resolve_path
+
+        target = resolve_path(path.parent / ext, fail, referrer=path, key="extends", what=what)
         if target in chain or target == path:
             cycle = " -> ".join(p.name for p in (*chain, path, target))
             raise fail(path, "extends", f"a {what.removesuffix(' file')} that does not extend itself (cycle {cycle})")

@@ -20,11 +20,12 @@ from __future__ import annotations
 import os
 import stat
 import tomllib
+import unicodedata
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["MAX_TOML_BYTES", "MAX_NESTING", "MAX_NAME_LENGTH", "read_toml", "nesting_depth", "check_name",
-           "a_value"]
+__all__ = ["MAX_TOML_BYTES", "MAX_NESTING", "MAX_NAME_LENGTH", "MAX_LABEL_LENGTH", "read_toml", "nesting_depth",
+           "check_name", "check_label", "a_value", "resolve_path"]
 
 #: Largest TOML file the workbench reads, bytes (the paper's matrix is about 2 kB, a model file 20 kB).
 MAX_TOML_BYTES = 4 * 1024 * 1024
@@ -34,6 +35,9 @@ MAX_NESTING = 32
 
 #: Longest name that becomes a folder name (most file systems allow 255 bytes).
 MAX_NAME_LENGTH = 100
+
+#: Longest label (an SSD's name) the workbench accepts, characters.
+MAX_LABEL_LENGTH = 1000
 
 #: ``fail(path, key, expected)`` returns the exception to raise.
 Fail = Callable[[Path, "str | None", str], Exception]
@@ -158,25 +162,74 @@ def read_toml(path: str | os.PathLike, what: str, fail: Fail, *, referrer: Path 
     return data
 
 
+def _invisible(c: str) -> bool:
+    """A control, format, surrogate, private or unassigned character, or a line or paragraph separator."""
+    return unicodedata.category(c) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp")
+
+
+def check_label(name: Any, limit: int = MAX_LABEL_LENGTH) -> str | None:
+    """Why ``name`` cannot be shown as a label (a name that is never a path by itself), or None when it can.
+
+    A label is a non-empty string of at most ``limit`` characters without
+    control or format characters (C0 and C1 controls, zero-width and
+    direction marks, U+2028 and U+2029), which would change what a terminal
+    or a page shows.
+    """
+    if not isinstance(name, str) or not name.strip():
+        return "a non-empty string"
+    if len(name) > limit:
+        return f"a name of at most {limit} characters, got {len(name)}"
+    bad = [c for c in name if _invisible(c)]
+    if bad:
+        codes = ", ".join(dict.fromkeys(f"U+{ord(c):04X}" for c in bad))
+        return f"a name without control or format characters, got {codes}"
+    return None
+
+
 def check_name(name: Any) -> str | None:
     """Why ``name`` cannot be used as one folder name, or None when it can.
 
     A name must be a non-empty string of at most :data:`MAX_NAME_LENGTH`
-    characters, without NUL or other control characters, without ``/`` or
-    ``\\``, and neither ``.`` nor ``..``.
+    characters, without control or format characters (:func:`check_label`),
+    without ``/`` or ``\\``, and neither ``.`` nor ``..``.
     """
-    if not isinstance(name, str) or not name.strip():
-        return "a non-empty string"
-    if len(name) > MAX_NAME_LENGTH:
-        return f"a name of at most {MAX_NAME_LENGTH} characters, got {len(name)}"
-    bad = [c for c in name if ord(c) < 32 or ord(c) == 127]
-    if bad:
-        return f"a name without control characters, got {name!r}"
+    problem = check_label(name, MAX_NAME_LENGTH)
+    if problem:
+        return problem
     if "/" in name or "\\" in name:
         return f"a name without '/' or '\\' (it names an output folder), got {name!r}"
     if name.strip() in (".", ".."):
         return f"a name other than '.' or '..' (it names an output folder), got {name!r}"
     return None
+
+
+def resolve_path(path: str | os.PathLike, fail: Fail, *, referrer: Path | None = None, key: str | None = None,
+                 what: str = "file") -> Path:
+    """``Path(path).expanduser().resolve()``, with a path the system cannot resolve refused in one line.
+
+    Refused: a NUL character, ``~user`` of a user that does not exist, a
+    symbolic link loop and a path too long. ``referrer`` and ``key`` name where
+    the path was given.
+    """
+    where = referrer if referrer is not None else Path(str(path).replace("\0", "\\0"))
+    text = os.fspath(path)
+    if "\0" in str(text):
+        raise fail(where, key, f"a {what} path without NUL characters, got {str(text)!r}")
+    p = Path(text)
+    if str(text).startswith("~"):
+        try:
+            expanded = p.expanduser()
+        except RuntimeError:  # "Could not determine home directory"
+            expanded = p
+        if str(expanded).startswith("~"):
+            raise fail(where, key, f"a {what} path; {str(text).split('/')[0]} names no user of this system")
+        p = expanded
+    try:
+        return p.resolve()
+    except RuntimeError:  # Python 3.11: "Symlink loop from ..."
+        raise fail(where, key, f"a {what} path without a symbolic link loop, got {text}") from None
+    except OSError as exc:
+        raise fail(where, key, f"a {what} path that resolves ({exc.strerror}), got {text}") from None
 
 
 _TOML_KINDS = {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",

@@ -296,7 +296,9 @@ def load_matrix(path: str | Path, only: dict | None = None, variables: dict[str,
         For an unknown key, an empty axis, an axis key the base scenario does
         not have, or a bad base scenario file.
     """
-    path = Path(path).resolve()
+    from workbench.inputs import resolve_path
+
+    path = resolve_path(path, _fail, what="matrix file")
     data = _read(path, None, "(file)", "matrix file")
     if "axes" not in data and "fmus" in data:
         raise ScenarioError(f"{path}: a matrix file, this is a scenario file (fmus): "
@@ -306,7 +308,7 @@ def load_matrix(path: str | Path, only: dict | None = None, variables: dict[str,
             raise ScenarioError(f"{path}: {k}: a known key ({', '.join(_TOP_KEYS)})")
     if not isinstance(data.get("scenario"), str) or not data["scenario"]:
         raise ScenarioError(f"{path}: scenario: the path of the base scenario file (required key is missing)")
-    base_path = (path.parent / data["scenario"]).resolve()
+    base_path = resolve_path(path.parent / data["scenario"], _fail, referrer=path, key="scenario", what="scenario file")
     if not base_path.is_file():
         raise ScenarioError(f"{path}: scenario: an existing scenario file, {base_path} not found")
     base = _raw_scenario(base_path)

@@ -10,7 +10,13 @@ import time, so ``workbench --help`` stays fast. No module below this
 package reads the command line (none imports argparse).
 
 A :class:`~workbench.errors.WorkbenchError` raised by a command is printed as one
-line on stderr and the process exits with status 2; no traceback.
+line on stderr and the process exits with status 2; no traceback. So is an
+``OSError`` that escapes a command (a file system that fails under it), naming
+the path. SIGTERM and SIGHUP end a command as Ctrl-C does
+(:mod:`workbench.termination`): what it had is kept and said, its temporary
+folders are removed, and the exit status is 128 + the signal. Every command
+first removes the temporary folders that dead workbench processes left
+(:func:`workbench.fmi.extract.remove_dead_folders`: after a ``kill -9``).
 
 ``--native-kernels on`` (the default of the command line) switches on the native
 kernels of :mod:`workbench.robot.native` for the command, its worker
@@ -77,14 +83,25 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     # explicit, for this command, its worker processes and the FMUs it runs (they read the environment)
     os.environ["WORKBENCH_NATIVE"] = "1" if args.native_kernels == "on" else "0"
+    from workbench import termination
+    from workbench.fmi.extract import remove_dead_folders
+    from workbench.outputs import describe_os_error, safe_text
+
+    termination.reset()
+    termination.install()
     try:
+        remove_dead_folders()
         return int(args.func(args) or 0)
     except WorkbenchError as exc:
-        print(f"workbench {args.command}: error: {exc}", file=sys.stderr)
+        print(f"workbench {args.command}: error: {safe_text(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"workbench {args.command}: interrupted", file=sys.stderr)
-        return 130
+        print(f"workbench {args.command}: interrupted ({termination.describe()})", file=sys.stderr)
+        return termination.exit_status()
+    except OSError as exc:  # the file system failed under the command: one line naming the path
+        where = exc.filename if exc.filename is not None else "(file system)"
+        print(f"workbench {args.command}: error: {safe_text(where)}: {describe_os_error(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

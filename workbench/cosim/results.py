@@ -29,6 +29,7 @@ __all__ = [
     "write_results",
     "versions",
     "MetricsHook",
+    "estimated_output_bytes",
 ]
 
 #: A metrics hook takes a RunResult and returns extra summary fields.
@@ -170,11 +171,34 @@ def write_summary(path: str | os.PathLike, summary: dict[str, Any]) -> Path:
     return path
 
 
+def estimated_output_bytes(scenario) -> int:
+    """About how many bytes ``results.csv`` of a scenario takes (24 per value; a wildcard counts as one column)."""
+    from workbench.cosim.scenario_types import n_steps
+
+    rows = n_steps(scenario.start, scenario.stop, scenario.step) // max(1, scenario.record_every) + 1
+    return int(rows * (1 + len(scenario.record)) * 24)
+
+
 def write_results(result, out_dir: str | os.PathLike, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
-    """Write ``out_dir/results.csv`` and ``out_dir/summary.json``; return the summary."""
+    """Write ``out_dir/results.csv`` and ``out_dir/summary.json``; return the summary.
+
+    Raises
+    ------
+    OutputError
+        When a write fails (no space left, an I/O error): one line naming the
+        folder, the reason and which files are complete.
+    """
+    from workbench.outputs import OutputError, OutputWriter, describe_os_error
+
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "results.csv", result.time, result.names, result.data, getattr(result, "exact", None))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{out}: output folder: a folder that can be made ({describe_os_error(exc)})") from None
+    writer = OutputWriter(out)
     summary = summarize(result, hooks)
-    write_summary(out / "summary.json", summary)
+    rows = f"the run itself ended {summary['status']} with {len(result.time)} rows"
+    writer.write("results.csv", lambda p: write_csv(p, result.time, result.names, result.data,
+                                                     getattr(result, "exact", None)), rows)
+    writer.write("summary.json", lambda p: write_summary(p, summary), rows)
     return summary

@@ -82,20 +82,38 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
     ``timeout`` or Ctrl-C gives a failed (or interrupted) run whose results
     up to then are written.
 
+    The output folder (``out_dir``, default ``runs/<folder name of the
+    scenario's name>``) is checked and locked before anything runs
+    (:func:`workbench.outputs.claim_output_dir`).
+
     Raises
     ------
     ScenarioError
         If the scenario is invalid (nothing is run or written).
+    OutputError
+        If the output folder cannot be used (before the run), or a write fails
+        (naming the files that are complete).
     """
     from workbench.cosim.master import MasterOptions
     from workbench.cosim.results import write_results
     from workbench.cosim.scenario import load_scenario
 
+    from workbench.cosim.results import estimated_output_bytes
+    from workbench.cosim.ssp_import import discard_extraction
+    from workbench.errors import WorkbenchError
+    from workbench.outputs import claim_output_dir, folder_name
+
     scenario = load_scenario(scenario_file)
-    out = Path(out_dir) if out_dir else Path("runs") / scenario.name
+    # the output folder is checked and taken before the work: a finished run is not lost to it
+    out = Path(out_dir) if out_dir else Path("runs") / folder_name(scenario.name)
     options = MasterOptions(fmu_dir=Path(fmu_dir) if fmu_dir else None, build_missing=build, progress=progress,
                             isolate=isolate, timeout=timeout)
-    result = run_scenario(scenario, options)
+    try:
+        claim_output_dir(out, need_bytes=estimated_output_bytes(scenario))
+        result = run_scenario(scenario, options)
+    except WorkbenchError:
+        discard_extraction(scenario)  # a refused SSP leaves nothing in the cache
+        raise
     summary = write_results(result, out)
     if plots and len(result.time) > 1 and result.status != "interrupted":
         try:

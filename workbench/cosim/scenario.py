@@ -101,9 +101,13 @@ class _PathValue:
     def __init__(self, text: str, base: Path, origin: Path):
         self.text, self.base, self.origin = text, base, origin
 
-    def resolve(self) -> Path:
-        p = Path(self.text).expanduser()
-        return (p if p.is_absolute() else self.base / p).resolve()
+    def resolve(self, key: str | None = None) -> Path:
+        from workbench.inputs import resolve_path
+
+        text = self.text
+        if not text.startswith("~") and not Path(text).is_absolute():
+            text = str(self.base / text)
+        return resolve_path(text, _scenario_fail, referrer=self.origin, key=key)
 
 
 def _annotate_paths(data: dict, path: Path) -> None:
@@ -215,7 +219,9 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
     ScenarioError
         On the first problem found, naming file, key and what was expected.
     """
-    path = Path(path).resolve()
+    from workbench.inputs import resolve_path
+
+    path = resolve_path(path, _scenario_fail, what="scenario file")
     if path.suffix in (".ssp", ".ssd") or (path / "SystemStructure.ssd").is_file():  # an SSP (workbench.cosim.ssp_import)
         from workbench.cosim.ssp_import import load_ssp
 
@@ -305,7 +311,7 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
             src.fail(f"{key}.fmu", "a workbench FMU name or a path to a .fmu file (required key is missing)")
         fmu = spec["fmu"]
         if isinstance(fmu, _PathValue):
-            p = fmu.resolve()
+            p = fmu.resolve(f"{key}.fmu")
             if not p.is_file():
                 raise ScenarioError(f"{fmu.origin}: {key}.fmu: an existing .fmu file, {p} not found")
             source, is_builtin = str(p), False
@@ -327,7 +333,7 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
         for pname, value in params.items():
             pkey = f"{key}.parameters.{pname}"
             if isinstance(value, _PathValue):
-                p = value.resolve()
+                p = value.resolve(pkey)
                 if not p.exists():
                     raise ScenarioError(f"{value.origin}: {pkey}: an existing file, {p} not found")
                 if not p.is_file():

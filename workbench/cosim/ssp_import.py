@@ -22,10 +22,10 @@ import zipfile
 from pathlib import Path
 
 from workbench.cosim.ssp_format import NS, WB_ANNOTATION, q
-from workbench.cosim.scenario_types import ALGORITHMS, Connection, FMUSpec, Metrics, Scenario, n_steps
+from workbench.cosim.scenario_types import ALGORITHMS, MAX_STEPS, Connection, FMUSpec, Metrics, Scenario, n_steps
 from workbench.errors import ScenarioError
 
-__all__ = ["load_ssp", "extract_ssp", "ssp_cache_dir", "MAX_MEMBER_BYTES", "MAX_TOTAL_BYTES", "MAX_MEMBERS",
+__all__ = ["load_ssp", "extract_ssp", "discard_extraction", "ssp_cache_dir", "MAX_MEMBER_BYTES", "MAX_TOTAL_BYTES", "MAX_MEMBERS",
            "SSP_CACHE_ENTRIES"]
 
 
@@ -37,6 +37,21 @@ MAX_MEMBERS = 20_000
 
 #: How many extracted archives the cache keeps (the least recently used go first).
 SSP_CACHE_ENTRIES = 8
+
+#: Extractions this process made, by archive (resolved path) -> folder: a refused archive's is removed.
+_FRESH: dict[str, Path] = {}
+
+
+def discard_extraction(scenario) -> None:
+    """Remove the cache entry this process extracted for ``scenario``'s archive (a run refused after loading it).
+
+    A no-op for a scenario that is not an ``.ssp`` archive, or whose archive
+    was already in the cache before this process.
+    """
+    path = getattr(scenario, "path", None)
+    folder = _FRESH.pop(str(path), None) if path is not None else None
+    if folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def ssp_cache_dir() -> Path:
@@ -79,7 +94,24 @@ def extract_ssp(path: str | Path) -> Path:
     inside the archive.
     """
     path = Path(path)
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    import stat
+
+    try:
+        st = path.stat()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: (file): an SSP archive that can be read ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ScenarioError(f"{path}: (file): an SSP archive, this is not a regular file (a device, a FIFO?)")
+    if st.st_size > MAX_TOTAL_BYTES:
+        raise ScenarioError(f"{path}: (file): an SSP archive of at most {MAX_TOTAL_BYTES} bytes, it has {st.st_size}")
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+    except OSError as exc:
+        raise ScenarioError(f"{path}: (file): an SSP archive that can be read ({exc.strerror})") from None
+    digest = h.hexdigest()[:16]
     cache = ssp_cache_dir()
     dest = cache / f"wb_ssp_{digest}"
     if (dest / "SystemStructure.ssd").is_file():
@@ -109,6 +141,7 @@ def extract_ssp(path: str | Path) -> Path:
         raise ScenarioError(f"{path}: SystemStructure.ssd: an SSP archive with a SystemStructure.ssd at its root")
     try:
         os.replace(tmp, dest)
+        _FRESH[str(path.resolve())] = dest
     except OSError:  # extracted concurrently by another process
         shutil.rmtree(tmp, ignore_errors=True)
     _prune_cache(cache, dest)
@@ -219,6 +252,7 @@ def load_ssp(path: str | Path):
             return _load_ssd(path, root_dir, root_dir / "SystemStructure.ssd")
         except ScenarioError:
             shutil.rmtree(root_dir, ignore_errors=True)  # a refused archive leaves nothing behind
+            _FRESH.pop(str(path), None)
             raise
     return _load_ssd(path, root_dir, ssd)
 
@@ -235,7 +269,13 @@ def _load_ssd(path: Path, root_dir: Path, ssd: Path):
     system = root.find("ssd:System", NS)
     if system is None:
         raise ScenarioError(f"{path}: System: an ssd:System element")
+    # a label: a folder name is derived from it where one is needed (workbench.outputs.folder_name)
     name = root.get("name") or system.get("name") or path.stem
+    from workbench.inputs import check_label
+
+    problem = check_label(name)
+    if problem:
+        raise ScenarioError(f"{path}: SystemStructure.ssd: name: {problem}")
 
     wb = root.find(f"ssd:Annotations/ssc:Annotation[@type='{WB_ANNOTATION}']/wb:Scenario", NS)
     de = root.find("ssd:DefaultExperiment", NS)
@@ -254,6 +294,9 @@ def _load_ssd(path: Path, root_dir: Path, ssd: Path):
     if step <= 0 or stop <= start or n_steps(start, stop, step) < 1:
         raise ScenarioError(f"{path}: DefaultExperiment: start < stop and a step in (0, stop - start], "
                             f"got start {start:g}, stop {stop:g}, step {step:g}")
+    if n_steps(start, stop, step) > MAX_STEPS:
+        raise ScenarioError(f"{path}: DefaultExperiment: at most {MAX_STEPS:.0e} communication steps, "
+                            f"(stop - start) / step = {(stop - start) / step:.4g}")
     algorithm = wb.get("algorithm", "jacobi") if wb is not None else "jacobi"
     if algorithm not in ALGORITHMS:
         raise ScenarioError(f"{path}: Annotations.wb:Scenario.algorithm: one of {', '.join(ALGORITHMS)}, got {algorithm!r}")

@@ -67,12 +67,13 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     import tempfile
 
     from workbench.experiments.runs import FMUS, RIG_FMUS
+    from workbench.fmi.extract import temp_prefix
 
     if workers < 1:
         raise IdentificationError(f"workers: expected 1 or more, got {workers}")
     trajs = load_trajectories(options, prototype.geometry)
     records = {}
-    with tempfile.TemporaryDirectory(prefix="wb-ident-fmus-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=temp_prefix("ident-fmus")) as tmp:
         xopts = options.experiment
         if xopts.engine in ("cosim", "rig"):
             from workbench.fmu.build import build_fmu, fmu_path

@@ -230,8 +230,9 @@ def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, opti
     from workbench.cosim.master import MasterOptions
     from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
+    from workbench.fmi.extract import temp_prefix
 
-    with tempfile.TemporaryDirectory(prefix="wb-ident-") as tmp:
+    with tempfile.TemporaryDirectory(prefix=temp_prefix("ident")) as tmp:
         if trajectory is not None:
             (Path(tmp) / f"{name}.toml").write_text(trajectory_to_toml(trajectory))
         sfile = Path(tmp) / "scenario.toml"

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from workbench.errors import WorkbenchError
+from workbench.fmi.extract import temp_prefix
 from workbench.fmu.export_request import ControllerExport, resolve_export, writable_output
 
 __all__ = ["NativeExport", "export_native_controller"]
@@ -62,7 +63,7 @@ def export_native_controller(export: ControllerExport, output: str | os.PathLike
                              "use 'model' or 'none'")
     r = resolve_export(export)
     gen = native_controller_source(r.spec, r.prototype.geometry)
-    with tempfile.TemporaryDirectory(prefix="wb_export_native_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=temp_prefix("export-native")) as tmp:
         built = write_native_controller(r.spec, r.prototype.geometry, Path(tmp) / "native.fmu", fmi_version=fmi_version)
         try:
             shutil.move(str(built), str(out))

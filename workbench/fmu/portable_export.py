@@ -28,6 +28,7 @@ import zipfile
 from pathlib import Path
 
 from workbench.errors import FMUError, WorkbenchError
+from workbench.fmi.extract import temp_prefix
 from workbench.fmu.bundle import bundle_modules, write_bundle
 from workbench.fmu.controller_interface import BASE_UNITS, controller_interface
 from workbench.fmu.export_request import ControllerExport, resolve_export, writable_output
@@ -147,7 +148,7 @@ def export_controller(export: ControllerExport, output: str | os.PathLike) -> Pa
     spec["bundle_hash"] = tag
     from pythonfmu import FmuBuilder
 
-    with tempfile.TemporaryDirectory(prefix="wb_export_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=temp_prefix("export")) as tmp:
         tmp = Path(tmp)
         stage = tmp / "stage"
         stage.mkdir()

@@ -136,7 +136,9 @@ def run_batch(matrix: str | Path, output: str | Path | None = None, options: Bat
     from workbench.batch.execute import run_batch as run_matrix
     from workbench.batch.matrix import load_matrix
 
-    out = Path(output) if output else Path("runs") / load_matrix(matrix).name
+    from workbench.outputs import folder_name
+
+    out = Path(output) if output else Path("runs") / folder_name(load_matrix(matrix).name)
     result = run_matrix(matrix, out, options, only=only)
     if report:
         from workbench.batch.report import write_report

@@ -32,7 +32,7 @@ from typing import Callable
 from workbench.batch.task import RunOutcome, RunTask, execute_run, one_line, read_outcome, write_outcome
 from workbench.errors import ScenarioError, WorkbenchError
 
-__all__ = ["BatchOptions", "BatchResult", "prepare_batch", "run_batch", "collect_batch"]
+__all__ = ["BatchOptions", "BatchResult", "BatchInterrupted", "prepare_batch", "run_batch", "collect_batch"]
 
 
 @dataclass(frozen=True)
@@ -124,6 +124,18 @@ class BatchResult:
         return ax
 
 
+class BatchInterrupted(KeyboardInterrupt):
+    """A batch stopped by Ctrl-C, SIGTERM or SIGHUP: ``result`` holds the outcomes so far (the rest ``interrupted``).
+
+    It is a :class:`KeyboardInterrupt`, so a caller that does not look at it
+    stops as before; ``workbench batch`` writes the report of what was done.
+    """
+
+    def __init__(self, result: "BatchResult"):
+        super().__init__("the batch was interrupted")
+        self.result = result
+
+
 def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None,
                   only: dict | None = None, timeout: float | None = None, isolate: bool = True,
                   variables: dict | None = None):
@@ -147,10 +159,14 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     from workbench.fmi import read_model
     from workbench.fmu.build import default_fmu_dir
 
+    from workbench.cosim.results import estimated_output_bytes
+    from workbench.outputs import check_room, claim_output_dir
+
     matrix = load_matrix(matrix_file, only=only, variables=variables)
-    out = Path(out_dir).resolve()
+    out = claim_output_dir(out_dir, "batch folder").resolve()  # before anything is written there
     fdir = Path(fmu_dir).resolve() if fmu_dir else default_fmu_dir().resolve()
     written = write_run_scenarios(matrix, out / "runs")
+    check_room(out, sum(estimated_output_bytes(sc) for _, sc, _ in written.values()), "batch folder")
     snap_dir = out / "fmus"
     built: dict[str, Path] = {}
     model_cache: dict[Path, object] = {}
@@ -231,15 +247,14 @@ _PRELOAD = ("fmpy", "pythonfmu", "workbench.plant.plant", "workbench.control.con
 
 def _worker_init(parent: int) -> None:
     """Start of a local worker: it dies with the batch process, even when that is killed with SIGKILL."""
-    import signal
-
     from workbench.cosim.isolate import request_stop
     from workbench.fmi.child import die_with_parent
+    from workbench.termination import install_stop_request
 
     die_with_parent()
-    # Ctrl-C reaches the workers too: the run in progress stops (recorded as interrupted, with its
-    # results) and the runs still queued here are not started
-    signal.signal(signal.SIGINT, request_stop)
+    # Ctrl-C reaches the workers too (SIGTERM and SIGHUP as well, or the batch forwards it): the run in
+    # progress stops (recorded as interrupted, with its results) and the runs still queued here are not started
+    install_stop_request(request_stop)
     import importlib
 
     for name in _PRELOAD:
@@ -261,16 +276,25 @@ def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], 
     init = dict(initializer=_worker_init, initargs=(os.getpid(),))
     with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx, **init) as pool:
         futures = {pool.submit(execute_run, t): t for t in tasks}
+        finished: set[str] = set()
         try:
             for fut in as_completed(futures):
                 try:
                     done(fut.result())
+                    finished.add(futures[fut].run_id)
                 except BrokenProcessPool:
                     lost.append(futures[fut])
         except KeyboardInterrupt:
-            # Ctrl-C: the runs in progress stop by themselves (their workers got it too, and record
-            # "interrupted" with their results); the runs not started are dropped
+            # Ctrl-C, SIGTERM or SIGHUP: the runs in progress stop (their workers got Ctrl-C from the terminal,
+            # or get it here) and record "interrupted" with their results; the runs not started are dropped
+            _forward_stop(pool)
             pool.shutdown(wait=True, cancel_futures=True)
+            for fut, t in futures.items():
+                if fut.done() and not fut.cancelled() and t.run_id not in finished:
+                    try:
+                        done(fut.result())
+                    except Exception:  # noqa: BLE001 - a worker lost on the way: that run is not done
+                        pass
             raise
     # A worker died (a crash inside an FMU, or killed): the pool lost every unfinished run. Run those
     # again one at a time, so the run that kills its worker is the one recorded as failed.
@@ -292,6 +316,20 @@ def _run_local(tasks: list[RunTask], workers: int, done: Callable[[RunOutcome], 
     finally:
         if pool is not None:
             pool.shutdown()
+
+
+def _forward_stop(pool) -> None:
+    """Ask every worker of a local pool to stop (SIGINT: its run in progress ends as interrupted)."""
+    import signal
+
+    from workbench.termination import received
+
+    sig = received() or signal.SIGINT  # the workers name what stopped the batch
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        try:
+            os.kill(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
 
 
 def _connect(scheduler: str, timeout: float):
@@ -339,8 +377,11 @@ def collect_batch(matrix_file: str | Path, out_dir: str | Path, only: dict | Non
     """
     from workbench.batch.matrix import load_matrix, write_run_scenarios
 
+    from workbench.outputs import claim_output_dir
+
     t0 = time.perf_counter()
     matrix = load_matrix(matrix_file, only=only, variables=variables)
+    claim_output_dir(out_dir, "batch folder")
     written = write_run_scenarios(matrix, Path(out_dir) / "runs")
     outcomes = []
     for run in matrix.runs:
@@ -403,6 +444,12 @@ def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOption
                 _run_dask(todo, options.scheduler, options.connect_timeout, done)
             else:
                 _run_local(todo, options.workers, done)
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP: the outcomes so far, the rest not run
+        bar.close()
+        ordered = tuple(outcomes.get(t.run_id) or RunOutcome(t.run_id, dict(t.coords), t.scenario_hash, "interrupted",
+                                                             "not run: the batch was interrupted") for t in tasks)
+        raise BatchInterrupted(BatchResult(matrix, Path(out_dir).resolve(), ordered,
+                                           time.perf_counter() - t0)) from None
     finally:
         bar.close()
     ordered = tuple(outcomes[t.run_id] for t in tasks)

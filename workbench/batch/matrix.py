@@ -67,7 +67,8 @@ from typing import Any
 
 from workbench.errors import ScenarioError, WorkbenchError
 from workbench.extends import load_extended
-from workbench.inputs import a_value
+from workbench.inputs import MAX_NAME_LENGTH, a_value
+from workbench.outputs import folder_name
 
 __all__ = ["MAX_RUNS", "Axis", "RunSpec", "Matrix", "load_matrix", "write_run_scenarios", "scenario_hash", "STANDARD_AXES"]
 
@@ -108,7 +109,8 @@ class RunSpec:
     Attributes
     ----------
     run_id : str
-        ``axis-value`` pairs joined by ``_``: a folder name.
+        ``axis-value`` pairs joined by ``_``: a folder name (one longer than
+        100 bytes is cut and given a hash suffix).
     coords : tuple of (str, str)
         Axis name and value name, in axis order.
     overrides : tuple of (str, value)
@@ -335,6 +337,13 @@ def load_matrix(path: str | Path, only: dict | None = None, variables: dict[str,
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", aname):
             raise ScenarioError(f"{path}: axes.{aname}: an axis name of letters, digits and underscores")
         axes.append(_parse_axis(path, aname, spec, base, base_path))
+    setters: dict[str, str] = {}
+    for a in axes:  # two axes setting one key: the later would silently override the earlier
+        for key in dict.fromkeys(k for ov in a.overrides for k, _ in ov):
+            if key in setters:
+                raise ScenarioError(f"{path}: axes.{a.name}: keys no other axis sets, axes.{setters[key]} "
+                                    f"sets {key} too")
+            setters[key] = a.name
     excludes = _excludes(path, data.get("exclude", []), axes)  # checked against the whole axes
     for aname, keep in (only or {}).items():
         hit = [a for a in axes if a.name == aname]
@@ -358,12 +367,15 @@ def load_matrix(path: str | Path, only: dict | None = None, variables: dict[str,
         cdict = dict(coords)
         if any(all(cdict[a] in vals for a, vals in ex.items()) for ex in excludes):
             continue
-        run_id = "_".join(f"{a}-{v}" for a, v in coords)
+        run_id = folder_name("_".join(f"{a}-{v}" for a, v in coords), MAX_NAME_LENGTH)  # bounded: hash suffix
         ov = dict(common)
         for a, i in zip(axes, combo):
             for k, v in a.overrides[i]:
                 ov[k] = _substitute(path, f"axes.{a.name}.values.{a.names[i]}.{k}", v, cdict, variables)
         runs.append(RunSpec(run_id, coords, tuple(ov.items())))
+    if not runs:
+        raise ScenarioError(f"{path}: exclude: a selection that leaves at least one run, the [[exclude]] "
+                            f"entries remove all {total} runs")
     return Matrix(path, name, str(data.get("description", "")), base_path, tuple(axes), tuple(runs))
 
 

@@ -5,13 +5,16 @@ columns, its ``results.csv``) and writes, for any matrix:
 
 * ``summary.csv``: one row per run, columns ``prototype, trajectory, model,
   seed, status, rms_error_mm, max_error_mm, wall_time_s, real_time_factor,
-  error`` then any other axes and ``run_id``;
+  error, warnings`` then any other axes and ``run_id`` (``warnings``: what an
+  ok run warned about, such as a NaN in a recorded-only signal);
 * ``table_rms.csv`` / ``.md``: the RMS error of eq. (16) per combination of
   the matrix's axes other than ``seed``, mean and 95 % interval over the
   seeds (Student t, ``mean +- t_{0.975, n-1} s / sqrt(n)``), over the whole
   run and settled (after :attr:`ReportOptions.settle_s`);
 * ``index.html``: the matrix, the table, the RMS error of every run as a
-  figure, and the failed runs with their reason (left out of the statistics).
+  figure, the failed runs with their reason (left out of the statistics) and
+  the runs with warnings. A matrix whose scenario has no ``[metrics]`` has no
+  tracking error: the table and the figure are left out, with one sentence.
 
 The paper's tables and figures are the study's (:mod:`workbench.study.report`).
 A figure or a settled value that cannot be computed is said in the report
@@ -37,7 +40,7 @@ __all__ = ["SUMMARY_COLUMNS", "SETTLE_S", "ReportOptions", "RMSCell", "settled_r
            "rms_table", "write_table", "write_report", "sort_key"]
 
 SUMMARY_COLUMNS = ("prototype", "trajectory", "model", "seed", "status", "rms_error_mm", "max_error_mm",
-                   "wall_time_s", "real_time_factor", "error")
+                   "wall_time_s", "real_time_factor", "error", "warnings")
 
 
 def _fmt(v: Any, digits: int = 6) -> str:
@@ -66,7 +69,7 @@ def write_summary_csv(batch, path: str | Path, columns: dict[str, dict[str, Any]
             c = o.coords
             row = [c.get("prototype", ""), c.get("trajectory", ""), c.get("model", ""), c.get("seed", ""),
                    o.status, _fmt(o.rms_error_mm, 17), _fmt(o.max_error_mm, 17), _fmt(o.wall_time_s, 4),
-                   _fmt(o.real_time_factor, 4), o.error]
+                   _fmt(o.real_time_factor, 4), o.error, o.warnings]
             more = [_fmt(col.get(o.run_id)) for col in columns.values()]
             w.writerow([*row, *more, *(c.get(a, "") for a in extra), o.run_id])
     return path
@@ -235,7 +238,7 @@ def _img(png: bytes | None, caption: str, failed: bool = False) -> str:
 def _settled_values(batch, out: Path, settle_s: float) -> tuple[dict[str, float], list[str]]:
     values, missing = {}, []
     for o in batch.outcomes:
-        if o.status == "ok":
+        if o.status == "ok" and o.rms_error_mm is not None:  # a run without [metrics] has no tracking error
             try:
                 values[o.run_id] = settled_rms_mm(out / "runs" / o.run_id, settle_s)
             except (OSError, KeyError, ValueError) as exc:
@@ -273,7 +276,13 @@ def write_report(batch, options: ReportOptions = ReportOptions()) -> Path:
                 f"earlier call); wall time of this call {batch.wall_time_s:.1f} s. "
                 "Data: <a href='summary.csv'>summary.csv</a>, <a href='table_rms.csv'>table_rms.csv</a>, "
                 "one folder per run in <code>runs/</code>.</p>"]
-    sections.append("<h2>Tracking error over seeds</h2>"
+    has_metrics = any(o.rms_error_mm is not None for o in batch.outcomes)
+    if not has_metrics:
+        sections.append("<p class='note'>" + ("The runs have no tracking error (the scenario has no "
+                                              "<code>[metrics]</code>): no table of RMS errors and no figure."
+                                              if ok else "No run succeeded: no table of RMS errors and no figure.")
+                        + "</p>")
+    sections.append("" if not has_metrics else "<h2>Tracking error over seeds</h2>"
                     "<p class='note'>RMS tracking error of eq. (16) in mm over the recorded samples of each run, "
                     "per combination of the axes other than seed: mean over the seeds with the 95 % interval "
                     f"(Student t). The settled columns leave out the first {options.settle_s:g} s of each run (the "
@@ -281,12 +290,16 @@ def write_report(batch, options: ReportOptions = ReportOptions()) -> Path:
     if missing:
         sections.append("<p class='fail'>Settled RMS not computed for: "
                         + html.escape("; ".join(missing)) + "</p>")
-    if options.figures:
+    if options.figures and has_metrics:
         fig = drawn("RMS error per run", lambda: _rms_figure(batch))
         sections.append("<h2>Figure</h2>" + _img(fig.png, fig.caption, fig.failed))
     if failed:
         sections.append("<h2>Failed runs</h2>" + _html_table(
             ["run", "error"], [[o.run_id, o.error] for o in failed], left=2))
+    warned = [o for o in batch.outcomes if o.warnings and o.status in ("ok", "terminated")]
+    if warned:
+        sections.append("<h2>Warnings</h2><p class='note'>Runs that ended ok but warned (counted in the statistics)."
+                        "</p>" + _html_table(["run", "warning"], [[o.run_id, o.warnings] for o in warned], left=2))
     doc = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>" + html.escape(m.name)
            + " batch report</title><style>" + _CSS + "</style></head><body>" + "\n".join(sections)
            + "</body></html>\n")

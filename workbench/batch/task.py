@@ -52,6 +52,8 @@ class RunOutcome:
     wall_time_s, real_time_factor : float or None
     skipped : bool
         Reused from an earlier call (not run now).
+    warnings : str
+        What the run warned about (a recorded NaN, a clamped value), one line, ``""`` when nothing.
     """
 
     run_id: str
@@ -64,6 +66,7 @@ class RunOutcome:
     wall_time_s: float | None = None
     real_time_factor: float | None = None
     skipped: bool = False
+    warnings: str = ""
 
 
 def one_line(text: str) -> str:
@@ -86,6 +89,8 @@ def read_outcome(out_dir: str | Path) -> RunOutcome | None:
     p = Path(out_dir) / "run.json"
     try:
         d = json.loads(p.read_text())
+        if not isinstance(d, dict):
+            return None
         return RunOutcome(**d)
     except (OSError, ValueError, TypeError):
         return None
@@ -126,7 +131,7 @@ def execute_run(task: RunTask) -> RunOutcome:
             task.run_id, coords, task.scenario_hash, summary["status"],
             one_line(summary.get("error", "")) if summary["status"] not in ("ok", "terminated") else "",
             summary.get("rms_error_mm"), summary.get("max_error_mm"), summary.get("wall_time_s"),
-            summary.get("real_time_factor"),
+            summary.get("real_time_factor"), warnings=one_line(" | ".join(summary.get("warnings", []))),
         )
     except WorkbenchError as exc:
         outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed", one_line(str(exc)))
@@ -135,6 +140,13 @@ def execute_run(task: RunTask) -> RunOutcome:
         where = f" (at {tb[-1].filename}:{tb[-1].lineno})" if tb else ""
         outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed",
                              one_line(f"{type(exc).__name__}: {exc}{where}"))
-    out.mkdir(parents=True, exist_ok=True)
-    write_outcome(out, outcome)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_outcome(out, outcome)
+    except OSError as exc:  # the batch folder failed under the run (no space left): said, not raised
+        from workbench.outputs import describe_os_error
+
+        outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed",
+                             one_line(f"{out}: writing run.json failed ({describe_os_error(exc)}); "
+                                      f"the run ended {outcome.status}"))
     return outcome

@@ -81,7 +81,10 @@ def _run(matrix: Path, args) -> int:
     from workbench.batch.matrix import load_matrix
     from workbench.batch.report import write_report
 
-    out = Path(args.output) if args.output else Path("runs") / load_matrix(matrix).name
+    from workbench.batch.execute import BatchInterrupted
+    from workbench.outputs import folder_name, safe_text
+
+    out = Path(args.output) if args.output else Path("runs") / folder_name(load_matrix(matrix).name)
     opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
                         progress=args.progress, timeout=args.timeout, isolate=not args.in_process)
@@ -90,14 +93,26 @@ def _run(matrix: Path, args) -> int:
 
         result = collect_batch(matrix, out, only=parse_only(args.only))
     else:
-        result = run_batch(matrix, out, opts, only=parse_only(args.only))
+        try:
+            result = run_batch(matrix, out, opts, only=parse_only(args.only))
+        except BatchInterrupted as stop:  # Ctrl-C, SIGTERM, SIGHUP: the report of what was done, then stop
+            from workbench import termination
+
+            result = stop.result
+            index = write_report(result)
+            kept = sum(not o.error.startswith("not run") for o in result.outcomes)
+            print(f"workbench batch: interrupted ({termination.describe()}); {kept} of {len(result.outcomes)} runs "
+                  f"have results (the interrupted ones up to where they stopped); report: {index}", file=sys.stderr)
+            return termination.exit_status()
     index = write_report(result)
     n = len(result.outcomes)
     print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "
           f"{result.n_skipped} reused; {result.wall_time_s:.1f} s")
     for o in result.outcomes:
         if o.status not in ("ok", "terminated"):
-            print(f"  failed: {o.run_id}: {o.error}", file=sys.stderr)
+            print(f"  failed: {o.run_id}: {safe_text(o.error)}", file=sys.stderr)
+        elif o.warnings:
+            print(f"  warning: {o.run_id}: {safe_text(o.warnings)}", file=sys.stderr)
     print(f"report: {index}")
     print(f"summary: {index.parent / 'summary.csv'}")
     return 1 if result.n_failed else 0

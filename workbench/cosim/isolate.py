@@ -180,6 +180,7 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
     before = set(sys.modules)
     try:
         die_with_parent()
+        _own_group()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what Ctrl-C does
 
         def stop(signum, frame):
@@ -219,6 +220,38 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
         code = 70
     finally:
         os._exit(code)
+
+
+def _own_group() -> None:
+    """In the run's child: a process group of its own, so that the processes an FMU starts end with the run."""
+    try:
+        os.setpgid(0, 0)
+    except OSError:  # pragma: no cover - not permitted here
+        pass
+
+
+def _end_group(pid: int) -> None:
+    """Kill what is left of a finished run's process group (processes an FMU started and left running)."""
+    try:
+        if os.getpgid(pid) != pid:
+            return
+    except ProcessLookupError:
+        pass  # the child is gone; its group may live on in its descendants
+    except OSError:  # pragma: no cover
+        return
+    try:
+        os.killpg(pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _exited(pid: int) -> int | None:
+    """The child's wait status when it has ended (reaped here), else None."""
+    try:
+        done, status = os.waitpid(pid, os.WNOHANG)
+    except ChildProcessError:  # pragma: no cover
+        return 0
+    return status if done else None
 
 
 def run_isolated(scenario, paths, options, timeout: float | None = None, call_timeout: float | None = CALL_TIMEOUT_S):
@@ -288,6 +321,10 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
                     if not chunk:
                         break
                     buf += chunk
+                elif (status := _exited(pid)) is not None:
+                    # the child ended, but the pipe is not closed: a process an FMU started holds it open;
+                    # what the child sent is in the pipe already, and the run does not wait for that process
+                    break
                 if progress is not None and watch[4] > 0:
                     progress(watch[3], scenario.stop, watch[4])
                 if _STOP["requested"]:
@@ -307,7 +344,7 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
                 stopped, at = "interrupted", (watch[0], watch[1], watch[2])
                 status = stop_child(pid)
                 break
-        if stopped is not None:  # a child stopped by SIGTERM may still have sent its result
+        if stopped is not None or status is not None:  # a child stopped (or ended) may still have sent its result
             while True:
                 ready, _, _ = select.select([r], [], [], 0)
                 if not ready:
@@ -320,6 +357,7 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
             status = os.waitpid(pid, 0)[1]
     finally:
         os.close(r)
+        _end_group(pid)
         shutil.rmtree(tmp, ignore_errors=True)
     wall = _time.perf_counter() - w0
     msgs = messages(buf)
@@ -359,7 +397,9 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
                  "the run was stopped")
         run_status = "failed"
     elif stopped == "interrupted":
-        error = f"interrupted (Ctrl-C) during {where}"
+        from workbench import termination
+
+        error = f"interrupted ({termination.describe()}) during {where}"
         run_status = "interrupted"
     else:
         error = f"{where}: {describe_death(status)}"

@@ -173,13 +173,16 @@ def stop_child(pid: int) -> int:
     except ProcessLookupError:
         pass
     deadline = _time.monotonic() + GRACE_S
-    while _time.monotonic() < deadline:
-        done, status = os.waitpid(pid, os.WNOHANG)
-        if done:
-            return status
-        _time.sleep(0.01)
     try:
-        os.kill(pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
-    return os.waitpid(pid, 0)[1]
+        while _time.monotonic() < deadline:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                return status
+            _time.sleep(0.01)
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        return os.waitpid(pid, 0)[1]
+    except ChildProcessError:  # reaped already
+        return 0

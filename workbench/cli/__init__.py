@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     # explicit, for this command, its worker processes and the FMUs it runs (they read the environment)
     os.environ["WORKBENCH_NATIVE"] = "1" if args.native_kernels == "on" else "0"
-    from workbench import termination
+    import workbench.termination as termination
     from workbench.fmi.extract import remove_dead_folders
     from workbench.outputs import describe_os_error, safe_text
 

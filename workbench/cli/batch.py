@@ -96,7 +96,7 @@ def _run(matrix: Path, args) -> int:
         try:
             result = run_batch(matrix, out, opts, only=parse_only(args.only))
         except BatchInterrupted as stop:  # Ctrl-C, SIGTERM, SIGHUP: the report of what was done, then stop
-            from workbench import termination
+            import workbench.termination as termination
 
             result = stop.result
             index = write_report(result)

@@ -397,7 +397,7 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
                  "the run was stopped")
         run_status = "failed"
     elif stopped == "interrupted":
-        from workbench import termination
+        import workbench.termination as termination
 
         error = f"interrupted ({termination.describe()}) during {where}"
         run_status = "interrupted"

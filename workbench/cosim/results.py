@@ -30,6 +30,7 @@ __all__ = [
     "versions",
     "MetricsHook",
     "estimated_output_bytes",
+    "model_warnings",
 ]
 
 #: A metrics hook takes a RunResult and returns extra summary fields.
@@ -93,8 +94,9 @@ def summarize(result, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
     }
     if result.error:
         summary["error"] = result.error
-    if getattr(result, "warnings", ()):
-        summary["warnings"] = list(result.warnings)
+    warnings = [*getattr(result, "warnings", ()), *model_warnings(sc)]
+    if warnings:
+        summary["warnings"] = warnings
     if getattr(result, "termination", None):
         summary["termination"] = result.termination
         summary["terminated_by"] = result.terminated_by
@@ -169,6 +171,29 @@ def write_summary(path: str | os.PathLike, summary: dict[str, Any]) -> Path:
 
     path.write_text(json.dumps(clean(summary), indent=2) + "\n")
     return path
+
+
+def model_warnings(scenario) -> list[str]:
+    """What the scenario's model files say of themselves: one that runs although its M(q), J included, is
+    indefinite (``allow_nonphysical = true``, :mod:`workbench.robot.physical`)."""
+    from workbench.cosim.scenario_types import FILE_PARAMETERS
+
+    out = []
+    for f in scenario.fmus:
+        for k, v in f.parameters:
+            if f.builtin and FILE_PARAMETERS.get((f.source, k)) == "model" and isinstance(v, str):
+                try:
+                    with open(v, "rb") as fh:
+                        if b"allow_nonphysical" not in fh.read(1 << 22):
+                            continue
+                except OSError:
+                    continue
+                from workbench.robot.physical import nonphysical_note
+
+                note = nonphysical_note(v)
+                if note:
+                    out.append(note)
+    return out
 
 
 def estimated_output_bytes(scenario) -> int:

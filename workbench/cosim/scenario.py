@@ -174,8 +174,11 @@ def check_file_kind(path: Path, kind: str) -> str | None:
             load_prototype(path)
         elif kind == "model":
             from workbench.robot.model import load_model
+            from workbench.robot.physical import model_geometry, physical_problem
 
-            load_model(path)
+            problem, _ = physical_problem(model := load_model(path), model_geometry(model))
+            if problem:
+                return f"{path}: {problem}"
     except WorkbenchError as exc:
         return str(exc)
     return None

@@ -97,6 +97,9 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
         raise WorkbenchError(f"{out}: -o: an output file name ending in .ssp")
     if not out.resolve().parent.is_dir() or out.is_dir():
         raise WorkbenchError(f"{out}: -o: a writable output file in an existing folder")
+    from workbench.outputs import check_output_file
+
+    check_output_file(out, "-o output file")  # a read-only mount, a device: found before the export
     sc = load_scenario(scenario_file)
     paths = resolve_fmu_paths(sc, fmu_dir=Path(fmu_dir) if fmu_dir else None)
     models = read_models(sc, paths)

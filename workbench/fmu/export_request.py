@@ -124,6 +124,12 @@ def resolve_export(export: ControllerExport) -> ResolvedExport:
     except WorkbenchError as exc:
         where = f"{export.model}: prototype" if model is not None and export.prototype is None else "--prototype"
         raise WorkbenchError(f"{where}: a prototype whose geometry the controller uses ({exc})") from None
+    if model is not None:  # a model that cannot be physical is refused where it enters
+        from workbench.robot.physical import physical_problem
+
+        problem, _ = physical_problem(model, proto.geometry)
+        if problem:
+            raise ModelFileError(export.model, None, problem)
     return ResolvedExport(ControllerSpec(v, kp, kd, model, export.friction), proto)
 
 
@@ -145,4 +151,7 @@ def writable_output(path: Path) -> Path:
         raise WorkbenchError(f"{path}: -o: an output path in an existing folder ({parent} does not exist)")
     if path.is_dir() or not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise WorkbenchError(f"{path}: -o: a writable output file")
+    from workbench.outputs import check_output_file
+
+    check_output_file(path, "-o output file")  # a read-only mount, a device: found before the export
     return path

@@ -17,6 +17,7 @@ Model file format (TOML, SI units)::
     kind = "reduced"                 # "complete", "reduced" or "true"
     prototype = "prototype1"
     smoothing_velocity = 0.001       # regularisation of sign() in Fc columns, m/s
+    allow_nonphysical = false        # optional: true runs a model whose M(q), J included, is indefinite
 
     [provenance]                     # free-form: trajectories, noise, seed, versions
 
@@ -53,7 +54,7 @@ __all__ = ["MODEL_KINDS", "DynamicModel", "true_model", "load_model", "save_mode
 
 MODEL_KINDS = ("true", "complete", "reduced")
 
-_MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "provenance", "parameters")
+_MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "provenance", "parameters", "allow_nonphysical")
 _PARAMETER_KEYS = ("column", "definition", "combination", "value", "std", "weights")
 
 
@@ -104,6 +105,10 @@ class DynamicModel:
         Per parameter, ``{column name: weight}`` of the regressor columns it
         multiplies; empty (the default): each parameter multiplies its
         ``column`` with weight 1.
+    allow_nonphysical : bool
+        The file's ``allow_nonphysical = true``: run the model even where its
+        ``M(q)`` (J included) is not positive definite
+        (:mod:`workbench.robot.physical`); the run's summary says so.
     """
 
     name: str
@@ -117,6 +122,7 @@ class DynamicModel:
     prototype: str = ""
     provenance: dict = field(default_factory=dict, compare=False)
     weights: tuple[dict, ...] = ()
+    allow_nonphysical: bool = False
 
     @property
     def column_indices(self) -> np.ndarray:
@@ -296,6 +302,9 @@ def load_model(path: str | Path) -> DynamicModel:
     sv = data.get("smoothing_velocity", 1e-3)
     if isinstance(sv, bool) or not isinstance(sv, (int, float)) or not sv > 0:
         raise ModelFileError(path, "smoothing_velocity", f"expected a positive number, got {sv!r}")
+    allow = data.get("allow_nonphysical", False)
+    if not isinstance(allow, bool):
+        raise ModelFileError(path, "allow_nonphysical", f"expected true or false, got {a_value(allow)}")
     stds_arr = np.array(stds)
     return DynamicModel(
         name=str(data.get("name", path.stem)),
@@ -309,6 +318,7 @@ def load_model(path: str | Path) -> DynamicModel:
         prototype=str(data.get("prototype", "")),
         provenance=dict(prov),
         weights=tuple(weights) if any(w != {c: 1.0} for w, c in zip(weights, columns)) else (),
+        allow_nonphysical=allow,
     )
 
 
@@ -338,6 +348,8 @@ def save_model(model: DynamicModel, path: str | Path, header: str = "") -> Path:
         f"kind = {_toml_value(model.kind)}",
         f"prototype = {_toml_value(model.prototype)}",
         f"smoothing_velocity = {_toml_value(model.smoothing_velocity)}",
+        *(["allow_nonphysical = true  # M(q), J included, is not positive definite everywhere: run anyway"]
+          if model.allow_nonphysical else []),
         "",
         "[provenance]",
     ]

@@ -221,8 +221,11 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
     header = (f"Identified by `workbench study` (prototype {job.prototype}, identification seed {job.seed}, "
               f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}"
               + (f", rig effects off: {job.effects}" if job.effects != "all" else "") + ").")
-    save_model(res.complete, out / "complete.toml", header=header)
-    save_model(res.reduced, out / "reduced.toml", header=header)
+    from workbench.robot.physical import allow_if_nonphysical
+
+    # the study runs its identified models whatever they are; one whose M (J included) is indefinite says so
+    save_model(allow_if_nonphysical(res.complete, proto.geometry), out / "complete.toml", header=header)
+    save_model(allow_if_nonphysical(res.reduced, proto.geometry), out / "reduced.toml", header=header)
     red = res.reduction
     exact = res.validation_error_exact * res.held_out_force_rms  # relative error x RMS force: N (Model 1: step 0)
     summary = IdentificationSummary(

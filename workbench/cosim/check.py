@@ -3,7 +3,8 @@
 :func:`read_models` reads every FMU's model description,
 :func:`check_against_models` checks the scenario against them (unknown
 variables, output-to-output links, inputs connected twice, incompatible
-types) and :func:`expand_record` lists what is recorded. Every problem is a
+types, an algebraic loop under Gauss-Seidel: :func:`algebraic_loop`) and
+:func:`expand_record` lists what is recorded. Every problem is a
 :class:`~workbench.errors.ScenarioError` with one line
 ``"<file>: <key>: <what was expected>"``.
 """
@@ -18,7 +19,7 @@ from workbench.errors import FMUError, ScenarioError
 from workbench.fmi.model import ModelInfo, read_model
 from workbench.inputs import a_value
 
-__all__ = ["read_models", "check_against_models", "expand_record"]
+__all__ = ["read_models", "check_against_models", "expand_record", "algebraic_loop"]
 
 
 def read_models(scenario: Scenario, paths: Mapping[str, Path]) -> dict[str, ModelInfo]:
@@ -139,6 +140,13 @@ def check_against_models(scenario: Scenario, models: Mapping[str, ModelInfo]) ->
             if outs and not any(v.kind in ("real", "integer", "boolean") for v in outs):
                 raise ScenarioError(f"{f}: record[{i}]: an FMU with scalar real, integer or boolean outputs, "
                                     f"the outputs of '{fmu}' are {', '.join(sorted({v.type + (' arrays' if v.array else '') for v in outs}))}")
+    if scenario.algorithm == "gauss-seidel":
+        loop = algebraic_loop(scenario, models)
+        if loop is not None:
+            raise ScenarioError(f"{f}: connections: no algebraic loop under Gauss-Seidel, {' -> '.join(loop)} "
+                                "passes only direct feedthroughs (their model descriptions' ModelStructure "
+                                "dependencies); this master does not iterate on it: break the loop, or run it with "
+                                "algorithm = \"jacobi\" (each connection delayed by one step)")
     if scenario.metrics is not None:
         for key, refs in (("reference", scenario.metrics.reference), ("actual", scenario.metrics.actual)):
             for i, ref in enumerate(refs):
@@ -146,6 +154,43 @@ def check_against_models(scenario: Scenario, models: Mapping[str, ModelInfo]) ->
                 v = var(fmu, name, f"metrics.{key}[{i}]")
                 if v.kind != "real" or v.array:
                     raise ScenarioError(f"{f}: metrics.{key}[{i}]: a real variable, {ref} is {v.type}")
+
+
+def algebraic_loop(scenario: Scenario, models: Mapping[str, ModelInfo]) -> list[str] | None:
+    """A loop of connections through direct feedthroughs the model descriptions declare, or None.
+
+    The loop is the list of ``fmu.variable`` names it passes, back to the first. Such a loop has no order a Gauss-Seidel sweep can take: each
+    FMU's output needs the other's in the same step (OMSimulator detects it
+    the same way, from ``ModelStructure``, and solves it iteratively; this
+    master does not iterate). Outputs whose dependencies are not declared
+    are not assumed to feed through.
+    """
+    graph: dict[str, list[str]] = {}
+    for spec in scenario.fmus:
+        for out, ins in models[spec.name].feedthrough().items():
+            for i in ins:
+                graph.setdefault(f"{spec.name}.{i}", []).append(f"{spec.name}.{out}")
+    for c in scenario.connections:
+        graph.setdefault(c.src, []).append(c.dst)
+    state: dict[str, int] = {}  # 1 on the path, 2 done
+    for root in list(graph):
+        if state.get(root):
+            continue
+        path, stack = [root], [iter(graph.get(root, ()))]
+        state[root] = 1
+        while stack:
+            nxt = next(stack[-1], None)
+            if nxt is None:
+                state[path.pop()] = 2
+                stack.pop()
+                continue
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [nxt]
+            if not state.get(nxt):
+                state[nxt] = 1
+                path.append(nxt)
+                stack.append(iter(graph.get(nxt, ())))
+    return None
 
 
 def expand_record(scenario: Scenario, models: Mapping[str, ModelInfo]) -> list[str]:

@@ -2,7 +2,10 @@
 
 What the workbench needs to know of an FMU (FMI 2.0 or 3.0, co-simulation)
 before it loads it: its variables with their causality, variability, kind
-(:data:`KINDS`) and unit. The FMI type names map onto the workbench's kinds
+(:data:`KINDS`) and unit. :func:`read_model` refuses, in one line, what a run
+depends on and fmpy's validation flags (:func:`description_problems`): two
+variables of one name, a value reference outside 0 .. 2^32 - 1, a start value
+that is not of the variable's type. The FMI type names map onto the workbench's kinds
 here, once; :func:`integer_range` gives the value range of an integer type.
 """
 
@@ -15,7 +18,11 @@ from pathlib import Path
 from workbench.errors import FMUError
 from workbench.fmi.log import one_line
 
-__all__ = ["KINDS", "VariableInfo", "ModelInfo", "read_model", "integer_range", "access_type"]
+__all__ = ["KINDS", "VariableInfo", "ModelInfo", "read_model", "model_from_description", "description_problems",
+           "integer_range", "access_type", "MAX_VALUE_REFERENCE"]
+
+#: Largest value reference (``fmi2ValueReference`` and ``fmi3ValueReference`` are unsigned 32-bit integers).
+MAX_VALUE_REFERENCE = 2**32 - 1
 
 #: Value kinds the workbench distinguishes (FMI 2 and FMI 3 types map onto these).
 KINDS = ("real", "integer", "boolean", "string", "other")
@@ -128,6 +135,10 @@ class ModelInfo:
         Every scalar variable, in model-description order.
     can_handle_variable_step : bool
         ``canHandleVariableCommunicationStepSize``.
+    dependencies : tuple of (str, tuple of str or None)
+        Per output of ``ModelStructure``: the variables it depends on directly
+        (an input among them is a direct feedthrough); None where the model
+        description does not say (FMI: then it may depend on every input).
     """
 
     path: Path
@@ -137,6 +148,7 @@ class ModelInfo:
     model_identifier: str
     variables: tuple[VariableInfo, ...]
     can_handle_variable_step: bool = True
+    dependencies: tuple[tuple[str, tuple[str, ...] | None], ...] = ()
     _by_name: dict[str, VariableInfo] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -155,9 +167,59 @@ class ModelInfo:
         """Return the variables with causality ``output``."""
         return [v for v in self.variables if v.causality == "output"]
 
+    def feedthrough(self) -> dict[str, tuple[str, ...]]:
+        """Output name -> the inputs it depends on directly, as declared (outputs that declare none left out)."""
+        inputs = {v.name for v in self.variables if v.causality == "input"}
+        return {o: tuple(d for d in deps if d in inputs) for o, deps in self.dependencies
+                if deps and any(d in inputs for d in deps)}
+
     def inputs(self) -> list[VariableInfo]:
         """Return the variables with causality ``input``."""
         return [v for v in self.variables if v.causality == "input"]
+
+
+def _start_problem(v: VariableInfo) -> str | None:
+    s = v.start
+    if s is None or v.array or not isinstance(s, str):
+        return None
+    t = v.type
+    try:
+        if v.kind == "real":
+            float(s)
+        elif v.kind == "integer":
+            x = int(s.strip())
+            lo, hi = integer_range(t)
+            if not lo <= x <= hi:
+                return f"a start value in the range of {t} ({lo} .. {hi}), got {s!r}"
+        elif v.kind == "boolean":
+            if s.strip() not in ("true", "false", "1", "0"):
+                raise ValueError
+    except ValueError:
+        return f"a start value of its type {t}, got {s!r}"
+    return None
+
+
+def description_problems(variables) -> list[str]:
+    """What a run depends on that is wrong in a model description's variables, one line each (linear time).
+
+    Two variables of one name; a value reference outside 0 .. :data:`MAX_VALUE_REFERENCE`;
+    a start value that does not read as the variable's type (a Real ``"zero point five"``,
+    an Int8 of 300, a Boolean ``"yes"``). fmpy's validation flags each (its uniqueness check,
+    the schema's ``xs:unsignedInt`` and the start value's type).
+    """
+    problems = []
+    seen: set[str] = set()
+    for v in variables:
+        if v.name in seen:
+            problems.append(f"variable names that are unique, '{v.name}' appears more than once")
+        seen.add(v.name)
+        if not 0 <= v.value_reference <= MAX_VALUE_REFERENCE:
+            problems.append(f"variable '{v.name}': a value reference in 0 .. {MAX_VALUE_REFERENCE}, "
+                            f"got {v.value_reference}")
+        why = _start_problem(v)
+        if why:
+            problems.append(f"variable '{v.name}': {why}")
+    return problems
 
 
 def read_model(path: str | os.PathLike) -> ModelInfo:
@@ -175,7 +237,9 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
     Raises
     ------
     FMUError
-        If the file is missing, is not an FMU, or has no co-simulation interface.
+        If the file is missing, is not an FMU, has no co-simulation interface,
+        or has a problem of :func:`description_problems` (the first named, and
+        how many there are).
     """
     from fmpy import read_model_description
 
@@ -186,6 +250,17 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions on bad archives
         raise FMUError(f"{path}: modelDescription.xml: a readable FMI model description ({one_line(exc)})") from None
+    model = model_from_description(path, md)
+    problems = description_problems(model.variables)
+    if problems:
+        more = f" (and {len(problems) - 1} more problem{'s' if len(problems) > 2 else ''})" if len(problems) > 1 else ""
+        raise FMUError(f"{path}: modelDescription.xml: {problems[0]}{more}; `workbench validate` lists them")
+    return model
+
+
+def model_from_description(path: str | os.PathLike, md) -> ModelInfo:
+    """A :class:`ModelInfo` of fmpy's parsed model description ``md`` of the FMU at ``path`` (no checks)."""
+    path = Path(path)
     if md.coSimulation is None:
         raise FMUError(f"{path}: coSimulation: an FMU with a co-simulation interface")
     variables = []
@@ -218,4 +293,6 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
         model_identifier=md.coSimulation.modelIdentifier,
         variables=tuple(variables),
         can_handle_variable_step=bool(getattr(md.coSimulation, "canHandleVariableCommunicationStepSize", True)),
+        dependencies=tuple((u.variable.name, None if u.dependencies is None else tuple(d.name for d in u.dependencies))
+                           for u in (md.outputs or ()) if getattr(u, "variable", None) is not None),
     )

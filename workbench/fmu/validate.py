@@ -1,7 +1,11 @@
 """What fmpy and the workbench find wrong in an FMU, in plain words.
 
 :func:`validate` runs fmpy's own validation of the model description
-(:func:`fmpy.validation.validate_fmu`) and then the workbench's checks:
+(:func:`fmpy.validation.validate_fmu`'s checks, on one parse of the model
+description: linear in the number of variables) and then the workbench's checks:
+
+* what the workbench refuses at load (:func:`workbench.fmi.model.description_problems`:
+  unique names, value references in range, start values of the declared type);
 
 * every input and parameter (and FMI 3 structural parameter) has a start
   value, as FMI requires;
@@ -199,6 +203,53 @@ def _run_once_here(note, model, unzip_dir: Path) -> tuple[list[str], list[str]]:
     return problems, notes
 
 
+def _fmpy_validation(path: Path):
+    """fmpy's validation (:func:`fmpy.validation.validate_fmu`, the same checks in the same order) on one parse
+    of the model description: (the parsed description or None, fmpy's problems).
+
+    fmpy's own ``validate_fmu`` parses the file once for the schema and its
+    checks, and the workbench needed it twice more; parsed once here, a model
+    description of 10^6 variables validates in linear time.
+    """
+    import os
+    import zipfile
+
+    from fmpy import read_model_description
+    from fmpy.validation import validate_model_description
+
+    problems: list[str] = []
+    try:
+        with zipfile.ZipFile(path) as zf:
+            problems += [f'The file path "{f.orig_filename}" contains a backslash.' for f in zf.filelist
+                         if "\\" in f.orig_filename]
+            xml = zf.read("modelDescription.xml")
+    except (zipfile.BadZipFile, KeyError, OSError) as exc:
+        return None, [f"cannot be read ({exc})"]
+    try:
+        from lxml import etree
+
+        root = etree.fromstring(xml, parser=etree.XMLParser(huge_tree=True))
+        version = root.get("fmiVersion", "")
+        folder = os.path.join(os.path.dirname(validate_model_description.__code__.co_filename), "schema")
+        xsd = {"1": ("fmi1", "fmiModelDescription.xsd"), "2": ("fmi2", "fmi2ModelDescription.xsd"),
+               "3": ("fmi3", "fmi3ModelDescription.xsd")}.get(version[:1])
+        if xsd is not None:
+            schema = etree.XMLSchema(file=os.path.join(folder, *xsd))
+            if not schema.validate(root):
+                problems += ["%s (line %d, column %d): %s" % (e.level_name, e.line, e.column, e.message)
+                             for e in schema.error_log]
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy and lxml raise plain exceptions on what they cannot read
+        return None, [*problems, str(exc)]
+    if problems:  # fmpy stops at the schema's findings
+        return md, problems
+    try:
+        problems += validate_model_description(md, validate_variable_names=True, validate_model_structure=True)
+    except Exception as exc:  # noqa: BLE001 - a check that cannot run on this description is its finding
+        problems.append(str(exc))
+    return md, problems
+
+
 def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
     """Validate an FMU.
 
@@ -218,25 +269,25 @@ def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
     FMUError
         If the file is not a readable co-simulation FMU at all.
     """
-    from fmpy.validation import validate_fmu
-
-    from workbench.fmi.model import read_model
+    from workbench.fmi.model import description_problems, model_from_description
 
     path = Path(path)
     if not path.is_file():
         raise FMUError(f"{path}: FMU file not found")
     problems: list[str] = []
     notes: list[str] = []
-    try:
-        fmpy_problems = validate_fmu(str(path))
-    except Exception as exc:  # fmpy raises on archives it cannot open
-        fmpy_problems = [f"cannot be read ({exc})"]
+    md, fmpy_problems = _fmpy_validation(path)
     problems.extend(f"fmpy: {' '.join(str(p).split())}" for p in fmpy_problems)
     notes.append("fmpy validation: " + ("no problems" if not fmpy_problems else f"{len(fmpy_problems)} problem(s)"))
-    from fmpy import read_model_description
-
-    model = read_model(path)
-    _static_checks(model, read_model_description(str(path), validate=False), problems, notes)
+    if md is None:
+        raise FMUError(f"{path}: modelDescription.xml: a readable FMI model description "
+                       f"({fmpy_problems[0] if fmpy_problems else 'unreadable'})")
+    model = model_from_description(path, md)
+    load = description_problems(model.variables)
+    problems.extend(f"refused by the workbench at load: {p}" for p in load)
+    _static_checks(model, md, problems, notes)
+    if load:  # a run would not start: nothing to instantiate
+        run = False
     if run:
         _run_once(model, problems, notes)
     return ValidationReport(path, problems, notes)

@@ -129,7 +129,8 @@ def _cases() -> list[Case]:
             "stop = 1.0\nstep = 0.1", "stop = 1e6\nstep = 1e-6")), d),
              "s.toml", r"1000000000000 steps.*GiB, more than the .* GiB allowed"),
         Case("size-matrix-millions", lambda d, f: (w(d, "s.toml", scenario(f)), batch_args(w(d, "m.toml", matrix(axes="".join(
-            f'[axes.a{i}]\nkey = "seed"\nvalues = {list(range(40))}\n' for i in range(4)))), d))[1],
+            f'[axes.a{i}]\nkey = "{k}"\nvalues = {list(range(40))}\n'
+            for i, k in enumerate(("seed", "stop", "start", "record_every"))))), d))[1],
              "m.toml", r"at most 10000 runs.*= 2560000 runs"),
         Case("size-matrix-just-over", lambda d, f: (w(d, "s.toml", scenario(f)), batch_args(w(d, "m.toml", matrix(axes=(
             f'[axes.seed]\nkey = "seed"\nvalues = {list(range(101))}\n[axes.b]\nkey = "stop"\nvalues = {list(range(1, 101))}\n'

@@ -109,6 +109,9 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
     options = MasterOptions(fmu_dir=Path(fmu_dir) if fmu_dir else None, build_missing=build, progress=progress,
                             isolate=isolate, timeout=timeout)
     try:
+        from workbench.cosim.master import check_memory
+
+        check_memory(scenario, len(scenario.record))  # an input that cannot run is said before the output's room
         claim_output_dir(out, need_bytes=estimated_output_bytes(scenario))
         result = run_scenario(scenario, options)
     except WorkbenchError:

@@ -95,6 +95,30 @@ def _scan_depth(text: str, limit: int) -> bool:
     return False
 
 
+def _dotted_depth(text: str) -> int:
+    """The most dotted parts of a table header or key in ``text`` (a cheap pre-check, linear in its length).
+
+    tomllib takes time quadratic in the parts of one dotted key (a header of
+    200 000 parts does not finish); dots inside a quoted key count too, which
+    only makes the check stricter.
+    """
+    most = 0
+    for line in text.splitlines():
+        s = line.lstrip()
+        if not s or s[0] == "#":
+            continue
+        if s[0] == "[":
+            end = s.find("]", 1 if not s.startswith("[[") else 2)
+            key = s[:end] if end >= 0 else s
+        else:
+            eq = s.find("=")
+            if eq < 0:
+                continue
+            key = s[:eq]
+        most = max(most, key.count(".") + 1)
+    return most
+
+
 def read_toml(path: str | os.PathLike, what: str, fail: Fail, *, referrer: Path | None = None,
               key: str | None = None, hint: str | None = None) -> dict:
     """Read a TOML file within the limits of this module.
@@ -149,6 +173,9 @@ def read_toml(path: str | os.PathLike, what: str, fail: Fail, *, referrer: Path 
         raise fail(p, None, f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); "
                             f"expected a {what} in TOML") from None
     text = text.removeprefix("\ufeff")
+    if _dotted_depth(text) > MAX_NESTING:
+        raise fail(p, None, f"keys of more than {MAX_NESTING} dotted parts (tables nested more than "
+                            f"{MAX_NESTING} levels deep)")
     if _scan_depth(text, MAX_NESTING):
         raise fail(p, None, f"arrays or tables nested more than {MAX_NESTING} levels deep")
     try:

@@ -32,7 +32,7 @@ def add_subcommand(subparsers) -> None:
     p.add_argument("-o", "--output", default=None, help="output folder (default: identify-<prototype>)")
     p.add_argument("--reuse-data", action="store_true", help="identify from DIR/data instead of simulating again")
     p.add_argument("--noise-free", action="store_true", help="identify from the plant's exact states and forces")
-    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise and the drives' offsets (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of the measurement noise and the drives' offsets (default 0)")
     p.add_argument("--noise-level", type=float, default=1.0, metavar="X",
                    help="scale of the prototype's measurement chain (encoder step, current noise and offset; default 1)")
     p.add_argument("--no-simplify", action="store_true",
@@ -86,3 +86,16 @@ def run_identify(args: argparse.Namespace) -> int:
     print(f"report: {res.report} and {html_path(res.report)}   ({what} {res.simulation_time_s:.1f} s, "
           f"identification {res.identification_time_s:.1f} s)")
     return 0
+
+
+def _seed(text: str) -> int:
+    """``--seed``: a whole number >= 0 (numpy's generators take no negative seed)."""
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a whole number >= 0, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"a seed >= 0, got {n}")
+    return n

@@ -20,8 +20,21 @@ def add_subcommand(subparsers) -> None:
     p = subparsers.add_parser("selfcheck", help="print the robot model's self-check for a prototype")
     p.add_argument("--prototype", "-p", action="append", default=None,
                    help="1, 2, 3 or a prototype file (repeatable; default: all three)")
-    p.add_argument("--poses", type=int, default=300, help="number of random poses (default 300)")
+    p.add_argument("--poses", type=_poses, default=300, help="number of random poses (default 300, at least 1)")
     p.set_defaults(func=selfcheck_main)
+
+
+def _poses(text: str) -> int:
+    """``--poses``: a whole number >= 1 (at most 10^7: the check keeps every pose in memory)."""
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a whole number of poses >= 1, got {text!r}") from None
+    if not 1 <= n <= 10**7:
+        raise argparse.ArgumentTypeError(f"a number of poses from 1 to 10000000, got {n}")
+    return n
 
 
 def selfcheck_main(args) -> int:

@@ -34,6 +34,10 @@ def resolve_fmu_paths(scenario: Scenario, *, fmu_dir: Path | None = None, build:
     """
     from workbench.fmu import build as builder
 
+    if fmu_dir is not None and any(s.builtin for s in scenario.fmus):
+        d = Path(fmu_dir)
+        if d.exists() and not d.is_dir():
+            raise ScenarioError(f"{d}: --fmu-dir: a folder for the workbench's FMUs, this is a file")
     out: dict[str, Path] = {}
     for spec in scenario.fmus:
         if not spec.builtin:

@@ -32,6 +32,10 @@ __all__ = [
     "models_dir",
 ]
 
+#: Largest magnitude of a number in a prototype file (SI units; the largest the workbench's own files hold,
+#: a ball screw's axial stiffness, is about 2e8 N/m).
+MAX_MAGNITUDE = 1e12
+
 #: Friction models a prototype file may name for its prismatic joints.
 FRICTION_MODELS = ("none", "linear", "stribeck")
 
@@ -285,6 +289,8 @@ class _Reader:
         value = self.data[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             self.fail(key, f"expected a finite number, got {value!r}")
+        if abs(value) > MAX_MAGNITUDE:  # products of such numbers overflow or lose every digit
+            self.fail(key, f"expected a number of magnitude at most {MAX_MAGNITUDE:g} (SI units), got {value!r}")
         if positive and not value > 0:
             self.fail(key, f"expected a positive number, got {value!r}")
         if nonnegative and value < 0:
@@ -302,6 +308,8 @@ class _Reader:
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
         ):
             self.fail(key, f"expected a list of {n} finite numbers, got {value!r}")
+        if any(abs(v) > MAX_MAGNITUDE for v in value):
+            self.fail(key, f"expected numbers of magnitude at most {MAX_MAGNITUDE:g} (SI units), got {value!r}")
         if positive and not all(v > 0 for v in value):
             self.fail(key, f"expected {n} positive numbers, got {value!r}")
         if nonnegative and not all(v >= 0 for v in value):

@@ -93,6 +93,8 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
     from workbench.cosim.scenario_types import derived_seed
 
     out = Path(output)
+    if "\0" in str(out):
+        raise WorkbenchError(f"{str(out)!r}: -o: an output file path without NUL characters")
     if out.suffix != ".ssp":
         raise WorkbenchError(f"{out}: -o: an output file name ending in .ssp")
     if not out.resolve().parent.is_dir() or out.is_dir():

@@ -144,6 +144,8 @@ def workbench_controller(export: ControllerExport):
 def writable_output(path: Path) -> Path:
     """``path`` if it names a ``.fmu`` file that can be written (one-line error otherwise)."""
     path = Path(path)
+    if "\0" in str(path):
+        raise WorkbenchError(f"{str(path)!r}: -o: an output file path without NUL characters")
     if path.suffix != ".fmu":
         raise WorkbenchError(f"{path}: -o: an output file name ending in .fmu")
     parent = path.resolve().parent

@@ -12,7 +12,8 @@ Exit status: 0 when the run reached its stop time or an FMU asked to
 terminate (status ``terminated``); 2 with one line on stderr when the
 scenario is invalid (nothing runs); 1 when the run failed (one line naming
 the FMU, the FMI call and the time; results up to the failure are kept);
-130 after Ctrl-C (results kept, status ``interrupted``).
+130 after Ctrl-C, 143 after SIGTERM, 129 after SIGHUP (results kept, status
+``interrupted``).
 """
 
 from __future__ import annotations
@@ -66,9 +67,11 @@ def run_main(args) -> int:
         bar.close()
     out = summary["output_dir"]
     if summary["status"] == "interrupted":
+        import workbench.termination as termination
+
         print(f"workbench run: {summary.get('error', 'interrupted')}; results up to "
               f"t={summary['simulated_time_s'] + summary['start']:.6g} s in {out}", file=sys.stderr)
-        return 130
+        return termination.exit_status()  # 128 + the signal: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP
     if summary["status"] not in ("ok", "terminated"):
         print(f"workbench run: error: run failed at t={summary['simulated_time_s'] + summary['start']:.6g} s: "
               f"{summary.get('error', 'unknown error')} (partial results in {out})", file=sys.stderr)

@@ -12,6 +12,7 @@ wall-clock limit (SIGALRM, 30 s) standing for "hangs". The class it gets:
   the first two;
 * ``traceback``: an exception escaped the command line;
 * ``hang``: no answer within the limit;
+* ``wrote outside``: it wrote outside the case's output folder (an SSD's name as a path);
 * ``accepted``: exit 0 where the case expects another class;
 * ``other``: any other exit status or output.
 
@@ -75,12 +76,13 @@ def run_all(limit: float) -> dict[str, dict]:
     out: dict[str, dict] = {}
     home = os.getcwd()
     for k, case in enumerate(corpus.CASES):
-        work = base / f"c{k}" / "work"
+        work = base / f"c{k}" / "case" / "work"  # the case's files; its temporary folder and cache beside "case"
         work.mkdir(parents=True)
         tmp = base / f"c{k}" / "tmp"
         tmp.mkdir()
         mp = pytest.MonkeyPatch()
         buf = io.StringIO()
+        before = {}
         escaped = False
         rc = None
         try:
@@ -88,6 +90,7 @@ def run_all(limit: float) -> dict[str, dict]:
             os.chdir(work)
             mp.setattr(tempfile, "tempdir", str(tmp))
             mp.setenv("WORKBENCH_CACHE", str(base / f"c{k}" / "cache"))
+            before = corpus._snapshot(work.parent, work / case.output)
             if case.patch is not None:
                 case.patch(mp, work)
             signal.setitimer(signal.ITIMER_REAL, limit)
@@ -111,7 +114,13 @@ def run_all(limit: float) -> dict[str, dict]:
                 p.kill()
                 p.wait()
         text = buf.getvalue()
-        out[case.id] = {"category": case.category, "class": classify(case, rc, text, escaped),
+        outside = corpus._snapshot(work.parent, work / case.output) != before or Path("/tmp/wb-escaped").exists()
+        if Path("/tmp/wb-escaped").exists():
+            import shutil
+
+            shutil.rmtree("/tmp/wb-escaped", ignore_errors=True)
+        klass = "wrote outside" if outside and not escaped else classify(case, rc, text, escaped)
+        out[case.id] = {"category": case.category, "class": klass,
                         "expected": case.outcome, "first_line": (text.strip().splitlines() or [""])[0][:300]}
     return out
 

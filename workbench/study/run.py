@@ -169,6 +169,9 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
     out = Path(options.output)
     variables = _variables(out)
     matrix = load_matrix(options.matrix, only=options.only, variables=variables)
+    from workbench.outputs import claim_output_dir
+
+    claim_output_dir(out, "study folder")  # before the identifications: one study writes a folder
     if "model" not in matrix.axis_names or "prototype" not in matrix.axis_names:
         raise ScenarioError(f"{matrix.path}: axes: a study matrix needs the axes prototype and model "
                             "(run other matrices with `workbench batch`)")

@@ -80,8 +80,12 @@ def write_outcome(out_dir: Path, outcome: RunOutcome) -> None:
     d = asdict(outcome)
     d.pop("skipped")
     tmp = out_dir / f"run.json.{os.getpid()}"
-    tmp.write_text(json.dumps(d, indent=2) + "\n")
-    os.replace(tmp, out_dir / "run.json")
+    try:
+        tmp.write_text(json.dumps(d, indent=2) + "\n")
+        os.replace(tmp, out_dir / "run.json")
+    except OSError:
+        tmp.unlink(missing_ok=True)  # a full disk: no half-written record left behind
+        raise
 
 
 def read_outcome(out_dir: str | Path) -> RunOutcome | None:

@@ -99,12 +99,12 @@ def _run(matrix: Path, args) -> int:
             import workbench.termination as termination
 
             result = stop.result
-            index = write_report(result)
+            index = _report(result, write_report)
             kept = sum(not o.error.startswith("not run") for o in result.outcomes)
             print(f"workbench batch: interrupted ({termination.describe()}); {kept} of {len(result.outcomes)} runs "
                   f"have results (the interrupted ones up to where they stopped); report: {index}", file=sys.stderr)
             return termination.exit_status()
-    index = write_report(result)
+    index = _report(result, write_report)
     n = len(result.outcomes)
     print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "
           f"{result.n_skipped} reused; {result.wall_time_s:.1f} s")
@@ -116,6 +116,24 @@ def _run(matrix: Path, args) -> int:
     print(f"report: {index}")
     print(f"summary: {index.parent / 'summary.csv'}")
     return 1 if result.n_failed else 0
+
+
+def _report(result, write_report):
+    """Write the batch's report; a file system that fails under it is one line saying what is complete."""
+    from workbench.outputs import OutputError, describe_os_error
+
+    try:
+        return write_report(result)
+    except OSError as exc:
+        def ids(runs) -> str:
+            names = [o.run_id for o in runs]
+            return (", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")) or "none"
+
+        done = [o for o in result.outcomes if o.status in ("ok", "terminated")]
+        cut = [o for o in result.outcomes if o not in done and "failed (" in o.error and "writing" in o.error]
+        raise OutputError(f"{result.out_dir}: writing the report failed ({describe_os_error(exc)}); runs with "
+                          f"complete results in runs/: {ids(done)}; runs whose results a failed write cut: "
+                          f"{ids(cut)}; summary.csv and index.html are incomplete") from None
 
 
 def batch_main(args) -> int:

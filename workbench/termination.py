@@ -39,8 +39,8 @@ def install() -> None:
         return
     for s in TERMINATION_SIGNALS:
         try:
-            if s != signal.SIGINT and signal.getsignal(s) == signal.SIG_IGN:
-                continue  # started under nohup: a hang-up was meant to be ignored
+            if signal.getsignal(s) == signal.SIG_IGN:
+                continue  # ignored by whoever started us (nohup; a shell's background job and SIGINT), as Python does
             signal.signal(s, _handler)
         except (OSError, ValueError):  # pragma: no cover - not settable here
             pass

@@ -194,3 +194,45 @@ def test_a_recorded_nan_reaches_summary_csv_and_the_report(fault, tmp_path):
     assert "<h2>Warnings</h2>" in page and "output &#x27;y&#x27; is nan" in page
     assert "Tracking error over seeds" not in page and page.count("no <code>[metrics]</code>") == 1
     assert "Settled RMS not computed" not in page
+
+
+PY_CLAMP = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+
+class PyClamp(Fmi2Slave):
+    """y = t clamped to at most 0.5, with a warning logged at each step that clamps it."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.y = 0.0
+        self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                    initial=Fmi2Initial.exact))
+
+    def do_step(self, t, h):
+        self.y = min(t + h, 0.5)
+        if t + h > 0.5:
+            self.log(f"y clamped to 0.5 at t={t + h:.3g}", Fmi2Status.warning)
+        return True
+'''
+
+
+def test_a_clamped_value_the_fmu_warns_about_is_on_the_page(tmp_path):
+    """An FMU that logs a warning (here: it clamped its output) ends ok, and its warning is in summary.json."""
+    import json
+
+    from cosim_testfmus import build_py_fmu
+
+    fmu = build_py_fmu("PyClamp", PY_CLAMP, tmp_path / "fmu")
+    (tmp_path / "s.toml").write_text(f'stop = 1.0\nstep = 0.1\nrecord = ["c.y"]\n[fmus.c]\nfmu = "{fmu}"\n')
+    env = dict(os.environ, TMPDIR=str(tmp_path))
+    p = subprocess.run([sys.executable, "-c", "import sys; from workbench.cli import main; sys.exit(main())",
+                        "run", str(tmp_path / "s.toml"), "-o", str(tmp_path / "out"), "--no-plots", "--progress",
+                        "off"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "ok"
+    line = next(w for w in summary["warnings"] if w.startswith("FMU 'c' logged"))
+    assert "logged 5 warning(s): y clamped to 0.5 at t=0.6 | y clamped to 0.5 at t=0.7" in line, line
+    assert "(and 2 more)" in line and f"warning: {line}" in p.stderr

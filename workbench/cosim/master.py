@@ -45,6 +45,7 @@ from workbench.cosim.steps import ALGORITHM_STEPS, Clock, get_outputs, put_input
 from workbench.errors import FMUError, ScenarioError
 from workbench.fmi.extract import extraction_dir
 from workbench.fmi.instance import FMUInstance, TerminationRequest, open_instance
+from workbench.fmi.log import logged_warnings
 
 __all__ = ["MasterOptions", "System", "check_memory", "memory_limit"]
 
@@ -298,6 +299,7 @@ class System:
             if hooked:
                 hooks[1]()
             final = self.final_discrete_outputs()
+            logged = logged_warnings(self.instances)  # what the FMUs warned about (a clamped value): on the page
             self.close(failed=status == "failed")
         warnings: list[str] = []
         if status != "failed" and filled:
@@ -306,6 +308,7 @@ class System:
                 status, error = "failed", bad[0]
             elif bad is not None:
                 warnings.append(bad[0])
+        warnings += logged
         loop = max(w1 - loop_start, 1e-12)
         sim = done * h
         if termination is not None and not termination.completed:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import ctypes
 from collections import deque
 
-__all__ = ["MAX_MESSAGES", "one_line", "LogHub", "HUB"]
+__all__ = ["MAX_MESSAGES", "one_line", "LogHub", "HUB", "logged_warnings"]
 
 #: How many log messages each instance keeps (the latest ones).
 MAX_MESSAGES = 50
@@ -81,3 +81,19 @@ class LogHub:
 
 #: The one hub of this process.
 HUB = LogHub()
+
+
+def logged_warnings(instances, limit: int = 3) -> list[str]:
+    """One line per instance that logged at warning level (an FMU saying it clamped a value, say).
+
+    ``instances`` maps names to objects with ``messages``, ``(status, message)`` pairs
+    (status 1 is a warning); the first ``limit`` distinct messages are quoted.
+    """
+    out = []
+    for name, inst in instances.items():
+        msgs = [m for st, m in getattr(inst, "messages", ()) if st == 1]
+        if msgs:
+            shown = list(dict.fromkeys(msgs))
+            more = f" (and {len(shown) - limit} more)" if len(shown) > limit else ""
+            out.append(f"FMU '{name}' logged {len(msgs)} warning(s): {' | '.join(shown[:limit])}{more}")
+    return out

@@ -217,7 +217,8 @@ def _lock(folder: Path, what: str) -> None:
     _HELD[key] = _Held(fd, folder)
 
 
-def claim_output_dir(path: str | os.PathLike, what: str = "output folder", need_bytes: int = 0) -> Path:
+def claim_output_dir(path: str | os.PathLike, what: str = "output folder", need_bytes: int = 0,
+                     lock: bool = True) -> Path:
     """Check an output folder before the work and take it for this process; return it.
 
     The folder is made when missing; it must be writable and have room for
@@ -236,7 +237,8 @@ def claim_output_dir(path: str | os.PathLike, what: str = "output folder", need_
         raise OutputError(f"{str(folder)!r}: {what}: a path without NUL characters")
     _ensure_folder(folder, what)
     _probe(folder, what)
-    _lock(folder, what)
+    if lock:  # False: a folder with locks of its own per file (the FMU builds'), checked only
+        _lock(folder, what)
     check_room(folder, need_bytes, what)
     return folder
 

@@ -34,6 +34,10 @@ def build_main(args) -> int:
     """Build the FMUs ``args`` names; print each outcome; return the exit status."""
     from workbench.fmu.build import build_all, build_fmu
 
+    if args.output:  # checked before the builds (each FMU has its own lock there)
+        from workbench.outputs import claim_output_dir
+
+        claim_output_dir(args.output, "FMU folder", lock=False)
     if args.names:
         results: dict[str, Path | FMUError] = {}
         for n in args.names:

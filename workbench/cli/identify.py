@@ -51,6 +51,10 @@ def run_identify(args: argparse.Namespace) -> int:
     from workbench.experiments.pipeline import IDENT_TRAJECTORIES
     from workbench.experiments.report import html_path
 
+    if args.output:  # checked and taken before the experiments run
+        from workbench.outputs import claim_output_dir
+
+        claim_output_dir(args.output, "identification folder")
     job = IdentifyJob(prototype=args.prototype, output=Path(args.output) if args.output else None, seed=args.seed,
                       noise_level=args.noise_level, noise_free=args.noise_free, simplify=not args.no_simplify,
                       reuse_data=args.reuse_data, workers=args.workers, install=args.install)

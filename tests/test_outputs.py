@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from workbench.outputs import MAX_FOLDER_BYTES, OutputError, claim_output_dir, folder_name, release_output_dir, safe_text
+from workbench.outputs import (MAX_FOLDER_BYTES, OutputError, claim_output_dir, folder_name, release_output_dir,
+                               safe_text)
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -17,7 +17,8 @@ from __future__ import annotations
 import signal
 from typing import Any, Callable
 
-__all__ = ["TERMINATION_SIGNALS", "install", "received", "describe", "exit_status", "install_stop_request", "reset"]
+__all__ = ["TERMINATION_SIGNALS", "install", "restore", "received", "describe", "exit_status", "install_stop_request",
+           "reset"]
 
 #: The signals that end a command as Ctrl-C does.
 TERMINATION_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -31,18 +32,33 @@ def _handler(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
-def install() -> None:
-    """Make SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt in this process (main thread only)."""
+def install() -> dict:
+    """Make SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt in this process (main thread only).
+
+    Returns the handlers replaced, for :func:`restore` (a program that calls the command line in-process
+    gets its own back).
+    """
     import threading
 
+    previous: dict = {}
     if threading.current_thread() is not threading.main_thread():
-        return
+        return previous
     for s in TERMINATION_SIGNALS:
         try:
             if signal.getsignal(s) == signal.SIG_IGN:
                 continue  # ignored by whoever started us (nohup; a shell's background job and SIGINT), as Python does
-            signal.signal(s, _handler)
+            previous[s] = signal.signal(s, _handler)
         except (OSError, ValueError):  # pragma: no cover - not settable here
+            pass
+    return previous
+
+
+def restore(previous: dict) -> None:
+    """Put back the handlers :func:`install` replaced."""
+    for s, h in previous.items():
+        try:
+            signal.signal(s, h if h is not None else signal.SIG_DFL)
+        except (OSError, ValueError, TypeError):  # pragma: no cover
             pass
 
 

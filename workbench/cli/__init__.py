@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     from workbench.outputs import describe_os_error, safe_text
 
     termination.reset()
-    termination.install()
+    previous = termination.install()
     try:
         remove_dead_folders()
         return int(args.func(args) or 0)
@@ -102,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
         where = exc.filename if exc.filename is not None else "(file system)"
         print(f"workbench {args.command}: error: {safe_text(where)}: {describe_os_error(exc)}", file=sys.stderr)
         return 2
+    finally:
+        termination.restore(previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

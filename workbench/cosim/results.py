@@ -29,6 +29,8 @@ __all__ = [
     "write_results",
     "versions",
     "MetricsHook",
+    "estimated_output_bytes",
+    "model_warnings",
 ]
 
 #: A metrics hook takes a RunResult and returns extra summary fields.
@@ -92,8 +94,9 @@ def summarize(result, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
     }
     if result.error:
         summary["error"] = result.error
-    if getattr(result, "warnings", ()):
-        summary["warnings"] = list(result.warnings)
+    warnings = [*getattr(result, "warnings", ()), *model_warnings(sc)]
+    if warnings:
+        summary["warnings"] = warnings
     if getattr(result, "termination", None):
         summary["termination"] = result.termination
         summary["terminated_by"] = result.terminated_by
@@ -170,11 +173,57 @@ def write_summary(path: str | os.PathLike, summary: dict[str, Any]) -> Path:
     return path
 
 
+def model_warnings(scenario) -> list[str]:
+    """What the scenario's model files say of themselves: one that runs although its M(q), J included, is
+    indefinite (``allow_nonphysical = true``, :mod:`workbench.robot.physical`)."""
+    from workbench.cosim.scenario_types import FILE_PARAMETERS
+
+    out = []
+    for f in scenario.fmus:
+        for k, v in f.parameters:
+            if f.builtin and FILE_PARAMETERS.get((f.source, k)) == "model" and isinstance(v, str):
+                try:
+                    with open(v, "rb") as fh:
+                        if b"allow_nonphysical" not in fh.read(1 << 22):
+                            continue
+                except OSError:
+                    continue
+                from workbench.robot.physical import nonphysical_note
+
+                note = nonphysical_note(v)
+                if note:
+                    out.append(note)
+    return out
+
+
+def estimated_output_bytes(scenario) -> int:
+    """About how many bytes ``results.csv`` of a scenario takes (24 per value; a wildcard counts as one column)."""
+    from workbench.cosim.scenario_types import n_steps
+
+    rows = n_steps(scenario.start, scenario.stop, scenario.step) // max(1, scenario.record_every) + 1
+    return int(rows * (1 + len(scenario.record)) * 24)
+
+
 def write_results(result, out_dir: str | os.PathLike, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
-    """Write ``out_dir/results.csv`` and ``out_dir/summary.json``; return the summary."""
+    """Write ``out_dir/results.csv`` and ``out_dir/summary.json``; return the summary.
+
+    Raises
+    ------
+    OutputError
+        When a write fails (no space left, an I/O error): one line naming the
+        folder, the reason and which files are complete.
+    """
+    from workbench.outputs import OutputError, OutputWriter, describe_os_error
+
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "results.csv", result.time, result.names, result.data, getattr(result, "exact", None))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{out}: output folder: a folder that can be made ({describe_os_error(exc)})") from None
+    writer = OutputWriter(out)
     summary = summarize(result, hooks)
-    write_summary(out / "summary.json", summary)
+    rows = f"the run itself ended {summary['status']} with {len(result.time)} rows"
+    writer.write("results.csv", lambda p: write_csv(p, result.time, result.names, result.data,
+                                                     getattr(result, "exact", None)), rows)
+    writer.write("summary.json", lambda p: write_summary(p, summary), rows)
     return summary

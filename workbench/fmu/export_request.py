@@ -124,6 +124,12 @@ def resolve_export(export: ControllerExport) -> ResolvedExport:
     except WorkbenchError as exc:
         where = f"{export.model}: prototype" if model is not None and export.prototype is None else "--prototype"
         raise WorkbenchError(f"{where}: a prototype whose geometry the controller uses ({exc})") from None
+    if model is not None:  # a model that cannot be physical is refused where it enters
+        from workbench.robot.physical import physical_problem
+
+        problem, _ = physical_problem(model, proto.geometry)
+        if problem:
+            raise ModelFileError(export.model, None, problem)
     return ResolvedExport(ControllerSpec(v, kp, kd, model, export.friction), proto)
 
 
@@ -138,6 +144,8 @@ def workbench_controller(export: ControllerExport):
 def writable_output(path: Path) -> Path:
     """``path`` if it names a ``.fmu`` file that can be written (one-line error otherwise)."""
     path = Path(path)
+    if "\0" in str(path):
+        raise WorkbenchError(f"{str(path)!r}: -o: an output file path without NUL characters")
     if path.suffix != ".fmu":
         raise WorkbenchError(f"{path}: -o: an output file name ending in .fmu")
     parent = path.resolve().parent
@@ -145,4 +153,7 @@ def writable_output(path: Path) -> Path:
         raise WorkbenchError(f"{path}: -o: an output path in an existing folder ({parent} does not exist)")
     if path.is_dir() or not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise WorkbenchError(f"{path}: -o: a writable output file")
+    from workbench.outputs import check_output_file
+
+    check_output_file(path, "-o output file")  # a read-only mount, a device: found before the export
     return path

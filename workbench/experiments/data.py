@@ -17,7 +17,7 @@ from workbench.errors import IdentificationError, WorkbenchError
 from workbench.experiments.measurement import Record, load_record, save_record
 from workbench.experiments.runs import ExperimentOptions, simulate
 from workbench.identification.excitation import check_trajectory
-from workbench.robot.prototype import Prototype, models_dir
+from workbench.robot.prototype import Prototype, scenarios_dir
 from workbench.robot.trajectory import FourierTrajectory, load_trajectory
 
 if TYPE_CHECKING:  # the options type only: the pipeline is not needed to make or read the data
@@ -28,7 +28,7 @@ __all__ = ["trajectory_dir", "load_trajectories", "simulate_data", "load_data"]
 
 def trajectory_dir() -> Path:
     """The repository's ``scenarios/trajectories`` folder."""
-    return models_dir().parent / "scenarios" / "trajectories"
+    return scenarios_dir() / "trajectories"
 
 
 def load_trajectories(options: IdentificationOptions, geometry) -> dict[str, FourierTrajectory]:

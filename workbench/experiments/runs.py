@@ -156,9 +156,9 @@ class ExperimentOptions:
 
 def scenario_file() -> Path:
     """The base scenario of an identification experiment, ``scenarios/identification/pdplus.toml``."""
-    from workbench.robot.prototype import models_dir
+    from workbench.robot.prototype import scenarios_dir
 
-    return models_dir().parent / "scenarios" / "identification" / "pdplus.toml"
+    return scenarios_dir() / "identification" / "pdplus.toml"
 
 
 def rig_scenario_file() -> Path:

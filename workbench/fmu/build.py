@@ -8,6 +8,14 @@ files and every ``workbench/**/*.py`` (the slaves import the workbench at run
 time, so any change of the package may change their behaviour). The hash is
 stored beside the FMU in ``OUT/NAME.fmu.hash``.
 
+Every built FMU is self-contained (:func:`stage_self_contained`): it carries, in
+its resources, a copy of the workbench modules its slave imports (found by
+:func:`workbench.fmu.bundle.bundle_modules`) and the prototype files, as a
+package ``wb3prs_<hash>`` that its slave script imports instead of the
+workbench, so it runs in a host Python where the workbench is not installed,
+and an installed workbench of another version never stands in for its copy.
+A host needs what :data:`HOST_NEEDS` names for each FMU.
+
 To add an FMU, add one line to the registry block below::
 
     register("controller", "controller_slave.py", description="PD / PD+ / computed torque")
@@ -36,6 +44,9 @@ __all__ = [
     "build_fmu",
     "build_all",
     "fmu_path",
+    "HOST_NEEDS",
+    "stage_self_contained",
+    "host_note",
 ]
 
 _FMU_DIR = Path(__file__).resolve().parent
@@ -84,6 +95,20 @@ register("drive", "drive_slave.py", description="rig drives: computation delay, 
 register("encoder", "encoder_slave.py", description="rig motor-side encoders: counts, velocity by difference")
 # -----------------------------------------------------------------------------------
 
+#: What a host needs to run each built FMU, beyond the FMU itself: CPython 3.11 (its shared
+#: library, ``libpython3.11.so``, which pythonfmu's binary loads) with these packages installed.
+#: pythonfmu's Python part travels inside every FMU (``resources/pythonfmu``), and the workbench
+#: modules too (see :func:`stage_self_contained`).
+HOST_NEEDS: dict[str, tuple[str, ...]] = {
+    "trajectory": ("numpy",),
+    "sensor": ("numpy",),
+    "plant": ("numpy", "exudyn>=1.13.6,<1.14"),
+    "controller": ("numpy", "control>=0.10.1,<0.11 (python-control, with its scipy)"),
+    "rig_plant": ("numpy", "exudyn>=1.13.6,<1.14"),
+    "drive": ("numpy",),
+    "encoder": ("numpy",),
+}
+
 
 def registry_names() -> tuple[str, ...]:
     """Names of every registered FMU (whether or not its script exists yet)."""
@@ -118,7 +143,7 @@ def source_hash(name: str) -> str:
 
     h = hashlib.sha256()
     h.update(f"pythonfmu {version('pythonfmu')}\n".encode())
-    files = [entry.script, *sorted(_PACKAGE_DIR.rglob("*.py"))]
+    files = [entry.script, *sorted(_PACKAGE_DIR.rglob("*.py")), *_carried_data()]
     for p in entry.project_files:
         files.extend(sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p])
     for f in files:
@@ -181,13 +206,18 @@ def _build(entry, name: str, out: Path, target: Path, hash_file: Path, digest: s
 
     with tempfile.TemporaryDirectory(prefix=f"wb_build_{name}_", dir=out) as tmp:
         tmp_target = Path(tmp) / f"{name}.fmu"
-        project_files = [str(p) for p in entry.project_files]
+        script, bundled = stage_self_contained(entry, Path(tmp) / "stage")
+        project_files = [str(p) for p in (*entry.project_files, bundled)]
         if FmuBuilder.has_binary():
             try:
-                built = FmuBuilder.build_FMU(entry.script, dest=tmp_target, project_files=project_files)
+                built = FmuBuilder.build_FMU(script, dest=tmp_target, project_files=project_files)
             except Exception as exc:
                 msg = " | ".join(str(exc).splitlines()) or type(exc).__name__
                 raise FMUError(f"{entry.script}: {name}: a pythonfmu slave script that builds ({msg})") from None
+            finally:  # the build imported the staged copy: drop it, a later build stages a new one
+                for m in [m for m in sys.modules if m in (script.stem, bundled.name)
+                          or m.startswith(bundled.name + ".")]:
+                    del sys.modules[m]
         else:
             # The pythonfmu this process imported has no FMI binaries next to it:
             # it is the copy embedded in an FMU that a slave loaded here (a slave
@@ -196,17 +226,101 @@ def _build(entry, name: str, out: Path, target: Path, hash_file: Path, digest: s
             # folder. Building with it gives an FMU without binaries, so build in
             # a fresh interpreter, which finds the installed pythonfmu.
             built = tmp_target
-            r = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(entry.script),
+            r = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script),
                                 "-d", str(tmp_target), *project_files], capture_output=True, text=True)
             if r.returncode != 0 or not tmp_target.is_file():
                 lines = [line for line in (r.stderr or r.stdout).strip().splitlines() if line.strip()]
                 raise FMUError(f"{entry.script}: {name}: a pythonfmu slave script that builds "
                                f"({lines[-1] if lines else 'pythonfmu build failed'})")
         _check_built(built, entry, name)
+        _document_host_needs(built, name)
         os.replace(built, target)  # atomic: a concurrent reader never sees half an FMU
     tmp_hash = hash_file.with_suffix(f".hash.{os.getpid()}")
     tmp_hash.write_text(digest + "\n")
     os.replace(tmp_hash, hash_file)
+
+
+def _carried_data() -> list[Path]:
+    """The data files every built FMU carries: the prototype files (a prototype parameter ``"1"`` finds them)."""
+    from workbench.robot.prototype import models_dir
+
+    return sorted((models_dir() / "prototypes").glob("*.toml"))
+
+
+def stage_self_contained(entry: FMUEntry, stage: Path) -> tuple[Path, Path]:
+    """Stage a self-contained copy of an FMU's slave: its script and the workbench modules it imports.
+
+    The modules the script imports (transitively; :func:`~workbench.fmu.bundle.bundle_modules`),
+    with the package ``workbench._data`` holding the prototype files, are copied into
+    ``stage/wb3prs_<hash>`` (the hash of their sources), their imports renamed; the script is
+    copied into ``stage`` under its own name, importing that package instead of the workbench.
+
+    Parameters
+    ----------
+    entry : FMUEntry
+    stage : Path
+        An empty or missing folder.
+
+    Returns
+    -------
+    tuple of Path
+        The staged script (what pythonfmu builds) and the bundled package's folder (a project
+        file: it goes into the FMU's resources, which pythonfmu puts on ``sys.path``).
+    """
+    import shutil
+
+    from workbench.fmu.bundle import bundle_modules, rewrite_imports, write_bundle
+
+    module = f"workbench.fmu.{entry.script.stem}"
+    modules = bundle_modules(module, "workbench._data")
+    data = _carried_data()
+    h = hashlib.sha256()
+    for mod, f in modules.items():
+        h.update(mod.encode() + b"\0" + f.read_bytes() + b"\0")
+    for f in data:
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    pkg = f"wb3prs_{h.hexdigest()[:10]}"
+    stage.mkdir(parents=True, exist_ok=True)
+    write_bundle(modules, stage, pkg)
+    target = stage / pkg / "_data" / "models" / "prototypes"
+    target.mkdir(parents=True, exist_ok=True)
+    for f in data:
+        shutil.copy2(f, target / f.name)
+    script = stage / entry.script.name
+    script.write_text(rewrite_imports(entry.script.read_text(), pkg))
+    return script, stage / pkg
+
+
+def host_note(name: str) -> str:
+    """One sentence: what a host needs to run the built FMU ``name`` (:data:`HOST_NEEDS`)."""
+    needs = HOST_NEEDS.get(name, ("numpy",))
+    return (f"Host: CPython 3.11 (its shared library) with {', '.join(needs)} installed; the workbench "
+            "modules this FMU runs and pythonfmu's Python part travel in its resources, so the workbench "
+            "itself need not be installed.")
+
+
+def _document_host_needs(path: Path, name: str) -> None:
+    """Write :func:`host_note` into the FMU's model description and ``documentation/index.html``, in place."""
+    import html
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    note = host_note(name)
+    rewritten = path.with_suffix(".doc.fmu")
+    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                root = ET.fromstring(data)
+                text = root.get("description", "").strip()
+                root.set("description", f"{text}. {note}" if text else note)
+                data = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+            zout.writestr(item, data)
+        body = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(name)}</title></head>"
+                f"<body><h1>{html.escape(name)}: the 3-PRS workbench's FMU</h1><p>{html.escape(note)}</p>"
+                "</body></html>\n")
+        zout.writestr("documentation/index.html", body)
+    os.replace(rewritten, path)
 
 
 def _check_built(path: Path, entry, name: str) -> None:

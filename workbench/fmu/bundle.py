@@ -15,7 +15,7 @@ from pathlib import Path
 
 from workbench.errors import FMUError
 
-__all__ = ["bundle_modules", "write_bundle"]
+__all__ = ["bundle_modules", "write_bundle", "rewrite_imports"]
 
 _PACKAGE_DIR = Path(__file__).resolve().parents[1]  # .../workbench
 
@@ -85,6 +85,11 @@ def _rewrite(source: str, new_name: str) -> str:
             for ln in range(node.lineno - 1, node.end_lineno):
                 lines[ln] = _IMPORT_WORD.sub(new_name, lines[ln])
     return "".join(lines)
+
+
+def rewrite_imports(source: str, new_name: str) -> str:
+    """``source`` with its absolute imports of the workbench renamed to the package ``new_name``."""
+    return _rewrite(source, new_name)
 
 
 def write_bundle(modules: dict[str, Path], dest: Path, new_name: str) -> None:

@@ -9,6 +9,7 @@ Table IV, in SI units. :func:`load_prototype` turns it into an immutable
 from __future__ import annotations
 
 import math
+from importlib import resources
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,15 +31,41 @@ __all__ = [
     "parse_prototype",
     "prototype_path",
     "models_dir",
+    "scenarios_dir",
+    "data_dir",
 ]
+
+#: This package's top-level name: ``workbench``, or the name of the copy a built FMU carries
+#: (:mod:`workbench.fmu.build`), whose data (the prototype files) travel with it.
+_PACKAGE = __name__.partition(".")[0]
 
 #: Friction models a prototype file may name for its prismatic joints.
 FRICTION_MODELS = ("none", "linear", "stribeck")
 
 
+def data_dir(name: str) -> Path:
+    """Return one of the workbench's data folders, ``"models"`` or ``"scenarios"``.
+
+    Installed from a wheel, the folder is package data (``workbench/_data/<name>``, mapped in from
+    the top-level folder at build time, see ``setup.py``), found through ``importlib.resources``.
+    In a source checkout (an editable install) it is the repository's top-level folder.
+    """
+    if name not in ("models", "scenarios"):
+        raise ValueError(f"data_dir: 'models' or 'scenarios', not {name!r}")
+    packaged = Path(str(resources.files(f"{_PACKAGE}._data").joinpath(name)))
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parents[2] / name
+
+
 def models_dir() -> Path:
-    """Return the repository's ``models/`` folder (next to the package)."""
-    return Path(__file__).resolve().parents[2] / "models"
+    """Return the workbench's ``models/`` folder (prototypes, identified models): see :func:`data_dir`."""
+    return data_dir("models")
+
+
+def scenarios_dir() -> Path:
+    """Return the workbench's ``scenarios/`` folder (examples, trajectories, matrices): see :func:`data_dir`."""
+    return data_dir("scenarios")
 
 
 def prototype_path(spec: int | str | Path) -> Path:

@@ -39,17 +39,23 @@ REIDENTIFIED_MODELS = ("complete-reid", "reduced-reid")
 
 def default_matrix() -> Path:
     """The repository's ``scenarios/paper/matrix.toml``."""
-    return Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "matrix.toml"
+    from workbench.robot.prototype import scenarios_dir
+
+    return scenarios_dir() / "paper" / "matrix.toml"
 
 
 def noise_sweep_matrix() -> Path:
     """The repository's ``scenarios/paper/noise_sweep.toml``."""
-    return Path(__file__).resolve().parents[2] / "scenarios" / "paper" / "noise_sweep.toml"
+    from workbench.robot.prototype import scenarios_dir
+
+    return scenarios_dir() / "paper" / "noise_sweep.toml"
 
 
 def rig_matrix() -> Path:
     """The repository's ``scenarios/rig/matrix.toml``: the paper's Section V on the rig, with the ablation."""
-    return Path(__file__).resolve().parents[2] / "scenarios" / "rig" / "matrix.toml"
+    from workbench.robot.prototype import scenarios_dir
+
+    return scenarios_dir() / "rig" / "matrix.toml"
 
 
 @dataclass(frozen=True)

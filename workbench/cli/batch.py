@@ -105,4 +105,6 @@ def _run(matrix: Path, args) -> int:
 
 def batch_main(args) -> int:
     """``workbench batch``."""
-    return _run(Path(args.matrix), args)
+    from workbench.robot.prototype import data_path
+
+    return _run(data_path(args.matrix), args)

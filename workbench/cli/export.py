@@ -60,10 +60,11 @@ def parse_gains(text: str | None, name: str) -> tuple[float, ...] | None:
 def controller_main(args) -> int:
     """Export the controller ``args`` describes; print where it went; return 0."""
     from workbench.fmu.export_request import ControllerExport
+    from workbench.robot.prototype import data_path
 
     kp = parse_gains(args.kp, "kp") or (None if args.gains is None else (args.gains[0],))
     kd = parse_gains(args.kd, "kd") or (None if args.gains is None else (args.gains[1],))
-    exp = ControllerExport(args.variant, Path(args.model) if args.model else None, kp, kd, args.prototype,
+    exp = ControllerExport(args.variant, data_path(args.model) if args.model else None, kp, kd, args.prototype,
                            args.friction)
     if args.fmi == 3 and not args.native:
         raise WorkbenchError("--fmi 3: only with --native (the portable pythonfmu controller FMU is FMI 2.0)")
@@ -87,7 +88,8 @@ def controller_main(args) -> int:
 def ssp_main(args) -> int:
     """Write the scenario of ``args`` as an SSP archive; print where; return 0."""
     from workbench.cosim.ssp_export import export_ssp
+    from workbench.robot.prototype import data_path
 
-    out = export_ssp(args.scenario, args.output, fmu_dir=args.fmu_dir)
+    out = export_ssp(data_path(args.scenario), args.output, fmu_dir=args.fmu_dir)
     print(f"SSP archive: {out}")
     return 0

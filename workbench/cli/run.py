@@ -56,10 +56,11 @@ def timeout_seconds(text: str) -> float:
 def run_main(args) -> int:
     """Run the scenario of ``args``; print its outcome; return the exit status."""
     from workbench.cosim.run import run_file
+    from workbench.robot.prototype import data_path
 
     bar = ProgressBar(args.progress)
     try:
-        summary = run_file(args.scenario, args.output, fmu_dir=args.fmu_dir, build=not args.no_build,
+        summary = run_file(data_path(args.scenario), args.output, fmu_dir=args.fmu_dir, build=not args.no_build,
                            plots=not args.no_plots, progress=bar.update if bar.enabled else None,
                            isolate=not args.in_process, timeout=args.timeout)
     finally:

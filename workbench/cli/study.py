@@ -53,7 +53,9 @@ def study_main(args) -> int:
     rig = args.rig
     if sum(map(bool, (args.sweep, args.matrix, rig))) > 1:
         raise ScenarioError("--sweep, --rig and --matrix: give one of them")
-    matrix = (Path(args.matrix) if args.matrix else noise_sweep_matrix() if args.sweep else rig_matrix() if rig
+    from workbench.robot.prototype import data_path
+
+    matrix = (data_path(args.matrix) if args.matrix else noise_sweep_matrix() if args.sweep else rig_matrix() if rig
               else default_matrix())
     out = Path(args.output) if args.output else Path("runs/noise_sweep" if args.sweep else "runs/rig" if rig
                                                      else "runs/paper")

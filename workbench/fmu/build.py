@@ -116,9 +116,21 @@ def registry_names() -> tuple[str, ...]:
 
 
 def default_fmu_dir() -> Path:
-    """Where built FMUs go: ``$WORKBENCH_FMU_DIR`` or the repository's ``fmus/``."""
+    """Where built FMUs go: ``$WORKBENCH_FMU_DIR``; in a source checkout its ``fmus/``; else a cache.
+
+    Installed from a wheel, the cache is ``$WORKBENCH_CACHE/fmus``, else
+    ``$XDG_CACHE_HOME/workbench-3prs/fmus`` (``~/.cache`` by default), never the install's folder.
+    """
     env = os.environ.get("WORKBENCH_FMU_DIR")
-    return Path(env) if env else _PACKAGE_DIR.parent / "fmus"
+    if env:
+        return Path(env)
+    if (_PACKAGE_DIR.parent / "pyproject.toml").is_file():  # a source checkout (editable install)
+        return _PACKAGE_DIR.parent / "fmus"
+    base = os.environ.get("WORKBENCH_CACHE")
+    if base:
+        return Path(base) / "fmus"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "workbench-3prs" / "fmus"
 
 
 def fmu_path(name: str, out_dir: str | os.PathLike | None = None) -> Path:

@@ -33,6 +33,7 @@ __all__ = [
     "models_dir",
     "scenarios_dir",
     "data_dir",
+    "data_path",
 ]
 
 #: This package's top-level name: ``workbench``, or the name of the copy a built FMU carries
@@ -56,6 +57,21 @@ def data_dir(name: str) -> Path:
     if packaged.is_dir():
         return packaged
     return Path(__file__).resolve().parents[2] / name
+
+
+def data_path(path: str | Path) -> Path:
+    """A file the user names: ``path`` itself if it exists, else the packaged file it names.
+
+    A path that exists (relative to the working directory, or absolute) is the user's own file and is
+    taken as it is. A relative path starting with ``models/`` or ``scenarios/`` that does not exist
+    names the workbench's packaged copy (``scenarios/examples/pdplus_prototype3.toml`` works from
+    any folder after a wheel install); anything else is returned unchanged (to be reported as not found).
+    """
+    p = Path(path)
+    if p.exists() or p.is_absolute() or not p.parts or p.parts[0] not in ("models", "scenarios"):
+        return p
+    packaged = data_dir(p.parts[0]).joinpath(*p.parts[1:])
+    return packaged if packaged.exists() else p
 
 
 def models_dir() -> Path:

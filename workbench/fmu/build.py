@@ -263,7 +263,8 @@ def stage_self_contained(entry: FMUEntry, stage: Path) -> tuple[Path, Path]:
     """Stage a self-contained copy of an FMU's slave: its script and the workbench modules it imports.
 
     The modules the script imports (transitively; :func:`~workbench.fmu.bundle.bundle_modules`),
-    with the package ``workbench._data`` holding the prototype files, are copied into
+    with the prototype files in ``_data/models/prototypes`` (where
+    :func:`~workbench.robot.prototype.data_dir` finds them), are copied into
     ``stage/wb3prs_<hash>`` (the hash of their sources), their imports renamed; the script is
     copied into ``stage`` under its own name, importing that package instead of the workbench.
 
@@ -284,7 +285,7 @@ def stage_self_contained(entry: FMUEntry, stage: Path) -> tuple[Path, Path]:
     from workbench.fmu.bundle import bundle_modules, rewrite_imports, write_bundle
 
     module = f"workbench.fmu.{entry.script.stem}"
-    modules = bundle_modules(module, "workbench._data")
+    modules = bundle_modules(module)
     data = _carried_data()
     h = hashlib.sha256()
     for mod, f in modules.items():

@@ -53,7 +53,7 @@ def data_dir(name: str) -> Path:
     """
     if name not in ("models", "scenarios"):
         raise ValueError(f"data_dir: 'models' or 'scenarios', not {name!r}")
-    packaged = Path(str(resources.files(f"{_PACKAGE}._data").joinpath(name)))
+    packaged = Path(str(resources.files(_PACKAGE).joinpath("_data", name)))
     if packaged.is_dir():
         return packaged
     return Path(__file__).resolve().parents[2] / name

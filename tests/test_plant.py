@@ -209,7 +209,9 @@ def test_bad_inputs_raise_workbench_errors(p1):
     with pytest.raises(PlantInputError, match="finite"):
         plant.step([math.inf, 0.0, 0.0], 1e-3)
     with pytest.raises(PlantInputError, match="step"):
-        plant.step([0.0, 0.0, 0.0], 0.0)
+        plant.step([0.0, 0.0, 0.0], -1e-3)  # a step of zero is allowed (tests/test_plant_steps.py)
+    with pytest.raises(PlantInputError, match="step"):
+        plant.step([0.0, 0.0, 0.0], math.nan)
     with pytest.raises(WorkspaceError):
         plant.reset(pose=(1.5, 0.0, 0.0))  # rods are too short for that height
     with pytest.raises(WorkspaceError):

@@ -226,10 +226,8 @@ def _build(entry, name: str, out: Path, target: Path, hash_file: Path, digest: s
             except Exception as exc:
                 msg = " | ".join(str(exc).splitlines()) or type(exc).__name__
                 raise FMUError(f"{entry.script}: {name}: a pythonfmu slave script that builds ({msg})") from None
-            finally:  # the build imported the staged copy: drop it, a later build stages a new one
-                for m in [m for m in sys.modules if m in (script.stem, bundled.name)
-                          or m.startswith(bundled.name + ".")]:
-                    del sys.modules[m]
+            finally:
+                _forget_stage(script, bundled)
         else:
             # The pythonfmu this process imported has no FMI binaries next to it:
             # it is the copy embedded in an FMU that a slave loaded here (a slave
@@ -300,7 +298,13 @@ def stage_self_contained(entry: FMUEntry, stage: Path) -> tuple[Path, Path]:
     for f in data:
         shutil.copy2(f, target / f.name)
     script = stage / entry.script.name
-    script.write_text(rewrite_imports(entry.script.read_text(), pkg))
+    # Every carried module is imported with the script, while this extraction of the FMU exists: a
+    # host that frees an instance and deletes its extraction keeps the modules imported, and a later
+    # instance's lazy import of a module not yet loaded would look for it in the deleted folder.
+    eager = "".join(f"import {pkg}{m[len('workbench'):]}  # noqa: E402,F401\n" for m in modules)
+    script.write_text(rewrite_imports(entry.script.read_text(), pkg)
+                      + "\n\n# -- the carried modules, imported now (workbench.fmu.build.stage_self_contained)\n"
+                      + eager)
     return script, stage / pkg
 
 
@@ -334,6 +338,23 @@ def _document_host_needs(path: Path, name: str) -> None:
                 "</body></html>\n")
         zout.writestr("documentation/index.html", body)
     os.replace(rewritten, path)
+
+
+def _forget_stage(script: Path, bundled: Path) -> None:
+    """Undo what building imported: the staged modules and the stage folder pythonfmu put on ``sys.path``.
+
+    Left there, the deleted stage folder (and its cached finder) would stand before the FMU's own
+    resources when this process later loads the FMU, and its bundle would be looked for there.
+    """
+    import importlib
+
+    for m in [m for m in sys.modules if m in (script.stem, bundled.name) or m.startswith(bundled.name + ".")]:
+        del sys.modules[m]
+    stage = str(script.parent)
+    while stage in sys.path:
+        sys.path.remove(stage)
+    sys.path_importer_cache.pop(stage, None)
+    importlib.invalidate_caches()
 
 
 def _check_built(path: Path, entry, name: str) -> None:

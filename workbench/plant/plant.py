@@ -44,7 +44,16 @@ from workbench.robot import geometry as geo
 from workbench.robot import kinematics as kin
 from workbench.robot.prototype import Prototype
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "MIN_STEP_FRACTION"]
+
+#: The shortest step the solver is given, as a fraction of the internal step (1e-6 s at 1 ms): a
+#: communication step that would leave it less (zero, 1e-13 s) advances the plant's clock only and
+#: is integrated with the next step. Measured on Prototype 3 at rest-like speeds: Exudyn's Newton
+#: iteration fails erratically below about 1e-11 s, and a step of h kicks the generalized-alpha
+#: velocities by about 7e-12 / h m/s (6.8e-3 m/s at 1e-9 s, 8e-7 at 1e-7 s, 8e-9 at 1e-6 s, below
+#: the 1 ms solver's own 2e-7 m/s error). The state held back moves by at most 1e-6 s times the
+#: speed (5e-7 m at 0.5 m/s) and is caught up by the next step.
+MIN_STEP_FRACTION = 1e-3
 
 
 @dataclass
@@ -59,6 +68,7 @@ class _Running:
     platform_index: int = 6
     platform_reference: list = field(default_factory=lambda: [0.0] * 6)
     t: float = 0.0
+    solved_t: float = 0.0  # the solver's time: behind t by the steps too short to solve (see Plant.advance)
     tau_values: tuple = (0.0, 0.0, 0.0)
     failed: str | None = None
     initialized: bool = False
@@ -199,7 +209,10 @@ class Plant:
         tau : array_like, shape (3,)
             Actuator forces (N) along ``+z`` on the sliders.
         h : float
-            Communication step (s).
+            Communication step (s): any step >= 0. A step of zero, or one that would leave the
+        solver less than :data:`MIN_STEP_FRACTION` of the internal step to solve, advances the
+        time only; the state is integrated over it with the next longer step (FMI lets a host
+        take any step; an accumulated last step of 1e-13 s is the usual case).
 
         Returns
         -------
@@ -208,7 +221,7 @@ class Plant:
         Raises
         ------
         PlantInputError
-            Non-finite forces or a non-positive step.
+            Non-finite forces or a negative or non-finite step.
         PlantSolverError
             The solver did not converge or the state became non-finite; the
             plant must be reset before it steps again.
@@ -242,8 +255,9 @@ class Plant:
             ) from None
         if not (math.isfinite(t1) and math.isfinite(t2) and math.isfinite(t3)):
             raise PlantInputError(f"plant step at t = {run.t:.6g} s: actuator forces must be finite, got {[t1, t2, t3]}")
-        if not (math.isfinite(h) and h > 0):
-            raise PlantInputError(f"plant step at t = {run.t:.6g} s: step must be positive and finite, got {h!r}")
+        if not (math.isfinite(h) and h >= 0):
+            raise PlantInputError(f"plant step at t = {run.t:.6g} s: step must be zero or positive and finite, "
+                                  f"got {h!r}")
         model = run.model
         mbs = model.mbs
         (w1, w2, w3) = model.load_offsets
@@ -253,6 +267,12 @@ class Plant:
         mbs.SetObjectParameter(model.actuator_forces, "forceVector", f)
         run.tau_values = (t1, t2, t3)
         t_new = run.t + h
+        if t_new - run.solved_t < MIN_STEP_FRACTION * self.options.internal_step:
+            # A step of zero, or shorter than the solver can take (Exudyn's Newton iteration fails
+            # erratically below about 1e-11 s): the clock advances, the state stays the solver's, at
+            # most that much earlier; the next longer step integrates over both.
+            run.t = t_new
+            return
         try:
             if not run.initialized:
                 # Initialise with the first forces applied, so that the initial
@@ -272,7 +292,7 @@ class Plant:
             raise PlantSolverError(
                 f"plant step: {run.failed} (forces {[t1, t2, t3]} N); reset the plant"
             )
-        run.t = t_new
+        run.t = run.solved_t = t_new
         sd = run.system_data
         # Python floats, not numpy scalars: this runs every communication step,
         # and scalar arithmetic on numpy float64 costs several times more.

@@ -9,6 +9,7 @@ Table IV, in SI units. :func:`load_prototype` turns it into an immutable
 from __future__ import annotations
 
 import math
+import sys
 from importlib import resources
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,6 +57,13 @@ def data_dir(name: str) -> Path:
     packaged = Path(str(resources.files(_PACKAGE).joinpath("_data", name)))
     if packaged.is_dir():
         return packaged
+    if _PACKAGE != "workbench":
+        # the copy a built FMU carries, imported from an extraction of the FMU that has since been
+        # deleted (the modules stay imported): the data of a later extraction on sys.path
+        for entry in reversed(sys.path):
+            candidate = Path(entry) / _PACKAGE / "_data" / name
+            if candidate.is_dir():
+                return candidate
     return Path(__file__).resolve().parents[2] / name
 
 

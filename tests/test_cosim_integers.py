@@ -179,3 +179,25 @@ def test_string_connections_and_structural_parameters_refused_in_one_line(tmp_pa
     with pytest.raises(ScenarioError, match=r"fmus.a.parameters.n: a parameter the workbench can set, 'n' is a "
                                             r"structural parameter"):
         check_against_models(sc2, {"a": a})
+
+
+@pytest.mark.parametrize("params, problem", [
+    (", f32 = 1e39", r"parameters.f32: a value within the Float32 range \(magnitude at most 3.4028235e\+38\) "
+                     r"for Float32 variable 'f32', got 1e\+39"),
+    (", f32 = -3.5e38", "within the Float32 range"),
+    (", i8 = 128", r"parameters.i8: a value within the Int8 range \[-128, 127\] for Int8 variable 'i8', got 128"),
+    (", i8 = -129", "within the Int8 range"),
+    (", f32 = 3.4e38, i8 = -128", None),  # at the edges: accepted
+])
+def test_parameters_range_checked_like_connections(params, problem, fmus, tmp_path):
+    """A parameter outside its variable's type range is refused at load, as a connection's value is in the run."""
+    from workbench.cosim.check import read_models
+    from workbench.cosim.prepare import resolve_fmu_paths
+
+    sc = load_scenario(ints_scenario(tmp_path / "p.toml", fmus, params=params))
+    models = read_models(sc, resolve_fmu_paths(sc, build=False))
+    if problem is None:
+        check_against_models(sc, models)
+    else:
+        with pytest.raises(ScenarioError, match=problem):
+            check_against_models(sc, models)

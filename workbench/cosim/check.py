@@ -42,6 +42,24 @@ def _int_type(v) -> str:
     return "Int32" if v.type == "Integer" else v.type
 
 
+#: Largest finite Float32 magnitude (what a Float32 variable can hold).
+FLOAT32_MAX = 3.4028234663852886e38
+#: The range of each FMI integer type (FMI 2's Integer is an Int32).
+INT_RANGES = {f"{s}Int{b}": ((0, 2 ** b - 1) if s else (-(2 ** (b - 1)), 2 ** (b - 1) - 1))
+              for s in ("", "U") for b in (8, 16, 32, 64)}
+
+
+def _range_problem(v, value) -> str | None:
+    """Why ``value`` does not fit the type of variable ``v`` (a Float32 or an integer), else None."""
+    if v.kind == "real" and v.type == "Float32" and abs(float(value)) > FLOAT32_MAX and abs(float(value)) != float("inf"):
+        return f"a value within the Float32 range (magnitude at most {FLOAT32_MAX:.8g})"
+    if v.kind == "integer" and _int_type(v) in INT_RANGES:
+        lo, hi = INT_RANGES[_int_type(v)]
+        if not lo <= value <= hi:
+            return f"a value within the {_int_type(v)} range [{lo}, {hi}]"
+    return None
+
+
 def _compatible(src_kind: str, dst_kind: str) -> bool:
     return src_kind == dst_kind and src_kind in ("real", "integer", "boolean") or (
         src_kind in ("integer", "boolean") and dst_kind == "real")
@@ -96,6 +114,8 @@ def check_against_models(scenario: Scenario, models: Mapping[str, ModelInfo]) ->
             if not ok:
                 raise ScenarioError(f"{f}: {key}: {_a(v.kind)} value for {v.type} variable '{pname}', "
                                     f"got {a_value(value)} {value!r}")
+            if (problem := _range_problem(v, value)) is not None:
+                raise ScenarioError(f"{f}: {key}: {problem} for {v.type} variable '{pname}', got {value!r}")
 
     targets: dict[str, str] = {}
     for c in scenario.connections:

@@ -48,7 +48,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from workbench.cosim.scenario_types import (ALGORITHMS, CONVERSIONS, FILE_PARAMETERS, MAX_STEPS, Connection, FMUSpec,
-                                            Metrics, Scenario, n_steps)
+                                            Metrics, Scenario, n_steps, stop_problem)
 from workbench.errors import ScenarioError
 from workbench.extends import MAX_EXTENDS, load_extended
 from workbench.inputs import a_value
@@ -250,6 +250,8 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
     if n_steps(start, stop, step) > MAX_STEPS:
         src.fail("step", f"at most {MAX_STEPS:.0e} communication steps, (stop - start) / step = "
                          f"{(stop - start) / step:.4g}")
+    if (problem := stop_problem(start, stop, step)) is not None:
+        src.fail("stop", problem)
     algorithm = data.get("algorithm", "gauss-seidel")
     if algorithm not in ALGORITHMS:
         src.fail("algorithm", f"one of {', '.join(repr(a) for a in ALGORITHMS)}, got {algorithm!r}")

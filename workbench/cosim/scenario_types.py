@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["ALGORITHMS", "MAX_STEPS", "FILE_PARAMETERS", "CONVERSIONS", "FMUSpec", "Connection", "Metrics",
-           "Scenario", "n_steps", "derived_seed"]
+           "Scenario", "n_steps", "derived_seed", "stop_problem"]
 
 #: Master algorithms a scenario may name.
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -148,6 +148,21 @@ class Scenario:
             if f.name == name:
                 return f
         raise KeyError(name)
+
+
+def stop_problem(start: float, stop: float, step: float) -> str | None:
+    """What is wrong with a stop time that is not a whole number of steps after start, else None.
+
+    The master takes whole communication steps; a stop between two of them would end the run
+    early, so such a scenario is refused at load (one line naming the two stops that fit).
+    """
+    r = (stop - start) / step
+    n = n_steps(start, stop, step)
+    if not math.isfinite(r) or abs(r - n) <= 1e-9 * max(1.0, abs(r)):
+        return None
+    return (f"a whole number of steps of {step:g} s after start ({start:g} s); {stop:g} s is {r:.6g} steps: "
+            f"use stop = {start + n * step:.12g} or {start + (n + 1) * step:.12g}, or a step that divides "
+            f"{stop - start:g} s")
 
 
 def n_steps(start: float, stop: float, step: float) -> int:

@@ -22,7 +22,7 @@ import zipfile
 from pathlib import Path
 
 from workbench.cosim.ssp_format import NS, WB_ANNOTATION, q
-from workbench.cosim.scenario_types import ALGORITHMS, Connection, FMUSpec, Metrics, Scenario, n_steps
+from workbench.cosim.scenario_types import ALGORITHMS, Connection, FMUSpec, Metrics, Scenario, n_steps, stop_problem
 from workbench.errors import ScenarioError
 
 __all__ = ["load_ssp", "extract_ssp", "ssp_cache_dir", "MAX_MEMBER_BYTES", "MAX_TOTAL_BYTES", "MAX_MEMBERS",
@@ -254,6 +254,8 @@ def _load_ssd(path: Path, root_dir: Path, ssd: Path):
     if step <= 0 or stop <= start or n_steps(start, stop, step) < 1:
         raise ScenarioError(f"{path}: DefaultExperiment: start < stop and a step in (0, stop - start], "
                             f"got start {start:g}, stop {stop:g}, step {step:g}")
+    if (problem := stop_problem(start, stop, step)) is not None:
+        raise ScenarioError(f"{path}: DefaultExperiment.stopTime: {problem}")
     algorithm = wb.get("algorithm", "jacobi") if wb is not None else "jacobi"
     if algorithm not in ALGORITHMS:
         raise ScenarioError(f"{path}: Annotations.wb:Scenario.algorithm: one of {', '.join(ALGORITHMS)}, got {algorithm!r}")

@@ -46,6 +46,9 @@ CASES = [
     ("missing-fmu-key", lambda f: base(f).replace(f'fmu = "{f["PyGain"]}"', 'parameters = {}'), "fmus.gain.fmu",
      "required"),
     ("step-wrong-type", lambda f: base(f).replace("step = 0.01", 'step = "fast"'), "step", "number"),
+    # a stop between two steps would end the run early and silently: refused, naming the stops that fit
+    ("stop-not-whole-steps", lambda f: base(f).replace("stop = 1.0", "stop = 1.005"), "stop",
+     "a whole number of steps of 0.01 s after start (0 s); 1.005 s is 100.5 steps: use stop = 1 or 1.01"),
     ("zero-step", lambda f: base(f).replace("step = 0.01", "step = 0.0"), "step", "> 0"),
     ("negative-step", lambda f: base(f).replace("step = 0.01", "step = -0.01"), "step", "> 0"),
     ("stop-before-start", lambda f: base(f, "start = 2.0"), "stop", "after start"),
@@ -170,3 +173,12 @@ def test_extends_missing_file(tmp_path):
     a = write(tmp_path / "a.toml", 'extends = "nope.toml"\nstop = 1.0\n')
     with pytest.raises(ScenarioError, match=r"a.toml: extends: scenario file .*nope.toml not found"):
         load_scenario(a)
+
+
+@pytest.mark.parametrize("start, stop, step", [(0.0, 1.0, 0.001), (0.0, 2.0, 0.01), (0.1, 0.3, 0.1),
+                                               (0.0, 10.0, 1e-3), (0.0, 0.7, 0.1)])
+def test_stop_a_whole_number_of_steps_loads(tmp_path, fmus, start, stop, step):
+    """Stops that are whole numbers of steps (within float rounding: 0.7 / 0.1 = 6.999...) load as before."""
+    text = base(fmus).replace("stop = 1.0", f"start = {start}\nstop = {stop}").replace("step = 0.01", f"step = {step}")
+    sc = load_scenario(write(tmp_path / "ok.toml", text))
+    assert sc.stop == stop

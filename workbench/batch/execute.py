@@ -32,7 +32,8 @@ from typing import Callable
 from workbench.batch.task import RunOutcome, RunTask, execute_run, one_line, read_outcome, write_outcome
 from workbench.errors import ScenarioError, WorkbenchError
 
-__all__ = ["BatchOptions", "BatchResult", "prepare_batch", "run_batch", "collect_batch"]
+__all__ = ["BatchOptions", "BatchResult", "prepare_batch", "run_batch", "collect_batch", "ProgressLines",
+           "LOG_EVERY_S"]
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,9 @@ class BatchOptions:
     force : bool
         Rerun every run, even those with results for the same content.
     progress : str
-        ``"auto"`` (a rich progress bar when stderr is a terminal), ``"on"`` or ``"off"``.
+        ``"auto"`` (a rich progress bar when stderr is a terminal; otherwise plain lines for a log,
+        :class:`ProgressLines`: at each finished run and at least every 30 s), ``"on"`` (the bar)
+        or ``"off"`` (nothing).
     connect_timeout : float
         Seconds to wait for a Dask scheduler.
     timeout : float or None
@@ -195,12 +198,73 @@ def _snapshot(fmu: Path, snap_dir: Path) -> Path:
     return target
 
 
+#: Off a terminal, the longest time between two progress lines (s).
+LOG_EVERY_S = 30.0
+
+
+def _duration(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+class ProgressLines:
+    """Progress as plain lines on stderr, for a log: at each finished run and at least every ``every`` s.
+
+    Each line: ``label: done/total runs, N failed, elapsed T, about R left`` (the estimate from the
+    mean time per finished run so far; "estimate after the first run" before one has finished).
+    """
+
+    def __init__(self, total: int, label: str, every: float = LOG_EVERY_S, stream=None):
+        import threading
+
+        self.total, self.label, self.every = total, label, every
+        self.done = self.failed = 0
+        self._stream = stream if stream is not None else sys.stderr
+        self._t0 = time.perf_counter()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self.line(f"{label}: {total} runs to do")
+        self._thread = threading.Thread(target=self._beat, name="progress-lines", daemon=True)
+        self._thread.start()
+
+    def _beat(self) -> None:
+        while not self._stop.wait(self.every):
+            self.line(self.status())
+
+    def status(self) -> str:
+        """The current line."""
+        elapsed = time.perf_counter() - self._t0
+        left = (f"about {_duration(elapsed / self.done * (self.total - self.done))} left" if self.done
+                else "estimate after the first run")
+        return (f"{self.label}: {self.done}/{self.total} runs, {self.failed} failed, "
+                f"elapsed {_duration(elapsed)}, {left}")
+
+    def line(self, text: str) -> None:
+        """Write one line (whole, flushed)."""
+        with self._lock:
+            print(text, file=self._stream, flush=True)
+
+    def advance(self, failed: bool) -> None:
+        """One more run finished."""
+        self.done += 1
+        self.failed += bool(failed)
+        self.line(self.status())
+
+    def close(self) -> None:
+        """Stop the heartbeat; a last line."""
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        self.line(self.status().replace(", estimate after the first run", "").replace(", about 0m00s left", "")
+                  + " (done)")
+
+
 class _Progress:
-    """A rich progress bar over runs on stderr; a no-op when off."""
+    """A rich progress bar over runs on stderr, or plain lines off a terminal; a no-op when off."""
 
     def __init__(self, mode: str, total: int, label: str):
         self.enabled = mode == "on" or (mode == "auto" and sys.stderr.isatty())
         self._p = None
+        self._lines = ProgressLines(total, label) if mode == "auto" and not self.enabled and total else None
         if self.enabled and total:
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -213,11 +277,15 @@ class _Progress:
             self._failed = 0
 
     def advance(self, outcome: RunOutcome) -> None:
+        if self._lines is not None:
+            self._lines.advance(outcome.status != "ok")
         if self._p is not None:
             self._failed += outcome.status != "ok"
             self._p.update(self._task, advance=1, failed=self._failed, last=outcome.run_id)
 
     def close(self) -> None:
+        if self._lines is not None:
+            self._lines.close()
         if self._p is not None:
             self._p.stop()
 

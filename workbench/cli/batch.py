@@ -41,7 +41,9 @@ def add_run_options(p) -> None:
     p.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2",
                    help="keep only these values of an axis (repeatable), e.g. --only seed=0")
     p.add_argument("--force", action="store_true", help="rerun runs that already have results")
-    p.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
+    p.add_argument("--fmu-dir", default=None,
+                   help="where the workbench's FMUs are built (default: $WORKBENCH_FMU_DIR; in a source "
+                        "checkout its fmus/, else ~/.cache/workbench-3prs/fmus)")
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto", help="progress bar")
     p.add_argument("--timeout", type=timeout_option, default=None, metavar="SECONDS",
                    help="wall-clock limit per run: a run past it (a hung FMU) fails, naming the FMU, and the others go on")

@@ -25,7 +25,8 @@ def add_subcommand(subparsers) -> None:
                               description="Build the workbench's own FMUs (only those whose sources changed).")
     p.add_argument("names", nargs="*", metavar="NAME",
                    help=f"FMUs to build (default: all of {', '.join(registry_names())})")
-    p.add_argument("-o", "--output", default=None, help="output folder (default: the repository's fmus/)")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: $WORKBENCH_FMU_DIR; in a source checkout "
+                                                              "its fmus/, else ~/.cache/workbench-3prs/fmus)")
     p.add_argument("--force", action="store_true", help="rebuild even when up to date")
     p.set_defaults(func=build_main)
 

@@ -42,7 +42,9 @@ def add_subcommand(subparsers) -> None:
     s = sub.add_parser("ssp", help="a scenario as an SSP 1.0 archive (FMUs and files inside)")
     s.add_argument("scenario", help="scenario TOML file")
     s.add_argument("-o", "--output", required=True, help="the .ssp file to write")
-    s.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
+    s.add_argument("--fmu-dir", default=None,
+                   help="where the workbench's FMUs are built (default: $WORKBENCH_FMU_DIR; in a source "
+                        "checkout its fmus/, else ~/.cache/workbench-3prs/fmus)")
     s.set_defaults(func=ssp_main)
     p.set_defaults(func=lambda args: (p.print_help(), 1)[1])
 

@@ -29,7 +29,8 @@ def add_subcommand(subparsers) -> None:
                               description="Simulate the identification runs on the virtual prototype, identify the base "
                                           "parameters (Model 1) and reduce them to a feasible set (Model 2).")
     p.add_argument("--prototype", required=True, help="1, 2, 3 or a prototype file")
-    p.add_argument("-o", "--output", default=None, help="output folder (default: identify-<prototype>)")
+    p.add_argument("-o", "--output", default=None, help="output folder (default: identify-<prototype name>, e.g. identify-prototype3 "
+                                                              "for --prototype 3)")
     p.add_argument("--reuse-data", action="store_true", help="identify from DIR/data instead of simulating again")
     p.add_argument("--noise-free", action="store_true", help="identify from the plant's exact states and forces")
     p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise and the drives' offsets (default 0)")

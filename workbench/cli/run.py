@@ -18,6 +18,7 @@ the FMU, the FMI call and the time; results up to the failure are kept);
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import sys
 
@@ -30,7 +31,9 @@ def add_subcommand(subparsers) -> None:
                               description="Run a scenario file: DIR/results.csv, DIR/summary.json and plots.")
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("-o", "--output", default=None, help="output folder (default: runs/<scenario name>)")
-    p.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
+    p.add_argument("--fmu-dir", default=None,
+                   help="where the workbench's FMUs are built (default: $WORKBENCH_FMU_DIR; in a source "
+                        "checkout its fmus/, else ~/.cache/workbench-3prs/fmus)")
     p.add_argument("--no-build", action="store_true", help="do not build missing workbench FMUs")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
@@ -59,12 +62,14 @@ def run_main(args) -> int:
     from workbench.robot.prototype import data_path
 
     bar = ProgressBar(args.progress)
+    announce = _BuildNotice()
     try:
         summary = run_file(data_path(args.scenario), args.output, fmu_dir=args.fmu_dir, build=not args.no_build,
                            plots=not args.no_plots, progress=bar.update if bar.enabled else None,
                            isolate=not args.in_process, timeout=args.timeout)
     finally:
         bar.close()
+        announce.close()
     out = summary["output_dir"]
     if summary["status"] == "interrupted":
         print(f"workbench run: {summary.get('error', 'interrupted')}; results up to "
@@ -78,12 +83,35 @@ def run_main(args) -> int:
         print(f"workbench run: warning: {w}", file=sys.stderr)
     how = "ok" if summary["status"] == "ok" else f"terminated ({summary['termination']})"
     line = (f"{summary['scenario']}: {how}, {summary['simulated_time_s']:.6g} s simulated in "
-            f"{summary['wall_time_s']:.3g} s (real-time factor {summary['real_time_factor'] or 0:.3g})")
+            f"{summary['wall_time_s']:.3g} s (real-time factor {summary['real_time_factor'] or 0:.3g}; "
+            f"the step loop alone {summary.get('loop_real_time_factor') or 0:.3g})")
     if summary.get("rms_error_mm") is not None:
         line += f", RMS error {summary['rms_error_mm']:.4g} mm, max {summary['max_error_mm']:.4g} mm"
     print(line)
-    print(f"results: {out}/results.csv, {out}/summary.json")
+    written = ["results.csv", "summary.json", *summary.get("plots", [])]
+    print(f"files written in {out}/: {', '.join(written)}")
+    if summary.get("plots_error"):
+        print(f"workbench run: warning: no plots: {summary['plots_error']}", file=sys.stderr)
     return 0
+
+
+class _BuildNotice(logging.Handler):
+    """Prints, on stderr, the builder's one line when a run has to build a workbench FMU first."""
+
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self._logger = logging.getLogger("workbench.fmu.build")
+        self._level = self._logger.level
+        self._logger.setLevel(logging.INFO)
+        self._logger.addHandler(self)
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(f"workbench run: {record.getMessage()}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        self._logger.removeHandler(self)
+        self._logger.setLevel(self._level)
+        super().close()
 
 
 class ProgressBar:

@@ -42,6 +42,58 @@ def add_subcommand(subparsers) -> None:
     s.set_defaults(func=study_main)
 
 
+class _Heartbeat:
+    """The study's phase lines, and in the identification phase a line at least every 30 s.
+
+    The matrix phase has its own lines (the batch's progress); ``--progress off`` prints none.
+    """
+
+    def __init__(self, console, quiet: bool, every: float = 30.0):
+        import threading
+        import time
+
+        self._console, self._quiet, self._every = console, quiet, every
+        self._t0 = self._last_t = time.perf_counter()
+        self._last, self._beating = "", False
+        self._done, self._total = 0, 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="study-heartbeat", daemon=True)
+        if not quiet:
+            self._thread.start()
+
+    def say(self, msg: str) -> None:
+        import time
+
+        if msg.startswith("phase 1"):
+            self._beating = True
+        elif msg.startswith("phase "):
+            self._beating = False
+        if msg.startswith("identifying ") and msg.split()[1].isdigit():
+            self._total = int(msg.split()[1])
+        elif msg.startswith("identified "):
+            self._done += 1
+        self._last, self._last_t = msg, time.perf_counter()
+        if not self._quiet:
+            self._console.print(f"[dim]{msg}[/dim]")
+
+    def _run(self) -> None:
+        import time
+
+        while not self._stop.wait(1.0):
+            now = time.perf_counter()
+            if self._beating and now - self._last_t >= self._every:
+                s = int(now - self._t0)
+                count = f"{self._done}/{self._total} model pairs identified, " if self._total else ""
+                self._console.print(f"[dim]study: {count}elapsed {s // 60}m{s % 60:02d}s; "
+                                    f"still: {self._last}[/dim]")
+                self._last_t = now
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+
+
 def study_main(args) -> int:
     """``workbench study``."""
     from rich.console import Console
@@ -64,7 +116,11 @@ def study_main(args) -> int:
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
                         progress=args.progress, only=parse_only(args.only), report_only=args.report_only,
                         timeout=args.timeout, isolate=not args.in_process)
-    res = run_study(opts, progress=lambda msg: console.print(f"[dim]{msg}[/dim]"))
+    beat = _Heartbeat(console, quiet=args.progress == "off")
+    try:
+        res = run_study(opts, progress=beat.say)
+    finally:
+        beat.close()
     b = res.batch
     n = len(b.outcomes)
     print(f"{b.matrix.name}: {n - b.n_failed} of {n} runs ok, {b.n_failed} failed, {b.n_skipped} reused; "

@@ -107,7 +107,11 @@ def summarize(result, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
             "simulated_time_s": result.simulated_time_s,
             "steps": result.steps,
             "wall_time_s": result.wall_time_s,
-            "real_time_factor": _finite(result.real_time_factor),
+            # simulated time over the run's wall time (instantiation and initialisation included)
+            "real_time_factor": _finite(result.simulated_time_s / result.wall_time_s
+                                        if result.wall_time_s > 0 else 0.0),
+            # the same over the step loop alone (RunResult.real_time_factor)
+            "loop_real_time_factor": _finite(result.real_time_factor),
             "master_overhead_share": _finite(result.overhead_share),
             "samples": int(len(result.time)),
         }

@@ -241,6 +241,9 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
 
     fd, tmp = tempfile.mkstemp(prefix=".wb_ssp_", suffix=".ssp", dir=out.resolve().parent)
     os.close(fd)
+    umask = os.umask(0o022)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 is for the temporary name; the archive gets the user's umask
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("SystemStructure.ssd", ssd)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import fcntl
 import hashlib
+import logging
 import os
 import subprocess
 import sys
@@ -49,6 +50,7 @@ __all__ = [
     "host_note",
 ]
 
+_log = logging.getLogger(__name__)
 _FMU_DIR = Path(__file__).resolve().parent
 _PACKAGE_DIR = _FMU_DIR.parent
 
@@ -207,6 +209,8 @@ def build_fmu(name: str, out_dir: str | os.PathLike | None = None, force: bool =
         try:
             if up_to_date():
                 return target
+            _log.info("building the workbench FMUs (first call, or their sources changed): %s into %s",
+                      name, out)
             _build(entry, name, out, target, hash_file, digest)
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)

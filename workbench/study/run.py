@@ -183,6 +183,7 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
     if options.report_only:
         idents = [s for s in (read_summary(models_root, j) for j in jobs) if s is not None]
     else:
+        say(f"phase 1 of 3: the identifications ({len(jobs)} model pairs, those up to date reused)")
         idents = identify_all(jobs, out / "identification" / "data", models_root, options.workers,
                               str(options.fmu_dir) if options.fmu_dir else None, say)
     t_id = time.perf_counter() - t0
@@ -192,6 +193,8 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
         bopts = BatchOptions(workers=options.workers, scheduler=options.scheduler, fmu_dir=options.fmu_dir,
                              force=options.force, progress=options.progress, timeout=options.timeout,
                              isolate=options.isolate)
+        say(f"phase 2 of 3: the matrix {matrix.name} ({len(matrix.runs)} runs, those up to date reused)")
         batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables)
+    say("phase 3 of 3: the report")
     index = write_study_report(batch, idents, StudyReportOptions(models_root, t_id))
     return StudyResult(batch, idents, index, t_id, time.perf_counter() - t0)

@@ -51,3 +51,23 @@ def pytest_sessionfinish(session, exitstatus):
         for rep in skipped:
             reporter.write_line(f"  {rep.nodeid}: {rep.longrepr[-1] if isinstance(rep.longrepr, tuple) else rep.longrepr}")
         session.exitstatus = 1
+
+
+@pytest.fixture(autouse=True)
+def _exported_ssp_validates(monkeypatch):
+    """Every SSP archive a test exports (in this process) validates against the SSP 1.0 schema."""
+    import sys
+
+    from ssp_schema import assert_valid_ssp
+    from workbench.cosim import ssp_export
+
+    real = ssp_export.export_ssp
+
+    def checked(*args, **kwargs):
+        out = real(*args, **kwargs)
+        assert_valid_ssp(out)
+        return out
+
+    for mod in list(sys.modules.values()):
+        if getattr(mod, "export_ssp", None) is real:
+            monkeypatch.setattr(mod, "export_ssp", checked)

@@ -404,3 +404,36 @@ def test_libcosim_runs_exported_paper_loop_with_native_controller(tmp_path):
     # same FMUs (the C controller is deterministic), Jacobi schedule and parameters in both masters:
     # slider positions agree to round-off (measured 1.0e-16 m); 1e-12 m: four orders of margin
     assert np.sqrt(np.mean((lc - ours) ** 2)) < 1e-12
+
+
+def test_scenario_without_connections_exports_a_valid_ssd(test_fmus, tmp_path):
+    """No empty ``<ssd:Connections/>`` (SSP 1.0 wants one or more Connection in it); the archive validates."""
+    from ssp_schema import assert_valid_ssp, ssd_errors
+
+    p = tmp_path / "alone.toml"
+    p.write_text(f"""
+name = "alone"
+stop = 0.1
+step = 0.01
+[fmus.dahl]
+fmu = "{test_fmus['CDahlquist']}"
+parameters = {{ k = -2.0, x0 = 1.0 }}
+""")
+    ssp = export_ssp(p, tmp_path / "alone.ssp")
+    assert_valid_ssp(ssp)
+    ssd = zipfile.ZipFile(ssp).read("SystemStructure.ssd")
+    assert b"Connections" not in ssd
+    # the validator can fail: the same document with the empty element the export used to write
+    bad = ssd.replace(b"</ssd:Elements>", b"</ssd:Elements><ssd:Connections/>")
+    assert any("Connections" in e for e in ssd_errors(bad))
+
+
+def test_exported_archive_keeps_the_users_umask(test_fmus, tmp_path):
+    import os
+
+    old = os.umask(0o022)
+    try:
+        ssp = export_ssp(loop_scenario(tmp_path, test_fmus), tmp_path / "m.ssp")
+    finally:
+        os.umask(old)
+    assert (ssp.stat().st_mode & 0o777) == 0o644

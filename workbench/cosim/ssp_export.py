@@ -171,6 +171,8 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
                 units.setdefault(v.unit, (base, fmu_path.name))
                 attrib["unit"] = v.unit
             ET.SubElement(c, q(f"ssc:{KIND_TAG[v.kind]}"), attrib)
+        if not len(conns):  # likewise Connectors: one or more Connector, or no element
+            comp.remove(conns)
         if params:
             pb = ET.SubElement(ET.SubElement(comp, q("ssd:ParameterBindings")), q("ssd:ParameterBinding"))
             pv = ET.SubElement(pb, q("ssd:ParameterValues"))
@@ -204,7 +206,8 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
                 if v.kind == "real":
                     value = float(value)
                 ET.SubElement(e, q(f"ssv:{KIND_TAG[v.kind]}"), {"value": _fmt(value)})
-    cons = ET.SubElement(system, q("ssd:Connections"))
+    # SSP 1.0 gives Connections one or more Connection: a scenario without any writes none
+    cons = ET.SubElement(system, q("ssd:Connections")) if sc.connections else None
     for c in sc.connections:
         e = ET.SubElement(cons, q("ssd:Connection"), {"startElement": c.src_fmu, "startConnector": c.src_var,
                                                         "endElement": c.dst_fmu, "endConnector": c.dst_var})

@@ -185,3 +185,14 @@ def test_trajectory_fmu_without_file_stands_at_home(built_fmus):
     assert [inst.get(by[f"{p}{i}"]) for p in ("dqd", "ddqd") for i in (1, 2, 3)] == [0.0] * 6
     inst.terminate()
     inst.free()
+
+
+def test_fmi3_alias_shares_its_variables_value_reference(third_party, tmp_path):
+    """An FMI 3 ``<Alias>`` shares the value reference of its variable by definition: a note, not a problem."""
+    fmu = _edited(third_party["C3Stair"], tmp_path, lambda x: x.replace(
+        '<Float64 name="level" valueReference="4" causality="output" variability="discrete" initial="calculated"/>',
+        '<Float64 name="level" valueReference="4" causality="output" variability="discrete" initial="calculated">'
+        '<Alias name="level_alias" description="the level again"/></Float64>'))
+    report = validate(fmu)
+    assert report.problems == [], report.problems
+    assert any("'level_alias' is an alias of 'level'" in n for n in report.notes), report.notes

@@ -8,7 +8,7 @@
 * outputs are declared consistently: ``initial="exact"`` or ``"approx"``
   (both legal for outputs in FMI 2.0 and 3.0) with a start value, or
   ``calculated`` (the default) without one;
-* value references: in FMI 3.0 each variable has its own (a shared one is a
+* value references: in FMI 3.0 each variable has its own, its ``<Alias>`` names aside (a shared one is a
   problem); in FMI 2.0 variables of one base type sharing a value reference
   are aliases, which is legal (a note names them);
 * the FMU instantiates, initialises and steps once with its default
@@ -88,7 +88,14 @@ def _static_checks(model, md, problems: list[str], notes: list[str]) -> None:
         if v.causality == "structuralParameter":
             notes.append(f"structural parameter '{v.name}' (start {v.start}): the workbench keeps its start value")
     by_vr: dict = {}
+    # an FMI 3 <Alias> shares its variable's value reference by definition (fmpy lists it as a variable
+    # of its own, with .alias set to the variable it names)
+    aliases = {v.name: v.alias.name for v in md.modelVariables if getattr(v, "alias", None) is not None}
+    for name, of in sorted(aliases.items()):
+        notes.append(f"'{name}' is an alias of '{of}' (FMI 3.0 <Alias>: the same value reference)")
     for v in model.variables:
+        if fmi3 and v.name in aliases:
+            continue
         family = "any" if fmi3 else v.type  # FMI 2: value references are unique per base type
         by_vr.setdefault((family, v.value_reference), []).append(v.name)
     for (family, vr), names in sorted(by_vr.items(), key=lambda kv: (kv[0][1], kv[0][0])):
@@ -199,6 +206,25 @@ def _run_once_here(note, model, unzip_dir: Path) -> tuple[list[str], list[str]]:
     return problems, notes
 
 
+_EXPECTED_SET = re.compile(r"does not contain the expected set of variables\. Expected \{(.*)\} but was \{(.*)\}\.")
+
+
+def _alias_false_alarm(problem: str, md) -> bool:
+    """fmpy 0.3 asks an FMI 3 ``<Alias>`` of an output to be listed in ModelStructure, where FMI 3 lists none.
+
+    True when the only names fmpy misses in such a set are aliases (they share their variable's
+    value reference, which is listed).
+    """
+    m = _EXPECTED_SET.search(problem)
+    if m is None or md is None:
+        return False
+    aliases = {v.name for v in md.modelVariables if getattr(v, "alias", None) is not None}
+    expected = {s.strip() for s in m.group(1).split(",") if s.strip()}
+    found = {s.strip() for s in m.group(2).split(",") if s.strip()}
+    missing, extra = expected - found, found - expected
+    return bool(missing) and missing <= aliases and not extra
+
+
 def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
     """Validate an FMU.
 
@@ -231,12 +257,18 @@ def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
         fmpy_problems = validate_fmu(str(path))
     except Exception as exc:  # fmpy raises on archives it cannot open
         fmpy_problems = [f"cannot be read ({exc})"]
-    problems.extend(f"fmpy: {' '.join(str(p).split())}" for p in fmpy_problems)
-    notes.append("fmpy validation: " + ("no problems" if not fmpy_problems else f"{len(fmpy_problems)} problem(s)"))
     from fmpy import read_model_description
 
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception:  # reported by fmpy's validation above; read_model below raises the workbench's error
+        md = None
+    fmpy_problems = [p for p in (" ".join(str(p).split()) for p in fmpy_problems) if not _alias_false_alarm(p, md)]
+    problems.extend(f"fmpy: {p}" for p in fmpy_problems)
+    notes.append("fmpy validation: " + ("no problems" if not fmpy_problems else f"{len(fmpy_problems)} problem(s)"))
     model = read_model(path)
-    _static_checks(model, read_model_description(str(path), validate=False), problems, notes)
+    _static_checks(model, md if md is not None else read_model_description(str(path), validate=False),
+                   problems, notes)
     if run:
         _run_once(model, problems, notes)
     return ValidationReport(path, problems, notes)

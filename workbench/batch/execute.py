@@ -251,7 +251,9 @@ class ProgressLines:
         self.line(self.status())
 
     def close(self) -> None:
-        """Stop the heartbeat; a last line."""
+        """Stop the heartbeat; a last line (once)."""
+        if self._stop.is_set():
+            return
         self._stop.set()
         self._thread.join(timeout=1.0)
         self.line(self.status().replace(", estimate after the first run", "").replace(", about 0m00s left", "")

@@ -10,7 +10,6 @@ or, with ``--fmi 3``, 3.0). ``workbench export ssp`` calls
 
 from __future__ import annotations
 
-from pathlib import Path
 
 from workbench.errors import WorkbenchError
 

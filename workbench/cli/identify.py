@@ -18,6 +18,7 @@ the drives' noise seed; the noise level must be 1).
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 __all__ = ["add_subcommand", "run_identify"]
@@ -39,6 +40,9 @@ def add_subcommand(subparsers) -> None:
     p.add_argument("--no-simplify", action="store_true",
                    help="skip the simplification step of Fig. 1 (symmetric legs, straight rods)")
     p.add_argument("--workers", type=int, default=2, help="processes for the simulated runs (default 2)")
+    p.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
+                   help="progress: a bar on a terminal, plain lines for a log otherwise (auto), the bar (on), "
+                        "nothing (off)")
     p.add_argument("--install", action="store_true", help="also write the models and the report to models/identified/<prototype>/")
     p.set_defaults(func=run_identify)
 
@@ -50,11 +54,13 @@ def run_identify(args: argparse.Namespace) -> int:
 
     from workbench.experiments.job import IdentifyJob, identify_prototype
     from workbench.experiments.pipeline import IDENT_TRAJECTORIES
-    from workbench.experiments.report import html_path
 
     job = IdentifyJob(prototype=args.prototype, output=Path(args.output) if args.output else None, seed=args.seed,
                       noise_level=args.noise_level, noise_free=args.noise_free, simplify=not args.no_simplify,
                       reuse_data=args.reuse_data, workers=args.workers, install=args.install)
+    if args.progress == "off" or (args.progress == "auto" and not sys.stderr.isatty()):
+        res = _identify_with_lines(job, args, quiet=args.progress == "off")
+        return _report(res, args)
     console = Console(stderr=True)
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
                   TimeElapsedColumn(), console=console, transient=False) as progress:
@@ -78,6 +84,41 @@ def run_identify(args: argparse.Namespace) -> int:
         res = identify_prototype(job, on_simulation=on_sim, on_step=on_step)
         if steps:
             progress.update(steps[0], total=1, completed=1, description="identified")
+    return _report(res, args)
+
+
+def _identify_with_lines(job, args, quiet: bool):
+    """The identification with plain progress lines on stderr (for a log), or none when ``quiet``."""
+    from workbench.batch.execute import ProgressLines
+    from workbench.experiments.job import identify_prototype
+    from workbench.experiments.pipeline import IDENT_TRAJECTORIES
+
+    if quiet:
+        return identify_prototype(job, on_simulation=None, on_step=None)
+    lines = None if args.reuse_data else ProgressLines(len(IDENT_TRAJECTORIES) + 1, f"identify {args.prototype}: "
+                                                                                    "simulating")
+    done: set = set()
+
+    def on_sim(name, frac):
+        if lines is not None and frac >= 1.0 and name not in done:
+            done.add(name)
+            lines.advance(failed=False)
+
+    def on_step(msg):
+        if lines is not None:
+            lines.close()  # the simulations are done: the identification's own messages follow
+        print(f"identify {args.prototype}: {msg}", file=sys.stderr, flush=True)
+
+    try:
+        return identify_prototype(job, on_simulation=on_sim, on_step=on_step)
+    finally:
+        if lines is not None:
+            lines.close()
+
+
+def _report(res, args) -> int:
+    from workbench.experiments.report import html_path
+
     result = res.identification
     red = result.reduction
     print(f"{result.prototype.name}: Model 1 {result.complete.size} parameters, held-out force error "

@@ -10,7 +10,6 @@ or, with ``--fmi 3``, 3.0). ``workbench export ssp`` calls
 
 from __future__ import annotations
 
-
 from workbench.errors import WorkbenchError
 
 __all__ = ["add_subcommand", "controller_main", "ssp_main", "parse_gains"]

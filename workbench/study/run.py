@@ -183,7 +183,8 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
     if options.report_only:
         idents = [s for s in (read_summary(models_root, j) for j in jobs) if s is not None]
     else:
-        say(f"phase 1 of 3: the identifications ({len(jobs)} model pairs, those up to date reused)")
+        say(f"phase 1 of 3: the identifications ({len(jobs)} model pair{'' if len(jobs) == 1 else 's'}, "
+            "those up to date reused)")
         idents = identify_all(jobs, out / "identification" / "data", models_root, options.workers,
                               str(options.fmu_dir) if options.fmu_dir else None, say)
     t_id = time.perf_counter() - t0

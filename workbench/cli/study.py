@@ -111,7 +111,7 @@ def study_main(args) -> int:
               else default_matrix())
     out = Path(args.output) if args.output else Path("runs/noise_sweep" if args.sweep else "runs/rig" if rig
                                                      else "runs/paper")
-    console = Console(stderr=True)
+    console = Console(stderr=True, soft_wrap=True)  # a log line is one line, off a terminal too
     opts = StudyOptions(matrix=matrix, output=out, workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
                         progress=args.progress, only=parse_only(args.only), report_only=args.report_only,

@@ -77,3 +77,20 @@ def test_cli_selfcheck_and_bad_file(tmp_path):
 def test_version():
     out = subprocess.run([sys.executable, "-m", "workbench", "--version"], capture_output=True, text=True)
     assert out.returncode == 0 and out.stdout.startswith("workbench ")
+
+
+def test_data_path_takes_the_users_file_first(tmp_path, monkeypatch):
+    """A path that exists is the user's; ``models/...`` or ``scenarios/...`` that does not names the packaged copy."""
+    from workbench.robot.prototype import data_dir, data_path
+
+    monkeypatch.chdir(tmp_path)
+    packaged = data_path("scenarios/examples/pdplus_prototype3.toml")
+    assert packaged == data_dir("scenarios") / "examples" / "pdplus_prototype3.toml" and packaged.is_file()
+    assert data_path("models/prototypes/prototype2.toml") == data_dir("models") / "prototypes" / "prototype2.toml"
+    own = tmp_path / "scenarios" / "examples" / "pdplus_prototype3.toml"
+    own.parent.mkdir(parents=True)
+    own.write_text("# the user's own\n")
+    assert data_path("scenarios/examples/pdplus_prototype3.toml").resolve() == own
+    # neither the user's nor packaged: returned as given, for the loader's "not found"
+    assert str(data_path("scenarios/nope.toml")) == "scenarios/nope.toml"
+    assert str(data_path("elsewhere/x.toml")) == "elsewhere/x.toml"

@@ -10,8 +10,6 @@ or, with ``--fmi 3``, 3.0). ``workbench export ssp`` calls
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from workbench.errors import WorkbenchError
 
 __all__ = ["add_subcommand", "controller_main", "ssp_main", "parse_gains"]
@@ -42,7 +40,9 @@ def add_subcommand(subparsers) -> None:
     s = sub.add_parser("ssp", help="a scenario as an SSP 1.0 archive (FMUs and files inside)")
     s.add_argument("scenario", help="scenario TOML file")
     s.add_argument("-o", "--output", required=True, help="the .ssp file to write")
-    s.add_argument("--fmu-dir", default=None, help="where the workbench's FMUs are built (default: fmus/)")
+    s.add_argument("--fmu-dir", default=None,
+                   help="where the workbench's FMUs are built (default: $WORKBENCH_FMU_DIR; in a source "
+                        "checkout its fmus/, else ~/.cache/workbench-3prs/fmus)")
     s.set_defaults(func=ssp_main)
     p.set_defaults(func=lambda args: (p.print_help(), 1)[1])
 
@@ -60,10 +60,11 @@ def parse_gains(text: str | None, name: str) -> tuple[float, ...] | None:
 def controller_main(args) -> int:
     """Export the controller ``args`` describes; print where it went; return 0."""
     from workbench.fmu.export_request import ControllerExport
+    from workbench.robot.prototype import data_path
 
     kp = parse_gains(args.kp, "kp") or (None if args.gains is None else (args.gains[0],))
     kd = parse_gains(args.kd, "kd") or (None if args.gains is None else (args.gains[1],))
-    exp = ControllerExport(args.variant, Path(args.model) if args.model else None, kp, kd, args.prototype,
+    exp = ControllerExport(args.variant, data_path(args.model) if args.model else None, kp, kd, args.prototype,
                            args.friction)
     if args.fmi == 3 and not args.native:
         raise WorkbenchError("--fmi 3: only with --native (the portable pythonfmu controller FMU is FMI 2.0)")
@@ -87,7 +88,8 @@ def controller_main(args) -> int:
 def ssp_main(args) -> int:
     """Write the scenario of ``args`` as an SSP archive; print where; return 0."""
     from workbench.cosim.ssp_export import export_ssp
+    from workbench.robot.prototype import data_path
 
-    out = export_ssp(args.scenario, args.output, fmu_dir=args.fmu_dir)
+    out = export_ssp(data_path(args.scenario), args.output, fmu_dir=args.fmu_dir)
     print(f"SSP archive: {out}")
     return 0

@@ -22,7 +22,8 @@ import zipfile
 from pathlib import Path
 
 from workbench.cosim.ssp_format import NS, WB_ANNOTATION, q
-from workbench.cosim.scenario_types import ALGORITHMS, MAX_STEPS, Connection, FMUSpec, Metrics, Scenario, n_steps
+from workbench.cosim.scenario_types import (ALGORITHMS, MAX_STEPS, Connection, FMUSpec, Metrics, Scenario, n_steps,
+                                            stop_problem)
 from workbench.errors import ScenarioError
 
 __all__ = ["load_ssp", "extract_ssp", "discard_extraction", "ssp_cache_dir", "MAX_MEMBER_BYTES", "MAX_TOTAL_BYTES", "MAX_MEMBERS",
@@ -297,6 +298,8 @@ def _load_ssd(path: Path, root_dir: Path, ssd: Path):
     if n_steps(start, stop, step) > MAX_STEPS:
         raise ScenarioError(f"{path}: DefaultExperiment: at most {MAX_STEPS:.0e} communication steps, "
                             f"(stop - start) / step = {(stop - start) / step:.4g}")
+    if (problem := stop_problem(start, stop, step)) is not None:
+        raise ScenarioError(f"{path}: DefaultExperiment.stopTime: {problem}")
     algorithm = wb.get("algorithm", "jacobi") if wb is not None else "jacobi"
     if algorithm not in ALGORITHMS:
         raise ScenarioError(f"{path}: Annotations.wb:Scenario.algorithm: one of {', '.join(ALGORITHMS)}, got {algorithm!r}")

@@ -9,6 +9,8 @@ Table IV, in SI units. :func:`load_prototype` turns it into an immutable
 from __future__ import annotations
 
 import math
+import sys
+from importlib import resources
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,19 +32,68 @@ __all__ = [
     "parse_prototype",
     "prototype_path",
     "models_dir",
+    "scenarios_dir",
+    "data_dir",
+    "data_path",
 ]
 
 #: Largest magnitude of a number in a prototype file (SI units; the largest the workbench's own files hold,
 #: a ball screw's axial stiffness, is about 2e8 N/m).
 MAX_MAGNITUDE = 1e12
 
+#: This package's top-level name: ``workbench``, or the name of the copy a built FMU carries
+#: (:mod:`workbench.fmu.build`), whose data (the prototype files) travel with it.
+_PACKAGE = __name__.partition(".")[0]
+
 #: Friction models a prototype file may name for its prismatic joints.
 FRICTION_MODELS = ("none", "linear", "stribeck")
 
 
+def data_dir(name: str) -> Path:
+    """Return one of the workbench's data folders, ``"models"`` or ``"scenarios"``.
+
+    Installed from a wheel, the folder is package data (``workbench/_data/<name>``, mapped in from
+    the top-level folder at build time, see ``setup.py``), found through ``importlib.resources``.
+    In a source checkout (an editable install) it is the repository's top-level folder.
+    """
+    if name not in ("models", "scenarios"):
+        raise ValueError(f"data_dir: 'models' or 'scenarios', not {name!r}")
+    packaged = Path(str(resources.files(_PACKAGE).joinpath("_data", name)))
+    if packaged.is_dir():
+        return packaged
+    if _PACKAGE != "workbench":
+        # the copy a built FMU carries, imported from an extraction of the FMU that has since been
+        # deleted (the modules stay imported): the data of a later extraction on sys.path
+        for entry in reversed(sys.path):
+            candidate = Path(entry) / _PACKAGE / "_data" / name
+            if candidate.is_dir():
+                return candidate
+    return Path(__file__).resolve().parents[2] / name
+
+
+def data_path(path: str | Path) -> Path:
+    """A file the user names: ``path`` itself if it exists, else the packaged file it names.
+
+    A path that exists (relative to the working directory, or absolute) is the user's own file and is
+    taken as it is. A relative path starting with ``models/`` or ``scenarios/`` that does not exist
+    names the workbench's packaged copy (``scenarios/examples/pdplus_prototype3.toml`` works from
+    any folder after a wheel install); anything else is returned unchanged (to be reported as not found).
+    """
+    p = Path(path)
+    if p.exists() or p.is_absolute() or not p.parts or p.parts[0] not in ("models", "scenarios"):
+        return p
+    packaged = data_dir(p.parts[0]).joinpath(*p.parts[1:])
+    return packaged if packaged.exists() else p
+
+
 def models_dir() -> Path:
-    """Return the repository's ``models/`` folder (next to the package)."""
-    return Path(__file__).resolve().parents[2] / "models"
+    """Return the workbench's ``models/`` folder (prototypes, identified models): see :func:`data_dir`."""
+    return data_dir("models")
+
+
+def scenarios_dir() -> Path:
+    """Return the workbench's ``scenarios/`` folder (examples, trajectories, matrices): see :func:`data_dir`."""
+    return data_dir("scenarios")
 
 
 def prototype_path(spec: int | str | Path) -> Path:

@@ -535,7 +535,7 @@ def _more_cases() -> list[Case]:
         Case("out-dead-lock", lambda d, f: (dead_lock(d / "out"), run_args(S(d, f), d))[1], "s", r"ok, 1 s simulated",
              outcome="ran"),
         Case("out-emoji-name", lambda d, f: [*run_args(S(d, f, head='name = "' + "\U0001F600" * 100 + '"\n'), d)[:2],
-                                             "--no-build", "--no-plots"], "results", r"results: runs/run-[0-9a-f]{10}/",
+                                             "--no-build", "--no-plots"], "results", r"files written in runs/run-[0-9a-f]{10}/",
              output="runs", outcome="ran"),
         Case("out-long-name", lambda d, f: [*run_args(S(d, f, head='name = "' + "n" * 100 + '"\n'), d)[:2],
                                             "--no-build", "--no-plots"], "results", r"ok", output="runs", outcome="ran"),
@@ -545,9 +545,9 @@ def _more_cases() -> list[Case]:
     for label, name in {"dotdot": "../../x", "absolute": "/tmp/wb-escaped", "slash": "a/b/c", "dot": "."}.items():
         cases.append(Case(f"sspname-{label}", lambda d, f, name=name: [
             "run", str(ssp(d, f, name)), "--no-build", "--no-plots", "--progress", "off"], "results",
-            r"results: runs/", output="runs", outcome="ran"))
+            r"files written in runs/", output="runs", outcome="ran"))
     cases.append(Case("sspname-folder-dotdot", lambda d, f: [
-        "run", str(ssp(d, f, "../../x", archive=False)), "--no-build", "--no-plots"], "results", r"results: runs/",
+        "run", str(ssp(d, f, "../../x", archive=False)), "--no-build", "--no-plots"], "results", r"files written in runs/",
         output="runs", outcome="ran"))
     for label, ch in {"c1": "\x85", "zwsp": "\u200b", "ls": "\u2028", "bidi": "\u202e", "isolate": "\u2066"}.items():
         cases.append(Case(f"sspname-{label}", lambda d, f, ch=ch: run_args(ssp(d, f, f"a{ch}b"), d), "s.ssp",

@@ -118,14 +118,42 @@ class FourierTrajectory:
     def sample(self, t: float) -> list[float]:
         """Position, velocity and acceleration of every joint at one time, as 3 x n_joints floats.
 
-        The same values as :meth:`evaluate`, for one sample per call (a
-        co-simulation step): one matrix product instead of six.
+        The series evaluated as :meth:`program` defines it (the order of every
+        operation fixed, no BLAS), the values the trajectory FMUs output: the
+        same as :meth:`evaluate` within its round-off. For many calls use
+        :meth:`sampler`, which compiles the program once.
         """
-        wt = self._w * t
-        return (self._coef @ np.concatenate([np.sin(wt), np.cos(wt)]) + self._offset).tolist()
+        return list(self.sampler()(t))
+
+    def program(self):
+        """The series of eq. (15) at one time ``t`` as a traced :class:`~workbench.robot.tracer.Program`.
+
+        The one definition the Python and the native trajectory FMUs are
+        generated from (:meth:`sampler` compiles it to Python; the native FMU
+        renders it as C), so both give the same floats on every machine with
+        the same C math library. Input ``t`` (s); outputs ``qd``, ``dqd``,
+        ``ddqd`` of every joint (3 x n_joints). Per output row ``k`` of the
+        stacked coefficients (sines, then cosines of the harmonics ``w_j t``)
+        the products are summed left to right, the offset ``q0`` last.
+        """
+        if self.__dict__.get("_program") is None:
+            from workbench.robot.tracer import Tape
+
+            tape = Tape()
+            t = tape.input("t")
+            wt = [float(w) * t for w in self._w]
+            sc = [tape.sin(x) for x in wt] + [tape.cos(x) for x in wt]
+            outputs = []
+            for row, off in zip(self._coef, self._offset):
+                acc = float(row[0]) * sc[0]
+                for c, v in zip(row[1:], sc[1:]):
+                    acc = acc + float(c) * v
+                outputs.append(acc + float(off))
+            object.__setattr__(self, "_program", tape.program(outputs, [t]))
+        return self._program
 
     def sampler(self) -> "FourierSampler":
-        """A :class:`FourierSampler` of this trajectory: :meth:`sample` with buffers kept between calls."""
+        """A :class:`FourierSampler` of this trajectory: :meth:`program` compiled to Python once."""
         return FourierSampler(self)
 
     def peak_speed(self, samples: int = 4000) -> np.ndarray:
@@ -135,33 +163,21 @@ class FourierTrajectory:
 
 
 class FourierSampler:
-    """:meth:`FourierTrajectory.sample` for one sample per call, with its work arrays allocated once.
+    """:meth:`FourierTrajectory.program` compiled to a Python function, for one sample per call.
 
-    The running counterpart of the immutable trajectory (one per user: the
-    buffers are its state), for a co-simulation step: the same values as
-    ``sample(t)``, bit for bit (the same operations), without allocating
-    four arrays per call.
+    The running counterpart of the immutable trajectory, for a co-simulation
+    step: the values of :meth:`FourierTrajectory.sample`, bit for bit, and of
+    the native trajectory FMU generated from the same program.
     """
 
-    __slots__ = ("_w", "_coef", "_offset", "_wt", "_sc", "_s", "_c", "_out")
+    __slots__ = ("_f",)
 
     def __init__(self, trajectory: FourierTrajectory):
-        self._w, self._coef, self._offset = trajectory._w, trajectory._coef, trajectory._offset
-        n = self._w.size
-        self._wt = np.empty(n)
-        self._sc = np.empty(2 * n)
-        self._s, self._c = self._sc[:n], self._sc[n:]
-        self._out = np.empty(self._coef.shape[0])
+        self._f = trajectory.program().compile("fourier_series")
 
-    def __call__(self, t: float) -> list[float]:
+    def __call__(self, t: float) -> tuple[float, ...]:
         """Position, velocity and acceleration of every joint at ``t`` (3 x n_joints floats)."""
-        np.multiply(self._w, t, out=self._wt)
-        np.sin(self._wt, out=self._s)
-        np.cos(self._wt, out=self._c)
-        out = self._out
-        np.dot(self._coef, self._sc, out=out)
-        np.add(out, self._offset, out=out)
-        return out.tolist()
+        return self._f(float(t))
 
 
 _TRAJECTORY_KEYS = ("f", "nH", "q0", "a", "b", "description")

@@ -1,0 +1,239 @@
+"""Native trajectory and sensor FMUs: the Python FMUs' arithmetic as compiled C, bit for bit, no Python at run time.
+
+* :func:`build_native_trajectory` generates, for one trajectory file, an FMI 2.0
+  co-simulation FMU whose series is :meth:`~workbench.robot.trajectory.FourierTrajectory.program`
+  rendered as C: the program the Python trajectory FMU compiles to Python,
+  so the two give the same floats (the same IEEE operations in the same
+  order; ``sin`` and ``cos`` of the same C math library). The FMU refuses a
+  ``trajectory_file`` whose bytes are not those it was generated from.
+* :func:`build_native_sensor` builds the sensor FMU in C (``native_sensor.c``):
+  numpy's SeedSequence and PCG64 written out in C, and numpy's own normal
+  sampler linked from the static library numpy ships
+  (``numpy/random/lib/libnpyrandom.a``), so the noise is numpy's stream.
+  The generator is reproduced rather than its numbers precomputed per seed:
+  a run's length, and so the number of draws, is not known when the FMU is
+  built.
+
+Both have the Python FMU's model description (the same variables, value
+references, start values, units and model structure: it is read from the
+built Python FMU and only its ``CoSimulation`` element and GUID are
+rewritten), so one replaces the other in a scenario. The C is in
+``native_trajectory.c``, ``native_sensor.c`` and ``native_signals_fmi2.c``
+next to this file; only the small headers of per-FMU constants are written
+here. FMUs are kept in ``OUT/native/`` under a name derived from a hash of
+everything they are built from, so a second call reuses them.
+
+:func:`native_available` says whether a C compiler (``$CC``, else ``cc``)
+is there; without one the Python FMUs run (the caller says so).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree
+
+from workbench.errors import FMUError
+from workbench.fmu.structure import GUID_NAMESPACE
+
+__all__ = ["native_compiler", "native_available", "sensor_library", "build_native_trajectory",
+           "build_native_sensor", "NATIVE_KINDS"]
+
+_HERE = Path(__file__).resolve().parent
+_FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+
+#: Workbench FMUs that have a native form built here (the controller's is :mod:`workbench.fmu.native`).
+NATIVE_KINDS = ("trajectory", "sensor")
+
+
+def native_compiler() -> str | None:
+    """The C compiler the native FMUs are built with (``$CC``, else ``cc``), or None when there is none."""
+    return shutil.which(os.environ.get("CC", "cc"))
+
+
+def native_available() -> bool:
+    """Whether native FMUs can be built here (a C compiler is on the PATH)."""
+    return native_compiler() is not None
+
+
+def sensor_library() -> tuple[Path, Path] | None:
+    """numpy's random headers folder and static library (``libnpyrandom.a``), or None when numpy lacks them."""
+    import numpy as np
+
+    root = Path(np.__file__).resolve().parent
+    lib = root / "random" / "lib" / "libnpyrandom.a"
+    include = Path(np.get_include())
+    if lib.is_file() and (include / "numpy" / "random" / "bitgen.h").is_file():
+        return include, lib
+    return None
+
+
+def _python_description(kind: str, fmu_dir: Path | None) -> str:
+    from workbench.fmu.build import build_fmu
+
+    with zipfile.ZipFile(build_fmu(kind, fmu_dir)) as z:
+        return z.read("modelDescription.xml").decode()
+
+
+def _native_description(md: str, identifier: str, guid: str, what: str) -> str:
+    md = re.sub(r'guid="[^"]*"', f'guid="{guid}"', md, count=1)
+    md = re.sub(r'generationTool="[^"]*"', 'generationTool="3-PRS workbench (native C)"', md, count=1)
+    md = re.sub(r'description="[^"]*"', f'description="{what}"', md, count=1)
+    cosim = (f'<CoSimulation modelIdentifier="{identifier}" needsExecutionTool="false" '
+             'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" '
+             'canBeInstantiatedOnlyOncePerProcess="false" canGetAndSetFMUstate="false" '
+             'canSerializeFMUstate="false" canNotUseMemoryManagementFunctions="true"/>')
+    return re.sub(r"<CoSimulation\b[^>]*/>", cosim, md, count=1)
+
+
+def _value_references(md: str) -> dict[str, int]:
+    root = ElementTree.fromstring(md)
+    return {v.get("name"): int(v.get("valueReference")) for v in root.iter("ScalarVariable")}
+
+
+def _c_array(values) -> str:
+    return "{" + ", ".join(str(v) for v in values) + "}"
+
+
+def _compile_fmu(target: Path, identifier: str, sources: list[Path], header_name: str, header: str, md: str,
+                 include: list[Path] = (), libraries: list[Path] = ()) -> Path:
+    import fmpy
+
+    cc = native_compiler()
+    if cc is None:
+        raise FMUError(f"native {identifier}: no C compiler ({os.environ.get('CC', 'cc')!r} is not on PATH)")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"wb_native_{identifier}_", dir=target.parent) as tmp:
+        tmp = Path(tmp)
+        (tmp / header_name).write_text(header)
+        lib = tmp / f"{identifier}.so"
+        cmd = [cc, *_FLAGS, "-I", str(tmp), "-I", str(_HERE), "-I", str(Path(fmpy.__file__).parent / "c-code"),
+               *(f"-I{p}" for p in include), "-o", str(lib), *map(str, sources), *map(str, libraries), "-lm"]
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        if run.returncode != 0:
+            lines = run.stderr.strip().splitlines()
+            raise FMUError(f"native {identifier}: {cc} failed: {lines[-1] if lines else run.returncode}")
+        part = tmp / target.name
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", md)
+            z.write(lib, f"binaries/{fmpy.platform}/{identifier}.so")
+            z.writestr(f"sources/{header_name}", header)
+            for src in [*sources, _HERE / "native_signals.h"]:
+                z.write(src, f"sources/{src.name}")
+        os.replace(part, target)  # atomic: parallel workers see a whole FMU or none
+    return target
+
+
+def _digest(*parts: str | bytes) -> str:
+    h = hashlib.sha256()
+    for p in parts:
+        h.update(p.encode() if isinstance(p, str) else p)
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def build_native_trajectory(trajectory_file: str | os.PathLike, fmu_dir: str | os.PathLike | None = None) -> Path:
+    """The native trajectory FMU of one trajectory file (built when missing), in ``fmu_dir/native/``.
+
+    Parameters
+    ----------
+    trajectory_file : path-like
+        The trajectory TOML file (format in :mod:`workbench.robot.trajectory`).
+    fmu_dir : path-like, optional
+        Where the workbench's FMUs are built (:func:`workbench.fmu.build.default_fmu_dir`).
+
+    Raises
+    ------
+    FMUError
+        When there is no compiler or it fails; ModelFileError for a bad trajectory file.
+    """
+    from workbench.fmu.build import default_fmu_dir
+    from workbench.robot.prototype import load_prototype
+    from workbench.robot.trajectory import load_trajectory
+
+    path = Path(trajectory_file)
+    text = path.read_bytes()
+    traj = load_trajectory(path)
+    md_py = _python_description("trajectory", Path(fmu_dir) if fmu_dir else None)
+    vrs = _value_references(md_py)
+    outputs = [f"{p}{i}" for p in ("qd", "dqd", "ddqd") for i in range(1, traj.n_joints + 1)]
+    root = ElementTree.fromstring(md_py)
+    starts = {v.get("name"): float(v.find("Real").get("start", "0")) for v in root.iter("ScalarVariable")
+              if v.find("Real") is not None}
+    sources = [_HERE / "native_trajectory.c", _HERE / "native_signals_fmi2.c"]
+    series = traj.program().c_source("series")
+    home = float(load_prototype(1).geometry.home)
+    key = _digest(md_py, series, repr(home), text, *(s.read_bytes() for s in [*sources, _HERE / "native_signals.h"]))
+    guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, key)) + "}"
+    identifier = "NativeTrajectory"
+    md = _native_description(md_py, identifier, guid, "Reference slider trajectories, Fourier series of eq. (15) "
+                             "(native C, generated for one trajectory file)")
+    name = path.name.replace("\\", "\\\\").replace('"', '\\"')
+    header = "\n".join([
+        "/* Generated by workbench/fmu/native_signals.py for one trajectory file. Do not edit. */",
+        f"#define N_OUT {len(outputs)}",
+        f"static const unsigned int VR_FILE = {vrs['trajectory_file']};",
+        f"static const unsigned int VR_OUT[N_OUT] = {_c_array(vrs[o] for o in outputs)};",
+        f"static const double START[N_OUT] = {_c_array(repr(starts[o]) for o in outputs)};",
+        f"static const double HOME = {home!r};",
+        f'static const char SOURCE_NAME[] = "{name}";',
+        f"static const unsigned char SOURCE_TEXT[] = {_c_array(text or b'0')};",
+        f"static const size_t SOURCE_LEN = {len(text)};",
+        f'const char SIGNAL_GUID[] = "{guid}";',
+        series,
+    ])
+    out = Path(fmu_dir or default_fmu_dir()) / "native"
+    target = out / f"trajectory-{key[:16]}.fmu"
+    if target.is_file():
+        return target
+    return _compile_fmu(target, identifier, sources, "trajectory_generated.h", header, md)
+
+
+def build_native_sensor(fmu_dir: str | os.PathLike | None = None) -> Path:
+    """The native sensor FMU (built when missing), in ``fmu_dir/native/``.
+
+    Raises
+    ------
+    FMUError
+        When there is no compiler, numpy lacks its random library, or the compiler fails.
+    """
+    import numpy as np
+
+    from workbench.fmu.build import default_fmu_dir
+    from workbench.fmu.sensor_slave import N_CHANNELS
+
+    lib = sensor_library()
+    if lib is None:
+        raise FMUError("native sensor: numpy has no random library (numpy/random/lib/libnpyrandom.a) to link")
+    md_py = _python_description("sensor", Path(fmu_dir) if fmu_dir else None)
+    vrs = _value_references(md_py)
+    ks = range(1, N_CHANNELS + 1)
+    sources = [_HERE / "native_sensor.c", _HERE / "native_signals_fmi2.c"]
+    key = _digest(md_py, f"numpy {np.__version__}", lib[1].read_bytes(),
+                  *(s.read_bytes() for s in [*sources, _HERE / "native_signals.h"]))
+    guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, key)) + "}"
+    identifier = "NativeSensor"
+    md = _native_description(md_py, identifier, guid,
+                             "Seeded Gaussian noise and encoder quantisation on measured signals (native C)")
+    header = "\n".join([
+        "/* Generated by workbench/fmu/native_signals.py. Do not edit. */",
+        f"#define N_CH {N_CHANNELS}",
+        f"static const unsigned int VR_SEED = {vrs['seed']};",
+        *(f"static const unsigned int VR_{p.upper()}[N_CH] = {_c_array(vrs[f'{v}{k}'] for k in ks)};"
+          for p, v in (("u", "u"), ("y", "y"), ("sigma", "sigma"), ("res", "resolution"))),
+        f'const char SIGNAL_GUID[] = "{guid}";',
+        "",
+    ])
+    out = Path(fmu_dir or default_fmu_dir()) / "native"
+    target = out / f"sensor-{key[:16]}.fmu"
+    if target.is_file():
+        return target
+    return _compile_fmu(target, identifier, sources, "sensor_generated.h", header, md, include=[lib[0]],
+                        libraries=[lib[1]])

@@ -24,5 +24,5 @@ def test_sampler_equals_sample_bit_for_bit(name):
     traj = load_trajectory(Path(__file__).parents[1] / "scenarios" / "trajectories" / f"{name}.toml")
     sampler = traj.sampler()
     for s in np.linspace(0.0, 2 * traj.period, 23):
-        # the same operations on kept buffers: identical values, not just close
-        assert sampler(float(s)) == traj.sample(float(s))
+        # the same compiled program: identical values, not just close
+        assert list(sampler(float(s))) == traj.sample(float(s))

@@ -142,6 +142,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     """
     from workbench.batch.matrix import load_matrix, write_run_scenarios
     from workbench.cosim.check import check_against_models
+    from workbench.cosim.implementation import apply_implementations
     from workbench.cosim.master import MasterOptions
     from workbench.cosim.prepare import resolve_fmu_paths
     from workbench.fmi import read_model
@@ -159,6 +160,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     for run in matrix.runs:
         f, sc, digest = written[run.run_id]
         try:
+            apply_implementations(sc, fdir)  # the native FMUs the run asks for, built once here, not per worker
             need = [s.source for s in sc.fmus if s.builtin and s.source not in built]
             if need:
                 paths = resolve_fmu_paths(sc, fmu_dir=opts.fmu_dir, build=opts.build_missing)

@@ -54,12 +54,16 @@ def run_scenario(scenario, options=None):
     from workbench.errors import FMUError
     from workbench.fmi.child import isolation_available
 
+    from workbench.cosim.implementation import apply_implementations
+
     options = MasterOptions() if options is None else options
+    chosen = apply_implementations(scenario, options.fmu_dir)  # native FMUs where asked for and possible
+    scenario = chosen.scenario
     paths = resolve_fmu_paths(scenario, fmu_dir=options.fmu_dir, build=options.build_missing)
     if options.isolate and isolation_available():
         from workbench.cosim.isolate import run_isolated
 
-        return run_isolated(scenario, paths, options, options.timeout)
+        return _with_implementations(run_isolated(scenario, paths, options, options.timeout), chosen)
     system = System(scenario, paths, options)
     w0 = time.perf_counter()
     try:
@@ -69,7 +73,19 @@ def run_scenario(scenario, options=None):
         return RunResult(scenario=scenario, time=np.zeros(0), names=system.record_names,
                          data=np.zeros((0, len(system.record_names))), status="failed", error=str(exc),
                          wall_time_s=time.perf_counter() - w0)
-    return system.run()
+    return _with_implementations(system.run(), chosen)
+
+
+def _with_implementations(result, chosen):
+    """The run's result with which implementation of each workbench FMU ran (summary.json: ``implementations``)."""
+    from dataclasses import replace
+
+    if not chosen.used:
+        return result
+    metrics = {**result.metrics, "implementations": dict(chosen.used)}
+    if chosen.notes:
+        metrics["implementation_notes"] = list(chosen.notes)
+    return replace(result, metrics=metrics)
 
 
 def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fmu_dir: str | Path | None = None,

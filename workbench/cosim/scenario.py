@@ -24,6 +24,7 @@ File format (all times in s)::
     [fmus.traj]
     fmu = "trajectory"            # a workbench FMU name, or a path to any .fmu
     order = 1                     # optional position in the Gauss-Seidel sweep
+    implementation = "native"     # optional: "python" (default) or "native" (C, when a compiler is there)
     [fmus.traj.parameters]
     trajectory_file = "file:../trajectories/slow1.toml"   # "file:" = path relative to this file
 
@@ -61,7 +62,7 @@ __all__ = [
 
 _TOP_KEYS = ("name", "extends", "start", "stop", "step", "algorithm", "seed",
              "fmus", "connections", "record", "record_every", "metrics", "description")
-_FMU_KEYS = ("fmu", "parameters", "order")
+_FMU_KEYS = ("fmu", "parameters", "order", "implementation")
 _CONN_KEYS = ("from", "to", "gain", "offset", "convert")
 
 _METRIC_KEYS = ("reference", "actual")
@@ -319,6 +320,9 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
         order = spec.get("order", math.inf)
         if "order" in spec and not _is_number(order):
             src.fail(f"{key}.order", f"a number, got {order!r}")
+        implementation = spec.get("implementation", "python")
+        if implementation not in ("python", "native") or ("implementation" in spec and not is_builtin):
+            src.fail(f"{key}.implementation", f"'python' or 'native' for a workbench FMU, got {implementation!r}")
         params = spec.get("parameters", {})
         if not isinstance(params, dict):
             src.fail(f"{key}.parameters", "a table of name = value")
@@ -347,7 +351,7 @@ def _parse_fmus(data: dict, src: _Src, builtin: tuple[str, ...]) -> tuple[FMUSpe
                 src.fail(pkey, f"a number, boolean or string, got {a_value(value)}")
             resolved.append((pname, value))
         specs.append((float(order), i, FMUSpec(name, source, is_builtin, tuple(resolved), float(order),
-                                               tuple(file_params))))
+                                               tuple(file_params), implementation)))
     specs.sort(key=lambda t: (t[0], t[1]))
     return tuple(s for _, _, s in specs)
 

@@ -57,6 +57,9 @@ class FMUSpec:
     file_parameters : tuple of str
         The parameters given as ``file:`` (their values are absolute paths of
         regular files; for the workbench's own FMUs, files of the expected kind).
+    implementation : str
+        ``"python"`` or ``"native"``: which form of a workbench FMU is asked for
+        (:mod:`workbench.cosim.implementation`).
     """
 
     name: str
@@ -65,6 +68,7 @@ class FMUSpec:
     parameters: tuple[tuple[str, Any], ...] = ()
     order: float = math.inf
     file_parameters: tuple[str, ...] = ()
+    implementation: str = "python"
 
     def parameter_dict(self) -> dict[str, Any]:
         """Return the parameters as a new dict."""

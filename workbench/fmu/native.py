@@ -364,7 +364,7 @@ def law_program(geometry: Geometry, variant: str, columns) -> Program:
 
 
 def native_controller_source(spec, geometry: Geometry, model_identifier: str = "NativeController",
-                             fmi_version: int = 2) -> NativeController:
+                             fmi_version: int = 2, fold_model: bool = False) -> NativeController:
     """Generate the C source and model description of a native controller FMU.
 
     Parameters
@@ -381,6 +381,11 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
         2 (FMI 2.0) or 3 (FMI 3.0): the same C core behind either API, the
         same variables (FMI 3: ``Float64`` and ``String``, the same value
         references) and the same model structure.
+    fold_model : bool
+        Fold the model's values and the friction compensation into the laws
+        (:func:`workbench.fmu.native_folded.folded_law_program`): the Python
+        controller FMU's floats, bit for bit, at the price of ``theta_``
+        parameters and ``friction_compensation`` that no longer change the law.
 
     Raises
     ------
@@ -404,7 +409,13 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
     params = iface["parameters"]
     n_model = len(params) - 13
     loop = fk_newton_loop(geometry)
-    laws = "\n".join(law_program(geometry, variant, columns).c_source(f"law_{variant}") for variant in VARIANTS)
+    if fold_model and model is not None:
+        from workbench.fmu.native_folded import folded_law_program
+
+        laws = "\n".join(folded_law_program(geometry, variant, model, spec.friction, n_model).c_source(f"law_{variant}")
+                         for variant in VARIANTS)
+    else:
+        laws = "\n".join(law_program(geometry, variant, columns).c_source(f"law_{variant}") for variant in VARIANTS)
     ops = regressor_program(geometry, columns).count() if columns else OperationCount(0, 0, 0)
     starts = ([iface["input_starts"][k] for k in ("q", "dq", "qd", "dqd", "ddqd") for _ in range(3)]
               + [0.0] * 3 + [p["value"] for p in params])
@@ -436,7 +447,7 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
 
 
 def write_native_controller(spec, geometry: Geometry, path: str | Path, model_identifier: str = "NativeController",
-                            compiler: str = "gcc", fmi_version: int = 2) -> Path:
+                            compiler: str = "gcc", fmi_version: int = 2, fold_model: bool = False) -> Path:
     """Generate, compile and package a native controller FMU (FMI 2.0, or 3.0 with ``fmi_version=3``).
 
     The binary is compiled with ``compiler -O2 -shared -fPIC`` against the
@@ -450,7 +461,7 @@ def write_native_controller(spec, geometry: Geometry, path: str | Path, model_id
     """
     import fmpy
 
-    gen = native_controller_source(spec, geometry, model_identifier, fmi_version)
+    gen = native_controller_source(spec, geometry, model_identifier, fmi_version, fold_model)
     platform = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
     if shutil.which(compiler) is None:
         raise FMUError(f"native controller: the C compiler {compiler!r} is not on PATH")

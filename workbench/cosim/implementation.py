@@ -1,0 +1,166 @@
+"""Which implementation of the workbench's FMUs runs: the Python FMU, or its native (C) form.
+
+A scenario asks for the native form of one of the workbench's own FMUs with
+``implementation = "native"`` in its ``[fmus.NAME]`` table (a matrix sets it
+like any key: ``"fmus.ctrl.implementation" = "native"``).
+:func:`apply_implementations` turns such a scenario into one whose FMUs are
+the native ones, built (and cached) for the run's parameters:
+
+* ``trajectory``: the series of the run's trajectory file in C
+  (:func:`workbench.fmu.native_signals.build_native_trajectory`), the same
+  parameters;
+* ``sensor``: the seeded noise and quantisation in C
+  (:func:`workbench.fmu.native_signals.build_native_sensor`), the same parameters;
+* ``controller``: the C controller generated for the run's model
+  (:func:`workbench.fmu.native.write_native_controller`); its parameters
+  are the gains, ``variant`` and ``friction_compensation`` ("model" or
+  "none"); the model, prototype and geometry are folded into the FMU.
+
+Each is equal to its Python FMU on the same inputs, bit for bit (the tests
+check it), so a run gives the same results either way. Where the native form
+cannot run, the Python FMU runs and the reason is given: no C compiler
+(``$CC``, else ``cc``; said once per process through :mod:`logging`), a
+controller with no native form (the prototype's own nonlinear friction law
+for the ``"true"`` model, gains designed from ``bandwidth_hz``), a
+trajectory FMU without a file. ``WORKBENCH_FMUS=python`` in the environment
+runs the Python FMUs whatever a scenario asks for (a batch's workers inherit
+it). :attr:`Implementations.used` says which ran,
+per FMU; :func:`workbench.cosim.run.run_scenario` writes it to the run's
+summary (``implementations``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from workbench.cosim.scenario_types import FMUSpec, Scenario
+from workbench.errors import FMUError, WorkbenchError
+
+__all__ = ["IMPLEMENTATIONS", "Implementations", "apply_implementations"]
+
+#: What ``implementation`` may say.
+IMPLEMENTATIONS = ("python", "native")
+
+_LOG = logging.getLogger(__name__)
+_SAID: set[str] = set()
+
+
+@dataclass(frozen=True)
+class Implementations:
+    """A scenario with its native FMUs substituted, and what ran.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario to run (native FMUs as ``.fmu`` paths).
+    used : dict
+        FMU name -> ``"native"`` or ``"python"``, for every workbench FMU of the scenario.
+    notes : tuple of str
+        Why a native form asked for did not run.
+    """
+
+    scenario: Scenario
+    used: dict[str, str]
+    notes: tuple[str, ...] = ()
+
+
+def _say_once(message: str) -> None:
+    if message not in _SAID:
+        _SAID.add(message)
+        _LOG.warning("%s", message)
+
+
+def _native_controller(spec: FMUSpec, fmu_dir: Path | None) -> tuple[FMUSpec | None, str]:
+    from workbench.control.spec import ControllerSpec
+    from workbench.fmu.build import default_fmu_dir
+    from workbench.fmu.native import native_controller_source, write_native_controller
+    from workbench.fmu.native_signals import native_compiler
+
+    p = spec.parameter_dict()
+    if float(p.get("bandwidth_hz", 0.0)) > 0:
+        return None, "gains designed from bandwidth_hz have no native form"
+    friction_on = bool(p.get("friction_compensation", True))
+    cspec = ControllerSpec(variant=str(p.get("variant", "pdplus")).strip(),
+                           kp=tuple(float(p.get(f"Kp{i}", 2.5e5)) for i in (1, 2, 3)),
+                           kd=tuple(float(p.get(f"Kd{i}", 2.5e4)) for i in (1, 2, 3)),
+                           model=str(p.get("model", "true")), friction=None if friction_on else "none",
+                           prototype=str(p.get("prototype", "1")))
+    if cspec.friction == "prototype":
+        return None, "the prototype's own friction law (model 'true') has no native form"
+    prototype = cspec.load_prototype()
+    loaded = replace(cspec, model=cspec.load_model(prototype), prototype=prototype)
+    gen = native_controller_source(loaded, prototype.geometry, fold_model=True)
+    key = hashlib.sha256((gen.c_source + "\0" + gen.model_description).encode()).hexdigest()[:16]
+    target = Path(fmu_dir or default_fmu_dir()) / "native" / f"controller-{key}.fmu"
+    if not target.is_file():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        part = target.with_name(f".{target.name}.{id(gen)}")
+        write_native_controller(loaded, prototype.geometry, part, compiler=native_compiler(), fold_model=True)
+        part.replace(target)
+    params = [(k, v) for k, v in spec.parameters if k.startswith(("Kp", "Kd"))]
+    params += [("variant", cspec.variant), ("friction_compensation", "model" if friction_on else "none")]
+    return FMUSpec(spec.name, str(target), False, tuple(params), spec.order, ()), ""
+
+
+def _native(spec: FMUSpec, fmu_dir: Path | None) -> tuple[FMUSpec | None, str]:
+    from workbench.fmu import native_signals
+
+    if spec.source == "trajectory":
+        file = spec.parameter_dict().get("trajectory_file", "")
+        if not file:
+            return None, "a trajectory FMU without a trajectory_file stands still in Python"
+        path = native_signals.build_native_trajectory(file, fmu_dir)
+        return replace(spec, source=str(path), builtin=False), ""
+    if spec.source == "sensor":
+        return replace(spec, source=str(native_signals.build_native_sensor(fmu_dir)), builtin=False), ""
+    if spec.source == "controller":
+        return _native_controller(spec, fmu_dir)
+    return None, f"the workbench FMU {spec.source!r} has no native form"
+
+
+def apply_implementations(scenario: Scenario, fmu_dir: Path | None = None) -> Implementations:
+    """The scenario with the native FMUs it asks for substituted (built when missing), and what runs.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    fmu_dir : Path, optional
+        Where the workbench's FMUs are built; native ones go to its ``native/`` folder.
+
+    Returns
+    -------
+    Implementations
+        Never raises for a native form that cannot be built: the Python FMU
+        then runs, and :attr:`Implementations.notes` says why.
+    """
+    from workbench.fmu.native_signals import native_available
+
+    used: dict[str, str] = {}
+    notes: list[str] = []
+    forced = os.environ.get("WORKBENCH_FMUS", "").strip().lower() == "python"
+    fmus = []
+    for spec in scenario.fmus:
+        if not spec.builtin:
+            fmus.append(spec)
+            continue
+        new = None
+        if spec.implementation == "native" and not forced:
+            if not native_available():
+                note = "no C compiler: the workbench's Python FMUs run in place of the native ones"
+                _say_once(note)
+            else:
+                try:
+                    new, note = _native(spec, fmu_dir)
+                except (FMUError, WorkbenchError, OSError) as exc:
+                    new, note = None, f"the native form failed to build ({exc})"
+                if new is None:
+                    _LOG.info("fmus.%s: the Python FMU runs: %s", spec.name, note)
+            if new is None:
+                notes.append(f"fmus.{spec.name}: {note}")
+        used[spec.name] = "python" if new is None else "native"
+        fmus.append(spec if new is None else new)
+    return Implementations(replace(scenario, fmus=tuple(fmus)), used, tuple(notes))

@@ -41,14 +41,27 @@ __all__ = ["run_workbench", "run_libcosim", "robot_cases", "control_law_cost", "
 ROBOT_SCENARIO = ROOT / "scenarios" / "examples" / "pdplus_prototype3.toml"
 
 
-def robot_cases(tmp: Path, stop: float) -> list[tuple[str, Path]]:
-    """The full robot loop as written (Gauss-Seidel) and as a Jacobi variant, ``stop`` s each."""
+MODEL_1 = ROOT / "models" / "identified" / "prototype3" / "complete.toml"
+
+
+def robot_cases(tmp: Path, stop: float, native: bool = False) -> list[tuple[str, Path]]:
+    """The full robot loop as written (Gauss-Seidel) and as a Jacobi variant, ``stop`` s each.
+
+    With ``native``, the trajectory and controller FMUs run in C (``implementation = "native"``),
+    and a third case runs the controller with Model 1 (the true model's nonlinear friction law has
+    no native controller: that controller stays Python).
+    """
     cases = []
-    for algo in ("gauss-seidel", "jacobi"):
-        p = tmp / f"robot_{algo}.toml"
+    extra = '[fmus.traj]\nimplementation = "native"\n[fmus.ctrl]\nimplementation = "native"\n' if native else ""
+    variants = [("gauss-seidel", "true model", ""), ("jacobi", "true model", "")]
+    if native:
+        variants.append(("gauss-seidel", "Model 1", f'fmus.ctrl.parameters.model = "{MODEL_1}"\n'))
+    for k, (algo, model, line) in enumerate(variants):
+        p = tmp / f"robot_{algo}_{k}.toml"
         p.write_text(f'extends = "{ROBOT_SCENARIO}"\nname = "robot-loop-{algo}"\n'
-                     f'algorithm = "{algo}"\nstop = {stop}\n')
-        cases.append((f"robot loop: trajectory + PD+ (true model) + plant, Prototype 3, 1 kHz, {algo}, {stop:g} s", p))
+                     f'algorithm = "{algo}"\nstop = {stop}\n{line}{extra}')
+        impl = ", native FMUs" if native else ""
+        cases.append((f"robot loop: trajectory + PD+ ({model}) + plant, Prototype 3, 1 kHz, {algo}{impl}, {stop:g} s", p))
     return cases
 
 
@@ -240,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-libcosim", action="store_true")
     ap.add_argument("--no-robot", action="store_true", help="skip the full robot loop")
     ap.add_argument("--robot-only", action="store_true", help="only the full robot loop")
+    ap.add_argument("--native", action="store_true", help="the robot loop with the native trajectory and controller FMUs")
     args = ap.parse_args(argv)
 
     from calibrate import calibration_line
@@ -266,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.scenario:
             args.stop = None
             if not args.no_robot:
-                cases += robot_cases(tmp, robot_stop)
+                cases += robot_cases(tmp, robot_stop, args.native)
         for label, path in cases:
             wb = run_workbench(path, args.stop, args.repeat)
             lc = None

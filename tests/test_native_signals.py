@@ -1,0 +1,201 @@
+"""Native trajectory, sensor and controller FMUs: equal to the Python FMUs bit for bit, and the fallback without a compiler."""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAJECTORIES = sorted((ROOT / "scenarios" / "trajectories").glob("*.toml"))
+
+pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "cc")) is None, reason="needs a C compiler")
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("fmus")
+
+
+class _Slave:
+    """One FMU instance stepped through fmpy's plain FMI 2 calls (no workbench code between)."""
+
+    def __init__(self, path: Path, name: str):
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
+                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.s.instantiate()
+        self.s.setupExperiment(startTime=0.0)
+        self.s.enterInitializationMode()
+
+    def refs(self, names):
+        return [self.vr[n] for n in names]
+
+    def close(self):
+        self.s.terminate()
+        self.s.freeInstance()
+
+
+def _trajectory_rows(path: Path, file: str, steps: int, h: float) -> np.ndarray:
+    f = _Slave(path, "traj")
+    f.s.setString(f.refs(["trajectory_file"]), [file])
+    f.s.exitInitializationMode()
+    outs = f.refs([f"{p}{i}" for p in ("qd", "dqd", "ddqd") for i in (1, 2, 3)])
+    rows, t = [f.s.getReal(outs)], 0.0
+    for _ in range(steps):
+        f.s.doStep(t, h)
+        t += h
+        rows.append(f.s.getReal(outs))
+    f.close()
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("trajectory", TRAJECTORIES, ids=lambda p: p.stem)
+def test_native_trajectory_equals_python(trajectory, fmu_dir):
+    from workbench.fmu.build import build_fmu
+    from workbench.fmu.native_signals import build_native_trajectory
+
+    native = build_native_trajectory(trajectory, fmu_dir)
+    python = build_fmu("trajectory", fmu_dir)
+    # one period and a half at the study's 1 kHz step (15000 samples at f = 0.1 Hz), the FMI start value included
+    steps = int(round(1.5 / load_f(trajectory) / 1e-3))
+    a = _trajectory_rows(python, str(trajectory), steps, 1e-3)
+    b = _trajectory_rows(native, str(trajectory), steps, 1e-3)
+    # the same traced program, rendered as Python and as C: the same floats
+    assert_allclose(b, a, rtol=0, atol=0)
+    assert np.array_equal(a, b)
+
+
+def load_f(path: Path) -> float:
+    from workbench.robot.trajectory import load_trajectory
+
+    return load_trajectory(path).f
+
+
+def test_native_trajectory_refuses_another_file(fmu_dir, tmp_path):
+    from workbench.fmu.native_signals import build_native_trajectory
+
+    native = build_native_trajectory(TRAJECTORIES[0], fmu_dir)
+    other = tmp_path / "other.toml"
+    other.write_bytes(TRAJECTORIES[0].read_bytes() + b"\n# changed\n")
+    f = _Slave(native, "traj")
+    f.s.setString(f.refs(["trajectory_file"]), [str(other)])
+    with pytest.raises(Exception):
+        f.s.exitInitializationMode()
+
+
+def _sensor_rows(path: Path, seed: int, steps: int) -> np.ndarray:
+    f = _Slave(path, "sens")
+    f.s.setInteger(f.refs(["seed"]), [seed])
+    f.s.setReal(f.refs([f"sigma{k}" for k in range(1, 7)]), [0.0, 1e-6, 0.0, 5e-4, 5e-4, 1.0])
+    f.s.setReal(f.refs([f"resolution{k}" for k in range(1, 7)]), [1e-6, 1e-6, 0.0, 0.0, 1e-3, 0.0])
+    ins, outs = f.refs([f"u{k}" for k in range(1, 7)]), f.refs([f"y{k}" for k in range(1, 7)])
+    rng = np.random.default_rng(7)
+    f.s.setReal(ins, list(rng.normal(size=6)))
+    rows = [f.s.getReal(outs)]  # initialisation mode: the first sample of the seed
+    f.s.exitInitializationMode()
+    rows.append(f.s.getReal(outs))
+    t = 0.0
+    for _ in range(steps):
+        f.s.setReal(ins, list(0.3 * rng.normal(size=6)))
+        f.s.doStep(t, 1e-3)
+        t += 1e-3
+        rows.append(f.s.getReal(outs))
+    f.close()
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2**31 - 1])
+def test_native_sensor_equals_python(seed, fmu_dir):
+    from workbench.fmu.build import build_fmu
+    from workbench.fmu.native_signals import build_native_sensor, sensor_library
+
+    if sensor_library() is None:
+        pytest.skip("numpy has no libnpyrandom.a")
+    a = _sensor_rows(build_fmu("sensor", fmu_dir), seed, 5000)
+    b = _sensor_rows(build_native_sensor(fmu_dir), seed, 5000)
+    # numpy's PCG64 stream and normal sampler, the same arithmetic: the same floats
+    assert_allclose(b, a, rtol=0, atol=0)
+    assert np.array_equal(a, b)
+
+
+def test_without_a_compiler_the_python_fmus_run(monkeypatch, caplog):
+    import logging
+
+    from workbench.cosim import implementation
+    from workbench.cosim.scenario import load_scenario
+
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    monkeypatch.setattr(implementation, "_SAID", set())
+    sc = load_scenario(ROOT / "scenarios" / "paper" / "base.toml")
+    with caplog.at_level(logging.WARNING, logger="workbench.cosim.implementation"):
+        first = implementation.apply_implementations(sc)
+        second = implementation.apply_implementations(sc)
+    assert first.used == second.used == {"sens": "python", "ctrl": "python", "plant": "python", "traj": "python"}
+    assert all(s.builtin for s in first.scenario.fmus)
+    assert first.notes and "no C compiler" in first.notes[0]
+    assert sum("no C compiler" in r.getMessage() for r in caplog.records) == 1  # said once
+
+
+MATRIX = """
+name = "native-check"
+scenario = "{base}"
+[axes.prototype.values.3]
+"fmus.plant.parameters.prototype" = "3"
+"fmus.ctrl.parameters.prototype" = "3"
+[axes.model.values.complete]
+"fmus.ctrl.parameters.variant" = "pdplus"
+"fmus.ctrl.parameters.model" = "file:{root}/models/identified/prototype3/complete.toml"
+[axes.model.values.reduced]
+"fmus.ctrl.parameters.variant" = "pdplus"
+"fmus.ctrl.parameters.model" = "file:{root}/models/identified/prototype3/reduced.toml"
+[axes.model.values.true]
+"fmus.ctrl.parameters.variant" = "pdplus"
+"fmus.ctrl.parameters.model" = "true"
+[axes.seed]
+key = "seed"
+values = [0, 1]
+"""
+
+
+def _summary(path: Path) -> list[dict]:
+    with open(path) as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:  # timings are not results
+        del r["wall_time_s"], r["real_time_factor"]
+    return rows
+
+
+def test_short_study_matrix_same_summary_native_or_python(tmp_path, monkeypatch):
+    from workbench.batch.execute import BatchOptions, run_batch
+    from workbench.batch.report import write_summary_csv
+
+    base = tmp_path / "base.toml"
+    base.write_text(f'extends = "{ROOT / "scenarios" / "paper" / "base.toml"}"\nstop = 1.0\n')
+    matrix = tmp_path / "matrix.toml"
+    matrix.write_text(MATRIX.format(base=base, root=ROOT))
+    fmus = tmp_path / "fmus"
+    out = {}
+    for impl in ("native", "python"):
+        monkeypatch.setenv("WORKBENCH_FMUS", impl)
+        batch = run_batch(matrix, tmp_path / impl, BatchOptions(workers=1, fmu_dir=fmus))
+        out[impl] = _summary(write_summary_csv(batch, tmp_path / f"{impl}.csv"))
+        used = {o.run_id: o for o in batch.outcomes}
+        assert len(used) == 6 and all(o.status == "ok" for o in batch.outcomes)
+    import json
+
+    ran = json.loads((tmp_path / "native" / "runs" / "prototype-3_model-complete_seed-0" / "summary.json").read_text())
+    assert ran["implementations"] == {"sens": "native", "ctrl": "native", "plant": "python", "traj": "native"}
+    ran = json.loads((tmp_path / "python" / "runs" / "prototype-3_model-complete_seed-0" / "summary.json").read_text())
+    assert set(ran["implementations"].values()) == {"python"}
+    # every result column, to the last digit written (17 significant digits)
+    assert out["native"] == out["python"]

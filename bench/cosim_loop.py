@@ -52,16 +52,16 @@ def robot_cases(tmp: Path, stop: float, native: bool = False) -> list[tuple[str,
     no native controller: that controller stays Python).
     """
     cases = []
-    extra = '[fmus.traj]\nimplementation = "native"\n[fmus.ctrl]\nimplementation = "native"\n' if native else ""
+    ask = 'implementation = "native"\n' if native else ""
     variants = [("gauss-seidel", "true model", ""), ("jacobi", "true model", "")]
     if native:
-        variants.append(("gauss-seidel", "Model 1", f'fmus.ctrl.parameters.model = "{MODEL_1}"\n'))
+        variants.append(("gauss-seidel", "Model 1", f'parameters.model = "{MODEL_1}"\n'))
     for k, (algo, model, line) in enumerate(variants):
         p = tmp / f"robot_{algo}_{k}.toml"
         p.write_text(f'extends = "{ROBOT_SCENARIO}"\nname = "robot-loop-{algo}"\n'
-                     f'algorithm = "{algo}"\nstop = {stop}\n{line}{extra}')
-        impl = ", native FMUs" if native else ""
-        cases.append((f"robot loop: trajectory + PD+ ({model}) + plant, Prototype 3, 1 kHz, {algo}{impl}, {stop:g} s", p))
+                     f'algorithm = "{algo}"\nstop = {stop}\n[fmus.traj]\n{ask}[fmus.ctrl]\n{ask}{line}')
+        what = ", native FMUs" if native else ""
+        cases.append((f"robot loop: trajectory + PD+ ({model}) + plant, Prototype 3, 1 kHz, {algo}{what}, {stop:g} s", p))
     return cases
 
 

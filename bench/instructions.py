@@ -121,12 +121,28 @@ def _child_plant(kind: str, prototype: str, steps: int, lib, fmu: str | None) ->
     close()
 
 
-def _child_loop(seconds: float, lib) -> None:
+MODEL_1 = ROOT / "models" / "identified" / "prototype3" / "complete.toml"
+
+#: The loops counted with --native: (label, controller model or None for the true model, native FMUs).
+LOOPS = (("true model, Python FMUs", None, False), ("true model, native trajectory", None, True),
+         ("Model 1, Python FMUs", MODEL_1, False), ("Model 1, native trajectory + controller", MODEL_1, True))
+
+
+def loop_scenario(folder: Path, model: Path | None, native: bool) -> Path:
+    """The robot loop (Prototype 3, PD+) with the controller's ``model`` and, with ``native``, the native FMUs."""
+    ask = 'implementation = "native"\n' if native else ""
+    line = f'parameters.model = "{model}"\n' if model else ""
+    p = folder / f"loop_{'m1' if model else 'true'}_{'native' if native else 'python'}.toml"
+    p.write_text(f'extends = "{ROBOT_SCENARIO}"\n[fmus.traj]\n{ask}[fmus.ctrl]\n{ask}{line}')
+    return p
+
+
+def _child_loop(seconds: float, lib, scenario: str | None = None) -> None:
     from workbench.cosim.master import MasterOptions
     from workbench.cosim.run import run_scenario
     from workbench.cosim.scenario import load_scenario
 
-    sc = load_scenario(ROBOT_SCENARIO)
+    sc = load_scenario(scenario or ROBOT_SCENARIO)
     sc = replace(sc, stop=sc.start + seconds)
     r = run_scenario(sc, MasterOptions(loop_hooks=(lib.wb_count_start, lib.wb_count_stop)))
     if r.status != "ok":
@@ -142,12 +158,13 @@ def _child(argv) -> None:
     parser.add_argument("--seconds", type=float, default=1.0)
     parser.add_argument("--fmu")
     parser.add_argument("--library", required=True)
+    parser.add_argument("--scenario")
     a = parser.parse_args(argv)
     lib = ctypes.CDLL(a.library)
     if a.case in ("direct", "fmu"):
         _child_plant(a.case, a.prototype, a.steps, lib, a.fmu)
     else:
-        _child_loop(a.seconds, lib)
+        _child_loop(a.seconds, lib, a.scenario)
     # The count is collected (wb_count_stop) and the FMUs are freed. Skip the interpreter's teardown:
     # in it a heap defect of a loaded extension or FMU binary sometimes aborts the process ("corrupted
     # double-linked list", depending on the memory layout), which would fail a run whose count is done.
@@ -170,6 +187,8 @@ def main(argv=None) -> None:
     parser.add_argument("--loop-seconds", type=float, default=1.0,
                         help="simulated seconds of the full loop (default 1.0, i.e. 1000 steps)")
     parser.add_argument("--skip-loop", action="store_true", help="only the plant rows")
+    parser.add_argument("--native", action="store_true",
+                        help="only the loops, Python against native FMUs, true model and Model 1 (no plant rows)")
     args = parser.parse_args(argv)
     if shutil.which("valgrind") is None:
         raise SystemExit("bench/instructions.py: valgrind not found (Debian: apt install valgrind)")
@@ -181,6 +200,8 @@ def main(argv=None) -> None:
         lib = toggle_library(tmp)
         print(f"instructions per 1 ms step, counted by valgrind (callgrind) over {args.steps} plant steps "
               f"and {args.loop_seconds:g} s of loop; deterministic, unlike timings on this shared machine")
+        if args.native:
+            return _native_loops(tmp, lib, args.loop_seconds)
         for p in ("1", "2", "3"):
             n = count_instructions(["direct", "--prototype", p, "--steps", str(args.steps)], lib, tmp / "c.out")
             print(f"  plant, prototype {p}, direct                       {n / args.steps / 1e3:9.1f} k")
@@ -203,6 +224,45 @@ def main(argv=None) -> None:
         print(f"                                   in doStep         {inside / steps / 1e3:9.1f} k")
         print(f"                                   outside doStep    {(total - inside) / steps / 1e3:9.1f} k "
               f"({100 * (total - inside) / total:.1f} % of the step)")
+
+
+#: Functions whose inclusive counts split a step: pythonfmu's doStep (the plant and any Python FMU), the
+#: plant's Exudyn solver, the native FMUs' steps (fmi2DoStep: the native trajectory and controller).
+_SPLIT = (("pythonfmu doStep (plant + Python FMUs)", "PySlaveInstance::Step"),
+          ("of which Exudyn's solver", "SolveSteps"),
+          ("native FMUs' doStep", "fmi2DoStep"))
+
+
+def _inclusive_sum(callgrind_out: Path, function: str) -> int:
+    """Inclusive instructions of every function whose name holds ``function`` (one per FMU binary), summed."""
+    r = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(callgrind_out)],
+                       capture_output=True, text=True)
+    total = 0
+    for line in r.stdout.splitlines():
+        m = re.match(r"\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.*)", line)
+        if m and re.search(rf"[:\s]{re.escape(function)}(\s|$|\[|')", " " + m.group(2)):
+            total += int(m.group(1).replace(",", ""))
+    return total
+
+
+def _native_loops(tmp: Path, lib: Path, seconds: float) -> None:
+    from workbench.cosim.implementation import apply_implementations
+    from workbench.cosim.scenario import load_scenario
+    from workbench.fmu.build import build_all
+
+    build_all()  # here, not inside the counted (and 50 times slower) run
+    for label, model, native in LOOPS:
+        path = loop_scenario(tmp, model, native)
+        sc = load_scenario(path)
+        apply_implementations(sc)  # the native FMUs built here too
+        steps = round(seconds / sc.step)
+        out = tmp / "loop.out"
+        total = count_instructions(["loop", "--seconds", str(seconds), "--scenario", str(path)], lib, out)
+        print(f"  full loop, PD+ P3, Gauss-Seidel, {label}: whole step {total / steps / 1e3:9.1f} k")
+        for what, function in _SPLIT:
+            n = _inclusive_sum(out, function)
+            if n:
+                print(f"      {what:45s} {n / steps / 1e3:9.1f} k ({100 * n / total:5.1f} %)")
 
 
 if __name__ == "__main__":

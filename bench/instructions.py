@@ -256,8 +256,10 @@ def _native_loops(tmp: Path, lib: Path, seconds: float) -> None:
         sc = load_scenario(path)
         apply_implementations(sc)  # the native FMUs built here too
         steps = round(seconds / sc.step)
-        out = tmp / "loop.out"
+        out = tmp / f"{path.stem}.out"
         total = count_instructions(["loop", "--seconds", str(seconds), "--scenario", str(path)], lib, out)
+        if os.environ.get("WB_KEEP_CALLGRIND"):
+            shutil.copy(out, Path(os.environ["WB_KEEP_CALLGRIND"]) / out.name)
         print(f"  full loop, PD+ P3, Gauss-Seidel, {label}: whole step {total / steps / 1e3:9.1f} k")
         for what, function in _SPLIT:
             n = _inclusive_sum(out, function)

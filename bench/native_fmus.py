@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         scenario.write_text(f'extends = "{ROOT / "scenarios" / "paper" / "base.toml"}"\n'
                             f'[fmus.ctrl.parameters]\nprototype = "3"\nmodel = "{model}"\n')
         sc = load_scenario(scenario)
-        native = apply_implementations(sc, tmp)
+        native = apply_implementations(sc)
         j = (1, 2, 3)
         cases = {
             "traj": ([], [f"{p}{i}" for p in ("qd", "dqd", "ddqd") for i in j]),

@@ -64,7 +64,7 @@ def test_native_trajectory_equals_python(trajectory, fmu_dir):
     from workbench.fmu.build import build_fmu
     from workbench.fmu.native_signals import build_native_trajectory
 
-    native = build_native_trajectory(trajectory, fmu_dir)
+    native = build_native_trajectory(trajectory, fmu_dir / "native")
     python = build_fmu("trajectory", fmu_dir)
     # one period and a half at the study's 1 kHz step (15000 samples at f = 0.1 Hz), the FMI start value included
     steps = int(round(1.5 / load_f(trajectory) / 1e-3))
@@ -84,7 +84,7 @@ def load_f(path: Path) -> float:
 def test_native_trajectory_refuses_another_file(fmu_dir, tmp_path):
     from workbench.fmu.native_signals import build_native_trajectory
 
-    native = build_native_trajectory(TRAJECTORIES[0], fmu_dir)
+    native = build_native_trajectory(TRAJECTORIES[0], fmu_dir / "native")
     other = tmp_path / "other.toml"
     other.write_bytes(TRAJECTORIES[0].read_bytes() + b"\n# changed\n")
     f = _Slave(native, "traj")
@@ -122,7 +122,7 @@ def test_native_sensor_equals_python(seed, fmu_dir):
     if sensor_library() is None:
         pytest.skip("numpy has no libnpyrandom.a")
     a = _sensor_rows(build_fmu("sensor", fmu_dir), seed, 5000)
-    b = _sensor_rows(build_native_sensor(fmu_dir), seed, 5000)
+    b = _sensor_rows(build_native_sensor(fmu_dir / "native"), seed, 5000)
     # numpy's PCG64 stream and normal sampler, the same arithmetic: the same floats
     assert_allclose(b, a, rtol=0, atol=0)
     assert np.array_equal(a, b)

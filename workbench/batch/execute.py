@@ -160,7 +160,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     for run in matrix.runs:
         f, sc, digest = written[run.run_id]
         try:
-            apply_implementations(sc, fdir)  # the native FMUs the run asks for, built once here, not per worker
+            apply_implementations(sc)  # the native FMUs the run asks for, built once here, not per worker
             need = [s.source for s in sc.fmus if s.builtin and s.source not in built]
             if need:
                 paths = resolve_fmu_paths(sc, fmu_dir=opts.fmu_dir, build=opts.build_missing)

@@ -74,11 +74,10 @@ def _say_once(message: str) -> None:
         _LOG.warning("%s", message)
 
 
-def _native_controller(spec: FMUSpec, fmu_dir: Path | None) -> tuple[FMUSpec | None, str]:
+def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     from workbench.control.spec import ControllerSpec
-    from workbench.fmu.build import default_fmu_dir
     from workbench.fmu.native import native_controller_source, write_native_controller
-    from workbench.fmu.native_signals import native_compiler
+    from workbench.fmu.native_signals import native_cache_dir, native_compiler
 
     p = spec.parameter_dict()
     if float(p.get("bandwidth_hz", 0.0)) > 0:
@@ -95,7 +94,7 @@ def _native_controller(spec: FMUSpec, fmu_dir: Path | None) -> tuple[FMUSpec | N
     loaded = replace(cspec, model=cspec.load_model(prototype), prototype=prototype)
     gen = native_controller_source(loaded, prototype.geometry, fold_model=True)
     key = hashlib.sha256((gen.c_source + "\0" + gen.model_description).encode()).hexdigest()[:16]
-    target = Path(fmu_dir or default_fmu_dir()) / "native" / f"controller-{key}.fmu"
+    target = native_cache_dir() / f"controller-{key}.fmu"
     if not target.is_file():
         target.parent.mkdir(parents=True, exist_ok=True)
         part = target.with_name(f".{target.name}.{id(gen)}")
@@ -106,30 +105,30 @@ def _native_controller(spec: FMUSpec, fmu_dir: Path | None) -> tuple[FMUSpec | N
     return FMUSpec(spec.name, str(target), False, tuple(params), spec.order, ()), ""
 
 
-def _native(spec: FMUSpec, fmu_dir: Path | None) -> tuple[FMUSpec | None, str]:
+def _native(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     from workbench.fmu import native_signals
 
     if spec.source == "trajectory":
         file = spec.parameter_dict().get("trajectory_file", "")
         if not file:
             return None, "a trajectory FMU without a trajectory_file stands still in Python"
-        path = native_signals.build_native_trajectory(file, fmu_dir)
+        path = native_signals.build_native_trajectory(file)
         return replace(spec, source=str(path), builtin=False), ""
     if spec.source == "sensor":
-        return replace(spec, source=str(native_signals.build_native_sensor(fmu_dir)), builtin=False), ""
+        return replace(spec, source=str(native_signals.build_native_sensor()), builtin=False), ""
     if spec.source == "controller":
-        return _native_controller(spec, fmu_dir)
+        return _native_controller(spec)
     return None, f"the workbench FMU {spec.source!r} has no native form"
 
 
-def apply_implementations(scenario: Scenario, fmu_dir: Path | None = None) -> Implementations:
+def apply_implementations(scenario: Scenario) -> Implementations:
     """The scenario with the native FMUs it asks for substituted (built when missing), and what runs.
+
+    The native FMUs are kept in :func:`workbench.fmu.native_signals.native_cache_dir`.
 
     Parameters
     ----------
     scenario : Scenario
-    fmu_dir : Path, optional
-        Where the workbench's FMUs are built; native ones go to its ``native/`` folder.
 
     Returns
     -------
@@ -154,7 +153,7 @@ def apply_implementations(scenario: Scenario, fmu_dir: Path | None = None) -> Im
                 _say_once(note)
             else:
                 try:
-                    new, note = _native(spec, fmu_dir)
+                    new, note = _native(spec)
                 except (FMUError, WorkbenchError, OSError) as exc:
                     new, note = None, f"the native form failed to build ({exc})"
                 if new is None:

@@ -57,7 +57,7 @@ def run_scenario(scenario, options=None):
     from workbench.cosim.implementation import apply_implementations
 
     options = MasterOptions() if options is None else options
-    chosen = apply_implementations(scenario, options.fmu_dir)  # native FMUs where asked for and possible
+    chosen = apply_implementations(scenario)  # native FMUs where asked for and possible
     scenario = chosen.scenario
     paths = resolve_fmu_paths(scenario, fmu_dir=options.fmu_dir, build=options.build_missing)
     if options.isolate and isolation_available():

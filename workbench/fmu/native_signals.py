@@ -16,12 +16,13 @@
 
 Both have the Python FMU's model description (the same variables, value
 references, start values, units and model structure: it is read from the
-built Python FMU and only its ``CoSimulation`` element and GUID are
+Python FMU's slave class and only its ``CoSimulation`` element and GUID are
 rewritten), so one replaces the other in a scenario. The C is in
 ``native_trajectory.c``, ``native_sensor.c`` and ``native_signals_fmi2.c``
 next to this file; only the small headers of per-FMU constants are written
-here. FMUs are kept in ``OUT/native/`` under a name derived from a hash of
-everything they are built from, so a second call reuses them.
+here. FMUs are kept in :func:`native_cache_dir` under a name derived from a
+hash of everything they are built from, so a second call (another worker,
+another run) reuses them.
 
 :func:`native_available` says whether a C compiler (``$CC``, else ``cc``)
 is there; without one the Python FMUs run (the caller says so).
@@ -37,13 +38,14 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
+from functools import lru_cache
 from pathlib import Path
 from xml.etree import ElementTree
 
 from workbench.errors import FMUError
 from workbench.fmu.structure import GUID_NAMESPACE
 
-__all__ = ["native_compiler", "native_available", "sensor_library", "build_native_trajectory",
+__all__ = ["native_compiler", "native_available", "native_cache_dir", "sensor_library", "build_native_trajectory",
            "build_native_sensor", "NATIVE_KINDS"]
 
 _HERE = Path(__file__).resolve().parent
@@ -75,11 +77,28 @@ def sensor_library() -> tuple[Path, Path] | None:
     return None
 
 
-def _python_description(kind: str, fmu_dir: Path | None) -> str:
-    from workbench.fmu.build import build_fmu
+def native_cache_dir() -> Path:
+    """Where native FMUs are kept: ``$WORKBENCH_CACHE/native-fmus``, else ``~/.cache/workbench-3prs/native-fmus``."""
+    base = os.environ.get("WORKBENCH_CACHE")
+    if base:
+        return Path(base) / "native-fmus"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path(os.path.expanduser("~")) / ".cache") / "workbench-3prs" / "native-fmus"
 
-    with zipfile.ZipFile(build_fmu(kind, fmu_dir)) as z:
-        return z.read("modelDescription.xml").decode()
+
+@lru_cache(maxsize=None)
+def _python_description(kind: str) -> str:
+    """The model description the Python FMU ``kind`` has, from its slave class (no FMU is built)."""
+    import importlib
+
+    from pythonfmu import Fmi2Slave
+
+    from workbench.fmu.build import REGISTRY
+
+    module = importlib.import_module(f"workbench.fmu.{REGISTRY[kind].script.stem}")
+    cls = next(c for c in vars(module).values()
+               if isinstance(c, type) and issubclass(c, Fmi2Slave) and c.__module__ == module.__name__)
+    return ElementTree.tostring(cls(instance_name="description").to_xml(), encoding="unicode")
 
 
 def _native_description(md: str, identifier: str, guid: str, what: str) -> str:
@@ -139,29 +158,28 @@ def _digest(*parts: str | bytes) -> str:
     return h.hexdigest()
 
 
-def build_native_trajectory(trajectory_file: str | os.PathLike, fmu_dir: str | os.PathLike | None = None) -> Path:
-    """The native trajectory FMU of one trajectory file (built when missing), in ``fmu_dir/native/``.
+def build_native_trajectory(trajectory_file: str | os.PathLike, cache_dir: str | os.PathLike | None = None) -> Path:
+    """The native trajectory FMU of one trajectory file (built when missing), in ``cache_dir``.
 
     Parameters
     ----------
     trajectory_file : path-like
         The trajectory TOML file (format in :mod:`workbench.robot.trajectory`).
-    fmu_dir : path-like, optional
-        Where the workbench's FMUs are built (:func:`workbench.fmu.build.default_fmu_dir`).
+    cache_dir : path-like, optional
+        Where native FMUs are kept (default :func:`native_cache_dir`).
 
     Raises
     ------
     FMUError
         When there is no compiler or it fails; ModelFileError for a bad trajectory file.
     """
-    from workbench.fmu.build import default_fmu_dir
     from workbench.robot.prototype import load_prototype
     from workbench.robot.trajectory import load_trajectory
 
     path = Path(trajectory_file)
     text = path.read_bytes()
     traj = load_trajectory(path)
-    md_py = _python_description("trajectory", Path(fmu_dir) if fmu_dir else None)
+    md_py = _python_description("trajectory")
     vrs = _value_references(md_py)
     outputs = [f"{p}{i}" for p in ("qd", "dqd", "ddqd") for i in range(1, traj.n_joints + 1)]
     root = ElementTree.fromstring(md_py)
@@ -189,15 +207,14 @@ def build_native_trajectory(trajectory_file: str | os.PathLike, fmu_dir: str | o
         f'const char SIGNAL_GUID[] = "{guid}";',
         series,
     ])
-    out = Path(fmu_dir or default_fmu_dir()) / "native"
-    target = out / f"trajectory-{key[:16]}.fmu"
+    target = Path(cache_dir or native_cache_dir()) / f"trajectory-{key[:16]}.fmu"
     if target.is_file():
         return target
     return _compile_fmu(target, identifier, sources, "trajectory_generated.h", header, md)
 
 
-def build_native_sensor(fmu_dir: str | os.PathLike | None = None) -> Path:
-    """The native sensor FMU (built when missing), in ``fmu_dir/native/``.
+def build_native_sensor(cache_dir: str | os.PathLike | None = None) -> Path:
+    """The native sensor FMU (built when missing), in ``cache_dir`` (default :func:`native_cache_dir`).
 
     Raises
     ------
@@ -206,13 +223,12 @@ def build_native_sensor(fmu_dir: str | os.PathLike | None = None) -> Path:
     """
     import numpy as np
 
-    from workbench.fmu.build import default_fmu_dir
     from workbench.fmu.sensor_slave import N_CHANNELS
 
     lib = sensor_library()
     if lib is None:
         raise FMUError("native sensor: numpy has no random library (numpy/random/lib/libnpyrandom.a) to link")
-    md_py = _python_description("sensor", Path(fmu_dir) if fmu_dir else None)
+    md_py = _python_description("sensor")
     vrs = _value_references(md_py)
     ks = range(1, N_CHANNELS + 1)
     sources = [_HERE / "native_sensor.c", _HERE / "native_signals_fmi2.c"]
@@ -231,8 +247,7 @@ def build_native_sensor(fmu_dir: str | os.PathLike | None = None) -> Path:
         f'const char SIGNAL_GUID[] = "{guid}";',
         "",
     ])
-    out = Path(fmu_dir or default_fmu_dir()) / "native"
-    target = out / f"sensor-{key[:16]}.fmu"
+    target = Path(cache_dir or native_cache_dir()) / f"sensor-{key[:16]}.fmu"
     if target.is_file():
         return target
     return _compile_fmu(target, identifier, sources, "sensor_generated.h", header, md, include=[lib[0]],

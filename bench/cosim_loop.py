@@ -48,8 +48,7 @@ def robot_cases(tmp: Path, stop: float, native: bool = False) -> list[tuple[str,
     """The full robot loop as written (Gauss-Seidel) and as a Jacobi variant, ``stop`` s each.
 
     With ``native``, the trajectory and controller FMUs run in C (``implementation = "native"``),
-    and a third case runs the controller with Model 1 (the true model's nonlinear friction law has
-    no native controller: that controller stays Python).
+    and a third case runs the controller with Model 1.
     """
     cases = []
     ask = 'implementation = "native"\n' if native else ""

@@ -124,7 +124,7 @@ def _child_plant(kind: str, prototype: str, steps: int, lib, fmu: str | None) ->
 MODEL_1 = ROOT / "models" / "identified" / "prototype3" / "complete.toml"
 
 #: The loops counted with --native: (label, controller model or None for the true model, native FMUs).
-LOOPS = (("true model, Python FMUs", None, False), ("true model, native trajectory", None, True),
+LOOPS = (("true model, Python FMUs", None, False), ("true model, native trajectory + controller", None, True),
          ("Model 1, Python FMUs", MODEL_1, False), ("Model 1, native trajectory + controller", MODEL_1, True))
 
 

@@ -195,6 +195,8 @@ def test_short_study_matrix_same_summary_native_or_python(tmp_path, monkeypatch)
 
     ran = json.loads((tmp_path / "native" / "runs" / "prototype-3_model-complete_seed-0" / "summary.json").read_text())
     assert ran["implementations"] == {"sens": "native", "ctrl": "native", "plant": "python", "traj": "native"}
+    ran = json.loads((tmp_path / "native" / "runs" / "prototype-3_model-true_seed-1" / "summary.json").read_text())
+    assert ran["implementations"]["ctrl"] == "native"  # the prototype's own friction law, folded in too
     ran = json.loads((tmp_path / "python" / "runs" / "prototype-3_model-complete_seed-0" / "summary.json").read_text())
     assert set(ran["implementations"].values()) == {"python"}
     # every result column, to the last digit written (17 significant digits)

@@ -12,16 +12,18 @@ the native ones, built (and cached) for the run's parameters:
 * ``sensor``: the seeded noise and quantisation in C
   (:func:`workbench.fmu.native_signals.build_native_sensor`), the same parameters;
 * ``controller``: the C controller generated for the run's model
-  (:func:`workbench.fmu.native.write_native_controller`); its parameters
-  are the gains, ``variant`` and ``friction_compensation`` ("model" or
-  "none"); the model, prototype and geometry are folded into the FMU.
+  (:func:`workbench.fmu.native.write_native_controller` with the model
+  folded in as the Python controller evaluates it,
+  :mod:`workbench.fmu.native_folded`; the ``"true"`` model with the
+  prototype's own friction law included); its parameters are the gains,
+  ``variant`` and ``friction_compensation`` ("model" or "none"); the model,
+  its friction compensation, the prototype and the geometry are folded into the FMU.
 
 Each is equal to its Python FMU on the same inputs, bit for bit (the tests
 check it), so a run gives the same results either way. Where the native form
 cannot run, the Python FMU runs and the reason is given: no C compiler
 (``$CC``, else ``cc``; said once per process through :mod:`logging`), a
-controller with no native form (the prototype's own nonlinear friction law
-for the ``"true"`` model, gains designed from ``bandwidth_hz``), a
+controller with no native form (gains designed from ``bandwidth_hz``), a
 trajectory FMU without a file. ``WORKBENCH_FMUS=python`` in the environment
 runs the Python FMUs whatever a scenario asks for (a batch's workers inherit
 it). :attr:`Implementations.used` says which ran,
@@ -88,8 +90,6 @@ def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
                            kd=tuple(float(p.get(f"Kd{i}", 2.5e4)) for i in (1, 2, 3)),
                            model=str(p.get("model", "true")), friction=None if friction_on else "none",
                            prototype=str(p.get("prototype", "1")))
-    if cspec.friction == "prototype":
-        return None, "the prototype's own friction law (model 'true') has no native form"
     prototype = cspec.load_prototype()
     loaded = replace(cspec, model=cspec.load_model(prototype), prototype=prototype)
     gen = native_controller_source(loaded, prototype.geometry, fold_model=True)

@@ -386,6 +386,8 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
         (:func:`workbench.fmu.native_folded.folded_law_program`): the Python
         controller FMU's floats, bit for bit, at the price of ``theta_``
         parameters and ``friction_compensation`` that no longer change the law.
+        Folded, the prototype's own friction law (``spec.friction ==
+        "prototype"``, ``spec.prototype`` a loaded prototype) has a native form too.
 
     Raises
     ------
@@ -394,7 +396,7 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
     """
     if fmi_version not in (2, 3):
         raise FMUError(f"native controller: --fmi: 2 or 3, got {fmi_version!r}")
-    if spec.friction == "prototype":
+    if spec.friction == "prototype" and not (fold_model and spec.prototype is not None and not isinstance(spec.prototype, str)):
         raise FMUError("native controller: friction compensation 'prototype' (the prototype's own nonlinear law) "
                        "has no native form; use 'model' or 'none'")
     from workbench.fmu.controller_interface import controller_interface
@@ -412,8 +414,9 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
     if fold_model and model is not None:
         from workbench.fmu.native_folded import folded_law_program
 
-        laws = "\n".join(folded_law_program(geometry, variant, model, spec.friction, n_model).c_source(f"law_{variant}")
-                         for variant in VARIANTS)
+        prototype = spec.prototype if spec.friction == "prototype" else None
+        laws = "\n".join(folded_law_program(geometry, variant, model, spec.friction, n_model, prototype)
+                         .c_source(f"law_{variant}") for variant in VARIANTS)
     else:
         laws = "\n".join(law_program(geometry, variant, columns).c_source(f"law_{variant}") for variant in VARIANTS)
     ops = regressor_program(geometry, columns).count() if columns else OperationCount(0, 0, 0)

@@ -28,7 +28,8 @@ from workbench.robot.tracer import Program, Tape
 __all__ = ["folded_law_program"]
 
 
-def folded_law_program(geometry: Geometry, variant: str, model, friction: str, n_model: int) -> Program:
+def folded_law_program(geometry: Geometry, variant: str, model, friction: str, n_model: int,
+                       prototype=None) -> Program:
     """The law ``variant`` with ``model``'s forces folded in (inputs as :func:`~workbench.fmu.native.law_program`).
 
     Parameters
@@ -39,9 +40,11 @@ def folded_law_program(geometry: Geometry, variant: str, model, friction: str, n
     model : DynamicModel
         The controller's model (any form: its equivalent vector is folded in).
     friction : str
-        ``"model"`` or ``"none"``: the compensation folded in.
+        ``"model"``, ``"none"`` or ``"prototype"``: the compensation folded in.
     n_model : int
         Number of model-value inputs ``p`` of the FMU's core (unused here).
+    prototype : Prototype, optional
+        Whose friction law ``"prototype"`` compensates (Stribeck, revolute Coulomb).
     """
     tape = Tape()
     u, kp, kd = tape.inputs("u", 15), tape.inputs("kp", 3), tape.inputs("kd", 3)
@@ -53,7 +56,7 @@ def folded_law_program(geometry: Geometry, variant: str, model, friction: str, n
 
     def model_forces(ddq):
         tau = trace_model_forces(tape, geometry, q, phi, dq, ddq, sg, [c for c, _ in terms], [v for _, v in terms])
-        f = _trace_friction(tape, geometry, friction, model, None, q, phi, dq)
+        f = _trace_friction(tape, geometry, friction, model, prototype, q, phi, dq)
         return [tau[i] + f[i] for i in range(3)]
 
     tau = control_forces(variant, pd_forces(kp, kd, q, dq, qd, dqd), ddqd, model_forces)

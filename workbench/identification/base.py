@@ -169,6 +169,18 @@ def random_samples(geometry: Geometry, options: BaseOptions = BaseOptions()) -> 
 
 
 def _assembles(geometry: Geometry, q: np.ndarray) -> np.ndarray:
+    """Which rows of ``q`` the forward kinematics assembles, each judged alone.
+
+    One batched pass (:func:`~workbench.robot.kinematics.assembles`); where a
+    Newton matrix is exactly singular, by halving the batch.
+    """
+    try:
+        return kin.assembles(geometry, q)
+    except np.linalg.LinAlgError:
+        return _assembles_halving(geometry, q)
+
+
+def _assembles_halving(geometry: Geometry, q: np.ndarray) -> np.ndarray:
     """Which rows of ``q`` the forward kinematics assembles (halving a batch that holds a bad pose)."""
     try:
         kin.forward_kinematics(geometry, q)
@@ -177,7 +189,7 @@ def _assembles(geometry: Geometry, q: np.ndarray) -> np.ndarray:
         if q.shape[0] == 1:
             return np.zeros(1, bool)
     half = q.shape[0] // 2
-    return np.concatenate([_assembles(geometry, q[:half]), _assembles(geometry, q[half:])])
+    return np.concatenate([_assembles_halving(geometry, q[:half]), _assembles_halving(geometry, q[half:])])
 
 
 def preference_order() -> list[int]:

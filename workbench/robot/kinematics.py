@@ -29,6 +29,7 @@ __all__ = [
     "BodyMotion",
     "inverse_kinematics",
     "forward_kinematics",
+    "assembles",
     "home_configuration",
     "body_motion",
     "constraint_matrix",
@@ -247,6 +248,59 @@ def forward_kinematics(
         )
     roll, pitch, yaw = geo.rpy_from_matrix(rot)
     return Configuration(q, phi, s, centroid, rot, np.stack([roll, pitch, yaw], axis=1), iterations)
+
+
+def assembles(geometry: Geometry, q, tol: float = 1e-13, max_iter: int = 25) -> np.ndarray:
+    """Which rows of ``q`` :func:`forward_kinematics` assembles when given alone, from the level pose.
+
+    One batched Newton iteration in which each row stops where it would
+    stop alone (converged, diverged to a non-finite angle, or out of
+    iterations), so a bad row neither stops nor fails the others, and the
+    verdict per row is that of ``forward_kinematics(geometry, q[i])`` (which
+    raises for a row that is ``False`` here). Rows past the stroke are ``False``.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        When a Newton matrix is exactly singular (the caller decides row by row).
+    """
+    q = _batch(q, "q")
+    lo, hi = geometry.stroke
+    n = q.shape[0]
+    ok = np.all((q >= lo - 1e-9) & (q <= hi + 1e-9) & np.isfinite(q), axis=1)
+    phi = np.full((n, 3), np.arcsin((geometry.rm - geometry.rb) / geometry.lr))
+    lr, lm2 = geometry.lr, geometry.lm**2
+    active = ok.copy()
+    converged = np.zeros(n, bool)
+    for _ in range(max_iter):
+        idx = np.flatnonzero(active)
+        if not idx.size:
+            break
+        qa, pa = q[idx], phi[idx]
+        s = _joints_from_phi(geometry, qa, pa)
+        t = lr * (np.cos(pa)[:, :, None] * _U[None] - np.sin(pa)[:, :, None] * _EZ)
+        f = np.empty((idx.size, 3))
+        jac = np.zeros((idx.size, 3, 3))
+        for k, (i, j) in enumerate(_PAIRS):
+            e = s[:, i] - s[:, j]
+            f[:, k] = np.einsum("nk,nk->n", e, e) - lm2
+            jac[:, k, i] = 2.0 * np.einsum("nk,nk->n", e, t[:, i])
+            jac[:, k, j] = -2.0 * np.einsum("nk,nk->n", e, t[:, j])
+        done = np.all(np.abs(f) < tol * lm2, axis=1)
+        converged[idx[done]] = True
+        active[idx[done]] = False
+        go = ~done
+        if not go.any():
+            break
+        step = np.linalg.solve(jac[go], -f[go][:, :, None])[:, :, 0]
+        moved = pa[go] + step
+        phi[idx[go]] = moved
+        active[idx[go][~np.all(np.isfinite(moved), axis=1)]] = False  # diverged: stops, fails
+    ok &= converged & np.all(np.abs(phi) < np.pi / 2, axis=1)
+    if ok.any():
+        rot, _ = _platform_from_joints(_joints_from_phi(geometry, q[ok], phi[ok]))
+        ok[np.flatnonzero(ok)] = rot[:, 2, 2] > 0.0
+    return ok
 
 
 def inverse_kinematics(

@@ -201,3 +201,19 @@ def test_short_study_matrix_same_summary_native_or_python(tmp_path, monkeypatch)
     assert set(ran["implementations"].values()) == {"python"}
     # every result column, to the last digit written (17 significant digits)
     assert out["native"] == out["python"]
+
+
+def test_build_without_a_compiler_says_so_once(monkeypatch, capsys, tmp_path):
+    from workbench.cli.build import build_main
+    from workbench.fmu.native_signals import build_native_all
+
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    assert build_native_all() == {}
+
+    class Args:
+        names = ["trajectory"]
+        output = str(tmp_path)
+        force = False
+
+    assert build_main(Args()) == 0  # named FMUs: only those, nothing said about native ones
+    assert "C compiler" not in capsys.readouterr().err

@@ -3,8 +3,12 @@
 ``workbench build [-o DIR] [--force] [NAME ...]`` calls
 :func:`workbench.fmu.build.build_fmu` for each name (default: every
 registered FMU, :func:`workbench.fmu.build.build_all`), prints one line per
-FMU built or up to date, and one error line per FMU that failed. Exit
-status: 0 when all built, 2 otherwise.
+FMU built or up to date, and one error line per FMU that failed. Without
+names it builds the native FMUs too when a C compiler is there
+(:func:`workbench.fmu.native_signals.build_native_all`: the sensor and the
+trajectory of every committed trajectory file; the native controllers are
+generated per model when a run asks for them), and says once when there is
+none. Exit status: 0 when all built, 2 otherwise.
 """
 
 from __future__ import annotations
@@ -42,7 +46,13 @@ def build_main(args) -> int:
             except FMUError as exc:
                 results[n] = exc
     else:
+        from workbench.fmu.native_signals import build_native_all, native_available
+
         results = build_all(args.output, args.force)
+        results.update(build_native_all())
+        if not native_available():
+            print("workbench build: no C compiler ($CC, else cc): the native FMUs are not built; the Python FMUs run",
+                  file=sys.stderr)
     failed = 0
     for name, res in results.items():
         if isinstance(res, FMUError):

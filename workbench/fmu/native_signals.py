@@ -46,7 +46,7 @@ from workbench.errors import FMUError
 from workbench.fmu.structure import GUID_NAMESPACE
 
 __all__ = ["native_compiler", "native_available", "native_cache_dir", "sensor_library", "build_native_trajectory",
-           "build_native_sensor", "NATIVE_KINDS"]
+           "build_native_sensor", "build_native_all", "NATIVE_KINDS"]
 
 _HERE = Path(__file__).resolve().parent
 _FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
@@ -252,3 +252,31 @@ def build_native_sensor(cache_dir: str | os.PathLike | None = None) -> Path:
         return target
     return _compile_fmu(target, identifier, sources, "sensor_generated.h", header, md, include=[lib[0]],
                         libraries=[lib[1]])
+
+
+def build_native_all() -> dict[str, Path | FMUError]:
+    """Build the native sensor and the native trajectory of every committed trajectory (``workbench build``).
+
+    Returns
+    -------
+    dict
+        ``"native sensor"``, ``"native trajectory NAME"`` -> the FMU's path, or the
+        :class:`FMUError` that stopped it; empty when there is no C compiler
+        (:func:`native_available`: the caller says so).
+    """
+    from workbench.errors import WorkbenchError
+    from workbench.robot.prototype import models_dir
+
+    if not native_available():
+        return {}
+    results: dict[str, Path | FMUError] = {}
+    try:
+        results["native sensor"] = build_native_sensor()
+    except FMUError as exc:
+        results["native sensor"] = exc
+    for path in sorted((models_dir().parent / "scenarios" / "trajectories").glob("*.toml")):
+        try:
+            results[f"native trajectory {path.stem}"] = build_native_trajectory(path)
+        except (FMUError, WorkbenchError) as exc:
+            results[f"native trajectory {path.stem}"] = exc if isinstance(exc, FMUError) else FMUError(str(exc))
+    return results

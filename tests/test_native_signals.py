@@ -203,7 +203,7 @@ def test_short_study_matrix_same_summary_native_or_python(tmp_path, monkeypatch)
     assert out["native"] == out["python"]
 
 
-def test_build_without_a_compiler_says_so_once(monkeypatch, capsys, tmp_path):
+def test_native_build_without_a_compiler_builds_nothing(monkeypatch, capsys, tmp_path):
     from workbench.cli.build import build_main
     from workbench.fmu.native_signals import build_native_all
 
@@ -217,3 +217,41 @@ def test_build_without_a_compiler_says_so_once(monkeypatch, capsys, tmp_path):
 
     assert build_main(Args()) == 0  # named FMUs: only those, nothing said about native ones
     assert "C compiler" not in capsys.readouterr().err
+
+
+def _fmi3(path: Path, name: str):
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(str(path))
+    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=name)
+    s.instantiate()
+    s.enterInitializationMode(startTime=0.0)
+    return s, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def test_fmi3_natives_validate_and_equal_the_python_fmus(fmu_dir):
+    from fmpy.validation import validate_fmu
+
+    from workbench.fmu.build import build_fmu
+    from workbench.fmu.native_signals import build_native_sensor, build_native_trajectory, sensor_library
+
+    file = TRAJECTORIES[-1]
+    t3 = build_native_trajectory(file, fmu_dir / "native", fmi_version=3)
+    assert validate_fmu(str(t3)) == []
+    s, vr = _fmi3(t3, "traj")
+    s.setString([vr["trajectory_file"]], [str(file)])
+    s.exitInitializationMode()
+    outs = [vr[f"{p}{i}"] for p in ("qd", "dqd", "ddqd") for i in (1, 2, 3)]
+    rows, t = [s.getFloat64(outs)], 0.0
+    for _ in range(3000):
+        s.doStep(t, 1e-3)
+        t += 1e-3
+        rows.append(s.getFloat64(outs))
+    assert s.getFloat64([vr["time"]])[0] == t
+    s.terminate()
+    s.freeInstance()
+    # FMI 3 is the same C behind another API: the Python FMU's floats
+    assert np.array_equal(np.array(rows), _trajectory_rows(build_fmu("trajectory", fmu_dir), str(file), 3000, 1e-3))
+    if sensor_library() is not None:
+        assert validate_fmu(str(build_native_sensor(fmu_dir / "native", fmi_version=3))) == []

@@ -117,12 +117,61 @@ def _value_references(md: str) -> dict[str, int]:
     return {v.get("name"): int(v.get("valueReference")) for v in root.iter("ScalarVariable")}
 
 
+def _fmi3_description(md2: str, identifier: str, token: str, description: str, vr_time: int) -> str:
+    """The FMI 3.0 model description of the same variables (Float64/Int32/String, the same value references)."""
+    from xml.etree.ElementTree import Element, SubElement
+
+    root = ElementTree.fromstring(md2)
+    keep = ("modelName", "author", "variableNamingConvention")
+    out = Element("fmiModelDescription", {"fmiVersion": "3.0", **{k: root.get(k) for k in keep if root.get(k)},
+                                          "description": description, "instantiationToken": token,
+                                          "generationTool": "3-PRS workbench (native C)"})
+    SubElement(out, "CoSimulation", {"modelIdentifier": identifier, "canHandleVariableCommunicationStepSize": "true",
+                                     "canGetAndSetFMUState": "false", "canSerializeFMUState": "false",
+                                     "canBeInstantiatedOnlyOncePerProcess": "false"})
+    units = root.find("UnitDefinitions")
+    if units is not None:
+        out.append(units)
+    cats = SubElement(out, "LogCategories")
+    SubElement(cats, "Category", {"name": "logStatusError", "description": "Log messages with fmi3Error status."})
+    mv = SubElement(out, "ModelVariables")
+    SubElement(mv, "Float64", {"name": "time", "valueReference": str(vr_time), "causality": "independent",
+                               "variability": "continuous", "description": "simulation time"})
+    index_vr = {}
+    for k, sv in enumerate(root.iter("ScalarVariable"), start=1):
+        index_vr[k] = sv.get("valueReference")
+        typ = sv[0]
+        tag = {"Real": "Float64", "Integer": "Int32", "String": "String", "Boolean": "Boolean"}[typ.tag]
+        attrs = {a: sv.get(a) for a in ("name", "valueReference", "description", "causality", "variability", "initial")
+                 if sv.get(a) is not None}
+        if tag == "String":
+            el = SubElement(mv, "String", attrs)
+            if typ.get("start") is not None:
+                SubElement(el, "Start", {"value": typ.get("start")})
+            continue
+        for a in ("start", "unit"):
+            if typ.get(a) is not None:
+                attrs[a] = typ.get(a)
+        SubElement(mv, tag, attrs)
+    ms = SubElement(out, "ModelStructure")
+    structure = root.find("ModelStructure")
+    for kind2, kind3 in (("Outputs", "Output"), ("InitialUnknowns", "InitialUnknown")):
+        node = structure.find(kind2) if structure is not None else None
+        for u in (node if node is not None else ()):
+            attrs = {"valueReference": index_vr[int(u.get("index"))]}
+            deps = u.get("dependencies")
+            if deps is not None:
+                attrs["dependencies"] = " ".join(index_vr[int(d)] for d in deps.split())
+            SubElement(ms, kind3, attrs)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ElementTree.tostring(out, encoding="unicode")
+
+
 def _c_array(values) -> str:
     return "{" + ", ".join(str(v) for v in values) + "}"
 
 
 def _compile_fmu(target: Path, identifier: str, sources: list[Path], header_name: str, header: str, md: str,
-                 include: list[Path] = (), libraries: list[Path] = ()) -> Path:
+                 include: list[Path] = (), libraries: list[Path] = (), fmi_version: int = 2) -> Path:
     import fmpy
 
     cc = native_compiler()
@@ -142,7 +191,7 @@ def _compile_fmu(target: Path, identifier: str, sources: list[Path], header_name
         part = tmp / target.name
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("modelDescription.xml", md)
-            z.write(lib, f"binaries/{fmpy.platform}/{identifier}.so")
+            z.write(lib, f"binaries/{fmpy.platform if fmi_version == 2 else fmpy.platform_tuple}/{identifier}.so")
             z.writestr(f"sources/{header_name}", header)
             for src in [*sources, _HERE / "native_signals.h"]:
                 z.write(src, f"sources/{src.name}")
@@ -158,7 +207,8 @@ def _digest(*parts: str | bytes) -> str:
     return h.hexdigest()
 
 
-def build_native_trajectory(trajectory_file: str | os.PathLike, cache_dir: str | os.PathLike | None = None) -> Path:
+def build_native_trajectory(trajectory_file: str | os.PathLike, cache_dir: str | os.PathLike | None = None,
+                            fmi_version: int = 2) -> Path:
     """The native trajectory FMU of one trajectory file (built when missing), in ``cache_dir``.
 
     Parameters
@@ -167,6 +217,9 @@ def build_native_trajectory(trajectory_file: str | os.PathLike, cache_dir: str |
         The trajectory TOML file (format in :mod:`workbench.robot.trajectory`).
     cache_dir : path-like, optional
         Where native FMUs are kept (default :func:`native_cache_dir`).
+    fmi_version : int
+        2 (FMI 2.0, what the workbench's scenarios run) or 3 (FMI 3.0: the same
+        variables and value references, plus the independent variable ``time``).
 
     Raises
     ------
@@ -185,14 +238,16 @@ def build_native_trajectory(trajectory_file: str | os.PathLike, cache_dir: str |
     root = ElementTree.fromstring(md_py)
     starts = {v.get("name"): float(v.find("Real").get("start", "0")) for v in root.iter("ScalarVariable")
               if v.find("Real") is not None}
-    sources = [_HERE / "native_trajectory.c", _HERE / "native_signals_fmi2.c"]
+    sources = [_HERE / "native_trajectory.c", _HERE / f"native_signals_fmi{fmi_version}.c"]
     series = traj.program().c_source("series")
     home = float(load_prototype(1).geometry.home)
     key = _digest(md_py, series, repr(home), text, *(s.read_bytes() for s in [*sources, _HERE / "native_signals.h"]))
     guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, key)) + "}"
     identifier = "NativeTrajectory"
-    md = _native_description(md_py, identifier, guid, "Reference slider trajectories, Fourier series of eq. (15) "
-                             "(native C, generated for one trajectory file)")
+    what = "Reference slider trajectories, Fourier series of eq. (15) (native C, generated for one trajectory file)"
+    vr_time = max(vrs.values()) + 1
+    md = (_native_description(md_py, identifier, guid, what) if fmi_version == 2
+          else _fmi3_description(md_py, identifier, guid, what, vr_time))
     name = path.name.replace("\\", "\\\\").replace('"', '\\"')
     header = "\n".join([
         "/* Generated by workbench/fmu/native_signals.py for one trajectory file. Do not edit. */",
@@ -205,16 +260,19 @@ def build_native_trajectory(trajectory_file: str | os.PathLike, cache_dir: str |
         f"static const unsigned char SOURCE_TEXT[] = {_c_array(text or b'0')};",
         f"static const size_t SOURCE_LEN = {len(text)};",
         f'const char SIGNAL_GUID[] = "{guid}";',
+        f"const unsigned int SIGNAL_VR_TIME = {vr_time};",
         series,
     ])
     target = Path(cache_dir or native_cache_dir()) / f"trajectory-{key[:16]}.fmu"
     if target.is_file():
         return target
-    return _compile_fmu(target, identifier, sources, "trajectory_generated.h", header, md)
+    return _compile_fmu(target, identifier, sources, "trajectory_generated.h", header, md, fmi_version=fmi_version)
 
 
-def build_native_sensor(cache_dir: str | os.PathLike | None = None) -> Path:
+def build_native_sensor(cache_dir: str | os.PathLike | None = None, fmi_version: int = 2) -> Path:
     """The native sensor FMU (built when missing), in ``cache_dir`` (default :func:`native_cache_dir`).
+
+    ``fmi_version`` 3 gives the same FMU as FMI 3.0 (as for :func:`build_native_trajectory`).
 
     Raises
     ------
@@ -231,13 +289,15 @@ def build_native_sensor(cache_dir: str | os.PathLike | None = None) -> Path:
     md_py = _python_description("sensor")
     vrs = _value_references(md_py)
     ks = range(1, N_CHANNELS + 1)
-    sources = [_HERE / "native_sensor.c", _HERE / "native_signals_fmi2.c"]
+    sources = [_HERE / "native_sensor.c", _HERE / f"native_signals_fmi{fmi_version}.c"]
     key = _digest(md_py, f"numpy {np.__version__}", lib[1].read_bytes(),
                   *(s.read_bytes() for s in [*sources, _HERE / "native_signals.h"]))
     guid = "{" + str(uuid.uuid5(GUID_NAMESPACE, key)) + "}"
     identifier = "NativeSensor"
-    md = _native_description(md_py, identifier, guid,
-                             "Seeded Gaussian noise and encoder quantisation on measured signals (native C)")
+    what = "Seeded Gaussian noise and encoder quantisation on measured signals (native C)"
+    vr_time = max(vrs.values()) + 1
+    md = (_native_description(md_py, identifier, guid, what) if fmi_version == 2
+          else _fmi3_description(md_py, identifier, guid, what, vr_time))
     header = "\n".join([
         "/* Generated by workbench/fmu/native_signals.py. Do not edit. */",
         f"#define N_CH {N_CHANNELS}",
@@ -245,13 +305,14 @@ def build_native_sensor(cache_dir: str | os.PathLike | None = None) -> Path:
         *(f"static const unsigned int VR_{p.upper()}[N_CH] = {_c_array(vrs[f'{v}{k}'] for k in ks)};"
           for p, v in (("u", "u"), ("y", "y"), ("sigma", "sigma"), ("res", "resolution"))),
         f'const char SIGNAL_GUID[] = "{guid}";',
+        f"const unsigned int SIGNAL_VR_TIME = {vr_time};",
         "",
     ])
     target = Path(cache_dir or native_cache_dir()) / f"sensor-{key[:16]}.fmu"
     if target.is_file():
         return target
     return _compile_fmu(target, identifier, sources, "sensor_generated.h", header, md, include=[lib[0]],
-                        libraries=[lib[1]])
+                        libraries=[lib[1]], fmi_version=fmi_version)
 
 
 def build_native_all() -> dict[str, Path | FMUError]:

@@ -255,3 +255,17 @@ def test_fmi3_natives_validate_and_equal_the_python_fmus(fmu_dir):
     assert np.array_equal(np.array(rows), _trajectory_rows(build_fmu("trajectory", fmu_dir), str(file), 3000, 1e-3))
     if sensor_library() is not None:
         assert validate_fmu(str(build_native_sensor(fmu_dir / "native", fmi_version=3))) == []
+
+
+@pytest.mark.parametrize("record, native", [('["ctrl.tau1", "plant.q1"]', True), ('["ctrl.loop_stable"]', False),
+                                            ('["ctrl.*"]', False)])
+def test_controller_stays_python_when_its_report_outputs_are_used(tmp_path, record, native):
+    from workbench.cosim.implementation import apply_implementations
+    from workbench.cosim.scenario import load_scenario
+
+    f = tmp_path / "s.toml"
+    f.write_text(f'extends = "{ROOT / "scenarios" / "paper" / "base.toml"}"\nrecord = {record}\n'
+                 f'[fmus.ctrl.parameters]\nprototype = "3"\nmodel = "{ROOT / "models/identified/prototype3/complete.toml"}"\n')
+    chosen = apply_implementations(load_scenario(f))
+    assert chosen.used["ctrl"] == ("native" if native else "python")
+    assert native or "report output" in chosen.notes[0]

@@ -23,8 +23,9 @@ Each is equal to its Python FMU on the same inputs, bit for bit (the tests
 check it), so a run gives the same results either way. Where the native form
 cannot run, the Python FMU runs and the reason is given: no C compiler
 (``$CC``, else ``cc``; said once per process through :mod:`logging`), a
-controller with no native form (gains designed from ``bandwidth_hz``), a
-trajectory FMU without a file. ``WORKBENCH_FMUS=python`` in the environment
+controller with no native form (gains designed from ``bandwidth_hz``; a
+scenario that records or connects one of the Python controller's report
+outputs, such as ``ctrl.loop_stable`` or ``ctrl.*``), a trajectory FMU without a file. ``WORKBENCH_FMUS=python`` in the environment
 runs the Python FMUs whatever a scenario asks for (a batch's workers inherit
 it). :attr:`Implementations.used` says which ran,
 per FMU; :func:`workbench.cosim.run.run_scenario` writes it to the run's
@@ -76,6 +77,18 @@ def _say_once(message: str) -> None:
         _LOG.warning("%s", message)
 
 
+#: The Python controller's variables that its native form has too (the others are report outputs).
+_CONTROLLER_SHARED = {f"{n}{i}" for n in ("q", "dq", "qd", "dqd", "ddqd", "tau", "Kp", "Kd") for i in (1, 2, 3)}
+
+
+def _uses_report_outputs(scenario: Scenario, name: str) -> str:
+    """The first record or connection of a Python controller's variable its native form lacks, or ''."""
+    refs = [r for r in scenario.record if r.partition(".")[0] == name]
+    refs += [c.src for c in scenario.connections if c.src_fmu == name]
+    refs += [c.dst for c in scenario.connections if c.dst_fmu == name]
+    return next((r for r in refs if r.partition(".")[2] not in _CONTROLLER_SHARED), "")
+
+
 def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     from workbench.control.spec import ControllerSpec
     from workbench.fmu.native import native_controller_source, write_native_controller
@@ -97,7 +110,7 @@ def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     target = native_cache_dir() / f"controller-{key}.fmu"
     if not target.is_file():
         target.parent.mkdir(parents=True, exist_ok=True)
-        part = target.with_name(f".{target.name}.{id(gen)}")
+        part = target.with_name(f".{target.name}.{os.getpid()}")
         write_native_controller(loaded, prototype.geometry, part, compiler=native_compiler(), fold_model=True)
         part.replace(target)
     params = [(k, v) for k, v in spec.parameters if k.startswith(("Kp", "Kd"))]
@@ -105,7 +118,7 @@ def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     return FMUSpec(spec.name, str(target), False, tuple(params), spec.order, ()), ""
 
 
-def _native(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
+def _native(spec: FMUSpec, scenario: Scenario) -> tuple[FMUSpec | None, str]:
     from workbench.fmu import native_signals
 
     if spec.source == "trajectory":
@@ -117,6 +130,9 @@ def _native(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     if spec.source == "sensor":
         return replace(spec, source=str(native_signals.build_native_sensor()), builtin=False), ""
     if spec.source == "controller":
+        used = _uses_report_outputs(scenario, spec.name)
+        if used:
+            return None, f"{used} is a report output of the Python controller, which the native one does not have"
         return _native_controller(spec)
     return None, f"the workbench FMU {spec.source!r} has no native form"
 
@@ -153,7 +169,7 @@ def apply_implementations(scenario: Scenario) -> Implementations:
                 _say_once(note)
             else:
                 try:
-                    new, note = _native(spec)
+                    new, note = _native(spec, scenario)
                 except (FMUError, WorkbenchError, OSError) as exc:
                     new, note = None, f"the native form failed to build ({exc})"
                 if new is None:

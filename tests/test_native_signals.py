@@ -178,6 +178,7 @@ def _summary(path: Path) -> list[dict]:
 def test_short_study_matrix_same_summary_native_or_python(tmp_path, monkeypatch):
     from workbench.batch.execute import BatchOptions, run_batch
     from workbench.batch.report import write_summary_csv
+    from workbench.study.implementations import implementation_counts
 
     base = tmp_path / "base.toml"
     base.write_text(f'extends = "{ROOT / "scenarios" / "paper" / "base.toml"}"\nstop = 1.0\n')
@@ -191,6 +192,8 @@ def test_short_study_matrix_same_summary_native_or_python(tmp_path, monkeypatch)
         out[impl] = _summary(write_summary_csv(batch, tmp_path / f"{impl}.csv"))
         used = {o.run_id: o for o in batch.outcomes}
         assert len(used) == 6 and all(o.status == "ok" for o in batch.outcomes)
+        counts = implementation_counts(batch)  # what the study's report says ran
+        assert counts["traj"] == {impl: 6} and counts["ctrl"] == {impl: 6}
     import json
 
     ran = json.loads((tmp_path / "native" / "runs" / "prototype-3_model-complete_seed-0" / "summary.json").read_text())

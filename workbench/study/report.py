@@ -102,6 +102,9 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
              f"{options.identification_time_s:.1f} s, runs {batch.wall_time_s:.1f} s. Data: "
              "<a href='summary.csv'>summary.csv</a>, <a href='verdict.csv'>verdict.csv</a>, "
              "<a href='identification.csv'>identification.csv</a>, <a href='table_rms.csv'>table_rms.csv</a>.</p>"]
+    from workbench.study.implementations import implementation_paragraph
+
+    parts.append(implementation_paragraph(batch))
     parts.append(_section("Verdicts", lambda: sections.verdicts_section(rms, protos, levels, out, idents)))
     parts.append(_section("Identifications", lambda: sections.identification_section(idents, out, rms)))
     parts.append(_section("Tables V-VII", lambda: sections.rms_section(rms, protos, level, out)))

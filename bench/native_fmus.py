@@ -3,8 +3,9 @@
 Prints, for the trajectory FMU (test trajectory 1), the sensor FMU (the
 study's noise and encoder settings) and the controller FMU (PD+ with
 Prototype 3's Model 1, ``models/identified/prototype3/complete.toml``), the
-wall time of one communication step as a master makes it (set the inputs,
-``doStep``, get the outputs) through fmpy's FMI 2 calls, for the Python FMU
+wall time of one communication step as the workbench's master makes it (set
+the inputs, ``doStep``, get the outputs, through the master's raw ctypes calls,
+:mod:`workbench.fmi.raw`), for the Python FMU
 and for its native form (:mod:`workbench.cosim.implementation`), best of a
 few repeats, with the reference workload beside it. Asserts nothing.
 
@@ -29,8 +30,11 @@ __all__ = ["step_cost", "main"]
 
 def step_cost(path: Path, parameters: dict, inputs: list[str], outputs: list[str], steps: int, repeat: int) -> float:
     """Best microseconds per set + doStep + get of one FMU over ``steps`` steps."""
+    import numpy as np
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
+
+    from workbench.fmi.raw import RawCalls2
 
     md = read_model_description(str(path))
     vr = {v.name: v for v in md.modelVariables}
@@ -46,6 +50,8 @@ def step_cost(path: Path, parameters: dict, inputs: list[str], outputs: list[str
             v = vr[name]
             if v.type == "String":
                 s.setString([v.valueReference], [value])
+            elif v.type == "Boolean":
+                s.setBoolean([v.valueReference], [bool(value)])
             elif v.type == "Integer":
                 s.setInteger([v.valueReference], [int(value)])
             else:
@@ -56,13 +62,17 @@ def step_cost(path: Path, parameters: dict, inputs: list[str], outputs: list[str
         if ins:
             s.setReal(ins, values)
         s.exitInitializationMode()
+        raw = RawCalls2(s)
+        write = raw.real_writer(ins, np.array(values, dtype=float)) if ins else None
+        read = raw.real_reader(outs, np.zeros(len(outs)))
+        step = raw.stepper()
         t, h = 0.0, 1e-3
         t0 = time.perf_counter()
         for _ in range(steps):
-            if ins:
-                s.setReal(ins, values)
-            s.doStep(t, h)
-            s.getReal(outs)
+            if write is not None:
+                write()
+            step(t, h, 1)
+            read()
             t += h
         best = min(best, (time.perf_counter() - t0) / steps * 1e6)
         s.terminate()
@@ -99,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
             "sens": ([f"u{k}" for k in range(1, 7)], [f"y{k}" for k in range(1, 7)]),
             "ctrl": ([f"{p}{i}" for p in ("q", "dq", "qd", "dqd", "ddqd") for i in j], [f"tau{i}" for i in j]),
         }
-        print(f"us per step (set inputs + doStep + get outputs, fmpy FMI 2 calls), best of {args.repeat} x {args.steps} steps")
+        print(f"us per step (set inputs + doStep + get outputs, the master's raw FMI 2 calls), best of {args.repeat} x {args.steps} steps")
         for name, (ins, outs) in cases.items():
             py = sc.fmu(name)
             nat = native.scenario.fmu(name)

@@ -135,6 +135,7 @@ def test_without_a_compiler_the_python_fmus_run(monkeypatch, caplog):
     from workbench.cosim.scenario import load_scenario
 
     monkeypatch.setenv("CC", "/nonexistent/cc")
+    monkeypatch.delenv("WORKBENCH_FMUS_SAID", raising=False)
     monkeypatch.setattr(implementation, "_SAID", set())
     sc = load_scenario(ROOT / "scenarios" / "paper" / "base.toml")
     with caplog.at_level(logging.WARNING, logger="workbench.cosim.implementation"):

@@ -72,9 +72,12 @@ class Implementations:
 
 
 def _say_once(message: str) -> None:
+    """Log ``message`` once per process tree: the processes a batch starts after it was said keep quiet."""
     if message not in _SAID:
         _SAID.add(message)
-        _LOG.warning("%s", message)
+        if os.environ.get("WORKBENCH_FMUS_SAID") != "1":
+            os.environ["WORKBENCH_FMUS_SAID"] = "1"  # inherited by the batch's workers
+            _LOG.warning("%s", message)
 
 
 #: The Python controller's variables that its native form has too (the others are report outputs).

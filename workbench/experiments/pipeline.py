@@ -286,6 +286,7 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
             combinations=tuple(combos[i] for i in idx), smoothing_velocity=SMOOTHING_VELOCITY,
             prototype=prototype.name, provenance=prov,
             weights=tuple(weights[i] for i in idx) if weights else (),
+            covariance=np.array(step.result.covariance),
         )
 
     say("feasibility of Model 1")

@@ -17,6 +17,7 @@ Model file format (TOML, SI units)::
     kind = "reduced"                 # "complete", "reduced" or "true"
     prototype = "prototype1"
     smoothing_velocity = 0.001       # regularisation of sign() in Fc columns, m/s
+    covariance = [[3.84, 0.12], [0.12, 0.25]]   # optional: the estimate's covariance, rows in parameter order
 
     [provenance]                     # free-form: trajectories, noise, seed, versions
 
@@ -32,6 +33,13 @@ A parameter of a simplified model (tied legs, see
 regressor columns; its table then also has
 ``weights = { m2 = 0.333333333333, m5 = 0.333333333333, m7 = 0.333333333333 }``
 (``column`` names the first of them).
+
+``covariance`` (optional) is the covariance of the identified values, as the
+identification's weighted least squares reports it: an n x n array of rows
+in the order of the ``[parameters]`` tables, symmetric (to
+:data:`COVARIANCE_TOLERANCE` relative to its largest entry), finite and
+positive semidefinite (its least eigenvalue at least ``-COVARIANCE_TOLERANCE``
+times its largest).
 """
 
 from __future__ import annotations
@@ -49,11 +57,17 @@ from workbench.robot import dynamics as dyn
 from workbench.robot.kinematics import Configuration
 from workbench.robot.prototype import Geometry, Prototype
 
-__all__ = ["MODEL_KINDS", "DynamicModel", "true_model", "load_model", "save_model", "format_combination"]
+__all__ = ["MODEL_KINDS", "COVARIANCE_TOLERANCE", "DynamicModel", "true_model", "load_model", "save_model",
+           "check_covariance", "format_combination"]
 
 MODEL_KINDS = ("true", "complete", "reduced")
 
-_MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "provenance", "parameters")
+_MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "covariance", "provenance", "parameters")
+
+#: Relative tolerance of a model file's covariance: asymmetry relative to its largest entry, and a negative
+#: eigenvalue relative to its largest one (a covariance written with 17 digits round-trips exactly; a
+#: matrix printed with fewer digits or computed in another order is symmetric and PSD to about 1e-12).
+COVARIANCE_TOLERANCE = 1e-9
 _PARAMETER_KEYS = ("column", "definition", "combination", "value", "std", "weights")
 
 
@@ -104,6 +118,9 @@ class DynamicModel:
         Per parameter, ``{column name: weight}`` of the regressor columns it
         multiplies; empty (the default): each parameter multiplies its
         ``column`` with weight 1.
+    covariance : ndarray or None
+        Shape (size, size), in the order of ``keys``: the covariance of the
+        identified values (weighted least squares), None when not known.
     """
 
     name: str
@@ -117,6 +134,7 @@ class DynamicModel:
     prototype: str = ""
     provenance: dict = field(default_factory=dict, compare=False)
     weights: tuple[dict, ...] = ()
+    covariance: np.ndarray | None = field(default=None, compare=False)
 
     @property
     def column_indices(self) -> np.ndarray:
@@ -156,7 +174,7 @@ class DynamicModel:
                     comb[k] = comb.get(k, 0.0) + basis[j, i] * c
             combos.append(comb)
         return replace(self, keys=names, columns=names, values=phi[idx], std=None, combinations=tuple(combos),
-                       weights=())
+                       weights=(), covariance=None)
 
     @property
     def size(self) -> int:
@@ -297,6 +315,7 @@ def load_model(path: str | Path) -> DynamicModel:
     if isinstance(sv, bool) or not isinstance(sv, (int, float)) or not sv > 0:
         raise ModelFileError(path, "smoothing_velocity", f"expected a positive number, got {sv!r}")
     stds_arr = np.array(stds)
+    covariance = _read_covariance(path, data.get("covariance"), len(keys)) if "covariance" in data else None
     return DynamicModel(
         name=str(data.get("name", path.stem)),
         kind=kind,
@@ -309,7 +328,40 @@ def load_model(path: str | Path) -> DynamicModel:
         prototype=str(data.get("prototype", "")),
         provenance=dict(prov),
         weights=tuple(weights) if any(w != {c: 1.0} for w, c in zip(weights, columns)) else (),
+        covariance=covariance,
     )
+
+
+def _read_covariance(path: Path, rows, n: int) -> np.ndarray:
+    """The ``covariance`` key of a model file, checked: n x n, finite, symmetric and PSD to the tolerance."""
+    if (not isinstance(rows, list) or len(rows) != n or not all(isinstance(r, list) and len(r) == n for r in rows)
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for r in rows for v in r)):
+        raise ModelFileError(path, "covariance", f"an array of {n} rows of {n} numbers (one per parameter), "
+                                                 f"got {a_value(rows)}")
+    return check_covariance(np.array(rows, dtype=float), lambda what: ModelFileError(path, "covariance", what))
+
+
+def check_covariance(cov: np.ndarray, fail=None) -> np.ndarray:
+    """``cov`` if it is a valid covariance (finite, square, symmetric, PSD to :data:`COVARIANCE_TOLERANCE`).
+
+    ``fail(expected)`` makes the exception raised (default: ``ValueError``).
+    """
+    fail = fail or ValueError
+    cov = np.asarray(cov, dtype=float)
+    if cov.ndim != 2 or cov.shape[0] != cov.shape[1]:
+        raise fail(f"a square matrix, got shape {cov.shape}")
+    if not np.all(np.isfinite(cov)):
+        raise fail("finite numbers, got NaN or infinity")
+    scale = float(np.max(np.abs(cov))) if cov.size else 0.0
+    asym = float(np.max(np.abs(cov - cov.T))) if cov.size else 0.0
+    if asym > COVARIANCE_TOLERANCE * scale:
+        raise fail(f"a symmetric matrix (to {COVARIANCE_TOLERANCE:g} of its largest entry), asymmetric by {asym:.3g}")
+    if cov.size:
+        eig = np.linalg.eigvalsh(0.5 * (cov + cov.T))
+        if eig[0] < -COVARIANCE_TOLERANCE * max(float(eig[-1]), 0.0):
+            raise fail(f"a positive semidefinite matrix, its least eigenvalue is {eig[0]:.3g} "
+                       f"(largest {eig[-1]:.3g})")
+    return cov
 
 
 def _toml_value(v) -> str:
@@ -338,6 +390,15 @@ def save_model(model: DynamicModel, path: str | Path, header: str = "") -> Path:
         f"kind = {_toml_value(model.kind)}",
         f"prototype = {_toml_value(model.prototype)}",
         f"smoothing_velocity = {_toml_value(model.smoothing_velocity)}",
+    ]
+    if model.covariance is not None:
+        cov = np.asarray(model.covariance, dtype=float)
+        if cov.shape != (model.size, model.size):
+            raise ValueError(f"model {model.name}: covariance of shape {cov.shape}, expected {(model.size,) * 2}")
+        lines.append("covariance = [")
+        lines += [f"  {_toml_value([float(v) for v in row])}," for row in cov]
+        lines.append("]")
+    lines += [
         "",
         "[provenance]",
     ]

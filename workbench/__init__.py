@@ -13,7 +13,10 @@ that needs them)::
 * :func:`run_batch` runs a matrix and writes its report
   (:class:`~workbench.batch.execute.BatchResult`);
 * :func:`export_controller` writes a controller FMU from a
-  :class:`ControllerExport`.
+  :class:`ControllerExport`;
+* :func:`robustness` runs the PD+ loop with draws from an identified model's
+  covariance (:class:`RobustnessOptions`,
+  :class:`~workbench.study.robustness.RobustnessResult`).
 
 The results offer ``to_pandas()`` (pandas is optional: install it to use it)
 and ``plot()`` (matplotlib).
@@ -39,6 +42,8 @@ _LAZY = {
     "MasterOptions": "workbench.cosim.master",
     "BatchOptions": "workbench.batch.execute",
     "IdentifyJob": "workbench.experiments.job",
+    "robustness": "workbench.api",
+    "RobustnessOptions": "workbench.study.robustness",
 }
 
 __all__ = ["WorkbenchError", "__version__", *_LAZY]

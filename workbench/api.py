@@ -1,4 +1,4 @@
-"""The workbench as a library: load and run a scenario, identify a prototype, run a matrix, export a controller.
+"""The workbench as a library: load and run a scenario, identify a prototype, run a matrix, robustness, export a controller.
 
 These are the functions ``from workbench import ...`` gives (see the package's
 docstring); each takes typed options and returns a result object with
@@ -19,8 +19,9 @@ from workbench.cosim.outcome import RunResult
 from workbench.cosim.scenario import load_scenario
 from workbench.cosim.scenario_types import Scenario
 from workbench.experiments.job import IdentifiedPrototype, IdentifyJob, identify_prototype
+from workbench.study.robustness import RobustnessOptions, RobustnessResult
 
-__all__ = ["ScenarioRun", "load_scenario", "run_scenario", "identify", "run_batch"]
+__all__ = ["ScenarioRun", "load_scenario", "run_scenario", "identify", "run_batch", "robustness"]
 
 
 @dataclass(frozen=True)
@@ -143,3 +144,28 @@ def run_batch(matrix: str | Path, output: str | Path | None = None, options: Bat
 
         write_report(result)
     return result
+
+
+def robustness(model_file: str | Path, output: str | Path | None = None,
+               options: RobustnessOptions = RobustnessOptions()) -> RobustnessResult:
+    """Draw parameter sets from an identified model's covariance, run PD+ with each, and write the report.
+
+    Parameters
+    ----------
+    model_file : path-like
+        A model file with a ``covariance`` (as ``workbench identify`` writes them).
+    output : path-like, optional
+        Output folder (default ``runs/robustness/<file stem>``): ``index.html``, ``robustness.json``,
+        ``draws.csv``, ``sensitivity.csv`` and the batch's ``runs/``.
+    options : RobustnessOptions
+        Draws, seed, scenario, threshold, what to do with inconsistent draws, sensitivity, executors.
+
+    Returns
+    -------
+    RobustnessResult
+        ``to_pandas()``: one row per draw; ``plot()``: the RMS distribution.
+    """
+    from workbench.study.robustness import run_robustness
+
+    out = Path(output) if output else Path("runs") / "robustness" / Path(model_file).stem
+    return run_robustness(model_file, out, options)

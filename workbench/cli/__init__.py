@@ -42,6 +42,7 @@ COMMAND_MODULES = [
     "workbench.cli.validate",
     "workbench.cli.batch",
     "workbench.cli.study",
+    "workbench.cli.robustness",
 ]
 
 

@@ -283,7 +283,7 @@ class RobustnessResult:
         p, z = k / n, 1.959964
         centre = (p + z * z / (2 * n)) / (1 + z * z / n)
         half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-        return p, max(0.0, centre - half), min(1.0, centre + half)
+        return p, 0.0 if k == 0 else max(0.0, centre - half), 1.0 if k == n else min(1.0, centre + half)
 
     def most_sensitive(self, k: int = 3) -> tuple[SensitivityRow, ...]:
         """The ``k`` parameters whose one-standard-deviation step changes the RMS most."""
@@ -526,11 +526,16 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
               "workbench robustness")
     axis: dict[str, dict] = {TRUE: {f"fmus.{ctrl}.parameters.model": "true"},
                              NOMINAL: {f"fmus.{ctrl}.parameters.model": f"file:{path}"}}
-    for d in draws:
+    for k, d in enumerate(draws):
         if d.status == "failed":
             continue
         f = save_model(replace(model, name=f"{model.name}-{_draw_name(d.index)}", values=d.run_values, std=None,
                                covariance=None), ddir / f"{_draw_name(d.index)}.toml", header=header)
+        try:  # what the controller will read: a draw it refuses (a negative J, say) fails here, not the batch
+            load_model(f)
+        except ModelFileError as exc:
+            draws[k] = replace(d, status="failed", error=f"the controller refuses it: {exc.key}: {exc.expected}")
+            continue
         axis[_draw_name(d.index)] = {f"fmus.{ctrl}.parameters.model": f"file:{f}"}
     std = np.sqrt(np.clip(np.diag(model.covariance), 0.0, None))
     if options.sensitivity:

@@ -1,6 +1,7 @@
 """The study: the verdict rule, the study matrices, and one small study end to end."""
 
 import csv
+import json
 import math
 from pathlib import Path
 
@@ -95,7 +96,7 @@ def test_exclude_refuses_unknown_axes_and_values(tmp_path):
 def small_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
     code = cli_main(["study", "-o", str(out), "--only", "prototype=1", "--only", "trajectory=1",
-                     "--only", "seed=0,1", "--progress", "off"])
+                     "--only", "seed=0,1", "--progress", "off", "--robustness-draws", "2"])
     return out, code
 
 
@@ -127,7 +128,12 @@ def test_small_study_report_answers_first_without_machine_paths(small_study):
     out, _ = small_study
     page = (out / "index.html").read_text()
     assert page.index("Verdict") < page.index("Table V") < page.index("Table VIII") < page.index("Table II")
-    for fig in ("fig4.png", "fig5.png", "fig8.png", "fig9.png"):
+    # the robustness section: Models 1 and 2 of seed 0, two draws each, on one figure
+    assert page.index("Table V") < page.index("Robustness to the identification") < page.index("Table VIII")
+    for kind in ("complete", "reduced"):
+        rob = json.loads((out / "robustness" / "prototype1" / kind / "robustness.json").read_text())
+        assert rob["draws"] == 2 and rob["n_ok"] == 2 and rob["seed"] == 0
+    for fig in ("fig4.png", "fig5.png", "fig8.png", "fig9.png", "robustness_prototype1.png"):
         assert (out / fig).is_file() and fig in page
     assert "Commit " in page and "numpy " in page  # the footer
     repo = str(Path(__file__).resolve().parents[1])

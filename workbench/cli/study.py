@@ -38,6 +38,8 @@ def add_subcommand(subparsers) -> None:
     s.add_argument("--rig", action="store_true",
                    help="run the paper's Section V on the rig prototype, with the effect ablation "
                         "(scenarios/rig/matrix.toml; default output runs/rig)")
+    s.add_argument("--robustness-draws", type=int, default=50, metavar="N",
+                   help="draws per model of the robustness section (Models 1-3 of the first seed; default 50, 0: none)")
     add_run_options(s)
     s.set_defaults(func=study_main)
 
@@ -61,7 +63,8 @@ def study_main(args) -> int:
     opts = StudyOptions(matrix=matrix, output=out, workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
                         progress=args.progress, only=parse_only(args.only), report_only=args.report_only,
-                        timeout=args.timeout, isolate=not args.in_process)
+                        timeout=args.timeout, isolate=not args.in_process,
+                        robustness_draws=max(0, args.robustness_draws))
     res = run_study(opts, progress=lambda msg: console.print(f"[dim]{msg}[/dim]"))
     b = res.batch
     n = len(b.outcomes)

@@ -47,10 +47,13 @@ class StudyReportOptions:
         The folder of the identified models (``{identified}`` of the matrix).
     identification_time_s : float
         Wall time of the identifications, for the report's first lines (NaN: not known).
+    robustness_root : Path or None
+        The robustness studies' folder (:func:`workbench.study.robustness.study_robustness`), if any.
     """
 
     models_root: Path
     identification_time_s: float = math.nan
+    robustness_root: Path | None = None
 
 
 def _section(title: str, make: Callable[[], str]) -> str:
@@ -105,6 +108,10 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
     parts.append(_section("Verdicts", lambda: sections.verdicts_section(rms, protos, levels, out, idents)))
     parts.append(_section("Identifications", lambda: sections.identification_section(idents, out, rms)))
     parts.append(_section("Tables V-VII", lambda: sections.rms_section(rms, protos, level, out)))
+    if options.robustness_root is not None:
+        from workbench.study.robustness_report import study_section
+
+        parts.append(_section("Robustness", lambda: study_section(options.robustness_root, protos, out)))
     parts.append(_section("Noise sweep", lambda: sections.sweep_section(rms, idents, protos, levels, out)))
     parts.append(_section("Table VIII", lambda: sections.table_viii_section(idents, models_root, protos)))
     parts.append(_section("Table II", lambda: sections.table_ii_section(idents, models_root, protos)))

@@ -52,7 +52,8 @@ from workbench.robot.model import DynamicModel
 
 __all__ = ["INCONSISTENT_ACTIONS", "RobustnessOptions", "DrawOutcome", "SensitivityRow", "Envelope",
            "RobustnessResult", "default_scenario", "draw_parameters", "rigid_body_eigenvalue",
-           "ConsistentProjection", "run_robustness"]
+           "ConsistentProjection", "run_robustness", "STUDY_MODELS", "StoredRobustness", "read_robustness",
+           "study_robustness"]
 
 #: What is done with a physically inconsistent draw: run as drawn, or projected to the nearest consistent point.
 INCONSISTENT_ACTIONS = ("run", "project")
@@ -286,8 +287,8 @@ class RobustnessResult:
         return p, 0.0 if k == 0 else max(0.0, centre - half), 1.0 if k == n else min(1.0, centre + half)
 
     def most_sensitive(self, k: int = 3) -> tuple[SensitivityRow, ...]:
-        """The ``k`` parameters whose one-standard-deviation step changes the RMS most."""
-        rows = [r for r in self.sensitivity if math.isfinite(r.step_effect_mm)]
+        """The ``k`` parameters whose one-standard-deviation step changes the RMS most (fewer when fewer change it)."""
+        rows = [r for r in self.sensitivity if math.isfinite(r.step_effect_mm) and r.step_effect_mm > 0]
         return tuple(sorted(rows, key=lambda r: -r.step_effect_mm)[:k])
 
     def summary(self) -> dict:
@@ -656,3 +657,77 @@ def _envelope(out: Path, scenario, draws: list[DrawOutcome], by: dict) -> Envelo
             nominal = None
     return Envelope(t_ref, np.percentile(a, LOW, axis=0), np.median(a, axis=0), np.percentile(a, HIGH, axis=0),
                     np.max(a, axis=0), nominal)
+
+
+#: The identified models a study's robustness section compares, in order (whichever exist): Models 1, 2, 3.
+STUDY_MODELS = ("complete", "reduced", "consistent")
+
+
+@dataclass(frozen=True)
+class StoredRobustness:
+    """A robustness study read back from its folder (``robustness.json`` and ``draws.csv``), for the study's report.
+
+    Attributes
+    ----------
+    folder : Path
+    summary : dict
+        :meth:`RobustnessResult.summary`.
+    rms : ndarray
+        RMS errors (mm) of the successful draws.
+    """
+
+    folder: Path
+    summary: dict
+    rms: np.ndarray
+
+    @property
+    def nominal_rms_mm(self) -> float:
+        v = self.summary.get("nominal_rms_mm")
+        return math.nan if v is None else float(v)
+
+    @property
+    def true_rms_mm(self) -> float:
+        v = self.summary.get("true_rms_mm")
+        return math.nan if v is None else float(v)
+
+
+def read_robustness(folder: str | Path) -> StoredRobustness | None:
+    """The study in ``folder`` (None when it has no ``robustness.json`` and ``draws.csv``)."""
+    import csv
+
+    folder = Path(folder)
+    try:
+        summary = json.loads((folder / "robustness.json").read_text())
+        with open(folder / "draws.csv") as fh:
+            rows = list(csv.DictReader(fh))
+    except (OSError, ValueError):
+        return None
+    rms = np.array([float(r["rms_error_mm"]) for r in rows if r["status"] == "ok"])
+    return StoredRobustness(folder, summary, rms[np.isfinite(rms)])
+
+
+def study_robustness(models_root: str | Path, prototypes, seed: int, out_root: str | Path, scenario: Path,
+                     draws: int, run: BatchOptions, progress: Callable[[str], None] | None = None) -> list[Path]:
+    """The study's robustness runs: per prototype, each of Models 1-3 identified with ``seed`` that exists.
+
+    Each runs ``draws`` draws (seed 0, no sensitivity steps: ``workbench robustness`` gives those) in the
+    study's ``scenario`` into ``out_root/prototype<P>/<model>/``; a model without a covariance, or a study
+    that fails, is said through ``progress`` and left out. Returns the folders written.
+    """
+    say = progress or (lambda msg: None)
+    done = []
+    for p in prototypes:
+        for kind in STUDY_MODELS:
+            f = Path(models_root) / "noise1" / f"prototype{p}" / f"seed{seed}" / f"{kind}.toml"
+            if not f.is_file():
+                continue
+            dest = Path(out_root) / f"prototype{p}" / kind
+            say(f"robustness: prototype {p}, {kind}: {draws} draws")
+            try:
+                run_robustness(f, dest, RobustnessOptions(draws=draws, seed=0, prototype=str(p), scenario=scenario,
+                                                          sensitivity=False, run=run))
+            except WorkbenchError as exc:
+                say(f"robustness: prototype {p}, {kind}: not run ({exc})")
+                continue
+            done.append(dest)
+    return done

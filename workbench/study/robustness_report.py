@@ -21,7 +21,7 @@ from workbench.batch.figures import drawn, png_bytes, pyplot
 from workbench.study.page import CSS, fmt, footer, img, relative, table, write_csv
 
 __all__ = ["plot_distribution", "plot_envelope", "plot_sensitivity", "write_robustness_report",
-           "distribution_rows", "models_figure"]
+           "distribution_rows", "models_figure", "study_section"]
 
 
 def plot_distribution(result, ax=None):
@@ -225,3 +225,57 @@ def write_robustness_report(result) -> Path:
     index = out / "index.html"
     index.write_text(doc)
     return index
+
+
+def _stored_row(label: str, s) -> list[str]:
+    d = s.summary
+    true = s.true_rms_mm
+    p2 = float(np.mean(s.rms > 2 * true)) if s.rms.size and math.isfinite(true) else math.nan
+    v = {k: (math.nan if d.get(k) is None else float(d[k])) for k in ("rms_median_mm", "rms_p5_mm", "rms_p95_mm",
+                                                                       "rms_worst_mm")}
+    return [label, str(d.get("n_parameters", "")), f"{d.get('n_ok', 0)} / {d.get('n_failed', 0)}",
+            fmt(s.nominal_rms_mm), fmt(v["rms_median_mm"]), f"{fmt(v['rms_p5_mm'])} - {fmt(v['rms_p95_mm'])}",
+            fmt(v["rms_worst_mm"]), fmt(true), fmt(p2, 3), f"{d.get('n_inconsistent', 0)} of {d.get('draws', 0)}"]
+
+
+def study_section(root: str | Path, protos, out: Path) -> str:
+    """The study's section: per prototype, Models 1, 2 and 3 (whichever were run) on one figure and in a table.
+
+    Reads ``root/prototype<P>/<model>/`` (:func:`workbench.study.robustness.study_robustness`); empty when
+    nothing was run there.
+    """
+    from workbench.study.page import MODEL_LABELS
+    from workbench.study.robustness import STUDY_MODELS, read_robustness
+
+    labels = {**MODEL_LABELS, "consistent": "Model 3 (consistent)"}
+    root = Path(root)
+    parts = []
+    for p in protos:
+        found = [(k, read_robustness(root / f"prototype{p}" / k)) for k in STUDY_MODELS]
+        found = [(k, s) for k, s in found if s is not None]
+        if not found:
+            continue
+        rows = [_stored_row(labels.get(k, k), s) for k, s in found]
+        d0 = found[0][1].summary
+        parts.append(f"<h3>Prototype {html.escape(str(p))}</h3>")
+        parts.append(table(["model", "parameters", "draws ok / failed", "nominal RMS (mm)", "median (mm)",
+                            "5-95 % (mm)", "worst (mm)", "true model (mm)", "P(RMS > 2 x true)", "inconsistent"],
+                           rows))
+        best = min(found, key=lambda ks: (lambda q: q if math.isfinite(q) else math.inf)(
+            float(np.percentile(ks[1].rms, 95)) if ks[1].rms.size else math.nan))
+        parts.append(f"<p>Most robust to its own uncertainty (lowest 95th percentile): "
+                     f"{html.escape(labels.get(best[0], best[0]))}. Details: "
+                     + ", ".join(f"<code>{html.escape(relative(s.folder / 'index.html'))}</code>" for _, s in found)
+                     + f"; {d0.get('draws', '')} draws each (seed {d0.get('seed', '')}), inconsistent draws "
+                       f"{'run as drawn' if d0.get('inconsistent_action') == 'run' else 'projected'}.</p>")
+        parts.append(_figure(f"Prototype {p}: RMS over the draws of each model", f"robustness_prototype{p}.png", out,
+                             lambda found=found, p=p: models_figure(
+                                 [s for _, s in found], [labels.get(k, k) for k, _ in found],
+                                 f"Prototype {p}: PD+ with draws from each model's covariance")))
+    if not parts:
+        return ""
+    return ("<h2>Robustness to the identification's uncertainty</h2><p class='note'>Each model of the first "
+            "identification seed, drawn from its estimate and covariance (the identification's weighted least "
+            "squares), run as the PD+ controller's model in the study's loop (test trajectory 1): which model's "
+            "controller is most robust to its own uncertainty. The sensitivity of each parameter: "
+            "<code>workbench robustness MODEL</code>.</p>" + "".join(parts))

@@ -79,6 +79,9 @@ class StudyOptions:
         Wall-clock limit per run (s): a run past it fails, naming the FMU.
     isolate : bool
         Step each run's FMUs in a child of its worker (a crashing FMU fails that run only).
+    robustness_draws : int
+        Draws per model of the robustness section (:mod:`.robustness`: Models 1-3 of the first seed per
+        prototype, in the matrix's base scenario; into ``output/robustness/``); 0: none.
     """
 
     matrix: Path = field(default_factory=default_matrix)
@@ -92,6 +95,7 @@ class StudyOptions:
     report_only: bool = False
     timeout: float | None = None
     isolate: bool = True
+    robustness_draws: int = 50
 
 
 @dataclass(frozen=True)
@@ -187,5 +191,21 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
                              force=options.force, progress=options.progress, timeout=options.timeout,
                              isolate=options.isolate)
         batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables)
-    index = write_study_report(batch, idents, StudyReportOptions(models_root, t_id))
+        if options.robustness_draws > 0:
+            _robustness(batch, idents, models_root, out, options, bopts, say)
+    index = write_study_report(batch, idents, StudyReportOptions(models_root, t_id, out / "robustness"))
     return StudyResult(batch, idents, index, t_id, time.perf_counter() - t0)
+
+
+def _robustness(batch, idents, models_root: Path, out: Path, options: StudyOptions, bopts, say) -> None:
+    """The robustness section's runs: Models 1-3 of the first seed of each prototype (not the rig's)."""
+    from workbench.study.identified import is_rig
+    from workbench.study.robustness import study_robustness
+
+    from dataclasses import replace
+
+    seeds = sorted({s.seed for s in idents if s.simplify and s.effects == ABLATION_BASE and s.level == "1"})
+    protos = sorted({s.prototype for s in idents if s.simplify and not is_rig(s.prototype)})
+    if seeds and protos:
+        study_robustness(models_root, protos, seeds[0], out / "robustness", batch.matrix.base, options.robustness_draws,
+                         replace(bopts, progress="off" if options.progress == "off" else bopts.progress), say)

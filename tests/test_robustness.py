@@ -29,6 +29,7 @@ from workbench.study.robustness import (
     ConsistentProjection,
     RobustnessOptions,
     draw_parameters,
+    prepare_draws,
     rigid_body_eigenvalue,
     run_robustness,
 )
@@ -130,6 +131,22 @@ def test_projection_makes_an_inconsistent_draw_consistent(tmp_path):
     # at every pose to about that, and positive definite at the sampled ones (masses >= 0.1 kg)
     assert rigid_body_eigenvalue(replace(m, values=pv), g, 200) > 0
     assert shift > 1 and not np.allclose(pv, v)
+
+
+@pytest.mark.parametrize("action", ["run", "project"])
+def test_inconsistent_draws_are_run_as_drawn_or_projected(tmp_path, action):
+    m = load_model(MODEL)  # Model 1 of Prototype 2 as committed: its rigid-body M is indefinite
+    g = load_prototype(2).geometry
+    assert rigid_body_eigenvalue(m, g, 200) < 0
+    cov = np.diag((1e-3 * np.maximum(np.abs(m.values), 1.0)) ** 2)  # small: every draw stays inconsistent
+    draws = prepare_draws(replace(m, covariance=cov), g, RobustnessOptions(draws=2, inconsistent=action, poses=200))
+    assert all(not d.consistent and d.status == "pending" for d in draws)
+    for d in draws:
+        if action == "run":
+            assert d.action == "run as drawn (inconsistent)" and d.run_values is d.values
+        else:
+            assert d.action.startswith("projected (largest shift")
+            assert rigid_body_eigenvalue(replace(m, values=d.run_values), g, 200) > 0
 
 
 # -- studies ---------------------------------------------------------------------------------------------

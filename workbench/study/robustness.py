@@ -52,7 +52,7 @@ from workbench.robot.model import DynamicModel
 
 __all__ = ["INCONSISTENT_ACTIONS", "RobustnessOptions", "DrawOutcome", "SensitivityRow", "Envelope",
            "RobustnessResult", "default_scenario", "draw_parameters", "rigid_body_eigenvalue",
-           "ConsistentProjection", "run_robustness", "STUDY_MODELS", "StoredRobustness", "read_robustness",
+           "ConsistentProjection", "prepare_draws", "run_robustness", "STUDY_MODELS", "StoredRobustness", "read_robustness",
            "study_robustness"]
 
 #: What is done with a physically inconsistent draw: run as drawn, or projected to the nearest consistent point.
@@ -403,6 +403,32 @@ class ConsistentProjection:
         return np.array(check.point.values), shift
 
 
+def prepare_draws(model: DynamicModel, geometry, options: RobustnessOptions = RobustnessOptions()) -> list[DrawOutcome]:
+    """The draws of a model with a covariance, checked for consistency and (``options.inconsistent``) projected.
+
+    Returns one :class:`DrawOutcome` per draw with status ``"pending"`` (to be run) or ``"failed"`` (no
+    consistent point was found for it).
+    """
+    values = draw_parameters(model.values, model.covariance, options.draws, options.seed)
+    projector = None
+    draws: list[DrawOutcome] = []
+    for k, v in enumerate(values):
+        eig = rigid_body_eigenvalue(replace(model, values=v), geometry, options.poses)
+        if eig > 0:
+            draws.append(DrawOutcome(k, v, eig, "as drawn", v, "pending"))
+        elif options.inconsistent == "run":
+            draws.append(DrawOutcome(k, v, eig, "run as drawn (inconsistent)", v, "pending"))
+        else:
+            try:
+                projector = projector or ConsistentProjection(model, geometry)
+                pv, shift = projector(v)
+                draws.append(DrawOutcome(k, v, eig, f"projected (largest shift {shift:.3g} std)", pv, "pending"))
+            except WorkbenchError as exc:
+                draws.append(DrawOutcome(k, v, eig, f"projection failed: {exc}", v, "failed",
+                                         f"no consistent point: {exc}"))
+    return draws
+
+
 def _prototype_of(model: DynamicModel, given: str | None, path: Path) -> str:
     if given:
         return str(given)
@@ -471,7 +497,7 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
     """
     from workbench.batch.execute import run_batch
     from workbench.cosim.scenario import load_scenario
-    from workbench.robot.model import format_combination, load_model, save_model
+    from workbench.robot.model import load_model, save_model
     from workbench.robot.prototype import load_prototype
 
     t0 = time.perf_counter()
@@ -501,23 +527,7 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
     out.mkdir(parents=True, exist_ok=True)
 
     say(f"{options.draws} draws of {model.name} ({model.size} parameters), seed {options.seed}")
-    values = draw_parameters(model.values, model.covariance, options.draws, options.seed)
-    projector = None
-    draws: list[DrawOutcome] = []
-    for k, v in enumerate(values):
-        eig = rigid_body_eigenvalue(replace(model, values=v), geometry, options.poses)
-        if eig > 0:
-            draws.append(DrawOutcome(k, v, eig, "as drawn", v, "pending"))
-        elif options.inconsistent == "run":
-            draws.append(DrawOutcome(k, v, eig, "run as drawn (inconsistent)", v, "pending"))
-        else:
-            try:
-                projector = projector or ConsistentProjection(model, geometry)
-                pv, shift = projector(v)
-                draws.append(DrawOutcome(k, v, eig, f"projected (largest shift {shift:.3g} std)", pv, "pending"))
-            except WorkbenchError as exc:
-                draws.append(DrawOutcome(k, v, eig, f"projection failed: {exc}", v, "failed",
-                                         f"no consistent point: {exc}"))
+    draws = prepare_draws(model, geometry, options)
     n_bad = sum(not d.consistent for d in draws)
     say(f"{n_bad} of {len(draws)} draws physically inconsistent ({options.inconsistent})")
 

@@ -102,7 +102,7 @@ def models_figure(results: list, labels: list[str], title: str) -> tuple[bytes |
     for k, (res, label) in enumerate(zip(results, labels)):
         r = res.rms
         if r.size:
-            ax.boxplot([r], positions=[k], vert=False, widths=0.5, whis=(5, 95), showfliers=False)
+            ax.boxplot([r], positions=[k], orientation="horizontal", widths=0.5, whis=(5, 95), showfliers=False)
             ax.plot(r, k + rng.uniform(-0.18, 0.18, r.size), "o", ms=3, alpha=0.5)
         if math.isfinite(res.nominal_rms_mm):
             ax.plot([res.nominal_rms_mm], [k], "kD", ms=6, label="nominal" if k == 0 else None)

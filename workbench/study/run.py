@@ -6,8 +6,10 @@ which identifications its Model 1 / Model 2 runs need (one per prototype,
 identification seed and noise level; the axis ``ident_noise``, when the
 matrix has one, is the measurement chain's level, otherwise 1), runs them
 (:mod:`.identified`), runs the batch with ``{identified}`` pointing at their
-models, and writes ``summary.csv`` (with ``ident_seed`` and
-``n_parameters``) and ``index.html`` (:mod:`.report`).
+models, runs the robustness section (:mod:`.robustness`: Models 1-3 of the
+first seed per prototype drawn from their covariances, ``robustness/``), and
+writes ``summary.csv`` (with ``ident_seed`` and ``n_parameters``) and
+``index.html`` (:mod:`.report`).
 
 The rig's study (``scenarios/rig/matrix.toml``, :func:`rig_matrix`) has the
 prototype axis value ``rig`` and an ablation axis, :data:`ABLATION_AXIS`:

@@ -44,7 +44,9 @@ def main(argv: list[str] | None = None) -> int:
         out = root / f"workers{n}"
         shutil.rmtree(out, ignore_errors=True)
         t0 = time.perf_counter()
-        res = run_study(StudyOptions(output=out, workers=n, force=True, progress="off", only=only))
+        # the robustness section left out: bench/robustness.py times it
+        res = run_study(StudyOptions(output=out, workers=n, force=True, progress="off", only=only,
+                                     robustness_draws=0))
         wall = time.perf_counter() - t0
         runs = [o for o in res.batch.outcomes if o.wall_time_s]
         rtf = [o.real_time_factor for o in runs if o.real_time_factor]

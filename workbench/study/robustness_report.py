@@ -142,6 +142,22 @@ def _write_data(result) -> None:
     (out / "robustness.json").write_text(json.dumps({k: clean(v) for k, v in result.summary().items()}, indent=2) + "\n")
 
 
+def _correlated_partners(model) -> list[str]:
+    """Per parameter, the other parameter whose estimate is most correlated with it, with the correlation."""
+    cov = model.covariance
+    if cov is None or model.size < 2:
+        return ["-"] * model.size
+    d = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(d, d)
+    out = []
+    for j in range(model.size):
+        c = np.where(np.arange(model.size) == j, 0.0, np.nan_to_num(corr[j]))
+        k = int(np.argmax(np.abs(c)))
+        out.append(f"{model.keys[k]} ({c[k]:+.3f})" if d[j] > 0 and c[k] != 0 else "-")
+    return out
+
+
 def write_robustness_report(result) -> Path:
     """Write ``draws.csv``, ``sensitivity.csv``, ``robustness.json`` and ``index.html``; return the index's path."""
     out = Path(result.out_dir)
@@ -195,15 +211,19 @@ def write_robustness_report(result) -> Path:
             parts.append("<p>The three that matter most (largest RMS change for a one-standard-deviation step): "
                          + ", ".join(f"<b>{html.escape(r.key)}</b> ({html.escape(r.definition)}; "
                                      f"up to {r.step_effect_mm:.3g} mm)" for r in top) + ".</p>")
-        parts.append(table(["key", "definition", "value", "std", "rank correlation with RMS", "p-value",
-                            "RMS +1 std (mm)", "RMS -1 std (mm)", "change + (mm)", "change - (mm)"],
-                           [[r.key, r.definition, fmt(r.value), fmt(r.std), fmt(r.rank_correlation, 3),
+        partner = _correlated_partners(m)
+        parts.append(table(["key", "definition", "value", "std", "most correlated estimate", "rank correlation with RMS",
+                            "p-value", "RMS +1 std (mm)", "RMS -1 std (mm)", "change + (mm)", "change - (mm)"],
+                           [[r.key, r.definition, fmt(r.value), fmt(r.std), partner[j], fmt(r.rank_correlation, 3),
                              fmt(r.p_value, 2), fmt(r.rms_plus_mm), fmt(r.rms_minus_mm), fmt(r.delta_plus_mm, 3),
-                             fmt(r.delta_minus_mm, 3)] for r in result.sensitivity], left=2))
+                             fmt(r.delta_minus_mm, 3)] for j, r in enumerate(result.sensitivity)], left=2))
         parts.append("<p class='note'>Rank correlation: Spearman's rho of the parameter's draws with the RMS over the "
                      "successful draws (all parameters drawn together, so it mixes in the others' effect through "
                      "their correlation). Step: one run with the parameter at estimate +/- one standard deviation, "
-                     "the others at the estimate; a parameter the controller does not use changes nothing.</p>")
+                     "the others at the estimate; a parameter the controller does not use changes nothing. A step "
+                     "moves one parameter alone: where its estimate is strongly correlated with another's (the "
+                     "column 'most correlated estimate'), the data allow it to move only together with that one, so "
+                     "a step effect far above the draws' spread says the parameter is known jointly, not alone.</p>")
         if o.sensitivity:
             parts.append(_figure("Sensitivity", "robustness_sensitivity.png", out, lambda: (
                 plot_sensitivity(result), "RMS change for +/- one standard deviation, the twelve largest")))

@@ -134,7 +134,11 @@ def robustness_main(args) -> int:
     print(f"P(RMS > {res.threshold_mm:.4g} mm) = {p:.3g} (95 % interval {lo:.2g} - {hi:.2g})")
     top = res.most_sensitive()
     if top:
-        print("most sensitive: " + ", ".join(f"{r.key} ({r.step_effect_mm:.3g} mm per std)" for r in top))
+        print("most sensitive (one-std step): " + ", ".join(f"{r.key} ({r.step_effect_mm:.3g} mm)" for r in top))
+    corr = res.most_sensitive(by="correlation")
+    if corr:
+        print("most correlated with the RMS (draws): "
+              + ", ".join(f"{r.key} (rho {r.rank_correlation:+.2f})" for r in corr))
     for d in res.draws:
         if not d.ok:
             print(f"  failed: draw {d.index}: {d.error}", file=sys.stderr)

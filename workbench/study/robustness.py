@@ -286,8 +286,15 @@ class RobustnessResult:
         half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
         return p, 0.0 if k == 0 else max(0.0, centre - half), 1.0 if k == n else min(1.0, centre + half)
 
-    def most_sensitive(self, k: int = 3) -> tuple[SensitivityRow, ...]:
-        """The ``k`` parameters whose one-standard-deviation step changes the RMS most (fewer when fewer change it)."""
+    def most_sensitive(self, k: int = 3, by: str = "step") -> tuple[SensitivityRow, ...]:
+        """The ``k`` parameters that matter most (fewer when fewer matter at all).
+
+        ``by="step"``: the largest RMS change for a one-standard-deviation step of the parameter alone;
+        ``by="correlation"``: the largest ``|rank correlation|`` of its draws with the RMS (all drawn together).
+        """
+        if by == "correlation":
+            rows = [r for r in self.sensitivity if math.isfinite(r.rank_correlation) and r.rank_correlation != 0]
+            return tuple(sorted(rows, key=lambda r: -abs(r.rank_correlation))[:k])
         rows = [r for r in self.sensitivity if math.isfinite(r.step_effect_mm) and r.step_effect_mm > 0]
         return tuple(sorted(rows, key=lambda r: -r.step_effect_mm)[:k])
 
@@ -302,7 +309,8 @@ class RobustnessResult:
             "n_projected": self.n_projected, "nominal_rms_mm": self.nominal_rms_mm, "true_rms_mm": self.true_rms_mm,
             "threshold_mm": self.threshold_mm, **{f"rms_{k}_mm": v for k, v in self.quantiles().items()},
             "p_exceed": p, "p_exceed_low": lo, "p_exceed_high": hi,
-            "most_sensitive": [r.key for r in self.most_sensitive()], "wall_time_s": self.wall_time_s,
+            "most_sensitive": [r.key for r in self.most_sensitive()],
+            "most_correlated": [r.key for r in self.most_sensitive(by="correlation")], "wall_time_s": self.wall_time_s,
         }
 
     def to_pandas(self):

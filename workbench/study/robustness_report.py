@@ -211,6 +211,12 @@ def write_robustness_report(result) -> Path:
             parts.append("<p>The three that matter most (largest RMS change for a one-standard-deviation step): "
                          + ", ".join(f"<b>{html.escape(r.key)}</b> ({html.escape(r.definition)}; "
                                      f"up to {r.step_effect_mm:.3g} mm)" for r in top) + ".</p>")
+        corr = result.most_sensitive(by="correlation")
+        if corr:
+            parts.append("<p>The three whose draws go most with the RMS (largest |rank correlation|, all parameters "
+                         "drawn together): " + ", ".join(f"<b>{html.escape(r.key)}</b> ({html.escape(r.definition)}; "
+                                                        f"rho {r.rank_correlation:+.2f}, p {r.p_value:.2g})"
+                                                        for r in corr) + ".</p>")
         partner = _correlated_partners(m)
         parts.append(table(["key", "definition", "value", "std", "most correlated estimate", "rank correlation with RMS",
                             "p-value", "RMS +1 std (mm)", "RMS -1 std (mm)", "change + (mm)", "change - (mm)"],

@@ -568,6 +568,11 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
                 f = save_model(replace(model, name=f"{model.name}-{model.keys[j]}{sign}1std", values=v, std=None,
                                        covariance=None), sdir / f"{_step_name(j, sign)}.toml",
                                header=f"{model.keys[j]} of {path.name} moved by {sign}1 std")
+                try:  # a step the controller refuses (J below zero, say) is not run: its change is NaN
+                    load_model(f)
+                except ModelFileError as exc:
+                    say(f"sensitivity: {model.keys[j]} {sign}1 std not run ({exc.key}: {exc.expected})")
+                    continue
                 axis[_step_name(j, sign)] = {f"fmus.{ctrl}.parameters.model": f"file:{f}"}
     sets: dict = {f"fmus.{plant}.parameters.prototype": proto, f"fmus.{ctrl}.parameters.prototype": proto,
                   f"fmus.{ctrl}.parameters.variant": "pdplus"}

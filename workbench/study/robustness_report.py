@@ -226,7 +226,8 @@ def write_robustness_report(result) -> Path:
         parts.append("<p class='note'>Rank correlation: Spearman's rho of the parameter's draws with the RMS over the "
                      "successful draws (all parameters drawn together, so it mixes in the others' effect through "
                      "their correlation). Step: one run with the parameter at estimate +/- one standard deviation, "
-                     "the others at the estimate; a parameter the controller does not use changes nothing. A step "
+                     "the others at the estimate; a parameter the controller does not use changes nothing; a step "
+                     "the controller refuses as a model (a J below zero, say) is not run ('-'). A step "
                      "moves one parameter alone: where its estimate is strongly correlated with another's (the "
                      "column 'most correlated estimate'), the data allow it to move only together with that one, so "
                      "a step effect far above the draws' spread says the parameter is known jointly, not alone.</p>")

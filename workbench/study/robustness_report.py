@@ -265,6 +265,13 @@ def _stored_row(label: str, s) -> list[str]:
             fmt(v["rms_worst_mm"]), fmt(true), fmt(p2, 3), f"{d.get('n_inconsistent', 0)} of {d.get('draws', 0)}"]
 
 
+def _link(target: Path, out: Path) -> str:
+    """``target`` relative to the report's folder (a link that survives moving the whole output folder)."""
+    import os
+
+    return Path(os.path.relpath(Path(target).resolve(), Path(out).resolve())).as_posix()
+
+
 def study_section(root: str | Path, protos, out: Path) -> str:
     """The study's section: per prototype, Models 1, 2 and 3 (whichever were run) on one figure and in a table.
 
@@ -292,7 +299,8 @@ def study_section(root: str | Path, protos, out: Path) -> str:
             float(np.percentile(ks[1].rms, 95)) if ks[1].rms.size else math.nan))
         parts.append(f"<p>Most robust to its own uncertainty (lowest 95th percentile): "
                      f"{html.escape(labels.get(best[0], best[0]))}. Details: "
-                     + ", ".join(f"<code>{html.escape(relative(s.folder / 'index.html'))}</code>" for _, s in found)
+                     + ", ".join(f"<a href='{html.escape(_link(s.folder / 'index.html', out))}'>"
+                                 f"{html.escape(labels.get(k, k))}</a>" for k, s in found)
                      + f"; {d0.get('draws', '')} draws each (seed {d0.get('seed', '')}), inconsistent draws "
                        f"{'run as drawn' if d0.get('inconsistent_action') == 'run' else 'projected'}.</p>")
         parts.append(_figure(f"Prototype {p}: RMS over the draws of each model", f"robustness_prototype{p}.png", out,

@@ -135,6 +135,8 @@ def test_small_study_report_answers_first_without_machine_paths(small_study):
         assert rob["draws"] == 2 and rob["n_ok"] == 2 and rob["seed"] == 0
     for fig in ("fig4.png", "fig5.png", "fig8.png", "fig9.png", "robustness_prototype1.png"):
         assert (out / fig).is_file() and fig in page
+    # test trajectory 1 under Model 1 and Model 2 side by side (tests/test_animation.py checks the frames)
+    assert (out / "animation_prototype1.gif").is_file() and "data:image/gif;base64," in page
     assert "Commit " in page and "numpy " in page  # the footer
     repo = str(Path(__file__).resolve().parents[1])
     assert str(out) not in page and repo not in page

@@ -81,7 +81,10 @@ def _run(matrix: Path, args) -> int:
     from workbench.batch.matrix import load_matrix
     from workbench.batch.report import write_report
 
-    out = Path(args.output) if args.output else Path("runs") / load_matrix(matrix).name
+    from workbench.batch.execute import BatchInterrupted
+    from workbench.outputs import folder_name, safe_text
+
+    out = Path(args.output) if args.output else Path("runs") / folder_name(load_matrix(matrix).name)
     opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,
                         fmu_dir=Path(args.fmu_dir) if args.fmu_dir else None, force=args.force,
                         progress=args.progress, timeout=args.timeout, isolate=not args.in_process)
@@ -90,17 +93,47 @@ def _run(matrix: Path, args) -> int:
 
         result = collect_batch(matrix, out, only=parse_only(args.only))
     else:
-        result = run_batch(matrix, out, opts, only=parse_only(args.only))
-    index = write_report(result)
+        try:
+            result = run_batch(matrix, out, opts, only=parse_only(args.only))
+        except BatchInterrupted as stop:  # Ctrl-C, SIGTERM, SIGHUP: the report of what was done, then stop
+            import workbench.termination as termination
+
+            result = stop.result
+            index = _report(result, write_report)
+            kept = sum(not o.error.startswith("not run") for o in result.outcomes)
+            print(f"workbench batch: interrupted ({termination.describe()}); {kept} of {len(result.outcomes)} runs "
+                  f"have results (the interrupted ones up to where they stopped); report: {index}", file=sys.stderr)
+            return termination.exit_status()
+    index = _report(result, write_report)
     n = len(result.outcomes)
     print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "
           f"{result.n_skipped} reused; {result.wall_time_s:.1f} s")
     for o in result.outcomes:
         if o.status not in ("ok", "terminated"):
-            print(f"  failed: {o.run_id}: {o.error}", file=sys.stderr)
+            print(f"  failed: {o.run_id}: {safe_text(o.error)}", file=sys.stderr)
+        elif o.warnings:
+            print(f"  warning: {o.run_id}: {safe_text(o.warnings)}", file=sys.stderr)
     print(f"report: {index}")
     print(f"summary: {index.parent / 'summary.csv'}")
     return 1 if result.n_failed else 0
+
+
+def _report(result, write_report):
+    """Write the batch's report; a file system that fails under it is one line saying what is complete."""
+    from workbench.outputs import OutputError, describe_os_error
+
+    try:
+        return write_report(result)
+    except OSError as exc:
+        def ids(runs) -> str:
+            names = [o.run_id for o in runs]
+            return (", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")) or "none"
+
+        done = [o for o in result.outcomes if o.status in ("ok", "terminated")]
+        cut = [o for o in result.outcomes if o not in done and "failed (" in o.error and "writing" in o.error]
+        raise OutputError(f"{result.out_dir}: writing the report failed ({describe_os_error(exc)}); runs with "
+                          f"complete results in runs/: {ids(done)}; runs whose results a failed write cut: "
+                          f"{ids(cut)}; summary.csv and index.html are incomplete") from None
 
 
 def batch_main(args) -> int:

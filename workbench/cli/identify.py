@@ -32,7 +32,7 @@ def add_subcommand(subparsers) -> None:
     p.add_argument("-o", "--output", default=None, help="output folder (default: identify-<prototype>)")
     p.add_argument("--reuse-data", action="store_true", help="identify from DIR/data instead of simulating again")
     p.add_argument("--noise-free", action="store_true", help="identify from the plant's exact states and forces")
-    p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise and the drives' offsets (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of the measurement noise and the drives' offsets (default 0)")
     p.add_argument("--noise-level", type=float, default=1.0, metavar="X",
                    help="scale of the prototype's measurement chain (encoder step, current noise and offset; default 1)")
     p.add_argument("--no-simplify", action="store_true",
@@ -51,6 +51,10 @@ def run_identify(args: argparse.Namespace) -> int:
     from workbench.experiments.pipeline import IDENT_TRAJECTORIES
     from workbench.experiments.report import html_path
 
+    if args.output:  # checked and taken before the experiments run
+        from workbench.outputs import claim_output_dir
+
+        claim_output_dir(args.output, "identification folder")
     job = IdentifyJob(prototype=args.prototype, output=Path(args.output) if args.output else None, seed=args.seed,
                       noise_level=args.noise_level, noise_free=args.noise_free, simplify=not args.no_simplify,
                       reuse_data=args.reuse_data, workers=args.workers, install=args.install)
@@ -86,3 +90,16 @@ def run_identify(args: argparse.Namespace) -> int:
     print(f"report: {res.report} and {html_path(res.report)}   ({what} {res.simulation_time_s:.1f} s, "
           f"identification {res.identification_time_s:.1f} s)")
     return 0
+
+
+def _seed(text: str) -> int:
+    """``--seed``: a whole number >= 0 (numpy's generators take no negative seed)."""
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a whole number >= 0, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"a seed >= 0, got {n}")
+    return n

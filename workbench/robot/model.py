@@ -18,6 +18,7 @@ Model file format (TOML, SI units)::
     prototype = "prototype1"
     smoothing_velocity = 0.001       # regularisation of sign() in Fc columns, m/s
     covariance = [[3.84, 0.12], [0.12, 0.25]]   # optional: the estimate's covariance, rows in parameter order
+    allow_nonphysical = false        # optional: true runs a model whose M(q), J included, is indefinite
 
     [provenance]                     # free-form: trajectories, noise, seed, versions
 
@@ -62,7 +63,8 @@ __all__ = ["MODEL_KINDS", "COVARIANCE_TOLERANCE", "DynamicModel", "true_model", 
 
 MODEL_KINDS = ("true", "complete", "reduced")
 
-_MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "covariance", "provenance", "parameters")
+_MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "covariance", "provenance", "parameters",
+               "allow_nonphysical")
 
 #: Relative tolerance of a model file's covariance: asymmetry relative to its largest entry, and a negative
 #: eigenvalue relative to its largest one (a covariance written with 17 digits round-trips exactly; a
@@ -121,6 +123,10 @@ class DynamicModel:
     covariance : ndarray or None
         Shape (size, size), in the order of ``keys``: the covariance of the
         identified values (weighted least squares), None when not known.
+    allow_nonphysical : bool
+        The file's ``allow_nonphysical = true``: run the model even where its
+        ``M(q)`` (J included) is not positive definite
+        (:mod:`workbench.robot.physical`); the run's summary says so.
     """
 
     name: str
@@ -135,6 +141,7 @@ class DynamicModel:
     provenance: dict = field(default_factory=dict, compare=False)
     weights: tuple[dict, ...] = ()
     covariance: np.ndarray | None = field(default=None, compare=False)
+    allow_nonphysical: bool = False
 
     @property
     def column_indices(self) -> np.ndarray:
@@ -314,6 +321,9 @@ def load_model(path: str | Path) -> DynamicModel:
     sv = data.get("smoothing_velocity", 1e-3)
     if isinstance(sv, bool) or not isinstance(sv, (int, float)) or not sv > 0:
         raise ModelFileError(path, "smoothing_velocity", f"expected a positive number, got {sv!r}")
+    allow = data.get("allow_nonphysical", False)
+    if not isinstance(allow, bool):
+        raise ModelFileError(path, "allow_nonphysical", f"expected true or false, got {a_value(allow)}")
     stds_arr = np.array(stds)
     covariance = _read_covariance(path, data.get("covariance"), len(keys)) if "covariance" in data else None
     return DynamicModel(
@@ -329,6 +339,7 @@ def load_model(path: str | Path) -> DynamicModel:
         provenance=dict(prov),
         weights=tuple(weights) if any(w != {c: 1.0} for w, c in zip(weights, columns)) else (),
         covariance=covariance,
+        allow_nonphysical=allow,
     )
 
 
@@ -390,6 +401,8 @@ def save_model(model: DynamicModel, path: str | Path, header: str = "") -> Path:
         f"kind = {_toml_value(model.kind)}",
         f"prototype = {_toml_value(model.prototype)}",
         f"smoothing_velocity = {_toml_value(model.smoothing_velocity)}",
+        *(["allow_nonphysical = true  # M(q), J included, is not positive definite everywhere: run anyway"]
+          if model.allow_nonphysical else []),
     ]
     if model.covariance is not None:
         cov = np.asarray(model.covariance, dtype=float)

@@ -42,6 +42,7 @@ from typing import Callable
 
 __all__ = [
     "RIG",
+    "SIMULATION_TIME_FILE",
     "is_rig",
     "rig_off",
     "identification_options",
@@ -59,6 +60,8 @@ __all__ = [
 
 #: The prototype axis value of the rig.
 RIG = "rig"
+#: Beside a prototype's simulated identification runs: the wall time their simulation took.
+SIMULATION_TIME_FILE = "simulation_time.json"
 
 
 def is_rig(prototype: str) -> bool:
@@ -201,7 +204,10 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
         return folder
     except IdentificationError:
         pass
+    t0 = time.perf_counter()
     simulate_data(proto, opts, folder, workers=workers)
+    # what the simulation cost when made, for a later call's report (which reuses the data)
+    (folder / SIMULATION_TIME_FILE).write_text(json.dumps({"wall_time_s": time.perf_counter() - t0}) + "\n")
     return folder
 
 
@@ -221,8 +227,11 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
     header = (f"Identified by `workbench study` (prototype {job.prototype}, identification seed {job.seed}, "
               f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}"
               + (f", rig effects off: {job.effects}" if job.effects != "all" else "") + ").")
-    save_model(res.complete, out / "complete.toml", header=header)
-    save_model(res.reduced, out / "reduced.toml", header=header)
+    from workbench.robot.physical import allow_if_nonphysical
+
+    # the study runs its identified models whatever they are; one whose M (J included) is indefinite says so
+    save_model(allow_if_nonphysical(res.complete, proto.geometry), out / "complete.toml", header=header)
+    save_model(allow_if_nonphysical(res.reduced, proto.geometry), out / "reduced.toml", header=header)
     red = res.reduction
     exact = res.validation_error_exact * res.held_out_force_rms  # relative error x RMS force: N (Model 1: step 0)
     summary = IdentificationSummary(

@@ -4,14 +4,16 @@
 
 * ``summary.csv``: one row per run (the batch columns, then ``ident_seed``,
   ``n_parameters`` and ``ident_noise``);
-* ``verdict.csv``, ``identification.csv``, ``table_rms.csv`` and, for a
-  noise sweep, ``noise_sweep.csv``;
+* ``verdict.csv``, ``identification.csv``, ``table_rms.csv``, ``table_ii.csv``
+  and, for a noise sweep, ``noise_sweep.csv``;
 * ``index.html``, self-contained (figures embedded): the verdict per
   prototype (:mod:`.verdict`), the identifications (Model 2's size and
   parameters per seed, feasibility, least eigenvalues of ``M - diag(J)``,
-  the simplification's effect), Tables V-VII, the noise sweep, Tables VIII
-  and II, Figs. 4, 5, 6, 8, 9, and a footer with the commit, the package
-  versions and the date. Paths are written relative to the repository or
+  the simplification's effect), Tables V-VII with why ours differs from the
+  paper's where it does by more than 2x (:mod:`.paper_gap`), the noise sweep,
+  Tables VIII and II (both forms, :mod:`.table_ii`), Figs. 4, 5, 6, 8, 9,
+  the animations (:mod:`.animations`), and a footer with the commit, the
+  package versions and the date. Paths are written relative to the repository or
   the report, never as the machine's absolute paths.
 
 The prototypes, seeds and noise levels are those of the batch's results.
@@ -30,7 +32,7 @@ from typing import Callable
 
 from workbench.batch.figures import drawn
 from workbench.batch.report import write_summary_csv
-from workbench.study import figures, sections
+from workbench.study import animations, figures, paper_gap, sections, table_ii
 from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_csv
 from workbench.study.run import ABLATION_BASE
 
@@ -66,9 +68,34 @@ def _section(title: str, make: Callable[[], str]) -> str:
         return f"<h2>{html.escape(title)}</h2><p class='note'>Not written: {html.escape(reason)}.</p>"
 
 
-def _figure(title: str, name: str, out: Path, make) -> str:
+def _figure(title: str, name: str, out: Path, make, scale: float = 1.0) -> str:
     fig = drawn(title, make)
-    return f"<h3>{html.escape(title)}</h3>" + img(fig.png, fig.caption, name, out)
+    return f"<h3>{html.escape(title)}</h3>" + img(fig.png, fig.caption, name, out, scale)
+
+
+def _cost(batch, idents, options: StudyReportOptions) -> str:
+    """What this call took, and what the study's parts cost when they were made (a reused part costs nothing now)."""
+    import json
+
+    from workbench.study.identified import SIMULATION_TIME_FILE
+
+    made_id = sum(float(s.wall_time_s) for s in idents if s.wall_time_s is not None)
+    times = [float(o.wall_time_s) for o in batch.outcomes if o.wall_time_s is not None]
+    sims = []
+    for f in sorted((Path(batch.out_dir) / "identification" / "data").rglob(SIMULATION_TIME_FILE)):
+        try:
+            sims.append(float(json.loads(f.read_text())["wall_time_s"]))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+    sim = (f"the simulated identification experiments {sum(sims):.1f} s ({len(sims)} sets), " if sims else "")
+    t_id = options.identification_time_s
+    reused = f", {batch.n_skipped} of {len(batch.outcomes)} runs reused" if batch.n_skipped else ""
+    now = (f"This call took {t_id + batch.wall_time_s:.1f} s (identifications {t_id:.1f} s, runs "
+           f"{batch.wall_time_s:.1f} s{reused})." if math.isfinite(t_id)
+           else f"This call's runs took {batch.wall_time_s:.1f} s{reused}.")
+    return (now + f" The study's parts cost, when they were made: {sim}{len(idents)} identifications {made_id:.1f} s and "
+            f"{len(times)} runs {sum(times):.1f} s, each part's own wall time summed (the worker processes ran "
+            "them side by side, so the wall time of a first call is less).")
 
 
 def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
@@ -88,6 +115,7 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     models_root = Path(options.models_root)
     write_summary_csv(batch, out / "summary.csv", sections.summary_columns(batch, idents, models_root))
+    all_idents = list(idents)
     ablation_idents = [s for s in idents if s.effects != ABLATION_BASE]  # the rig's ablation: its own section
     idents = [s for s in idents if s.effects == ABLATION_BASE]
     rms = sections.rms_index(batch)
@@ -101,24 +129,25 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
     parts = [f"<h1>The paper's study: {html.escape(m.name)}</h1>",
              f"<p>{html.escape(m.description)}. Matrix <code>{html.escape(relative(m.path))}</code>: "
              f"{len(batch.outcomes)} runs ({ok} ok, {len(failed)} failed, {batch.n_skipped} reused), "
-             f"prototypes {', '.join(protos)}, seeds {', '.join(seeds)}; identifications "
-             f"{options.identification_time_s:.1f} s, runs {batch.wall_time_s:.1f} s. Data: "
+             f"prototypes {', '.join(protos)}, seeds {', '.join(seeds)}. {_cost(batch, all_idents, options)} Data: "
              "<a href='summary.csv'>summary.csv</a>, <a href='verdict.csv'>verdict.csv</a>, "
-             "<a href='identification.csv'>identification.csv</a>, <a href='table_rms.csv'>table_rms.csv</a>.</p>"]
+             "<a href='identification.csv'>identification.csv</a>, <a href='table_rms.csv'>table_rms.csv</a>, "
+             "<a href='table_ii.csv'>table_ii.csv</a>.</p>"]
     parts.append(_section("Verdicts", lambda: sections.verdicts_section(rms, protos, levels, out, idents)))
     parts.append(_section("Identifications", lambda: sections.identification_section(idents, out, rms)))
     parts.append(_section("Tables V-VII", lambda: sections.rms_section(rms, protos, level, out)))
+    parts.append(_section("Differences from the paper", lambda: paper_gap.paper_gap_section(rms, protos, level)))
     if options.robustness_root is not None:
         from workbench.study.robustness_report import study_section
 
         parts.append(_section("Robustness", lambda: study_section(options.robustness_root, protos, out)))
     parts.append(_section("Noise sweep", lambda: sections.sweep_section(rms, idents, protos, levels, out)))
     parts.append(_section("Table VIII", lambda: sections.table_viii_section(idents, models_root, protos)))
-    parts.append(_section("Table II", lambda: sections.table_ii_section(idents, models_root, protos)))
+    parts.append(_section("Table II", lambda: table_ii.table_ii_section(idents, models_root, protos, out)))
     parts.append("<h2>Figures</h2>")
     parts.append(_figure("Fig. 4: the virtual prototype", "fig4.png", out, lambda: (
-        figures.figure_prototype(load_prototype(protos[0] if protos else 1)),
-        "Fig. 4 analogue: rails, sliders, rods and platform of the Exudyn prototype at a tilted pose")))
+        figures.figure_prototype(load_prototype(protos[0] if protos else 1), dpi=220),
+        "Fig. 4 analogue: rails, sliders, rods and platform of the Exudyn prototype at a tilted pose"), scale=2))
     parts.append(_figure("Fig. 5: force of the virtual prototype against the models", "fig5.png", out,
                          lambda: figures.fig5(batch, models_root, protos)))
     parts.append(_figure("Fig. 6: test trajectories", "fig6.png", out, lambda: figures.fig6(batch)))
@@ -126,6 +155,7 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
                          lambda: figures.fig8(idents, protos)))
     parts.append(_figure("Fig. 9: joint error, Model 1 against Model 2", "fig9.png", out,
                          lambda: figures.fig9(batch, protos)))
+    parts.append(_section("Animations", lambda: animations.animations_section(batch, protos, out)))
     if "rig" in protos:
         from workbench.study.rig_report import rig_sections
 

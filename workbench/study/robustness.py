@@ -526,6 +526,11 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
         raise ScenarioError(f"--stop {options.stop}: a positive end time in s")
     proto = _prototype_of(model, options.prototype, path)
     geometry = load_prototype(proto).geometry
+    from workbench.robot.physical import allow_if_nonphysical, physical_problem
+
+    problem, _ = physical_problem(model, geometry)
+    if problem:  # the nominal run would be refused: say so before anything is drawn
+        raise ModelFileError(path, None, problem)
     scen_path = Path(options.scenario or default_scenario()).resolve()
     scenario = load_scenario(scen_path)
     ctrl, plant, traj = (_fmu_of(scenario, s, scen_path) for s in ("controller", "plant", "trajectory"))
@@ -548,12 +553,16 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
     for k, d in enumerate(draws):
         if d.status == "failed":
             continue
-        f = save_model(replace(model, name=f"{model.name}-{_draw_name(d.index)}", values=d.run_values, std=None,
-                               covariance=None), ddir / f"{_draw_name(d.index)}.toml", header=header)
+        dm = replace(model, name=f"{model.name}-{_draw_name(d.index)}", values=d.run_values, std=None, covariance=None)
+        if options.inconsistent == "run":  # as drawn, even where M(q) with J is indefinite (the run's summary says so)
+            dm = allow_if_nonphysical(dm, geometry)
+        f = save_model(dm, ddir / f"{_draw_name(d.index)}.toml", header=header)
         try:  # what the controller will read: a draw it refuses (a negative J, say) fails here, not the batch
-            load_model(f)
+            problem, _ = physical_problem(load_model(f), geometry)
         except ModelFileError as exc:
-            draws[k] = replace(d, status="failed", error=f"the controller refuses it: {exc.key}: {exc.expected}")
+            problem = f"{exc.key}: {exc.expected}"
+        if problem:
+            draws[k] = replace(d, status="failed", error=f"the controller refuses it: {problem}")
             continue
         axis[_draw_name(d.index)] = {f"fmus.{ctrl}.parameters.model": f"file:{f}"}
     std = np.sqrt(np.clip(np.diag(model.covariance), 0.0, None))
@@ -565,8 +574,9 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
             for sign, s in (("+", 1.0), ("-", -1.0)):
                 v = model.values.copy()
                 v[j] += s * std[j]
-                f = save_model(replace(model, name=f"{model.name}-{model.keys[j]}{sign}1std", values=v, std=None,
-                                       covariance=None), sdir / f"{_step_name(j, sign)}.toml",
+                step = allow_if_nonphysical(replace(model, name=f"{model.name}-{model.keys[j]}{sign}1std", values=v,
+                                                    std=None, covariance=None), geometry)  # an analysis: run it
+                f = save_model(step, sdir / f"{_step_name(j, sign)}.toml",
                                header=f"{model.keys[j]} of {path.name} moved by {sign}1 std")
                 try:  # a step the controller refuses (J below zero, say) is not run: its change is NaN
                     load_model(f)

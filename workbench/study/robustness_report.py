@@ -188,7 +188,8 @@ def write_robustness_report(result) -> Path:
         (plot_envelope(result), "the instantaneous error over time across the successful draws")
         if result.envelope is not None else (None, "No successful draw: no envelope."))))
     parts.append("<h2>Physical consistency of the draws</h2>")
-    act = ("run as drawn" if o.inconsistent == "run" else
+    act = ("run as drawn (a draw whose M(q), J included, is indefinite says allow_nonphysical = true in its file)"
+           if o.inconsistent == "run" else
            "moved to the nearest physically consistent point (the identification's semidefinite check, no bound on "
            "the shift, the estimate's Mahalanobis distance) and run there")
     parts.append(f"<p>{result.n_inconsistent} of {len(result.draws)} draws are physically inconsistent: their "

@@ -48,6 +48,7 @@ COMMAND_MODULES = [
     "workbench.cli.validate",
     "workbench.cli.batch",
     "workbench.cli.study",
+    "workbench.cli.robustness",
 ]
 
 

@@ -108,7 +108,7 @@ to = "dahl.u"
 def run_workbench(scenario_path: Path, stop: float | None, repeat: int) -> dict:
     """Run a scenario ``repeat`` times with the workbench master; return the best figures."""
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import run_scenario
+    from workbench.cosim.run import simulate
     from workbench.cosim.scenario import load_scenario
 
     sc = load_scenario(scenario_path)
@@ -116,12 +116,12 @@ def run_workbench(scenario_path: Path, stop: float | None, repeat: int) -> dict:
         sc = replace(sc, stop=sc.start + stop)
     runs = []
     for _ in range(repeat):
-        r = run_scenario(sc, MasterOptions())
+        r = simulate(sc, MasterOptions())
         if r.status != "ok":
             raise SystemExit(f"{scenario_path}: run failed: {r.error}")
         runs.append(r)
     best = max(runs, key=lambda r: r.real_time_factor)
-    prof = run_scenario(sc, MasterOptions(profile=True))  # one more run timing get/set as well
+    prof = simulate(sc, MasterOptions(profile=True))  # one more run timing get/set as well
     return {
         "master_share": prof.master_share,
         "io_us_per_step": prof.io_time_s / prof.steps * 1e6,

@@ -28,7 +28,7 @@ from calibrate import calibration_line  # noqa: E402
 
 from workbench.experiments.runs import CONTROLLERS, ENGINES, FMUS, RIG_FMUS
 from workbench.experiments.data import load_data, simulate_data
-from workbench.experiments.pipeline import IdentificationOptions, identify
+from workbench.experiments.pipeline import IdentificationOptions, identify_records
 from workbench.robot.prototype import load_prototype
 
 __all__ = ["main"]
@@ -76,7 +76,7 @@ def main() -> None:
             last[:] = [now, msg]
 
         t0 = time.perf_counter()
-        res = identify(proto, records, opts, progress=mark)
+        res = identify_records(proto, records, opts, progress=mark)
         mark("end")
         total = time.perf_counter() - t0
     print(f"identification of {proto.name} (data simulated): {total:.1f} s")

@@ -123,12 +123,12 @@ def _child_plant(kind: str, prototype: str, steps: int, lib, fmu: str | None) ->
 
 def _child_loop(seconds: float, lib) -> None:
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import run_scenario
+    from workbench.cosim.run import simulate
     from workbench.cosim.scenario import load_scenario
 
     sc = load_scenario(ROBOT_SCENARIO)
     sc = replace(sc, stop=sc.start + seconds)
-    r = run_scenario(sc, MasterOptions(loop_hooks=(lib.wb_count_start, lib.wb_count_stop)))
+    r = simulate(sc, MasterOptions(loop_hooks=(lib.wb_count_start, lib.wb_count_stop)))
     if r.status != "ok":
         raise SystemExit(f"loop failed: {r.error}")
     print(f"steps={r.steps}")

@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from cosim_testfmus import build_test_fmus, run_cli, write
-from workbench.batch.execute import BatchOptions, run_batch
+from workbench.batch.execute import BatchOptions, run_matrix
 from workbench.batch.matrix import load_matrix
 from workbench.batch.figures import read_results_csv
-from workbench.batch.report import write_report
+from workbench.batch.report import write_batch_report
 from workbench.errors import ScenarioError, WorkbenchError
 
 TIMING = ("wall_time_s", "real_time_factor")
@@ -116,23 +116,23 @@ def test_a_run_whose_scenario_fails_validation_is_refused_before_anything_runs(s
     # step = -1 is a scenario error (step > 0); "stop" is a top-level scalar key, always addressable
     f = write(root / "badrun.toml", 'scenario = "base.toml"\n[axes.seed]\nkey = "step"\nvalues = [0.001, -1.0]')
     with pytest.raises(ScenarioError) as exc:
-        run_batch(f, tmp_path / "out", BatchOptions(workers=1, fmu_dir=fmu_dir, progress="off"))
+        run_matrix(f, tmp_path / "out", BatchOptions(workers=1, fmu_dir=fmu_dir, progress="off"))
     assert str(exc.value).startswith(f"{f}: run seed--1.0:") and "step" in str(exc.value)
     assert not list((tmp_path / "out" / "runs").rglob("results.csv"))
 
 
 def test_local_and_dask_give_identical_summaries_and_resume_skips(setup, tmp_path):
     root, fmu_dir = setup
-    local = run_batch(root / "matrix.toml", tmp_path / "local", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
+    local = run_matrix(root / "matrix.toml", tmp_path / "local", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
     assert local.n_failed == 0
-    write_report(local)
+    write_batch_report(local)
 
     from distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        dask = run_batch(root / "matrix.toml", tmp_path / "dask",
+        dask = run_matrix(root / "matrix.toml", tmp_path / "dask",
                          BatchOptions(scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, progress="off"))
-    write_report(dask)
+    write_batch_report(dask)
     a, b = _rows(tmp_path / "local" / "summary.csv"), _rows(tmp_path / "dask" / "summary.csv")
     assert len(a) == 4
     strip = [{k: v for k, v in r.items() if k not in TIMING} for r in a]
@@ -141,19 +141,19 @@ def test_local_and_dask_give_identical_summaries_and_resume_skips(setup, tmp_pat
     assert len({r["rms_error_mm"] for r in a}) == 4
 
     # a second call finds every result (same scenario content) and runs nothing
-    again = run_batch(root / "matrix.toml", tmp_path / "local", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
+    again = run_matrix(root / "matrix.toml", tmp_path / "local", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
     assert again.n_skipped == 4
     assert [o.rms_error_mm for o in again.outcomes] == [o.rms_error_mm for o in local.outcomes]
     # changing the content of one run (its k) reruns just that run
     write(root / "matrix2.toml", (root / "matrix.toml").read_text().replace("-3.0", "-4.0"))
-    changed = run_batch(root / "matrix2.toml", tmp_path / "local", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
+    changed = run_matrix(root / "matrix2.toml", tmp_path / "local", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
     assert changed.n_skipped == 2
 
 
 def test_report_cell_is_recomputed_from_results_csv(setup, tmp_path):
     root, fmu_dir = setup
-    res = run_batch(root / "matrix.toml", tmp_path / "b", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
-    write_report(res)
+    res = run_matrix(root / "matrix.toml", tmp_path / "b", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
+    write_batch_report(res)
     rows = _rows(tmp_path / "b" / "table_rms.csv")
     cell = next(r for r in rows if r["model"] == "reduced")
     values = []
@@ -183,16 +183,16 @@ def test_report_cell_is_recomputed_from_results_csv(setup, tmp_path):
 
 def test_a_broken_run_is_recorded_and_the_others_complete(setup, tmp_path):
     root, fmu_dir = setup
-    res = run_batch(root / "broken.toml", tmp_path / "br", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
+    res = run_matrix(root / "broken.toml", tmp_path / "br", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
     status = {o.coords["trajectory"]: o for o in res.outcomes}
     assert status["1"].status == "ok" and status["3"].status == "ok"
     assert status["2"].status == "failed" and "failure injected at t=0.05" in status["2"].error
-    write_report(res)
+    write_batch_report(res)
     rows = {r["trajectory"]: r for r in _rows(tmp_path / "br" / "summary.csv")}
     assert rows["2"]["status"] == "failed" and "failure injected" in rows["2"]["error"]
     assert "Failed runs" in (tmp_path / "br" / "index.html").read_text()
     # the failed run is tried again on the next call, the finished ones are not
-    again = run_batch(root / "broken.toml", tmp_path / "br", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
+    again = run_matrix(root / "broken.toml", tmp_path / "br", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
     assert again.n_skipped == 2 and again.n_failed == 1
 
 
@@ -202,7 +202,7 @@ def test_unreachable_scheduler_is_one_line_quickly(setup, tmp_path):
     root, fmu_dir = setup
     t0 = time.perf_counter()
     with pytest.raises(WorkbenchError) as exc:
-        run_batch(root / "matrix.toml", tmp_path / "x",
+        run_matrix(root / "matrix.toml", tmp_path / "x",
                   BatchOptions(scheduler="tcp://127.0.0.1:9", fmu_dir=fmu_dir, connect_timeout=2.0, progress="off"))
     assert "--scheduler tcp://127.0.0.1:9" in str(exc.value) and "\n" not in str(exc.value)
     assert time.perf_counter() - t0 < 30  # a generous bound: it must not hang (the timeout is 2 s)
@@ -219,11 +219,11 @@ def test_cli_bad_matrix_exits_2_with_one_line(setup, tmp_path):
 def test_a_report_says_what_it_could_not_compute(setup, tmp_path, capsys):
     """A run whose results.csv is gone: the report is written, and says so in the page and on stderr."""
     root, fmu_dir = setup
-    res = run_batch(root / "matrix.toml", tmp_path / "g", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
+    res = run_matrix(root / "matrix.toml", tmp_path / "g", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
     lost = res.outcomes[0].run_id
     (tmp_path / "g" / "runs" / lost / "results.csv").unlink()
     capsys.readouterr()
-    page = write_report(res).read_text()
+    page = write_batch_report(res).read_text()
     err = capsys.readouterr().err
     assert f"settled RMS of run {lost} not computed (FileNotFoundError" in err
     assert "Settled RMS not computed for" in page and lost in page

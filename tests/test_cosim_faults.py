@@ -180,12 +180,12 @@ def test_ctrl_c_ends_a_hung_run_promptly_and_keeps_results(fmus, tmp_path, tmpdi
 def test_isolated_run_equals_in_process_run(fmus, tmp_path):
     """The child-process path records the same numbers as the in-process master (NaN aside, exact)."""
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import run_scenario
+    from workbench.cosim.run import simulate
     from workbench.cosim.scenario import load_scenario
 
     sc = load_scenario(fault_scenario(tmp_path / "ok.toml", fmus, 0))
-    a = run_scenario(sc, MasterOptions(build_missing=False))
-    b = run_scenario(sc, MasterOptions(build_missing=False, isolate=True))
+    a = simulate(sc, MasterOptions(build_missing=False))
+    b = simulate(sc, MasterOptions(build_missing=False, isolate=True))
     assert a.status == b.status == "ok" and a.names == b.names
     np.testing.assert_array_equal(a.time, b.time)
     np.testing.assert_array_equal(a.data, b.data)

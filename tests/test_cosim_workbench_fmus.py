@@ -7,7 +7,7 @@ import pytest
 
 from cosim_testfmus import run_cli, write
 from workbench.cosim.master import MasterOptions
-from workbench.cosim.run import run_scenario
+from workbench.cosim.run import simulate
 from workbench.cosim.scenario import load_scenario
 from workbench.fmu.build import build_fmu, source_hash
 from workbench.robot.trajectory import load_trajectory
@@ -117,7 +117,8 @@ def test_trajectory_derivatives_are_consistent():
     # eq. (15) and its analytic derivatives: compare dq, ddq with central differences;
     # with dt = 1e-5 s the truncation error is ~dt^2 |q'''| ~ 1e-10 * (2 pi f nH)^3 a ~ 1e-8.
     from workbench.robot.trajectory import parse_trajectory
-    import tomllib, textwrap
+    import textwrap
+    import tomllib
 
     tr = parse_trajectory(tomllib.loads(textwrap.dedent(TRAJ)))
     t = np.linspace(0.1, 3.0, 50)
@@ -155,7 +156,7 @@ def test_trajectory_fmu_and_sensor_fmu_in_a_run(tmp_path, fmu_dir):
         from = "traj.dqd3"
         to = "sens.u3"
     """)
-    r = run_scenario(load_scenario(scen), MasterOptions(fmu_dir=fmu_dir))
+    r = simulate(load_scenario(scen), MasterOptions(fmu_dir=fmu_dir))
     assert r.status == "ok", r.error
     q, dq, ddq = load_trajectory(traj).evaluate(r.time)
     for i in range(3):
@@ -184,7 +185,7 @@ def test_trajectory_fmu_with_missing_file_fails_with_its_message(tmp_path, fmu_d
         fmu = "trajectory"
         parameters = { trajectory_file = "/nonexistent/traj.toml" }
     """)
-    r = run_scenario(load_scenario(scen), MasterOptions(fmu_dir=fmu_dir))
+    r = simulate(load_scenario(scen), MasterOptions(fmu_dir=fmu_dir))
     assert r.status == "failed"
     assert "/nonexistent/traj.toml" in r.error
 

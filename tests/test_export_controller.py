@@ -438,14 +438,14 @@ parameters = {{ trajectory_file = "file:{ROOT / 'scenarios' / 'trajectories' / '
 def test_one_export_replaces_the_other_in_a_scenario_and_an_ssp(model_file, tmp_path):
     """The same scenario file with either export (only ``fmu =`` differs); and the native FMU dropped into the
     portable one's SSP in its place: the same runs."""
-    from workbench.cosim.run import run_scenario
+    from workbench.cosim.run import simulate
     from workbench.cosim.scenario import load_scenario
     from workbench.cosim.ssp_export import export_ssp
 
     exp = ControllerExport("pdplus", model_file)
     portable, native = _export("portable", exp, tmp_path / "portable.fmu"), _export("native", exp, tmp_path / "native.fmu")
-    a = run_scenario(load_scenario(_loop(tmp_path, portable, "with-portable")))
-    b = run_scenario(load_scenario(_loop(tmp_path, native, "with-native")))
+    a = simulate(load_scenario(_loop(tmp_path, portable, "with-portable")))
+    b = simulate(load_scenario(_loop(tmp_path, native, "with-native")))
     assert a.ok and b.ok, (a.error, b.error)
     tau = np.column_stack([a[f"ctrl.tau{i}"] for i in (1, 2, 3)])
     assert np.abs(tau).max() > 50.0  # the controller carries the robot (N)
@@ -459,7 +459,7 @@ def test_one_export_replaces_the_other_in_a_scenario_and_an_ssp(model_file, tmp_
         for item in zin.infolist():
             data = native.read_bytes() if item.filename == "resources/portable.fmu" else zin.read(item.filename)
             zout.writestr(item, data)
-    c = run_scenario(load_scenario(swapped))  # the SSD is the portable one's: connectors and parameters fit
+    c = simulate(load_scenario(swapped))  # the SSD is the portable one's: connectors and parameters fit
     assert c.ok, c.error
     assert_allclose(c.data, b.data, rtol=0, atol=0)  # the native FMU with the same parameters: bit-identical
 
@@ -489,7 +489,7 @@ def test_native_fmi3_export_validates_and_equals_the_fmi2_one(variant, model_fil
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
 
-    from workbench.cosim.run import run_scenario
+    from workbench.cosim.run import simulate
     from workbench.cosim.scenario import load_scenario
     from workbench.fmu.validate import validate
 
@@ -516,8 +516,8 @@ def test_native_fmi3_export_validates_and_equals_the_fmi2_one(variant, model_fil
     if variant != "pdplus":
         return  # the loop below sets PD+ gains (N/m); computed torque's are per unit mass
     # and in the workbench's master, in place of the FMI 2.0 one (only ``fmu =`` differs)
-    a = run_scenario(load_scenario(_loop(tmp_path, out2, "fmi2-loop")))
-    b = run_scenario(load_scenario(_loop(tmp_path, out3, "fmi3-loop")))
+    a = simulate(load_scenario(_loop(tmp_path, out2, "fmi2-loop")))
+    b = simulate(load_scenario(_loop(tmp_path, out3, "fmi3-loop")))
     assert a.ok and b.ok, (a.error, b.error)
     assert np.abs(a.data[:, 3:]).max() > 50.0
     assert_allclose(b.data, a.data, rtol=0, atol=1e-12 * np.abs(a.data).max())

@@ -69,7 +69,7 @@ def test_third_party_fmus_raise_no_false_alarm(name, third_party):
 
 def test_third_party_fmus_step_through_their_events(third_party, tmp_path):
     """The workbench runs both, and their events happen inside the steps (so validate's step crossed one)."""
-    from workbench.cosim.run import run_scenario
+    from workbench.cosim.run import simulate
     from workbench.cosim.scenario import load_scenario
 
     p = tmp_path / "both.toml"
@@ -83,7 +83,7 @@ fmu = "{third_party['C2Ball']}"
 [fmus.stair]
 fmu = "{third_party['C3Stair']}"
 """)
-    r = run_scenario(load_scenario(p))
+    r = simulate(load_scenario(p))
     assert r.ok, r.error
     assert r["ball.bounces"][-1] >= 1 and r["ball.contact"].max() == 1.0  # impacts at 0.45 s, ...
     assert list(r["stair.counter"]) == [0, 1, 2, 3, 5]  # floor(t / 0.2) at t = 0, 0.25, ..., 1

@@ -39,7 +39,7 @@ import cvxpy  # noqa: F401  (a required dependency: a broken install fails, it d
 
 from workbench.experiments import runs
 from workbench.experiments.data import load_trajectories
-from workbench.experiments.pipeline import IdentificationOptions, identify
+from workbench.experiments.pipeline import IdentificationOptions, identify_records
 
 TRAJECTORIES = ("ident_1", "ident_2")
 
@@ -70,20 +70,20 @@ def noise_free(proto1, ident_records, ident_options):
     # issue 5's criteria are on the 28 base parameters: without the simplification step
     from workbench.identification.simplification import SimplificationOptions
 
-    return identify(proto1, ident_records, replace(ident_options, noise_free=True,
+    return identify_records(proto1, ident_records, replace(ident_options, noise_free=True,
                                                    simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False)))
 
 
 @pytest.fixture(scope="session")
 def noisy(proto1, ident_records, ident_options):
-    return identify(proto1, ident_records, ident_options)
+    return identify_records(proto1, ident_records, ident_options)
 
 
 @pytest.fixture(scope="session")
 def white_noise_only(proto1, ident_records, ident_options):
     """The drives' chain without the current sensors' offset: quantisation and white noise only."""
     p = replace(proto1, measurement=replace(proto1.measurement, current_offset=0.0))
-    return identify(p, ident_records, ident_options)
+    return identify_records(p, ident_records, ident_options)
 
 
 def test_runs_went_through_the_engine(ident_records):
@@ -154,9 +154,9 @@ def test_report_markdown_and_self_contained_html(noisy, tmp_path):
     import base64
     import re
 
-    from workbench.experiments.report import html_path, write_report
+    from workbench.experiments.report import html_path, write_identification_report
 
-    md = write_report(noisy, tmp_path)
+    md = write_identification_report(noisy, tmp_path)
     html = html_path(md).read_text()
     assert md.read_text().startswith("# Identification of prototype1")
     # self-contained: the only image is Fig. 8, embedded; no external references
@@ -185,9 +185,9 @@ def test_identification_as_a_table_and_a_figure(noisy, tmp_path):
     import matplotlib
 
     matplotlib.use("Agg")
-    from workbench.experiments.report import write_report
+    from workbench.experiments.report import write_identification_report
 
-    write_report(noisy, tmp_path)
+    write_identification_report(noisy, tmp_path)
     frame = noisy.to_pandas()
     with open(tmp_path / "parameters.csv") as fh:
         rows = list(csv.DictReader(fh))

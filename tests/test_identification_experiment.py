@@ -12,7 +12,7 @@ from workbench.experiments import measurement as exp
 from workbench.experiments import runs
 from workbench.identification.simplification import SimplificationOptions
 from workbench.experiments.data import trajectory_dir
-from workbench.experiments.pipeline import IdentificationOptions, identify
+from workbench.experiments.pipeline import IdentificationOptions, identify_records
 from workbench.robot import dynamics as dyn
 from workbench.robot import load_prototype
 from workbench.robot.model import load_model
@@ -148,14 +148,14 @@ def test_identify_bad_data(proto1, record):
     opts = IdentificationOptions(noise_free=True, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
     # 0.45 s per run: after the 0.2 s trims, 6 x 5 samples for 28 parameters
     with pytest.raises(IdentificationError, match="samples"):
-        identify(proto1, _records(record, 450), opts)
+        identify_records(proto1, _records(record, 450), opts)
     # the same short runs repeated: 2 s of one trajectory cannot separate 28 parameters
     with pytest.raises(IdentificationError, match="rank-deficient regressor"):
-        identify(proto1, _records(record, 2000), opts)
+        identify_records(proto1, _records(record, 2000), opts)
     # data of another prototype
     other = {k: replace(v, meta={**v.meta, "prototype": "prototype2"}) for k, v in _records(record, 2000).items()}
     with pytest.raises(IdentificationError, match="prototype2"):
-        identify(proto1, other, opts)
+        identify_records(proto1, other, opts)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, "rig"])

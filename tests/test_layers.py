@@ -42,7 +42,7 @@ MAY_IMPORT = {
     "study": _STUDY,
     "api": _API,
     "cli": _API | {"api", "__init__"},
-    "__init__": {"errors"},
+    "__init__": {"errors", "api"},
     "__main__": {"cli"},
 }
 
@@ -70,8 +70,11 @@ def imports_of(path: Path) -> set[str]:
     parts = ("workbench", *path.relative_to(ROOT).with_suffix("").parts)
     package = parts[:-1]  # what a relative import of level 1 starts from (for __init__.py: the package itself)
     found = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Import):
+    tree = ast.parse(path.read_text(), str(path))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and _is_dynamic_import(node.func) and node.args:
+            found.update(_dynamic_targets(node.args[0], tree))
+        elif isinstance(node, ast.Import):
             found.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
             if node.level:
@@ -80,6 +83,33 @@ def imports_of(path: Path) -> set[str]:
             else:
                 found.add(node.module)
     return found
+
+
+def _is_dynamic_import(func: ast.expr) -> bool:
+    """``importlib.import_module``, a bare ``import_module`` or ``__import__``."""
+    if isinstance(func, ast.Attribute):
+        return func.attr == "import_module"
+    return isinstance(func, ast.Name) and func.id in ("import_module", "__import__")
+
+
+_DOTTED = re.compile(r"^workbench(\.\w+)*$")
+
+
+def _dynamic_targets(arg: ast.expr, tree: ast.Module) -> set[str]:
+    """The modules a dynamic import's argument can name.
+
+    A string constant names itself; ``pkg + ".robot.native"`` (the bundled FMUs' package prefix, which is the
+    workbench's own or its copy inside an FMU) names ``workbench.robot.native``; any other expression (a
+    variable, a loop over a table) can name every ``"workbench..."`` string constant of the file, so each of
+    them counts as imported.
+    """
+    if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+        return {arg.value}
+    if (isinstance(arg, ast.BinOp) and isinstance(arg.op, ast.Add) and isinstance(arg.right, ast.Constant)
+            and isinstance(arg.right.value, str) and arg.right.value.startswith(".")):
+        return {"workbench" + arg.right.value}
+    return {n.value for n in ast.walk(tree)
+            if isinstance(n, ast.Constant) and isinstance(n.value, str) and _DOTTED.match(n.value)}
 
 
 def _workbench_target(module: str) -> str | None:
@@ -176,6 +206,22 @@ def test_the_check_sees_imports_inside_functions(tmp_path, monkeypatch):
     assert imports_of(f) == {"workbench.cosim.master", "workbench.identification", "workbench.plant"}
     allowed = MAY_IMPORT["identification"] | {"identification"}
     assert sorted(t for m in imports_of(f) if (t := _workbench_target(m)) not in allowed) == ["cosim", "plant"]
+
+
+@pytest.mark.parametrize("source, expected", [
+    ("import importlib\ndef f():\n    importlib.import_module('workbench.cosim.master')\n", ["cosim"]),
+    ("def f():\n    __import__('workbench.batch.execute')\n", ["batch"]),
+    ("from importlib import import_module\ndef f(pkg):\n    import_module(pkg + '.study.verdict')\n", ["study"]),
+    ("import importlib\nTABLE = {'a': 'workbench.api'}\ndef f(k):\n    importlib.import_module(TABLE[k])\n", ["api"]),
+])
+def test_the_check_sees_dynamic_imports(tmp_path, monkeypatch, source, expected):
+    """An upward import written with ``importlib.import_module`` or ``__import__`` is an import too."""
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    f = tmp_path / "identification" / "x.py"
+    f.parent.mkdir()
+    f.write_text(source)
+    allowed = MAY_IMPORT["identification"] | {"identification", None}
+    assert sorted(t for m in imports_of(f) if (t := _workbench_target(m)) not in allowed) == expected
 
 
 def test_import_workbench_stays_light():

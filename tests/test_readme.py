@@ -28,5 +28,5 @@ def test_library_example_runs(monkeypatch, capsys):
     assert status == "ok"
     # the paper's PD+ with the true model tracks its trajectory within a tenth of a millimetre
     assert 0.0 < float(rms) < 0.1
-    assert list(scope["table"].columns) == list(scope["run"].result.names)
+    assert list(scope["table"].columns) == list(scope["run"].names)
     assert [line.get_label() for line in scope["ax"].get_lines()] == ["traj.qd1", "plant.q1"]

@@ -515,7 +515,7 @@ def _off_switches():
 
 def test_rig_with_every_effect_off_is_prototype3(tmp_path, fmu_dir):
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import run_scenario
+    from workbench.cosim.run import simulate
     from workbench.cosim.scenario import load_scenario
 
     assert set(RigEffects.none().__dict__.values()) == {False}
@@ -533,8 +533,8 @@ def test_rig_with_every_effect_off_is_prototype3(tmp_path, fmu_dir):
         record = ["plant.q1", "plant.q2", "plant.q3", "plant.dq1", "plant.dq2", "plant.dq3", "ctrl.tau1", "ctrl.tau2", "ctrl.tau3"]
         fmus.traj.parameters.trajectory_file = "{traj}"
     """ + _off_switches())
-    a = run_scenario(load_scenario(p3), MasterOptions(fmu_dir=fmu_dir))
-    b = run_scenario(load_scenario(off), MasterOptions(fmu_dir=fmu_dir))
+    a = simulate(load_scenario(p3), MasterOptions(fmu_dir=fmu_dir))
+    b = simulate(load_scenario(off), MasterOptions(fmu_dir=fmu_dir))
     assert a.status == "ok" and b.status == "ok", (a.error, b.error)
     # the same physics and the same floats through a pass-through encoder and drive: 1e-9 m (and N)
     # is what the issue asks; the runs agree exactly

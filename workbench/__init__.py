@@ -7,7 +7,7 @@ that needs them)::
     from workbench import load_scenario, run_scenario, identify, run_batch, export_controller
 
 * :func:`load_scenario` reads and checks a scenario file;
-  :func:`run_scenario` runs it (:class:`~workbench.api.ScenarioRun`);
+  :func:`run_scenario` runs it (one :class:`~workbench.cosim.outcome.RunResult` per run);
 * :func:`identify` identifies Model 1 and Model 2 of a prototype
   (:class:`~workbench.experiments.job.IdentifiedPrototype`);
 * :func:`run_batch` runs a matrix and writes its report
@@ -27,18 +27,17 @@ from workbench.errors import WorkbenchError
 
 __version__ = "0.1.0"
 
-#: Public name -> the module that defines it.
+#: Public name -> the module it is taken from (:mod:`workbench.api`, the one layer this facade reaches).
 _LAZY = {
     "load_scenario": "workbench.api",
     "run_scenario": "workbench.api",
     "identify": "workbench.api",
     "run_batch": "workbench.api",
-    "ScenarioRun": "workbench.api",
-    "export_controller": "workbench.fmu.portable_export",
-    "ControllerExport": "workbench.fmu.export_request",
-    "MasterOptions": "workbench.cosim.master",
-    "BatchOptions": "workbench.batch.execute",
-    "IdentifyJob": "workbench.experiments.job",
+    "export_controller": "workbench.api",
+    "ControllerExport": "workbench.api",
+    "MasterOptions": "workbench.api",
+    "BatchOptions": "workbench.api",
+    "IdentifyJob": "workbench.api",
 }
 
 __all__ = ["WorkbenchError", "__version__", *_LAZY]

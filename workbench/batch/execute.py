@@ -29,10 +29,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
 
-from workbench.batch.task import RunOutcome, RunTask, execute_run, one_line, read_outcome, write_outcome
+from workbench.batch.task import RunOutcome, RunTask, execute_run, one_line_capped, read_outcome, write_outcome
 from workbench.errors import ScenarioError, WorkbenchError
 
-__all__ = ["BatchOptions", "BatchResult", "prepare_batch", "run_batch", "collect_batch"]
+__all__ = ["BatchOptions", "BatchResult", "prepare_batch", "run_matrix", "collect_batch"]
 
 
 @dataclass(frozen=True)
@@ -305,7 +305,7 @@ def _connect(scheduler: str, timeout: float):
     try:
         return Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError, ValueError) as exc:
-        reason = one_line(str(exc)) or type(exc).__name__
+        reason = one_line_capped(str(exc)) or type(exc).__name__
         raise WorkbenchError(f"--scheduler {scheduler}: a reachable Dask scheduler, none answered within "
                              f"{timeout:g} s ({reason})") from None
 
@@ -324,7 +324,7 @@ def _run_dask(tasks: list[RunTask], scheduler: str, timeout: float, done: Callab
                 done(fut.result())
             except Exception as exc:  # a worker that died (KilledWorker) or lost connection
                 out = RunOutcome(t.run_id, dict(t.coords), t.scenario_hash, "failed",
-                                 one_line(f"Dask: {type(exc).__name__}: {exc}"))
+                                 one_line_capped(f"Dask: {type(exc).__name__}: {exc}"))
                 write_outcome(Path(t.out_dir), out)
                 done(out)
     finally:
@@ -351,7 +351,7 @@ def collect_batch(matrix_file: str | Path, out_dir: str | Path, only: dict | Non
     return BatchResult(matrix, Path(out_dir).resolve(), tuple(outcomes), time.perf_counter() - t0)
 
 
-def run_batch(matrix_file: str | Path, out_dir: str | Path, options: BatchOptions = BatchOptions(),
+def run_matrix(matrix_file: str | Path, out_dir: str | Path, options: BatchOptions = BatchOptions(),
               only: dict | None = None, variables: dict | None = None) -> BatchResult:
     """Run every run of a matrix that has no results yet; return all outcomes.
 

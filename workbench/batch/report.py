@@ -34,7 +34,7 @@ import numpy as np
 from workbench.batch.figures import drawn, png_bytes, pyplot, read_results_csv
 
 __all__ = ["SUMMARY_COLUMNS", "SETTLE_S", "ReportOptions", "RMSCell", "settled_rms_mm", "write_summary_csv",
-           "rms_table", "write_table", "write_report", "sort_key"]
+           "rms_table", "write_table", "write_batch_report", "sort_key"]
 
 SUMMARY_COLUMNS = ("prototype", "trajectory", "model", "seed", "status", "rms_error_mm", "max_error_mm",
                    "wall_time_s", "real_time_factor", "error")
@@ -245,7 +245,7 @@ def _settled_values(batch, out: Path, settle_s: float) -> tuple[dict[str, float]
     return values, missing
 
 
-def write_report(batch, options: ReportOptions = ReportOptions()) -> Path:
+def write_batch_report(batch, options: ReportOptions = ReportOptions()) -> Path:
     """Write summary.csv, table_rms and index.html of a batch; return the index path.
 
     Parameters

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from workbench.errors import WorkbenchError
 
-__all__ = ["RunTask", "RunOutcome", "execute_run", "read_outcome", "write_outcome", "one_line"]
+__all__ = ["RunTask", "RunOutcome", "execute_run", "read_outcome", "write_outcome", "one_line_capped"]
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ class RunOutcome:
     skipped: bool = False
 
 
-def one_line(text: str) -> str:
+def one_line_capped(text: str) -> str:
     """``text`` as one line (its non-empty lines joined by ``|``), at most 2000 characters."""
     lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
     return " | ".join(lines)[:2000] if lines else ""
@@ -113,28 +113,28 @@ def execute_run(task: RunTask) -> RunOutcome:
         (out / stale).unlink(missing_ok=True)
     try:
         from workbench.cosim.master import MasterOptions
-        from workbench.cosim.run import run_scenario
+        from workbench.cosim.run import simulate
         from workbench.cosim.results import write_results
         from workbench.cosim.scenario import load_scenario
 
         scenario = load_scenario(task.scenario_file)
         # in a child process of this worker: a crash, exit() or hang inside an FMU fails this run only
-        result = run_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
+        result = simulate(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
                                                       isolate=task.isolate, timeout=task.timeout))
         summary = write_results(result, out)
         outcome = RunOutcome(
             task.run_id, coords, task.scenario_hash, summary["status"],
-            one_line(summary.get("error", "")) if summary["status"] not in ("ok", "terminated") else "",
+            one_line_capped(summary.get("error", "")) if summary["status"] not in ("ok", "terminated") else "",
             summary.get("rms_error_mm"), summary.get("max_error_mm"), summary.get("wall_time_s"),
             summary.get("real_time_factor"),
         )
     except WorkbenchError as exc:
-        outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed", one_line(str(exc)))
+        outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed", one_line_capped(str(exc)))
     except Exception as exc:  # a bug or a crash inside an FMU must not stop the other runs
         tb = traceback.extract_tb(exc.__traceback__)
         where = f" (at {tb[-1].filename}:{tb[-1].lineno})" if tb else ""
         outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed",
-                             one_line(f"{type(exc).__name__}: {exc}{where}"))
+                             one_line_capped(f"{type(exc).__name__}: {exc}{where}"))
     out.mkdir(parents=True, exist_ok=True)
     write_outcome(out, outcome)
     return outcome

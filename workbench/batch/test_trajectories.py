@@ -39,7 +39,7 @@ from workbench.robot.kinematics import forward_kinematics, singularity_measure
 from workbench.robot.prototype import Geometry, load_prototype
 from workbench.robot.trajectory import FourierTrajectory, trajectory_to_toml
 
-__all__ = ["TrajectoryGoal", "DesignOptions", "DesignResult", "PAPER_GOALS", "fk_path", "design_trajectory",
+__all__ = ["TrajectoryGoal", "DesignOptions", "DesignResult", "PAPER_GOALS", "fk_path", "design_test_trajectory",
            "trajectory_report", "write_paper_trajectories"]
 
 
@@ -199,7 +199,7 @@ def _angle(config, which: str) -> np.ndarray:
     return config.rpy[:, 0] if which == "roll" else config.rpy[:, 1]
 
 
-def design_trajectory(goal: TrajectoryGoal, geometry: Geometry, options: DesignOptions = DesignOptions()) -> DesignResult:
+def design_test_trajectory(goal: TrajectoryGoal, geometry: Geometry, options: DesignOptions = DesignOptions()) -> DesignResult:
     """Design one test trajectory by SLSQP (see the module docstring).
 
     Parameters
@@ -339,7 +339,7 @@ def write_paper_trajectories(out_dir: str | Path, prototype: int = 1, options: D
     geometry = load_prototype(prototype).geometry
     results = []
     for goal in goals:
-        r = design_trajectory(goal, geometry, options)
+        r = design_test_trajectory(goal, geometry, options)
         header = "# " + trajectory_report(r) + "\n"
         (out / f"{goal.name}.toml").write_text(header + trajectory_to_toml(r.trajectory))
         results.append(r)

@@ -77,9 +77,9 @@ def parse_only(items: list[str]) -> dict[str, list[str]]:
 
 
 def _run(matrix: Path, args) -> int:
-    from workbench.batch.execute import BatchOptions, run_batch
+    from workbench.batch.execute import BatchOptions, run_matrix
     from workbench.batch.matrix import load_matrix
-    from workbench.batch.report import write_report
+    from workbench.batch.report import write_batch_report
 
     out = Path(args.output) if args.output else Path("runs") / load_matrix(matrix).name
     opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,
@@ -90,8 +90,8 @@ def _run(matrix: Path, args) -> int:
 
         result = collect_batch(matrix, out, only=parse_only(args.only))
     else:
-        result = run_batch(matrix, out, opts, only=parse_only(args.only))
-    index = write_report(result)
+        result = run_matrix(matrix, out, opts, only=parse_only(args.only))
+    index = write_batch_report(result)
     n = len(result.outcomes)
     print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "
           f"{result.n_skipped} reused; {result.wall_time_s:.1f} s")

@@ -59,7 +59,7 @@ def run_identify(args: argparse.Namespace) -> int:
                   TimeElapsedColumn(), console=console, transient=False) as progress:
         sim = progress.add_task(f"simulating {args.prototype}", total=len(IDENT_TRAJECTORIES) + 1,
                                 visible=not args.reuse_data)
-        done = set()
+        done: set[str] = set()
 
         def on_sim(name, frac):
             progress.update(sim, description=f"simulating {name}", completed=len(done) + min(frac, 0.999))

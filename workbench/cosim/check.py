@@ -164,5 +164,4 @@ def expand_record(scenario: Scenario, models: Mapping[str, ModelInfo]) -> list[s
     if scenario.metrics is not None:
         out.extend(scenario.metrics.reference)
         out.extend(scenario.metrics.actual)
-    seen: set[str] = set()
-    return [r for r in out if not (r in seen or seen.add(r))]
+    return list(dict.fromkeys(out))  # in order, each once

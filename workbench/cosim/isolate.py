@@ -1,6 +1,6 @@
 """The master in a child process: an FMU that crashes, calls exit(), hangs or is interrupted ends the run, not the workbench.
 
-:func:`run_isolated` does what :func:`~workbench.cosim.run.run_scenario`
+:func:`run_isolated` does what :func:`~workbench.cosim.run.simulate`
 does, with the FMUs loaded and stepped in a forked child process:
 
 * The parent reads and checks everything first (model descriptions, the

@@ -3,7 +3,7 @@
 A :class:`System` is given a validated
 :class:`~workbench.cosim.scenario_types.Scenario` and the ``.fmu`` file of
 each of its FMUs (resolved beforehand, see
-:func:`~workbench.cosim.run.run_scenario`); it reads every model
+:func:`~workbench.cosim.run.simulate`); it reads every model
 description, checks the scenario against them, and only then instantiates.
 
 The signals of a run are one float64 vector (:mod:`workbench.cosim.plan`);
@@ -58,7 +58,7 @@ class MasterOptions:
     fmu_dir : Path or None
         Where the workbench's own FMUs are built; default
         :func:`workbench.fmu.build.default_fmu_dir` (used by
-        :func:`~workbench.cosim.run.run_scenario` to resolve them; the master builds nothing).
+        :func:`~workbench.cosim.run.simulate` to resolve them; the master builds nothing).
     build_missing : bool
         Build workbench FMUs that are missing or outdated before the run (ditto).
     logging_on : bool

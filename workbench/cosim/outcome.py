@@ -1,15 +1,40 @@
-"""The outcome of one co-simulation run: :class:`RunResult`."""
+"""The outcome of one co-simulation run: :class:`RunResult`, its status one of :class:`RunStatus`.
+
+One object per run, whichever path ran it (in this process, in a child
+process, failed before the first step): its status, the recorded signals,
+the timings, the summary (``summary.json``'s fields), and ``to_pandas()`` and
+``plot()`` as python-control's ``TimeResponseData`` offers them.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
+from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from workbench.cosim.scenario_types import Scenario
 
-__all__ = ["RunResult"]
+__all__ = ["RunResult", "RunStatus"]
+
+
+class RunStatus(StrEnum):
+    """How a run ended: the closed set every path of the master returns.
+
+    A member is its string (``RunStatus.OK == "ok"``), so files and tables carry the words.
+    """
+
+    #: The stop time was reached.
+    OK = "ok"
+    #: An FMU asked to end the simulation: a normal end, at ``simulated_time_s``.
+    TERMINATED = "terminated"
+    #: An FMU failed (error, fatal, a crash, ``exit()``, a timeout) or a routed value was not finite.
+    FAILED = "failed"
+    #: Stopped by Ctrl-C (or a batch worker's stop request); the results up to then are kept.
+    INTERRUPTED = "interrupted"
 
 
 @dataclass
@@ -25,9 +50,9 @@ class RunResult:
         Recorded variables, ``"fmu.var"``, in column order.
     data : numpy.ndarray
         Shape (len(time), len(names)).
-    status : str
-        ``"ok"`` (the stop time was reached), ``"terminated"`` (an FMU asked to
-        end the simulation: a normal end, at ``simulated_time_s``) or ``"failed"``.
+    status : RunStatus
+        ``"ok"``, ``"terminated"``, ``"failed"`` or ``"interrupted"`` (see
+        :class:`RunStatus`); a string given is converted, any other word is refused.
     error : str or None
         One-line reason when failed.
     terminated_by : str or None
@@ -55,13 +80,18 @@ class RunResult:
         Wall time of the step loop.
     io_time_s : float or None
         Wall time inside the FMUs' get/set calls (only with ``MasterOptions.profile``).
+    output : Path or None
+        The folder ``results.csv`` and ``summary.json`` were written to, if any.
+    summary : dict
+        What ``summary.json`` holds (status, timings, eq. (16)'s ``rms_error_mm``
+        when the scenario has metrics); computed on first use when not written.
     """
 
     scenario: Scenario
     time: np.ndarray
     names: tuple[str, ...]
     data: np.ndarray
-    status: str = "ok"
+    status: RunStatus = RunStatus.OK
     error: str | None = None
     wall_time_s: float = 0.0
     simulated_time_s: float = 0.0
@@ -75,6 +105,36 @@ class RunResult:
     termination: str | None = None
     exact: dict[str, np.ndarray] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    output: Path | None = None
+
+    def __post_init__(self) -> None:
+        self.status = RunStatus(self.status)
+
+    @cached_property
+    def summary(self) -> dict[str, Any]:
+        """``summary.json``'s fields (:func:`workbench.cosim.results.summarize`)."""
+        from workbench.cosim.results import summarize
+
+        return summarize(self)
+
+    def to_pandas(self) -> Any:
+        """The recorded signals as a :class:`pandas.DataFrame`: one column per ``"fmu.variable"``, indexed by time (s)."""
+        from workbench.tables import require_pandas
+
+        pd = require_pandas()
+        return pd.DataFrame(self.data, columns=list(self.names), index=pd.Index(self.time, name="time"))
+
+    def plot(self, names: list[str] | None = None, ax: Any = None) -> Any:
+        """Plot recorded signals (default: all) against time; returns the matplotlib axes."""
+        from workbench.tables import axes
+
+        ax = axes(ax)
+        for name in names or self.names:
+            ax.plot(self.time, self[name], label=name)
+        ax.set_xlabel("time (s)")
+        ax.set_title(self.scenario.name)
+        ax.legend(fontsize=7)
+        return ax
 
     @property
     def ok(self) -> bool:

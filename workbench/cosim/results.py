@@ -35,7 +35,7 @@ __all__ = [
 MetricsHook = Callable[[Any], dict]
 
 
-def tracking_error_metrics(actual: np.ndarray, reference: np.ndarray) -> dict[str, float]:
+def tracking_error_metrics(actual: np.ndarray, reference: np.ndarray) -> dict[str, Any]:
     """RMS and maximum tracking error of eq. (16), in mm.
 
     Parameters

@@ -15,10 +15,10 @@ import re
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_scenario", "run_file", "write_plots"]
+__all__ = ["simulate", "run_file", "write_plots"]
 
 
-def run_scenario(scenario, options=None):
+def simulate(scenario, options=None):
     """Run a scenario end to end: resolve its FMUs to files, then read, check, instantiate, initialise, step, free.
 
     The workbench FMUs the scenario names are built here when missing or
@@ -95,7 +95,7 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
     out = Path(out_dir) if out_dir else Path("runs") / scenario.name
     options = MasterOptions(fmu_dir=Path(fmu_dir) if fmu_dir else None, build_missing=build, progress=progress,
                             isolate=isolate, timeout=timeout)
-    result = run_scenario(scenario, options)
+    result = simulate(scenario, options)
     summary = write_results(result, out)
     if plots and len(result.time) > 1 and result.status != "interrupted":
         try:

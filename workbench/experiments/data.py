@@ -4,7 +4,7 @@
 trajectories and the held-out one; :func:`simulate_data` runs them on the
 plant (:mod:`.runs`) and writes the raw records; :func:`load_data` reads them
 back, checking they belong to the prototype and the options. The
-identification itself is :func:`workbench.experiments.pipeline.identify`.
+identification itself is :func:`workbench.experiments.pipeline.identify_records`.
 """
 
 from __future__ import annotations

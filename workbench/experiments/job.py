@@ -2,7 +2,7 @@
 
 :class:`IdentifyJob` is the typed description of the job (the command line's
 flags, one field each); :func:`identify_prototype` simulates (or reloads) the
-runs, identifies Model 1 and Model 2 (:func:`~workbench.experiments.pipeline.identify`)
+runs, identifies Model 1 and Model 2 (:func:`~workbench.experiments.pipeline.identify_records`)
 and writes ``complete.toml``, ``reduced.toml`` and the report
 (:mod:`workbench.experiments.report`) into the output folder.
 """
@@ -18,8 +18,8 @@ from typing import Callable
 
 from workbench.errors import IdentificationError
 from workbench.experiments.data import load_data, simulate_data
-from workbench.experiments.pipeline import Identification, IdentificationOptions, identify
-from workbench.experiments.report import write_report
+from workbench.experiments.pipeline import Identification, IdentificationOptions, identify_records
+from workbench.experiments.report import write_identification_report
 from workbench.identification.simplification import SimplificationOptions
 from workbench.robot.model import save_model
 from workbench.robot.prototype import load_prototype, models_dir, prototype_path
@@ -142,17 +142,17 @@ def identify_prototype(job: IdentifyJob, *, on_simulation: Callable[[str, float]
     else:
         records = simulate_data(proto, options, out / "data", progress=on_simulation, workers=job.workers)
     t_sim = time.perf_counter() - t0
-    result = identify(proto, records, options, progress=on_step)
+    result = identify_records(proto, records, options, progress=on_step)
     t_id = time.perf_counter() - t0 - t_sim
     header = job.header()
     save_model(result.complete, out / "complete.toml", header=header)
     save_model(result.reduced, out / "reduced.toml", header=header)
-    report = write_report(result, out)
+    report = write_identification_report(result, out)
     if job.install:
         dest = models_dir() / "identified" / proto.name
         save_model(result.complete, dest / "complete.toml", header=header)
         save_model(result.reduced, dest / "reduced.toml", header=header)
-        write_report(result, dest)
+        write_identification_report(result, dest)
     return IdentifiedPrototype(result, out, report, t_sim, t_id)
 
 

@@ -50,7 +50,7 @@ __all__ = [
     "VALIDATION_TRAJECTORY",
     "IdentificationOptions",
     "Identification",
-    "identify",
+    "identify_records",
 ]
 
 IDENT_TRAJECTORIES = tuple(f"ident_{k}" for k in range(1, 7))
@@ -199,7 +199,7 @@ def _versions() -> dict:
     return out
 
 
-def identify(prototype: Prototype, records: dict[str, Record], options: IdentificationOptions = IdentificationOptions(),
+def identify_records(prototype: Prototype, records: dict[str, Record], options: IdentificationOptions = IdentificationOptions(),
              progress: Callable[[str], None] | None = None) -> Identification:
     """Identify Model 1 and Model 2 from simulated records.
 

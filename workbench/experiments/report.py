@@ -18,7 +18,7 @@ import numpy as np
 from workbench.experiments.pipeline import Identification
 from workbench.identification.reduction import sign_kind
 
-__all__ = ["paper_comparison", "write_report", "html_path", "fig8", "plot_fig8", "parameter_rows"]
+__all__ = ["paper_comparison", "write_identification_report", "html_path", "write_fig8", "plot_fig8", "parameter_rows"]
 
 
 def _kinds(comb: dict) -> set[str]:
@@ -69,7 +69,7 @@ def plot_fig8(result: Identification, ax=None):
     return ax
 
 
-def fig8(result: Identification, path: str | Path) -> Path:
+def write_fig8(result: Identification, path: str | Path) -> Path:
     """Write Fig. 8 (:func:`plot_fig8`) as a PNG file; return its path."""
     from matplotlib.figure import Figure
 
@@ -241,11 +241,11 @@ def _html(blocks: list[tuple], folder: Path) -> str:
     return "\n".join(parts) + "\n"
 
 
-def write_report(result: Identification, out_dir: str | Path) -> Path:
+def write_identification_report(result: Identification, out_dir: str | Path) -> Path:
     """Write ``report.md``, ``report.html`` (self-contained), ``parameters.csv`` and ``fig8.png``; return the Markdown's path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    fig8(result, out / "fig8.png")
+    write_fig8(result, out / "fig8.png")
     header, *rows = parameter_rows(result)
     with open(out / "parameters.csv", "w") as fh:
         fh.write(",".join(header) + "\n")

@@ -228,7 +228,7 @@ def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, opti
     import tempfile
 
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import run_scenario
+    from workbench.cosim.run import simulate
     from workbench.cosim.scenario import load_scenario
 
     with tempfile.TemporaryDirectory(prefix="wb-ident-") as tmp:
@@ -241,7 +241,7 @@ def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, opti
             cb = (lambda t, stop, wall: progress(t / stop)) if progress is not None else None
             mopts = MasterOptions(fmu_dir=Path(options.fmu_dir) if options.fmu_dir else None, build_missing=options.build,
                                   progress=cb, progress_every=1000)
-            result = run_scenario(scenario, mopts)
+            result = simulate(scenario, mopts)
         except WorkbenchError as exc:
             raise IdentificationError(f"experiment {name} on {prototype.name}: {exc}") from None
     if not result.ok:

@@ -7,6 +7,8 @@ export); ``tau`` is ``initial="calculated"`` with no direct feedthrough.
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = ["native_model_description", "xml_escape"]
 
 
@@ -34,7 +36,7 @@ def native_model_description(spec, iface: dict, starts: list, model_identifier: 
 
     params = iface["parameters"]
     units = iface["units"]
-    variables = []  # (name, causality, variability, initial, type, start, unit, description)
+    variables: list[tuple[Any, ...]] = []  # (name, causality, variability, initial, type, start, unit, description)
     for prefix in ("q", "dq", "qd", "dqd", "ddqd"):
         for i in (1, 2, 3):
             variables.append((f"{prefix}{i}", "input", "continuous", None, "Real", starts[len(variables)],

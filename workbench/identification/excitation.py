@@ -34,7 +34,8 @@ from workbench.robot import kinematics as kin
 from workbench.robot.prototype import Geometry
 from workbench.robot.trajectory import FourierTrajectory
 
-__all__ = ["IDENT_SEEDS", "VALIDATION_SEED", "write_trajectories", "ExcitationOptions", "ExcitationResult", "trajectory_from_free", "check_trajectory", "criterion", "design_trajectory"]
+__all__ = ["IDENT_SEEDS", "VALIDATION_SEED", "write_trajectories", "ExcitationOptions", "ExcitationResult", "trajectory_from_free",
+           "check_trajectory", "criterion", "design_excitation"]
 
 
 @dataclass(frozen=True)
@@ -159,7 +160,8 @@ def criterion(traj: FourierTrajectory, geometry: Geometry, base: BaseParameters,
     return float(np.log10(cond)), float(kin.singularity_measure(geometry, cfg).max())
 
 
-def check_trajectory(traj: FourierTrajectory, geometry: Geometry, options: ExcitationOptions = ExcitationOptions(), name: str = "trajectory") -> ExcitationResult:
+def check_trajectory(traj: FourierTrajectory, geometry: Geometry, options: ExcitationOptions = ExcitationOptions(),
+                     name: str = "trajectory") -> ExcitationResult:
     """Check a trajectory against the strokes, the speed limit, the workspace and singularities.
 
     Raises
@@ -184,7 +186,7 @@ def check_trajectory(traj: FourierTrajectory, geometry: Geometry, options: Excit
     return ExcitationResult(traj, math.nan, peak, (float(q.min()), float(q.max())), sing, 0)
 
 
-def design_trajectory(
+def design_excitation(
     geometry: Geometry, base: BaseParameters, seed: int, options: ExcitationOptions = ExcitationOptions(), description: str = ""
 ) -> ExcitationResult:
     """Optimise one excitation trajectory from a seeded random start.
@@ -249,7 +251,7 @@ def write_trajectories(geometry: Geometry, base: BaseParameters, out_dir, option
         desc = (f"{role} excitation trajectory, seed {seed}: eq. (15), f = {options.f:g} Hz, nH = {options.n_harmonics}, "
                 f"at rest at home at t = 0; coefficients minimise the condition number of the base regressor "
                 f"(workbench.identification.excitation)")
-        res = design_trajectory(geometry, base, seed, options, description=desc)
+        res = design_excitation(geometry, base, seed, options, description=desc)
         text = trajectory_to_toml(res.trajectory)
         text = (f"# log10 condition number of the normalised base regressor: {res.log10_condition:.4f}\n"
                 f"# peak speed {res.peak_speed:.4f} m/s, q in [{res.q_range[0]:.4f}, {res.q_range[1]:.4f}] m, "

@@ -57,7 +57,8 @@ __all__ = [
 
 @dataclass(frozen=True)
 class FeasibilityCheck:
-    """The outcome of one feasibility check: ``name``, ``feasible``, the ``violations`` (text) or solver ``status``, and for the semidefinite check the consistent ``point`` found."""
+    """The outcome of one feasibility check: ``name``, ``feasible``, the ``violations`` (text) or solver ``status``,
+    and for the semidefinite check the consistent ``point`` found."""
 
     name: str
     feasible: bool

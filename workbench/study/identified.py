@@ -208,7 +208,7 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
 def run_identification(job: IdentificationJob, data_root: str | Path, models_root: str | Path) -> IdentificationSummary:
     """Identify one job from the simulated data and write its models and ``summary.json``."""
     from workbench.experiments.data import load_data
-    from workbench.experiments.pipeline import identify
+    from workbench.experiments.pipeline import identify_records
     from workbench.robot.model import save_model
     from workbench.robot.prototype import load_prototype
 
@@ -216,7 +216,7 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
     proto = load_prototype(job.prototype)
     opts = identification_options(job.prototype, job.seed, job.level, job.simplify, effects=job.effects)
     records = load_data(proto, opts, data_folder(data_root, job.prototype, job.seed, job.effects))
-    res = identify(proto, records, opts)
+    res = identify_records(proto, records, opts)
     out = model_folder(models_root, job)
     header = (f"Identified by `workbench study` (prototype {job.prototype}, identification seed {job.seed}, "
               f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}"

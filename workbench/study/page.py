@@ -13,7 +13,7 @@ import html
 import math
 from pathlib import Path
 
-__all__ = ["MODEL_LABELS", "MODEL_ORDER", "REPO", "num_key", "fmt", "relative", "img", "table", "write_csv", "CSS",
+__all__ = ["MODEL_LABELS", "MODEL_ORDER", "REPO", "num_key", "fmt", "relative", "img", "table", "write_table_csv", "CSS",
            "footer"]
 
 MODEL_LABELS = {"complete": "Model 1 (complete)", "reduced": "Model 2 (relevant)",
@@ -64,7 +64,7 @@ def table(header: list[str], rows: list[list[str]], left: int = 1) -> str:
     return f"<div class='wrap'><table><tr>{h}</tr>{body}</table></div>"
 
 
-def write_csv(path: Path, header: list[str], rows: list[list[str]]) -> None:
+def write_table_csv(path: Path, header: list[str], rows: list[list[str]]) -> None:
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header)

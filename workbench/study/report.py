@@ -31,7 +31,7 @@ from typing import Callable
 from workbench.batch.figures import drawn
 from workbench.batch.report import write_summary_csv
 from workbench.study import figures, sections
-from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_csv
+from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_table_csv
 from workbench.study.run import ABLATION_BASE
 
 __all__ = ["StudyReportOptions", "write_study_report"]
@@ -122,7 +122,7 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
     if "rig" in protos:
         from workbench.study.rig_report import rig_sections
 
-        parts.append(_section("The rig", lambda: rig_sections(batch, out, (fmt, table, write_csv, MODEL_LABELS),
+        parts.append(_section("The rig", lambda: rig_sections(batch, out, (fmt, table, write_table_csv, MODEL_LABELS),
                                                               ablation_idents)))
     if failed:
         parts.append("<h2>Failed runs</h2>" + table(["run", "error"], [[o.run_id, o.error] for o in failed], left=2))

@@ -235,7 +235,7 @@ def _ablation_table(cells, trajs, seeds, out: Path, helpers, ablation_idents, wr
             return "-"
         return f"{m:+.1f} %" + (f" [{m - h:+.1f}, {m + h:+.1f}]" if math.isfinite(h) else "")
 
-    size = {}
+    size: dict[str, set[int]] = {}
     for s in ablation_idents:
         size.setdefault(s.effects, set()).add(s.reduced_size)
     rows, csv_rows = [], []
@@ -267,7 +267,10 @@ def _ablation_table(cells, trajs, seeds, out: Path, helpers, ablation_idents, wr
         top = min(vals, key=lambda e: vals[e][0])
         worst = max(vals, key=lambda e: vals[e][0])
         how = "in the loop only" if not m.endswith("-reid") else "in the whole procedure (identified again)"
-        told = lambda mi: math.isfinite(mi[1]) and abs(mi[0]) > mi[1]
+
+        def told(mi: tuple[float, float]) -> bool:
+            return math.isfinite(mi[1]) and abs(mi[0]) > mi[1]
+
         text.append(f"{labels.get(m.replace('-reid', ''), m)}, effect off {how}: the {EFFECT_LABELS[top]} lowers the "
                     f"RMS most, {pct(vals[top])}" + ("" if told(vals[top]) else " (not told apart from 0)")
                     + (f"; switching off the {EFFECT_LABELS[worst]} raises it most, {pct(vals[worst])}"

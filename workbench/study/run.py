@@ -156,7 +156,7 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
     IdentificationError
         When an identification fails.
     """
-    from workbench.batch.execute import BatchOptions, collect_batch, run_batch
+    from workbench.batch.execute import BatchOptions, collect_batch, run_matrix
     from workbench.batch.matrix import load_matrix
     from workbench.errors import ScenarioError
     from workbench.study.identified import identify_all, read_summary
@@ -186,6 +186,6 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
         bopts = BatchOptions(workers=options.workers, scheduler=options.scheduler, fmu_dir=options.fmu_dir,
                              force=options.force, progress=options.progress, timeout=options.timeout,
                              isolate=options.isolate)
-        batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables)
+        batch = run_matrix(options.matrix, out, bopts, only=options.only, variables=variables)
     index = write_study_report(batch, idents, StudyReportOptions(models_root, t_id))
     return StudyResult(batch, idents, index, t_id, time.perf_counter() - t0)

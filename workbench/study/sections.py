@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.batch.figures import png_bytes, pyplot
-from workbench.study.page import MODEL_LABELS, MODEL_ORDER, fmt, img, num_key, table, write_csv
+from workbench.study.page import MODEL_LABELS, MODEL_ORDER, fmt, img, num_key, table, write_table_csv
 from workbench.study.run import ABLATION_AXIS, ABLATION_BASE, IDENTIFIED_MODELS, REIDENTIFIED_MODELS
 from workbench.study.verdict import diagnosis, verdict
 
@@ -112,7 +112,7 @@ def verdicts_section(rms, protos, levels, out: Path, idents=()) -> str:
             f"<p><b>The paper:</b> Model 2's RMS lower by {-v.paper:.1f} % ({html.escape(v.claim)}).</p>"
             f"<p><b>Ours:</b> Model 2 against Model 1 {v.mean:+.2f} % (mean over {v.n_seeds} identification seeds "
             f"of the mean over the test trajectories), 95 % interval {interval}.</p>{why}</div>")
-    write_csv(out / "verdict.csv", ["prototype", "paper_percent", "mean_percent", "ci95_low", "ci95_high", "n_seeds",
+    write_table_csv(out / "verdict.csv", ["prototype", "paper_percent", "mean_percent", "ci95_low", "ci95_high", "n_seeds",
                                      "verdict", "dominant", "model1_over_true", "class_ratio", "estimate_ratio"], rows)
     rule = ("Rule, fixed before the data (workbench/study/verdict.py): per identification seed, the mean over the "
             "test trajectories of 100 (RMS<sub>2</sub> - RMS<sub>1</sub>) / RMS<sub>1</sub>; over the seeds, its "
@@ -137,7 +137,7 @@ def identification_section(idents, out: Path, rms=None) -> str:
     header = ["prototype", "noise level", "seed", "Model 1 size", "Model 2 size", "feasible set found",
               "Model 1 feasible", "min eig M-diag(J) Model 1 (kg)", "Model 2 (kg)", "true (kg)",
               "held-out force RMS Model 1 (N)", "Model 2 (N)", "time (s)", "Model 2 keeps"]
-    write_csv(out / "identification.csv", header, rows)
+    write_table_csv(out / "identification.csv", header, rows)
     rms = rms or {}
     nosimp = {(s.prototype, s.seed) for s in idents if not s.simplify and s.level == "1"}
     srows = []
@@ -220,7 +220,7 @@ def rms_section(rms, protos, level, out: Path) -> str:
         parts.append(f"<h3>Prototype {html.escape(p)} (Table {tno} analogue)</h3><p class='note'>RMS tracking error "
                      f"of eq. (16), mm: mean over seeds [95 % interval] (the paper's value).{note}</p>"
                      + table(header, rows))
-    write_csv(out / "table_rms.csv", ["prototype", "ident_noise", "model", "trajectory", "n", "rms_mean_mm",
+    write_table_csv(out / "table_rms.csv", ["prototype", "ident_noise", "model", "trajectory", "n", "rms_mean_mm",
                                        "ci95_low_mm", "ci95_high_mm", "paper_mm"], csv_rows)
     return "<h2>Tracking error (Tables V-VII)</h2>" + "".join(parts)
 
@@ -269,7 +269,7 @@ def sweep_section(rms, idents, protos, levels, out: Path) -> str:
     ax2.set_title("Size of Model 2", fontsize=10)
     header = ["prototype", "noise level", "seeds", "ratio mean", "ci95 low", "ci95 high", "verdict", "Model 2 size",
               "sizes per seed"]
-    write_csv(out / "noise_sweep.csv", header, rows)
+    write_table_csv(out / "noise_sweep.csv", header, rows)
     return ("<h2>When does the relevant-parameter model win? (noise sweep)</h2><p class='note'>The identification "
             "is repeated at several levels of the measurement chain (encoder step, current noise and offset scaled "
             "together); below 1 Model 2 tracks better.</p>"

@@ -170,6 +170,7 @@ def main(argv=None) -> None:
     parser.add_argument("--loop-seconds", type=float, default=1.0,
                         help="simulated seconds of the full loop (default 1.0, i.e. 1000 steps)")
     parser.add_argument("--skip-loop", action="store_true", help="only the plant rows")
+    parser.add_argument("--skip-plant", action="store_true", help="only the full loop's rows")
     args = parser.parse_args(argv)
     if shutil.which("valgrind") is None:
         raise SystemExit("bench/instructions.py: valgrind not found (Debian: apt install valgrind)")
@@ -181,13 +182,14 @@ def main(argv=None) -> None:
         lib = toggle_library(tmp)
         print(f"instructions per 1 ms step, counted by valgrind (callgrind) over {args.steps} plant steps "
               f"and {args.loop_seconds:g} s of loop; deterministic, unlike timings on this shared machine")
-        for p in ("1", "2", "3"):
+        for p in () if args.skip_plant else ("1", "2", "3"):
             n = count_instructions(["direct", "--prototype", p, "--steps", str(args.steps)], lib, tmp / "c.out")
             print(f"  plant, prototype {p}, direct                       {n / args.steps / 1e3:9.1f} k")
-        fmu = build_fmu("plant", out_dir=tmp, force=True)
-        n = count_instructions(["fmu", "--prototype", "3", "--steps", str(args.steps), "--fmu", str(fmu)], lib,
-                               tmp / "c.out")
-        print(f"  plant, prototype 3, FMU (engine calls, q and dq)   {n / args.steps / 1e3:9.1f} k")
+        if not args.skip_plant:
+            fmu = build_fmu("plant", out_dir=tmp, force=True)
+            n = count_instructions(["fmu", "--prototype", "3", "--steps", str(args.steps), "--fmu", str(fmu)], lib,
+                                   tmp / "c.out")
+            print(f"  plant, prototype 3, FMU (engine calls, q and dq)   {n / args.steps / 1e3:9.1f} k")
         if args.skip_loop:
             return
         from workbench.cosim.scenario import load_scenario

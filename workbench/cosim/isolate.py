@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from workbench.cosim.observers import Observer, observers_from_options
 from workbench.errors import FMUError
 from workbench.fmi.child import describe_death, die_with_parent, messages, send, stop_child
 from workbench.fmi.extract import extraction_dir
@@ -81,11 +82,18 @@ def stop_requested() -> bool:
     return _STOP["requested"]
 
 
-class _Watch:
-    """The child's side of the watch block: marks phases and wraps the plan's raw FMI calls."""
+class _Watch(Observer):
+    """The child's side of the watch block, an observer of the run: marks phases and wraps the plan's raw FMI calls."""
 
     def __init__(self, block: memoryview):
         self.m = block
+
+    def phase(self, k: int, call: str) -> None:
+        self.mark(k, call)
+
+    def instantiated(self, system: Any) -> None:
+        for k, p in enumerate(system.signals.plans):
+            self.wrap(k, p)
 
     def mark(self, k: int, call: str, t: float = math.nan) -> None:
         m = self.m
@@ -174,7 +182,7 @@ def warm_up(modules: list[str]) -> None:
             sys.modules.pop(name, None)
 
 
-def _child(system, watch_block: memoryview, fd: int) -> None:
+def _child(system, watch_block: memoryview, fd: int, rows: np.ndarray) -> None:
     """Body of the forked child: instantiate, run, send the result; never returns."""
     code = 0
     before = set(sys.modules)
@@ -186,16 +194,17 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
             raise FMUError("stopped by the workbench")
 
         signal.signal(signal.SIGTERM, stop)
-        system.watch = _Watch(watch_block)
-        progress = system.options.progress
-        if progress is not None:
+        options = system.options
+        if options.progress is not None:
             from dataclasses import replace
 
             def progress_to_parent(t: float, stop_t: float, wall: float, _m=watch_block) -> None:
                 _m[3] = t
                 _m[4] = wall
 
-            system.options = replace(system.options, progress=progress_to_parent)
+            options = replace(options, progress=progress_to_parent)
+        # the watchdog first: its marks wrap the raw calls inside the profile's timing, as before
+        system.observers = [_Watch(watch_block), *observers_from_options(options)]
         try:
             system.instantiate()
         except FMUError as exc:
@@ -203,7 +212,7 @@ def _child(system, watch_block: memoryview, fd: int) -> None:
             send(fd, {"status": "failed", "error": str(exc), "phase": "instantiate"})
             return
         send(fd, {"record_index": system.record_index, "index": system.index})
-        result = system.run()
+        result = system.run(rows)
         fields = {k: getattr(result, k) for k in (
             "status", "error", "wall_time_s", "simulated_time_s", "real_time_factor", "steps", "do_step_time_s",
             "loop_time_s", "io_time_s", "metrics", "terminated_by", "termination", "exact", "warnings")}
@@ -260,7 +269,6 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
     watch = memoryview(watch_mm).cast("d")
     watch[2] = math.nan
     tmp = extraction_dir()
-    system.record_buffer = rows
     system.unzip_root = tmp
     r, w = os.pipe()
     sys.stdout.flush()
@@ -269,7 +277,7 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
     pid = os.fork()
     if pid == 0:  # pragma: no cover - the child (covered through the parent's outcomes)
         os.close(r)
-        _child(system, watch, w)
+        _child(system, watch, w, rows)
     os.close(w)
     buf = b""
     stopped = None  # "timeout" or "interrupted"

@@ -22,6 +22,11 @@ routed or metric signal fails the run naming the FMU, the variable and the
 first time (a recorded-only one is a warning). Integer signals also travel as
 exact Python ints (``RunResult.exact``), range-checked into narrower inputs.
 
+The loop steps and records, nothing else: progress, the profile of the
+get/set calls, the hooks around the loop, the child process's watchdog and
+the check for non-finite values are observers
+(:mod:`workbench.cosim.observers`), all with the one interface.
+
 ``MasterOptions(isolate=True)`` runs all this in a child process
 (:mod:`workbench.cosim.isolate`); the loop itself is the same code, and the
 in-process path carries none of the child's bookkeeping.
@@ -38,10 +43,11 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from workbench.cosim.check import check_against_models, expand_record, read_models
-from workbench.cosim.outcome import RunResult
+from workbench.cosim.observers import Observer, ProgressObserver, observers_from_options, step_observers
+from workbench.cosim.outcome import RunResult, RunStatus
 from workbench.cosim.plan import SignalPlan, build_plan
 from workbench.cosim.scenario_types import Scenario, derived_seed, n_steps
-from workbench.cosim.steps import ALGORITHM_STEPS, Clock, get_outputs, put_inputs, timed_io
+from workbench.cosim.steps import ALGORITHM_STEPS, Clock, get_outputs, put_inputs
 from workbench.errors import FMUError, ScenarioError
 from workbench.fmi.extract import extraction_dir
 from workbench.fmi.instance import FMUInstance, TerminationRequest, open_instance
@@ -82,6 +88,9 @@ class MasterOptions:
     timeout : float or None
         With ``isolate``: wall-clock seconds for the whole run; when over, the
         run fails naming the FMI call that was running.
+    observers : tuple of Observer
+        More observers of the run (:mod:`workbench.cosim.observers`), after those
+        ``progress``, ``profile`` and ``loop_hooks`` ask for.
     """
 
     fmu_dir: Path | None = None
@@ -93,6 +102,7 @@ class MasterOptions:
     loop_hooks: tuple[Callable[[], None], Callable[[], None]] | None = None
     isolate: bool = False
     timeout: float | None = None
+    observers: tuple[Observer, ...] = ()
 
 
 class System:
@@ -111,10 +121,9 @@ class System:
     ----------
     unzip_root : Path or None
         Where FMUs are extracted; a temporary folder of the System's own (removed at close) when None.
-    record_buffer : numpy.ndarray or None
-        Preallocated recorder rows (``record_shape()``), e.g. shared with a watching process; None: allocated here.
-    watch : object or None
-        Told of every phase and FMI call (see :mod:`workbench.cosim.isolate`); None in-process: no cost.
+    observers : list of Observer
+        The run's observers (:func:`~workbench.cosim.observers.observers_from_options`; the child process
+        puts its watchdog first).
     signals : SignalPlan or None
         The run's signal plan, once instantiated.
     """
@@ -131,8 +140,7 @@ class System:
         self.instances: dict[str, FMUInstance] = {}
         self.own_unzip: str | None = None
         self.unzip_root: Path | None = None
-        self.record_buffer: np.ndarray | None = None
-        self.watch: Any = None
+        self.observers: list[Observer] = observers_from_options(options)
         self.signals: SignalPlan | None = None
         self.clock = Clock()
 
@@ -158,7 +166,7 @@ class System:
         if self.unzip_root is None:
             self.own_unzip = extraction_dir()
         root = Path(self.own_unzip if self.unzip_root is None else self.unzip_root)
-        mark = self.watch.mark if self.watch is not None else (lambda k, call: None)
+        mark = self.phase
         unzip: dict[Path, Path] = {}
         for i, spec in enumerate(sc.fmus):
             p = Path(self.paths[spec.name]).resolve()
@@ -178,16 +186,14 @@ class System:
             for name, value in params.items():
                 inst.set(inst.model.variable(name), value)
         self.signals = build_plan(sc, self.models, self.instances, self.record_names)
-        self.wrap_calls()
+        for o in self.observers:  # they may wrap the raw calls (the watchdog's marks, the profile's timing)
+            o.instantiated(self)
         self.signals.bind()
 
-    def wrap_calls(self) -> None:
-        """Wrap each plan's raw calls: the watch's marks (isolated), get/set timing (``profile``)."""
-        for k, p in enumerate(self.signals.plans):
-            if self.watch is not None:
-                self.watch.wrap(k, p)
-            if self.options.profile:
-                p.read, p.write = timed_io(p.read, self.clock), timed_io(p.write, self.clock)
+    def phase(self, k: int, call: str) -> None:
+        """Tell the observers that ``call`` on FMU ``k`` comes next (outside the step loop)."""
+        for o in self.observers:
+            o.phase(k, call)
 
     def record_shape(self) -> tuple[int, int]:
         """Shape of the recorder's rows: (points + 1, signals + 1), known before instantiation."""
@@ -198,7 +204,7 @@ class System:
         """Set up the experiment, run initialisation mode and propagate initial values."""
         sc = self.scenario
         plans = self.signals.plans
-        mark = self.watch.mark if self.watch is not None else (lambda k, call: None)
+        mark = self.phase
 
         def get_all() -> None:
             for p in plans:
@@ -225,8 +231,15 @@ class System:
 
     # -- the loop -----------------------------------------------------------------
 
-    def run(self) -> RunResult:
-        """Initialise and step to the stop time; never raises FMUError (it ends the run)."""
+    def run(self, rows: np.ndarray | None = None) -> RunResult:
+        """Initialise and step to the stop time; never raises FMUError (it ends the run).
+
+        Parameters
+        ----------
+        rows : numpy.ndarray, optional
+            Preallocated recorder rows of :meth:`record_shape` (the child process records into shared
+            memory); None: allocated here.
+        """
         sc = self.scenario
         sig = self.signals
         n = n_steps(sc.start, sc.stop, sc.step)
@@ -236,82 +249,85 @@ class System:
         # whole signal vector per recorded point (one copyto, no index gather in the loop);
         # the recorded columns are selected once at the end. One row more than the grid: the row
         # of a step at which an FMU asked to terminate is kept even off the record_every grid.
-        if self.record_buffer is not None:
-            full = self.record_buffer
+        if rows is not None:
+            full = rows
             if full.shape != (n_rec + 1, y.size):
                 raise ValueError(f"record buffer of shape {full.shape}, expected {(n_rec + 1, y.size)}")
         else:
             full = np.full((n_rec + 1, y.size), np.nan)
-        rows = list(full)
+        row = list(full)
         rec_t = sc.start + np.arange(n_rec + 1) * (every * sc.step)
         # exact integer columns (object array of Python ints), filled on the slow integer path only
         sig.exact_rows = np.zeros((n_rec + 1, len(sig.exact_names)), dtype=object) if sig.exact_names else None
         copyto = np.copyto
         pc = _time.perf_counter
-        progress, pevery = self.options.progress, max(1, int(self.options.progress_every))
         start, h = sc.start, sc.step
         algorithm = ALGORITHM_STEPS[sc.algorithm]
         step, plans, clock = algorithm.step, sig.plans, self.clock
-        status, error, termination = "ok", None, None
+        observers = self.observers
+        stepping = step_observers(observers)
+        # the one test per step for the observers: the next step count at which one of them asks to be called
+        next_call = min(o.interval for o in stepping) if stepping else n + 1
+        status, error, termination = RunStatus.OK, None, None
         done = filled = 0
         w0 = pc()
         loop_start = w0
-        hooks, hooked = self.options.loop_hooks, False
         try:
             self.initialize()
-            copyto(rows[0], y)
+            copyto(row[0], y)
             filled = 1
             if sig.exact_rows is not None:
                 sig.record_exact(0)
                 for p in plans:
                     p.gets = 0
             self.clock.step = self.clock.io = 0.0
-            if hooks is not None:
-                hooks[0]()
-                hooked = True
+            for o in observers:
+                o.started(self)
             loop_start = pc()
             for i in range(n):
                 step(plans, start + i * h, h, clock)
                 done = i + 1
                 if done % every == 0:
-                    copyto(rows[filled], y)
+                    copyto(row[filled], y)
                     filled += 1
-                if progress is not None and done % pevery == 0:
-                    progress(start + done * h, sc.stop, pc() - w0)
+                if done == next_call:
+                    next_call = _notify(stepping, done, start + done * h)
         except TerminationRequest as req:
-            status, termination = "terminated", req
+            status, termination = RunStatus.TERMINATED, req
             try:
                 if req.completed:  # finish the communication step for every FMU, then keep its row
                     k = next(j for j, p in enumerate(plans) if p.instance is req.instance)
                     algorithm.complete(plans, k, start + done * h, h)
                     done += 1
-                    copyto(rows[filled], y)
+                    copyto(row[filled], y)
                     sig.record_exact(filled)
                     rec_t[filled] = start + done * h
                     filled += 1
             except FMUError as exc:
-                status, error = "failed", f"{req}; then {exc}"
+                status, error = RunStatus.FAILED, f"{req}; then {exc}"
         except FMUError as exc:
-            status, error = "failed", str(exc)
+            status, error = RunStatus.FAILED, str(exc)
         finally:
             w1 = pc()
-            if hooked:
-                hooks[1]()
+            for o in observers:
+                o.ended(self, done, start + done * h)
             final = self.final_discrete_outputs()
-            self.close(failed=status == "failed")
+            self.close(failed=status == RunStatus.FAILED)
         warnings: list[str] = []
-        if status != "failed" and filled:
-            bad = self.first_non_finite(full[:filled], rec_t[:filled])
-            if bad is not None and bad[1]:
-                status, error = "failed", bad[0]
-            elif bad is not None:
-                warnings.append(bad[0])
+        if status != RunStatus.FAILED and filled:
+            for o in observers:
+                found = o.finished(self, full[:filled], rec_t[:filled])
+                if found is not None and found.fatal and status != RunStatus.FAILED:
+                    status, error = RunStatus.FAILED, found.message
+                elif found is not None:
+                    warnings.append(found.message)
         loop = max(w1 - loop_start, 1e-12)
         sim = done * h
         if termination is not None and not termination.completed:
             sim = max(0.0, termination.time - start)
-        if progress is not None:
-            progress(start + sim, sc.stop, w1 - w0)
+        for o in observers:
+            if isinstance(o, ProgressObserver):
+                o.final(start + sim, w1 - w0)
         rows_exact = sig.exact_rows
         return RunResult(
             scenario=sc, time=rec_t[:filled].copy(), names=self.record_names,
@@ -326,43 +342,6 @@ class System:
             termination=str(termination) if termination is not None else None,
             warnings=tuple(warnings),
         )
-
-    def first_non_finite(self, rows: np.ndarray, times: np.ndarray) -> tuple[str, bool] | None:
-        """The FMU and variable that first produced a non-finite value in ``rows``: (one line, fatal), or None.
-
-        Every routed and recorded signal is in each row. A NaN or infinity in a
-        signal that is routed to another FMU or enters the metrics is fatal
-        (the first such in time, then the first FMU in sweep order); one in a
-        signal that is only recorded is reported as a warning.
-        """
-        ok = np.isfinite(rows[:, :-1])
-        if ok.all():
-            return None
-        names = {j: n for n, j in self.index.items()}
-        sc = self.scenario
-        vital = {c.src for c in sc.connections}
-        if sc.metrics is not None:
-            vital.update(sc.metrics.reference)
-            vital.update(sc.metrics.actual)
-        order = {s.name: i for i, s in enumerate(sc.fmus)}
-        for fatal in (True, False):
-            cols = np.array([j for j in range(ok.shape[1]) if j in names and (names[j] in vital) == fatal],
-                             dtype=np.intp)
-            if cols.size == 0:
-                continue
-            sub = ok[:, cols]
-            if sub.all():
-                continue
-            r = int(np.argmin(sub.all(axis=1)))
-            bad = [names[int(j)] for j in cols[~sub[r]]]
-            first = min(bad, key=lambda n: order.get(n.partition(".")[0], 0))
-            fmu, _, var = first.partition(".")
-            others = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
-            role = "routed or in the metrics" if fatal else "recorded"
-            return (f"FMU '{fmu}' ({self.models[fmu].path.name}): output '{var}' is "
-                    f"{float(rows[r, self.index[first]])!r} at t={times[r]:.9g} s, a non-finite value {role}{others}",
-                    fatal)
-        return None
 
     def final_discrete_outputs(self) -> dict[str, dict[str, Any]]:
         """Current values of every FMU's discrete real, integer and boolean outputs (reports such as gains used).
@@ -397,8 +376,7 @@ class System:
             every instance that is stepping, then free it. Either way, what was
             recorded stays; errors while closing are ignored.
         """
-        if self.watch is not None:
-            self.watch.mark(0, "terminate")
+        self.phase(0, "terminate")
         for inst in self.instances.values():
             if not failed:
                 try:
@@ -410,6 +388,18 @@ class System:
         if self.own_unzip is not None:
             shutil.rmtree(self.own_unzip, ignore_errors=True)
             self.own_unzip = None
+
+
+def _notify(stepping: list[Observer], done: int, t: float) -> int:
+    """Call the observers due at ``done`` steps; return the next step count at which one is due."""
+    nxt = None
+    for o in stepping:
+        iv = o.interval
+        if done % iv == 0:
+            o.step_complete(done, t)
+        due = (done // iv + 1) * iv
+        nxt = due if nxt is None or due < nxt else nxt
+    return nxt if nxt is not None else done + 1
 
 
 def memory_limit() -> int:

@@ -29,6 +29,7 @@ from workbench.cosim.scenario_types import Connection, Scenario
 from workbench.errors import FMUError
 from workbench.fmi.instance import FMUInstance
 from workbench.fmi.model import ModelInfo, VariableInfo, integer_range
+from workbench.fmi.status import WARNING
 
 __all__ = ["Gather", "SlowInput", "SlowOutput", "FMUPlan", "SignalPlan", "build_plan"]
 
@@ -174,7 +175,7 @@ class SignalPlan:
                         mul(u, gain, out=u)
                         add(u, offset, out=u)
                 st = write()
-                if st > 1:
+                if st > WARNING:
                     return st
             if slow:
                 set_slow(p)
@@ -196,7 +197,7 @@ class SignalPlan:
             st = 0
             if read is not None:
                 st = read()
-                if st > 1:
+                if st > WARNING:
                     return st
             get_slow(p)
             return st

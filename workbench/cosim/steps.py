@@ -24,6 +24,7 @@ from typing import Callable, Sequence
 
 from workbench.cosim.plan import FMUPlan
 from workbench.fmi.instance import TerminationRequest
+from workbench.fmi.status import WARNING
 
 __all__ = ["Clock", "timed_io", "put_inputs", "get_outputs", "Algorithm", "ALGORITHM_STEPS", "gauss_seidel_step",
            "jacobi_step", "complete_gauss_seidel", "complete_jacobi"]
@@ -66,7 +67,7 @@ def put_inputs(p: FMUPlan) -> None:
     """Set every input of ``p`` from the signal vector (outside the step functions: initialisation, completion)."""
     if p.put is not None:
         st = p.put()
-        if st > 1:
+        if st > WARNING:
             p.instance.check(st, "setReal")
 
 
@@ -74,7 +75,7 @@ def get_outputs(p: FMUPlan) -> None:
     """Get every needed output of ``p`` into the signal vector (outside the step functions)."""
     if p.get is not None:
         st = p.get()
-        if st > 1:
+        if st > WARNING:
             p.instance.check(st, "getReal")
 
 
@@ -87,17 +88,17 @@ def gauss_seidel_step(plans: Sequence[FMUPlan], t: float, h: float, clock: Clock
         put = p.put
         if put is not None:
             st = put()
-            if st > 1:
+            if st > WARNING:
                 p.instance.check(st, "setReal")
         t0 = pc()
         st = p.step(t, h, 1)
         clock.step += pc() - t0
-        if st > 1:
+        if st > WARNING:
             p.instance.check_step(st, t, h)
         get = p.get
         if get is not None:
             st = get()
-            if st > 1:
+            if st > WARNING:
                 p.instance.check(st, "getReal")
 
 
@@ -110,7 +111,7 @@ def jacobi_step(plans: Sequence[FMUPlan], t: float, h: float, clock: Clock) -> N
         t0 = pc()
         st = p.step(t, h, 1)
         clock.step += pc() - t0
-        if st > 1:
+        if st > WARNING:
             p.instance.check_step(st, t, h)
     for p in plans:
         get_outputs(p)

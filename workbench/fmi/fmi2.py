@@ -14,6 +14,7 @@ from typing import Sequence
 from workbench.fmi.instance import FMUInstance, TerminationRequest
 from workbench.fmi.log import HUB
 from workbench.fmi.raw import RawCalls2
+from workbench.fmi.status import FMIStatus
 
 __all__ = ["FMI2Instance"]
 
@@ -70,13 +71,13 @@ class FMI2Instance(FMUInstance):
         discard that the FMU explained with an error message is a failure, not
         a request to stop. ``fmi2LastSuccessfulTime`` is the time reached.
         """
-        if status != 2:
+        if status != FMIStatus.DISCARD:
             return None
         try:
             terminated = bool(self.slave.getBooleanStatus(_FMI2_TERMINATED))
         except Exception:  # an FMU that cannot say has not asked
             terminated = False
-        if not terminated or any(level >= 3 for level, _ in self.messages):
+        if not terminated or any(level >= FMIStatus.ERROR for level, _ in self.messages):
             return None
         try:
             last = float(self.slave.getRealStatus(_FMI2_LAST_SUCCESSFUL_TIME))

@@ -29,11 +29,12 @@ from workbench.errors import FMUError
 from workbench.fmi.log import one_line
 from workbench.fmi.model import ModelInfo, VariableInfo
 from workbench.fmi.raw import RawCalls
+from workbench.fmi.status import WARNING, FMIStatus
 
 __all__ = ["STATUS_LABELS", "TerminationRequest", "FMUInstance", "open_instance"]
 
-#: Labels of the FMI status codes 0..5.
-STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
+#: Labels of the FMI status codes 0..5 (:class:`~workbench.fmi.status.FMIStatus` by name, in lower case).
+STATUS_LABELS = tuple(s.name.lower() for s in FMIStatus if s <= FMIStatus.PENDING)
 
 
 class TerminationRequest(Exception):
@@ -246,7 +247,7 @@ class FMUInstance(ABC):
 
     def check(self, status: int, what: str) -> None:
         """Raise :class:`FMUError` if ``status`` (from a raw call) is discard or worse."""
-        if status > 1:
+        if status > WARNING:
             raise self.status_error(what, status)
 
     def check_step(self, status: int, t: float, h: float) -> None:
@@ -255,7 +256,7 @@ class FMUInstance(ABC):
         What a request to stop looks like depends on the FMI version
         (:meth:`termination_request`); any other Discard fails the run.
         """
-        if status <= 1:
+        if status <= WARNING:
             return
         request = self.termination_request(status, t, h)
         if request is not None:
@@ -279,8 +280,8 @@ class FMUInstance(ABC):
     def status_error(self, what: str, status: int) -> FMUError:
         """The :class:`FMUError` of FMI status ``status`` returned by ``what`` (marks the instance failed)."""
         label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else f"status {status}"
-        if status >= 3:
-            self.state = "fatal" if status == 4 else "error"
+        if status >= FMIStatus.ERROR:
+            self.state = "fatal" if status == FMIStatus.FATAL else "error"
         return FMUError(self.describe(what, f"returned {label}"))
 
     def describe(self, what: str, problem: str) -> str:

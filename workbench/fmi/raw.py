@@ -29,11 +29,13 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from workbench.fmi.status import FMIStatus
+
 __all__ = ["STATUS_TERMINATE", "RawCalls", "RawCalls2", "RawCalls3"]
 
 #: Pseudo status the FMI 3 stepper returns when the FMU set ``terminateSimulation`` (above every FMI status,
-#: so that the master's ``status > 1`` test, its only check on the hot path, catches it).
-STATUS_TERMINATE = 16
+#: so that the master's ``status > WARNING`` test, its only check on the hot path, catches it).
+STATUS_TERMINATE = int(FMIStatus.TERMINATE)
 
 #: Largest finite Float32 magnitude.
 _FLOAT32_MAX = float(np.finfo(np.float32).max)

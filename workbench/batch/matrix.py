@@ -42,9 +42,10 @@ supplies (:func:`load_matrix`'s ``variables``: the study sets
 ``{identified}``, the folder of the models it identified). ``file:`` values are relative to the matrix file.
 
 The runs are the cartesian product of the axes in file order (the last axis
-varies fastest). Each run is written as a small scenario file that
-``extends`` the base and sets its overrides, then loaded and validated with
-:func:`~workbench.cosim.scenario.load_scenario`; its content hash (the
+varies fastest). Each run is the base scenario with the run's overrides (a
+mapping, :func:`run_overrides`), loaded and validated by
+:func:`~workbench.cosim.scenario.load_scenario`, and written (by tomli-w) as
+the run's scenario file, which extends the base and sets them; its content hash (the
 expanded scenario with the contents of every file it names) decides whether
 an earlier result can be reused. Axes named ``prototype``, ``trajectory``,
 ``model`` and ``seed`` fill the columns of the batch's ``summary.csv``; a
@@ -69,7 +70,8 @@ from workbench.errors import ScenarioError, WorkbenchError
 from workbench.extends import load_extended
 from workbench.inputs import a_value
 
-__all__ = ["MAX_RUNS", "Axis", "RunSpec", "Matrix", "load_matrix", "write_run_scenarios", "scenario_hash", "STANDARD_AXES"]
+__all__ = ["MAX_RUNS", "Axis", "RunSpec", "Matrix", "load_matrix", "run_overrides", "run_scenario_text", "write_run_scenarios",
+           "scenario_hash", "STANDARD_AXES"]
 
 #: Most runs a matrix may expand into (each writes a folder of results; the paper's study has 144).
 MAX_RUNS = 10_000
@@ -396,32 +398,23 @@ def _flatten(d: dict, prefix: str = ""):
             yield f"{prefix}{k}", v
 
 
-def _toml_scalar(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    return json.dumps(v)  # a TOML basic string is a JSON string for our purposes
-
-
-def _toml_key(dotted: str) -> str:
-    return ".".join(p if re.fullmatch(r"[A-Za-z0-9_-]+", p) else json.dumps(p) for p in dotted.split("."))
+def run_overrides(run: RunSpec) -> dict[str, Any]:
+    """The overrides of a run over the matrix's base scenario: its name and every key its axes and ``[set]`` give."""
+    return {"name": run.run_id, **dict(run.overrides)}
 
 
 def run_scenario_text(matrix: Matrix, run: RunSpec) -> str:
-    """The TOML text of a run's scenario file: ``extends`` the base and sets the overrides."""
-    lines = [f"# run {run.run_id} of matrix {matrix.path}", f"extends = {json.dumps(str(matrix.base))}",
-             f"name = {json.dumps(run.run_id)}"]
-    tables: dict[str, list[str]] = {}
-    for key, value in run.overrides:
-        head, _, last = key.rpartition(".")
-        tables.setdefault(head, []).append(f"{_toml_key(last)} = {_toml_scalar(value)}")
-    lines += tables.pop("", [])
-    for head, body in tables.items():
-        lines += ["", f"[{_toml_key(head)}]", *body]
-    return "\n".join(lines) + "\n"
+    """The run's scenario file, the record of what it runs: ``extends`` the base and sets :func:`run_overrides`.
+
+    Written by tomli-w from the mapping; reading it gives the scenario
+    ``load_scenario(matrix.base, overrides=run_overrides(run))`` gives.
+    """
+    import tomli_w
+
+    from workbench.cosim.scenario import nest_overrides
+
+    return (f"# run {run.run_id} of matrix {matrix.path}\n"
+            + tomli_w.dumps({"extends": str(matrix.base), **nest_overrides(run_overrides(run))}))
 
 
 def _file_digest(p: Path) -> str:
@@ -486,7 +479,7 @@ def write_run_scenarios(matrix: Matrix, runs_dir: str | Path) -> dict[str, tuple
         if not f.is_file() or f.read_text() != text:
             f.write_text(text)
         try:
-            sc = load_scenario(f)
+            sc = load_scenario(matrix.base, overrides=run_overrides(run))
         except WorkbenchError as exc:
             raise ScenarioError(f"{matrix.path}: run {run.run_id}: {exc}") from None
         out[run.run_id] = (f, sc, scenario_hash(sc))

@@ -45,15 +45,16 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Mapping
 
 from workbench.cosim.scenario_types import (ALGORITHMS, CONVERSIONS, FILE_PARAMETERS, MAX_STEPS, Connection, FMUSpec,
                                             Metrics, Scenario, n_steps)
 from workbench.errors import ScenarioError
-from workbench.extends import MAX_EXTENDS, load_extended
+from workbench.extends import MAX_EXTENDS, load_extended, merge_tables
 from workbench.inputs import a_value
 
 __all__ = [
+    "nest_overrides",
     "MAX_EXTENDS",
     "check_file_kind",
     "load_scenario",
@@ -195,8 +196,21 @@ def _number(d: dict, key: str, src: _Src, default: float | None = None, required
     return float(v)
 
 
-def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = None) -> Scenario:
-    """Read and validate a scenario file (and the files it extends).
+def nest_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Dotted keys (``"fmus.ctrl.parameters.Kp1"``) and their values as nested tables, as TOML would read them."""
+    out: dict[str, Any] = {}
+    for key, value in overrides.items():
+        *heads, last = key.split(".")
+        table = out
+        for h in heads:
+            table = table.setdefault(h, {})
+        table[last] = value
+    return out
+
+
+def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = None,
+                  overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Read and validate a scenario file (and the files it extends), with typed overrides.
 
     Parameters
     ----------
@@ -205,6 +219,11 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
     builtin_names : iterable of str, optional
         Names of the workbench's own FMUs; defaults to the registry of
         :mod:`workbench.fmu.build`.
+    overrides : mapping of str to value, optional
+        Dotted keys and their values (``{"stop": 2.0, "fmus.ctrl.parameters.Kp1": 2.5e5}``) set over the
+        file's, as a scenario that extends it would set them (the one way generated runs are made:
+        identification experiments, batch runs). ``file:`` values are taken relative to ``path``'s folder;
+        an error in an override names ``path`` and the key.
 
     Returns
     -------
@@ -227,6 +246,10 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
     builtin = tuple(builtin_names)
     src = _Src(path)
     data, files = _load_merged(path, src)
+    if overrides:
+        over = nest_overrides(overrides)
+        _annotate_paths(over, path)
+        data = merge_tables(data, over)
 
     for k in data:
         if k not in _TOP_KEYS:

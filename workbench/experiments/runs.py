@@ -44,9 +44,9 @@ decimation) is :mod:`workbench.experiments.measurement`.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -195,16 +195,15 @@ def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: Expe
     h = options.step
     n = int(round(options.periods * traj.period / h))
     ref = prototype.source or prototype.name
-    gains = "\n".join(f"fmus.ctrl.parameters.Kp{i} = {options.kp!r}\nfmus.ctrl.parameters.Kd{i} = {options.kd!r}" for i in (1, 2, 3))
-    lines = (f"name = {json.dumps(f'ident-{name}-{prototype.name}')}\n"
-             f"stop = {n * h!r}\nstep = {h!r}\n"
-             f"fmus.ctrl.parameters.variant = {json.dumps(options.controller)}\n"
-             f"fmus.ctrl.parameters.prototype = {json.dumps(ref)}\n"
-             f"fmus.plant.parameters.prototype = {json.dumps(ref)}\n"
-             f"fmus.plant.parameters.internal_step = {h!r}\n"
-             f"fmus.traj.parameters.trajectory_file = {json.dumps('file:{tmp}/' + name + '.toml')}\n"
-             f"{gains}\n")
-    result = _run_generated(prototype, name, scenario_file(), lines, options, progress, trajectory=traj)
+    overrides: dict[str, Any] = {
+        "name": f"ident-{name}-{prototype.name}", "stop": n * h, "step": h,
+        "fmus.ctrl.parameters.variant": options.controller,
+        "fmus.ctrl.parameters.prototype": ref,
+        "fmus.plant.parameters.prototype": ref,
+        "fmus.plant.parameters.internal_step": h,
+        **_gains(options),
+    }
+    result = _run_generated(prototype, name, scenario_file(), overrides, options, progress, trajectory=traj)
     col = {nm: j for j, nm in enumerate(result.names)}
 
     def cols(prefix: str) -> np.ndarray:
@@ -218,12 +217,21 @@ def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: Expe
     return Record(name, t, q, dq, np.gradient(dq, h, axis=0), cols("plant.f"), qd, meta)
 
 
-def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, options: ExperimentOptions, progress,
-                   trajectory: FourierTrajectory | None = None):
-    """Run a generated scenario that extends ``base``; return the master's result.
+def _gains(options: ExperimentOptions) -> dict[str, float]:
+    """The controller's gains as scenario overrides (``Kp1..3``, ``Kd1..3``)."""
+    out: dict[str, float] = {}
+    for i in (1, 2, 3):
+        out[f"fmus.ctrl.parameters.Kp{i}"] = options.kp
+        out[f"fmus.ctrl.parameters.Kd{i}"] = options.kd
+    return out
 
-    ``{tmp}`` in ``lines`` is the run's temporary folder; ``trajectory``, when given, is
-    written there as ``{name}.toml`` for the scenario to name.
+
+def _run_generated(prototype: Prototype, name: str, base: Path, overrides: dict[str, Any], options: ExperimentOptions,
+                   progress, trajectory: FourierTrajectory | None = None):
+    """Run ``base`` with ``overrides`` (:func:`~workbench.cosim.scenario.load_scenario`); return the master's result.
+
+    ``trajectory``, when given, is written to a temporary trajectory file that the
+    trajectory FMU's ``trajectory_file`` names.
     """
     import tempfile
 
@@ -233,11 +241,11 @@ def _run_generated(prototype: Prototype, name: str, base: Path, lines: str, opti
 
     with tempfile.TemporaryDirectory(prefix="wb-ident-") as tmp:
         if trajectory is not None:
-            (Path(tmp) / f"{name}.toml").write_text(trajectory_to_toml(trajectory))
-        sfile = Path(tmp) / "scenario.toml"
-        sfile.write_text(f"extends = {json.dumps(str(base))}\n" + lines.replace("{tmp}", tmp))
+            tfile = Path(tmp) / f"{name}.toml"
+            tfile.write_text(trajectory_to_toml(trajectory))
+            overrides = {**overrides, "fmus.traj.parameters.trajectory_file": f"file:{tfile}"}
         try:
-            scenario = load_scenario(sfile)
+            scenario = load_scenario(base, overrides=overrides)
             cb = (lambda t, stop, wall: progress(t / stop)) if progress is not None else None
             mopts = MasterOptions(fmu_dir=Path(options.fmu_dir) if options.fmu_dir else None, build_missing=options.build,
                                   progress=cb, progress_every=1000)
@@ -257,23 +265,23 @@ def _simulate_rig(prototype: Prototype, traj: FourierTrajectory, options: Experi
     if n < 3:
         raise IdentificationError(f"experiment {name}: {n} steps are too few")
     ref = prototype.source or prototype.name
-    gains = "\n".join(f"fmus.ctrl.parameters.Kp{i} = {options.kp!r}\nfmus.ctrl.parameters.Kd{i} = {options.kd!r}" for i in (1, 2, 3))
     unknown = [e for e in options.rig_off if e not in RIG_SWITCHES]
     if unknown:
         raise IdentificationError(f"experiment options: rig_off {unknown[0]!r}, expected some of {', '.join(RIG_SWITCHES)}")
-    gains += "".join(f"\n{key} = false" for e in options.rig_off for key in RIG_SWITCHES[e])
-    lines = (f"name = {json.dumps(f'ident-{name}-{prototype.name}')}\n"
-             f"stop = {n * h!r}\nstep = {h!r}\n"
-             f"fmus.ctrl.parameters.variant = {json.dumps(options.controller)}\n"
-             f"fmus.plant.parameters.prototype = {json.dumps('file:' + str(Path(ref).resolve()))}\n"
-             f"fmus.enc.parameters.rig = {json.dumps('file:' + str(Path(ref).resolve()))}\n"
-             f"fmus.drive.parameters.rig = {json.dumps('file:' + str(Path(ref).resolve()))}\n"
-             f"fmus.drive.parameters.seed = {int(options.drive_seed)}\n"
-             f"fmus.drive.parameters.stream = {int(options.drive_stream)}\n"
-             f"fmus.plant.parameters.internal_step = {h!r}\n"
-             f"fmus.traj.parameters.trajectory_file = {json.dumps('file:{tmp}/' + name + '.toml')}\n"
-             f"{gains}\n")
-    result = _run_generated(prototype, name, rig_scenario_file(), lines, options, progress, trajectory=traj)
+    rig = "file:" + str(Path(ref).resolve())
+    overrides: dict[str, Any] = {
+        "name": f"ident-{name}-{prototype.name}", "stop": n * h, "step": h,
+        "fmus.ctrl.parameters.variant": options.controller,
+        "fmus.plant.parameters.prototype": rig,
+        "fmus.enc.parameters.rig": rig,
+        "fmus.drive.parameters.rig": rig,
+        "fmus.drive.parameters.seed": int(options.drive_seed),
+        "fmus.drive.parameters.stream": int(options.drive_stream),
+        "fmus.plant.parameters.internal_step": h,
+        **_gains(options),
+        **{key: False for e in options.rig_off for key in RIG_SWITCHES[e]},
+    }
+    result = _run_generated(prototype, name, rig_scenario_file(), overrides, options, progress, trajectory=traj)
     col = {nm: j for j, nm in enumerate(result.names)}
 
     def cols(prefix: str, rows: slice) -> np.ndarray:

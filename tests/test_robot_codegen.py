@@ -103,3 +103,22 @@ def test_c_source_compiles_and_matches(proto1, tmp_path):
         lib.fk_api(fk_in.ctypes.data_as(ctypes.c_void_p), fk_out.ctypes.data_as(ctypes.c_void_p))
         assert_allclose(fk_out[:3], cfg.phi[n], atol=1e-12)  # converged: the step stays put
         assert_allclose(fk_out[3:], 0.0, atol=1e-12)
+
+
+def test_reference_forward_kinematics_shares_the_definitions_constants(proto1):
+    """The batched numpy FK (the reference the generated code is tested against) uses the one definition's
+    tolerance, iteration limit and level-pose rod angle: read from codegen, not copied."""
+    import inspect
+
+    from workbench.robot import codegen
+    from workbench.robot.kinematics import forward_kinematics
+
+    params = inspect.signature(forward_kinematics).parameters
+    assert params["tol"].default is codegen.FK_TOLERANCE
+    assert params["max_iter"].default is codegen.FK_MAX_ITERATIONS
+    loop = codegen.fk_newton_loop(proto1.geometry)
+    assert loop.max_iter == codegen.FK_MAX_ITERATIONS
+    # from the level pose with the sliders at home, no Newton step is needed: the start is the home rod angle
+    g = proto1.geometry
+    cfg = forward_kinematics(g, np.full(3, g.home))
+    assert_allclose(cfg.phi, codegen.home_rod_angle(g), rtol=0, atol=1e-12)  # converged pose: tolerance 1e-13 lm^2

@@ -20,6 +20,13 @@ wrench onto the independent coordinates with the body's velocity Jacobian
 is kept apart in :func:`friction_force`). Because the accelerations of the
 dependent bodies are derived from the constraints inside the regressor, the
 bias term ``D^s (A_q^s)^{-1} b`` of eq. (10) is already part of ``C``.
+
+This regressor is the batched numpy *reference implementation*, a second
+algorithm beside the one definition (:mod:`workbench.robot.closed_form`, whose
+traced programs :mod:`workbench.robot.codegen` builds): the generated code is
+tested against it (``tests/test_robot_codegen.py``), so the two derivations
+check each other. Its forward kinematics is :mod:`workbench.robot.kinematics`'s,
+with the definition's constants.
 """
 
 from __future__ import annotations

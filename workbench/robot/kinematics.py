@@ -12,6 +12,15 @@ The constraint equations per leg ``i`` are
 
 six equations that fix the platform's six pose coordinates given the three
 slider positions ``q``.
+
+This module is the batched numpy *reference implementation*: it is not
+generated from the one definition of the laws (:mod:`workbench.robot.closed_form`
+traced by :mod:`workbench.robot.codegen`), and the generated single-sample code
+and C kernels are tested against it (``tests/test_robot_codegen.py``,
+``tests/test_robot_native.py``). Its forward kinematics shares the definition's
+constants: :data:`~workbench.robot.codegen.FK_TOLERANCE`,
+:data:`~workbench.robot.codegen.FK_MAX_ITERATIONS` and the level pose's rod
+angle :func:`~workbench.robot.codegen.home_rod_angle`.
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ import numpy as np
 
 from workbench.errors import WorkspaceError
 from workbench.robot import geometry as geo
+from workbench.robot.codegen import FK_MAX_ITERATIONS, FK_TOLERANCE, home_rod_angle
 from workbench.robot.prototype import Geometry
 
 __all__ = [
@@ -165,8 +175,8 @@ def forward_kinematics(
     geometry: Geometry,
     q,
     guess: Configuration | np.ndarray | None = None,
-    tol: float = 1e-13,
-    max_iter: int = 25,
+    tol: float = FK_TOLERANCE,
+    max_iter: int = FK_MAX_ITERATIONS,
     check_stroke: bool = True,
 ) -> Configuration:
     """Pose of every body from the slider positions, by Newton-Raphson.
@@ -205,8 +215,7 @@ def forward_kinematics(
         check_strokes(geometry, q)
     n = q.shape[0]
     if guess is None:
-        phi0 = np.arcsin((geometry.rm - geometry.rb) / geometry.lr)
-        phi = np.full((n, 3), phi0)
+        phi = np.full((n, 3), home_rod_angle(geometry))
     else:
         g = guess.phi if isinstance(guess, Configuration) else np.asarray(guess, dtype=float)
         phi = np.array(np.broadcast_to(g, (n, 3)), dtype=float)

@@ -33,7 +33,7 @@ from workbench.robot.model import load_model, save_model, true_model
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAJECTORY = ROOT / "scenarios" / "trajectories" / "demo_slow.toml"
-WEIGHT = 385.435  # N: the Table III masses' total weight (DESIGN.md), carried by the three sliders at rest
+WEIGHT = 385.435  # N: the Table III masses' total weight (models/prototypes/prototype1.toml), carried by the three sliders at rest
 GAINS = "Kp1 = 2.5e5\nKp2 = 2.5e5\nKp3 = 2.5e5\nKd1 = 2.5e4\nKd2 = 2.5e4\nKd3 = 2.5e4\n"
 
 

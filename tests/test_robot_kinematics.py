@@ -18,7 +18,7 @@ from conftest import random_task_poses
 
 
 def test_level_pose_rods_about_one_degree(proto1):
-    # DESIGN.md: with Table III's numbers the rods stand about 1 degree from vertical.
+    # the paper's Table III geometry (the README's reading): the rods stand about 1 degree from vertical.
     c = home_configuration(proto1.geometry)
     assert_allclose(np.degrees(c.phi), -0.9919, atol=1e-3)
     assert_allclose(c.rpy, 0.0, atol=1e-14)

@@ -1,10 +1,13 @@
 """The workbench as a library: load and run a scenario, identify a prototype, run a matrix, export a controller.
 
-These are the functions ``from workbench import ...`` gives (see the package's
-docstring); each takes typed options and returns a result object with
-named fields, ``to_pandas()`` (pandas, not installed by the workbench) and
-``plot()`` (matplotlib). The command line (:mod:`workbench.cli`) calls the
-same functions' modules.
+These are the names ``from workbench import ...`` gives (see the package's
+docstring). Each function takes what it works on positionally and its typed
+options as the keyword ``options`` (a frozen dataclass); it returns a result
+object with named fields, ``to_pandas()`` (pandas, not installed by the
+workbench) and ``plot()`` (matplotlib), except :func:`export_controller`,
+which returns the :class:`~pathlib.Path` of the FMU it wrote (the README's
+table says exactly what each returns). The command line
+(:mod:`workbench.cli`) calls the modules these come from.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ first) is still written.
 from __future__ import annotations
 
 import io
-import sys
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -18,6 +18,8 @@ from typing import Any, Callable
 import numpy as np
 
 __all__ = ["Drawn", "pyplot", "png_bytes", "first_ok_run", "joint_error_png", "drawn", "read_results_csv"]
+
+log = logging.getLogger(__name__)
 
 
 def pyplot():
@@ -93,11 +95,11 @@ class Drawn:
 
 
 def drawn(title: str, make: Callable[[], tuple[bytes | list[bytes] | None, str]]) -> Drawn:
-    """Run ``make()`` (returning ``(png or None, caption)``); an exception becomes a failed :class:`Drawn`, said on stderr."""
+    """Run ``make()`` (returning ``(png or None, caption)``); an exception becomes a failed :class:`Drawn`, logged as a warning."""
     try:
         png, caption = make()
     except Exception as exc:  # one figure must not cost the report: say why, keep going
         reason = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")
-        print(f"report: {title}: not drawn ({reason})", file=sys.stderr)
+        log.warning("report: %s: not drawn (%s)", title, reason)
         return Drawn(None, f"Not drawn: {reason}.", failed=True)
     return Drawn(png, caption)

@@ -23,8 +23,8 @@ from __future__ import annotations
 import base64
 import csv
 import html
+import logging
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +35,8 @@ from workbench.batch.figures import drawn, png_bytes, pyplot, read_results_csv
 
 __all__ = ["SUMMARY_COLUMNS", "SETTLE_S", "ReportOptions", "RMSCell", "settled_rms_mm", "write_summary_csv",
            "rms_table", "write_table", "write_batch_report", "sort_key"]
+
+log = logging.getLogger(__name__)
 
 SUMMARY_COLUMNS = ("prototype", "trajectory", "model", "seed", "status", "rms_error_mm", "max_error_mm",
                    "wall_time_s", "real_time_factor", "error")
@@ -240,8 +242,7 @@ def _settled_values(batch, out: Path, settle_s: float) -> tuple[dict[str, float]
                 values[o.run_id] = settled_rms_mm(out / "runs" / o.run_id, settle_s)
             except (OSError, KeyError, ValueError) as exc:
                 missing.append(f"{o.run_id}: {type(exc).__name__}: {exc}")
-                print(f"report: settled RMS of run {o.run_id} not computed ({type(exc).__name__}: {exc})",
-                      file=sys.stderr)
+                log.warning("report: settled RMS of run %s not computed (%s: %s)", o.run_id, type(exc).__name__, exc)
     return values, missing
 
 

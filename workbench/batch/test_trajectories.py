@@ -345,10 +345,3 @@ def write_paper_trajectories(out_dir: str | Path, prototype: int = 1, options: D
         results.append(r)
     return results
 
-
-if __name__ == "__main__":  # pragma: no cover
-    import sys
-
-    target = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[2] / "scenarios" / "trajectories"
-    for r in write_paper_trajectories(target):
-        print(trajectory_report(r))

@@ -4,8 +4,8 @@ Each module listed in :data:`COMMAND_MODULES` exposes ``add_subcommand(subparser
 which adds its parser and sets ``func`` to a callable taking the parsed
 arguments and returning an exit code; it turns the arguments into the typed
 options of the function it calls (``workbench.cli.identify`` builds an
-:class:`~workbench.experiments.pipeline.IdentificationOptions` for
-:func:`~workbench.experiments.identify_prototype`, and so on). Those modules import nothing heavy at
+:class:`~workbench.experiments.job.IdentifyJob` for
+:func:`~workbench.experiments.job.identify_prototype`, and so on). Those modules import nothing heavy at
 import time, so ``workbench --help`` stays fast. No module below this
 package reads the command line (none imports argparse).
 
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import sys
 
@@ -75,6 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 1
+    # the library reports through logging; the command line prints its warnings as one line each on stderr
+    if not logging.getLogger().handlers:
+        logging.basicConfig(level=logging.WARNING, format="%(message)s", stream=sys.stderr)
     # explicit, for this command, its worker processes and the FMUs it runs (they read the environment)
     os.environ["WORKBENCH_NATIVE"] = "1" if args.native_kernels == "on" else "0"
     try:

@@ -84,10 +84,10 @@ class Observer:
 class ProgressObserver(Observer):
     """``progress(t, stop, wall_elapsed_s)`` every ``every`` steps and once at the end."""
 
-    def __init__(self, progress: Callable[[float, float, float], None], every: int, stop: float | None = None):
+    def __init__(self, progress: Callable[[float, float, float], None], every: int, stop: float = float("nan")):
         self.progress = progress
         self.interval = max(1, int(every))
-        self.stop = stop
+        self.stop = stop  # the scenario's stop time, set when the run starts
         self.w0 = time.perf_counter()
 
     def started(self, system: System) -> None:

@@ -5,7 +5,7 @@ communication point, written with ``repr``-exact floats (17 significant
 digits) so that the same run gives a byte-identical file and fmpy's
 ``read_csv`` or pandas read it back exactly.
 
-``summary.json`` holds the fields of DESIGN.md: ``scenario``, ``status``,
+``summary.json`` holds: ``scenario``, ``status``,
 ``error`` (when failed), ``rms_error_mm``, ``max_error_mm`` (when the scenario
 has ``[metrics]``), ``wall_time_s``, ``real_time_factor``, ``seed`` and the
 versions of the workbench, fmpy and numpy, plus any metrics a hook adds.

@@ -1,7 +1,7 @@
 """The paper's published numbers (Tables II, V-IX, the path errors of Section V), to print beside the workbench's own.
 
 Values are copied from the paper (Díaz-Rodríguez et al., 2013) as printed;
-Tables V and VI are identical in the paper (DESIGN.md: do not tune to them).
+Tables V and VI are identical in the paper (a reading of the paper we take: do not tune to them).
 RMS errors are in mm.
 """
 

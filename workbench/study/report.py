@@ -22,8 +22,8 @@ cannot be made is said in the report and on stderr, and the rest is written.
 from __future__ import annotations
 
 import html
+import logging
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -35,6 +35,8 @@ from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, r
 from workbench.study.run import ABLATION_BASE
 
 __all__ = ["StudyReportOptions", "write_study_report"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -54,12 +56,12 @@ class StudyReportOptions:
 
 
 def _section(title: str, make: Callable[[], str]) -> str:
-    """``make()``'s HTML, or a note that the section could not be made (also on stderr)."""
+    """``make()``'s HTML, or a note that the section could not be made (also logged as a warning)."""
     try:
         return make()
     except Exception as exc:  # one section must not cost the report: say why, keep going
         reason = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")
-        print(f"report: {title}: not written ({reason})", file=sys.stderr)
+        log.warning("report: %s: not written (%s)", title, reason)
         return f"<h2>{html.escape(title)}</h2><p class='note'>Not written: {html.escape(reason)}.</p>"
 
 

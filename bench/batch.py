@@ -26,8 +26,8 @@ def main(argv: list[str] | None = None) -> int:
     from calibrate import calibration_line
 
     from workbench.cli.batch import parse_only
-    from workbench.fmu.build import build_fmu
-    from workbench.study.run import StudyOptions, default_matrix, run_study
+    from workbench.fmu.builder import build_fmu
+    from workbench.study.study_run import StudyOptions, default_matrix, run_study
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, nargs="+", default=[2])

@@ -149,10 +149,10 @@ def bench_c_host(host: Path, fmu: Path, u: np.ndarray, repeat: int, tmp: Path) -
 def operation_counts(model_file: Path) -> dict:
     """(additions, multiplications) of M, C, G, M+C+G and of the native controller's single evaluation."""
     from workbench.control.spec import ControllerSpec
-    from workbench.fmu.native import native_controller_source
+    from workbench.fmu.native_build import native_controller_source
     from workbench.robot import load_prototype
     from workbench.robot.codegen import model_terms_programs
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
 
     model = load_model(model_file)
     geometry = load_prototype(model.prototype or 2).geometry
@@ -183,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     from workbench.fmu.native_export import export_native_controller
     from workbench.fmu.portable_export import export_controller
     from workbench.robot import load_prototype
-    from workbench.robot.model import save_model, true_model
+    from workbench.robot.dynamic_model import save_model, true_model
 
     print(calibration_line())  # the host's speed right now: compare figures only next to these
     u = _inputs(args.steps)

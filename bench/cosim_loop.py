@@ -108,20 +108,20 @@ to = "dahl.u"
 def run_workbench(scenario_path: Path, stop: float | None, repeat: int) -> dict:
     """Run a scenario ``repeat`` times with the workbench master; return the best figures."""
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import simulate
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     sc = load_scenario(scenario_path)
     if stop is not None:
         sc = replace(sc, stop=sc.start + stop)
     runs = []
     for _ in range(repeat):
-        r = simulate(sc, MasterOptions())
+        r = simulate_scenario(sc, MasterOptions())
         if r.status != "ok":
             raise SystemExit(f"{scenario_path}: run failed: {r.error}")
         runs.append(r)
     best = max(runs, key=lambda r: r.real_time_factor)
-    prof = simulate(sc, MasterOptions(profile=True))  # one more run timing get/set as well
+    prof = simulate_scenario(sc, MasterOptions(profile=True))  # one more run timing get/set as well
     return {
         "master_share": prof.master_share,
         "io_us_per_step": prof.io_time_s / prof.steps * 1e6,
@@ -141,7 +141,7 @@ def _rms_mm(result) -> float:
     m = result.scenario.metrics
     if m is None or not len(result.time):
         return float("nan")
-    from workbench.cosim.results import tracking_error_metrics
+    from workbench.cosim.result_files import tracking_error_metrics
 
     act = np.column_stack([result[n] for n in m.actual])
     ref = np.column_stack([result[n] for n in m.reference])

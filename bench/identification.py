@@ -45,7 +45,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2, help="processes for the simulated runs")
     args = ap.parse_args()
     print(calibration_line())
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
 
     for name in (RIG_FMUS if args.engine == "rig" else FMUS):
         build_fmu(name)  # outside the timing

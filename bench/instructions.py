@@ -123,12 +123,12 @@ def _child_plant(kind: str, prototype: str, steps: int, lib, fmu: str | None) ->
 
 def _child_loop(seconds: float, lib) -> None:
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import simulate
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     sc = load_scenario(ROBOT_SCENARIO)
     sc = replace(sc, stop=sc.start + seconds)
-    r = simulate(sc, MasterOptions(loop_hooks=(lib.wb_count_start, lib.wb_count_stop)))
+    r = simulate_scenario(sc, MasterOptions(loop_hooks=(lib.wb_count_start, lib.wb_count_stop)))
     if r.status != "ok":
         raise SystemExit(f"loop failed: {r.error}")
     print(f"steps={r.steps}")
@@ -175,7 +175,7 @@ def main(argv=None) -> None:
     if shutil.which("valgrind") is None:
         raise SystemExit("bench/instructions.py: valgrind not found (Debian: apt install valgrind)")
 
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -192,10 +192,10 @@ def main(argv=None) -> None:
             print(f"  plant, prototype 3, FMU (engine calls, q and dq)   {n / args.steps / 1e3:9.1f} k")
         if args.skip_loop:
             return
-        from workbench.cosim.scenario import load_scenario
+        from workbench.cosim.scenario_file import load_scenario
 
         steps = round(args.loop_seconds / load_scenario(ROBOT_SCENARIO).step)
-        from workbench.fmu.build import build_all
+        from workbench.fmu.builder import build_all
 
         build_all()  # here, not inside the counted (and 50 times slower) run
         out = tmp / "loop.out"

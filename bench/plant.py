@@ -232,7 +232,7 @@ def main(argv=None) -> None:
     parser.add_argument("--rig", action="store_true", help="only the rig's rows")
     args = parser.parse_args(argv)
 
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
     from workbench.robot import load_prototype
 
     from calibrate import calibration_line
@@ -261,7 +261,7 @@ def main(argv=None) -> None:
 
 
 def _rig_rows(n: int, k: int) -> None:
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
     from workbench.robot.rig import load_rig
 
     _row("prototype 3, direct (for comparison)", bench_direct(load_rig().nominal, n, k))

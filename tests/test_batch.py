@@ -18,8 +18,8 @@ import pytest
 from cosim_testfmus import build_test_fmus, run_cli, write
 from workbench.batch.execute import BatchOptions, run_matrix
 from workbench.batch.matrix import load_matrix
-from workbench.batch.figures import read_results_csv
-from workbench.batch.report import write_batch_report
+from workbench.batch.run_figures import read_results_csv
+from workbench.batch.batch_report import write_batch_report
 from workbench.errors import ScenarioError, WorkbenchError
 
 TIMING = ("wall_time_s", "real_time_factor")
@@ -232,7 +232,7 @@ def test_a_report_says_what_it_could_not_compute(setup, tmp_path, capsys):
 
 
 def test_a_figure_that_fails_is_a_note_and_a_line_on_stderr(capsys):
-    from workbench.batch.figures import drawn
+    from workbench.batch.run_figures import drawn
 
     def broken():
         raise KeyError("plant.q1")

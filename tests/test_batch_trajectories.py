@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.batch.test_trajectories import fk_path
+from workbench.batch.tracking_trajectories import fk_path
 from workbench.robot import load_prototype
 from workbench.robot.kinematics import singularity_measure
 from workbench.robot.trajectory import load_trajectory

@@ -16,7 +16,7 @@ from workbench.robot import closed_form as cf
 from workbench.robot import load_prototype
 from workbench.robot.friction import actuator_friction
 from workbench.robot.kinematics import body_motion, forward_kinematics
-from workbench.robot.model import save_model, true_model
+from workbench.robot.dynamic_model import save_model, true_model
 
 KP = np.array([2.5e5, 2.0e5, 3.0e5])
 KD = np.array([2.5e4, 2.2e4, 2.8e4])

@@ -19,7 +19,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "scenarios" / "examples"
 
 @pytest.fixture(scope="module")
 def fmu_dir(tmp_path_factory):
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
 
     d = tmp_path_factory.mktemp("ctrlfmus")
     for name in ("controller", "plant", "trajectory", "sensor"):
@@ -54,7 +54,7 @@ def test_controller_fmu_passes_fmpy_validate(fmu_dir):
 @pytest.fixture(scope="module")
 def pd_and_pdplus(fmu_dir, tmp_path_factory):
     """One second of the paper's loop on Prototype 1 with PD+ (true parameters) and with PD."""
-    from workbench.cosim.run import run_file
+    from workbench.cosim.execution import run_file
 
     tmp = tmp_path_factory.mktemp("loop")
     out = {}

@@ -180,12 +180,12 @@ def test_ctrl_c_ends_a_hung_run_promptly_and_keeps_results(fmus, tmp_path, tmpdi
 def test_isolated_run_equals_in_process_run(fmus, tmp_path):
     """The child-process path records the same numbers as the in-process master (NaN aside, exact)."""
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import simulate
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     sc = load_scenario(fault_scenario(tmp_path / "ok.toml", fmus, 0))
-    a = simulate(sc, MasterOptions(build_missing=False))
-    b = simulate(sc, MasterOptions(build_missing=False, isolate=True))
+    a = simulate_scenario(sc, MasterOptions(build_missing=False))
+    b = simulate_scenario(sc, MasterOptions(build_missing=False, isolate=True))
     assert a.status == b.status == "ok" and a.names == b.names
     np.testing.assert_array_equal(a.time, b.time)
     np.testing.assert_array_equal(a.data, b.data)
@@ -406,7 +406,7 @@ def test_per_call_watchdog_ends_a_hung_run_without_a_timeout(fmus, tmp_path, tmp
     from workbench.cosim.isolate import CALL_TIMEOUT_S, run_isolated
     from workbench.cosim.master import MasterOptions
     from workbench.cosim.prepare import resolve_fmu_paths
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     assert CALL_TIMEOUT_S >= 60.0  # a default no legitimate call of the workbench's FMUs comes near
     sc = load_scenario(fault_scenario(tmp_path / "hang.toml", fmus, 3))

@@ -26,8 +26,8 @@ from cosim_testfmus3 import build_fmi3_fmu
 from test_cosim_master import G, H, K, STOP, X0, expected
 from workbench.fmi import read_model
 from workbench.cosim.master import MasterOptions
-from workbench.cosim.run import simulate
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.execution import simulate_scenario
+from workbench.cosim.scenario_file import load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,7 @@ def test_fmi3_model_description_is_read(fmus):
 def test_fmi3_feedback_loop_matches_exact_sequence(tmp_path, fmus, gain, algorithm):
     c, d = 0.5, 0.25  # a connection gain and offset into the FMI 3 input
     sc = load_scenario(loop_scenario(tmp_path / "loop.toml", fmus, gain, algorithm, c=c, d=d))
-    r = simulate(sc, MasterOptions(build_missing=False))
+    r = simulate_scenario(sc, MasterOptions(build_missing=False))
     assert r.status == "ok", r.error
     n = round(STOP / H)
     assert r.steps == n and len(r.time) == n + 1
@@ -102,7 +102,7 @@ def test_fmi3_feedback_loop_matches_exact_sequence(tmp_path, fmus, gain, algorit
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_fmi3_step_error_fails_run_with_fmu_message(tmp_path, fmus, algorithm):
     sc = load_scenario(loop_scenario(tmp_path / "fail.toml", fmus, "CGain", algorithm, t_fail=0.5))
-    r = simulate(sc, MasterOptions(build_missing=False))
+    r = simulate_scenario(sc, MasterOptions(build_missing=False))
     assert r.status == "failed"
     assert "C3Dahlquist: failure injected at t=0.5" in r.error
     assert "'dahl'" in r.error and "doStep at t=0.5" in r.error and "error" in r.error
@@ -126,7 +126,7 @@ def test_fmi3_float32_input(tmp_path, fmus, algorithm):
         offset = {d2}
     """
     sc = load_scenario(loop_scenario(tmp_path / "loop.toml", fmus, "CGain", algorithm, c=c1, extra=extra))
-    r = simulate(sc, MasterOptions(build_missing=False))
+    r = simulate_scenario(sc, MasterOptions(build_missing=False))
     assert r.status == "ok", r.error
     n = round(STOP / H)
     a = math.exp(K * H)
@@ -145,7 +145,7 @@ def test_fmi3_float32_input(tmp_path, fmus, algorithm):
 
 def test_fmi3_terminate_request_stops_run(tmp_path, fmus):
     sc = load_scenario(loop_scenario(tmp_path / "term.toml", fmus, "CGain", "gauss-seidel", t_terminate=0.3))
-    r = simulate(sc, MasterOptions(build_missing=False))
+    r = simulate_scenario(sc, MasterOptions(build_missing=False))
     # a request to terminate is a normal end, not a failure
     assert r.status == "terminated" and r.error is None and r.succeeded
     assert r.terminated_by == "dahl" and "requested termination" in r.termination

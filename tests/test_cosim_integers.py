@@ -15,10 +15,10 @@ from cosim_faultfmus import build_fault_fmus
 from cosim_testfmus import build_c_fmu, write
 from workbench.fmi import ModelInfo, VariableInfo
 from workbench.cosim.master import MasterOptions
-from workbench.cosim.run import simulate
-from workbench.cosim.results import write_results
+from workbench.cosim.execution import simulate_scenario
+from workbench.cosim.result_files import write_results
 from workbench.cosim.check import check_against_models
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.scenario_file import load_scenario
 from workbench.errors import ScenarioError
 
 BIG = 2**53 + 1  # the first integer float64 cannot hold
@@ -51,7 +51,7 @@ def test_int64_and_uint64_pass_exactly_into_results(fmus, tmp_path):
         from = "ints.i64"
         to = "ints.i64_in"
     """))
-    r = simulate(sc, MasterOptions(build_missing=False))
+    r = simulate_scenario(sc, MasterOptions(build_missing=False))
     assert r.status == "ok", r.error
     i64 = [BIG + k * INC for k in range(3)]
     u64 = [2**63 - 1 + k * INC for k in range(3)]
@@ -66,7 +66,7 @@ def test_int64_and_uint64_pass_exactly_into_results(fmus, tmp_path):
         cells = line.split(",")
         assert int(cells[1]) == i64[k] and int(cells[2]) == u64[k]
     # the isolated path (a child process) gives the same exact integers
-    r2 = simulate(sc, MasterOptions(build_missing=False, isolate=True))
+    r2 = simulate_scenario(sc, MasterOptions(build_missing=False, isolate=True))
     assert r2.status == "ok" and {k: list(v) for k, v in r2.exact.items()} == {k: list(v) for k, v in r.exact.items()}
 
 
@@ -93,7 +93,7 @@ def test_checked_integer_conversion_fails_out_of_range(start, ok, fmus, tmp_path
         convert = "checked"
     """)
     f.write_text(f.read_text().replace(f"i64_start = {BIG}", f"i64_start = {start}").replace(f"inc = {INC}", "inc = 1"))
-    r = simulate(load_scenario(f), MasterOptions(build_missing=False))
+    r = simulate_scenario(load_scenario(f), MasterOptions(build_missing=False))
     if ok:
         assert r.status == "ok", r.error
         # set before each step from the latest output: i8_out follows i64 one step behind
@@ -118,7 +118,7 @@ def test_float64_into_float32_overflow_fails(fmus, tmp_path):
         from = "dahl.x"
         to = "ints.f32"
     """))
-    r = simulate(sc, MasterOptions(build_missing=False))
+    r = simulate_scenario(sc, MasterOptions(build_missing=False))
     assert r.status == "failed"
     assert "value 1e+300 for Float32 input 'f32' is outside the Float32 range" in r.error and "'ints'" in r.error
 
@@ -139,7 +139,7 @@ def test_fmi3_arrays_refused_at_load(what, extra, record, message, fmus, tmp_pat
 
 
 def test_star_record_skips_arrays_and_records_the_scalars(fmus, tmp_path):
-    r = simulate(load_scenario(ints_scenario(tmp_path / "s.toml", fmus, record=["ints.*"])),
+    r = simulate_scenario(load_scenario(ints_scenario(tmp_path / "s.toml", fmus, record=["ints.*"])),
                      MasterOptions(build_missing=False))
     assert r.status == "ok" and "ints.arr" not in r.names and "ints.i64" in r.names and len(r.time) == 3
 

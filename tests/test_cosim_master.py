@@ -28,8 +28,8 @@ import pytest
 
 from cosim_testfmus import build_test_fmus, run_cli, write
 from workbench.cosim.master import MasterOptions
-from workbench.cosim.run import simulate
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.execution import simulate_scenario
+from workbench.cosim.scenario_file import load_scenario
 
 K, G, X0, H, STOP = -1.0, -2.0, 1.5, 1e-3, 1.0
 
@@ -92,7 +92,7 @@ IMPLS = [("Py", "Py"), ("C", "C"), ("C", "Py"), ("Py", "C")]
 @pytest.mark.parametrize("impl", IMPLS, ids=["-".join(i) for i in IMPLS])
 def test_feedback_loop_matches_exact_sequence(tmp_path, fmus, impl, algorithm):
     sc = load_scenario(loop_scenario(tmp_path / "loop.toml", fmus, impl, algorithm))
-    r = simulate(sc, MasterOptions(build_missing=False))
+    r = simulate_scenario(sc, MasterOptions(build_missing=False))
     assert r.status == "ok", r.error
     n = round(STOP / H)
     assert r.steps == n and len(r.time) == n + 1
@@ -115,7 +115,7 @@ def test_connection_gain_offset_and_order(tmp_path, fmus, algorithm):
     c, d = 0.5, 0.25
     sc = load_scenario(loop_scenario(tmp_path / "loop.toml", fmus, ("C", "Py"), algorithm, c=c, d=d, order=(2, 1)))
     assert [f.name for f in sc.fmus] == ["gain", "dahl"]
-    r = simulate(sc, MasterOptions(build_missing=False))
+    r = simulate_scenario(sc, MasterOptions(build_missing=False))
     assert r.status == "ok", r.error
     # gain first then Dahlquist: the gain is direct feedthrough and reads x[n] in both
     # algorithms, so the sequences are those above (same 1e-12 argument).
@@ -124,7 +124,7 @@ def test_connection_gain_offset_and_order(tmp_path, fmus, algorithm):
 
 def test_decimated_recording(tmp_path, fmus):
     sc = load_scenario(loop_scenario(tmp_path / "loop.toml", fmus, ("C", "C"), "gauss-seidel", every=10))
-    r = simulate(sc, MasterOptions(build_missing=False))
+    r = simulate_scenario(sc, MasterOptions(build_missing=False))
     n = round(STOP / H)
     assert len(r.time) == n // 10 + 1
     np.testing.assert_allclose(r.time, np.arange(0, n + 1, 10) * H, atol=1e-12)
@@ -135,7 +135,7 @@ def test_loop_hooks_bracket_the_step_loop(tmp_path, fmus):
     """loop_hooks run once each: after initialisation (no step taken yet) and after the last step."""
     sc = load_scenario(loop_scenario(tmp_path / "loop.toml", fmus, ("C", "C"), "gauss-seidel"))
     seen = []
-    r = simulate(sc, MasterOptions(build_missing=False, loop_hooks=(lambda: seen.append("before"),
+    r = simulate_scenario(sc, MasterOptions(build_missing=False, loop_hooks=(lambda: seen.append("before"),
                                                                         lambda: seen.append("after"))))
     assert r.status == "ok" and seen == ["before", "after"]
     # the hooks change nothing in the run
@@ -150,7 +150,7 @@ def test_loop_hooks_bracket_the_step_loop(tmp_path, fmus):
         parameters = {{ t_fail = 0.5 }}
     """)
     seen.clear()
-    r = simulate(load_scenario(fail), MasterOptions(build_missing=False, loop_hooks=(
+    r = simulate_scenario(load_scenario(fail), MasterOptions(build_missing=False, loop_hooks=(
         lambda: seen.append("before"), lambda: seen.append("after"))))
     assert r.status == "failed" and seen == ["before", "after"]
 

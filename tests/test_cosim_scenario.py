@@ -8,7 +8,7 @@ import math
 import pytest
 
 from cosim_testfmus import build_test_fmus, run_cli, write
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.scenario_file import load_scenario
 from workbench.errors import ScenarioError
 
 

@@ -23,13 +23,13 @@ import exudyn  # noqa: F401  (a required dependency: a broken install fails, it 
 import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
-from workbench.cosim.run import simulate
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.execution import simulate_scenario
+from workbench.cosim.scenario_file import load_scenario
 from workbench.fmu.export_request import ControllerExport
 from workbench.fmu.native_export import export_native_controller
 from workbench.fmu.portable_export import export_controller
 from workbench.robot import load_prototype
-from workbench.robot.model import load_model, save_model, true_model
+from workbench.robot.dynamic_model import load_model, save_model, true_model
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAJECTORY = ROOT / "scenarios" / "trajectories" / "demo_slow.toml"
@@ -91,7 +91,7 @@ def first_forces(result) -> np.ndarray:
 @pytest.mark.parametrize("which", ["workbench", "portable", "native"])
 def test_first_step_holds_the_robot_at_rest(which, algorithm, controllers, tmp_path):
     """Reference standing still at home, plant at rest there: the first step applies the holding force."""
-    r = simulate(load_scenario(scenario(tmp_path, controllers, which, algorithm, trajectory=False)))
+    r = simulate_scenario(load_scenario(scenario(tmp_path, controllers, which, algorithm, trajectory=False)))
     assert r.ok, r.error
     proto = load_prototype(2)
     g = proto.geometry
@@ -114,7 +114,7 @@ def test_first_step_follows_the_law_at_the_initial_state(which, algorithm, contr
     """The demo trajectory (at rest at home, accelerating): first forces = G(q0) + M(q0) ddqd(0), within 0.8 kN."""
     from workbench.robot.trajectory import load_trajectory
 
-    r = simulate(load_scenario(scenario(tmp_path, controllers, which, algorithm, trajectory=True)))
+    r = simulate_scenario(load_scenario(scenario(tmp_path, controllers, which, algorithm, trajectory=True)))
     assert r.ok, r.error
     proto = load_prototype(2)
     g = proto.geometry
@@ -142,7 +142,7 @@ def test_libcosim_first_step_and_run_match_the_workbench(controllers, tmp_path):
     from workbench.cosim.ssp_export import export_ssp
 
     sc = load_scenario(scenario(tmp_path, controllers, "portable", "jacobi", trajectory=True, stop=0.1))
-    wb = simulate(sc)
+    wb = simulate_scenario(sc)
     assert wb.ok, wb.error
     ssp = export_ssp(sc.path, tmp_path / "startup.ssp")
     with zipfile.ZipFile(ssp) as z:

@@ -7,9 +7,9 @@ import pytest
 
 from cosim_testfmus import run_cli, write
 from workbench.cosim.master import MasterOptions
-from workbench.cosim.run import simulate
-from workbench.cosim.scenario import load_scenario
-from workbench.fmu.build import build_fmu, source_hash
+from workbench.cosim.execution import simulate_scenario
+from workbench.cosim.scenario_file import load_scenario
+from workbench.fmu.builder import build_fmu, source_hash
 from workbench.robot.trajectory import load_trajectory
 
 TRAJ = """
@@ -62,7 +62,7 @@ inst.load(); inst.instantiate(); inst.setup_experiment(0.0)
 inst.enter_initialization_mode(); inst.exit_initialization_mode(); inst.terminate(); inst.free()
 import pythonfmu
 print("embedded" if "resources" in Path(pythonfmu.__file__).parts else "installed")
-from workbench.fmu.build import build_fmu
+from workbench.fmu.builder import build_fmu
 q = build_fmu("trajectory", sys.argv[2], force=True)
 print(sum(n.startswith("binaries/") for n in zipfile.ZipFile(q).namelist()))
 sys.stdout.flush()
@@ -156,7 +156,7 @@ def test_trajectory_fmu_and_sensor_fmu_in_a_run(tmp_path, fmu_dir):
         from = "traj.dqd3"
         to = "sens.u3"
     """)
-    r = simulate(load_scenario(scen), MasterOptions(fmu_dir=fmu_dir))
+    r = simulate_scenario(load_scenario(scen), MasterOptions(fmu_dir=fmu_dir))
     assert r.status == "ok", r.error
     q, dq, ddq = load_trajectory(traj).evaluate(r.time)
     for i in range(3):
@@ -185,7 +185,7 @@ def test_trajectory_fmu_with_missing_file_fails_with_its_message(tmp_path, fmu_d
         fmu = "trajectory"
         parameters = { trajectory_file = "/nonexistent/traj.toml" }
     """)
-    r = simulate(load_scenario(scen), MasterOptions(fmu_dir=fmu_dir))
+    r = simulate_scenario(load_scenario(scen), MasterOptions(fmu_dir=fmu_dir))
     assert r.status == "failed"
     assert "/nonexistent/traj.toml" in r.error
 

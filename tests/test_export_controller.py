@@ -21,7 +21,7 @@ from workbench.fmu.bundle import bundle_modules
 from workbench.fmu.export_request import DEFAULT_GAINS, ControllerExport
 from workbench.fmu.portable_export import export_controller
 from workbench.robot import load_prototype
-from workbench.robot.model import load_model, save_model, true_model
+from workbench.robot.dynamic_model import load_model, save_model, true_model
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -165,13 +165,13 @@ def test_portable_fmu_runs_no_compiler_and_writes_nothing_outside(clean_venv, mo
 
 
 def test_bundle_is_the_workbench_law_and_its_imports_only():
-    mods = bundle_modules("workbench.control.controller", "workbench.robot.model")
+    mods = bundle_modules("workbench.control.controller", "workbench.robot.dynamic_model")
     assert {"workbench.control.controller", "workbench.control.evaluation", "workbench.control.spec",
-            "workbench.robot.closed_form", "workbench.robot.model", "workbench.errors"} <= set(mods)
+            "workbench.robot.closed_form", "workbench.robot.dynamic_model", "workbench.errors"} <= set(mods)
     # nothing heavy and nothing that is not imported: no FMU, plant, co-simulation or batch code
     assert not [m for m in mods if m.split(".")[1:2] in (["fmu"], ["plant"], ["cosim"], ["batch"])]
     # the gain design is bundled with the controller it prepares, but importing the law loads no python-control
-    loaded = subprocess.run([sys.executable, "-c", "import sys, workbench.control.controller, workbench.robot.model; "
+    loaded = subprocess.run([sys.executable, "-c", "import sys, workbench.control.controller, workbench.robot.dynamic_model; "
                              "print(sorted(m for m in ('control', 'fmpy', 'exudyn', 'pythonfmu') if m in sys.modules))"],
                             capture_output=True, text=True, check=True)
     assert loaded.stdout.strip() == "[]"
@@ -198,7 +198,7 @@ def test_model_description_units_and_exact_starts(model_file, tmp_path):
 
 
 def test_validate_command_passes_on_exported_fmu(model_file, tmp_path):
-    from workbench.fmu.validate import validate
+    from workbench.fmu.validation import validate
 
     fmu = export_controller(ControllerExport("pdplus", model_file), tmp_path / "c.fmu")
     report = validate(fmu)
@@ -267,7 +267,7 @@ def _fmpy_taus(fmu: Path, u: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("variant", ["pdplus", "computed_torque"])
 def test_native_export_cli_counts_validates_and_matches_workbench(variant, model_file, tmp_path):
-    from workbench.fmu.validate import validate
+    from workbench.fmu.validation import validate
 
     out = tmp_path / "native.fmu"
     r = subprocess.run([sys.executable, "-m", "workbench", "export", "controller", "--variant", variant,
@@ -438,14 +438,14 @@ parameters = {{ trajectory_file = "file:{ROOT / 'scenarios' / 'trajectories' / '
 def test_one_export_replaces_the_other_in_a_scenario_and_an_ssp(model_file, tmp_path):
     """The same scenario file with either export (only ``fmu =`` differs); and the native FMU dropped into the
     portable one's SSP in its place: the same runs."""
-    from workbench.cosim.run import simulate
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
     from workbench.cosim.ssp_export import export_ssp
 
     exp = ControllerExport("pdplus", model_file)
     portable, native = _export("portable", exp, tmp_path / "portable.fmu"), _export("native", exp, tmp_path / "native.fmu")
-    a = simulate(load_scenario(_loop(tmp_path, portable, "with-portable")))
-    b = simulate(load_scenario(_loop(tmp_path, native, "with-native")))
+    a = simulate_scenario(load_scenario(_loop(tmp_path, portable, "with-portable")))
+    b = simulate_scenario(load_scenario(_loop(tmp_path, native, "with-native")))
     assert a.ok and b.ok, (a.error, b.error)
     tau = np.column_stack([a[f"ctrl.tau{i}"] for i in (1, 2, 3)])
     assert np.abs(tau).max() > 50.0  # the controller carries the robot (N)
@@ -459,7 +459,7 @@ def test_one_export_replaces_the_other_in_a_scenario_and_an_ssp(model_file, tmp_
         for item in zin.infolist():
             data = native.read_bytes() if item.filename == "resources/portable.fmu" else zin.read(item.filename)
             zout.writestr(item, data)
-    c = simulate(load_scenario(swapped))  # the SSD is the portable one's: connectors and parameters fit
+    c = simulate_scenario(load_scenario(swapped))  # the SSD is the portable one's: connectors and parameters fit
     assert c.ok, c.error
     assert_allclose(c.data, b.data, rtol=0, atol=0)  # the native FMU with the same parameters: bit-identical
 
@@ -489,9 +489,9 @@ def test_native_fmi3_export_validates_and_equals_the_fmi2_one(variant, model_fil
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
 
-    from workbench.cosim.run import simulate
-    from workbench.cosim.scenario import load_scenario
-    from workbench.fmu.validate import validate
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
+    from workbench.fmu.validation import validate
 
     out3, out2 = tmp_path / "native3.fmu", tmp_path / "native2.fmu"
     for out, fmi in ((out3, "3"), (out2, "2")):
@@ -516,8 +516,8 @@ def test_native_fmi3_export_validates_and_equals_the_fmi2_one(variant, model_fil
     if variant != "pdplus":
         return  # the loop below sets PD+ gains (N/m); computed torque's are per unit mass
     # and in the workbench's master, in place of the FMI 2.0 one (only ``fmu =`` differs)
-    a = simulate(load_scenario(_loop(tmp_path, out2, "fmi2-loop")))
-    b = simulate(load_scenario(_loop(tmp_path, out3, "fmi3-loop")))
+    a = simulate_scenario(load_scenario(_loop(tmp_path, out2, "fmi2-loop")))
+    b = simulate_scenario(load_scenario(_loop(tmp_path, out3, "fmi3-loop")))
     assert a.ok and b.ok, (a.error, b.error)
     assert np.abs(a.data[:, 3:]).max() > 50.0
     assert_allclose(b.data, a.data, rtol=0, atol=1e-12 * np.abs(a.data).max())

@@ -15,8 +15,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from cosim_testfmus import build_test_fmus
-from workbench.cosim.run import simulate
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.execution import simulate_scenario
+from workbench.cosim.scenario_file import load_scenario
 from workbench.errors import ScenarioError
 from workbench.cosim.ssp_export import export_ssp
 from workbench.cosim.ssp_import import extract_ssp, load_ssp
@@ -155,7 +155,7 @@ def test_round_trip_keeps_the_scenario(test_fmus, tmp_path):
     assert [(c.src, c.dst, c.gain, c.offset) for c in back.connections] == \
            [(c.src, c.dst, c.gain, c.offset) for c in sc.connections]
     assert back.record == sc.record
-    a, b = simulate(sc), simulate(back)
+    a, b = simulate_scenario(sc), simulate_scenario(back)
     assert a.ok and b.ok
     assert_allclose(b.data, a.data, rtol=0, atol=0)  # same FMUs, same schedule: bit-identical
 
@@ -164,7 +164,7 @@ def test_round_trip_keeps_the_scenario(test_fmus, tmp_path):
 def test_libcosim_runs_exported_loop_like_the_workbench(impl, test_fmus, tmp_path):
     sc = load_scenario(loop_scenario(tmp_path, test_fmus, impl))
     ssp = export_ssp(sc.path, tmp_path / "loop.ssp")
-    wb = simulate(sc)
+    wb = simulate_scenario(sc)
     assert wb.ok
     names = list(sc.record)
     lc = run_libcosim(ssp, names, tmp_path)
@@ -188,7 +188,7 @@ def test_libcosim_runs_exported_robot_loop_like_the_workbench(where, tmp_path):
             assert "resources/files/0_traj.toml" in f.namelist()
         with zipfile.ZipFile(io.BytesIO(z.read("resources/plant.fmu"))) as f:
             assert "resources/files/0_prototype2.toml" in f.namelist()
-    wb = simulate(sc)
+    wb = simulate_scenario(sc)
     assert wb.ok, wb.error
     q = ["plant.q1", "plant.q2", "plant.q3"]
     lc = run_libcosim(ssp, q, tmp_path, where)
@@ -206,7 +206,7 @@ def test_reimported_robot_archive_gives_the_same_run(tmp_path):
     ssp = export_ssp(sc.path, tmp_path / "robot.ssp")
     back = load_scenario(ssp)
     assert dict(back.fmu("traj").parameters)["trajectory_file"] == "files/0_traj.toml"  # resolved by the FMU
-    a, b = simulate(sc), simulate(back)
+    a, b = simulate_scenario(sc), simulate_scenario(back)
     assert a.ok and b.ok, (a.error, b.error)
     assert np.ptp(a.data) > 1e-4
     assert_allclose(b.data, a.data, rtol=0, atol=0)  # the same FMUs and files: bit-identical
@@ -269,7 +269,7 @@ def test_enumerations_are_exported_as_enumerations(ball_fmu, tmp_path):
     assert value.get("value") == "elastic"
     back = load_scenario(ssp)
     assert dict(back.fmu("ball").parameters)["mode"] == 1
-    a, b = simulate(sc), simulate(back)
+    a, b = simulate_scenario(sc), simulate_scenario(back)
     assert a.ok and b.ok
     assert a["ball.bounces"][-1] >= 2  # it bounces (the elastic mode keeps the speed)
     assert_allclose(b.data, a.data, rtol=0, atol=0)
@@ -339,7 +339,7 @@ def test_libcosim_runs_exported_paper_loop_like_the_workbench(tmp_path):
     p.write_text(f'extends = "{base}"\nname = "paper-loop-short"\nstop = 0.05\nalgorithm = "jacobi"\n')
     sc = load_scenario(p)
     ssp = export_ssp(sc.path, tmp_path / "paper.ssp")
-    wb = simulate(sc)
+    wb = simulate_scenario(sc)
     assert wb.ok, wb.error
     q = ["plant.q1", "plant.q2", "plant.q3"]
     lc = run_libcosim(ssp, q, tmp_path)
@@ -356,7 +356,7 @@ def native_loop_scenario(tmp: Path) -> tuple[Path, Path]:
     from workbench.fmu.export_request import ControllerExport
     from workbench.fmu.native_export import export_native_controller
     from workbench.robot import load_prototype
-    from workbench.robot.model import save_model, true_model
+    from workbench.robot.dynamic_model import save_model, true_model
 
     model = ROOT / "models" / "identified" / "prototype2" / "reduced.toml"
     if not model.is_file():
@@ -392,7 +392,7 @@ def test_libcosim_runs_exported_paper_loop_with_native_controller(tmp_path):
     ssp = export_ssp(sc.path, tmp_path / "native.ssp")
     with zipfile.ZipFile(ssp) as z:
         assert "resources/ctrl_native.fmu" in z.namelist()
-    wb = simulate(sc)
+    wb = simulate_scenario(sc)
     assert wb.ok, wb.error
     assert np.abs(wb["ctrl.tau1"]).max() > 50.0  # the controller carries the robot (~130 N per slider)
     assert np.ptp(np.column_stack([wb[n] for n in ("plant.q1", "plant.q2", "plant.q3")])) > 1e-4  # sliders move (m)

@@ -12,7 +12,7 @@ import pytest
 from cosim_testfmus import build_test_fmus
 from validate_testfmus import build_validate_fmus
 from workbench.errors import FMUError
-from workbench.fmu.validate import validate
+from workbench.fmu.validation import validate
 
 
 @pytest.fixture(scope="module")
@@ -69,8 +69,8 @@ def test_third_party_fmus_raise_no_false_alarm(name, third_party):
 
 def test_third_party_fmus_step_through_their_events(third_party, tmp_path):
     """The workbench runs both, and their events happen inside the steps (so validate's step crossed one)."""
-    from workbench.cosim.run import simulate
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     p = tmp_path / "both.toml"
     p.write_text(f"""
@@ -83,7 +83,7 @@ fmu = "{third_party['C2Ball']}"
 [fmus.stair]
 fmu = "{third_party['C3Stair']}"
 """)
-    r = simulate(load_scenario(p))
+    r = simulate_scenario(load_scenario(p))
     assert r.ok, r.error
     assert r["ball.bounces"][-1] >= 1 and r["ball.contact"].max() == 1.0  # impacts at 0.45 s, ...
     assert list(r["stair.counter"]) == [0, 1, 2, 3, 5]  # floor(t / 0.2) at t = 0, 0.25, ..., 1
@@ -149,7 +149,7 @@ def test_missing_file_raises():
 @pytest.fixture(scope="module")
 def built_fmus(tmp_path_factory):
     """Every FMU ``workbench build`` makes, built fresh into a temporary folder."""
-    from workbench.fmu.build import build_all
+    from workbench.fmu.builder import build_all
 
     d = tmp_path_factory.mktemp("built")
     build_all(d)
@@ -160,7 +160,7 @@ def built_fmus(tmp_path_factory):
 def test_every_built_fmu_validates_clean(name, built_fmus):
     # fmpy's checks, a unit on every real input/output/parameter, start values, and one step with the
     # FMU's default parameters (the trajectory FMU stands at the home pose without a trajectory file)
-    from workbench.fmu.build import registry_names
+    from workbench.fmu.builder import registry_names
 
     assert name in registry_names()
     report = validate(built_fmus / f"{name}.fmu")

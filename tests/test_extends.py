@@ -106,7 +106,7 @@ trajectory_file = "file:traj.toml"
 def test_scenario_and_matrix_read_the_same_merge(tmp_path, override, stop):
     """A matrix may address a key its base scenario has only through ``extends``, and the run sees the merged value."""
     from workbench.batch.matrix import load_matrix
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     _write(tmp_path, "base.toml", SCENARIO_BASE)
     shutil.copy(TRAJECTORY, tmp_path / "traj.toml")

@@ -12,9 +12,9 @@ from workbench.control.controller import Controller
 from workbench.control.spec import ControllerSpec
 from workbench.errors import FMUError
 from workbench.fmu.c_host import build_c_host
-from workbench.fmu.native import native_controller_source, write_native_controller
+from workbench.fmu.native_build import native_controller_source, write_native_controller
 from workbench.robot.kinematics import inverse_kinematics
-from workbench.robot.model import true_model
+from workbench.robot.dynamic_model import true_model
 
 GAINS = {"pd": (2.5e5, 2.5e4), "pdplus": (2.5e5, 2.5e4), "computed_torque": (900.0, 60.0)}
 

@@ -245,7 +245,7 @@ def test_committed_reduced_models_have_a_positive_definite_rigid_body_mass_matri
     """
     from workbench.identification.checks import least_rigid_body_eigenvalue
     from workbench.robot import load_prototype
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
     from workbench.robot.prototype import models_dir
 
     model = load_model(models_dir() / "identified" / prototype / "reduced.toml")

@@ -46,7 +46,7 @@ TRAJECTORIES = ("ident_1", "ident_2")
 
 @pytest.fixture(scope="session")
 def ident_options(tmp_path_factory):
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
 
     fmus = tmp_path_factory.mktemp("identfmus")
     for name in ("controller", "plant", "trajectory"):
@@ -154,7 +154,7 @@ def test_report_markdown_and_self_contained_html(noisy, tmp_path):
     import base64
     import re
 
-    from workbench.experiments.report import html_path, write_identification_report
+    from workbench.experiments.identification_report import html_path, write_identification_report
 
     md = write_identification_report(noisy, tmp_path)
     html = html_path(md).read_text()
@@ -185,7 +185,7 @@ def test_identification_as_a_table_and_a_figure(noisy, tmp_path):
     import matplotlib
 
     matplotlib.use("Agg")
-    from workbench.experiments.report import write_identification_report
+    from workbench.experiments.identification_report import write_identification_report
 
     write_identification_report(noisy, tmp_path)
     frame = noisy.to_pandas()

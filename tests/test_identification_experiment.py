@@ -15,7 +15,7 @@ from workbench.experiments.data import trajectory_dir
 from workbench.experiments.pipeline import IdentificationOptions, identify_records
 from workbench.robot import dynamics as dyn
 from workbench.robot import load_prototype
-from workbench.robot.model import load_model
+from workbench.robot.dynamic_model import load_model
 from workbench.robot.prototype import models_dir
 from workbench.robot.trajectory import load_trajectory
 
@@ -28,7 +28,7 @@ def traj():
 @pytest.fixture(scope="module")
 def fmu_dir(tmp_path_factory):
     import pythonfmu  # noqa: F401  (required: fails, never skips)
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
 
     d = tmp_path_factory.mktemp("identexpfmus")
     for name in ("controller", "plant", "trajectory"):

@@ -24,7 +24,7 @@ from workbench.experiments.pipeline import IdentificationOptions
 from workbench.robot.prototype import load_prototype
 from workbench.study.identified import data_folder, identification_options, is_rig
 from workbench.study.rig_report import path_error_mm
-from workbench.study.run import ABLATION_AXIS, rig_matrix, study_jobs
+from workbench.study.study_run import ABLATION_AXIS, rig_matrix, study_jobs
 
 SEED = 3
 
@@ -151,7 +151,7 @@ def test_rig_matrix_expands_as_documented(tmp_path):
 
 
 def test_study_flag_rig_selects_the_rig_matrix(monkeypatch):
-    import workbench.study.run as run_mod
+    import workbench.study.study_run as run_mod
     from workbench.cli import main as cli_main
 
     seen = {}

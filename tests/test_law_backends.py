@@ -30,14 +30,14 @@ from numpy.testing import assert_allclose
 
 from workbench.control.laws import control_forces, pd_forces
 from workbench.control.spec import ControllerSpec
-from workbench.fmu.native import law_program, write_native_controller
+from workbench.fmu.native_build import law_program, write_native_controller
 from workbench.robot import closed_form as cf
 from workbench.robot import dynamics as dyn
 from workbench.robot import friction as fr
-from workbench.robot import native
+from workbench.robot import kernels as native
 from workbench.robot.codegen import fk_newton_loop, fk_step_program, regressor_program
 from workbench.robot.kinematics import forward_kinematics
-from workbench.robot.model import DynamicModel, true_model
+from workbench.robot.dynamic_model import DynamicModel, true_model
 from workbench.robot.newton import NewtonLoop
 from workbench.robot.numbers import FLOAT, NUMPY
 from workbench.robot.prototype import load_prototype

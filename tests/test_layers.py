@@ -57,7 +57,7 @@ MAY_IMPORT_THIRD_PARTY = {
 }
 
 #: Modules of the engine that run a scenario once its FMU files are known: they never reach the builders.
-MASTER_MODULES = ("master", "plan", "steps", "isolate", "check", "outcome", "scenario_types")
+MASTER_MODULES = ("master", "plan", "steps", "observers", "isolate", "check", "run_result", "scenario_types")
 
 
 def _files(package: str) -> list[Path]:
@@ -98,8 +98,8 @@ _DOTTED = re.compile(r"^workbench(\.\w+)*$")
 def _dynamic_targets(arg: ast.expr, tree: ast.Module) -> set[str]:
     """The modules a dynamic import's argument can name.
 
-    A string constant names itself; ``pkg + ".robot.native"`` (the bundled FMUs' package prefix, which is the
-    workbench's own or its copy inside an FMU) names ``workbench.robot.native``; any other expression (a
+    A string constant names itself; ``pkg + ".robot.kernels"`` (the bundled FMUs' package prefix, which is the
+    workbench's own or its copy inside an FMU) names ``workbench.robot.kernels``; any other expression (a
     variable, a loop over a table) can name every ``"workbench..."`` string constant of the file, so each of
     them counts as imported.
     """

@@ -23,8 +23,8 @@ import pytest
 
 from cosim_testfmus import PY_FAIL, build_py_fmu, write
 from workbench.cosim.master import MasterOptions
-from workbench.cosim.run import simulate
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.execution import simulate_scenario
+from workbench.cosim.scenario_file import load_scenario
 
 PY_SPY = '''
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
@@ -108,7 +108,7 @@ def spy_pair(spy_fmu, tmp_path, algorithm):
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_each_real_input_is_written_once_per_step(spy_fmu, tmp_path, algorithm):
-    res = simulate(load_scenario(spy_pair(spy_fmu, tmp_path, algorithm)), MasterOptions(isolate=False))
+    res = simulate_scenario(load_scenario(spy_pair(spy_fmu, tmp_path, algorithm)), MasterOptions(isolate=False))
     assert res.ok, res.error
     expected = 2 + np.arange(STEPS + 1)
     np.testing.assert_array_equal(res["a.n_sets"], expected)
@@ -136,7 +136,7 @@ def test_terminate_is_called_after_a_normal_end_only(spy_fmu, fail_fmu, tmp_path
         from = "fail.y"
         to = "spy.u"
     """)
-    res = simulate(load_scenario(path), MasterOptions(isolate=False))
+    res = simulate_scenario(load_scenario(path), MasterOptions(isolate=False))
     if fails:
         assert res.status == "failed" and "failure injected" in res.error
         assert len(res.time) == 6  # t = 0 .. 0.05: the points before the failed step are kept
@@ -150,8 +150,8 @@ def test_terminate_is_called_after_a_normal_end_only(spy_fmu, fail_fmu, tmp_path
 def test_profiling_wraps_the_calls_and_changes_no_value(spy_fmu, tmp_path, algorithm):
     """``profile=True`` times the gets and sets (a wrapper around them): the same values, bit for bit."""
     sc = load_scenario(spy_pair(spy_fmu, tmp_path, algorithm))
-    plain = simulate(sc, MasterOptions(isolate=False))
-    timed = simulate(sc, MasterOptions(isolate=False, profile=True))
+    plain = simulate_scenario(sc, MasterOptions(isolate=False))
+    timed = simulate_scenario(sc, MasterOptions(isolate=False, profile=True))
     assert plain.ok and timed.ok
     np.testing.assert_array_equal(timed.data, plain.data)
     assert plain.io_time_s is None and plain.master_share is None

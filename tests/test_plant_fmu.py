@@ -18,7 +18,7 @@ from workbench.robot import load_prototype
 
 @pytest.fixture(scope="module")
 def plant_fmu(tmp_path_factory):
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
 
     path = build_fmu("plant", out_dir=tmp_path_factory.mktemp("fmus"), force=True)
     md = read_model_description(str(path))

@@ -50,7 +50,7 @@ def rig():
 
 @pytest.fixture(scope="module")
 def fmu_dir(tmp_path_factory):
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
 
     d = tmp_path_factory.mktemp("rigfmus")
     for name in ("rig_plant", "drive", "encoder", "plant", "controller", "trajectory", "sensor"):
@@ -515,8 +515,8 @@ def _off_switches():
 
 def test_rig_with_every_effect_off_is_prototype3(tmp_path, fmu_dir):
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import simulate
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     assert set(RigEffects.none().__dict__.values()) == {False}
     traj = ROOT / "scenarios" / "trajectories" / "test_2.toml"
@@ -533,8 +533,8 @@ def test_rig_with_every_effect_off_is_prototype3(tmp_path, fmu_dir):
         record = ["plant.q1", "plant.q2", "plant.q3", "plant.dq1", "plant.dq2", "plant.dq3", "ctrl.tau1", "ctrl.tau2", "ctrl.tau3"]
         fmus.traj.parameters.trajectory_file = "{traj}"
     """ + _off_switches())
-    a = simulate(load_scenario(p3), MasterOptions(fmu_dir=fmu_dir))
-    b = simulate(load_scenario(off), MasterOptions(fmu_dir=fmu_dir))
+    a = simulate_scenario(load_scenario(p3), MasterOptions(fmu_dir=fmu_dir))
+    b = simulate_scenario(load_scenario(off), MasterOptions(fmu_dir=fmu_dir))
     assert a.status == "ok" and b.status == "ok", (a.error, b.error)
     # the same physics and the same floats through a pass-through encoder and drive: 1e-9 m (and N)
     # is what the issue asks; the runs agree exactly
@@ -563,8 +563,8 @@ def test_workbench_run_on_the_rig(tmp_path, fmu_dir):
 @pytest.mark.parametrize("name", ["rig_plant", "drive", "encoder"])
 def test_rig_fmus_validate_clean(name, fmu_dir):
     # fmpy's checks, units on every real variable, start values, one step with the default parameters
-    from workbench.fmu.build import registry_names
-    from workbench.fmu.validate import validate
+    from workbench.fmu.builder import registry_names
+    from workbench.fmu.validation import validate
 
     assert name in registry_names()
     report = validate(fmu_dir / f"{name}.fmu")

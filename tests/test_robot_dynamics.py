@@ -22,7 +22,7 @@ from workbench.robot.dynamics import (
 from workbench.robot.friction import smooth_sign, stribeck_friction
 from workbench.robot.kinematics import body_motion, forward_kinematics, inverse_kinematics
 from workbench.robot.prototype import BodyInertia, load_prototype
-from workbench.robot.selfcheck import energy_from_positions
+from workbench.robot.consistency import energy_from_positions
 
 from conftest import random_task_poses
 

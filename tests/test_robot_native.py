@@ -10,8 +10,8 @@ import pytest
 
 from workbench.robot import codegen as cg
 from workbench.robot import load_prototype
-from workbench.robot import native
-from workbench.robot.model import true_model
+from workbench.robot import kernels as native
+from workbench.robot.dynamic_model import true_model
 from workbench.robot.sample import SampleModel, fk_solver
 
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler on PATH")

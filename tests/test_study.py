@@ -9,7 +9,7 @@ import pytest
 from workbench.batch.matrix import load_matrix
 from workbench.cli import main as cli_main
 from workbench.errors import ScenarioError
-from workbench.study.run import default_matrix, noise_sweep_matrix, study_jobs
+from workbench.study.study_run import default_matrix, noise_sweep_matrix, study_jobs
 from workbench.study.verdict import diagnosis, verdict
 
 

@@ -7,7 +7,7 @@ that needs them)::
     from workbench import load_scenario, run_scenario, identify, run_batch, export_controller
 
 * :func:`load_scenario` reads and checks a scenario file;
-  :func:`run_scenario` runs it (one :class:`~workbench.cosim.outcome.RunResult` per run);
+  :func:`run_scenario` runs it (one :class:`~workbench.cosim.run_result.RunResult` per run);
 * :func:`identify` identifies Model 1 and Model 2 of a prototype
   (:class:`~workbench.experiments.job.IdentifiedPrototype`);
 * :func:`run_batch` runs a matrix and writes its report

@@ -16,8 +16,8 @@ from pathlib import Path
 
 from workbench.batch.execute import BatchOptions, BatchResult
 from workbench.cosim.master import MasterOptions
-from workbench.cosim.outcome import RunResult, RunStatus
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.run_result import RunResult, RunStatus
+from workbench.cosim.scenario_file import load_scenario
 from workbench.cosim.scenario_types import Scenario
 from workbench.experiments.job import IdentifiedPrototype, IdentifyJob, identify_prototype
 from workbench.fmu.export_request import ControllerExport
@@ -42,15 +42,15 @@ def run_scenario(scenario: str | Path | Scenario, output: str | Path | None = No
     Returns
     -------
     RunResult
-        The run's one result object (:func:`workbench.cosim.run.simulate`'s), with ``summary`` and, when
+        The run's one result object (:func:`workbench.cosim.execution.simulate_scenario`'s), with ``summary`` and, when
         written, ``output`` set.
     """
-    from workbench.cosim.results import write_results
-    from workbench.cosim.run import simulate
+    from workbench.cosim.result_files import write_results
+    from workbench.cosim.execution import simulate_scenario
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    result = simulate(scenario, options)
+    result = simulate_scenario(scenario, options)
     if output is not None:
         result.summary = write_results(result, output)
         result.output = Path(output)
@@ -93,7 +93,7 @@ def run_batch(matrix: str | Path, output: str | Path | None = None, *, options: 
     only : dict, optional
         Axis -> value names to keep.
     report : bool
-        Write ``index.html`` and ``summary.csv`` (:func:`workbench.batch.report.write_batch_report`).
+        Write ``index.html`` and ``summary.csv`` (:func:`workbench.batch.batch_report.write_batch_report`).
 
     Returns
     -------
@@ -105,7 +105,7 @@ def run_batch(matrix: str | Path, output: str | Path | None = None, *, options: 
     out = Path(output) if output else Path("runs") / load_matrix(matrix).name
     result = run_matrix(matrix, out, options, only=only)
     if report:
-        from workbench.batch.report import write_batch_report
+        from workbench.batch.batch_report import write_batch_report
 
         write_batch_report(result)
     return result

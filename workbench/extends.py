@@ -1,6 +1,6 @@
 """The one ``extends`` rule: a TOML file read with the chain of files it extends, merged into one table.
 
-Scenario files (:mod:`workbench.cosim.scenario`) and the base scenario of a
+Scenario files (:mod:`workbench.cosim.scenario_file`) and the base scenario of a
 matrix (:mod:`workbench.batch.matrix`) are both read by :func:`load_extended`,
 so a key means the same in both. The rule:
 

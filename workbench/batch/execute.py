@@ -145,7 +145,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     from workbench.cosim.master import MasterOptions
     from workbench.cosim.prepare import resolve_fmu_paths
     from workbench.fmi import read_model
-    from workbench.fmu.build import default_fmu_dir
+    from workbench.fmu.builder import default_fmu_dir
 
     matrix = load_matrix(matrix_file, only=only, variables=variables)
     out = Path(out_dir).resolve()

@@ -44,7 +44,7 @@ supplies (:func:`load_matrix`'s ``variables``: the study sets
 The runs are the cartesian product of the axes in file order (the last axis
 varies fastest). Each run is the base scenario with the run's overrides (a
 mapping, :func:`run_overrides`), loaded and validated by
-:func:`~workbench.cosim.scenario.load_scenario`, and written (by tomli-w) as
+:func:`~workbench.cosim.scenario_file.load_scenario`, and written (by tomli-w) as
 the run's scenario file, which extends the base and sets them; its content hash (the
 expanded scenario with the contents of every file it names) decides whether
 an earlier result can be reused. Axes named ``prototype``, ``trajectory``,
@@ -411,7 +411,7 @@ def run_scenario_text(matrix: Matrix, run: RunSpec) -> str:
     """
     import tomli_w
 
-    from workbench.cosim.scenario import nest_overrides
+    from workbench.cosim.scenario_file import nest_overrides
 
     return (f"# run {run.run_id} of matrix {matrix.path}\n"
             + tomli_w.dumps({"extends": str(matrix.base), **nest_overrides(run_overrides(run))}))
@@ -467,7 +467,7 @@ def write_run_scenarios(matrix: Matrix, runs_dir: str | Path) -> dict[str, tuple
         Naming the matrix file, the run and the scenario's problem, before
         anything runs.
     """
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     out: dict[str, tuple[Path, Any, str]] = {}
     root = Path(runs_dir)

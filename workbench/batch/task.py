@@ -113,13 +113,13 @@ def execute_run(task: RunTask) -> RunOutcome:
         (out / stale).unlink(missing_ok=True)
     try:
         from workbench.cosim.master import MasterOptions
-        from workbench.cosim.run import simulate
-        from workbench.cosim.results import write_results
-        from workbench.cosim.scenario import load_scenario
+        from workbench.cosim.execution import simulate_scenario
+        from workbench.cosim.result_files import write_results
+        from workbench.cosim.scenario_file import load_scenario
 
         scenario = load_scenario(task.scenario_file)
         # in a child process of this worker: a crash, exit() or hang inside an FMU fails this run only
-        result = simulate(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
+        result = simulate_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
                                                       isolate=task.isolate, timeout=task.timeout))
         summary = write_results(result, out)
         outcome = RunOutcome(

@@ -13,7 +13,7 @@ A :class:`~workbench.errors.WorkbenchError` raised by a command is printed as on
 line on stderr and the process exits with status 2; no traceback.
 
 ``--native-kernels on`` (the default of the command line) switches on the native
-kernels of :mod:`workbench.robot.native` for the command, its worker
+kernels of :mod:`workbench.robot.kernels` for the command, its worker
 processes and the workbench FMUs it runs in-process (``WORKBENCH_NATIVE=1``):
 they compile the generated model code with the system's C compiler into a
 cache. ``--native-kernels off`` keeps every control step in Python and runs no

@@ -79,7 +79,7 @@ def parse_only(items: list[str]) -> dict[str, list[str]]:
 def _run(matrix: Path, args) -> int:
     from workbench.batch.execute import BatchOptions, run_matrix
     from workbench.batch.matrix import load_matrix
-    from workbench.batch.report import write_batch_report
+    from workbench.batch.batch_report import write_batch_report
 
     out = Path(args.output) if args.output else Path("runs") / load_matrix(matrix).name
     opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,

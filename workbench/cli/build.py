@@ -1,8 +1,8 @@
 """The ``workbench build`` subcommand: build the workbench's own FMUs (only those whose sources changed).
 
 ``workbench build [-o DIR] [--force] [NAME ...]`` calls
-:func:`workbench.fmu.build.build_fmu` for each name (default: every
-registered FMU, :func:`workbench.fmu.build.build_all`), prints one line per
+:func:`workbench.fmu.builder.build_fmu` for each name (default: every
+registered FMU, :func:`workbench.fmu.builder.build_all`), prints one line per
 FMU built or up to date, and one error line per FMU that failed. Exit
 status: 0 when all built, 2 otherwise.
 """
@@ -19,7 +19,7 @@ __all__ = ["add_subcommand", "build_main"]
 
 def add_subcommand(subparsers) -> None:
     """Add ``workbench build [-o DIR] [--force] [NAME ...]``."""
-    from workbench.fmu.build import registry_names
+    from workbench.fmu.builder import registry_names
 
     p = subparsers.add_parser("build", help="build every FMU the workbench ships",
                               description="Build the workbench's own FMUs (only those whose sources changed).")
@@ -32,7 +32,7 @@ def add_subcommand(subparsers) -> None:
 
 def build_main(args) -> int:
     """Build the FMUs ``args`` names; print each outcome; return the exit status."""
-    from workbench.fmu.build import build_all, build_fmu
+    from workbench.fmu.builder import build_all, build_fmu
 
     if args.names:
         results: dict[str, Path | FMUError] = {}

@@ -2,7 +2,7 @@
 
 ``workbench identify --prototype N -o DIR`` writes ``DIR/data/*.npz`` (the
 simulated runs), ``DIR/complete.toml`` and ``DIR/reduced.toml`` (model files
-of :mod:`workbench.robot.model`), ``DIR/report.md`` and ``DIR/report.html``
+of :mod:`workbench.robot.dynamic_model`), ``DIR/report.md`` and ``DIR/report.html``
 (self-contained, the figure embedded), ``DIR/parameters.csv`` and
 ``DIR/fig8.png``, and prints where the reports are. The runs go through the
 co-simulation engine (:mod:`workbench.experiments.runs`); the job is
@@ -49,7 +49,7 @@ def run_identify(args: argparse.Namespace) -> int:
 
     from workbench.experiments.job import IdentifyJob, identify_prototype
     from workbench.experiments.pipeline import IDENT_TRAJECTORIES
-    from workbench.experiments.report import html_path
+    from workbench.experiments.identification_report import html_path
 
     job = IdentifyJob(prototype=args.prototype, output=Path(args.output) if args.output else None, seed=args.seed,
                       noise_level=args.noise_level, noise_free=args.noise_free, simplify=not args.no_simplify,

@@ -1,6 +1,6 @@
 """The ``workbench run SCENARIO -o DIR`` subcommand: one co-simulation with results, summary and plots.
 
-Calls :func:`workbench.cosim.run.run_file`: it builds the workbench FMUs the
+Calls :func:`workbench.cosim.execution.run_file`: it builds the workbench FMUs the
 scenario names (when missing or outdated), runs the master, writes
 ``DIR/results.csv``, ``DIR/summary.json`` and PNG plots. A progress bar
 (simulated time, real-time factor) shows when stderr is a terminal. The FMUs
@@ -55,7 +55,7 @@ def timeout_seconds(text: str) -> float:
 
 def run_main(args) -> int:
     """Run the scenario of ``args``; print its outcome; return the exit status."""
-    from workbench.cosim.run import run_file
+    from workbench.cosim.execution import run_file
 
     bar = ProgressBar(args.progress)
     try:

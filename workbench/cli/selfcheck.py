@@ -1,7 +1,7 @@
 """The ``workbench selfcheck`` subcommand: the robot model's consistency checks, as numbers.
 
 ``workbench selfcheck [--prototype N ...] [--poses N]`` prints
-:func:`workbench.robot.selfcheck.run_selfcheck` for each prototype (default:
+:func:`workbench.robot.consistency.run_selfcheck` for each prototype (default:
 the paper's three) and how long it took.
 """
 
@@ -27,7 +27,7 @@ def add_subcommand(subparsers) -> None:
 def selfcheck_main(args) -> int:
     """Print the self-check of each prototype of ``args``; return 0."""
     from workbench.robot import load_prototype
-    from workbench.robot.selfcheck import run_selfcheck
+    from workbench.robot.consistency import run_selfcheck
 
     for spec in args.prototype or DEFAULT_PROTOTYPES:
         proto = load_prototype(spec)

@@ -48,7 +48,7 @@ def study_main(args) -> int:
 
     from workbench.cli.batch import parse_only
     from workbench.errors import ScenarioError
-    from workbench.study.run import StudyOptions, default_matrix, noise_sweep_matrix, rig_matrix, run_study
+    from workbench.study.study_run import StudyOptions, default_matrix, noise_sweep_matrix, rig_matrix, run_study
 
     rig = args.rig
     if sum(map(bool, (args.sweep, args.matrix, rig))) > 1:

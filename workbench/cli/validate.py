@@ -1,6 +1,6 @@
 """The ``workbench validate FMU`` subcommand: what fmpy and the workbench find wrong in an FMU.
 
-Calls :func:`workbench.fmu.validate.validate` and prints one line per
+Calls :func:`workbench.fmu.validation.validate` and prints one line per
 problem (``-v``: also the notes, what was checked). Exit status: 0 when there
 is no problem (notes do not count), 1 otherwise.
 """
@@ -23,7 +23,7 @@ def add_subcommand(subparsers) -> None:
 
 def validate_main(args) -> int:
     """Validate the FMU of ``args``; print the problems (and notes); return the exit status."""
-    from workbench.fmu.validate import validate
+    from workbench.fmu.validation import validate
 
     report = validate(args.fmu, run=not args.no_run)
     if args.verbose:

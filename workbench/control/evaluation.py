@@ -10,7 +10,7 @@ Python and the native form of the step are generated from that one trace:
 
 * Python: forward kinematics by the generated Newton loop
   (:func:`workbench.robot.sample.fk_solver`), then the compiled program;
-* native (:mod:`workbench.robot.native`): the generated Newton loop's C and
+* native (:mod:`workbench.robot.kernels`): the generated Newton loop's C and
   the program's C in one kernel call.
 
 Both give the same floats. Forward kinematics starts from the previous
@@ -33,7 +33,7 @@ from workbench.robot import closed_form as cf
 from workbench.robot import dynamics as dyn
 from workbench.robot.codegen import fk_newton_loop, trace_model_forces
 from workbench.robot.friction import compensation_forces, linear_friction, smooth_sign
-from workbench.robot.model import DynamicModel
+from workbench.robot.dynamic_model import DynamicModel
 from workbench.robot.prototype import Geometry, Prototype
 from workbench.robot.sample import SampleModel
 from workbench.robot.tracer import Program, Tape
@@ -122,7 +122,7 @@ def _step_kernel_source(geometry: Geometry, program: Program) -> str:
 
 def _compiled_step(geometry, model, friction, prototype):
     """The evaluator's program compiled to Python, and its native step kernel (None when native kernels are off)."""
-    from workbench.robot.native import compile_kernel, native_enabled
+    from workbench.robot.kernels import compile_kernel, native_enabled
 
     key = _program_key(geometry, model, friction, prototype)
     entry = _PROGRAMS.get(key)

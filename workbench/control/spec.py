@@ -20,10 +20,10 @@ paper's Kp = 250 N/mm is 2.5e5 N/m); for ``computed_torque`` they shape the
 error dynamics ``de'' + Kd de' + Kp e = 0`` directly and are in 1/s^2 and 1/s.
 
 Models: ``"true"`` is the prototype's own parameters
-(:func:`workbench.robot.model.true_model`), compensated by default with the
+(:func:`workbench.robot.dynamic_model.true_model`), compensated by default with the
 prototype's own friction law (exact, also for Stribeck and revolute
-friction); a path is a model file (:func:`workbench.robot.model.load_model`)
-and a :class:`~workbench.robot.model.DynamicModel` a loaded model, both
+friction); a path is a model file (:func:`workbench.robot.dynamic_model.load_model`)
+and a :class:`~workbench.robot.dynamic_model.DynamicModel` a loaded model, both
 compensated by default with their own ``Fc, Fv`` columns.
 
 Friction compensation ``F`` follows :data:`FRICTION_LAWS`:
@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 from workbench.control.laws import VARIANTS
 from workbench.errors import WorkbenchError
-from workbench.robot.model import DynamicModel, load_model, true_model
+from workbench.robot.dynamic_model import DynamicModel, load_model, true_model
 from workbench.robot.prototype import Prototype, load_prototype
 
 __all__ = ["VARIANTS", "FRICTION_LAWS", "ControllerError", "ControllerSpec", "as_gain_vector"]

@@ -15,7 +15,7 @@ from typing import Mapping
 
 from workbench.cosim.scenario_types import Scenario
 from workbench.errors import FMUError, ScenarioError
-from workbench.fmi.model import ModelInfo, read_model
+from workbench.fmi.model_description import ModelInfo, read_model
 from workbench.inputs import a_value
 
 __all__ = ["read_models", "check_against_models", "expand_record"]
@@ -53,7 +53,7 @@ def check_against_models(scenario: Scenario, models: Mapping[str, ModelInfo]) ->
     Parameters
     ----------
     scenario : Scenario
-    models : mapping of str to :class:`~workbench.fmi.model.ModelInfo`
+    models : mapping of str to :class:`~workbench.fmi.model_description.ModelInfo`
         One entry per FMU of the scenario.
 
     Raises

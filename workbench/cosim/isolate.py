@@ -1,6 +1,6 @@
 """The master in a child process: an FMU that crashes, calls exit(), hangs or is interrupted ends the run, not the workbench.
 
-:func:`run_isolated` does what :func:`~workbench.cosim.run.simulate`
+:func:`run_isolated` does what :func:`~workbench.cosim.execution.simulate_scenario`
 does, with the FMUs loaded and stepped in a forked child process:
 
 * The parent reads and checks everything first (model descriptions, the
@@ -258,7 +258,7 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
         Never: Ctrl-C gives a result with status ``"interrupted"``.
     """
     from workbench.cosim.master import System
-    from workbench.cosim.outcome import RunResult
+    from workbench.cosim.run_result import RunResult
 
     system = System(scenario, paths, options)
     shape = system.record_shape()

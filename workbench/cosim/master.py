@@ -3,7 +3,7 @@
 A :class:`System` is given a validated
 :class:`~workbench.cosim.scenario_types.Scenario` and the ``.fmu`` file of
 each of its FMUs (resolved beforehand, see
-:func:`~workbench.cosim.run.simulate`); it reads every model
+:func:`~workbench.cosim.execution.simulate_scenario`); it reads every model
 description, checks the scenario against them, and only then instantiates.
 
 The signals of a run are one float64 vector (:mod:`workbench.cosim.plan`);
@@ -44,7 +44,7 @@ import numpy as np
 
 from workbench.cosim.check import check_against_models, expand_record, read_models
 from workbench.cosim.observers import Observer, ProgressObserver, observers_from_options, step_observers
-from workbench.cosim.outcome import RunResult, RunStatus
+from workbench.cosim.run_result import RunResult, RunStatus
 from workbench.cosim.plan import SignalPlan, build_plan
 from workbench.cosim.scenario_types import Scenario, derived_seed, n_steps
 from workbench.cosim.steps import ALGORITHM_STEPS, Clock, get_outputs, put_inputs
@@ -63,8 +63,8 @@ class MasterOptions:
     ----------
     fmu_dir : Path or None
         Where the workbench's own FMUs are built; default
-        :func:`workbench.fmu.build.default_fmu_dir` (used by
-        :func:`~workbench.cosim.run.simulate` to resolve them; the master builds nothing).
+        :func:`workbench.fmu.builder.default_fmu_dir` (used by
+        :func:`~workbench.cosim.execution.simulate_scenario` to resolve them; the master builds nothing).
     build_missing : bool
         Build workbench FMUs that are missing or outdated before the run (ditto).
     logging_on : bool

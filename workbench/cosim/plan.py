@@ -28,7 +28,7 @@ import numpy as np
 from workbench.cosim.scenario_types import Connection, Scenario
 from workbench.errors import FMUError
 from workbench.fmi.instance import FMUInstance
-from workbench.fmi.model import ModelInfo, VariableInfo, integer_range
+from workbench.fmi.model_description import ModelInfo, VariableInfo, integer_range
 from workbench.fmi.status import WARNING
 
 __all__ = ["Gather", "SlowInput", "SlowOutput", "FMUPlan", "SignalPlan", "build_plan"]

@@ -1,6 +1,6 @@
 """A scenario's FMUs as files: the workbench's own FMUs named in a scenario resolved to built ``.fmu`` files.
 
-The one place of the engine that calls the builder (:mod:`workbench.fmu.build`);
+The one place of the engine that calls the builder (:mod:`workbench.fmu.builder`);
 the master (:mod:`workbench.cosim.master`) is given the paths and builds nothing.
 """
 
@@ -22,7 +22,7 @@ def resolve_fmu_paths(scenario: Scenario, *, fmu_dir: Path | None = None, build:
     scenario : Scenario
     fmu_dir : Path, optional
         Where the workbench's own FMUs are built; default
-        :func:`workbench.fmu.build.default_fmu_dir`.
+        :func:`workbench.fmu.builder.default_fmu_dir`.
     build : bool
         Build the workbench's FMUs that are missing or outdated; when False, a
         missing one is an error.
@@ -32,7 +32,7 @@ def resolve_fmu_paths(scenario: Scenario, *, fmu_dir: Path | None = None, build:
     ScenarioError
         Naming the FMU's key, when a workbench FMU does not build or (``build=False``) is not built.
     """
-    from workbench.fmu import build as builder
+    from workbench.fmu import builder as builder
 
     out: dict[str, Path] = {}
     for spec in scenario.fmus:

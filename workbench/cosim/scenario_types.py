@@ -1,7 +1,7 @@
 """What a scenario is: the immutable :class:`Scenario` of FMUs, connections, records and time grid.
 
 The file formats that produce one are read elsewhere (TOML scenarios by
-:mod:`workbench.cosim.scenario`, SSP archives by :mod:`workbench.cosim.ssp_import`);
+:mod:`workbench.cosim.scenario_file`, SSP archives by :mod:`workbench.cosim.ssp_import`);
 :mod:`workbench.cosim.check` checks one against its FMUs' model descriptions.
 """
 

@@ -89,7 +89,7 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
     """
     from workbench.cosim.check import check_against_models, read_models
     from workbench.cosim.prepare import resolve_fmu_paths
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.scenario_file import load_scenario
     from workbench.cosim.scenario_types import derived_seed
 
     out = Path(output)

@@ -75,7 +75,7 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     with tempfile.TemporaryDirectory(prefix="wb-ident-fmus-") as tmp:
         xopts = options.experiment
         if xopts.engine in ("cosim", "rig"):
-            from workbench.fmu.build import build_fmu, fmu_path
+            from workbench.fmu.builder import build_fmu, fmu_path
 
             for fmu in (RIG_FMUS if xopts.engine == "rig" else FMUS):
                 src = build_fmu(fmu, xopts.fmu_dir) if xopts.build else fmu_path(fmu, xopts.fmu_dir)

@@ -4,7 +4,7 @@
 flags, one field each); :func:`identify_prototype` simulates (or reloads) the
 runs, identifies Model 1 and Model 2 (:func:`~workbench.experiments.pipeline.identify_records`)
 and writes ``complete.toml``, ``reduced.toml`` and the report
-(:mod:`workbench.experiments.report`) into the output folder.
+(:mod:`workbench.experiments.identification_report`) into the output folder.
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ from typing import Callable
 from workbench.errors import IdentificationError
 from workbench.experiments.data import load_data, simulate_data
 from workbench.experiments.pipeline import Identification, IdentificationOptions, identify_records
-from workbench.experiments.report import write_identification_report
+from workbench.experiments.identification_report import write_identification_report
 from workbench.identification.simplification import SimplificationOptions
-from workbench.robot.model import save_model
+from workbench.robot.dynamic_model import save_model
 from workbench.robot.prototype import load_prototype, models_dir, prototype_path
 
 __all__ = ["IdentifyJob", "IdentifiedPrototype", "identify_prototype", "is_rig_file"]

@@ -42,7 +42,7 @@ from workbench.identification.reduction import (
 from workbench.identification.simplification import SimplificationOptions
 from workbench.identification.wls import WLSOptions
 from workbench.robot import dynamics as dyn
-from workbench.robot.model import DynamicModel, true_model
+from workbench.robot.dynamic_model import DynamicModel, true_model
 from workbench.robot.prototype import Prototype
 
 __all__ = [
@@ -164,7 +164,7 @@ class Identification:
 
     def to_pandas(self):
         """The base parameters as a :class:`pandas.DataFrame` indexed by key (the columns of ``parameters.csv``)."""
-        from workbench.experiments.report import parameter_rows
+        from workbench.experiments.identification_report import parameter_rows
         from workbench.tables import require_pandas
 
         pd = require_pandas()
@@ -173,7 +173,7 @@ class Identification:
 
     def plot(self, ax=None):
         """Fig. 8: the held-out force error against the number of parameters; returns the matplotlib axes."""
-        from workbench.experiments.report import plot_fig8
+        from workbench.experiments.identification_report import plot_fig8
 
         return plot_fig8(self, ax)
 

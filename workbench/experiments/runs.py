@@ -112,7 +112,7 @@ class ExperimentOptions:
         Direct mode: add the prototype's inverse dynamics along the reference.
     fmu_dir : str or None
         Engine mode: where the workbench's FMUs are; default
-        :func:`workbench.fmu.build.default_fmu_dir`.
+        :func:`workbench.fmu.builder.default_fmu_dir`.
     build : bool
         Engine mode: build them there when missing or outdated.
     drive_seed : int
@@ -228,7 +228,7 @@ def _gains(options: ExperimentOptions) -> dict[str, float]:
 
 def _run_generated(prototype: Prototype, name: str, base: Path, overrides: dict[str, Any], options: ExperimentOptions,
                    progress, trajectory: FourierTrajectory | None = None):
-    """Run ``base`` with ``overrides`` (:func:`~workbench.cosim.scenario.load_scenario`); return the master's result.
+    """Run ``base`` with ``overrides`` (:func:`~workbench.cosim.scenario_file.load_scenario`); return the master's result.
 
     ``trajectory``, when given, is written to a temporary trajectory file that the
     trajectory FMU's ``trajectory_file`` names.
@@ -236,8 +236,8 @@ def _run_generated(prototype: Prototype, name: str, base: Path, overrides: dict[
     import tempfile
 
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import simulate
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     with tempfile.TemporaryDirectory(prefix="wb-ident-") as tmp:
         if trajectory is not None:
@@ -249,7 +249,7 @@ def _run_generated(prototype: Prototype, name: str, base: Path, overrides: dict[
             cb = (lambda t, stop, wall: progress(t / stop)) if progress is not None else None
             mopts = MasterOptions(fmu_dir=Path(options.fmu_dir) if options.fmu_dir else None, build_missing=options.build,
                                   progress=cb, progress_every=1000)
-            result = simulate(scenario, mopts)
+            result = simulate_scenario(scenario, mopts)
         except WorkbenchError as exc:
             raise IdentificationError(f"experiment {name} on {prototype.name}: {exc}") from None
     if not result.ok:

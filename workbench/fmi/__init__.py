@@ -3,7 +3,7 @@
 The bottom of the workbench's FMU handling; it imports nothing of the
 workbench but :mod:`workbench.errors`.
 
-* :mod:`workbench.fmi.model`: model descriptions as typed objects (:func:`read_model`).
+* :mod:`workbench.fmi.model_description`: model descriptions as typed objects (:func:`read_model`).
 * :mod:`workbench.fmi.instance`: the instance protocol (:class:`FMUInstance`, :func:`open_instance`),
   implemented by :mod:`workbench.fmi.fmi2` and :mod:`workbench.fmi.fmi3`.
 * :mod:`workbench.fmi.raw`: the raw fast path of the master's hot loop, the one module using fmpy's internals.
@@ -13,6 +13,6 @@ workbench but :mod:`workbench.errors`.
 """
 
 from workbench.fmi.instance import FMUInstance, TerminationRequest, open_instance
-from workbench.fmi.model import ModelInfo, VariableInfo, read_model
+from workbench.fmi.model_description import ModelInfo, VariableInfo, read_model
 
 __all__ = ["FMUInstance", "TerminationRequest", "open_instance", "ModelInfo", "VariableInfo", "read_model"]

@@ -15,7 +15,7 @@ from typing import Callable, Sequence
 
 from workbench.fmi.instance import FMUInstance, TerminationRequest
 from workbench.fmi.log import MAX_MESSAGES, one_line
-from workbench.fmi.model import access_type
+from workbench.fmi.model_description import access_type
 from workbench.fmi.raw import STATUS_TERMINATE, RawCalls3
 
 __all__ = ["FMI3Instance"]

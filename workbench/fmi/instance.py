@@ -1,7 +1,7 @@
 """One FMU instance: the protocol the workbench drives, whatever the FMI version.
 
 :func:`open_instance` returns an :class:`FMUInstance` for a
-:class:`~workbench.fmi.model.ModelInfo`: an
+:class:`~workbench.fmi.model_description.ModelInfo`: an
 :class:`~workbench.fmi.fmi2.FMI2Instance` or an
 :class:`~workbench.fmi.fmi3.FMI3Instance`. Both offer the same life cycle
 (load, instantiate, set up, initialise, step, terminate, free), typed value
@@ -27,7 +27,7 @@ from typing import Any, Callable, Sequence
 
 from workbench.errors import FMUError
 from workbench.fmi.log import one_line
-from workbench.fmi.model import ModelInfo, VariableInfo
+from workbench.fmi.model_description import ModelInfo, VariableInfo
 from workbench.fmi.raw import RawCalls
 from workbench.fmi.status import WARNING, FMIStatus
 
@@ -69,7 +69,7 @@ class FMUInstance(ABC):
     Parameters
     ----------
     model : ModelInfo
-        The FMU's description (from :func:`~workbench.fmi.model.read_model`).
+        The FMU's description (from :func:`~workbench.fmi.model_description.read_model`).
     instance_name : str
         Unique name of this instance (the scenario's FMU key).
     unzip_dir : path-like, optional

@@ -1,7 +1,7 @@
 """A plain C host for native controller FMUs: steps the binary with no Python in the process.
 
 :func:`build_c_host` compiles a small C program that ``dlopen``s a native
-controller FMU's binary (see :mod:`workbench.fmu.native`), instantiates it,
+controller FMU's binary (see :mod:`workbench.fmu.native_build`), instantiates it,
 feeds it recorded inputs (15 numbers per line: q, dq, qd, dqd, ddqd), writes
 the forces it returns (3 per line) and prints the time per ``fmi2DoStep``.
 The tests use it to show the FMU needs no Python; ``bench/controller.py``

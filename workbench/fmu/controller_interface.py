@@ -73,7 +73,7 @@ def controller_interface(spec, geometry) -> dict:
     """
     from workbench.control.spec import VARIANTS
     from workbench.robot import dynamics as dyn
-    from workbench.robot.model import format_combination
+    from workbench.robot.dynamic_model import format_combination
 
     model = spec.model
     g = geometry

@@ -93,7 +93,7 @@ def resolve_export(export: ControllerExport) -> ResolvedExport:
     """
     from workbench.control.spec import VARIANTS, ControllerSpec
     from workbench.robot import load_prototype
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
 
     v = export.variant
     if v not in VARIANTS:

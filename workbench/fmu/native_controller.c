@@ -1,6 +1,6 @@
 /* The native controller FMU's core: the Model's operations over the generated kinematics and laws (no FMI).
 
-   Hand-written C, part of the one source file workbench/fmu/native.py generates (see native_controller.h):
+   Hand-written C, part of the one source file workbench/fmu/native_build.py generates (see native_controller.h):
    it uses the generated constants GEOMETRY, FRICTION_COLUMN, DEFAULT_VARIANT, DEFAULT_FRICTION, START,
    GUID, PHI_HOME, STROKE_LO and STROKE_HI, the function fk and the functions law_<variant>. */
 static void log_error(Model *m, const char *fmt, ...) {

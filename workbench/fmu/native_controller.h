@@ -1,6 +1,6 @@
 /* The native controller FMU's fixed declarations: the value references, the Model, the logger's prototype.
 
-   Hand-written C; workbench/fmu/native.py builds one source file of the generated controller from, in this
+   Hand-written C; workbench/fmu/native_build.py builds one source file of the generated controller from, in this
    order: N_MODEL and N_VARIANTS and the FMI API's header (generated), this header, the generated constants,
    forward kinematics and control laws, native_controller.c (the core) and native_fmi2.c or native_fmi3.c
    (the FMI API). N_MODEL (the model's parameters) and N_VARIANTS must be defined before it. */

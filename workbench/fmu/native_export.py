@@ -2,7 +2,7 @@
 
 :func:`export_native_controller` (``--native``, ``--fmi 3`` for FMI 3.0)
 writes the law of a :class:`~workbench.fmu.export_request.ControllerExport`
-as a native C FMU with :func:`workbench.fmu.native.write_native_controller`;
+as a native C FMU with :func:`workbench.fmu.native_build.write_native_controller`;
 its interface is :func:`~workbench.fmu.controller_interface.controller_interface`,
 the portable export's, so one replaces the other in a scenario or an SSP.
 """
@@ -43,7 +43,7 @@ class NativeExport:
 
 
 def export_native_controller(export: ControllerExport, output: str | os.PathLike, fmi_version: int = 2) -> NativeExport:
-    """Build the native C controller FMU (:func:`workbench.fmu.native.write_native_controller`).
+    """Build the native C controller FMU (:func:`workbench.fmu.native_build.write_native_controller`).
 
     ``fmi_version`` 2 writes FMI 2.0, 3 an FMI 3.0 co-simulation FMU with the
     same C core, variables and value references.
@@ -54,7 +54,7 @@ def export_native_controller(export: ControllerExport, output: str | os.PathLike
         For the bad inputs of :func:`resolve_export`, friction ``"prototype"`` (no native form),
         or an output that cannot be written; :class:`FMUError` when the C compiler fails.
     """
-    from workbench.fmu.native import native_controller_source, write_native_controller
+    from workbench.fmu.native_build import native_controller_source, write_native_controller
 
     out = writable_output(Path(output))
     if export.friction == "prototype":

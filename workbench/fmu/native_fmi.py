@@ -1,7 +1,7 @@
 """FMI 3's ``sources/buildDescription.xml`` for the native controller FMU.
 
 The C of the FMI 2.0 and FMI 3.0 entry points is in ``native_fmi2.c`` and
-``native_fmi3.c`` next to this module (see :func:`workbench.fmu.native.c_file`).
+``native_fmi3.c`` next to this module (see :func:`workbench.fmu.native_build.c_file`).
 """
 
 __all__ = ["BUILD_DESCRIPTION"]

@@ -1,6 +1,6 @@
 /* The native controller FMU's FMI 3.0 co-simulation API over the core's Model (native_controller.c).
 
-   Hand-written C, the last part of the one source file workbench/fmu/native.py generates. */
+   Hand-written C, the last part of the one source file workbench/fmu/native_build.py generates. */
 /* -- FMI 3.0 co-simulation ------------------------------------------------------------------------ */
 static void send_log(Model *m, const char *message) {
     fmi3LogMessageCallback log = (fmi3LogMessageCallback)m->cb;

@@ -11,7 +11,7 @@ it declares follow the exported model.
 
 At the end of initialisation it builds, from its parameter values, the
 geometry (:class:`~workbench.robot.prototype.Geometry`), the dynamic model
-(:class:`~workbench.robot.model.DynamicModel`), the
+(:class:`~workbench.robot.dynamic_model.DynamicModel`), the
 :class:`~workbench.control.spec.ControllerSpec` and the running
 :class:`~workbench.control.controller.Controller`; each step is one
 :meth:`~workbench.control.controller.Controller.torque`.
@@ -64,10 +64,10 @@ class WorkbenchController(Fmi2Slave):
         pkg = self._spec["package"]
         # numpy only at run time: never a compiler, never a file outside the FMU (the bundled
         # copy's native kernels stay off whatever the host's environment says)
-        importlib.import_module(pkg + ".robot.native").set_native(False)
+        importlib.import_module(pkg + ".robot.kernels").set_native(False)
         self._m_controller = importlib.import_module(pkg + ".control.controller")
         self._m_spec = importlib.import_module(pkg + ".control.spec")
-        self._m_model = importlib.import_module(pkg + ".robot.model")
+        self._m_model = importlib.import_module(pkg + ".robot.dynamic_model")
         self._m_proto = importlib.import_module(pkg + ".robot.prototype")
         self._controller = None
         self._built_from = None  # the parameter values self._controller was built from

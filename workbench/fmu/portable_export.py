@@ -37,7 +37,7 @@ __all__ = ["LAW_MODULES", "controller_spec", "export_controller"]
 _SLAVE = Path(__file__).resolve().parent / "portable_controller_slave.py"
 
 #: The workbench modules the portable slave imports (bundled with everything they import).
-LAW_MODULES = ("workbench.control.controller", "workbench.control.spec", "workbench.robot.model",
+LAW_MODULES = ("workbench.control.controller", "workbench.control.spec", "workbench.robot.dynamic_model",
                "workbench.robot.prototype")
 
 

@@ -6,7 +6,7 @@ every input), writes no ``InitialUnknowns``, a time-based GUID (``uuid1``)
 and the build time. The functions here rewrite that part of a model
 description from what the FMU actually does; the workbench's slaves use them
 through :class:`StructureMixin`, the exports (:mod:`workbench.fmu.portable_export`,
-:mod:`workbench.fmu.native`) call :func:`set_model_structure` and
+:mod:`workbench.fmu.native_build`) call :func:`set_model_structure` and
 :func:`content_guid` directly.
 
 * ``Outputs``: one ``Unknown`` per output with the inputs it depends on

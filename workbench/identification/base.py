@@ -13,7 +13,7 @@ ones are expressed on them, ``W_d = W_i K``. Each base parameter is then
 
 a named linear combination of physical parameters; it multiplies column
 ``i_k`` of the regressor, so a base model is a
-:class:`workbench.robot.model.DynamicModel`, and its true value follows from a
+:class:`workbench.robot.dynamic_model.DynamicModel`, and its true value follows from a
 prototype file.
 
 With a simplification (:mod:`.simplification`, the step of Fig. 1 after the
@@ -34,7 +34,7 @@ from workbench.errors import IdentificationError, WorkspaceError
 from workbench.identification.simplification import SimplificationOptions, simplification
 from workbench.robot import dynamics as dyn
 from workbench.robot import kinematics as kin
-from workbench.robot.model import format_combination
+from workbench.robot.dynamic_model import format_combination
 from workbench.robot.prototype import Geometry, Prototype
 
 __all__ = ["BaseOptions", "BaseParameters", "random_samples", "preference_order", "find_base_parameters", "base_parameters"]

@@ -11,7 +11,7 @@ import numpy as np
 from workbench.identification.base import BaseOptions, random_samples
 from workbench.robot import dynamics as dyn
 from workbench.robot import kinematics as kin
-from workbench.robot.model import DynamicModel
+from workbench.robot.dynamic_model import DynamicModel
 
 __all__ = ["relative_error", "least_rigid_body_eigenvalue"]
 

@@ -5,14 +5,14 @@ Importing this package does not import Exudyn; the model is built on
 
 Modules: :mod:`~workbench.plant.plant` (the steppable plant),
 :mod:`~workbench.plant.options`, :mod:`~workbench.plant.outputs`,
-:mod:`~workbench.plant.errors`, :mod:`~workbench.plant.solver` (the implicit
-solver and its Jacobian policy), :mod:`~workbench.plant.model` (the Exudyn
-model), :mod:`~workbench.plant.friction` and :mod:`~workbench.plant.rig` (the
+:mod:`~workbench.plant.plant_errors`, :mod:`~workbench.plant.solver` (the implicit
+solver and its Jacobian policy), :mod:`~workbench.plant.multibody` (the Exudyn
+model), :mod:`~workbench.plant.friction_connectors` and :mod:`~workbench.plant.transmission` (the
 friction connectors and the rig's transmission and ripple in that model),
 :mod:`~workbench.plant.exudyn_import` (the first import of Exudyn).
 """
 
-from workbench.plant.errors import PlantError, PlantInputError, PlantSolverError
+from workbench.plant.plant_errors import PlantError, PlantInputError, PlantSolverError
 from workbench.plant.options import PlantOptions
 from workbench.plant.outputs import BodyStates, PlantOutputs
 from workbench.plant.plant import Plant

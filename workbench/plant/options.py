@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from workbench.plant.errors import PlantInputError
+from workbench.plant.plant_errors import PlantInputError
 from workbench.robot.rig import Ripple, Transmission
 
 __all__ = ["PlantOptions"]
@@ -46,7 +46,7 @@ class PlantOptions:
         The rig's elastic transmission: the actuator inertia ``J`` as a
         motor-side coordinate per leg joined to its slider by the ball screw's
         axial stiffness and damping, the actuator force on the motor side
-        (see :mod:`workbench.plant.rig`). The plant starts at rest in
+        (see :mod:`workbench.plant.transmission`). The plant starts at rest in
         equilibrium under gravity (springs preloaded by ``G(q0)``). None (the
         default): the rigid transmission of Prototypes 1-3, exactly as before.
     ripple : workbench.robot.rig.Ripple or None

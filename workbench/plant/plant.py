@@ -3,7 +3,7 @@
 A :class:`Plant` holds an immutable :class:`~workbench.robot.prototype.Prototype`
 and :class:`~workbench.plant.options.PlantOptions` (what to simulate and how)
 apart from the running Exudyn instance it creates on :meth:`Plant.reset`: the
-model (:func:`~workbench.plant.model.build_model`) and its solver
+model (:func:`~workbench.plant.multibody.build_model`) and its solver
 (:func:`~workbench.plant.solver.implicit_solver`). Stepping is incremental, as
 co-simulation needs: each :meth:`Plant.step` sets the actuator forces, moves
 the solver's end time to ``t + h`` and calls ``SolveSteps``, which takes
@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from workbench.errors import WorkspaceError
-from workbench.plant.errors import PlantError, PlantInputError, PlantSolverError
+from workbench.plant.plant_errors import PlantError, PlantInputError, PlantSolverError
 from workbench.plant.exudyn_import import load_exudyn
 from workbench.plant.options import PlantOptions
 from workbench.plant.outputs import BodyStates, PlantOutputs
@@ -123,7 +123,7 @@ class Plant:
         """
         exu = load_exudyn()
 
-        from workbench.plant.model import build_model
+        from workbench.plant.multibody import build_model
         from workbench.plant.solver import implicit_solver
 
         self.close()
@@ -407,7 +407,7 @@ class Plant:
         -------
         ndarray, shape (n, n)
             ``n`` = 24 with the rigid transmission, 27 with the elastic one
-            (order of the system's ODE2 vector, see :class:`~workbench.plant.model.ExudynModel`).
+            (order of the system's ODE2 vector, see :class:`~workbench.plant.multibody.ExudynModel`).
 
         Raises
         ------
@@ -427,7 +427,7 @@ class Plant:
 
     @property
     def exudyn_model(self):
-        """The :class:`~workbench.plant.model.ExudynModel` of the running instance."""
+        """The :class:`~workbench.plant.multibody.ExudynModel` of the running instance."""
         return self._require(allow_failed=True).model
 
     def _require(self, allow_failed: bool = False) -> _Running:

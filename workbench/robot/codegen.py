@@ -3,7 +3,7 @@
 :mod:`workbench.robot.closed_form` writes the model generic in its number
 type; tracing it with a :class:`~workbench.robot.tracer.Tape` gives the
 straight-line :class:`~workbench.robot.tracer.Program` objects built here,
-rendered as Python, as C (the native kernels of :mod:`workbench.robot.native`
+rendered as Python, as C (the native kernels of :mod:`workbench.robot.kernels`
 and the native controller FMU) and counted (the paper's Table II):
 
 * :func:`regressor_program`: the 3 x 79 regressor, or a model's forces

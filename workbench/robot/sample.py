@@ -3,7 +3,7 @@
 For a controller or a plant check that evaluates one sample at a time, the
 batched numpy functions' per-call overhead dominates. :func:`fast_function`
 gives a generated program (:mod:`workbench.robot.codegen`) as a native
-kernel's caller when native kernels are on (:mod:`workbench.robot.native`),
+kernel's caller when native kernels are on (:mod:`workbench.robot.kernels`),
 else as compiled Python; both compute the same floats.
 :class:`SampleModel` joins them into warm-started forward kinematics (the
 generated Newton loop with its retry from the level pose) and a model's
@@ -35,14 +35,14 @@ def _compiled(geometry: Geometry, columns, values, kind: str):
 
 def _kernel(geometry: Geometry, columns, values, kind: str):
     """The native kernel of a program, or None (native kernels off, or no compiler)."""
-    from workbench.robot.native import native_enabled
+    from workbench.robot.kernels import native_enabled
 
     return _native_kernel(geometry, columns, values, kind) if native_enabled() else None
 
 
 @lru_cache(maxsize=64)
 def _native_kernel(geometry: Geometry, columns, values, kind: str):
-    from workbench.robot.native import compile_kernel, native_kernel
+    from workbench.robot.kernels import compile_kernel, native_kernel
 
     if kind == "fk_solve":
         source = "#include <math.h>\n\n" + fk_newton_loop(geometry).c_source("fk_loop") + (

@@ -209,7 +209,7 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
     """Identify one job from the simulated data and write its models and ``summary.json``."""
     from workbench.experiments.data import load_data
     from workbench.experiments.pipeline import identify_records
-    from workbench.robot.model import save_model
+    from workbench.robot.dynamic_model import save_model
     from workbench.robot.prototype import load_prototype
 
     t0 = time.perf_counter()
@@ -252,7 +252,7 @@ def read_summary(models_root: str | Path, job: IdentificationJob) -> Identificat
 
 
 def _write_true_linear(models_root: Path, prototype: str) -> None:
-    from workbench.robot.model import save_model, true_model
+    from workbench.robot.dynamic_model import save_model, true_model
     from workbench.robot.prototype import load_prototype
 
     proto = load_prototype(prototype)

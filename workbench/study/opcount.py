@@ -110,7 +110,7 @@ def count_model(name: str, geometry, columns, values) -> ModelCount:
         Label (``complete``, ``reduced``, ``true``).
     geometry : Geometry
     columns : sequence of int
-        The model's regressor columns (:attr:`~workbench.robot.model.DynamicModel.column_indices`).
+        The model's regressor columns (:attr:`~workbench.robot.dynamic_model.DynamicModel.column_indices`).
     values : sequence of float
         The parameter values.
 

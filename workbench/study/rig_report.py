@@ -45,7 +45,7 @@ def path_error_mm(geometry, q: np.ndarray, qd: np.ndarray) -> float:
 
 
 def _outcomes(batch, **want):
-    from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
+    from workbench.study.study_run import ABLATION_AXIS, ABLATION_BASE
 
     for o in batch.outcomes:
         if o.status != "ok":
@@ -57,7 +57,7 @@ def _outcomes(batch, **want):
 
 
 def _columns(batch, o, names):
-    from workbench.batch.figures import read_results_csv
+    from workbench.batch.run_figures import read_results_csv
 
     t, cols = read_results_csv(Path(batch.out_dir) / "runs" / o.run_id / "results.csv")
     if not all(n in cols for n in names):
@@ -105,7 +105,7 @@ def _path_errors(batch, geometry, out: Path, helpers) -> str:
 
 
 def _fig5_rig(batch, helpers) -> tuple[bytes | None, str]:
-    from workbench.batch.figures import pyplot as _plt
+    from workbench.batch.run_figures import pyplot as _plt
 
     need = ["drive.f1", "ctrl.tau1"]
     pair = []
@@ -139,7 +139,7 @@ def _fig5_rig(batch, helpers) -> tuple[bytes | None, str]:
 
 
 def _png(fig) -> bytes:
-    from workbench.batch.figures import png_bytes as png
+    from workbench.batch.run_figures import png_bytes as png
 
     return png(fig)
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.batch.figures import png_bytes, pyplot
+from workbench.batch.run_figures import png_bytes, pyplot
 from workbench.study.page import MODEL_LABELS, MODEL_ORDER, fmt, img, num_key, table, write_table_csv
-from workbench.study.run import ABLATION_AXIS, ABLATION_BASE, IDENTIFIED_MODELS, REIDENTIFIED_MODELS
+from workbench.study.study_run import ABLATION_AXIS, ABLATION_BASE, IDENTIFIED_MODELS, REIDENTIFIED_MODELS
 from workbench.study.verdict import diagnosis, verdict
 
 __all__ = ["mean_ci", "rms_index", "summary_columns", "verdicts_section", "identification_section", "rms_section",
@@ -54,7 +54,7 @@ def rms_index(batch) -> dict[tuple[str, str, str, str, str], float]:
 
 
 def summary_columns(batch, idents, models_root: Path) -> dict[str, dict[str, object]]:
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
     from workbench.study.identified import true_linear_file
 
     by = {(s.prototype, str(s.seed), s.level, s.simplify, s.effects): s for s in idents}
@@ -72,7 +72,7 @@ def summary_columns(batch, idents, models_root: Path) -> dict[str, dict[str, obj
         elif m in ("true", "true-linear"):
             key = f"{m}:{p}"
             if key not in sizes:
-                from workbench.robot.model import true_model
+                from workbench.robot.dynamic_model import true_model
                 from workbench.robot.prototype import load_prototype
 
                 sizes[key] = (true_model(load_prototype(p)).size if m == "true"
@@ -279,7 +279,7 @@ def sweep_section(rms, idents, protos, levels, out: Path) -> str:
 
 def table_viii_section(idents, models_root: Path, protos) -> str:
     from workbench.fmu.controller_interface import column_unit
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
     from workbench.robot.prototype import load_prototype
     from workbench.study.paper_data import TABLE_VIII
     from workbench.study.identified import IdentificationJob, model_folder
@@ -299,7 +299,7 @@ def table_viii_section(idents, models_root: Path, protos) -> str:
             true = m.true_values(load_rig("rig").plant_prototype())
         else:
             true = m.true_values(load_prototype(p))
-        from workbench.robot.model import format_combination
+        from workbench.robot.dynamic_model import format_combination
 
         for j, key in enumerate(m.keys):
             sd = m.std[j] if m.std is not None else math.nan
@@ -320,7 +320,7 @@ def table_viii_section(idents, models_root: Path, protos) -> str:
 def table_ii_section(idents, models_root: Path, protos) -> str:
     from workbench.study.opcount import TERMS, count_model
     from workbench.study.paper_data import TABLE_II
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
     from workbench.robot.prototype import load_prototype
     from workbench.study.identified import IdentificationJob, model_folder
 

@@ -160,7 +160,7 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
     from workbench.batch.matrix import load_matrix
     from workbench.errors import ScenarioError
     from workbench.study.identified import identify_all, read_summary
-    from workbench.study.report import StudyReportOptions, write_study_report
+    from workbench.study.study_report import StudyReportOptions, write_study_report
 
     t0 = time.perf_counter()
     say = progress or (lambda msg: None)

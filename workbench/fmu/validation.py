@@ -220,7 +220,7 @@ def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
     """
     from fmpy.validation import validate_fmu
 
-    from workbench.fmi.model import read_model
+    from workbench.fmi.model_description import read_model
 
     path = Path(path)
     if not path.is_file():

@@ -1,7 +1,7 @@
 """The rig's options in the Exudyn model: the elastic transmission and the friction ripple.
 
 Both are off for Prototypes 1-3 (:mod:`workbench.robot.rig`), whose model is
-then unchanged object for object (:func:`~workbench.plant.model.build_model`).
+then unchanged object for object (:func:`~workbench.plant.multibody.build_model`).
 
 * An elastic transmission: ``J`` leaves the rod nodes' point mass and becomes
   a motor side of its own, one ``NodeGenericODE2`` of three coordinates

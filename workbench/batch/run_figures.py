@@ -1,7 +1,7 @@
 """Figures of a batch's runs for its reports: PNG bytes, the run to show, the joint-error plot, and figures that fail loudly.
 
 Both the generic batch report (:mod:`.report`) and the paper's study
-(:mod:`workbench.study.report`) draw through these. :func:`drawn` runs one
+(:mod:`workbench.study.study_report`) draw through these. :func:`drawn` runs one
 figure's function: a figure that cannot be made becomes a note naming the
 reason, in the report and on stderr, and the rest of the report (its data
 first) is still written.

@@ -170,7 +170,7 @@ def check_file_kind(path: Path, kind: str) -> str | None:
 
             load_prototype(path)
         elif kind == "model":
-            from workbench.robot.model import load_model
+            from workbench.robot.dynamic_model import load_model
 
             load_model(path)
     except WorkbenchError as exc:
@@ -218,7 +218,7 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
         The scenario TOML file.
     builtin_names : iterable of str, optional
         Names of the workbench's own FMUs; defaults to the registry of
-        :mod:`workbench.fmu.build`.
+        :mod:`workbench.fmu.builder`.
     overrides : mapping of str to value, optional
         Dotted keys and their values (``{"stop": 2.0, "fmus.ctrl.parameters.Kp1": 2.5e5}``) set over the
         file's, as a scenario that extends it would set them (the one way generated runs are made:
@@ -240,7 +240,7 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
 
         return load_ssp(path)
     if builtin_names is None:
-        from workbench.fmu.build import registry_names
+        from workbench.fmu.builder import registry_names
 
         builtin_names = registry_names()
     builtin = tuple(builtin_names)

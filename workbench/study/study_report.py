@@ -28,11 +28,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from workbench.batch.figures import drawn
-from workbench.batch.report import write_summary_csv
-from workbench.study import figures, sections
+from workbench.batch.run_figures import drawn
+from workbench.batch.batch_report import write_summary_csv
+from workbench.study import paper_figures as figures, sections
 from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_table_csv
-from workbench.study.run import ABLATION_BASE
+from workbench.study.study_run import ABLATION_BASE
 
 __all__ = ["StudyReportOptions", "write_study_report"]
 

@@ -31,10 +31,10 @@ Structure (one Exudyn ``MainSystem``, 24 coordinates, 21 constraint equations, 3
   its weight is a constant ``LoadCoordinate`` on the node's ``z``; joined to
   the end of each rod by an ``ObjectJointSpherical``.
 * Friction: one connector per joint with friction, built-in C++ laws where
-  they exist (:mod:`workbench.plant.friction`).
+  they exist (:mod:`workbench.plant.friction_connectors`).
 
 The rig's options, an elastic transmission and a friction ripple, are added
-by :mod:`workbench.plant.rig`; off (Prototypes 1-3), the model is unchanged
+by :mod:`workbench.plant.transmission`; off (Prototypes 1-3), the model is unchanged
 object for object.
 
 Why this formulation: the same mechanism was first built as one
@@ -63,8 +63,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workbench.plant.friction import add_friction_connectors
-from workbench.plant.rig import MOTOR_FORCE_SLOTS, add_elastic_transmission, add_ripple
+from workbench.plant.friction_connectors import add_friction_connectors
+from workbench.plant.transmission import MOTOR_FORCE_SLOTS, add_elastic_transmission, add_ripple
 from workbench.robot import geometry as geo
 from workbench.robot.kinematics import Configuration
 from workbench.robot.prototype import Prototype
@@ -296,7 +296,7 @@ def build_model(prototype: Prototype, config: Configuration, force_python_fricti
         force_slots = _RIGID_FORCE_SLOTS
     else:
         # The motor side: one generic node with the three x_m,i, the actuator forces as
-        # its force vector, and per leg the screw's spring and damper (workbench.plant.rig).
+        # its force vector, and per leg the screw's spring and damper (workbench.plant.transmission).
         motor = add_elastic_transmission(mbs, prototype, config, transmission, preload, rod_nodes)
         motor_node, actuator_forces, springs = motor.node, motor.actuator_forces, motor.springs
         load_offsets = [0.0, 0.0, 0.0]

@@ -1,7 +1,7 @@
 """The study's figures: Figs. 4, 5, 6, 8 and 9 beside the paper's, each as PNG bytes and a caption.
 
 Each figure function returns ``(png or None, caption)``; the report draws
-them through :func:`workbench.batch.figures.drawn`, so a figure that cannot
+them through :func:`workbench.batch.run_figures.drawn`, so a figure that cannot
 be made is said in the report and on stderr.
 """
 
@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.batch.figures import first_ok_run, joint_error_png, png_bytes, pyplot, read_results_csv
+from workbench.batch.run_figures import first_ok_run, joint_error_png, png_bytes, pyplot, read_results_csv
 from workbench.study.page import MODEL_LABELS, num_key
-from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
+from workbench.study.study_run import ABLATION_AXIS, ABLATION_BASE
 
 __all__ = ["figure_prototype", "pick_run", "trajectory_files", "fig5", "fig6", "fig8", "fig9"]
 
@@ -59,7 +59,7 @@ def pick_run(batch, **want):
 
 def fig5(batch, models_root: Path, protos) -> tuple[bytes | None, str]:
     """Fig. 5 analogue: the force applied to slider 1 against the seed's models' inverse-dynamics prediction."""
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
     from workbench.robot.prototype import load_prototype
     from workbench.study.identified import IdentificationJob, model_folder
 
@@ -108,7 +108,7 @@ def fig5(batch, models_root: Path, protos) -> tuple[bytes | None, str]:
 
 def trajectory_files(batch) -> dict[str, Path]:
     """The trajectory file of each value of the matrix's ``trajectory`` axis (from the runs' scenarios)."""
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     out: dict[str, Path] = {}
     for run in batch.matrix.runs:
@@ -125,7 +125,7 @@ def trajectory_files(batch) -> dict[str, Path]:
 
 def fig6(batch) -> tuple[bytes | None, str]:
     """Fig. 6 analogue: the test trajectories' slider positions and the platform's roll and pitch (Prototype 1's geometry)."""
-    from workbench.batch.test_trajectories import fk_path
+    from workbench.batch.tracking_trajectories import fk_path
     from workbench.robot import load_prototype
     from workbench.robot.trajectory import load_trajectory
 

@@ -23,7 +23,7 @@ constraint matrix, :func:`~workbench.robot.kinematics.singularity_measure`)
 are nonlinear. SciPy's SLSQP solves it from a seeded random start; the
 result is checked on a grid 20 times finer.
 
-Run ``python -m workbench.batch.test_trajectories`` to rewrite
+Run ``python -m workbench.batch.tracking_trajectories`` to rewrite
 ``scenarios/trajectories/test_{1,2,3,4}.toml``.
 """
 
@@ -287,7 +287,7 @@ def design_test_trajectory(goal: TrajectoryGoal, geometry: Geometry, options: De
     res = minimize(objective, x0, method="SLSQP", constraints=cons,
                    options={"maxiter": options.max_iter, "ftol": 1e-9})
     desc = (f"paper test trajectory {goal.name}: eq. (15), nH = {nh}, f = {f:g} Hz, "
-            f"|dq| <= {goal.max_speed * 1000:g} mm/s, designed by workbench.batch.test_trajectories "
+            f"|dq| <= {goal.max_speed * 1000:g} mm/s, designed by workbench.batch.tracking_trajectories "
             f"(seed {goal.seed})")
     traj = _trajectory(res.x, geometry, options, desc)
     return _check(traj, goal, geometry, options, res.success, str(res.message))

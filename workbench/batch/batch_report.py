@@ -13,7 +13,7 @@ columns, its ``results.csv``) and writes, for any matrix:
 * ``index.html``: the matrix, the table, the RMS error of every run as a
   figure, and the failed runs with their reason (left out of the statistics).
 
-The paper's tables and figures are the study's (:mod:`workbench.study.report`).
+The paper's tables and figures are the study's (:mod:`workbench.study.study_report`).
 A figure or a settled value that cannot be computed is said in the report
 and on stderr; the data are written first.
 """
@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.batch.figures import drawn, png_bytes, pyplot, read_results_csv
+from workbench.batch.run_figures import drawn, png_bytes, pyplot, read_results_csv
 
 __all__ = ["SUMMARY_COLUMNS", "SETTLE_S", "ReportOptions", "RMSCell", "settled_rms_mm", "write_summary_csv",
            "rms_table", "write_table", "write_batch_report", "sort_key"]

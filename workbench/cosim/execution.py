@@ -15,10 +15,10 @@ import re
 from pathlib import Path
 from typing import Any
 
-__all__ = ["simulate", "run_file", "write_plots"]
+__all__ = ["simulate_scenario", "run_file", "write_plots"]
 
 
-def simulate(scenario, options=None):
+def simulate_scenario(scenario, options=None):
     """Run a scenario end to end: resolve its FMUs to files, then read, check, instantiate, initialise, step, free.
 
     The workbench FMUs the scenario names are built here when missing or
@@ -28,7 +28,7 @@ def simulate(scenario, options=None):
     Parameters
     ----------
     scenario : Scenario
-        From :func:`~workbench.cosim.scenario.load_scenario`.
+        From :func:`~workbench.cosim.scenario_file.load_scenario`.
     options : MasterOptions, optional
 
     Returns
@@ -49,7 +49,7 @@ def simulate(scenario, options=None):
     import numpy as np
 
     from workbench.cosim.master import MasterOptions, System
-    from workbench.cosim.outcome import RunResult
+    from workbench.cosim.run_result import RunResult
     from workbench.cosim.prepare import resolve_fmu_paths
     from workbench.errors import FMUError
     from workbench.fmi.child import isolation_available
@@ -88,14 +88,14 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
         If the scenario is invalid (nothing is run or written).
     """
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.results import write_results
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.result_files import write_results
+    from workbench.cosim.scenario_file import load_scenario
 
     scenario = load_scenario(scenario_file)
     out = Path(out_dir) if out_dir else Path("runs") / scenario.name
     options = MasterOptions(fmu_dir=Path(fmu_dir) if fmu_dir else None, build_missing=build, progress=progress,
                             isolate=isolate, timeout=timeout)
-    result = simulate(scenario, options)
+    result = simulate_scenario(scenario, options)
     summary = write_results(result, out)
     if plots and len(result.time) > 1 and result.status != "interrupted":
         try:

@@ -112,8 +112,8 @@ class RunResult:
 
     @cached_property
     def summary(self) -> dict[str, Any]:
-        """``summary.json``'s fields (:func:`workbench.cosim.results.summarize`)."""
-        from workbench.cosim.results import summarize
+        """``summary.json``'s fields (:func:`workbench.cosim.result_files.summarize`)."""
+        from workbench.cosim.result_files import summarize
 
         return summarize(self)
 

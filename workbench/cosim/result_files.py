@@ -83,7 +83,7 @@ def _finite(x: float) -> float | None:
 
 
 def summarize(result, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
-    """Return the summary of a :class:`~workbench.cosim.outcome.RunResult` as a JSON-ready dict."""
+    """Return the summary of a :class:`~workbench.cosim.run_result.RunResult` as a JSON-ready dict."""
     sc = result.scenario
     summary: dict[str, Any] = {
         "scenario": sc.name,

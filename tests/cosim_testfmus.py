@@ -100,6 +100,13 @@ class PyFail(Fmi2Slave):
         return True
 '''
 
+def fmi_stubs(version: int) -> str:
+    """The FMI ``version`` (2 or 3) functions the C test FMUs do not use: a section of ``tests/fmi_stubs.c``."""
+    text = Path(__file__).with_name("fmi_stubs.c").read_text()
+    head, _, three = text.partition("/* -- FMI 3 -- */\n")
+    return head.partition("/* -- FMI 2 -- */\n")[2] if version == 2 else three
+
+
 C_TEMPLATE = r'''
 #include <math.h>
 #include <stdlib.h>
@@ -160,20 +167,7 @@ NONE(fmi2Integer, Integer)
 NONE(fmi2Boolean, Boolean)
 NONE(fmi2String, String)
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { return fmi2Error; }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { return fmi2Error; }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { return fmi2Error; }
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) { return fmi2Error; }
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) { return fmi2Error; }
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) { return fmi2Error; }
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
-                                        const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]) {
-    return fmi2Error;
-}
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                       const fmi2Integer o[], const fmi2Real v[]) { return fmi2Error; }
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
-                                        const fmi2Integer o[], fmi2Real v[]) { return fmi2Error; }
+/*FMI2_UNUSED*/
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior) {
     Model *m = (Model *)c;
     model_step(m, h);
@@ -190,6 +184,8 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *v) { return fmi2Error; }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *v) { return fmi2Error; }
 '''
+
+C_TEMPLATE = C_TEMPLATE.replace("/*FMI2_UNUSED*/\n", fmi_stubs(2))
 
 C_MODELS = {
     # r[0] = x (output), r[1] = u (input), r[2] = k, r[3] = x0
@@ -310,7 +306,6 @@ def run_cli(*args: str, fmu_dir: Path | None = None, cwd: Path | None = None) ->
                           cwd=cwd, timeout=120)
 
 
-#: The FMI 2 functions the C test FMUs do not use (FMU state, derivatives: errors), as C_TEMPLATE defines them;
-#: the fault FMUs and the validate FMUs take them from here.
-FMI2_UNUSED = C_TEMPLATE[C_TEMPLATE.index("fmi2Status fmi2GetFMUstate("):
-                         C_TEMPLATE.index("fmi2Status fmi2DoStep(", C_TEMPLATE.index("fmi2Status fmi2GetFMUstate("))]
+#: The FMI 2 functions the C test FMUs do not use (FMU state, derivatives: errors); the fault FMUs and the
+#: validate FMUs take them from here too.
+FMI2_UNUSED = fmi_stubs(2)

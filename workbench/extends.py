@@ -68,7 +68,7 @@ def _merge(base: dict, over: dict, origin: dict[str, Path] | None, source: Path 
             if origin is not None:
                 for stale in [s for s in origin if s.startswith(key + ".")]:
                     del origin[stale]
-        if origin is not None:
+        if origin is not None and source is not None:
             origin[key] = source
     return out
 

@@ -65,6 +65,7 @@ def as_gain_vector(value, name: str) -> tuple[float, float, float]:
     ControllerError
         When a gain is not a positive finite number.
     """
+    vals: tuple[float, ...]
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         vals = (float(value),) * 3
     else:
@@ -77,7 +78,7 @@ def as_gain_vector(value, name: str) -> tuple[float, float, float]:
     for i, v in enumerate(vals):
         if not (math.isfinite(v) and v > 0.0):
             raise ControllerError(f"controller: {name}{i + 1}: a positive finite gain, got {v!r}")
-    return vals  # type: ignore[return-value]
+    return vals
 
 
 @dataclass(frozen=True)

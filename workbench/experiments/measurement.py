@@ -260,7 +260,7 @@ def exact_samples(record: Record, filt: FilterOptions = FilterOptions(), filtere
 
         b, a = butter(filt.order, filt.cutoff / (0.5 / h))
         sig = [filtfilt(b, a, x, axis=0) for x in sig]
-    return _trim_decimate(record.t, *sig, h, filt)
+    return _trim_decimate(record.t, sig[0], sig[1], sig[2], sig[3], h, filt)
 
 
 def _trim_decimate(t, q, dq, ddq, tau, h, filt: FilterOptions) -> Samples:

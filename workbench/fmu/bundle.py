@@ -82,7 +82,7 @@ def _rewrite(source: str, new_name: str) -> str:
     lines = source.splitlines(keepends=True)
     for node in ast.walk(tree):
         if isinstance(node, (ast.Import, ast.ImportFrom)) and not getattr(node, "level", 0):
-            for ln in range(node.lineno - 1, node.end_lineno):
+            for ln in range(node.lineno - 1, node.end_lineno or node.lineno):
                 lines[ln] = _IMPORT_WORD.sub(new_name, lines[ln])
     return "".join(lines)
 

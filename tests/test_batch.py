@@ -216,30 +216,32 @@ def test_cli_bad_matrix_exits_2_with_one_line(setup, tmp_path):
     assert r.stderr.strip().count("\n") == 0 and "axes.x.key" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_a_report_says_what_it_could_not_compute(setup, tmp_path, capsys):
-    """A run whose results.csv is gone: the report is written, and says so in the page and on stderr."""
+def test_a_report_says_what_it_could_not_compute(setup, tmp_path, caplog):
+    """A run whose results.csv is gone: the report is written, and says so in the page and in a logged warning."""
     root, fmu_dir = setup
     res = run_matrix(root / "matrix.toml", tmp_path / "g", BatchOptions(workers=2, fmu_dir=fmu_dir, progress="off"))
     lost = res.outcomes[0].run_id
     (tmp_path / "g" / "runs" / lost / "results.csv").unlink()
-    capsys.readouterr()
-    page = write_batch_report(res).read_text()
-    err = capsys.readouterr().err
-    assert f"settled RMS of run {lost} not computed (FileNotFoundError" in err
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="workbench"):
+        page = write_batch_report(res).read_text()
+    assert any(f"settled RMS of run {lost} not computed (FileNotFoundError" in r.getMessage() for r in caplog.records)
     assert "Settled RMS not computed for" in page and lost in page
     # the data come first and are complete
     assert len(_rows(tmp_path / "g" / "summary.csv")) == len(res.outcomes)
 
 
-def test_a_figure_that_fails_is_a_note_and_a_line_on_stderr(capsys):
+def test_a_figure_that_fails_is_a_note_and_a_logged_warning(caplog):
     from workbench.batch.run_figures import drawn
 
     def broken():
         raise KeyError("plant.q1")
 
-    fig = drawn("Fig. 9", broken)
+    with caplog.at_level("WARNING", logger="workbench"):
+        fig = drawn("Fig. 9", broken)
     assert fig.png is None and fig.failed
     assert fig.caption == "Not drawn: KeyError: 'plant.q1'."
-    assert capsys.readouterr().err == "report: Fig. 9: not drawn (KeyError: 'plant.q1')\n"
+    assert [(r.levelname, r.getMessage()) for r in caplog.records] == [
+        ("WARNING", "report: Fig. 9: not drawn (KeyError: 'plant.q1')")]
     ok = drawn("Fig. 1", lambda: (b"png", "caption"))
     assert (ok.png, ok.caption, ok.failed) == (b"png", "caption", False)

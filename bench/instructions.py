@@ -139,12 +139,12 @@ def loop_scenario(folder: Path, model: Path | None, native: bool) -> Path:
 
 def _child_loop(seconds: float, lib, scenario: str | None = None) -> None:
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import run_scenario
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     sc = load_scenario(scenario or ROBOT_SCENARIO)
     sc = replace(sc, stop=sc.start + seconds)
-    r = run_scenario(sc, MasterOptions(loop_hooks=(lib.wb_count_start, lib.wb_count_stop)))
+    r = simulate_scenario(sc, MasterOptions(loop_hooks=(lib.wb_count_start, lib.wb_count_stop)))
     if r.status != "ok":
         raise SystemExit(f"loop failed: {r.error}")
     print(f"steps={r.steps}")
@@ -189,11 +189,12 @@ def main(argv=None) -> None:
     parser.add_argument("--skip-loop", action="store_true", help="only the plant rows")
     parser.add_argument("--native", action="store_true",
                         help="only the loops, Python against native FMUs, true model and Model 1 (no plant rows)")
+    parser.add_argument("--skip-plant", action="store_true", help="only the full loop's rows")
     args = parser.parse_args(argv)
     if shutil.which("valgrind") is None:
         raise SystemExit("bench/instructions.py: valgrind not found (Debian: apt install valgrind)")
 
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -202,19 +203,20 @@ def main(argv=None) -> None:
               f"and {args.loop_seconds:g} s of loop; deterministic, unlike timings on this shared machine")
         if args.native:
             return _native_loops(tmp, lib, args.loop_seconds)
-        for p in ("1", "2", "3"):
+        for p in () if args.skip_plant else ("1", "2", "3"):
             n = count_instructions(["direct", "--prototype", p, "--steps", str(args.steps)], lib, tmp / "c.out")
             print(f"  plant, prototype {p}, direct                       {n / args.steps / 1e3:9.1f} k")
-        fmu = build_fmu("plant", out_dir=tmp, force=True)
-        n = count_instructions(["fmu", "--prototype", "3", "--steps", str(args.steps), "--fmu", str(fmu)], lib,
-                               tmp / "c.out")
-        print(f"  plant, prototype 3, FMU (engine calls, q and dq)   {n / args.steps / 1e3:9.1f} k")
+        if not args.skip_plant:
+            fmu = build_fmu("plant", out_dir=tmp, force=True)
+            n = count_instructions(["fmu", "--prototype", "3", "--steps", str(args.steps), "--fmu", str(fmu)], lib,
+                                   tmp / "c.out")
+            print(f"  plant, prototype 3, FMU (engine calls, q and dq)   {n / args.steps / 1e3:9.1f} k")
         if args.skip_loop:
             return
-        from workbench.cosim.scenario import load_scenario
+        from workbench.cosim.scenario_file import load_scenario
 
         steps = round(args.loop_seconds / load_scenario(ROBOT_SCENARIO).step)
-        from workbench.fmu.build import build_all
+        from workbench.fmu.builder import build_all
 
         build_all()  # here, not inside the counted (and 50 times slower) run
         out = tmp / "loop.out"

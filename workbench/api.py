@@ -1,75 +1,36 @@
 """The workbench as a library: load and run a scenario, identify a prototype, run a matrix, robustness, export a controller.
 
-These are the functions ``from workbench import ...`` gives (see the package's
-docstring); each takes typed options and returns a result object with
-named fields, ``to_pandas()`` (pandas, not installed by the workbench) and
-``plot()`` (matplotlib). The command line (:mod:`workbench.cli`) calls the
-same functions' modules.
+These are the names ``from workbench import ...`` gives (see the package's
+docstring). Each function takes what it works on positionally and its typed
+options as the keyword ``options`` (a frozen dataclass); it returns a result
+object with named fields, ``to_pandas()`` (pandas, not installed by the
+workbench) and ``plot()`` (matplotlib), except :func:`export_controller`,
+which returns the :class:`~pathlib.Path` of the FMU it wrote (the README's
+table says exactly what each returns). The command line
+(:mod:`workbench.cli`) calls the modules these come from.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from workbench.batch.execute import BatchOptions, BatchResult
 from workbench.cosim.master import MasterOptions
-from workbench.cosim.outcome import RunResult
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.run_result import RunResult, RunStatus
+from workbench.cosim.scenario_file import load_scenario
 from workbench.cosim.scenario_types import Scenario
 from workbench.experiments.job import IdentifiedPrototype, IdentifyJob, identify_prototype
+from workbench.fmu.export_request import ControllerExport
+from workbench.fmu.portable_export import export_controller
 from workbench.study.robustness import RobustnessOptions, RobustnessResult
 
-__all__ = ["ScenarioRun", "load_scenario", "run_scenario", "identify", "run_batch", "robustness"]
-
-
-@dataclass(frozen=True)
-class ScenarioRun:
-    """One co-simulation run.
-
-    Attributes
-    ----------
-    result : RunResult
-        The master's result: status, recorded time and signals, timings.
-    summary : dict
-        What ``summary.json`` holds (status, timings, eq. (16)'s ``rms_error_mm`` when the scenario has metrics).
-    output : Path or None
-        The folder the results were written to, if any.
-    """
-
-    result: RunResult
-    summary: dict[str, Any]
-    output: Path | None = None
-
-    @property
-    def status(self) -> str:
-        """``"ok"``, ``"terminated"`` or ``"failed"`` (see :class:`~workbench.cosim.master.RunResult`)."""
-        return self.result.status
-
-    def to_pandas(self):
-        """The recorded signals as a :class:`pandas.DataFrame`: one column per ``"fmu.variable"``, indexed by time (s)."""
-        from workbench.tables import require_pandas
-
-        pd = require_pandas()
-        return pd.DataFrame(self.result.data, columns=list(self.result.names),
-                            index=pd.Index(self.result.time, name="time"))
-
-    def plot(self, names: list[str] | None = None, ax=None):
-        """Plot recorded signals (default: all) against time; returns the matplotlib axes."""
-        from workbench.tables import axes
-
-        ax = axes(ax)
-        for name in names or self.result.names:
-            ax.plot(self.result.time, self.result[name], label=name)
-        ax.set_xlabel("time (s)")
-        ax.set_title(self.result.scenario.name)
-        ax.legend(fontsize=7)
-        return ax
+__all__ = ["RunResult", "RunStatus", "MasterOptions", "BatchOptions", "BatchResult", "IdentifyJob", "IdentifiedPrototype",
+           "ControllerExport", "load_scenario", "run_scenario", "identify", "run_batch", "export_controller",
+           "robustness", "RobustnessOptions", "RobustnessResult"]
 
 
 def run_scenario(scenario: str | Path | Scenario, output: str | Path | None = None, *,
-                 options: MasterOptions = MasterOptions()) -> ScenarioRun:
+                 options: MasterOptions = MasterOptions()) -> RunResult:
     """Run a scenario (a file, or one :func:`load_scenario` read) and, given ``output``, write its results there.
 
     Parameters
@@ -82,20 +43,23 @@ def run_scenario(scenario: str | Path | Scenario, output: str | Path | None = No
 
     Returns
     -------
-    ScenarioRun
+    RunResult
+        The run's one result object (:func:`workbench.cosim.execution.simulate_scenario`'s), with ``summary`` and, when
+        written, ``output`` set.
     """
-    from workbench.cosim.run import run_scenario as run_master
-    from workbench.cosim.results import summarize, write_results
+    from workbench.cosim.result_files import write_results
+    from workbench.cosim.execution import simulate_scenario
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    result = run_master(scenario, options)
-    if output is None:
-        return ScenarioRun(result, summarize(result))
-    return ScenarioRun(result, write_results(result, output), Path(output))
+    result = simulate_scenario(scenario, options)
+    if output is not None:
+        result.summary = write_results(result, output)
+        result.output = Path(output)
+    return result
 
 
-def identify(prototype: str, output: str | Path | None = None, **job: Any) -> IdentifiedPrototype:
+def identify(prototype: str, output: str | Path | None = None, *, options: IdentifyJob | None = None) -> IdentifiedPrototype:
     """Identify Model 1 and Model 2 of a prototype and write them with their report.
 
     Parameters
@@ -104,18 +68,21 @@ def identify(prototype: str, output: str | Path | None = None, **job: Any) -> Id
         ``"1"``, ``"2"``, ``"3"``, ``"rig"`` or a prototype file.
     output : path-like, optional
         Output folder (default ``identify-<prototype>``).
-    **job
-        The other fields of :class:`~workbench.experiments.job.IdentifyJob`
-        (``seed``, ``noise_level``, ``simplify``, ``reuse_data``, ``workers``, ...).
+    options : IdentifyJob, optional
+        The job's other settings (``seed``, ``noise_level``, ``simplify``, ``reuse_data``, ``workers``, ...);
+        its ``prototype`` and ``output`` are replaced by the arguments.
 
     Returns
     -------
     IdentifiedPrototype
     """
-    return identify_prototype(IdentifyJob(prototype=str(prototype), output=Path(output) if output else None, **job))
+    from dataclasses import replace
+
+    job = IdentifyJob(prototype=str(prototype)) if options is None else options
+    return identify_prototype(replace(job, prototype=str(prototype), output=Path(output) if output else None))
 
 
-def run_batch(matrix: str | Path, output: str | Path | None = None, options: BatchOptions = BatchOptions(), *,
+def run_batch(matrix: str | Path, output: str | Path | None = None, *, options: BatchOptions = BatchOptions(),
               only: dict[str, list[str]] | None = None, report: bool = True) -> BatchResult:
     """Run a matrix file's runs that have no results yet, then (``report``) write its generic report.
 
@@ -128,13 +95,13 @@ def run_batch(matrix: str | Path, output: str | Path | None = None, options: Bat
     only : dict, optional
         Axis -> value names to keep.
     report : bool
-        Write ``index.html`` and ``summary.csv`` (:func:`workbench.batch.report.write_report`).
+        Write ``index.html`` and ``summary.csv`` (:func:`workbench.batch.batch_report.write_batch_report`).
 
     Returns
     -------
     BatchResult
     """
-    from workbench.batch.execute import run_batch as run_matrix
+    from workbench.batch.execute import run_matrix
     from workbench.batch.matrix import load_matrix
 
     from workbench.outputs import folder_name
@@ -142,13 +109,13 @@ def run_batch(matrix: str | Path, output: str | Path | None = None, options: Bat
     out = Path(output) if output else Path("runs") / folder_name(load_matrix(matrix).name)
     result = run_matrix(matrix, out, options, only=only)
     if report:
-        from workbench.batch.report import write_report
+        from workbench.batch.batch_report import write_batch_report
 
-        write_report(result)
+        write_batch_report(result)
     return result
 
 
-def robustness(model_file: str | Path, output: str | Path | None = None,
+def robustness(model_file: str | Path, output: str | Path | None = None, *,
                options: RobustnessOptions = RobustnessOptions()) -> RobustnessResult:
     """Draw parameter sets from an identified model's covariance, run PD+ with each, and write the report.
 

@@ -1,6 +1,6 @@
 """The one ``extends`` rule: a TOML file read with the chain of files it extends, merged into one table.
 
-Scenario files (:mod:`workbench.cosim.scenario`) and the base scenario of a
+Scenario files (:mod:`workbench.cosim.scenario_file`) and the base scenario of a
 matrix (:mod:`workbench.batch.matrix`) are both read by :func:`load_extended`,
 so a key means the same in both. The rule:
 
@@ -68,7 +68,7 @@ def _merge(base: dict, over: dict, origin: dict[str, Path] | None, source: Path 
             if origin is not None:
                 for stale in [s for s in origin if s.startswith(key + ".")]:
                     del origin[stale]
-        if origin is not None:
+        if origin is not None and source is not None:
             origin[key] = source
     return out
 

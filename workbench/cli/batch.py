@@ -79,9 +79,9 @@ def parse_only(items: list[str]) -> dict[str, list[str]]:
 
 
 def _run(matrix: Path, args) -> int:
-    from workbench.batch.execute import BatchOptions, run_batch
+    from workbench.batch.execute import BatchOptions, run_matrix
     from workbench.batch.matrix import load_matrix
-    from workbench.batch.report import write_report
+    from workbench.batch.batch_report import write_batch_report
 
     from workbench.batch.execute import BatchInterrupted
     from workbench.outputs import folder_name, safe_text
@@ -96,17 +96,17 @@ def _run(matrix: Path, args) -> int:
         result = collect_batch(matrix, out, only=parse_only(args.only))
     else:
         try:
-            result = run_batch(matrix, out, opts, only=parse_only(args.only))
+            result = run_matrix(matrix, out, opts, only=parse_only(args.only))
         except BatchInterrupted as stop:  # Ctrl-C, SIGTERM, SIGHUP: the report of what was done, then stop
             import workbench.termination as termination
 
             result = stop.result
-            index = _report(result, write_report)
+            index = _report(result, write_batch_report)
             kept = sum(not o.error.startswith("not run") for o in result.outcomes)
             print(f"workbench batch: interrupted ({termination.describe()}); {kept} of {len(result.outcomes)} runs "
                   f"have results (the interrupted ones up to where they stopped); report: {index}", file=sys.stderr)
             return termination.exit_status()
-    index = _report(result, write_report)
+    index = _report(result, write_batch_report)
     n = len(result.outcomes)
     print(f"{result.matrix.name}: {n - result.n_failed} of {n} runs ok, {result.n_failed} failed, "
           f"{result.n_skipped} reused; {result.wall_time_s:.1f} s")

@@ -2,7 +2,7 @@
 
 ``workbench identify --prototype N -o DIR`` writes ``DIR/data/*.npz`` (the
 simulated runs), ``DIR/complete.toml`` and ``DIR/reduced.toml`` (model files
-of :mod:`workbench.robot.model`), ``DIR/report.md`` and ``DIR/report.html``
+of :mod:`workbench.robot.dynamic_model`), ``DIR/report.md`` and ``DIR/report.html``
 (self-contained, the figure embedded), ``DIR/parameters.csv`` and
 ``DIR/fig8.png``, and prints where the reports are. The runs go through the
 co-simulation engine (:mod:`workbench.experiments.runs`); the job is
@@ -54,6 +54,7 @@ def run_identify(args: argparse.Namespace) -> int:
 
     from workbench.experiments.job import IdentifyJob, identify_prototype
     from workbench.experiments.pipeline import IDENT_TRAJECTORIES
+    from workbench.experiments.identification_report import html_path
 
     if args.output:  # checked and taken before the experiments run
         from workbench.outputs import claim_output_dir
@@ -70,7 +71,7 @@ def run_identify(args: argparse.Namespace) -> int:
                   TimeElapsedColumn(), console=console, transient=False) as progress:
         sim = progress.add_task(f"simulating {args.prototype}", total=len(IDENT_TRAJECTORIES) + 1,
                                 visible=not args.reuse_data)
-        done = set()
+        done: set[str] = set()
 
         def on_sim(name, frac):
             progress.update(sim, description=f"simulating {name}", completed=len(done) + min(frac, 0.999))

@@ -20,10 +20,10 @@ paper's Kp = 250 N/mm is 2.5e5 N/m); for ``computed_torque`` they shape the
 error dynamics ``de'' + Kd de' + Kp e = 0`` directly and are in 1/s^2 and 1/s.
 
 Models: ``"true"`` is the prototype's own parameters
-(:func:`workbench.robot.model.true_model`), compensated by default with the
+(:func:`workbench.robot.dynamic_model.true_model`), compensated by default with the
 prototype's own friction law (exact, also for Stribeck and revolute
-friction); a path is a model file (:func:`workbench.robot.model.load_model`)
-and a :class:`~workbench.robot.model.DynamicModel` a loaded model, both
+friction); a path is a model file (:func:`workbench.robot.dynamic_model.load_model`)
+and a :class:`~workbench.robot.dynamic_model.DynamicModel` a loaded model, both
 compensated by default with their own ``Fc, Fv`` columns.
 
 Friction compensation ``F`` follows :data:`FRICTION_LAWS`:
@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 from workbench.control.laws import VARIANTS
 from workbench.errors import WorkbenchError
-from workbench.robot.model import DynamicModel, load_model, true_model
+from workbench.robot.dynamic_model import DynamicModel, load_model, true_model
 from workbench.robot.prototype import Prototype, load_prototype
 
 __all__ = ["VARIANTS", "FRICTION_LAWS", "ControllerError", "ControllerSpec", "as_gain_vector"]
@@ -65,6 +65,7 @@ def as_gain_vector(value, name: str) -> tuple[float, float, float]:
     ControllerError
         When a gain is not a positive finite number.
     """
+    vals: tuple[float, ...]
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         vals = (float(value),) * 3
     else:
@@ -77,7 +78,7 @@ def as_gain_vector(value, name: str) -> tuple[float, float, float]:
     for i, v in enumerate(vals):
         if not (math.isfinite(v) and v > 0.0):
             raise ControllerError(f"controller: {name}{i + 1}: a positive finite gain, got {v!r}")
-    return vals  # type: ignore[return-value]
+    return vals
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from typing import Mapping
 
 from workbench.cosim.scenario_types import Scenario
 from workbench.errors import FMUError, ScenarioError
-from workbench.fmi.model import ModelInfo, read_model
+from workbench.fmi.model_description import ModelInfo, read_model
 from workbench.inputs import a_value
 
 __all__ = ["read_models", "check_against_models", "expand_record", "algebraic_loop"]
@@ -72,7 +72,7 @@ def check_against_models(scenario: Scenario, models: Mapping[str, ModelInfo]) ->
     Parameters
     ----------
     scenario : Scenario
-    models : mapping of str to :class:`~workbench.fmi.model.ModelInfo`
+    models : mapping of str to :class:`~workbench.fmi.model_description.ModelInfo`
         One entry per FMU of the scenario.
 
     Raises
@@ -229,5 +229,4 @@ def expand_record(scenario: Scenario, models: Mapping[str, ModelInfo]) -> list[s
     if scenario.metrics is not None:
         out.extend(scenario.metrics.reference)
         out.extend(scenario.metrics.actual)
-    seen: set[str] = set()
-    return [r for r in out if not (r in seen or seen.add(r))]
+    return list(dict.fromkeys(out))  # in order, each once

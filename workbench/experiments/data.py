@@ -4,7 +4,7 @@
 trajectories and the held-out one; :func:`simulate_data` runs them on the
 plant (:mod:`.runs`) and writes the raw records; :func:`load_data` reads them
 back, checking they belong to the prototype and the options. The
-identification itself is :func:`workbench.experiments.pipeline.identify`.
+identification itself is :func:`workbench.experiments.pipeline.identify_records`.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     with tempfile.TemporaryDirectory(prefix=temp_prefix("ident-fmus")) as tmp:
         xopts = options.experiment
         if xopts.engine in ("cosim", "rig"):
-            from workbench.fmu.build import build_fmu, fmu_path
+            from workbench.fmu.builder import build_fmu, fmu_path
 
             for fmu in (RIG_FMUS if xopts.engine == "rig" else FMUS):
                 src = build_fmu(fmu, xopts.fmu_dir) if xopts.build else fmu_path(fmu, xopts.fmu_dir)

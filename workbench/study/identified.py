@@ -214,15 +214,15 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
 def run_identification(job: IdentificationJob, data_root: str | Path, models_root: str | Path) -> IdentificationSummary:
     """Identify one job from the simulated data and write its models and ``summary.json``."""
     from workbench.experiments.data import load_data
-    from workbench.experiments.pipeline import identify
-    from workbench.robot.model import save_model
+    from workbench.experiments.pipeline import identify_records
+    from workbench.robot.dynamic_model import save_model
     from workbench.robot.prototype import load_prototype
 
     t0 = time.perf_counter()
     proto = load_prototype(job.prototype)
     opts = identification_options(job.prototype, job.seed, job.level, job.simplify, effects=job.effects)
     records = load_data(proto, opts, data_folder(data_root, job.prototype, job.seed, job.effects))
-    res = identify(proto, records, opts)
+    res = identify_records(proto, records, opts)
     out = model_folder(models_root, job)
     header = (f"Identified by `workbench study` (prototype {job.prototype}, identification seed {job.seed}, "
               f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}"
@@ -261,7 +261,7 @@ def read_summary(models_root: str | Path, job: IdentificationJob) -> Identificat
 
 
 def _write_true_linear(models_root: Path, prototype: str) -> None:
-    from workbench.robot.model import save_model, true_model
+    from workbench.robot.dynamic_model import save_model, true_model
     from workbench.robot.prototype import load_prototype
 
     proto = load_prototype(prototype)

@@ -118,7 +118,7 @@ def count_model(name: str, geometry, columns, values, timed: bool = True) -> Mod
         Label (``complete``, ``reduced``, ``true``).
     geometry : Geometry
     columns : sequence of int
-        The model's regressor columns (:attr:`~workbench.robot.model.DynamicModel.column_indices`).
+        The model's regressor columns (:attr:`~workbench.robot.dynamic_model.DynamicModel.column_indices`).
     values : sequence of float
         The parameter values.
     timed : bool

@@ -45,7 +45,7 @@ def path_error_mm(geometry, q: np.ndarray, qd: np.ndarray) -> float:
 
 
 def _outcomes(batch, **want):
-    from workbench.study.run import ABLATION_AXIS, ABLATION_BASE
+    from workbench.study.study_run import ABLATION_AXIS, ABLATION_BASE
 
     for o in batch.outcomes:
         if o.status != "ok":
@@ -57,7 +57,7 @@ def _outcomes(batch, **want):
 
 
 def _columns(batch, o, names):
-    from workbench.batch.figures import read_results_csv
+    from workbench.batch.run_figures import read_results_csv
 
     t, cols = read_results_csv(Path(batch.out_dir) / "runs" / o.run_id / "results.csv")
     if not all(n in cols for n in names):
@@ -105,7 +105,7 @@ def _path_errors(batch, geometry, out: Path, helpers) -> str:
 
 
 def _fig5_rig(batch, helpers) -> tuple[bytes | None, str]:
-    from workbench.batch.figures import pyplot as _plt
+    from workbench.batch.run_figures import pyplot as _plt
 
     need = ["drive.f1", "ctrl.tau1"]
     pair = []
@@ -139,7 +139,7 @@ def _fig5_rig(batch, helpers) -> tuple[bytes | None, str]:
 
 
 def _png(fig) -> bytes:
-    from workbench.batch.figures import png_bytes as png
+    from workbench.batch.run_figures import png_bytes as png
 
     return png(fig)
 
@@ -235,7 +235,7 @@ def _ablation_table(cells, trajs, seeds, out: Path, helpers, ablation_idents, wr
             return "-"
         return f"{m:+.1f} %" + (f" [{m - h:+.1f}, {m + h:+.1f}]" if math.isfinite(h) else "")
 
-    size = {}
+    size: dict[str, set[int]] = {}
     for s in ablation_idents:
         size.setdefault(s.effects, set()).add(s.reduced_size)
     rows, csv_rows = [], []
@@ -267,7 +267,10 @@ def _ablation_table(cells, trajs, seeds, out: Path, helpers, ablation_idents, wr
         top = min(vals, key=lambda e: vals[e][0])
         worst = max(vals, key=lambda e: vals[e][0])
         how = "in the loop only" if not m.endswith("-reid") else "in the whole procedure (identified again)"
-        told = lambda mi: math.isfinite(mi[1]) and abs(mi[0]) > mi[1]
+
+        def told(mi: tuple[float, float]) -> bool:
+            return math.isfinite(mi[1]) and abs(mi[0]) > mi[1]
+
         text.append(f"{labels.get(m.replace('-reid', ''), m)}, effect off {how}: the {EFFECT_LABELS[top]} lowers the "
                     f"RMS most, {pct(vals[top])}" + ("" if told(vals[top]) else " (not told apart from 0)")
                     + (f"; switching off the {EFFECT_LABELS[worst]} raises it most, {pct(vals[worst])}"

@@ -46,15 +46,16 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Mapping
 
 from workbench.cosim.scenario_types import (ALGORITHMS, CONVERSIONS, FILE_PARAMETERS, MAX_STEPS, Connection, FMUSpec,
                                             Metrics, Scenario, n_steps, stop_problem)
 from workbench.errors import ScenarioError
-from workbench.extends import MAX_EXTENDS, load_extended
+from workbench.extends import MAX_EXTENDS, load_extended, merge_tables
 from workbench.inputs import a_value
 
 __all__ = [
+    "nest_overrides",
     "MAX_EXTENDS",
     "check_file_kind",
     "load_scenario",
@@ -174,7 +175,7 @@ def check_file_kind(path: Path, kind: str) -> str | None:
 
             load_prototype(path)
         elif kind == "model":
-            from workbench.robot.model import load_model
+            from workbench.robot.dynamic_model import load_model
             from workbench.robot.physical import model_geometry, physical_problem
 
             problem, _ = physical_problem(model := load_model(path), model_geometry(model))
@@ -203,8 +204,21 @@ def _number(d: dict, key: str, src: _Src, default: float | None = None, required
     return float(v)
 
 
-def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = None) -> Scenario:
-    """Read and validate a scenario file (and the files it extends).
+def nest_overrides(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Dotted keys (``"fmus.ctrl.parameters.Kp1"``) and their values as nested tables, as TOML would read them."""
+    out: dict[str, Any] = {}
+    for key, value in overrides.items():
+        *heads, last = key.split(".")
+        table = out
+        for h in heads:
+            table = table.setdefault(h, {})
+        table[last] = value
+    return out
+
+
+def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = None,
+                  overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Read and validate a scenario file (and the files it extends), with typed overrides.
 
     Parameters
     ----------
@@ -212,7 +226,12 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
         The scenario TOML file.
     builtin_names : iterable of str, optional
         Names of the workbench's own FMUs; defaults to the registry of
-        :mod:`workbench.fmu.build`.
+        :mod:`workbench.fmu.builder`.
+    overrides : mapping of str to value, optional
+        Dotted keys and their values (``{"stop": 2.0, "fmus.ctrl.parameters.Kp1": 2.5e5}``) set over the
+        file's, as a scenario that extends it would set them (the one way generated runs are made:
+        identification experiments, batch runs). ``file:`` values are taken relative to ``path``'s folder;
+        an error in an override names ``path`` and the key.
 
     Returns
     -------
@@ -231,12 +250,16 @@ def load_scenario(path: str | Path, *, builtin_names: Iterable[str] | None = Non
 
         return load_ssp(path)
     if builtin_names is None:
-        from workbench.fmu.build import registry_names
+        from workbench.fmu.builder import registry_names
 
         builtin_names = registry_names()
     builtin = tuple(builtin_names)
     src = _Src(path)
     data, files = _load_merged(path, src)
+    if overrides:
+        over = nest_overrides(overrides)
+        _annotate_paths(over, path)
+        data = merge_tables(data, over)
 
     for k in data:
         if k not in _TOP_KEYS:

@@ -15,10 +15,10 @@ import re
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_scenario", "run_file", "write_plots"]
+__all__ = ["simulate_scenario", "run_file", "write_plots"]
 
 
-def run_scenario(scenario, options=None):
+def simulate_scenario(scenario, options=None):
     """Run a scenario end to end: resolve its FMUs to files, then read, check, instantiate, initialise, step, free.
 
     The workbench FMUs the scenario names are built here when missing or
@@ -28,7 +28,7 @@ def run_scenario(scenario, options=None):
     Parameters
     ----------
     scenario : Scenario
-        From :func:`~workbench.cosim.scenario.load_scenario`.
+        From :func:`~workbench.cosim.scenario_file.load_scenario`.
     options : MasterOptions, optional
 
     Returns
@@ -49,7 +49,7 @@ def run_scenario(scenario, options=None):
     import numpy as np
 
     from workbench.cosim.master import MasterOptions, System
-    from workbench.cosim.outcome import RunResult
+    from workbench.cosim.run_result import RunResult
     from workbench.cosim.prepare import resolve_fmu_paths
     from workbench.errors import FMUError
     from workbench.fmi.child import isolation_available
@@ -111,8 +111,8 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
         (naming the files that are complete).
     """
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.results import write_results
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.result_files import write_results
+    from workbench.cosim.scenario_file import load_scenario
 
     from workbench.cosim.results import estimated_output_bytes
     from workbench.cosim.ssp_import import discard_extraction
@@ -129,7 +129,7 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
 
         check_memory(scenario, len(scenario.record))  # an input that cannot run is said before the output's room
         claim_output_dir(out, need_bytes=estimated_output_bytes(scenario))
-        result = run_scenario(scenario, options)
+        result = simulate_scenario(scenario, options)
     except WorkbenchError:
         discard_extraction(scenario)  # a refused SSP leaves nothing in the cache
         raise

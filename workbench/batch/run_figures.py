@@ -1,7 +1,7 @@
 """Figures of a batch's runs for its reports: PNG bytes, the run to show, the joint-error plot, and figures that fail loudly.
 
 Both the generic batch report (:mod:`.report`) and the paper's study
-(:mod:`workbench.study.report`) draw through these. :func:`drawn` runs one
+(:mod:`workbench.study.study_report`) draw through these. :func:`drawn` runs one
 figure's function: a figure that cannot be made becomes a note naming the
 reason, in the report and on stderr, and the rest of the report (its data
 first) is still written.
@@ -10,7 +10,7 @@ first) is still written.
 from __future__ import annotations
 
 import io
-import sys
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -18,6 +18,8 @@ from typing import Any, Callable
 import numpy as np
 
 __all__ = ["Drawn", "pyplot", "png_bytes", "first_ok_run", "joint_error_png", "drawn", "read_results_csv"]
+
+log = logging.getLogger(__name__)
 
 
 def pyplot():
@@ -93,11 +95,11 @@ class Drawn:
 
 
 def drawn(title: str, make: Callable[[], tuple[bytes | list[bytes] | None, str]]) -> Drawn:
-    """Run ``make()`` (returning ``(png or None, caption)``); an exception becomes a failed :class:`Drawn`, said on stderr."""
+    """Run ``make()`` (returning ``(png or None, caption)``); an exception becomes a failed :class:`Drawn`, logged as a warning."""
     try:
         png, caption = make()
     except Exception as exc:  # one figure must not cost the report: say why, keep going
         reason = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")
-        print(f"report: {title}: not drawn ({reason})", file=sys.stderr)
+        log.warning("report: %s: not drawn (%s)", title, reason)
         return Drawn(None, f"Not drawn: {reason}.", failed=True)
     return Drawn(png, caption)

@@ -295,7 +295,7 @@ def validate(path: str | Path, *, run: bool = True) -> ValidationReport:
     FMUError
         If the file is not a readable co-simulation FMU at all.
     """
-    from workbench.fmi.model import description_problems, model_from_description
+    from workbench.fmi.model_description import description_problems, model_from_description
 
     path = Path(path)
     if not path.is_file():

@@ -5,7 +5,7 @@ communication point, written with ``repr``-exact floats (17 significant
 digits) so that the same run gives a byte-identical file and fmpy's
 ``read_csv`` or pandas read it back exactly.
 
-``summary.json`` holds the fields of DESIGN.md: ``scenario``, ``status``,
+``summary.json`` holds: ``scenario``, ``status``,
 ``error`` (when failed), ``rms_error_mm``, ``max_error_mm`` (when the scenario
 has ``[metrics]``), ``wall_time_s``, ``real_time_factor``, ``seed`` and the
 versions of the workbench, fmpy and numpy, plus any metrics a hook adds.
@@ -37,7 +37,7 @@ __all__ = [
 MetricsHook = Callable[[Any], dict]
 
 
-def tracking_error_metrics(actual: np.ndarray, reference: np.ndarray) -> dict[str, float]:
+def tracking_error_metrics(actual: np.ndarray, reference: np.ndarray) -> dict[str, Any]:
     """RMS and maximum tracking error of eq. (16), in mm.
 
     Parameters
@@ -85,7 +85,7 @@ def _finite(x: float) -> float | None:
 
 
 def summarize(result, hooks: Iterable[MetricsHook] = ()) -> dict[str, Any]:
-    """Return the summary of a :class:`~workbench.cosim.outcome.RunResult` as a JSON-ready dict."""
+    """Return the summary of a :class:`~workbench.cosim.run_result.RunResult` as a JSON-ready dict."""
     sc = result.scenario
     summary: dict[str, Any] = {
         "scenario": sc.name,

@@ -168,11 +168,11 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
     IdentificationError
         When an identification fails.
     """
-    from workbench.batch.execute import BatchOptions, collect_batch, run_batch
+    from workbench.batch.execute import BatchOptions, collect_batch, run_matrix
     from workbench.batch.matrix import load_matrix
     from workbench.errors import ScenarioError
     from workbench.study.identified import identify_all, read_summary
-    from workbench.study.report import StudyReportOptions, write_study_report
+    from workbench.study.study_report import StudyReportOptions, write_study_report
 
     t0 = time.perf_counter()
     say = progress or (lambda msg: None)
@@ -204,7 +204,7 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
                              force=options.force, progress=options.progress, timeout=options.timeout,
                              isolate=options.isolate)
         say(f"phase 2 of 3: the matrix {matrix.name} ({len(matrix.runs)} runs, those up to date reused)")
-        batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables)
+        batch = run_matrix(options.matrix, out, bopts, only=options.only, variables=variables)
         if options.robustness_draws > 0:
             _robustness(batch, idents, models_root, out, options, bopts, say)
     say("phase 3 of 3: the report")

@@ -23,7 +23,7 @@ constraint matrix, :func:`~workbench.robot.kinematics.singularity_measure`)
 are nonlinear. SciPy's SLSQP solves it from a seeded random start; the
 result is checked on a grid 20 times finer.
 
-Run ``python -m workbench.batch.test_trajectories`` to rewrite
+Run ``python -m workbench.batch.tracking_trajectories`` to rewrite
 ``scenarios/trajectories/test_{1,2,3,4}.toml``.
 """
 
@@ -39,7 +39,7 @@ from workbench.robot.kinematics import forward_kinematics, singularity_measure
 from workbench.robot.prototype import Geometry, load_prototype
 from workbench.robot.trajectory import FourierTrajectory, trajectory_to_toml
 
-__all__ = ["TrajectoryGoal", "DesignOptions", "DesignResult", "PAPER_GOALS", "fk_path", "design_trajectory",
+__all__ = ["TrajectoryGoal", "DesignOptions", "DesignResult", "PAPER_GOALS", "fk_path", "design_test_trajectory",
            "trajectory_report", "write_paper_trajectories"]
 
 
@@ -199,7 +199,7 @@ def _angle(config, which: str) -> np.ndarray:
     return config.rpy[:, 0] if which == "roll" else config.rpy[:, 1]
 
 
-def design_trajectory(goal: TrajectoryGoal, geometry: Geometry, options: DesignOptions = DesignOptions()) -> DesignResult:
+def design_test_trajectory(goal: TrajectoryGoal, geometry: Geometry, options: DesignOptions = DesignOptions()) -> DesignResult:
     """Design one test trajectory by SLSQP (see the module docstring).
 
     Parameters
@@ -287,7 +287,7 @@ def design_trajectory(goal: TrajectoryGoal, geometry: Geometry, options: DesignO
     res = minimize(objective, x0, method="SLSQP", constraints=cons,
                    options={"maxiter": options.max_iter, "ftol": 1e-9})
     desc = (f"paper test trajectory {goal.name}: eq. (15), nH = {nh}, f = {f:g} Hz, "
-            f"|dq| <= {goal.max_speed * 1000:g} mm/s, designed by workbench.batch.test_trajectories "
+            f"|dq| <= {goal.max_speed * 1000:g} mm/s, designed by workbench.batch.tracking_trajectories "
             f"(seed {goal.seed})")
     traj = _trajectory(res.x, geometry, options, desc)
     return _check(traj, goal, geometry, options, res.success, str(res.message))
@@ -339,16 +339,9 @@ def write_paper_trajectories(out_dir: str | Path, prototype: int = 1, options: D
     geometry = load_prototype(prototype).geometry
     results = []
     for goal in goals:
-        r = design_trajectory(goal, geometry, options)
+        r = design_test_trajectory(goal, geometry, options)
         header = "# " + trajectory_report(r) + "\n"
         (out / f"{goal.name}.toml").write_text(header + trajectory_to_toml(r.trajectory))
         results.append(r)
     return results
 
-
-if __name__ == "__main__":  # pragma: no cover
-    import sys
-
-    target = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[2] / "scenarios" / "trajectories"
-    for r in write_paper_trajectories(target):
-        print(trajectory_report(r))

@@ -24,19 +24,21 @@ cannot be made is said in the report and on stderr, and the rest is written.
 from __future__ import annotations
 
 import html
+import logging
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from workbench.batch.figures import drawn
-from workbench.batch.report import write_summary_csv
-from workbench.study import animations, figures, paper_gap, sections, table_ii
-from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_csv
-from workbench.study.run import ABLATION_BASE
+from workbench.batch.run_figures import drawn
+from workbench.batch.batch_report import write_summary_csv
+from workbench.study import animations, paper_figures as figures, paper_gap, sections, table_ii
+from workbench.study.page import CSS, MODEL_LABELS, fmt, footer, img, num_key, relative, table, write_table_csv
+from workbench.study.study_run import ABLATION_BASE
 
 __all__ = ["StudyReportOptions", "write_study_report"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -59,12 +61,12 @@ class StudyReportOptions:
 
 
 def _section(title: str, make: Callable[[], str]) -> str:
-    """``make()``'s HTML, or a note that the section could not be made (also on stderr)."""
+    """``make()``'s HTML, or a note that the section could not be made (also logged as a warning)."""
     try:
         return make()
     except Exception as exc:  # one section must not cost the report: say why, keep going
         reason = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}".rstrip(": ")
-        print(f"report: {title}: not written ({reason})", file=sys.stderr)
+        log.warning("report: %s: not written (%s)", title, reason)
         return f"<h2>{html.escape(title)}</h2><p class='note'>Not written: {html.escape(reason)}.</p>"
 
 
@@ -162,7 +164,7 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
     if "rig" in protos:
         from workbench.study.rig_report import rig_sections
 
-        parts.append(_section("The rig", lambda: rig_sections(batch, out, (fmt, table, write_csv, MODEL_LABELS),
+        parts.append(_section("The rig", lambda: rig_sections(batch, out, (fmt, table, write_table_csv, MODEL_LABELS),
                                                               ablation_idents)))
     if failed:
         parts.append("<h2>Failed runs</h2>" + table(["run", "error"], [[o.run_id, o.error] for o in failed], left=2))

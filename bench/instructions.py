@@ -249,8 +249,8 @@ def _inclusive_sum(callgrind_out: Path, function: str) -> int:
 
 def _native_loops(tmp: Path, lib: Path, seconds: float) -> None:
     from workbench.cosim.implementation import apply_implementations
-    from workbench.cosim.scenario import load_scenario
-    from workbench.fmu.build import build_all
+    from workbench.cosim.scenario_file import load_scenario
+    from workbench.fmu.builder import build_all
 
     build_all()  # here, not inside the counted (and 50 times slower) run
     for label, model, native in LOOPS:

@@ -91,8 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     from calibrate import calibration_line
 
     from workbench.cosim.implementation import apply_implementations
-    from workbench.cosim.scenario import load_scenario
-    from workbench.fmu.build import build_fmu
+    from workbench.cosim.scenario_file import load_scenario
+    from workbench.fmu.builder import build_fmu
 
     print(calibration_line())
     with tempfile.TemporaryDirectory(prefix="wb_bench_native_") as tmp:

@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     from calibrate import calibration_line
 
     from workbench.batch.execute import BatchOptions
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
     from workbench.study.robustness import RobustnessOptions, run_robustness
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -38,7 +38,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
     a = ap.parse_args()
-    from workbench.fmu.validate import validate
+    from workbench.fmu.validation import validate
 
     print(calibration_line())
     with tempfile.TemporaryDirectory(prefix="wb_bench_0_") as tmp:

@@ -9,7 +9,7 @@ from PIL import Image, ImageSequence
 from cosim_testfmus import write
 from workbench.batch.animation import (AnimationOptions, AnimationScene, NothingToAnimate, RobotRecording, animate,
                                        robot_recordings)
-from workbench.cosim.scenario import load_scenario
+from workbench.cosim.scenario_file import load_scenario
 from workbench.errors import WorkbenchError
 from workbench.robot import load_prototype
 
@@ -156,7 +156,7 @@ def test_the_plant_of_a_scenario_and_its_recorded_columns(scenario, geometry):
 
 @pytest.fixture(scope="module")
 def fmu_dir(tmp_path_factory):
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
 
     d = tmp_path_factory.mktemp("animfmus")
     for name in ("controller", "plant", "trajectory"):

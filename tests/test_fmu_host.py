@@ -1,6 +1,6 @@
 """The workbench's built FMUs run in a host Python where the workbench is not installed.
 
-Each built FMU carries the workbench modules its slave imports (``workbench.fmu.build.stage_self_contained``),
+Each built FMU carries the workbench modules its slave imports (``workbench.fmu.builder.stage_self_contained``),
 so a host needs only what ``HOST_NEEDS`` names. Checked here: every FMU runs in fmpy from a fresh virtual
 environment with only fmpy, numpy and exudyn installed (one environment per test session), and gives the
 same numbers as in the workbench's own process; the plant runs in libcosim from a fresh interpreter in
@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from workbench.fmu.build import HOST_NEEDS, build_fmu, host_note
+from workbench.fmu.builder import HOST_NEEDS, build_fmu, host_note
 from workbench.robot.prototype import scenarios_dir
 
 #: The FMUs whose slaves import the workbench, each with parameters that make it do real work.

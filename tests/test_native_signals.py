@@ -61,7 +61,7 @@ def _trajectory_rows(path: Path, file: str, steps: int, h: float) -> np.ndarray:
 
 @pytest.mark.parametrize("trajectory", TRAJECTORIES, ids=lambda p: p.stem)
 def test_native_trajectory_equals_python(trajectory, fmu_dir):
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
     from workbench.fmu.native_signals import build_native_trajectory
 
     native = build_native_trajectory(trajectory, fmu_dir / "native")
@@ -116,7 +116,7 @@ def _sensor_rows(path: Path, seed: int, steps: int) -> np.ndarray:
 
 @pytest.mark.parametrize("seed", [0, 1, 2**31 - 1])
 def test_native_sensor_equals_python(seed, fmu_dir):
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
     from workbench.fmu.native_signals import build_native_sensor, sensor_library
 
     if sensor_library() is None:
@@ -132,7 +132,7 @@ def test_without_a_compiler_the_python_fmus_run(monkeypatch, caplog):
     import logging
 
     from workbench.cosim import implementation
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     monkeypatch.setenv("CC", "/nonexistent/cc")
     monkeypatch.delenv("WORKBENCH_FMUS_SAID", raising=False)
@@ -177,8 +177,8 @@ def _summary(path: Path) -> list[dict]:
 
 
 def test_short_study_matrix_same_summary_native_or_python(tmp_path, monkeypatch):
-    from workbench.batch.execute import BatchOptions, run_batch
-    from workbench.batch.report import write_summary_csv
+    from workbench.batch.execute import BatchOptions, run_matrix
+    from workbench.batch.batch_report import write_summary_csv
     from workbench.study.implementations import implementation_counts
 
     base = tmp_path / "base.toml"
@@ -189,7 +189,7 @@ def test_short_study_matrix_same_summary_native_or_python(tmp_path, monkeypatch)
     out = {}
     for impl in ("native", "python"):
         monkeypatch.setenv("WORKBENCH_FMUS", impl)
-        batch = run_batch(matrix, tmp_path / impl, BatchOptions(workers=1, fmu_dir=fmus))
+        batch = run_matrix(matrix, tmp_path / impl, BatchOptions(workers=1, fmu_dir=fmus))
         out[impl] = _summary(write_summary_csv(batch, tmp_path / f"{impl}.csv"))
         used = {o.run_id: o for o in batch.outcomes}
         assert len(used) == 6 and all(o.status == "ok" for o in batch.outcomes)
@@ -237,7 +237,7 @@ def _fmi3(path: Path, name: str):
 def test_fmi3_natives_validate_and_equal_the_python_fmus(fmu_dir):
     from fmpy.validation import validate_fmu
 
-    from workbench.fmu.build import build_fmu
+    from workbench.fmu.builder import build_fmu
     from workbench.fmu.native_signals import build_native_sensor, build_native_trajectory, sensor_library
 
     file = TRAJECTORIES[-1]
@@ -265,7 +265,7 @@ def test_fmi3_natives_validate_and_equal_the_python_fmus(fmu_dir):
                                             ('["ctrl.*"]', False)])
 def test_controller_stays_python_when_its_report_outputs_are_used(tmp_path, record, native):
     from workbench.cosim.implementation import apply_implementations
-    from workbench.cosim.scenario import load_scenario
+    from workbench.cosim.scenario_file import load_scenario
 
     f = tmp_path / "s.toml"
     f.write_text(f'extends = "{ROOT / "scenarios" / "paper" / "base.toml"}"\nrecord = {record}\n'

@@ -10,7 +10,7 @@ from workbench.robot.codegen import regressor_form_program
 from workbench.robot.dynamics import PARAMETER_NAMES, regressor
 from workbench.robot.friction import smooth_sign
 from workbench.robot.kinematics import inverse_kinematics
-from workbench.robot.model import load_model
+from workbench.robot.dynamic_model import load_model
 from workbench.study.opcount import count_regressor_form, rigid_basis
 from workbench.study.paper_data import table_ii_total
 
@@ -97,7 +97,7 @@ def test_table_ii_section_counts_each_model_beside_the_paper(tmp_path):
     import shutil
     from dataclasses import replace
 
-    from workbench.robot.model import save_model
+    from workbench.robot.dynamic_model import save_model
     from workbench.robot.prototype import load_prototype
     from workbench.study.identified import IdentificationJob, IdentificationSummary, model_folder
     from workbench.study.table_ii import table_ii_section

@@ -86,7 +86,7 @@ MODEL_FILES = sorted(glob.glob(str(ROOT / "models" / "identified" / "*" / "*.tom
 @pytest.mark.parametrize("path", MODEL_FILES, ids=[Path(p).parent.name + "/" + Path(p).name for p in MODEL_FILES])
 def test_committed_models_are_positive_definite_with_j(path):
     """The committed models run: their M(q), J included, is positive definite at every sampled pose."""
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
     from workbench.robot.physical import mass_matrix_check, model_geometry
 
     model = load_model(path)
@@ -105,7 +105,7 @@ def _indefinite(path: Path, allow: bool) -> Path:
 
 
 def test_an_indefinite_model_is_refused_with_its_eigenvalue_and_pose(tmp_path):
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
     from workbench.robot.physical import mass_matrix_check, model_geometry, physical_problem
 
     model = load_model(_indefinite(tmp_path / "m.toml", allow=False))
@@ -123,9 +123,9 @@ def test_an_indefinite_model_is_refused_with_its_eigenvalue_and_pose(tmp_path):
 def test_allow_nonphysical_runs_with_the_finding_in_the_summary(tmp_path):
     from dataclasses import replace
 
-    from workbench.cosim.results import model_warnings
+    from workbench.cosim.result_files import model_warnings
     from workbench.cosim.scenario_types import FMUSpec, Scenario
-    from workbench.robot.model import load_model, save_model
+    from workbench.robot.dynamic_model import load_model, save_model
     from workbench.robot.physical import allow_if_nonphysical, model_geometry, physical_problem
 
     path = _indefinite(tmp_path / "m.toml", allow=True)

@@ -15,7 +15,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from numpy.testing import assert_allclose
 
-from workbench.fmu.build import build_fmu
+from workbench.fmu.builder import build_fmu
 from workbench.plant.plant import MIN_STEP_FRACTION
 
 HOLD = 128.5  # N per slider: about the holding force, so the platform moves slowly (a few mm/s)

@@ -20,10 +20,10 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from workbench.batch.execute import BatchOptions
-from workbench.batch.figures import read_results_csv
+from workbench.batch.run_figures import read_results_csv
 from workbench.cli import main as cli_main
 from workbench.errors import ModelFileError
-from workbench.robot.model import load_model, save_model
+from workbench.robot.dynamic_model import load_model, save_model
 from workbench.robot.prototype import load_prototype
 from workbench.study.robustness import (
     ConsistentProjection,

@@ -5,7 +5,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from workbench.study.figures import describe_run, fig8
+from workbench.study.paper_figures import describe_run, fig8
 from workbench.study.identified import IdentificationSummary
 from workbench.study.page import img
 from workbench.study.paper_data import RMS_TABLES
@@ -60,7 +60,7 @@ def test_missing_references_say_so():
 
 
 def test_figure_shown_at_its_size(tmp_path):
-    from workbench.batch.figures import png_bytes, pyplot
+    from workbench.batch.run_figures import png_bytes, pyplot
 
     fig = pyplot().figure(figsize=(4, 3))
     png = png_bytes(fig, dpi=200)

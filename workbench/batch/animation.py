@@ -253,8 +253,8 @@ def robot_recordings(scenario, time: np.ndarray, columns: dict[str, np.ndarray],
 def read_run(run_dir: str | Path, scenario_file: str | Path | None = None, label: str | None = None,
              ) -> list[RobotRecording]:
     """The robot recordings of a run's folder: its ``results.csv`` and its scenario (``scenario.toml`` there by default)."""
-    from workbench.batch.figures import read_results_csv
-    from workbench.cosim.scenario import load_scenario
+    from workbench.batch.run_figures import read_results_csv
+    from workbench.cosim.scenario_file import load_scenario
 
     run_dir = Path(run_dir)
     results = run_dir / "results.csv"
@@ -448,7 +448,7 @@ class AnimationScene:
 
     def build(self, dpi: float) -> None:
         """Make the figure and its panels at ``dpi`` (the still parts drawn on the first frame)."""
-        from workbench.batch.figures import pyplot
+        from workbench.batch.run_figures import pyplot
 
         plt = pyplot()
         if self.fig is not None:
@@ -551,7 +551,7 @@ class AnimationScene:
     def close(self) -> None:
         """Close the figure."""
         if self.fig is not None:
-            from workbench.batch.figures import pyplot
+            from workbench.batch.run_figures import pyplot
 
             pyplot().close(self.fig)
             self.fig = None

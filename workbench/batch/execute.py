@@ -163,7 +163,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     from workbench.fmi import read_model
     from workbench.fmu.builder import default_fmu_dir
 
-    from workbench.cosim.results import estimated_output_bytes
+    from workbench.cosim.result_files import estimated_output_bytes
     from workbench.outputs import check_room, claim_output_dir
 
     matrix = load_matrix(matrix_file, only=only, variables=variables)

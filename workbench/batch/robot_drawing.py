@@ -1,7 +1,7 @@
 """The prototype drawn in 3D: rails, sliders, rods and platform as matplotlib artists that a pose updates in place.
 
 One drawing for the still picture (the study's Fig. 4 analogue,
-:func:`workbench.study.figures.figure_prototype`) and for the animation of a
+:func:`workbench.study.paper_figures.figure_prototype`) and for the animation of a
 run (:mod:`workbench.batch.animation`): :class:`RobotDrawing` makes the
 artists once on a 3D axes and :meth:`RobotDrawing.set_pose` moves them to a
 configuration of the forward kinematics, without making new artists (so an

@@ -135,7 +135,7 @@ def execute_run(task: RunTask) -> RunOutcome:
             task.run_id, coords, task.scenario_hash, summary["status"],
             one_line_capped(summary.get("error", "")) if summary["status"] not in ("ok", "terminated") else "",
             summary.get("rms_error_mm"), summary.get("max_error_mm"), summary.get("wall_time_s"),
-            summary.get("real_time_factor"), warnings=one_line(" | ".join(summary.get("warnings", []))),
+            summary.get("real_time_factor"), warnings=one_line_capped(" | ".join(summary.get("warnings", []))),
         )
     except WorkbenchError as exc:
         outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed", one_line_capped(str(exc)))

@@ -122,7 +122,7 @@ def _identify_with_lines(job, args, quiet: bool):
 
 
 def _report(res, args) -> int:
-    from workbench.experiments.report import html_path
+    from workbench.experiments.identification_report import html_path
 
     result = res.identification
     red = result.reduction

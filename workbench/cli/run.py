@@ -140,7 +140,7 @@ class _BuildNotice(logging.Handler):
 
     def __init__(self):
         super().__init__(logging.INFO)
-        self._logger = logging.getLogger("workbench.fmu.build")
+        self._logger = logging.getLogger("workbench.fmu.builder")
         self._level = self._logger.level
         self._logger.setLevel(logging.INFO)
         self._logger.addHandler(self)

@@ -114,7 +114,7 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
     from workbench.cosim.result_files import write_results
     from workbench.cosim.scenario_file import load_scenario
 
-    from workbench.cosim.results import estimated_output_bytes
+    from workbench.cosim.result_files import estimated_output_bytes
     from workbench.cosim.ssp_import import discard_extraction
     from workbench.errors import WorkbenchError
     from workbench.outputs import claim_output_dir, folder_name

@@ -12,7 +12,7 @@ the native ones, built (and cached) for the run's parameters:
 * ``sensor``: the seeded noise and quantisation in C
   (:func:`workbench.fmu.native_signals.build_native_sensor`), the same parameters;
 * ``controller``: the C controller generated for the run's model
-  (:func:`workbench.fmu.native.write_native_controller` with the model
+  (:func:`workbench.fmu.native_build.write_native_controller` with the model
   folded in as the Python controller evaluates it,
   :mod:`workbench.fmu.native_folded`; the ``"true"`` model with the
   prototype's own friction law included); its parameters are the gains,
@@ -28,7 +28,7 @@ scenario that records or connects one of the Python controller's report
 outputs, such as ``ctrl.loop_stable`` or ``ctrl.*``), a trajectory FMU without a file. ``WORKBENCH_FMUS=python`` in the environment
 runs the Python FMUs whatever a scenario asks for (a batch's workers inherit
 it). :attr:`Implementations.used` says which ran,
-per FMU; :func:`workbench.cosim.run.run_scenario` writes it to the run's
+per FMU; :func:`workbench.cosim.execution.simulate_scenario` writes it to the run's
 summary (``implementations``).
 """
 
@@ -94,7 +94,7 @@ def _uses_report_outputs(scenario: Scenario, name: str) -> str:
 
 def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     from workbench.control.spec import ControllerSpec
-    from workbench.fmu.native import native_controller_source, write_native_controller
+    from workbench.fmu.native_build import native_controller_source, write_native_controller
     from workbench.fmu.native_signals import native_cache_dir, native_compiler
 
     p = spec.parameter_dict()

@@ -307,7 +307,7 @@ def stage_self_contained(entry: FMUEntry, stage: Path) -> tuple[Path, Path]:
     # instance's lazy import of a module not yet loaded would look for it in the deleted folder.
     eager = "".join(f"import {pkg}{m[len('workbench'):]}  # noqa: E402,F401\n" for m in modules)
     script.write_text(rewrite_imports(entry.script.read_text(), pkg)
-                      + "\n\n# -- the carried modules, imported now (workbench.fmu.build.stage_self_contained)\n"
+                      + "\n\n# -- the carried modules, imported now (workbench.fmu.builder.stage_self_contained)\n"
                       + eager)
     return script, stage / pkg
 

@@ -1,6 +1,6 @@
 """The control laws of a native controller with the model folded in, as the Python controller evaluates them.
 
-:func:`workbench.fmu.native.law_program` keeps the model's values as inputs
+:func:`workbench.fmu.native_build.law_program` keeps the model's values as inputs
 (the FMU's ``theta_`` parameters, switchable friction compensation), which
 sums the friction columns with the other columns: the same forces within
 round-off, not bit for bit those of the Python controller FMU. The Python
@@ -9,7 +9,7 @@ controller (:class:`workbench.control.controller.Controller`) evaluates
 actuator columns with the values folded in as constants, then the
 compensated friction added joint by joint, inside
 :func:`workbench.control.laws.control_forces`. :func:`folded_law_program`
-traces exactly that, with the inputs of :func:`~workbench.fmu.native.law_program`
+traces exactly that, with the inputs of :func:`~workbench.fmu.native_build.law_program`
 (so the native FMU's C core runs it unchanged), so a native controller
 generated with it gives the Python controller's floats. Its model values and
 friction compensation are fixed when it is generated: the ``theta_``
@@ -30,7 +30,7 @@ __all__ = ["folded_law_program"]
 
 def folded_law_program(geometry: Geometry, variant: str, model, friction: str, n_model: int,
                        prototype=None) -> Program:
-    """The law ``variant`` with ``model``'s forces folded in (inputs as :func:`~workbench.fmu.native.law_program`).
+    """The law ``variant`` with ``model``'s forces folded in (inputs as :func:`~workbench.fmu.native_build.law_program`).
 
     Parameters
     ----------

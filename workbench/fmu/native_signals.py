@@ -51,7 +51,7 @@ __all__ = ["native_compiler", "native_available", "native_cache_dir", "sensor_li
 _HERE = Path(__file__).resolve().parent
 _FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 
-#: Workbench FMUs that have a native form built here (the controller's is :mod:`workbench.fmu.native`).
+#: Workbench FMUs that have a native form built here (the controller's is :mod:`workbench.fmu.native_build`).
 NATIVE_KINDS = ("trajectory", "sensor")
 
 
@@ -93,7 +93,7 @@ def _python_description(kind: str) -> str:
 
     from pythonfmu import Fmi2Slave
 
-    from workbench.fmu.build import REGISTRY
+    from workbench.fmu.builder import REGISTRY
 
     module = importlib.import_module(f"workbench.fmu.{REGISTRY[kind].script.stem}")
     cls = next(c for c in vars(module).values()

@@ -4,7 +4,7 @@
 (:func:`fmpy.validation.validate_fmu`'s checks, on one parse of the model
 description: linear in the number of variables) and then the workbench's checks:
 
-* what the workbench refuses at load (:func:`workbench.fmi.model.description_problems`:
+* what the workbench refuses at load (:func:`workbench.fmi.model_description.description_problems`:
   unique names, value references in range, start values of the declared type);
 
 * every input and parameter (and FMI 3 structural parameter) has a start

@@ -125,7 +125,7 @@ def nonphysical_note(path) -> str | None:
     """For a model file that says ``allow_nonphysical = true`` and is indefinite: the warning a run's summary
     carries (one line naming the file and the least eigenvalue); None otherwise."""
     from workbench.errors import WorkbenchError
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
 
     try:
         model = load_model(path)

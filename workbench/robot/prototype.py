@@ -42,7 +42,7 @@ __all__ = [
 MAX_MAGNITUDE = 1e12
 
 #: This package's top-level name: ``workbench``, or the name of the copy a built FMU carries
-#: (:mod:`workbench.fmu.build`), whose data (the prototype files) travel with it.
+#: (:mod:`workbench.fmu.builder`), whose data (the prototype files) travel with it.
 _PACKAGE = __name__.partition(".")[0]
 
 #: Friction models a prototype file may name for its prismatic joints.

@@ -20,7 +20,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from workbench.batch.animation import AnimationOptions, NothingToAnimate, animate, read_run
-from workbench.study.figures import pick_run
+from workbench.study.paper_figures import pick_run
 from workbench.study.page import MODEL_LABELS, num_key
 
 __all__ = ["REPORT_ANIMATION", "TRAJECTORY", "animations_section"]

@@ -48,7 +48,7 @@ import numpy as np
 
 from workbench.batch.execute import BatchOptions
 from workbench.errors import ModelFileError, ScenarioError, WorkbenchError
-from workbench.robot.model import DynamicModel
+from workbench.robot.dynamic_model import DynamicModel
 
 __all__ = ["INCONSISTENT_ACTIONS", "RobustnessOptions", "DrawOutcome", "SensitivityRow", "Envelope",
            "RobustnessResult", "default_scenario", "draw_parameters", "rigid_body_eigenvalue",
@@ -358,7 +358,7 @@ class ConsistentProjection:
     """The nearest physically consistent point to a model's values, by the identification's semidefinite check.
 
     A model's values ``x`` predict the forces of the standard parameters
-    ``basis^T x`` (its :meth:`~workbench.robot.model.DynamicModel.equivalent_vector`).
+    ``basis^T x`` (its :meth:`~workbench.robot.dynamic_model.DynamicModel.equivalent_vector`).
     They are physically consistent when some standard set ``phi`` with every
     pseudo-inertia positive semidefinite (masses at least 0.1 kg, ``J, Fc,
     Fv >= 0``) predicts the same forces for every motion: ``R phi = R basis^T x``,
@@ -503,9 +503,9 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
     ScenarioError
         A bad scenario, trajectory or option (before anything runs).
     """
-    from workbench.batch.execute import run_batch
-    from workbench.cosim.scenario import load_scenario
-    from workbench.robot.model import load_model, save_model
+    from workbench.batch.execute import run_matrix
+    from workbench.cosim.scenario_file import load_scenario
+    from workbench.robot.dynamic_model import load_model, save_model
     from workbench.robot.prototype import load_prototype
 
     t0 = time.perf_counter()
@@ -599,7 +599,7 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
         matrix.write_text(text)
     say(f"{len(axis)} runs ({len(axis) - 2 - (2 * int(np.sum(std > 0)) if options.sensitivity else 0)} draws, "
         f"nominal, true{', sensitivity steps' if options.sensitivity else ''})")
-    batch = run_batch(matrix, out, options.run)
+    batch = run_matrix(matrix, out, options.run)
     by = {o.coords.get("draw"): o for o in batch.outcomes}
 
     def rms_of(name: str) -> float:
@@ -632,7 +632,7 @@ def _sensitivity(model: DynamicModel, std: np.ndarray, draws: list[DrawOutcome],
                  steps: bool) -> list[SensitivityRow]:
     from scipy.stats import spearmanr
 
-    from workbench.robot.model import format_combination
+    from workbench.robot.dynamic_model import format_combination
 
     ok = [d for d in draws if d.ok]
     rms = np.array([d.rms_mm for d in ok])
@@ -657,7 +657,7 @@ def _sensitivity(model: DynamicModel, std: np.ndarray, draws: list[DrawOutcome],
 
 def _error_track(run_dir: Path, scenario) -> tuple[np.ndarray, np.ndarray]:
     """Time and the instantaneous error of eq. (16) (mm) of one run's ``results.csv``."""
-    from workbench.batch.figures import read_results_csv
+    from workbench.batch.run_figures import read_results_csv
 
     t, cols = read_results_csv(run_dir / "results.csv")
     e = np.stack([cols[a] - cols[r] for a, r in zip(scenario.metrics.actual, scenario.metrics.reference)], axis=1)

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.batch.figures import drawn, png_bytes, pyplot
-from workbench.study.page import CSS, fmt, footer, img, relative, table, write_csv
+from workbench.batch.run_figures import drawn, png_bytes, pyplot
+from workbench.study.page import CSS, fmt, footer, img, relative, table, write_table_csv
 
 __all__ = ["plot_distribution", "plot_envelope", "plot_sensitivity", "write_robustness_report",
            "distribution_rows", "models_figure", "study_section"]
@@ -126,11 +126,11 @@ def _figure(title: str, name: str, out: Path, make) -> str:
 
 def _write_data(result) -> None:
     out = result.out_dir
-    write_csv(out / "draws.csv", ["draw", "status", "rms_error_mm", "least_eigenvalue_kg", "action", "error",
+    write_table_csv(out / "draws.csv", ["draw", "status", "rms_error_mm", "least_eigenvalue_kg", "action", "error",
                                   *result.model.keys],
               [[str(d.index), d.status, repr(d.rms_mm), repr(d.least_eigenvalue), d.action, d.error,
                 *(repr(float(v)) for v in d.run_values)] for d in result.draws])
-    write_csv(out / "sensitivity.csv", ["key", "definition", "value", "std", "rank_correlation", "p_value",
+    write_table_csv(out / "sensitivity.csv", ["key", "definition", "value", "std", "rank_correlation", "p_value",
                                         "rms_plus_mm", "rms_minus_mm", "delta_plus_mm", "delta_minus_mm"],
               [[r.key, r.definition, repr(r.value), repr(r.std), repr(r.rank_correlation), repr(r.p_value),
                 repr(r.rms_plus_mm), repr(r.rms_minus_mm), repr(r.delta_plus_mm), repr(r.delta_minus_mm)]

@@ -20,7 +20,7 @@ import html
 from dataclasses import dataclass
 from pathlib import Path
 
-from workbench.study.page import MODEL_LABELS, table, write_csv
+from workbench.study.page import MODEL_LABELS, table, write_table_csv
 
 __all__ = ["KINDS", "ModelCost", "model_costs", "table_ii_section"]
 
@@ -101,7 +101,7 @@ def _drive_operations(geometry, model) -> int:
 
 def model_costs(model_file: Path, prototype: str, seed: int, kind: str, geometry) -> ModelCost:
     """Both forms' counts for one model file."""
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
     from workbench.study.opcount import count_model, count_regressor_form
 
     m = load_model(model_file)
@@ -166,7 +166,7 @@ def table_ii_section(idents, models_root: Path, protos, out: Path | None = None)
                     if kind == "reduced":
                         per_seed.setdefault(p, []).append(costs[-1])
                 else:  # the other seeds' Model 2: its size and form (b), for the count against the size
-                    from workbench.robot.model import load_model
+                    from workbench.robot.dynamic_model import load_model
                     from workbench.study.opcount import count_regressor_form
 
                     m = load_model(f)
@@ -191,7 +191,7 @@ def table_ii_section(idents, models_root: Path, protos, out: Path | None = None)
         rows.append(["paper (actual robot)", _LABELS[kind], str(TABLE_II_SIZES[kind]), "",
                      *[_pair(*TABLE_II[kind][t]) for t in TERMS], str(table_ii_total(kind)), "-", "-"])
     if out is not None:
-        write_csv(Path(out) / "table_ii.csv",
+        write_table_csv(Path(out) / "table_ii.csv",
                   ["prototype", "seed", "model", "n_parameters", "rigid_body", "drive", "friction",
                    *[f"{t}_{k}" for t in TERMS for k in ("additions", "multiplications")],
                    "regressor_additions", "regressor_multiplications", "regressor_functions"], csv_rows)

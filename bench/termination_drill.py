@@ -106,8 +106,8 @@ def main() -> None:
                 kept = "/".join(str(rows(out / "runs" / f"seed-{i}" / "results.csv")) for i in range(4))
             left = len(os.listdir(tmp))
             procs = sum(alive(k) for k in kids)
-            q = subprocess.run([sys.executable, "-c", boot, "selfcheck", "--poses", "1"], cwd=base,
-                               env={**os.environ, "TMPDIR": str(tmp)}, capture_output=True, text=True)
+            subprocess.run([sys.executable, "-c", boot, "selfcheck", "--poses", "1"], cwd=base,
+                           env={**os.environ, "TMPDIR": str(tmp)}, capture_output=True, text=True)
             after = len(os.listdir(tmp))
             rc = p.returncode if p.returncode >= 0 else f"-{-p.returncode}"
             print(f"{cmd:6s} {sig.name:8s} {rc!s:>5s}  {kept:24s} {left:8d} {procs:10d}  {after}")

@@ -106,7 +106,7 @@ def _indefinite(path: Path, allow: bool) -> Path:
 
 def test_an_indefinite_model_is_refused_with_its_eigenvalue_and_pose(tmp_path):
     from workbench.robot.dynamic_model import load_model
-    from workbench.robot.physical import mass_matrix_check, model_geometry, physical_problem
+    from workbench.robot.physical import model_geometry, physical_problem
 
     model = load_model(_indefinite(tmp_path / "m.toml", allow=False))
     problem, check = physical_problem(model, model_geometry(model))

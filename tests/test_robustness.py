@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose, assert_array_equal
+from numpy.testing import assert_array_equal
 
 from workbench.batch.execute import BatchOptions
 from workbench.batch.run_figures import read_results_csv

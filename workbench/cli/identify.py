@@ -54,7 +54,6 @@ def run_identify(args: argparse.Namespace) -> int:
 
     from workbench.experiments.job import IdentifyJob, identify_prototype
     from workbench.experiments.pipeline import IDENT_TRAJECTORIES
-    from workbench.experiments.identification_report import html_path
 
     if args.output:  # checked and taken before the experiments run
         from workbench.outputs import claim_output_dir

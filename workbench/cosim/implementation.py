@@ -38,7 +38,6 @@ import hashlib
 import logging
 import os
 from dataclasses import dataclass, replace
-from pathlib import Path
 
 from workbench.cosim.scenario_types import FMUSpec, Scenario
 from workbench.errors import FMUError, WorkbenchError

@@ -109,7 +109,7 @@ def models_figure(results: list, labels: list[str], title: str) -> tuple[bytes |
     trues = [r.true_rms_mm for r in results if math.isfinite(r.true_rms_mm)]
     if trues:
         ax.axvline(trues[0], color="g", ls=":", label=f"true model {trues[0]:.4g} mm")
-        ax.axvline(2 * trues[0], color="r", ls="-.", label=f"twice the true model")
+        ax.axvline(2 * trues[0], color="r", ls="-.", label="twice the true model")
     ax.set_yticks(range(len(results)), labels)
     ax.set_xlabel("RMS tracking error of eq. (16) (mm)")
     ax.set_title(title, fontsize=10)

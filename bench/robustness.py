@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from workbench.batch.execute import BatchOptions
     from workbench.fmu.builder import build_fmu
-    from workbench.study.robustness import RobustnessOptions, run_robustness
+    from workbench.study.robustness_study import RobustnessOptions, run_robustness
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default=None, help="a model file with a covariance (default: identify Prototype 2)")

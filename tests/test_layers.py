@@ -15,7 +15,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "workbench"
 README = ROOT.parent / "README.md"
 
-_BOTTOM = {"errors", "inputs", "extends", "tables", "outputs", "termination"}
+_BOTTOM = {"errors", "inputs", "extends", "tables", "output_dirs", "termination"}
 _FMU = _BOTTOM | {"robot", "plant", "control", "fmi"}
 _COSIM = _FMU | {"fmu"}
 _EXPERIMENTS = _COSIM | {"cosim", "identification"}
@@ -30,7 +30,7 @@ MAY_IMPORT = {
     "inputs": {"errors"},
     "extends": {"errors", "inputs"},
     "tables": set(),
-    "outputs": {"errors"},
+    "output_dirs": {"errors"},
     "termination": set(),
     "robot": _BOTTOM,
     "plant": _BOTTOM | {"robot"},
@@ -53,7 +53,7 @@ MAY_IMPORT_THIRD_PARTY = {
     "errors": set(),
     "inputs": set(),
     "extends": set(),
-    "outputs": set(),
+    "output_dirs": set(),
     "termination": set(),
     "tables": {"pandas", "matplotlib"},
     "identification": {"numpy", "scipy", "cvxpy"},

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from workbench.outputs import (MAX_FOLDER_BYTES, OutputError, claim_output_dir, folder_name, release_output_dir,
+from workbench.output_dirs import (MAX_FOLDER_BYTES, OutputError, claim_output_dir, folder_name, release_output_dir,
                                safe_text)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,7 +55,7 @@ def test_a_folder_claimed_twice_by_one_process_is_one_claim(tmp_path):
     d = tmp_path / "out"
     assert claim_output_dir(d) == d
     assert claim_output_dir(d) == d  # a study's batch inside its own folder
-    code = ("import sys; from workbench.outputs import claim_output_dir, OutputError\n"
+    code = ("import sys; from workbench.output_dirs import claim_output_dir, OutputError\n"
             "try:\n    claim_output_dir(sys.argv[1])\nexcept OutputError as e:\n    print(e); sys.exit(2)\n")
     p = subprocess.run([sys.executable, "-c", code, str(d)], capture_output=True, text=True)
     assert p.returncode == 2 and f"pid {os.getpid()}" in p.stdout, p.stdout + p.stderr
@@ -148,7 +148,7 @@ def test_allow_nonphysical_runs_with_the_finding_in_the_summary(tmp_path):
 # -- a write that fails on the way --------------------------------------------------------------------------
 
 def test_a_failed_write_names_the_complete_files(tmp_path, monkeypatch):
-    from workbench.outputs import OutputWriter
+    from workbench.output_dirs import OutputWriter
 
     w = OutputWriter(tmp_path)
     w.write("a.csv", lambda p: p.write_text("x\n"))

@@ -25,7 +25,7 @@ from workbench.cli import main as cli_main
 from workbench.errors import ModelFileError
 from workbench.robot.dynamic_model import load_model, save_model
 from workbench.robot.prototype import load_prototype
-from workbench.study.robustness import (
+from workbench.study.robustness_study import (
     ConsistentProjection,
     RobustnessOptions,
     draw_parameters,

@@ -16,7 +16,7 @@ that needs them)::
   :class:`ControllerExport`;
 * :func:`robustness` runs the PD+ loop with draws from an identified model's
   covariance (:class:`RobustnessOptions`,
-  :class:`~workbench.study.robustness.RobustnessResult`).
+  :class:`~workbench.study.robustness_study.RobustnessResult`).
 
 The results offer ``to_pandas()`` (pandas is optional: install it to use it)
 and ``plot()`` (matplotlib).

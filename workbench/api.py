@@ -22,7 +22,7 @@ from workbench.cosim.scenario_types import Scenario
 from workbench.experiments.job import IdentifiedPrototype, IdentifyJob, identify_prototype
 from workbench.fmu.export_request import ControllerExport
 from workbench.fmu.portable_export import export_controller
-from workbench.study.robustness import RobustnessOptions, RobustnessResult
+from workbench.study.robustness_study import RobustnessOptions, RobustnessResult
 
 __all__ = ["RunResult", "RunStatus", "MasterOptions", "BatchOptions", "BatchResult", "IdentifyJob", "IdentifiedPrototype",
            "ControllerExport", "load_scenario", "run_scenario", "identify", "run_batch", "export_controller",
@@ -104,7 +104,7 @@ def run_batch(matrix: str | Path, output: str | Path | None = None, *, options: 
     from workbench.batch.execute import run_matrix
     from workbench.batch.matrix import load_matrix
 
-    from workbench.outputs import folder_name
+    from workbench.output_dirs import folder_name
 
     out = Path(output) if output else Path("runs") / folder_name(load_matrix(matrix).name)
     result = run_matrix(matrix, out, options, only=only)
@@ -134,7 +134,7 @@ def robustness(model_file: str | Path, output: str | Path | None = None, *,
     RobustnessResult
         ``to_pandas()``: one row per draw; ``plot()``: the RMS distribution.
     """
-    from workbench.study.robustness import run_robustness
+    from workbench.study.robustness_study import run_robustness
 
     out = Path(output) if output else Path("runs") / "robustness" / Path(model_file).stem
     return run_robustness(model_file, out, options)

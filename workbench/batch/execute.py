@@ -164,7 +164,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     from workbench.fmu.builder import default_fmu_dir
 
     from workbench.cosim.result_files import estimated_output_bytes
-    from workbench.outputs import check_room, claim_output_dir
+    from workbench.output_dirs import check_room, claim_output_dir
 
     matrix = load_matrix(matrix_file, only=only, variables=variables)
     out = claim_output_dir(out_dir, "batch folder").resolve()  # before anything is written there
@@ -449,7 +449,7 @@ def collect_batch(matrix_file: str | Path, out_dir: str | Path, only: dict | Non
     """
     from workbench.batch.matrix import load_matrix, write_run_scenarios
 
-    from workbench.outputs import claim_output_dir
+    from workbench.output_dirs import claim_output_dir
 
     t0 = time.perf_counter()
     matrix = load_matrix(matrix_file, only=only, variables=variables)

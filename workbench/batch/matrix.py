@@ -69,7 +69,7 @@ from typing import Any
 from workbench.errors import ScenarioError, WorkbenchError
 from workbench.extends import load_extended
 from workbench.inputs import MAX_NAME_LENGTH, a_value
-from workbench.outputs import folder_name
+from workbench.output_dirs import folder_name
 
 __all__ = ["MAX_RUNS", "Axis", "RunSpec", "Matrix", "load_matrix", "run_overrides", "run_scenario_text", "write_run_scenarios",
            "scenario_hash", "STANDARD_AXES"]

@@ -148,7 +148,7 @@ def execute_run(task: RunTask) -> RunOutcome:
         out.mkdir(parents=True, exist_ok=True)
         write_outcome(out, outcome)
     except OSError as exc:  # the batch folder failed under the run (no space left): said, not raised
-        from workbench.outputs import describe_os_error
+        from workbench.output_dirs import describe_os_error
 
         outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed",
                              one_line_capped(f"{out}: writing run.json failed ({describe_os_error(exc)}); "

@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ["WORKBENCH_NATIVE"] = "1" if args.native_kernels == "on" else "0"
     import workbench.termination as termination
     from workbench.fmi.extract import remove_dead_folders
-    from workbench.outputs import describe_os_error, safe_text
+    from workbench.output_dirs import describe_os_error, safe_text
 
     termination.reset()
     previous = termination.install()

@@ -84,7 +84,7 @@ def _run(matrix: Path, args) -> int:
     from workbench.batch.batch_report import write_batch_report
 
     from workbench.batch.execute import BatchInterrupted
-    from workbench.outputs import folder_name, safe_text
+    from workbench.output_dirs import folder_name, safe_text
 
     out = Path(args.output) if args.output else Path("runs") / folder_name(load_matrix(matrix).name)
     opts = BatchOptions(workers=args.workers, scheduler=args.scheduler,
@@ -122,7 +122,7 @@ def _run(matrix: Path, args) -> int:
 
 def _report(result, write_report):
     """Write the batch's report; a file system that fails under it is one line saying what is complete."""
-    from workbench.outputs import OutputError, describe_os_error
+    from workbench.output_dirs import OutputError, describe_os_error
 
     try:
         return write_report(result)

@@ -40,7 +40,7 @@ def build_main(args) -> int:
     from workbench.fmu.builder import build_all, build_fmu
 
     if args.output:  # checked before the builds (each FMU has its own lock there)
-        from workbench.outputs import claim_output_dir
+        from workbench.output_dirs import claim_output_dir
 
         claim_output_dir(args.output, "FMU folder", lock=False)
     if args.names:

@@ -56,7 +56,7 @@ def run_identify(args: argparse.Namespace) -> int:
     from workbench.experiments.pipeline import IDENT_TRAJECTORIES
 
     if args.output:  # checked and taken before the experiments run
-        from workbench.outputs import claim_output_dir
+        from workbench.output_dirs import claim_output_dir
 
         claim_output_dir(args.output, "identification folder")
     job = IdentifyJob(prototype=args.prototype, output=Path(args.output) if args.output else None, seed=args.seed,

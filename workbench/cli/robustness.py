@@ -8,7 +8,7 @@ executors (``--workers``, ``--scheduler``; a second call reruns only what
 changed), and writes ``DIR/index.html`` (RMS distribution, exceedance of the
 threshold, envelope, consistency, sensitivity, failed draws),
 ``DIR/robustness.json``, ``DIR/draws.csv`` and ``DIR/sensitivity.csv``
-(:func:`workbench.study.robustness.run_robustness`). ``MODEL`` is a model file,
+(:func:`workbench.study.robustness_study.run_robustness`). ``MODEL`` is a model file,
 or ``complete``, ``reduced`` or ``consistent`` for
 ``models/identified/prototypeN/<name>.toml`` of ``--prototype N``. Exit status:
 0 when every draw ran, 1 when some failed (the report lists them), 2 for a
@@ -110,7 +110,7 @@ def robustness_main(args) -> int:
     from rich.console import Console
 
     from workbench.batch.execute import BatchOptions
-    from workbench.study.robustness import RobustnessOptions, run_robustness
+    from workbench.study.robustness_study import RobustnessOptions, run_robustness
 
     path = _model_path(args.model, args.prototype)
     out = Path(args.output) if args.output else Path("runs") / "robustness" / path.stem

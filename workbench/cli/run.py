@@ -28,7 +28,7 @@ import logging
 import math
 import sys
 
-__all__ = ["add_subcommand", "run_main", "animate", "timeout_seconds", "ProgressBar"]
+__all__ = ["add_subcommand", "run_main", "timeout_seconds", "ProgressBar"]
 
 
 def add_subcommand(subparsers) -> None:
@@ -99,7 +99,7 @@ def run_main(args) -> int:
         print(f"workbench run: error: run failed at t={summary['simulated_time_s'] + summary['start']:.6g} s: "
               f"{summary.get('error', 'unknown error')} (partial results in {out})", file=sys.stderr)
         if animation is not None:
-            animate(args.scenario, out, animation)
+            _write_animation(args.scenario, out, animation)
         return 1
     for w in summary.get("warnings", []):
         print(f"workbench run: warning: {w}", file=sys.stderr)
@@ -115,11 +115,11 @@ def run_main(args) -> int:
     if summary.get("plots_error"):
         print(f"workbench run: warning: no plots: {summary['plots_error']}", file=sys.stderr)
     if animation is not None:
-        animate(args.scenario, out, animation)
+        _write_animation(args.scenario, out, animation)
     return 0
 
 
-def animate(scenario, out, options) -> None:
+def _write_animation(scenario, out, options) -> None:
     """``--animate``: write ``out/animation.gif`` of the run and print what it is (or that there is nothing to animate)."""
     from workbench.batch.animation import NothingToAnimate, animate_run
 

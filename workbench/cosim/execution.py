@@ -100,7 +100,7 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
 
     The output folder (``out_dir``, default ``runs/<folder name of the
     scenario's name>``) is checked and locked before anything runs
-    (:func:`workbench.outputs.claim_output_dir`).
+    (:func:`workbench.output_dirs.claim_output_dir`).
 
     Raises
     ------
@@ -117,7 +117,7 @@ def run_file(scenario_file: str | Path, out_dir: str | Path | None = None, *, fm
     from workbench.cosim.result_files import estimated_output_bytes
     from workbench.cosim.ssp_import import discard_extraction
     from workbench.errors import WorkbenchError
-    from workbench.outputs import claim_output_dir, folder_name
+    from workbench.output_dirs import claim_output_dir, folder_name
 
     scenario = load_scenario(scenario_file)
     # the output folder is checked and taken before the work: a finished run is not lost to it

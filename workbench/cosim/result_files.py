@@ -217,7 +217,7 @@ def write_results(result, out_dir: str | os.PathLike, hooks: Iterable[MetricsHoo
         When a write fails (no space left, an I/O error): one line naming the
         folder, the reason and which files are complete.
     """
-    from workbench.outputs import OutputError, OutputWriter, describe_os_error
+    from workbench.output_dirs import OutputError, OutputWriter, describe_os_error
 
     out = Path(out_dir)
     try:

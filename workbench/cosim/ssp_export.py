@@ -99,7 +99,7 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
         raise WorkbenchError(f"{out}: -o: an output file name ending in .ssp")
     if not out.resolve().parent.is_dir() or out.is_dir():
         raise WorkbenchError(f"{out}: -o: a writable output file in an existing folder")
-    from workbench.outputs import check_output_file
+    from workbench.output_dirs import check_output_file
 
     check_output_file(out, "-o output file")  # a read-only mount, a device: found before the export
     sc = load_scenario(scenario_file)

@@ -270,7 +270,7 @@ def _load_ssd(path: Path, root_dir: Path, ssd: Path):
     system = root.find("ssd:System", NS)
     if system is None:
         raise ScenarioError(f"{path}: System: an ssd:System element")
-    # a label: a folder name is derived from it where one is needed (workbench.outputs.folder_name)
+    # a label: a folder name is derived from it where one is needed (workbench.output_dirs.folder_name)
     name = root.get("name") or system.get("name") or path.stem
     from workbench.inputs import check_label
 

@@ -153,7 +153,7 @@ def writable_output(path: Path) -> Path:
         raise WorkbenchError(f"{path}: -o: an output path in an existing folder ({parent} does not exist)")
     if path.is_dir() or not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise WorkbenchError(f"{path}: -o: a writable output file")
-    from workbench.outputs import check_output_file
+    from workbench.output_dirs import check_output_file
 
     check_output_file(path, "-o output file")  # a read-only mount, a device: found before the export
     return path

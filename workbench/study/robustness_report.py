@@ -2,7 +2,7 @@
 
 :func:`write_robustness_report` writes into the study's folder
 ``draws.csv`` (one row per draw), ``sensitivity.csv``, ``robustness.json``
-(the figures of :meth:`~workbench.study.robustness.RobustnessResult.summary`)
+(the figures of :meth:`~workbench.study.robustness_study.RobustnessResult.summary`)
 and ``index.html``, self-contained (figures embedded, also written as PNG).
 A figure that cannot be drawn is a note with its reason; a draw that failed
 is listed with its reason and the others are reported.
@@ -276,11 +276,11 @@ def _link(target: Path, out: Path) -> str:
 def study_section(root: str | Path, protos, out: Path) -> str:
     """The study's section: per prototype, Models 1, 2 and 3 (whichever were run) on one figure and in a table.
 
-    Reads ``root/prototype<P>/<model>/`` (:func:`workbench.study.robustness.study_robustness`); empty when
+    Reads ``root/prototype<P>/<model>/`` (:func:`workbench.study.robustness_study.study_robustness`); empty when
     nothing was run there.
     """
     from workbench.study.page import MODEL_LABELS
-    from workbench.study.robustness import STUDY_MODELS, read_robustness
+    from workbench.study.robustness_study import STUDY_MODELS, read_robustness
 
     labels = {**MODEL_LABELS, "consistent": "Model 3 (consistent)"}
     root = Path(root)

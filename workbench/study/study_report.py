@@ -52,7 +52,7 @@ class StudyReportOptions:
     identification_time_s : float
         Wall time of the identifications, for the report's first lines (NaN: not known).
     robustness_root : Path or None
-        The robustness studies' folder (:func:`workbench.study.robustness.study_robustness`), if any.
+        The robustness studies' folder (:func:`workbench.study.robustness_study.study_robustness`), if any.
     """
 
     models_root: Path

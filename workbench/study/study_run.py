@@ -181,7 +181,7 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
     out = Path(options.output)
     variables = _variables(out)
     matrix = load_matrix(options.matrix, only=options.only, variables=variables)
-    from workbench.outputs import claim_output_dir
+    from workbench.output_dirs import claim_output_dir
 
     claim_output_dir(out, "study folder")  # before the identifications: one study writes a folder
     if "model" not in matrix.axis_names or "prototype" not in matrix.axis_names:
@@ -215,7 +215,7 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
 def _robustness(batch, idents, models_root: Path, out: Path, options: StudyOptions, bopts, say) -> None:
     """The robustness section's runs: Models 1-3 of the first seed of each prototype (not the rig's)."""
     from workbench.study.identified import is_rig
-    from workbench.study.robustness import study_robustness
+    from workbench.study.robustness_study import study_robustness
 
     from dataclasses import replace
 

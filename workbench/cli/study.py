@@ -38,8 +38,9 @@ def add_subcommand(subparsers) -> None:
     s.add_argument("--rig", action="store_true",
                    help="run the paper's Section V on the rig prototype, with the effect ablation "
                         "(scenarios/rig/matrix.toml; default output runs/rig)")
-    s.add_argument("--robustness-draws", type=int, default=50, metavar="N",
-                   help="draws per model of the robustness section (Models 1-3 of the first seed; default 50, 0: none)")
+    s.add_argument("--robustness-draws", type=int, default=0, metavar="N",
+                   help="draws per model of the robustness section (Models 1-3 of the first seed; "
+                        "default 0: no section, 50 is the robustness command's default)")
     add_run_options(s)
     s.set_defaults(func=study_main)
 

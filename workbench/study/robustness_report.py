@@ -309,7 +309,10 @@ def study_section(root: str | Path, protos, out: Path) -> str:
                                  [s for _, s in found], [labels.get(k, k) for k, _ in found],
                                  f"Prototype {p}: PD+ with draws from each model's covariance")))
     if not parts:
-        return ""
+        return ("<h2>Robustness to the identification's uncertainty</h2><p class='note'>Not run in this study "
+                "(it adds 52 runs per model and prototype): <code>workbench study --robustness-draws 50</code> "
+                "adds Models 1-3 of the first seed per prototype on one figure; <code>workbench robustness "
+                "MODEL</code> runs one model with its sensitivity table.</p>")
     return ("<h2>Robustness to the identification's uncertainty</h2><p class='note'>Each model of the first "
             "identification seed, drawn from its estimate and covariance (the identification's weighted least "
             "squares), run as the PD+ controller's model in the study's loop (test trajectory 1): which model's "

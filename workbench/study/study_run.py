@@ -89,7 +89,9 @@ class StudyOptions:
         Step each run's FMUs in a child of its worker (a crashing FMU fails that run only).
     robustness_draws : int
         Draws per model of the robustness section (:mod:`.robustness`: Models 1-3 of the first seed per
-        prototype, in the matrix's base scenario; into ``output/robustness/``); 0: none.
+        prototype, in the matrix's base scenario; into ``output/robustness/``); 0: none, the default.
+        Off by default for time: 50 draws add 3 x 3 x 52 runs of 10 s to the study's 180 (about three
+        times its runtime), against the study's time targets; ``workbench study --robustness-draws 50``.
     """
 
     matrix: Path = field(default_factory=default_matrix)
@@ -103,7 +105,7 @@ class StudyOptions:
     report_only: bool = False
     timeout: float | None = None
     isolate: bool = True
-    robustness_draws: int = 50
+    robustness_draws: int = 0
 
 
 @dataclass(frozen=True)

@@ -396,6 +396,12 @@ def _run_drive(fmu_dir, commands, h=1e-3, **switches):
     return np.array(out), np.array(measured)
 
 
+def _drive_offsets(rig, seed=0):
+    """The drives' current-sensor offsets of a seed (N), as the drive FMU draws them."""
+    m = rig.measurement
+    return m.rated_force * m.current_offset * np.random.Generator(np.random.PCG64(seed)).standard_normal(3)
+
+
 def test_drive_fmu_against_its_definition(rig, fmu_dir):
     d = rig.drive
     h = 1e-3
@@ -423,14 +429,15 @@ def test_drive_fmu_against_its_definition(rig, fmu_dir):
             y[i], mean = lag_step(y[i], cmd, h, d.time_constant)
             row.append(mean)
         expected.append(row)
-    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)  # same arithmetic: rounding only
-    assert np.max(np.abs(got)) <= d.force_limit
-    # every effect off: the force is the command, exactly
+    off = _drive_offsets(rig)
+    np.testing.assert_allclose(got, np.array(expected) - off, rtol=0, atol=1e-9)  # same arithmetic: rounding only
+    assert np.max(np.abs(got + off)) <= d.force_limit
+    # every effect off: the force is the command less the offset (to the subtraction's rounding)
     plain, _ = _run_drive(fmu_dir, commands, h, lag=False, saturation=False, quantisation=False, delay=False)
-    np.testing.assert_array_equal(plain, commands)
+    np.testing.assert_allclose(plain, commands - off, rtol=0, atol=1e-9)
     # lag only: after one 1 ms step the lag (T = 80 us) has settled to exp(-12.6) = 3e-6 of a jump
     lag_only, _ = _run_drive(fmu_dir, commands, h, saturation=False, quantisation=False, delay=False)
-    np.testing.assert_allclose(lag_only[2:], commands[2:], rtol=0,
+    np.testing.assert_allclose(lag_only[2:] + off, commands[2:], rtol=0,
                                atol=2 * np.max(np.abs(np.diff(commands, axis=0))) * d.time_constant / h)
 
 
@@ -441,7 +448,7 @@ def test_drive_folds_back_to_its_continuous_force_after_the_peak_time(rig, fmu_d
     hold, after = 3.0, 27.0  # s: past the peak time, then long against the thermal time constant (6.95 s)
     commands = np.full((int(round((hold + after) / h)), 3), 2.0 * d.force_limit)  # asks twice the peak
     got, _ = _run_drive(fmu_dir, commands, h, lag=False, quantisation=False, delay=False)
-    f = got[:, 0]
+    f = got[:, 0] + _drive_offsets(rig)[0]  # the sensed force, which the limit bounds
     first_fold = int(np.argmax(f < d.force_limit))
     # theta = 4 (1 - exp(-t / tau)) reaches 1 at peak_time; theta moves once per step, so the limit
     # folds back within one step of it
@@ -454,7 +461,7 @@ def test_drive_folds_back_to_its_continuous_force_after_the_peak_time(rig, fmu_d
     assert np.sqrt(np.mean(tail ** 2)) == pytest.approx(d.continuous_force, rel=2e-3)
     # with the saturation off, no limit at all
     free, _ = _run_drive(fmu_dir, commands[:10], h, lag=False, quantisation=False, delay=False, saturation=False)
-    np.testing.assert_array_equal(free, commands[:10])
+    np.testing.assert_allclose(free + _drive_offsets(rig), commands[:10], rtol=0, atol=1e-9)
 
 
 def test_drive_force_from_current_has_the_stated_noise(rig, fmu_dir):
@@ -467,8 +474,10 @@ def test_drive_force_from_current_has_the_stated_noise(rig, fmu_dir):
     # 4000 samples: the sample std is within 5 % of sigma (relative standard error 1.1 %)
     assert np.all(np.abs(err.std(axis=0) / sigma - 1) < 0.05)
     # each drive's constant offset: the mean error, known to sigma / sqrt(n) = 0.1 N; its size is
-    # a draw of N(0, (0.01 rated)^2) = 13.6 N: below 5 of those
+    # a draw of N(0, (0.01 rated)^2) = 13.6 N: below 5 of those; and it is the offset the produced
+    # force lacks (one chain): the command less the produced force, within 5 sigma / sqrt(n)
     offsets = err.mean(axis=0)
+    np.testing.assert_allclose(offsets, commands[0] - f[0], rtol=0, atol=5 * sigma / np.sqrt(n))
     assert np.all(np.abs(offsets) < 5 * m.current_offset * m.rated_force)
     assert np.ptp(offsets) > 10 * sigma / np.sqrt(n)  # three different offsets, not one
 
@@ -527,8 +536,17 @@ def test_rig_with_every_effect_off_is_prototype3(tmp_path, fmu_dir):
         record = ["plant.q1", "plant.q2", "plant.q3", "plant.dq1", "plant.dq2", "plant.dq3", "ctrl.tau1", "ctrl.tau2", "ctrl.tau3"]
         fmus.traj.parameters.trajectory_file = "{traj}"
     """)
+    from workbench.plant.drives import save_drive_offsets
+
+    # the same drives on both sides: Prototype 3's plant gets the rig drive's current-sensor offsets (seed 5)
+    drives = save_drive_offsets(tmp_path / "drives.toml", _drive_offsets(load_rig("rig"), 5))
+    p3 = write(tmp_path / "p3_drives.toml", f"""
+        extends = "{p3}"
+        fmus.plant.parameters.drives = "{drives}"
+    """)
     off = write(tmp_path / "rig_off.toml", f"""
         extends = "{RIG_SCENARIO}"
+        fmus.drive.parameters.seed = 5
         stop = 1.5
         record = ["plant.q1", "plant.q2", "plant.q3", "plant.dq1", "plant.dq2", "plant.dq3", "ctrl.tau1", "ctrl.tau2", "ctrl.tau3"]
         fmus.traj.parameters.trajectory_file = "{traj}"

@@ -278,7 +278,8 @@ def _substitute(path: Path, run_where: str, value: Any, coords: dict[str, str],
     return out
 
 
-def load_matrix(path: str | Path, only: dict | None = None, variables: dict[str, str] | None = None) -> Matrix:
+def load_matrix(path: str | Path, only: dict | None = None, variables: dict[str, str] | None = None,
+                exclude: list[dict] | None = None) -> Matrix:
     """Read a matrix file and expand it into runs (not yet validated as scenarios).
 
     Parameters
@@ -286,6 +287,10 @@ def load_matrix(path: str | Path, only: dict | None = None, variables: dict[str,
     path : path-like
     only : dict, optional
         Axis name -> value names to keep (``{"seed": ["0"]}``: one seed).
+    exclude : list of dict, optional
+        More ``[[exclude]]`` entries (axis name -> value name or list of
+        them), as the file's own: the study drops the Model 2 runs of a seed
+        without a Model 2.
     variables : dict, optional
         Values of ``{name}`` placeholders that are not axes (an axis of the
         same name takes precedence).
@@ -333,7 +338,7 @@ def load_matrix(path: str | Path, only: dict | None = None, variables: dict[str,
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", aname):
             raise ScenarioError(f"{path}: axes.{aname}: an axis name of letters, digits and underscores")
         axes.append(_parse_axis(path, aname, spec, base, base_path))
-    excludes = _excludes(path, data.get("exclude", []), axes)  # checked against the whole axes
+    excludes = _excludes(path, list(data.get("exclude", [])) + list(exclude or []), axes)  # checked against the whole axes
     for aname, keep in (only or {}).items():
         hit = [a for a in axes if a.name == aname]
         if not hit:

@@ -1,14 +1,16 @@
-"""The ``workbench identify`` subcommand: simulate, identify Model 1 and Model 2, write models and report.
+"""The ``workbench identify`` subcommand: simulate, identify Models 1, 2 and 3, write models and report.
 
 ``workbench identify --prototype N -o DIR`` writes ``DIR/data/*.npz`` (the
-simulated runs), ``DIR/complete.toml`` and ``DIR/reduced.toml`` (model files
+simulated runs), ``DIR/complete.toml`` (Model 1), ``DIR/reduced.toml``
+(Model 2, when the loop found a feasible set) and ``DIR/consistent.toml``
+(Model 3, ours) (model files
 of :mod:`workbench.robot.model`), ``DIR/report.md`` and ``DIR/report.html``
 (self-contained, the figure embedded), ``DIR/parameters.csv`` and
 ``DIR/fig8.png``, and prints where the reports are. The runs go through the
 co-simulation engine (:mod:`workbench.experiments.runs`); the job is
 :func:`workbench.experiments.job.identify_prototype`.
 ``--reuse-data`` identifies from the runs already in ``DIR/data``;
-``--install`` also writes the two models and the report to
+``--install`` also writes the models and the report to
 ``models/identified/prototypeN/``, where the controllers find them.
 ``--prototype rig`` (or another rig file) runs the experiments on the rig
 through its own loop and measurement chain (engine ``"rig"``; ``--seed`` is
@@ -25,18 +27,21 @@ __all__ = ["add_subcommand", "run_identify"]
 
 def add_subcommand(subparsers) -> None:
     """Add ``identify`` to the CLI."""
-    p = subparsers.add_parser("identify", help="identify Model 1 and Model 2 of a prototype, with a report",
+    p = subparsers.add_parser("identify", help="identify Models 1, 2 and 3 of a prototype, with a report",
                               description="Simulate the identification runs on the virtual prototype, identify the base "
-                                          "parameters (Model 1) and reduce them to a feasible set (Model 2).")
+                                          "parameters (Model 1), reduce them to a feasible set (Model 2, the paper's "
+                                          "Fig. 1 loop) and move Model 1 to the nearest consistent point (Model 3).")
     p.add_argument("--prototype", required=True, help="1, 2, 3 or a prototype file")
     p.add_argument("-o", "--output", default=None, help="output folder (default: identify-<prototype>)")
     p.add_argument("--reuse-data", action="store_true", help="identify from DIR/data instead of simulating again")
     p.add_argument("--noise-free", action="store_true", help="identify from the plant's exact states and forces")
     p.add_argument("--seed", type=int, default=0, help="seed of the measurement noise and the drives' offsets (default 0)")
     p.add_argument("--noise-level", type=float, default=1.0, metavar="X",
-                   help="scale of the prototype's measurement chain (encoder step, current noise and offset; default 1)")
-    p.add_argument("--no-simplify", action="store_true",
-                   help="skip the simplification step of Fig. 1 (symmetric legs, straight rods)")
+                   help="scale of the encoder step and the current noise of the prototype's measurement chain "
+                        "(default 1; the current sensors' offset stays at its level)")
+    p.add_argument("--simplify", action="store_true",
+                   help="apply the symmetry ties of Fig. 1's simplification step (symmetric legs, straight rods); "
+                        "off by default: the paper's 28 base parameters")
     p.add_argument("--workers", type=int, default=2, help="processes for the simulated runs (default 2)")
     p.add_argument("--install", action="store_true", help="also write the models and the report to models/identified/<prototype>/")
     p.set_defaults(func=run_identify)
@@ -52,7 +57,7 @@ def run_identify(args: argparse.Namespace) -> int:
     from workbench.experiments.report import html_path
 
     job = IdentifyJob(prototype=args.prototype, output=Path(args.output) if args.output else None, seed=args.seed,
-                      noise_level=args.noise_level, noise_free=args.noise_free, simplify=not args.no_simplify,
+                      noise_level=args.noise_level, noise_free=args.noise_free, simplify=args.simplify,
                       reuse_data=args.reuse_data, workers=args.workers, install=args.install)
     console = Console(stderr=True)
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}%"),
@@ -79,9 +84,12 @@ def run_identify(args: argparse.Namespace) -> int:
             progress.update(steps[0], total=1, completed=1, description="identified")
     result = res.identification
     red = result.reduction
+    m2 = (f"Model 2 {result.reduced.size} parameters ({', '.join(result.reduced.keys)}), "
+          f"{100 * result.validation_error[red.reduced_index]:.3g} %" if result.reduced is not None
+          else f"Model 2: none ({red.describe()})")
     print(f"{result.prototype.name}: Model 1 {result.complete.size} parameters, held-out force error "
-          f"{100 * result.validation_error[0]:.3g} %; Model 2 {result.reduced.size} parameters "
-          f"({', '.join(result.reduced.keys)}), {100 * result.validation_error[red.reduced_index]:.3g} %")
+          f"{100 * result.validation_error[0]:.3g} %; {m2}; Model 3 (ours, Model 1 made consistent) "
+          f"{100 * result.consistent_error[0]:.3g} %")
     what = "loading the data" if args.reuse_data else "simulation"
     print(f"report: {res.report} and {html_path(res.report)}   ({what} {res.simulation_time_s:.1f} s, "
           f"identification {res.identification_time_s:.1f} s)")

@@ -85,5 +85,18 @@ def _verdict_lines(path: Path) -> list[str]:
             rows = list(csv.DictReader(fh))
     except OSError:
         return []
-    return [f"prototype {r['prototype']}: {r['verdict']} (Model 2 vs Model 1 {float(r['mean_percent']):+.2f} %, "
-            f"paper {float(r['paper_percent']):+.1f} %)" for r in rows if r.get("mean_percent") not in ("", "-")]
+    names = {"reduced vs complete": "Model 2 vs Model 1", "consistent vs complete": "Model 3 (ours) vs Model 1",
+             "consistent vs reduced": "Model 3 vs Model 2"}
+    out = []
+    for r in rows:
+        what = names.get(r.get("comparison", "reduced vs complete"), r.get("comparison", ""))
+        if r.get("mean_percent") in ("", "-", None):
+            out.append(f"prototype {r['prototype']}: {what}: no seeds to compare")
+            continue
+        ci = (f" [{float(r['ci95_low']):+.2f}, {float(r['ci95_high']):+.2f}]" if r.get("ci95_low") not in ("", "-", None)
+              else "")
+        paper = (f", paper {float(r['paper_percent']):+.1f} %" + (f": {r['size']}" if r.get("size") else "")
+                 if r.get("paper_percent") not in ("", "-", None) else "")
+        out.append(f"prototype {r['prototype']}: {what} {float(r['mean_percent']):+.2f} %{ci} over {r['n_seeds']} "
+                   f"seeds: {r['verdict']}{paper}")
+    return out

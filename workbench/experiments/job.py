@@ -2,8 +2,9 @@
 
 :class:`IdentifyJob` is the typed description of the job (the command line's
 flags, one field each); :func:`identify_prototype` simulates (or reloads) the
-runs, identifies Model 1 and Model 2 (:func:`~workbench.experiments.pipeline.identify`)
-and writes ``complete.toml``, ``reduced.toml`` and the report
+runs, identifies Models 1, 2 and 3 (:func:`~workbench.experiments.pipeline.identify`)
+and writes ``complete.toml``, ``reduced.toml`` (only when the loop found a
+feasible set; a stale one is removed), ``consistent.toml`` and the report
 (:mod:`workbench.experiments.report`) into the output folder.
 """
 
@@ -44,7 +45,8 @@ class IdentifyJob:
     noise_free : bool
         Identify from the plant's exact states and forces.
     simplify : bool
-        Run the simplification step of Fig. 1 (symmetric legs, straight rods).
+        Apply the symmetry ties of Fig. 1's simplification step (symmetric
+        legs, straight rods); off by default (the paper's 28 base parameters).
     reuse_data : bool
         Identify from the runs already in ``output/data``.
     workers : int
@@ -58,7 +60,7 @@ class IdentifyJob:
     seed: int = 0
     noise_level: float = 1.0
     noise_free: bool = False
-    simplify: bool = True
+    simplify: bool = False
     reuse_data: bool = False
     workers: int = 2
     install: bool = False
@@ -75,14 +77,14 @@ class IdentifyJob:
                 raise IdentificationError(f"--noise-level {level:g}: the rig measures through its own chain "
                                           "(its file's levels); expected 1")
             options = replace(options, experiment=replace(options.experiment, engine="rig", drive_seed=self.seed))
-        if not self.simplify:
-            options = replace(options, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
+        if self.simplify:
+            options = replace(options, simplify=SimplificationOptions.both())
         return options
 
     def header(self) -> str:
         """The provenance line written at the top of the model files."""
         return (f"Identified by `workbench identify --prototype {self.prototype}`"
-                f"{' --noise-free' if self.noise_free else ''}{'' if self.simplify else ' --no-simplify'}"
+                f"{' --noise-free' if self.noise_free else ''}{' --simplify' if self.simplify else ''}"
                 f" (seed {self.seed}, noise level {self.noise_level:g}); see the report of that run.")
 
 
@@ -145,15 +147,22 @@ def identify_prototype(job: IdentifyJob, *, on_simulation: Callable[[str, float]
     result = identify(proto, records, options, progress=on_step)
     t_id = time.perf_counter() - t0 - t_sim
     header = job.header()
-    save_model(result.complete, out / "complete.toml", header=header)
-    save_model(result.reduced, out / "reduced.toml", header=header)
-    report = write_report(result, out)
+    report = _write_models(result, out, header)
     if job.install:
-        dest = models_dir() / "identified" / proto.name
-        save_model(result.complete, dest / "complete.toml", header=header)
-        save_model(result.reduced, dest / "reduced.toml", header=header)
-        write_report(result, dest)
+        _write_models(result, models_dir() / "identified" / proto.name, header)
     return IdentifiedPrototype(result, out, report, t_sim, t_id)
+
+
+def _write_models(result: Identification, folder: Path, header: str) -> Path:
+    """The three models (Model 2 only when there is one, a stale file removed) and the report into ``folder``."""
+    for kind, model in (("complete", result.complete), ("reduced", result.reduced), ("consistent", result.consistent)):
+        if model is not None:
+            save_model(model, folder / f"{kind}.toml", header=header)
+        else:
+            (folder / f"{kind}.toml").unlink(missing_ok=True)
+    return write_report(result, folder)
+
+
 
 
 def is_rig_file(spec: str) -> bool:

@@ -6,8 +6,9 @@ A :class:`Record` is one run of :mod:`workbench.experiments.runs` (or one read b
 Measurements (:func:`measure`), the choices written down: the measurement
 chain of a real drive, its levels from the prototype file's ``[measurement]``
 table (:class:`~workbench.robot.prototype.MeasurementChain`, each value with
-its source there), all scaled by one ``level`` (1: as stated; the noise
-sweep varies it):
+its source there); the encoder step and the white noise scaled by one
+``level`` (1: as stated; the noise sweep varies it), the offset by its own
+``offset_level`` (1: as stated; fixed in the sweep):
 
 * the slider position is the motor encoder's count times the lead per count
   (1.25 um for the paper's prototypes): the plant's exact position rounded
@@ -18,7 +19,12 @@ sweep varies it):
   seeded white noise (``current_noise`` of the rated force) plus a constant
   offset per drive (``current_offset`` of the rated force, standard
   deviation of a Gaussian draw made once per seed: the same drives run all
-  the experiments of one identification).
+  the experiments of one identification, :func:`drive_offsets`). The chain
+  is one chain: the offset is the current sensor's, which the drive's
+  current loop regulates against, so the force the drive produces in a
+  control loop is its command less the same offset (the study gives the
+  plant those drives; :mod:`workbench.plant.drives` says why, and why the
+  offset cannot be estimated as a parameter on this robot).
 * Zero-phase low-pass filter: 4th-order Butterworth, cut-off 15 Hz, applied
   forwards and backwards (``scipy.signal.filtfilt``) to the positions; ``dq``
   and ``ddq`` by central differences (``numpy.gradient``) of the filtered
@@ -57,6 +63,7 @@ __all__ = [
     "Samples",
     "measure",
     "drive_readings",
+    "drive_offsets",
     "exact_samples",
     "trajectory_digest",
     "save_record",
@@ -76,14 +83,19 @@ class NoiseOptions:
     Attributes
     ----------
     level : float
-        Multiplier of every level of the prototype's measurement chain (encoder
-        step, current noise, current offset); 0 measures exactly.
+        Multiplier of the encoder step and the current noise of the
+        prototype's measurement chain; 0: exact positions, no white noise.
     seed : int
         Seed of the noise and of the drives' offsets.
+    offset_level : float
+        Multiplier of the current sensors' offset (its own axis: the offset
+        is a property of the drives that also control, not noise; the sweep
+        keeps it at 1).
     """
 
     level: float = 1.0
     seed: int = 0
+    offset_level: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -166,6 +178,14 @@ def _check_record(record: Record) -> None:
             raise IdentificationError(f"data {record.name}: {key} has shape {getattr(record, key).shape}, expected ({n}, 3)")
 
 
+def drive_offsets(chain: MeasurementChain, noise: NoiseOptions = NoiseOptions()) -> np.ndarray:
+    """The three current-sensor offsets (N) of the drives of a seed: drawn from the seed alone, scaled by ``offset_level``."""
+    if not noise.offset_level >= 0:
+        raise IdentificationError(f"measurement: offset level {noise.offset_level!r}, expected a number >= 0")
+    draw = np.random.default_rng([noise.seed, 1_000_003]).normal(0.0, 1.0, 3)
+    return draw * (noise.offset_level * chain.current_offset * chain.rated_force)
+
+
 def drive_readings(record: Record, chain: MeasurementChain, noise: NoiseOptions = NoiseOptions(),
                    stream: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """What the drives read during a run, before any filtering: encoder positions and forces from current.
@@ -177,7 +197,7 @@ def drive_readings(record: Record, chain: MeasurementChain, noise: NoiseOptions 
         the chain's step; exact at level 0).
     tau : ndarray, shape (N, 3)
         The applied forces plus white noise and a constant offset per drive
-        (drawn from the seed alone, so the same in every run of that seed).
+        (:func:`drive_offsets`: the same in every run of that seed).
     """
     _check_record(record)
     if record.measured:
@@ -186,12 +206,11 @@ def drive_readings(record: Record, chain: MeasurementChain, noise: NoiseOptions 
     if not noise.level >= 0:
         raise IdentificationError(f"measurement: level {noise.level!r}, expected a number >= 0")
     rng = np.random.default_rng([noise.seed, stream])
-    offsets = np.random.default_rng([noise.seed, 1_000_003]).normal(0.0, 1.0, 3)
+    offsets = drive_offsets(chain, noise)
     step = noise.level * chain.position_step
     q = np.round(record.q / step) * step if step > 0 else record.q.copy()
     f_rated = chain.rated_force
-    tau = (record.tau + rng.normal(0.0, 1.0, record.tau.shape) * (noise.level * chain.current_noise * f_rated)
-           + offsets * (noise.level * chain.current_offset * f_rated))
+    tau = record.tau + rng.normal(0.0, 1.0, record.tau.shape) * (noise.level * chain.current_noise * f_rated) + offsets
     return q, tau
 
 

@@ -1,4 +1,4 @@
-"""The identification pipeline of one prototype: data, base parameters, Model 1, reduction to Model 2, validation.
+"""The identification pipeline of one prototype: data, base parameters, Models 1, 2 and 3, validation.
 
 The records come from :mod:`.data` (the trajectories run on the plant);
 :func:`identify` turns them into models: measured samples (:mod:`.measurement`), base
@@ -6,11 +6,26 @@ parameters (:mod:`workbench.identification.base`), the Fig. 1 loop
 (:mod:`workbench.identification.reduction`) and the
 relative force-prediction error of every step on the held-out trajectory
 (Fig. 8). The result holds everything the report needs.
+
+The three models, each named for what it is:
+
+* Model 1 (``complete``), the paper's complete model: every base
+  parameter (28 without the symmetry ties), weighted least squares.
+* Model 2 (``reduced``), the paper's relevant set: the Fig. 1 loop on
+  Model 1, the kept estimate judged as identified (the sign rule, then a
+  consistent standard set whose image equals the kept values, the removed
+  parameters free in that check; the controller sets them to zero). Its
+  values are its own least-squares estimate, unshifted. When the loop
+  reaches its floor without a feasible set there is no Model 2: the
+  identification says so and the study runs no Model 2 for that seed.
+* Model 3 (``consistent``), ours: Model 1 moved to the nearest physically
+  consistent point (least Mahalanobis distance under Model 1's
+  covariance, all parameters kept). Not the paper's Model 2.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -35,6 +50,7 @@ from workbench.identification.reduction import (
     ReductionOptions,
     ReductionResult,
     SDPOptions,
+    consistent_point,
     reduce_parameters,
     sdp_check,
     sign_check,
@@ -78,11 +94,13 @@ class IdentificationOptions:
     noise : NoiseOptions
         Scale (``level``) of the prototype's measurement chain and the seed.
     simplify : SimplificationOptions
-        The simplification step of Fig. 1 (symmetric legs, straight rods: on,
-        as in the paper).
+        The simplification step of Fig. 1 (symmetric legs, straight rods):
+        off by default, the paper's models have the 28 untied base parameters.
     sdp : SDPOptions
-        Feasibility in the paper's sense: removed parameters at zero, kept
-        ones within 3 standard deviations of a physically consistent set.
+        The physical bounds of the feasibility check and of Model 3's projection.
+    reduction : ReductionOptions
+        The loop; its floor is one parameter, and reaching it without a
+        feasible set is reported (no Model 2), not an error.
     """
 
     trajectories: tuple[str, ...] = IDENT_TRAJECTORIES
@@ -110,16 +128,19 @@ class Identification:
     prototype : Prototype
     base : BaseParameters
     reduction : ReductionResult
-        Its step 0 is Model 1; ``reduction.reduced`` is Model 2.
-    complete, reduced : DynamicModel
-        Model 1 (the weighted least-squares estimate) and Model 2 (the
-        nearest physically consistent point within ``sdp.n_std`` standard
-        deviations of its estimate, removed parameters at zero).
-    reduced_estimate : ndarray
-        Model 2's weighted least-squares values before that projection.
+        Its step 0 is Model 1; ``reduction.reduced`` is Model 2 (None when
+        the loop reached its floor without a feasible set).
+    complete, reduced, consistent : DynamicModel
+        Model 1 (the weighted least-squares estimate of every base
+        parameter), Model 2 (the first feasible set of the loop at its own
+        estimate; None when there is none) and Model 3 (Model 1 at the
+        nearest physically consistent point). Each carries its covariance.
     reduced_checks : tuple of FeasibilityCheck
-        The checks of Model 2's set; the semidefinite one holds the
-        consistent point (``point.phi``) whose image Model 2 is.
+        The checks of Model 2's set (empty without Model 2); the semidefinite
+        one holds the consistent standard set (``point.phi``) whose image its
+        kept values are, the removed parameters free.
+    consistent_check : FeasibilityCheck
+        The projection that gives Model 3 (``point.phi``: its standard set).
     true_base : ndarray
         True values of the base parameters (Fc, Fv: the linear part of the
         prototype's friction law).
@@ -129,19 +150,19 @@ class Identification:
         per reduction step.
     validation_error_exact : ndarray
         The same against the plant's exact states and forces, every sample.
-    reduced_error : tuple of float
-        Model 2's held-out relative errors (measured, exact) at its
-        consistent values (``validation_error`` holds the estimates').
+    consistent_error : tuple of float
+        Model 3's held-out relative errors (measured, exact).
     held_out_force_rms : float
         RMS of the plant's exact forces on the held-out run (N): times
         ``validation_error_exact``, the RMS force error in newtons.
-    complete_check : FeasibilityCheck
-        The strict semidefinite check of Model 1 (reported: the paper finds
-        models above 12 parameters infeasible).
+    complete_check : tuple of FeasibilityCheck
+        The loop's own check of Model 1 (sign rule, then the semidefinite
+        check with nothing removed): its first step's checks.
     least_eigenvalue : dict
         Least eigenvalue of the rigid-body mass matrix ``M - diag(J)`` (kg)
         over ``eigen_poses`` random workspace poses, for ``complete``,
-        ``reduced`` and ``true``.
+        ``reduced`` (its removed parameters at zero, as the controller uses
+        it; absent without Model 2), ``consistent`` and ``true``.
     n_samples : int
     """
 
@@ -149,18 +170,25 @@ class Identification:
     base: BaseParameters
     reduction: ReductionResult
     complete: DynamicModel
-    reduced: DynamicModel
+    reduced: DynamicModel | None
+    consistent: DynamicModel
     true_base: np.ndarray
     validation_error: np.ndarray
     validation_error_exact: np.ndarray
-    reduced_error: tuple
+    consistent_error: tuple
     held_out_force_rms: float
-    complete_check: FeasibilityCheck
+    complete_check: tuple
+    consistent_check: FeasibilityCheck
     least_eigenvalue: dict
-    reduced_estimate: np.ndarray
     reduced_checks: tuple
     n_samples: int
     options: IdentificationOptions = field(default_factory=IdentificationOptions, compare=False)
+
+    @property
+    def models(self) -> dict:
+        """The identified models by kind (``complete``, ``reduced`` when there is one, ``consistent``)."""
+        out = {"complete": self.complete, "reduced": self.reduced, "consistent": self.consistent}
+        return {k: m for k, m in out.items() if m is not None}
 
     def to_pandas(self):
         """The base parameters as a :class:`pandas.DataFrame` indexed by key (the columns of ``parameters.csv``)."""
@@ -231,12 +259,13 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
     keys, combos = base.keys, base.combinations
 
     def check(kept, res) -> list[FeasibilityCheck]:
-        # The semidefinite check decides. The paper's sign check is reported beside it: on the raw estimate it
-        # would refuse a value one standard deviation below zero that the 3-std band of the strict check allows.
-        return [
-            sign_check(res.values, [combos[i] for i in kept], [keys[i] for i in kept], decides=False),
-            sdp_check(base.mapping, kept, res.values, res.std, options.sdp, ties=base.ties, covariance=res.covariance),
-        ]
+        # The paper's reading, on the kept estimate as identified: the sign rule first (cheap); only when it
+        # holds, the semidefinite check (a consistent standard set whose image equals the kept values, the
+        # removed parameters free). No slack and no zero for the removed ones (see SDPOptions for why).
+        sign = sign_check(res.values, [combos[i] for i in kept], [keys[i] for i in kept])
+        if not sign.feasible:
+            return [sign, FeasibilityCheck("sdp", False, ("not run: the sign rule fails",), "skipped")]
+        return [sign, sdp_check(base.mapping, kept, res.values, options.sdp, ties=base.ties)]
 
     def on_step(step):
         say(f"reduction: {len(step.kept)} parameters" + (" (feasible)" if step.feasible else ""))
@@ -257,11 +286,12 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
         "data": "noise-free plant states" if options.noise_free else "noisy, filtered measurements",
         "measurement": _describe_chain(prototype, options),
         "noise_level": options.noise.level,
+        "offset_level": options.noise.offset_level,
         "noise_seed": options.noise.seed,
         "simplification": options.simplify.describe(),
-        "feasibility_rule": (f"removed base parameters {options.sdp.removed}; kept within {options.sdp.n_std:g} std of "
-                             f"a consistent set (pseudo-inertias PSD, masses >= {options.sdp.min_mass:g} kg, "
-                             "J, Fc, Fv >= 0); the paper's sign check reported beside it"),
+        "feasibility_rule": ("the kept estimate as identified: the sign rule, then a physically consistent standard "
+                             f"set (pseudo-inertias PSD, masses >= {options.sdp.min_mass:g} kg, J, Fc, Fv >= 0) whose "
+                             "image equals the kept values, the removed base parameters free; no slack"),
         "filter": f"Butterworth order {options.filter.order}, cut-off {options.filter.cutoff} Hz, filtfilt; central differences; "
                   f"trim {options.filter.trim} s, decimate by {options.filter.decimate}, equations with |dq| < {options.filter.min_speed} m/s left out",
         "controller": options.experiment.describe(),
@@ -269,95 +299,78 @@ def identify(prototype: Prototype, records: dict[str, Record], options: Identifi
         "base_seed": options.base.seed,
         "base_rank": base.rank,
         "samples": int(ident.size),
+        "reduction_sizes": [len(s.kept) for s in red.steps],
+        "validation_error": [float(e) for e in errs],
+        "reduction": red.describe(),
         "versions": _versions(),
     }
 
     weights = base.weights
 
-    def model(step, kind: str, values: np.ndarray, extra: dict) -> DynamicModel:
-        idx = list(step.kept)
+    def model(kept, kind: str, values: np.ndarray, std: np.ndarray, cov: np.ndarray, extra: dict) -> DynamicModel:
+        idx = list(kept)
         prov = dict(provenance)
-        prov["held_out_relative_error"] = errs[red.steps.index(step)]
         prov.update(extra)
         return DynamicModel(
             name=f"{prototype.name}-{kind}", kind=kind,
             keys=tuple(keys[i] for i in idx), columns=tuple(base.columns[i] for i in idx),
-            values=np.array(values), std=np.array(step.result.std),
+            values=np.array(values), std=np.array(std),
             combinations=tuple(combos[i] for i in idx), smoothing_velocity=SMOOTHING_VELOCITY,
             prototype=prototype.name, provenance=prov,
             weights=tuple(weights[i] for i in idx) if weights else (),
+            covariance=np.array(cov),
         )
 
-    say("feasibility of Model 1")
-    c1 = sdp_check(base.mapping, red.complete.kept, red.complete.result.values, red.complete.result.std, options.sdp,
-                   ties=base.ties, covariance=red.complete.result.covariance)
-    if red.feasible_found:
+    def verdict_text(checks) -> str:
+        return "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible'}"
+                         + (f" ({c.violations[0]})" if c.violations else "") for c in checks)
+
+    c1 = red.complete.checks
+    r1 = red.complete.result
+    complete = model(red.complete.kept, "complete", r1.values, r1.std, r1.covariance, {
+        "feasibility": "the loop's check of the complete set: " + verdict_text(c1),
+        "held_out_relative_error": errs[0]})
+    reduced = None
+    reduced_checks: tuple = ()
+    if red.reduced is not None:
         reduced_checks = red.reduced.checks
-    else:
-        red, reduced_checks = _fallback(red, base, options)
-    point = next(c.point for c in reduced_checks if c.name == "sdp")
-    shift = float(np.max(np.abs(point.shift_std))) if point.shift_std.size else 0.0
-    complete = model(red.complete, "complete", red.complete.result.values, {
-        "feasibility": f"strict check: {'feasible' if c1.feasible else 'infeasible'}"
-                       + (f" ({c1.violations[0]})" if c1.violations else ""),
-        "reduction_sizes": [len(s.kept) for s in red.steps],
-        "validation_error": [float(e) for e in errs]})
-    reduced = model(red.reduced, "reduced", point.values, {
-        "feasibility": red.fallback or "; ".join(f"{c.name}: {'feasible' if c.feasible else 'infeasible'}"
-                                                for c in reduced_checks),
-        "feasible_set_found": red.feasible_found,
-        "values": f"the nearest physically consistent point to the least-squares estimate: largest shift "
-                  f"{shift:.3g} std (bound {options.sdp.n_std:g})",
-        "estimate": [float(v) for v in red.reduced.result.values]})
-    kidx = list(red.reduced.kept)
-    reduced_error = (relative_error((w_val[:, :, kidx] @ reduced.values)[mask_val], held.tau[mask_val]),
-                     relative_error(w_val_x[:, :, kidx] @ reduced.values, held_exact.tau))
+        rr = red.reduced.result
+        point = next(c.point for c in reduced_checks if c.name == "sdp")
+        reduced = model(red.reduced.kept, "reduced", rr.values, rr.std, rr.covariance, {
+            "feasibility": "the loop's check: " + verdict_text(reduced_checks),
+            "feasible_set_found": True,
+            "values": "the reduced set's own weighted least-squares estimate, unshifted; the removed base parameters "
+                      "are zero in the model (a consistent standard set has them at up to "
+                      f"{point.removed_residual:.3g} in magnitude)",
+            "covariance": "the reduced set's weighted least-squares covariance",
+            "held_out_relative_error": errs[red.reduced_index]})
+    say("Model 3: the nearest consistent point to Model 1")
+    c3 = consistent_point(base.mapping, r1.values, r1.covariance, options.sdp, ties=base.ties)
+    if not c3.feasible:
+        raise IdentificationError(f"Model 3: {'; '.join(c3.violations)}")
+    shift = float(np.max(np.abs(c3.point.shift_std)))
+    all_idx = list(red.complete.kept)
+    consistent_error = (relative_error((w_val[:, :, all_idx] @ c3.point.values)[mask_val], held.tau[mask_val]),
+                        relative_error(w_val_x[:, :, all_idx] @ c3.point.values, held_exact.tau))
+    consistent = model(red.complete.kept, "consistent", c3.point.values, r1.std, r1.covariance, {
+        "feasibility": "physically consistent by construction (the image of the standard set found)",
+        "values": ("ours, not the paper's Model 2: Model 1 moved to the nearest physically consistent point (least "
+                   f"Mahalanobis distance under Model 1's covariance); largest shift {shift:.3g} std"),
+        "covariance": ("Model 1's weighted least-squares covariance: the projection is not linear (its active "
+                       "constraints change with the estimate), so a draw of Model 3 is the projection of a draw of "
+                       "Model 1 from this covariance"),
+        "held_out_relative_error": consistent_error[0]})
     say("mass matrices")
     eig = {kind: least_rigid_body_eigenvalue(m, g, options.eigen_poses)
-           for kind, m in (("complete", complete), ("reduced", reduced), ("true", true_model(prototype)))}
+           for kind, m in (("complete", complete), ("reduced", reduced), ("consistent", consistent),
+                           ("true", true_model(prototype))) if m is not None}
     return Identification(
-        prototype=prototype, base=base, reduction=red, complete=complete, reduced=reduced,
+        prototype=prototype, base=base, reduction=red, complete=complete, reduced=reduced, consistent=consistent,
         true_base=true_base, validation_error=np.array(errs), validation_error_exact=np.array(errs_x),
-        reduced_error=reduced_error, held_out_force_rms=float(np.sqrt(np.mean(held_exact.tau ** 2))),
-        complete_check=c1, least_eigenvalue=eig, reduced_estimate=np.array(red.reduced.result.values),
+        consistent_error=consistent_error, held_out_force_rms=float(np.sqrt(np.mean(held_exact.tau ** 2))),
+        complete_check=tuple(c1), consistent_check=c3, least_eigenvalue=eig,
         reduced_checks=tuple(reduced_checks), n_samples=int(ident.size), options=options,
     )
-
-
-def _fallback(red: ReductionResult, base: BaseParameters, options: IdentificationOptions):
-    """Model 2 when no set is feasible: the set whose nearest consistent point needs the smallest shift.
-
-    The paper's loop ends with a feasible set; when ours finds none (the
-    strict check fails at every size), the controller still needs a model
-    whose mass matrix is positive definite. The natural extension of the
-    rule is the set that comes closest to feasibility: for every step, the
-    nearest physically consistent point with the removed parameters at zero
-    and no bound on the shift; Model 2 is the step whose largest shift (in
-    standard deviations) is smallest (the larger set on a tie). Model 1
-    always has such a point, so a Model 2 always exists. The model's
-    provenance and the reports say that the paper's rule did not end.
-    """
-    import math
-
-    unbounded = replace(options.sdp, n_std=math.inf)
-    best = None
-    for k, step in enumerate(red.steps):
-        chk = sdp_check(base.mapping, step.kept, step.result.values, step.result.std, unbounded, ties=base.ties,
-                        covariance=step.result.covariance)
-        if not chk.feasible:
-            continue
-        shift = float(np.max(np.abs(chk.point.shift_std)))
-        if best is None or shift < best[0]:
-            best = (shift, k, chk)
-    if best is None:
-        raise IdentificationError("reduction: no parameter set has a physically consistent point, not even Model 1's")
-    shift, k, chk = best
-    step = red.steps[k]
-    note = (f"no set is feasible within {options.sdp.n_std:g} std with the removed parameters at zero; Model 2 is "
-            f"the set closest to feasible ({len(step.kept)} parameters), at its nearest physically consistent "
-            f"point (largest shift {shift:.3g} std)")
-    checks = tuple(c for c in step.checks if c.name != "sdp") + (chk,)
-    return replace(red, reduced_index=k, fallback=note), checks
 
 
 def _describe_chain(prototype: Prototype, options: IdentificationOptions) -> str:
@@ -369,7 +382,8 @@ def _describe_chain(prototype: Prototype, options: IdentificationOptions) -> str
                 f"{options.experiment.drive_seed}")
     if options.noise_free or m is None:
         return "exact plant states and forces"
-    lv = options.noise.level
+    lv, lo = options.noise.level, options.noise.offset_level
     return (f"level {lv:g} x the prototype's chain: encoder step {1e6 * lv * m.position_step:.4g} um, force from "
-            f"current with white noise {100 * lv * m.current_noise:.3g} % and offset {100 * lv * m.current_offset:.3g} % "
-            f"(std) of the rated {m.rated_force:.0f} N")
+            f"current with white noise {100 * lv * m.current_noise:.3g} %, and offset level {lo:g}: a current-sensor "
+            f"offset {100 * lo * m.current_offset:.3g} % (std) of the rated {m.rated_force:.0f} N, which the drives' "
+            "current loops regulate against (the same offset in the loop)")

@@ -34,6 +34,8 @@ def _kinds(comb: dict) -> set[str]:
 def paper_comparison(result: Identification) -> list[str]:
     """Sentences comparing the reduced rigid-body set with Table VIII's three parameters."""
     base = result.base
+    if result.reduction.reduced is None:
+        return [f"- No Model 2: {result.reduction.describe()}; the paper's Model 2 keeps 12 of 28."]
     kept = result.reduction.reduced.kept
     rigid = [(base.keys[i], base.definitions[i]) for i in kept if not _kinds(base.combinations[i]) <= {"J", "Fc", "Fv"}]
     drives = [base.keys[i] for i in kept if _kinds(base.combinations[i]) <= {"J", "Fc", "Fv"}]
@@ -42,7 +44,7 @@ def paper_comparison(result: Identification) -> list[str]:
         f"(J, friction) parameters; the paper's Model 2 keeps 12 of 28, three rigid-body parameters (Table VIII: "
         "my3 - sin(2pi/3) lm sum m_i, the sum of the 7 masses, Izz7 + lr^2 sum m_i) plus J and friction.",
         "- Kept rigid-body parameters: " + ("; ".join(f"{k} = {d}" for k, d in rigid) or "none") + ".",
-        f"- Simplification applied: {result.options.simplify.describe()}. Our base parameters are written on "
+        f"- Symmetry ties applied: {result.options.simplify.describe()}. Our base parameters are written on "
         "other columns than the paper's (its noncentroidal frames differ from ours), so a parameter compares with "
         "Table VIII by the physical quantities it combines, not by its name.",
     ]
@@ -57,9 +59,10 @@ def plot_fig8(result: Identification, ax=None):
     sizes = [len(s.kept) for s in result.reduction.steps]
     ax.semilogy(sizes, 100 * result.validation_error, "o-", label="held-out, measured (noisy, filtered)")
     ax.semilogy(sizes, 100 * result.validation_error_exact, "s--", ms=4, label="held-out, exact plant states")
-    red = len(result.reduction.reduced.kept)
-    ax.axvline(red, color="k", lw=0.8, ls=":")
-    ax.text(red, ax.get_ylim()[1], f" Model 2 ({red})", va="top", fontsize=8)
+    if result.reduction.reduced is not None:
+        red = len(result.reduction.reduced.kept)
+        ax.axvline(red, color="k", lw=0.8, ls=":")
+        ax.text(red, ax.get_ylim()[1], f" Model 2 ({red})", va="top", fontsize=8)
     ax.set_xlabel("number of parameters in the model")
     ax.set_ylabel("relative RMS error of predicted forces (%)")
     ax.set_title(f"{result.prototype.name}: force prediction vs model size")
@@ -89,7 +92,7 @@ def parameter_rows(result: Identification) -> list[list]:
                          "in_model2"]]
     for i, key in enumerate(base.keys):
         rows.append([key, base.definitions[i], float(comp.result.values[i]), float(comp.result.std[i]),
-                     float(comp.result.rel_std[i]), float(tv[i]), int(i in rdc.kept)])
+                     float(comp.result.rel_std[i]), float(tv[i]), int(rdc is not None and i in rdc.kept)])
     return rows
 
 
@@ -118,7 +121,7 @@ def _blocks(result: Identification) -> list[tuple]:
         ("p", f"Data: {len(opts.trajectories)} excitation trajectories ({', '.join(opts.trajectories)}), held-out "
               f"`{opts.validation}`; {data}; {result.n_samples} samples, equations below {opts.filter.min_speed} m/s left out."),
         ("p", f"Experiments: {opts.experiment.describe()}."),
-        ("p", f"Simplification (Fig. 1): {opts.simplify.describe()}. Base parameters: rank {base.rank} "
+        ("p", f"Symmetry ties (Fig. 1's simplification, an option): {opts.simplify.describe()}. Base parameters: rank {base.rank} "
               f"(pivoted QR, tolerance {base.tolerance:g}); condition number of the "
               f"weighted, normalised Model 1 regressor {comp.result.condition:.4g}."),
         ("h2", "Model 1 (complete) against the true base values"),
@@ -132,31 +135,37 @@ def _blocks(result: Identification) -> list[tuple]:
     outside = [base.keys[i] for i in np.flatnonzero(np.abs(z) > 3)]
     b.append(("p", f"Outside 3 std: {', '.join(outside) if outside else 'none'}."))
     b.append(("h2", "Model 2 (reduced): the Table VIII analogue"))
-    rows = [[base.keys[i], base.definitions[i], _fmt(result.reduced.values[j]), _fmt(rdc.result.values[j]),
-             _fmt(rdc.result.std[j]), f"{rdc.result.rel_std[j]:.3g}", _fmt(tv[i]), sign_kind(base.combinations[i])]
-            for j, i in enumerate(rdc.kept)]
-    b.append(("table", ["key", "definition", "value (consistent)", "estimate", "std", "rel std %", "true", "sign rule"],
-              "llrrrrrl", rows))
+    if rdc is not None:
+        rows = [[base.keys[i], base.definitions[i], _fmt(rdc.result.values[j]), _fmt(rdc.result.std[j]),
+                 f"{rdc.result.rel_std[j]:.3g}", _fmt(tv[i]), sign_kind(base.combinations[i])]
+                for j, i in enumerate(rdc.kept)]
+        b.append(("table", ["key", "definition", "value (its estimate)", "std", "rel std %", "true", "sign rule"],
+                  "llrrrrl", rows))
+    else:
+        b.append(("p", f"None: {red.describe()}. The controller has no Model 2 for this identification."))
+    b.append(("h2", "Model 3 (ours): Model 1 at the nearest physically consistent point"))
+    c3 = result.consistent
+    rows = [[base.keys[i], _fmt(comp.result.values[i]), _fmt(c3.values[i]), f"{result.consistent_check.point.shift_std[i]:+.3g}",
+             _fmt(tv[i])] for i in range(base.rank)]
+    b.append(("table", ["key", "Model 1", "Model 3", "shift (std)", "true"], "lrrrr", rows))
     b.append(("h2", "Feasibility"))
     sd = opts.sdp
-    items = [f"Rule: the removed base parameters are exactly zero; the kept ones may move by at most {sd.n_std:g} "
-             f"standard deviations to the image of a physically consistent set of standard parameters (every "
-             f"pseudo-inertia positive semidefinite, masses >= {sd.min_mass:g} kg, J, Fc, Fv >= 0). Model 2's "
-             "values are that consistent point. The paper's sign check, on the least-squares estimate, is "
-             "reported beside it and does not decide (it would refuse an estimate one standard deviation below "
-             "zero that the 3-std band allows)."]
+    items = [f"The loop's check (the paper's reading), on the kept estimate as identified: the sign rule, then a "
+             f"physically consistent set of standard parameters (every pseudo-inertia positive semidefinite, masses "
+             f">= {sd.min_mass:g} kg, J, Fc, Fv >= 0) whose image equals the kept values, the removed base "
+             "parameters free in that check (the controller sets them to zero). No slack."]
     for label, step in (("Model 1", comp), ("Model 2", rdc)):
-        checks = step.checks if label == "Model 2" else (*(c for c in comp.checks if c.name == "sign"), result.complete_check)
-        text = "; ".join(f"{c.name}{'' if c.decides else ' (of the estimate, reported)'}: "
-                         f"{'feasible' if c.feasible else 'infeasible (' + ', '.join(c.violations) + ')'}"
-                         for c in checks)
+        if step is None:
+            continue
+        text = "; ".join(f"{c.name}: {'holds' if c.feasible else 'fails (' + ', '.join(c.violations[:3]) + ')'}"
+                         for c in step.checks)
         items.append(f"{label} ({len(step.kept)} parameters): {text}.")
-    if result.reduction.fallback:
-        items.append(f"The paper's loop did not end with a feasible set: {result.reduction.fallback}.")
+    items.append(f"Loop: {red.describe()}.")
     eig = result.least_eigenvalue
-    items.append(f"Least eigenvalue of the rigid-body mass matrix M - diag(J) over {opts.eigen_poses} random workspace "
-                 f"poses: Model 1 {eig['complete']:.4g} kg, Model 2 {eig['reduced']:.4g} kg, true parameters "
-                 f"{eig['true']:.4g} kg.")
+    items.append(f"A separate check, the least eigenvalue of the rigid-body mass matrix M - diag(J) over "
+                 f"{opts.eigen_poses} random workspace poses: Model 1 {eig['complete']:.4g} kg, "
+                 + (f"Model 2 (removed parameters at zero) {eig['reduced']:.4g} kg, " if "reduced" in eig else "")
+                 + f"Model 3 {eig['consistent']:.4g} kg, true parameters {eig['true']:.4g} kg.")
     b.append(("ul", items))
     b.append(("h2", "Reduction path (Fig. 1) and held-out force prediction (Fig. 8)"))
     b.append(("img", "fig8.png", "Fig. 8 analogue"))
@@ -169,10 +178,11 @@ def _blocks(result: Identification) -> list[tuple]:
                      f"{100 * result.validation_error_exact[k]:.4g}"])
     b.append(("table", ["parameters", "removed next", "worst rel std %", "feasible", "held-out error % (measured)",
                         "held-out error % (exact)"], "rlrlrr", rows))
+    m2 = (f"Model 2 {100 * result.validation_error[red.reduced_index]:.4g} % (exact data "
+          f"{100 * result.validation_error_exact[red.reduced_index]:.4g} %), " if rdc is not None else "no Model 2, ")
     b.append(("p", f"Held-out relative RMS force error: Model 1 {100 * result.validation_error[0]:.4g} % "
-                   f"(exact data {100 * result.validation_error_exact[0]:.4g} %), Model 2 "
-                   f"{100 * result.validation_error[red.reduced_index]:.4g} % (exact data "
-                   f"{100 * result.validation_error_exact[red.reduced_index]:.4g} %)."))
+                   f"(exact data {100 * result.validation_error_exact[0]:.4g} %), {m2}Model 3 "
+                   f"{100 * result.consistent_error[0]:.4g} % (exact data {100 * result.consistent_error[1]:.4g} %)."))
     b.append(("h2", "Comparison with the paper's relevant parameters"))
     b.append(("ul", [line[2:] if line.startswith("- ") else line for line in paper_comparison(result)]))
     return b

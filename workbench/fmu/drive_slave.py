@@ -12,17 +12,21 @@ A pythonfmu co-simulation slave for the three drives of a rig file
    :func:`~workbench.robot.rig.thermal_step`), then is quantised to the
    analogue output's ``command_bits`` over ``[-force_limit, force_limit]``
    (:func:`~workbench.robot.rig.quantise`);
-3. the current loop, a first-order lag ``T df/dt = c - f`` with ``T = 1 /
-   (2 pi bandwidth)``, advanced exactly over the step with the command held
-   (:func:`~workbench.robot.rig.lag_step`).
+3. the current loop, a first-order lag ``T ds/dt = c - s`` of the *sensed*
+   force ``s`` with ``T = 1 / (2 pi bandwidth)``, advanced exactly over the
+   step with the command held (:func:`~workbench.robot.rig.lag_step`);
+4. the current sensor's offset: the loop regulates the sensed current, so
+   the force produced is ``s`` less the drive's offset (one chain: the same
+   offset shifts the logged and the produced force, workbench/plant/drives.py).
 
 Inputs ``u1..u3`` (N): the force commands. Outputs ``f1..f3`` (N): the
 actuator force over the coming step, the lag's *mean* over ``[t, t + h]``
-(a plant holds its input constant over a step: the mean gives it the
-lagged force's impulse exactly); ``fm1..fm3`` (N): the force "measured"
-from the motor current at ``t + h``, the lag's state plus white noise and
-a constant offset per drive (levels of the rig file's ``[measurement]``
-table, as fractions of the rated force; seeded by ``seed``). The offsets
+less the offset (a plant holds its input constant over a step: the mean
+gives it the lagged force's impulse exactly); ``fm1..fm3`` (N): the force
+"measured" from the motor current at ``t + h``, the lag's state (the
+sensed force, which includes the offset) plus white noise (levels of the
+rig file's ``[measurement]`` table, as fractions of the rated force; the
+offsets drawn per drive, seeded by ``seed``). The offsets
 are drawn from ``seed`` alone; ``stream`` (default 0) selects the white
 noise's sequence: 0 continues the offsets' generator, another value draws
 it from ``(seed, stream)``, so the runs of one experiment series share
@@ -131,9 +135,9 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
     def _compute_initial_outputs(self):
         """Before the first step the drives hold the robot at the first command: its force, and that force measured."""
         self._configure()
-        f = [self._command(x) for x in self._u]
-        self._y[0:3] = f
-        self._y[3:6] = [a + b for a, b in zip(f, self._offsets)]
+        sensed = [self._command(x) for x in self._u]
+        self._y[0:3] = [a - b for a, b in zip(sensed, self._offsets)]
+        self._y[3:6] = sensed
 
     def exit_initialization_mode(self):
         self._initial_stale = True
@@ -167,6 +171,6 @@ class Drive(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, Fmi2
                 state[2] = self._thermal_step(state[2], written, step_size, self._drive)
             end, mean = lag_step(state[0], written, step_size, self._T)
             state[0] = end
-            self._y[j] = mean
-            self._y[3 + j] = end + self._offsets[j] + self._sigma * float(noise[j])
+            self._y[j] = mean - self._offsets[j]
+            self._y[3 + j] = end + self._sigma * float(noise[j])
         return True

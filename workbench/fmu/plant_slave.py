@@ -22,7 +22,11 @@ there; this file only maps it onto FMI variables).
   is the master's), and the initial pose as ``z0`` (m), ``roll0``, ``pitch0``
   (rad) of the platform (the paper's three independent pose coordinates;
   x, y, yaw follow from the mechanism). ``z0 <= 0`` (the default) means the
-  prototype's level home pose.
+  prototype's level home pose. ``drives`` (a drives file of
+  :mod:`workbench.plant.drives`, default empty: ideal drives): the drives'
+  current-sensor offsets; the force applied is then ``tau - offset`` per
+  drive (the current loop regulates against its sensor), and ``f1..f3``
+  report it.
 
 Faults (an unknown prototype or a bad file, a pose outside the workspace, a
 NaN or infinite input, a solver that does not converge, a slider driven off
@@ -87,6 +91,8 @@ class Plant3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, 
         self.z0 = 0.0
         self.roll0 = 0.0
         self.pitch0 = 0.0
+        self.drives = ""
+        self._offsets = (0.0, 0.0, 0.0)
         self._plant = None
         self._plant_key = None  # the parameters self._plant was built from
         self._failed = None
@@ -101,6 +107,9 @@ class Plant3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, 
                                     description="initial platform height (m); <= 0: the level home pose"))
         self.register_variable(UnitReal("roll0", "rad", causality=par, variability=fixed, description="initial roll (rad)"))
         self.register_variable(UnitReal("pitch0", "rad", causality=par, variability=fixed, description="initial pitch (rad)"))
+        self.register_variable(String("drives", causality=par, variability=fixed,
+                                      description="drives file of current-sensor offsets (N; applied force = tau - "
+                                                  "offset); empty: ideal drives"))
         self._tau = [0.0, 0.0, 0.0]  # the inputs tau1..tau3
         for j, i in enumerate(_LEGS):
             self.register_variable(UnitReal(f"tau{i}", "N", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
@@ -176,6 +185,11 @@ class Plant3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, 
 
     def exit_initialization_mode(self):
         try:
+            text = str(self.drives).strip()
+            if text:
+                from workbench.plant.drives import load_drive_offsets
+
+                self._offsets = tuple(float(x) for x in load_drive_offsets(resolve_file(text, self.resources)))
             self._refresh_initial(final=True)
         except (WorkbenchError, ValueError, TypeError) as exc:
             self._fail(f"plant FMU initialisation: {exc}")
@@ -185,7 +199,8 @@ class Plant3PRS(InitialOutputsMixin, FastRealMixin, StructureMixin, UnitsMixin, 
         if self._failed is not None:
             self.log(f"plant FMU: cannot step after an error: {self._failed}", Fmi2Status.error)
             return False
-        t1, t2, t3 = self._tau
+        o1, o2, o3 = self._offsets
+        t1, t2, t3 = self._tau[0] - o1, self._tau[1] - o2, self._tau[2] - o3
         if not (math.isfinite(t1) and math.isfinite(t2) and math.isfinite(t3)):
             self._fail(f"plant FMU at t = {current_time:.6g} s: inputs tau1..tau3 must be finite, got {[t1, t2, t3]}")
             return False

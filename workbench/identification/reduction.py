@@ -5,34 +5,40 @@ least squares, sorts it by relative standard deviation, asks a feasibility
 callback, and while the set is infeasible removes the parameter with the
 largest relative standard deviation and identifies again. With
 ``full_path`` it goes on removing (without checking) down to one parameter,
-which gives the Fig. 8 curve of prediction error against model size.
+which gives the Fig. 8 curve of prediction error against model size. When
+no set down to the floor (``min_parameters``) is feasible, the result says
+so (``feasible_found = False``, no reduced step): an outcome to report, never
+a silent fallback.
 
-Two feasibility checks for the 3-PRS:
+Feasibility, the paper's reading (Section II, Fig. 1), judged on the kept
+estimate *as identified* (no shift, no slack):
 
-* :func:`sign_check`, the paper's: a base parameter whose combination is a
-  non-negative sum of quantities that are positive for every physical body
-  (masses, diagonal inertias about a body frame's origin, actuator inertias)
-  must be positive; one made only of friction coefficients and actuator
-  inertias must be non-negative. A combination with a negative coefficient
-  or a first moment or product of inertia has no sign of its own and is not
-  checked (the semidefinite check covers it).
-* :func:`sdp_check`, feasibility in the paper's sense (Fig. 1): the
-  reduced vector, with its removed base parameters at exactly zero (as the
-  controller uses it), must be the image of a physically consistent set of
-  standard parameters: each body's 4x4 pseudo-inertia matrix
-  ``[[tr(I)/2 E - I, h], [h^T, m]]`` positive semidefinite, masses at least
-  ``min_mass``, ``J, Fc, Fv >= 0``, the kept values moved by at most
-  ``n_std`` standard deviations. A small semidefinite programme solved by
-  cvxpy with the open solver Clarabel; the nearest consistent point is
-  returned and becomes the reduced model's values, so that its rigid-body
-  mass matrix ``M - diag(J)`` is positive definite at every pose.
+* :func:`sign_check`, first and cheap: a base parameter whose combination
+  is a non-negative sum of quantities that are positive for every physical
+  body (masses, diagonal inertias about a body frame's origin, actuator
+  inertias) must be positive; one made only of friction coefficients and
+  actuator inertias must be non-negative. A combination with a negative
+  coefficient or a first moment or product of inertia has no sign of its
+  own and is not checked here (the semidefinite check covers it).
+* :func:`sdp_check`: a physically consistent set of standard parameters
+  exists (each body's 4x4 pseudo-inertia ``[[tr(I)/2 E - I, h], [h^T, m]]``
+  positive semidefinite, masses at least ``min_mass``, ``J, Fc, Fv >= 0``)
+  whose image equals the kept values, the removed base parameters free.
+  Why free: a parameter is removed because the data do not determine it;
+  holding it at zero (where the controller sets it) inside the check would
+  add a constraint at each removal, so the loop would work against itself.
+  A pure feasibility programme (no objective), solved by cvxpy with the
+  open solver Clarabel and verified with numpy.
+
+:func:`consistent_point` is ours, not the paper's: the nearest physically
+consistent point to the complete estimate (Model 3), whose rigid-body mass
+matrix ``M - diag(J)`` is positive definite at every pose.
 """
 
 from __future__ import annotations
 
-import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -51,6 +57,7 @@ __all__ = [
     "FeasiblePoint",
     "pseudo_inertia",
     "sdp_check",
+    "consistent_point",
     "reduce_parameters",
 ]
 
@@ -77,10 +84,11 @@ class ReductionOptions:
         Go on removing after the first feasible set, down to ``min_parameters``
         (for the Fig. 8 curve); the reduced model stays the first feasible set.
     min_parameters : int
+        The loop's floor: the smallest set it identifies and checks.
     allow_infeasible : bool
         When no set down to ``min_parameters`` is feasible, return the path
-        with ``feasible_found = False`` (``reduced_index`` 0) for the caller
-        to choose a fallback, instead of raising.
+        with ``feasible_found = False`` (no reduced step) for the caller to
+        report, instead of raising.
     """
 
     full_path: bool = True
@@ -122,22 +130,23 @@ class ReductionResult:
     Attributes
     ----------
     steps : tuple of ReductionStep
-    reduced_index : int
-        The step that is Model 2.
+    reduced_index : int or None
+        The step that is Model 2; None when the loop reached its floor
+        without a feasible set.
     names : tuple of str
-    feasible_found : bool
-        Whether the loop found a set that passes every check. When it did
-        not (``False``), ``reduced_index`` is the fallback the caller chose
-        and :attr:`fallback` says how.
-    fallback : str
-        Empty, or how Model 2 was chosen when no set was feasible.
+    floor : int
+        The loop's floor (``min_parameters``).
     """
 
     steps: tuple[ReductionStep, ...]
-    reduced_index: int
+    reduced_index: int | None
     names: tuple[str, ...] = field(default=())
-    feasible_found: bool = True
-    fallback: str = ""
+    floor: int = 1
+
+    @property
+    def feasible_found(self) -> bool:
+        """Whether the loop found a set that passes every check before its floor."""
+        return self.reduced_index is not None
 
     @property
     def complete(self) -> ReductionStep:
@@ -145,9 +154,16 @@ class ReductionResult:
         return self.steps[0]
 
     @property
-    def reduced(self) -> ReductionStep:
-        """The first feasible step (Model 2)."""
-        return self.steps[self.reduced_index]
+    def reduced(self) -> ReductionStep | None:
+        """The first feasible step (Model 2), None when there is none."""
+        return None if self.reduced_index is None else self.steps[self.reduced_index]
+
+    def describe(self) -> str:
+        """One line: Model 2's size, or that the loop reached its floor without a feasible set."""
+        if self.reduced is None:
+            return (f"no feasible set: the loop reached its floor of {self.floor} parameter(s) without one; "
+                    "there is no Model 2")
+        return f"{len(self.reduced.kept)} of {len(self.complete.kept)} parameters feasible"
 
 
 _POSITIVE = {"m", "Ixx", "Iyy", "Izz"}
@@ -188,40 +204,41 @@ def sign_check(values: np.ndarray, combinations: Sequence[dict], keys: Sequence[
 
 @dataclass(frozen=True)
 class SDPOptions:
-    """Options of :func:`sdp_check`, each fixed on physical or statistical grounds before any data were seen.
+    """Options of :func:`sdp_check` and :func:`consistent_point`, each fixed on physical grounds before any data were seen.
+
+    There is no slack: the paper judges the kept estimate as identified.
+    An earlier reading let the kept values move by ``n_std = 3`` standard
+    deviations to reach a consistent point; with the WLS variance factor of
+    22-25 on Prototypes 2 and 3 (the unmodelled Stribeck friction) that was
+    about 14 textbook standard deviations and made every set feasible, so
+    the loop removed nothing. Another earlier reading held the removed base
+    parameters at exactly zero inside the check (``removed = "zero"``): that
+    adds one equality per removal, so the loop worked against itself and
+    found no feasible set for 8 of 9 prototype-seed pairs. Both are gone
+    (DESIGN.md, "The models").
 
     Attributes
     ----------
-    n_std : float
-        The kept parameters may move by at most ``n_std`` of their standard
-        deviations to reach a physically consistent point: 3, the two-sided
-        99.7 % band of a Gaussian estimate.
     min_mass : float
         Smallest mass of any body (kg): 0.1 kg. A link that carries a
         bearing or a ball joint weighs more; the bound keeps "positive mass"
         well above the solver's tolerance without using Table III.
-    removed : str
-        ``"zero"`` (the paper's reading, Fig. 1): the removed base parameters
-        are exactly zero, as the reduced model sets them when a controller
-        uses it. ``"free"``: they may take any value (the earlier, loose
-        reading; kept only to show what it wrongly accepts).
     tolerance : float
         Relative tolerance of the verification of the solver's point (PSD
-        eigenvalues, bounds, the zero rows), relative to the size of the values.
+        eigenvalues, bounds, the image's match to the kept values), relative
+        to the size of the values.
     solver : str
         cvxpy solver name (an open one: ``CLARABEL``, else ``SCS``).
     """
 
-    n_std: float = 3.0
     min_mass: float = 0.1
-    removed: str = "zero"
     tolerance: float = 1e-6
     solver: str = "CLARABEL"
 
 
 @dataclass(frozen=True)
 class FeasiblePoint:
-    """A physically consistent parameter set found by :func:`sdp_check`.
+    """A physically consistent parameter set found by :func:`sdp_check` or :func:`consistent_point`.
 
     Attributes
     ----------
@@ -229,11 +246,13 @@ class FeasiblePoint:
         Standard parameters: every body's pseudo-inertia PSD, masses at least
         the stated minimum, ``J, Fc, Fv >= 0``.
     values : ndarray
-        Its image on the kept base parameters (what the reduced model uses).
+        Its image on the kept base parameters.
     shift_std : ndarray
-        ``(values - estimate) / std`` per kept parameter.
+        ``(values - estimate) / std`` per kept parameter (zero, to the
+        tolerance, for the feasibility check: the image equals the estimate).
     removed_residual : float
-        Largest ``|beta_k(phi)|`` over the removed base parameters.
+        Largest ``|beta_k(phi)|`` over the removed base parameters (free in
+        the check; reported: what the controller's zero leaves out).
     """
 
     phi: np.ndarray
@@ -254,15 +273,19 @@ def pseudo_inertia(phi_body: np.ndarray) -> np.ndarray:
 
 
 class _SDP:
-    """The semidefinite programme of one mapping, compiled once; the kept set and targets are cvxpy parameters.
+    """The semidefinite programmes of one mapping, compiled once; the kept set and targets are cvxpy parameters.
 
-    Variables: the 7 bodies' pseudo-inertias and the 9 drive parameters.
-    Rows of removed base parameters are equalities ``beta_k(phi) = 0``
-    (``zero_mask``); kept rows are bounded by ``n_std`` in units of their
-    standard deviation (``scale = 1 / std``), and the Mahalanobis distance
-    of the kept values from the estimate (``whiten``: the estimate's
-    covariance) is minimised: the consistent point that loses the least fit
-    to the data, the constrained maximum-likelihood estimate.
+    Variables: the 7 bodies' pseudo-inertias and the 9 drive parameters,
+    with the physical constraints (pseudo-inertias PSD, masses at least
+    ``min_mass``, ``J, Fc, Fv >= 0``, the simplification's ties). Two
+    problems share them:
+
+    * ``feasibility``: no objective; the kept rows equal their targets
+      (``keep_mask``), the removed rows are free. Feasibility in the
+      paper's sense, cheap (a pure feasibility problem).
+    * ``projection``: every row free, the Mahalanobis distance of the image
+      from the estimate minimised (``whiten``: the estimate's precision):
+      the consistent point that loses the least fit to the data (Model 3).
     """
 
     def __init__(self, mapping: np.ndarray, ties: np.ndarray | None, options: SDPOptions):
@@ -270,9 +293,8 @@ class _SDP:
 
         r = mapping.shape[0]
         self.target = cp.Parameter(r)
-        self.scale = cp.Parameter(r, nonneg=True)
-        self.zero_mask = cp.Parameter(r, nonneg=True)
-        self.whiten = cp.Parameter((r, r))  # L^T with L L^T the kept block's precision (zeros elsewhere)
+        self.keep_mask = cp.Parameter(r, nonneg=True)
+        self.whiten = cp.Parameter((r, r))  # L^T with L L^T the estimate's precision
         self.whiten_target = cp.Parameter(r)  # L^T @ target
         self.blocks = [cp.Variable((4, 4), symmetric=True) for _ in range(7)]
         extra = cp.Variable(9)  # J1..3, Fc1, Fv1, .., Fc3, Fv3
@@ -283,21 +305,30 @@ class _SDP:
                       s[1, 1] + s[2, 2], -s[0, 1], -s[0, 2], s[0, 0] + s[2, 2], -s[1, 2], s[0, 0] + s[1, 1]]
         self.phi = cp.hstack(parts + [extra])
         beta = mapping @ self.phi
-        shift = cp.multiply(self.scale, beta - self.target)
         cons = [p >> 0 for p in self.blocks] + [p[3, 3] >= options.min_mass for p in self.blocks] + [extra >= 0]
-        cons += [cp.multiply(self.zero_mask, beta) == 0]
-        if math.isfinite(options.n_std):
-            cons.append(cp.abs(shift) <= options.n_std)
         if ties is not None and len(ties):
             cons.append(ties @ self.phi == 0)
-        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.whiten @ beta - self.whiten_target)), cons)
+        self.feasibility = cp.Problem(cp.Minimize(0), cons + [cp.multiply(self.keep_mask, beta - self.target) == 0])
+        self.projection = cp.Problem(cp.Minimize(cp.sum_squares(self.whiten @ beta - self.whiten_target)), cons)
 
 
 _CACHE: dict = {}
 
 
-def _verify(phi: np.ndarray, mapping: np.ndarray, ties, kept, values, std, options: SDPOptions) -> list[str]:
-    """What the solver's point violates, re-checked with numpy (empty: it is consistent)."""
+def _compiled(mapping: np.ndarray, ties, options: SDPOptions) -> _SDP:
+    key = (mapping.tobytes(), None if ties is None else np.asarray(ties).tobytes(), options.min_mass)
+    if key not in _CACHE:
+        if len(_CACHE) >= 8:  # a few mappings (prototypes, simplifications) per process
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = _SDP(mapping, None if ties is None else np.asarray(ties, float), options)
+    return _CACHE[key]
+
+
+def _verify(phi: np.ndarray, mapping: np.ndarray, ties, kept, values, options: SDPOptions) -> list[str]:
+    """What the solver's point violates, re-checked with numpy (empty: it is consistent).
+
+    ``values`` None: the image is not required to match (the projection).
+    """
     bad = []
     size = max(1.0, float(np.max(np.abs(phi))))
     tol = options.tolerance
@@ -310,43 +341,54 @@ def _verify(phi: np.ndarray, mapping: np.ndarray, ties, kept, values, std, optio
             bad.append(f"body {b + 1}: mass {block[0]:.4g} kg < {options.min_mass:g} kg")
     if np.min(phi[70:]) < -tol * size:
         bad.append(f"a drive parameter (J, Fc, Fv) is {np.min(phi[70:]):.3g} < 0")
-    beta = mapping @ phi
-    removed = np.setdiff1d(np.arange(mapping.shape[0]), kept)
-    if options.removed == "zero" and removed.size:
-        res = float(np.max(np.abs(beta[removed])))
-        if res > tol * size:
-            bad.append(f"removed base parameters are {res:.3g}, not zero")
-    if std is not None and len(kept):
-        shift = np.abs(beta[kept] - values) / np.maximum(std, 1e-300)
-        if np.max(shift) > options.n_std * (1 + tol) + tol:
-            bad.append(f"a kept parameter moves by {np.max(shift):.3g} std > {options.n_std:g}")
+    if values is not None and len(kept):
+        beta = mapping @ phi
+        miss = np.abs(beta[kept] - values) / np.maximum(np.abs(values), 1.0)
+        if np.max(miss) > tol:
+            bad.append(f"its image misses a kept value by {np.max(miss):.3g} (relative)")
     if ties is not None and len(ties) and np.max(np.abs(ties @ phi)) > tol * size:
         bad.append("the simplification's ties do not hold")
     return bad
+
+
+def _solve(problem, options: SDPOptions) -> str:
+    import cvxpy as cp
+
+    status = "error"
+    for solver in dict.fromkeys((options.solver, "SCS")):  # SCS when Clarabel fails
+        try:
+            with warnings.catch_warnings():  # "solution may be inaccurate": the verification decides
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=solver, warm_start=False)  # sparsity changes with the kept set
+        except cp.error.SolverError:
+            continue
+        status = problem.status
+        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE):
+            break
+    return status
 
 
 def sdp_check(
     mapping: np.ndarray,
     kept: Sequence[int],
     values: np.ndarray,
-    std: np.ndarray | None = None,
     options: SDPOptions = SDPOptions(),
     ties: np.ndarray | None = None,
-    covariance: np.ndarray | None = None,
 ) -> FeasibilityCheck:
-    """Is the reduced vector the image of a physically consistent set of standard parameters?
+    """Is the kept estimate, as identified, the image of a physically consistent set of standard parameters?
 
-    The reduced vector is ``values`` on the ``kept`` base parameters and, in
-    the paper's reading (``options.removed == "zero"``), exactly zero on
-    the removed ones. It is feasible when a standard parameter vector
-    ``phi`` exists with every body's pseudo-inertia positive semidefinite,
-    every mass at least ``options.min_mass``, ``J, Fc, Fv >= 0``, the
-    simplification's ties (``ties @ phi = 0``) holding, the removed base
-    parameters zero and the kept ones within ``options.n_std`` standard
-    deviations of ``values``. The nearest such point (least Mahalanobis
-    distance under ``covariance``, or under ``diag(std^2)`` without it) is
-    returned in ``point``; the solver's answer is verified with numpy before
-    it counts.
+    Feasible (the paper's reading of Fig. 1) when a standard parameter
+    vector ``phi`` exists with every body's pseudo-inertia positive
+    semidefinite, every mass at least ``options.min_mass``, ``J, Fc, Fv >=
+    0``, the simplification's ties (``ties @ phi = 0``) holding, and
+    ``beta_k(phi)`` equal to ``values`` on the ``kept`` base parameters (to
+    the verification tolerance; no shift). The removed base parameters are
+    free in the check: the loop asks whether the parameters it keeps are
+    physical, and a removed parameter is removed because the data do not
+    determine it, so the check may not pin it (at zero, where the
+    controller sets it, each removal would add a constraint and the loop
+    would work against itself). A pure feasibility programme (no
+    objective); its point is verified with numpy before it counts.
 
     Parameters
     ----------
@@ -354,74 +396,97 @@ def sdp_check(
         ``beta = mapping @ phi`` for all base parameters.
     kept : sequence of int
         Base parameters in the model.
-    values, std : ndarray, shape (len(kept),)
-        Identified values and standard deviations (``std`` None: matched
-        within ``tolerance`` only).
+    values : ndarray, shape (len(kept),)
+        Their identified values.
     ties : ndarray, shape (n, 79), optional
         Linear equalities the simplification imposes on ``phi``.
-    covariance : ndarray, shape (len(kept), len(kept)), optional
-        Covariance of the estimate (weighted least squares), for the distance.
     """
     import cvxpy as cp
 
     mapping = np.asarray(mapping, dtype=float)
-    if options.removed not in ("zero", "free"):
-        raise IdentificationError(f"feasibility: removed = {options.removed!r}, expected 'zero' or 'free'")
-    key = (mapping.tobytes(), None if ties is None else np.asarray(ties).tobytes(), options.min_mass, options.n_std)
-    if key not in _CACHE:
-        if len(_CACHE) >= 8:  # a few mappings (prototypes, simplifications) and bounds per process
-            _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = _SDP(mapping, None if ties is None else np.asarray(ties, float), options)
-    sdp = _CACHE[key]
+    sdp = _compiled(mapping, ties, options)
     r = mapping.shape[0]
     kept = np.asarray(list(kept), dtype=int)
     values = np.asarray(values, dtype=float)
-    # a standard deviation below the verification tolerance counts as that tolerance (std None: an exact match)
-    floor = options.tolerance * np.maximum(np.abs(values), 1.0)
-    std_k = floor if std is None else np.maximum(np.asarray(std, dtype=float), floor)
     target = np.zeros(r)
     target[kept] = values
-    scale = np.zeros(r)
-    scale[kept] = 1.0 / std_k
-    zero = np.zeros(r) if options.removed == "free" else np.ones(r)
-    zero[kept] = 0.0
-    whiten = np.zeros((r, r))
-    if covariance is not None and len(kept):
-        cov = np.asarray(covariance, dtype=float)
-        d = np.sqrt(np.diag(cov))
-        corr = cov / np.outer(d, d)
-        # precision of the kept values, in units of their (floored) standard deviations for conditioning
-        prec = np.linalg.inv(corr + 1e-12 * np.eye(len(kept)))
-        lower = np.linalg.cholesky(0.5 * (prec + prec.T))
-        whiten[np.ix_(kept, kept)] = lower.T / std_k[None, :]
-    else:
-        whiten[kept, kept] = 1.0 / std_k
-    sdp.target.value, sdp.scale.value, sdp.zero_mask.value = target, scale, zero
-    sdp.whiten.value, sdp.whiten_target.value = whiten, whiten @ target
-    status = "error"
-    for solver in dict.fromkeys((options.solver, "SCS")):  # SCS when Clarabel fails
-        try:
-            with warnings.catch_warnings():  # "solution may be inaccurate": the verification decides
-                warnings.simplefilter("ignore", UserWarning)
-                sdp.problem.solve(solver=solver, warm_start=False)  # sparsity changes with the kept set
-        except cp.error.SolverError:
-            continue
-        status = sdp.problem.status
-        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE):
-            break
+    mask = np.zeros(r)
+    mask[kept] = 1.0
+    sdp.target.value, sdp.keep_mask.value = target, mask
+    sdp.whiten.value, sdp.whiten_target.value = np.zeros((r, r)), np.zeros(r)
+    status = _solve(sdp.feasibility, options)
     if status == "error":
         return FeasibilityCheck("sdp", False, ("solver failed (Clarabel and SCS)",), "error")
     if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         return FeasibilityCheck("sdp", False, (f"no physical parameters map to these values ({status})",), status)
     phi = np.asarray(sdp.phi.value, dtype=float)
-    bad = _verify(phi, mapping, ties, kept, values, std_k if std is not None else None, options)
+    bad = _verify(phi, mapping, ties, kept, values, options)
     if bad:
         return FeasibilityCheck("sdp", False, tuple(f"solver point rejected: {b}" for b in bad), status)
     beta = mapping @ phi
     removed = np.setdiff1d(np.arange(r), kept)
-    point = FeasiblePoint(phi=phi, values=beta[kept], shift_std=(beta[kept] - values) / std_k,
+    point = FeasiblePoint(phi=phi, values=beta[kept], shift_std=np.zeros(len(kept)),
                           removed_residual=float(np.max(np.abs(beta[removed]))) if removed.size else 0.0)
     return FeasibilityCheck("sdp", True, (), status, point)
+
+
+def consistent_point(
+    mapping: np.ndarray,
+    values: np.ndarray,
+    covariance: np.ndarray,
+    options: SDPOptions = SDPOptions(),
+    ties: np.ndarray | None = None,
+) -> FeasibilityCheck:
+    """The physically consistent point nearest to an estimate of every base parameter (Model 3, ours).
+
+    Minimises the Mahalanobis distance ``(beta(phi) - values)^T C^-1
+    (beta(phi) - values)`` under the estimate's covariance ``C`` over the
+    standard parameters with the physical constraints of :func:`sdp_check`
+    (no bound on the shift): the constrained maximum-likelihood estimate.
+    Its rigid-body mass matrix ``M - diag(J)`` is positive definite at every
+    pose. Not the paper's Model 2: nothing is removed.
+
+    Parameters
+    ----------
+    mapping : ndarray, shape (r, 79)
+    values : ndarray, shape (r,)
+        The estimate of every base parameter (Model 1).
+    covariance : ndarray, shape (r, r)
+    """
+    import cvxpy as cp
+
+    mapping = np.asarray(mapping, dtype=float)
+    sdp = _compiled(mapping, ties, options)
+    r = mapping.shape[0]
+    values = np.asarray(values, dtype=float)
+    cov = np.asarray(covariance, dtype=float)
+    if values.shape != (r,) or cov.shape != (r, r):
+        raise IdentificationError(f"consistent point: {values.shape} values and a {cov.shape} covariance for {r} "
+                                  "base parameters")
+    # an estimate that is consistent already is its own nearest point (exact, and well posed when the
+    # covariance is near zero: exact data)
+    own = sdp_check(mapping, range(r), values, options, ties)
+    if own.feasible:
+        point = replace(own.point, values=values.copy(), shift_std=np.zeros(r))
+        return FeasibilityCheck("projection", True, (), own.status, point)
+    # a standard deviation below the verification tolerance counts as that tolerance (conditioning)
+    std = np.maximum(np.sqrt(np.maximum(np.diag(cov), 0.0)), options.tolerance * np.maximum(np.abs(values), 1.0))
+    corr = cov / np.outer(std, std)
+    prec = np.linalg.inv(corr + 1e-12 * np.eye(r))
+    lower = np.linalg.cholesky(0.5 * (prec + prec.T))
+    whiten = lower.T / std[None, :]
+    sdp.target.value, sdp.keep_mask.value = values, np.zeros(r)
+    sdp.whiten.value, sdp.whiten_target.value = whiten, whiten @ values
+    status = _solve(sdp.projection, options)
+    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+        return FeasibilityCheck("projection", False, (f"no consistent point found ({status})",), status)
+    phi = np.asarray(sdp.phi.value, dtype=float)
+    bad = _verify(phi, mapping, ties, np.arange(r), None, options)
+    if bad:
+        return FeasibilityCheck("projection", False, tuple(f"solver point rejected: {b}" for b in bad), status)
+    beta = mapping @ phi
+    point = FeasiblePoint(phi=phi, values=beta, shift_std=(beta - values) / std, removed_residual=0.0)
+    return FeasibilityCheck("projection", True, (), status, point)
 
 
 def reduce_parameters(
@@ -472,11 +537,9 @@ def reduce_parameters(
         if last:
             break
         kept = tuple(i for i in kept if i != step.removed)
-    if reduced is None and options.allow_infeasible:
-        return ReductionResult(tuple(steps), 0, names, feasible_found=False)
-    if reduced is None:
+    if reduced is None and not options.allow_infeasible:
         raise IdentificationError(
             f"reduction: no feasible parameter set down to {options.min_parameters} parameter(s); "
             f"last violations: {'; '.join(v for c in steps[-1].checks for v in c.violations) or 'none'}"
         )
-    return ReductionResult(tuple(steps), reduced, names)
+    return ReductionResult(tuple(steps), reduced, names, options.min_parameters)

@@ -48,7 +48,13 @@ RODS = (2, 5, 7)
 
 @dataclass(frozen=True)
 class SimplificationOptions:
-    """Which simplifications of Fig. 1 the identification applies (both by default, as the paper does).
+    """Which simplifications of Fig. 1 the identification applies: none by default.
+
+    The paper's models are untied: its complete model (Model 1) has the 28
+    base parameters and its Table VIII names single bodies (``Izz7``), so
+    its base set is not tied across the legs. The ties stay an option
+    (``workbench identify --simplify``; the study's one-seed "-simp" runs
+    show their effect).
 
     Attributes
     ----------
@@ -58,8 +64,13 @@ class SimplificationOptions:
         Each rod's centre of mass lies on the line through its joints (``my = 0``).
     """
 
-    symmetric_legs: bool = True
-    straight_rods: bool = True
+    symmetric_legs: bool = False
+    straight_rods: bool = False
+
+    @classmethod
+    def both(cls) -> "SimplificationOptions":
+        """Both ties on: symmetric legs and straight rods."""
+        return cls(symmetric_legs=True, straight_rods=True)
 
     @property
     def active(self) -> bool:
@@ -110,7 +121,7 @@ class Simplification:
         return len(self.names)
 
 
-def simplification(options: SimplificationOptions = SimplificationOptions()) -> Simplification:
+def simplification(options: SimplificationOptions = SimplificationOptions.both()) -> Simplification:
     """The groups, ``T``, ``S`` and ``E`` of a simplification (identity when nothing is simplified)."""
     names = dyn.PARAMETER_NAMES
     index = {n: i for i, n in enumerate(names)}

@@ -1,4 +1,4 @@
-"""Dynamic models as parameter sets on the regressor: true, complete (Model 1), reduced (Model 2).
+"""Dynamic models as parameter sets on the regressor: true, complete (Model 1), reduced (Model 2), consistent (Model 3).
 
 A :class:`DynamicModel` is a list of parameters, each multiplying one column of
 the regressor of :mod:`workbench.robot.dynamics` and each defined as a linear
@@ -8,15 +8,17 @@ them). The actuator forces it predicts are
     tau = sum_j W[:, column_j] * value_j.
 
 The true model of a prototype uses every physical parameter with its file's
-value; identification writes complete and reduced models to
-``models/identified/<prototype>/{complete,reduced}.toml``.
+value; identification writes the complete, reduced and consistent models to
+``models/identified/<prototype>/{complete,reduced,consistent}.toml``.
 
 Model file format (TOML, SI units)::
 
     name = "prototype1-reduced"
-    kind = "reduced"                 # "complete", "reduced" or "true"
+    kind = "reduced"                 # "complete", "reduced", "consistent" or "true"
     prototype = "prototype1"
     smoothing_velocity = 0.001       # regularisation of sign() in Fc columns, m/s
+    covariance = [[3.8, 0.1], [0.1, 2.2]]   # optional: the estimate's covariance, rows in the
+                                            # order of the [parameters] tables (n x n, symmetric)
 
     [provenance]                     # free-form: trajectories, noise, seed, versions
 
@@ -51,9 +53,9 @@ from workbench.robot.prototype import Geometry, Prototype
 
 __all__ = ["MODEL_KINDS", "DynamicModel", "true_model", "load_model", "save_model", "format_combination"]
 
-MODEL_KINDS = ("true", "complete", "reduced")
+MODEL_KINDS = ("true", "complete", "reduced", "consistent")
 
-_MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "provenance", "parameters")
+_MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "covariance", "provenance", "parameters")
 _PARAMETER_KEYS = ("column", "definition", "combination", "value", "std", "weights")
 
 
@@ -85,7 +87,8 @@ class DynamicModel:
     Attributes
     ----------
     name, kind : str
-        ``kind`` is ``"true"``, ``"complete"`` (Model 1) or ``"reduced"`` (Model 2).
+        ``kind`` is ``"true"``, ``"complete"`` (Model 1), ``"reduced"`` (Model 2)
+        or ``"consistent"`` (Model 3, Model 1 moved to the nearest physically consistent point).
     keys : tuple of str
         Short names of the parameters.
     columns : tuple of str
@@ -104,6 +107,10 @@ class DynamicModel:
         Per parameter, ``{column name: weight}`` of the regressor columns it
         multiplies; empty (the default): each parameter multiplies its
         ``column`` with weight 1.
+    covariance : ndarray or None
+        Shape (size, size), in the order of ``keys``: the covariance of the
+        estimate (weighted least squares), for draws of the model; None when
+        unknown.
     """
 
     name: str
@@ -117,6 +124,7 @@ class DynamicModel:
     prototype: str = ""
     provenance: dict = field(default_factory=dict, compare=False)
     weights: tuple[dict, ...] = ()
+    covariance: np.ndarray | None = None
 
     @property
     def column_indices(self) -> np.ndarray:
@@ -156,7 +164,7 @@ class DynamicModel:
                     comb[k] = comb.get(k, 0.0) + basis[j, i] * c
             combos.append(comb)
         return replace(self, keys=names, columns=names, values=phi[idx], std=None, combinations=tuple(combos),
-                       weights=())
+                       weights=(), covariance=None)
 
     @property
     def size(self) -> int:
@@ -297,6 +305,7 @@ def load_model(path: str | Path) -> DynamicModel:
     if isinstance(sv, bool) or not isinstance(sv, (int, float)) or not sv > 0:
         raise ModelFileError(path, "smoothing_velocity", f"expected a positive number, got {sv!r}")
     stds_arr = np.array(stds)
+    covariance = _read_covariance(path, data.get("covariance"), len(keys))
     return DynamicModel(
         name=str(data.get("name", path.stem)),
         kind=kind,
@@ -309,7 +318,27 @@ def load_model(path: str | Path) -> DynamicModel:
         prototype=str(data.get("prototype", "")),
         provenance=dict(prov),
         weights=tuple(weights) if any(w != {c: 1.0} for w, c in zip(weights, columns)) else (),
+        covariance=covariance,
     )
+
+
+def _read_covariance(path: Path, value, n: int) -> np.ndarray | None:
+    """The ``covariance`` key: absent, or n rows of n finite numbers forming a symmetric matrix."""
+    if value is None:
+        return None
+    expected = f"expected {n} rows of {n} finite numbers (one per parameter, in the order of [parameters])"
+    if (not isinstance(value, list) or len(value) != n
+            or not all(isinstance(row, list) and len(row) == n for row in value)):
+        raise ModelFileError(path, "covariance", f"{expected}, got {a_value(value)}")
+    if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for row in value for x in row):
+        raise ModelFileError(path, "covariance", f"{expected}; an entry is not a number")
+    cov = np.array(value, dtype=float)
+    if not np.all(np.isfinite(cov)):
+        raise ModelFileError(path, "covariance", f"{expected}; an entry is not finite")
+    # written symmetric exactly (save_model); the margin allows a hand-edited file's rounding only
+    if np.max(np.abs(cov - cov.T)) > 1e-9 * max(float(np.max(np.abs(cov))), 1e-300):
+        raise ModelFileError(path, "covariance", "expected a symmetric matrix (row i, column j equal to row j, column i)")
+    return cov
 
 
 def _toml_value(v) -> str:
@@ -338,6 +367,17 @@ def save_model(model: DynamicModel, path: str | Path, header: str = "") -> Path:
         f"kind = {_toml_value(model.kind)}",
         f"prototype = {_toml_value(model.prototype)}",
         f"smoothing_velocity = {_toml_value(model.smoothing_velocity)}",
+    ]
+    if model.covariance is not None:
+        cov = np.asarray(model.covariance, dtype=float)
+        if cov.shape != (model.size, model.size) or not np.all(np.isfinite(cov)):
+            raise ValueError(f"model {model.name}: covariance of shape {cov.shape}, expected ({model.size}, "
+                             f"{model.size}) finite numbers")
+        cov = 0.5 * (cov + cov.T)
+        lines.append("covariance = [")
+        lines += [f"  {_toml_value([float(x) for x in row])}," for row in cov]
+        lines.append("]")
+    lines += [
         "",
         "[provenance]",
     ]

@@ -162,7 +162,7 @@ def fig8(idents, protos) -> tuple[bytes | None, str]:
     """Fig. 8 analogue: the held-out force error along the reduction, first seed per prototype."""
     curves = {}
     for p in protos:
-        s = sorted((x for x in idents if x.prototype == p and x.level == "1" and x.simplify), key=lambda x: x.seed)
+        s = sorted((x for x in idents if x.prototype == p and x.level == "1" and not x.simplify), key=lambda x: x.seed)
         if s and s[0].reduction_sizes:
             curves[p] = s[0]
     if not curves:
@@ -171,8 +171,9 @@ def fig8(idents, protos) -> tuple[bytes | None, str]:
     fig, ax = plt.subplots(figsize=(13, 4.5))
     for p, s in curves.items():
         line = ax.plot(s.reduction_sizes, 100 * np.array(s.reduction_errors), "o-", ms=4, label=f"Prototype {p}")[0]
-        ax.plot([s.reduced_size], [100 * s.held_out_error[1]], "*", ms=14, color=line.get_color(),
-                label=f"Prototype {p}: Model 2 ({s.reduced_size} parameters)")
+        if s.feasible_found:
+            ax.plot([s.reduced_size], [100 * s.held_out_error[1]], "*", ms=14, color=line.get_color(),
+                    label=f"Prototype {p}: Model 2 ({s.reduced_size} parameters)")
     ax.set_xlabel("number of parameters")
     ax.set_ylabel("held-out relative force error (%)")
     ax.set_yscale("log")
@@ -182,7 +183,7 @@ def fig8(idents, protos) -> tuple[bytes | None, str]:
     ax.set_title("Fig. 8 analogue: force prediction error along the reduction (first seed per prototype)",
                  fontsize=10)
     return png_bytes(fig), ("Relative RMS force error on the held-out trajectory at each step of the reduction loop "
-                       "(estimates against the plant's exact forces); the star is Model 2 at its consistent values.")
+                       "(estimates against the plant's exact forces); the star is Model 2, the first feasible set.")
 
 
 def fig9(batch, protos) -> tuple[bytes | None, str]:

@@ -1,4 +1,4 @@
-"""The study's identifications: Model 1 and Model 2 per prototype, identification noise level and seed.
+"""The study's identifications: Models 1, 2 and 3 per prototype, identification noise level and seed.
 
 Each study seed re-identifies the models from independently noised
 measurements of the same simulated experiments (the plant is deterministic,
@@ -9,8 +9,15 @@ the drives' offsets are drawn per seed). The models are written to
 ``{identified}`` placeholder::
 
     {identified}/noise<level>/prototype<P>/seed<S>/complete.toml   (Model 1)
-    {identified}/noise<level>/prototype<P>/seed<S>/reduced.toml    (Model 2)
+    {identified}/noise<level>/prototype<P>/seed<S>/reduced.toml    (Model 2; absent when the loop found no feasible set)
+    {identified}/noise<level>/prototype<P>/seed<S>/consistent.toml (Model 3, ours)
+    {identified}/noise<level>/prototype<P>/seed<S>/drives.toml     (the drives' current-sensor offsets of that seed)
+    {identified}/simplify/prototype<P>/seed<S>/...                 (the same with the symmetry ties)
     {identified}/true_linear/prototype<P>.toml                     (true parameters, linear friction)
+
+A run of an identified model gives the plant the drives of its seed
+(``drives.toml``: one measurement chain, :mod:`workbench.plant.drives`); on
+the rig the drive FMU draws them from the seed, which the rig matrix sets.
 
 The last one is the prototype's own parameters in the identification's
 model class (rigid body, ``J``, linear friction at its high-speed asymptote):
@@ -133,8 +140,8 @@ class IdentificationJob:
     level : str
         Noise level of the measurement chain, as the matrix names it (``"1"``).
     simplify : bool
-        Apply the simplification step of Fig. 1 (the study's default); the
-        report's comparison identifies once without it.
+        Apply the symmetry ties of Fig. 1's simplification step (off for
+        the paper's models; the "-simp" runs identify once with them).
     effects : str
         The rig's ablation: ``"all"`` (the whole rig; every prototype), or the
         effect switched off in the experiments (:func:`rig_off`).
@@ -143,7 +150,7 @@ class IdentificationJob:
     prototype: str
     seed: int
     level: str = "1"
-    simplify: bool = True
+    simplify: bool = False
     effects: str = "all"
 
 
@@ -159,7 +166,7 @@ class IdentificationSummary:
     reduced_size: int
     reduced_keys: list
     feasible_found: bool
-    fallback: str
+    reduction: str
     complete_feasible: bool
     least_eigenvalue: dict
     held_out_error: list
@@ -168,11 +175,19 @@ class IdentificationSummary:
     reduction_sizes: list
     reduction_errors: list
     effects: str = "all"
+    consistent_size: int = 0
+    complete_checks: list = ()
+    drive_offsets: list = ()
+
+    @property
+    def sizes(self) -> dict:
+        """Number of parameters per model kind (Model 2: 0 when there is none)."""
+        return {"complete": self.complete_size, "reduced": self.reduced_size, "consistent": self.consistent_size}
 
 
 def model_folder(root: str | Path, job: IdentificationJob) -> Path:
     """Where a job's models go (the layout the matrix files reference)."""
-    sub = f"noise{job.level}" if job.simplify else "nosimplify"
+    sub = "simplify" if job.simplify else f"noise{job.level}"
     if job.effects != "all":
         sub = f"rig-off-{job.effects}"
     return Path(root) / sub / f"prototype{job.prototype}" / f"seed{job.seed}"
@@ -219,24 +234,42 @@ def run_identification(job: IdentificationJob, data_root: str | Path, models_roo
     res = identify(proto, records, opts)
     out = model_folder(models_root, job)
     header = (f"Identified by `workbench study` (prototype {job.prototype}, identification seed {job.seed}, "
-              f"noise level {job.level}, simplification {'on' if job.simplify else 'off'}"
+              f"noise level {job.level}, symmetry ties {'on' if job.simplify else 'off'}"
               + (f", rig effects off: {job.effects}" if job.effects != "all" else "") + ").")
     save_model(res.complete, out / "complete.toml", header=header)
-    save_model(res.reduced, out / "reduced.toml", header=header)
+    save_model(res.consistent, out / "consistent.toml", header=header)
+    if res.reduced is not None:
+        save_model(res.reduced, out / "reduced.toml", header=header)
+    else:  # no Model 2 for this seed: no file a run could take for one
+        (out / "reduced.toml").unlink(missing_ok=True)
+    offsets: list = []
+    if not is_rig(job.prototype):
+        from workbench.experiments.measurement import drive_offsets
+        from workbench.plant.drives import save_drive_offsets
+
+        offsets = [float(x) for x in drive_offsets(proto.measurement, opts.noise)]
+        save_drive_offsets(out / "drives.toml", offsets, header=header + "\nThe drives of that seed: the current-sensor "
+                           "offsets its measurement chain drew, which the loop's drives regulate against.")
     red = res.reduction
     exact = res.validation_error_exact * res.held_out_force_rms  # relative error x RMS force: N (Model 1: step 0)
+    m2_err = float(res.validation_error_exact[red.reduced_index]) if red.reduced is not None else float("nan")
     summary = IdentificationSummary(
         prototype=job.prototype, seed=job.seed, level=job.level, simplify=job.simplify,
-        complete_size=res.complete.size, reduced_size=res.reduced.size, reduced_keys=list(res.reduced.keys),
-        feasible_found=bool(red.feasible_found), fallback=red.fallback,
-        complete_feasible=bool(res.complete_check.feasible),
+        complete_size=res.complete.size, reduced_size=res.reduced.size if res.reduced is not None else 0,
+        reduced_keys=list(res.reduced.keys) if res.reduced is not None else [],
+        feasible_found=bool(red.feasible_found), reduction=red.describe(),
+        complete_feasible=bool(red.complete.feasible),
         least_eigenvalue={k: float(v) for k, v in res.least_eigenvalue.items()},
-        held_out_error=[float(res.validation_error_exact[0]), float(res.reduced_error[1])],
-        held_out_rms_n=[float(exact[0]), float(res.reduced_error[1] * res.held_out_force_rms)],
+        held_out_error=[float(res.validation_error_exact[0]), m2_err, float(res.consistent_error[1])],
+        held_out_rms_n=[float(exact[0]), m2_err * res.held_out_force_rms, float(res.consistent_error[1] * res.held_out_force_rms)],
         wall_time_s=time.perf_counter() - t0,
         reduction_sizes=[len(s.kept) for s in red.steps],
         reduction_errors=[float(e) for e in res.validation_error_exact],
         effects=job.effects,
+        consistent_size=res.consistent.size,
+        complete_checks=[f"{c.name}: {'holds' if c.feasible else 'fails'}" + (f" ({c.violations[0]})" if c.violations else "")
+                         for c in res.complete_check],
+        drive_offsets=offsets,
     )
     (out / "summary.json").write_text(json.dumps(asdict(summary), indent=1) + "\n")
     return summary
@@ -290,10 +323,11 @@ def identify_all(jobs: list[IdentificationJob], data_root: str | Path, models_ro
                 + (f", {effects} off" if effects != "all" else ""))
             simulate_prototype_data(p, data_root, fmu_dir, workers, seed=seed, effects=effects)
         _write_true_linear(models_root, p)
-    todo = [j for j in jobs if read_summary(models_root, j) is None or not (model_folder(models_root, j) / "reduced.toml").is_file()]
+    todo = [j for j in jobs if read_summary(models_root, j) is None
+            or not (model_folder(models_root, j) / "consistent.toml").is_file()]
     done = {j: read_summary(models_root, j) for j in jobs if j not in todo}
     if todo:
-        say(f"identifying {len(todo)} model pairs")
+        say(f"identifying {len(todo)} model sets")
         with cf.ProcessPoolExecutor(max(1, min(workers, len(todo))), mp_context=mp.get_context("spawn")) as pool:
             futures = {pool.submit(run_identification, j, str(data_root), str(models_root)): j for j in todo}
             for fut in cf.as_completed(futures):

@@ -17,13 +17,15 @@ __all__ = ["MODEL_LABELS", "MODEL_ORDER", "REPO", "num_key", "fmt", "relative", 
            "footer"]
 
 MODEL_LABELS = {"complete": "Model 1 (complete)", "reduced": "Model 2 (relevant)",
-                "complete-nosimp": "Model 1, not simplified", "reduced-nosimp": "Model 2, not simplified",
+                "consistent": "Model 3 (ours: Model 1 made consistent)",
+                "complete-simp": "Model 1, symmetry ties", "reduced-simp": "Model 2, symmetry ties",
+                "consistent-simp": "Model 3, symmetry ties",
                 "true": "PD+ true model", "true-linear": "PD+ true parameters, linear friction", "pd": "PD",
                 "complete-reid": "Model 1 identified without the effect",
                 "reduced-reid": "Model 2 identified without the effect"}
 
-MODEL_ORDER = ("complete", "reduced", "complete-nosimp", "reduced-nosimp", "true", "true-linear", "pd", "complete-reid",
-          "reduced-reid")
+MODEL_ORDER = ("complete", "reduced", "consistent", "complete-simp", "reduced-simp", "consistent-simp", "true",
+               "true-linear", "pd", "complete-reid", "reduced-reid")
 
 REPO = Path(__file__).resolve().parents[2]
 

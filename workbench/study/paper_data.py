@@ -7,7 +7,7 @@ RMS errors are in mm.
 
 from __future__ import annotations
 
-__all__ = ["TABLE_II", "RMS_TABLES", "TABLE_VIII", "TABLE_IX", "PATH_ERRORS_MM"]
+__all__ = ["TABLE_II", "RMS_TABLES", "TABLE_VIII", "TABLE_IX", "PATH_ERRORS_MM", "table_difference", "PAPER_CLAIMS"]
 
 #: Table II: (additions/subtractions, multiplications/divisions) per term and model.
 TABLE_II = {
@@ -30,7 +30,32 @@ RMS_TABLES = {
     "rig": TABLE_IX,
 }
 
-#: Table VIII: the relevant parameters identified on the actual robot (value, std), SI units.
+def table_difference(prototype: str) -> tuple[float, tuple[float, ...]]:
+    """Model 2 against Model 1 in one of the paper's RMS tables: the mean over trajectories and each, ``100 (r2 - r1) / r1`` (%)."""
+    t = RMS_TABLES[prototype]
+    per = tuple(100.0 * (b - a) / a for a, b in zip(t["complete"], t["reduced"]))
+    return sum(per) / len(per), per
+
+
+def _claims() -> dict:
+    out = {}
+    for p, source in (("1", "Table V"), ("3", "Table VII"), ("rig", "Table IX (the actual robot)")):
+        mean, per = table_difference(p)
+        out[p] = (round(mean, 1), f"{source}: Model 2 lower by {-max(per):.0f}-{-min(per):.0f} % per trajectory "
+                                  f"(mean {mean:.1f} %)")
+    # Table VI repeats Table V in print, so Prototype 2's own number is the text's
+    out["2"] = (-10.0, "Section IV-C: Model 2 lower by 10 % (the published Table VI repeats Table V)")
+    out["1"] = (out["1"][0], out["1"][1] + "; the text calls the two similar")
+    out["3"] = (out["3"][0], out["3"][1] + "; the text of Section IV-C says 18 %")
+    return {k: out[k] for k in ("1", "2", "3", "rig")}
+
+
+#: The paper's claim per prototype, computed from its tables here (the one place): Model 2's RMS
+#: relative to Model 1's in percent (negative: lower), and where the paper says it.
+PAPER_CLAIMS = _claims()
+
+#: Table VIII: the relevant parameters identified on the actual robot (value, std %: the paper's
+#: "percentage deviation"), SI units.
 TABLE_VIII = (
     ("my3 - sin(2 pi/3) lm sum_{i=1..5} m_i", -16.32, 1.96),
     ("sum_{i=1..7} m_i", 53.96, 1.55),

@@ -87,7 +87,7 @@ def _path_errors(batch, geometry, out: Path, helpers) -> str:
         return "<p class='note'>Path error: no ok rig runs record plant.q and traj.qd.</p>"
     trajs = sorted({t for _, t in cells}, key=lambda x: (len(x), x))
     rows = []
-    for m in ("complete", "reduced", "true", "true-linear", "pd"):
+    for m in ("complete", "reduced", "consistent", "true", "true-linear", "pd"):
         if not any((m, t) in cells for t in trajs):
             continue
         per = [float(np.mean(cells[(m, t)])) if (m, t) in cells else math.nan for t in trajs]

@@ -23,18 +23,41 @@ from pathlib import Path
 from typing import Callable
 
 __all__ = ["StudyOptions", "StudyResult", "default_matrix", "noise_sweep_matrix", "rig_matrix", "study_jobs",
-           "run_study", "NOISE_AXIS", "IDENTIFIED_MODELS", "REIDENTIFIED_MODELS", "ABLATION_AXIS", "ABLATION_BASE"]
+           "run_study", "model_kind", "missing_model2", "NOISE_AXIS", "IDENTIFIED_MODELS", "REIDENTIFIED_MODELS", "ABLATION_AXIS", "ABLATION_BASE"]
 
 #: The matrix axis that sets the identification's noise level (a multiplier of the measurement chain).
 NOISE_AXIS = "ident_noise"
 #: The rig matrix's axis of switched-off effects, and its value with every effect on.
 ABLATION_AXIS = "effects"
 ABLATION_BASE = "all"
-#: Model axis values whose controller uses identified models, and whether their identification simplifies.
-IDENTIFIED_MODELS = {"complete": True, "reduced": True, "complete-nosimp": False, "reduced-nosimp": False,
-                     "complete-reid": True, "reduced-reid": True}
+#: Model axis values whose controller uses identified models, and whether their identification has the symmetry ties.
+IDENTIFIED_MODELS = {"complete": False, "reduced": False, "consistent": False,
+                     "complete-simp": True, "reduced-simp": True, "consistent-simp": True,
+                     "complete-reid": False, "reduced-reid": False}
 #: Model axis values identified on the rig with the run's effect off (the ablation's whole procedure).
 REIDENTIFIED_MODELS = ("complete-reid", "reduced-reid")
+
+
+def model_kind(model: str) -> str:
+    """The model file a model axis value runs: ``complete``, ``reduced`` or ``consistent`` (``""``: none)."""
+    kind = model.split("-")[0]
+    return kind if model in IDENTIFIED_MODELS else ""
+
+
+def missing_model2(matrix, idents) -> list[dict]:
+    """Exclusions (``[[exclude]]`` entries) of the Model 2 runs of identifications that found no feasible set."""
+    by = {(s.prototype, str(s.seed), s.level, s.simplify, s.effects): s for s in idents}
+    out = []
+    for run in matrix.runs:
+        model = run.coord("model")
+        if model_kind(model) != "reduced":
+            continue
+        effects = run.coord(ABLATION_AXIS, ABLATION_BASE) if model in REIDENTIFIED_MODELS else ABLATION_BASE
+        s = by.get((run.coord("prototype"), run.coord("seed", "0"), run.coord(NOISE_AXIS, "1"), IDENTIFIED_MODELS[model],
+                    effects))
+        if s is not None and not s.feasible_found:
+            out.append({k: v for k, v in run.coords})
+    return out
 
 
 def default_matrix() -> Path:
@@ -180,12 +203,17 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
         idents = identify_all(jobs, out / "identification" / "data", models_root, options.workers,
                               str(options.fmu_dir) if options.fmu_dir else None, say)
     t_id = time.perf_counter() - t0
+    # a seed whose loop found no feasible set has no Model 2: its Model 2 runs are not run (the report says so)
+    exclude = missing_model2(matrix, idents)
+    if exclude:
+        say(f"no Model 2 for {len({(e['prototype'], e.get('seed'), e.get(NOISE_AXIS)) for e in exclude})} "
+            f"identification(s): their {len(exclude)} Model 2 runs are left out")
     if options.report_only:
-        batch = collect_batch(options.matrix, out, only=options.only, variables=variables)
+        batch = collect_batch(options.matrix, out, only=options.only, variables=variables, exclude=exclude)
     else:
         bopts = BatchOptions(workers=options.workers, scheduler=options.scheduler, fmu_dir=options.fmu_dir,
                              force=options.force, progress=options.progress, timeout=options.timeout,
                              isolate=options.isolate)
-        batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables)
+        batch = run_batch(options.matrix, out, bopts, only=options.only, variables=variables, exclude=exclude)
     index = write_study_report(batch, idents, StudyReportOptions(models_root, t_id))
     return StudyResult(batch, idents, index, t_id, time.perf_counter() - t0)

@@ -2,9 +2,11 @@
 
 The paper claims that PD+ with Model 2 (the relevant parameters) tracks
 better than with Model 1 (the complete model): by 11-18 % on Prototype 1
-(Table V; the text calls the two "similar"), by 10 % on Prototype 2 and by
-18 % on Prototype 3 (the text of Section IV-C; the published Table VI
-repeats Table V, so the text is the claim for Prototype 2).
+(Table V, mean -15.4 %; the text calls the two "similar"), by 10 % on
+Prototype 2 (the text of Section IV-C; the published Table VI repeats Table
+V) and by 5-27 % on Prototype 3 (Table VII, mean -15.1 %; the text says
+18 %). The numbers are computed from the tables in
+:mod:`workbench.study.paper_data`.
 
 The rule (:func:`verdict`), stated here before the study's data were seen:
 
@@ -17,8 +19,15 @@ The rule (:func:`verdict`), stated here before the study's data were seen:
 * **confirmed** when the whole interval is below 0 (Model 2 tracks better);
   **refuted** when the whole interval is at or above 0 (Model 2 does not
   track better); **inconclusive** when the interval contains values on both
-  sides of 0, or fewer than 2 seeds were run. The rule judges the direction
-  of the claim; the size is printed beside the paper's.
+  sides of 0, or fewer than 2 seeds were run. This judges the direction.
+* The size: **agrees in size** when the paper's value lies inside the
+  interval; otherwise the interval lies wholly **above** the paper's value
+  (a smaller gain, or a loss) or wholly **below** it (a larger gain).
+* The same rule compares any two models of a seed (:func:`verdict`'s ``a``
+  and ``b``): the report gives Model 2 against Model 1 (the paper's claim),
+  Model 3 (ours) against Model 1 and Model 3 against Model 2; the last two
+  have no value in the paper, so no size verdict. Only seeds that have both
+  models count (a seed without a Model 2 drops out of its comparisons).
 
 What dominates the error (:func:`diagnosis`) compares, per prototype, the
 median over trajectories of three RMS ratios: Model 1 against PD+ with the
@@ -35,16 +44,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PAPER_CLAIMS", "Verdict", "verdict", "Diagnosis", "diagnosis"]
+from workbench.study.paper_data import PAPER_CLAIMS
 
-#: The paper's claim per prototype: Model 2's RMS relative to Model 1's, in percent (negative: lower).
-PAPER_CLAIMS = {
-    "1": (-14.6, "Table V: Model 2 lower by 11-18 % per trajectory (mean -14.6 %); the text calls them similar"),
-    "2": (-10.0, "Section IV-C: Model 2 lower by 10 % (the published Table VI repeats Table V)"),
-    "3": (-18.0, "Section IV-C: Model 2 lower by 18 % (Table VII: -5 to -27 % per trajectory)"),
-    # the rig stands in for the actual robot: Table IX, -42 to -66 % per trajectory, mean -57.0 %
-    "rig": (-57.0, "Table IX (the actual robot): Model 2 lower by 42-66 % per trajectory (mean -57.0 %)"),
-}
+__all__ = ["PAPER_CLAIMS", "COMPARISONS", "Verdict", "verdict", "size_word", "Diagnosis", "diagnosis"]
+
+#: The comparisons the report gives per prototype: (model b, against model a); the first is the paper's claim.
+COMPARISONS = (("reduced", "complete"), ("consistent", "complete"), ("consistent", "reduced"))
 
 
 @dataclass(frozen=True)
@@ -62,9 +67,14 @@ class Verdict:
     per_seed : tuple of float
         ``d_s`` per seed (%).
     paper : float
-        The paper's claimed difference (%).
+        The paper's claimed difference (%; NaN: the paper has none for this comparison).
     claim : str
         Where the paper claims it.
+    size : str
+        ``"agrees in size"`` (the paper's value inside the interval), ``"above the paper's"``,
+        ``"below the paper's"``, or ``""`` (no interval, or no value of the paper).
+    a, b : str
+        The models compared: ``b`` against ``a`` (``d_s = 100 (RMS_b - RMS_a) / RMS_a``).
     """
 
     prototype: str
@@ -76,12 +86,26 @@ class Verdict:
     per_seed: tuple[float, ...]
     paper: float
     claim: str
+    size: str = ""
+    a: str = "complete"
+    b: str = "reduced"
 
 
-def verdict(prototype: str, rms: dict[tuple[str, str, str], float]) -> Verdict:
-    """Apply the rule to ``rms[(model, trajectory, seed)]`` (mm) of one prototype.
+def size_word(low: float, high: float, paper: float) -> str:
+    """Where the paper's value lies against our 95 % interval ``[low, high]``."""
+    if not (math.isfinite(low) and math.isfinite(high) and math.isfinite(paper)):
+        return ""
+    if low <= paper <= high:
+        return "agrees in size"
+    return "above the paper's" if low > paper else "below the paper's"
+
+
+def verdict(prototype: str, rms: dict[tuple[str, str, str], float], a: str = "complete", b: str = "reduced") -> Verdict:
+    """Apply the rule to ``rms[(model, trajectory, seed)]`` (mm) of one prototype: model ``b`` against ``a``.
 
     Only seeds with both models on every trajectory of that prototype count.
+    The paper's value (and so the size verdict) exists for ``reduced``
+    against ``complete`` only.
     """
     from scipy.stats import t as student
 
@@ -91,24 +115,27 @@ def verdict(prototype: str, rms: dict[tuple[str, str, str], float]) -> Verdict:
     for s in seeds:
         rel = []
         for tr in trajs:
-            a, b = rms.get(("complete", tr, s)), rms.get(("reduced", tr, s))
-            if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)) or a <= 0:
+            ra, rb = rms.get((a, tr, s)), rms.get((b, tr, s))
+            if ra is None or rb is None or not (math.isfinite(ra) and math.isfinite(rb)) or ra <= 0:
                 break
-            rel.append(100.0 * (b - a) / a)
+            rel.append(100.0 * (rb - ra) / ra)
         else:
             if rel:
                 per_seed.append(float(np.mean(rel)))
-    paper, claim = PAPER_CLAIMS.get(prototype, (math.nan, "no claim in the paper for this prototype"))
+    if (a, b) == ("complete", "reduced"):
+        paper, claim = PAPER_CLAIMS.get(prototype, (math.nan, "no claim in the paper for this prototype"))
+    else:
+        paper, claim = math.nan, "ours: the paper has no such model"
     n = len(per_seed)
     if n == 0:
-        return Verdict(prototype, "inconclusive", math.nan, math.nan, math.nan, 0, (), paper, claim)
+        return Verdict(prototype, "inconclusive", math.nan, math.nan, math.nan, 0, (), paper, claim, "", a, b)
     mean = float(np.mean(per_seed))
     if n < 2:
-        return Verdict(prototype, "inconclusive", mean, math.nan, math.nan, n, tuple(per_seed), paper, claim)
+        return Verdict(prototype, "inconclusive", mean, math.nan, math.nan, n, tuple(per_seed), paper, claim, "", a, b)
     half = float(student.ppf(0.975, n - 1) * np.std(per_seed, ddof=1) / math.sqrt(n))
     low, high = mean - half, mean + half
     word = "confirmed" if high < 0 else "refuted" if low >= 0 else "inconclusive"
-    return Verdict(prototype, word, mean, low, high, n, tuple(per_seed), paper, claim)
+    return Verdict(prototype, word, mean, low, high, n, tuple(per_seed), paper, claim, size_word(low, high, paper), a, b)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,8 @@ from workbench.experiments.pipeline import IDENT_TRAJECTORIES, VALIDATION_TRAJEC
 from workbench.identification.reduction import (
     FeasibilityCheck,
     ReductionOptions,
-    SDPOptions,
+    consistent_point,
+    pseudo_inertia,
     reduce_parameters,
     sdp_check,
     sign_check,
@@ -88,6 +89,67 @@ def test_reduction_no_feasible_set():
         reduce_parameters(x, y, "abcde", lambda k, r: [FeasibilityCheck("never", False, ("x",))])
 
 
+def test_reduction_reaching_its_floor_is_reported_not_a_fallback():
+    """A loop whose every set is infeasible ends at its floor: no reduced step, and the result says so."""
+    x, y, _ = _synthetic(0)
+    red = reduce_parameters(x, y, "abcde", lambda k, r: [FeasibilityCheck("never", False, ("x",))],
+                            ReductionOptions(min_parameters=2, allow_infeasible=True))
+    assert not red.feasible_found and red.reduced is None and red.reduced_index is None
+    assert [len(s.kept) for s in red.steps] == [5, 4, 3, 2]  # every set down to the floor was checked
+    assert all(s.checks for s in red.steps)
+    assert "floor of 2" in red.describe() and "no Model 2" in red.describe()
+
+
+def _prm_data(proto, sigma: float, n: int, seed: int):
+    """Synthetic 3-PRS data with known truth: the base regressor at random poses, forces of the true parameters plus noise."""
+    base = bp.base_parameters(proto.geometry)
+    q, dq, ddq = bp.random_samples(proto.geometry, bp.BaseOptions(n_samples=n, seed=seed))
+    w = base.regressor(dyn.regressor(proto.geometry, q, dq, ddq, smoothing_velocity=1e-3))
+    beta = base.true_values(proto)
+    tau = w @ beta + sigma * np.random.default_rng(seed).normal(size=(n, 3))
+    return base, w, tau, beta
+
+
+def _paper_check(base):
+    def check(kept, res):
+        sign = sign_check(res.values, [base.combinations[i] for i in kept], [base.keys[i] for i in kept])
+        if not sign.feasible:
+            return [sign, FeasibilityCheck("sdp", False, ("not run",), "skipped")]
+        return [sign, sdp_check(base.mapping, kept, res.values, ties=base.ties)]
+    return check
+
+
+def test_loop_keeps_the_complete_set_on_exact_data(proto1):
+    """Exact forces of the true parameters: the complete estimate is the (consistent) truth, nothing is removed."""
+    base, w, tau, beta = _prm_data(proto1, 0.0, 300, 5)
+    red = reduce_parameters(w, tau, base.keys, _paper_check(base), ReductionOptions(full_path=False, allow_infeasible=True))
+    assert red.reduced_index == 0 and len(red.reduced.kept) == base.rank == 28
+    # the estimate is the truth to the regression's rounding (relative 1e-9 of the largest value)
+    assert_allclose(red.complete.result.values, beta, rtol=0, atol=1e-9 * np.abs(beta).max())
+
+
+def test_loop_removes_parameters_when_the_complete_estimate_is_infeasible(proto1):
+    """Known truth, noisy forces: the complete estimate breaks a physical bound, the loop removes until feasible.
+
+    100 poses and 300 N of white noise leave the rods' and platform's small parameters poorly
+    determined (relative std above 100 %), so the complete estimate is not physical; the kept
+    estimate of the first feasible set is, removed parameters free, and it has fewer parameters.
+    """
+    base, w, tau, beta = _prm_data(proto1, 300.0, 100, 7)
+    red = reduce_parameters(w, tau, base.keys, _paper_check(base), ReductionOptions(full_path=False, allow_infeasible=True))
+    assert not red.complete.feasible
+    assert red.feasible_found and 0 < red.reduced_index and len(red.reduced.kept) < base.rank
+    assert red.reduced.feasible and all(c.feasible for c in red.reduced.checks)
+    # the removed parameters are the worst determined: each removal took the largest relative std then
+    for step in red.steps[:-1]:
+        assert step.removed == step.kept[int(np.argmax(step.result.rel_std))]
+    # judged as identified: the consistent set's image is the kept estimate itself (verification tolerance 1e-6)
+    point = next(c.point for c in red.reduced.checks if c.name == "sdp")
+    image = base.mapping @ point.phi
+    kept = list(red.reduced.kept)
+    assert_allclose(image[kept], red.reduced.result.values, rtol=1e-6, atol=1e-6)
+
+
 def test_wls_weights_and_std():
     rng = np.random.default_rng(3)
     n, p = 2000, 3
@@ -139,41 +201,44 @@ def test_sdp_true_values_feasible(proto1, base1):
     bad = beta.copy()
     bad[base1.columns.index("m3")] = -5.0  # platform mass + rods' Izz/lr^2 cannot be negative
     assert not sdp_check(base1.mapping, all_idx, bad).feasible
-    # within 3 std it becomes feasible again if the std is large enough
-    std = np.full(base1.rank, 1e-6)
-    std[base1.columns.index("m3")] = 10.0
-    assert sdp_check(base1.mapping, all_idx, bad, std, SDPOptions(n_std=3.0)).feasible
+
+
+def test_no_slack_an_estimate_just_past_a_bound_is_infeasible(proto1, base1):
+    """The kept estimate is judged as identified: a value a hair past a physical bound fails, whatever its std.
+
+    The earlier reading let the values move by 3 standard deviations (with an inflated covariance,
+    about 14 textbook ones) and so accepted every set; there is no std argument any more.
+    """
+    beta = base1.true_values(proto1)
+    j = base1.columns.index("J1")
+    bad = beta.copy()
+    bad[j] = -1e-3  # J1 >= 0 (an actuator inertia); a millikilogram past it
+    assert not sdp_check(base1.mapping, list(range(base1.rank)), bad).feasible
 
 
 @pytest.mark.parametrize("column", ["m3", "mx3", "Izz3", "m2"])
-def test_strict_check_refuses_what_the_loose_check_accepted(proto1, base1, column):
-    """Known truth: remove one base parameter whose true value cannot be zero for a physical robot.
+def test_removed_parameters_are_free_in_the_check(proto1, base1, column):
+    """Known truth: remove a base parameter whose true value is not zero; the kept true values stay feasible.
 
-    The kept values are the true ones (std 0.5 % of each value), so a consistent
-    set exists for them; the loose reading lets the removed parameter take its
-    true value and accepts, the paper's reading sets it to zero, as the
-    controller uses the reduced model, and must refuse.
+    The removed parameter is free in the check, so the true set is the consistent standard set
+    that maps to the kept values. Held at zero (the earlier reading, which the controller's use
+    suggested) the check refused these sets, and the loop worked against itself.
     """
     beta = base1.true_values(proto1)
     j = base1.columns.index(column)
+    assert abs(beta[j]) > 1e-3
     kept = [k for k in range(base1.rank) if k != j]
-    std = 0.005 * np.maximum(np.abs(beta[kept]), 1e-3)
-    loose = sdp_check(base1.mapping, kept, beta[kept], std, SDPOptions(removed="free"))
-    strict = sdp_check(base1.mapping, kept, beta[kept], std)
-    assert loose.feasible and not strict.feasible, (loose, strict)
+    chk = sdp_check(base1.mapping, kept, beta[kept])
+    assert chk.feasible, chk.violations
+    assert chk.point.removed_residual > 1e-3 * abs(beta[j])  # the set found does use the freedom
 
 
-def test_strict_point_is_physical_and_its_image(proto1, base1):
-    """The point the strict check returns is consistent, maps to the kept values within n_std and to zero elsewhere."""
-    from workbench.identification.reduction import pseudo_inertia
-
+def test_feasible_point_is_physical_and_its_image(proto1, base1):
+    """The point the check returns is consistent and maps to the kept values (verification tolerance, 1e-6 relative)."""
     beta = base1.true_values(proto1)
-    j = base1.columns.index("my2")  # true value 0: removing it keeps the true set consistent
+    j = base1.columns.index("my2")
     kept = [k for k in range(base1.rank) if k != j]
-    rng = np.random.default_rng(4)
-    std = 0.01 * np.maximum(np.abs(beta[kept]), 1e-2)
-    est = beta[kept] + rng.normal(0, 1, len(kept)) * std  # an estimate one std from the truth
-    chk = sdp_check(base1.mapping, kept, est, std)
+    chk = sdp_check(base1.mapping, kept, beta[kept])
     assert chk.feasible
     phi = chk.point.phi
     for b in range(7):
@@ -181,9 +246,26 @@ def test_strict_point_is_physical_and_its_image(proto1, base1):
         assert np.linalg.eigvalsh(pseudo_inertia(phi[10 * b:10 * b + 10]))[0] > -1e-6 * max(1, np.abs(phi).max())
         assert phi[10 * b] >= 0.1 * (1 - 1e-6)
     image = base1.mapping @ phi
-    assert_allclose(image[kept], chk.point.values, rtol=0, atol=1e-12)
-    assert abs(image[j]) < 1e-6 * np.abs(phi).max()
-    assert np.max(np.abs((chk.point.values - est) / std)) <= 3.0 * (1 + 1e-6) + 1e-6
+    assert_allclose(image[kept], beta[kept], rtol=1e-6, atol=1e-6)
+    assert_allclose(chk.point.values, image[kept], rtol=0, atol=1e-12)
+
+
+def test_consistent_point_of_an_infeasible_estimate(proto1, base1):
+    """Model 3: an estimate with a negative platform mass term moves to a consistent point, nearest under its covariance."""
+    beta = base1.true_values(proto1)
+    est = beta.copy()
+    k = base1.columns.index("m3")
+    est[k] = -2.0
+    std = 0.01 * np.maximum(np.abs(beta), 1e-2)
+    std[k] = 5.0  # the poorly determined one moves, the others (tight) barely
+    chk = consistent_point(base1.mapping, est, np.diag(std ** 2))
+    assert chk.feasible
+    assert sdp_check(base1.mapping, list(range(base1.rank)), chk.point.values).feasible
+    others = np.abs(chk.point.shift_std[np.arange(base1.rank) != k])
+    assert abs(chk.point.shift_std[k]) > 0.1 and np.median(others) < abs(chk.point.shift_std[k])
+    # a consistent estimate is its own nearest point
+    own = consistent_point(base1.mapping, beta, np.diag(std ** 2))
+    assert_allclose(own.point.values, beta, rtol=0, atol=0)
 
 
 @pytest.mark.parametrize("legs, rods, rank", [(False, False, 28), (True, False, 22), (False, True, 25), (True, True, 21)])
@@ -236,19 +318,29 @@ def test_trajectory_outside_workspace(proto1):
         ex.check_trajectory(moved, proto1.geometry, name="moved")
 
 
-@pytest.mark.parametrize("prototype", ["prototype1", "prototype2", "prototype3"])
-def test_committed_reduced_models_have_a_positive_definite_rigid_body_mass_matrix(prototype):
-    """Model 2 as committed: M - diag(J) (J and friction at zero) positive definite at 1000 random poses.
+@pytest.mark.parametrize("prototype", ["prototype1", "prototype2", "prototype3", "rig"])
+def test_committed_models_have_a_positive_definite_rigid_body_mass_matrix(prototype):
+    """Model 3 as committed, and Model 2 where the loop found one: M - diag(J) positive definite at 1000 random poses.
 
-    The complete models' least eigenvalue is reported (identification report, study report), not
-    asserted: nothing makes a least-squares estimate physical.
+    J and friction at zero; Model 2 with its removed parameters at zero, as the controller uses it.
+    Model 1's least eigenvalue is reported (identification report, study report), not asserted:
+    nothing makes a least-squares estimate physical.
     """
     from workbench.identification.checks import least_rigid_body_eigenvalue
     from workbench.robot import load_prototype
     from workbench.robot.model import load_model
     from workbench.robot.prototype import models_dir
 
-    model = load_model(models_dir() / "identified" / prototype / "reduced.toml")
-    assert model.kind == "reduced" and model.provenance.get("feasibility")
+    folder = models_dir() / "identified" / prototype
+    geometry = load_prototype("rig" if prototype == "rig" else prototype).geometry
+    consistent = load_model(folder / "consistent.toml")
+    assert consistent.kind == "consistent" and consistent.covariance is not None
     # poses drawn with another seed than the identification's own check
-    assert least_rigid_body_eigenvalue(model, load_prototype(prototype).geometry, 1000, seed=3) > 0.0
+    assert least_rigid_body_eigenvalue(consistent, geometry, 1000, seed=3) > 0.0
+    complete = load_model(folder / "complete.toml")
+    if (folder / "reduced.toml").is_file():
+        reduced = load_model(folder / "reduced.toml")
+        assert reduced.kind == "reduced" and reduced.provenance.get("feasible_set_found") is True
+        assert least_rigid_body_eigenvalue(reduced, geometry, 1000, seed=3) > 0.0
+    else:  # no Model 2: the committed Model 1 says why
+        assert "no feasible set" in complete.provenance["reduction"]

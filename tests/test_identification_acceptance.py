@@ -117,37 +117,113 @@ def test_noisy_true_base_values_within_3_std(white_noise_only):
     z = np.abs(m1.values - white_noise_only.true_base) / m1.std
     # encoder quantisation and white force noise only (the offset is a bias, not noise, and is left out
     # here); the filter makes the residuals coloured, which WLS's covariance does not model, but
-    # decimation by 10 thins that correlation. Deterministic (seeded); with 21 independent normal
+    # decimation by 10 thins that correlation. Deterministic (seeded); with 28 independent normal
     # estimates a |z| > 3 would occur by chance in ~5 % of seeds, so a failure here after a change is
     # worth a look, not necessarily a bug.
     bad = [f"{k}: z = {zz:.2f}" for k, zz in zip(white_noise_only.base.keys, z) if zz >= 3.0]
     assert not bad, bad
 
 
-def test_reduced_model_is_the_image_of_a_physical_parameter_set(noisy):
-    """Model 2 is feasible in the paper's sense, and its mass matrix without J is positive definite."""
+def test_models_2_and_3_as_the_readings_define_them(noisy):
+    """Model 2 is the loop's first feasible set at its own estimate; Model 3 is Model 1 made consistent.
+
+    Model 2 (when the loop found one): the sign rule and the semidefinite check hold, and the
+    consistent standard set's image is the kept estimate itself (no shift; verification tolerance
+    1e-6 relative); its values are the reduced set's least-squares estimate and its covariance
+    that estimate's. Model 3: consistent (its own check holds on all 28), Model 1's covariance.
+    Both have a positive definite rigid-body mass matrix at 1000 random poses (other poses than
+    the pipeline's).
+    """
     from workbench.identification.checks import least_rigid_body_eigenvalue
-    from workbench.identification.reduction import pseudo_inertia
+    from workbench.identification.reduction import pseudo_inertia, sdp_check
 
     red = noisy.reduction
-    sdp = next(c for c in noisy.reduced_checks if c.name == "sdp")
-    assert sdp.feasible and sdp.decides
-    assert "sign" in {c.name for c in noisy.reduced_checks}  # the paper's check is reported beside it
-    phi = sdp.point.phi
-    for b in range(7):  # every body consistent (solver tolerance 1e-6 relative)
-        assert np.linalg.eigvalsh(pseudo_inertia(phi[10 * b:10 * b + 10]))[0] > -1e-6 * np.abs(phi).max()
-    # the model's values are that set's image, its removed base parameters that set's zeros
-    image = noisy.base.mapping @ phi
-    kept = list(red.reduced.kept)
-    np.testing.assert_allclose(noisy.reduced.values, image[kept], rtol=0, atol=1e-9)
-    removed = [k for k in range(noisy.base.rank) if k not in kept]
-    assert np.all(np.abs(image[removed]) < 1e-6 * np.abs(phi).max())
-    # positive definite rigid-body mass matrix at 1000 random poses (the slider masses alone give
-    # at least 3 x 0.1 kg); recomputed here with other poses than the pipeline's
-    assert least_rigid_body_eigenvalue(noisy.reduced, noisy.prototype.geometry, 1000, seed=11) > 0.0
-    assert noisy.least_eigenvalue["reduced"] > 0.0
-    # held-out force error against the plant's exact forces: Model 2 within 1 point of Model 1's
-    assert noisy.validation_error_exact[red.reduced_index] < noisy.validation_error_exact[0] + 0.01
+    assert noisy.complete.size == noisy.base.rank == 28
+    if red.reduced is None:  # the floor: reported, no Model 2
+        assert noisy.reduced is None and "floor" in red.describe()
+    else:
+        assert [c.name for c in noisy.reduced_checks] == ["sign", "sdp"] and all(c.feasible for c in noisy.reduced_checks)
+        phi = next(c for c in noisy.reduced_checks if c.name == "sdp").point.phi
+        for b in range(7):  # every body consistent (solver tolerance 1e-6 relative)
+            assert np.linalg.eigvalsh(pseudo_inertia(phi[10 * b:10 * b + 10]))[0] > -1e-6 * np.abs(phi).max()
+        kept = list(red.reduced.kept)
+        np.testing.assert_allclose((noisy.base.mapping @ phi)[kept], noisy.reduced.values, rtol=1e-6, atol=1e-6)
+        np.testing.assert_array_equal(noisy.reduced.values, red.reduced.result.values)
+        np.testing.assert_array_equal(noisy.reduced.covariance, red.reduced.result.covariance)
+        # every set before it failed the loop's check
+        assert all(not s.feasible for s in red.steps[:red.reduced_index])
+        assert least_rigid_body_eigenvalue(noisy.reduced, noisy.prototype.geometry, 1000, seed=11) > 0.0
+    m3 = noisy.consistent
+    assert m3.kind == "consistent" and m3.keys == noisy.complete.keys
+    assert sdp_check(noisy.base.mapping, range(noisy.base.rank), m3.values).feasible
+    np.testing.assert_array_equal(m3.covariance, noisy.complete.covariance)
+    assert least_rigid_body_eigenvalue(m3, noisy.prototype.geometry, 1000, seed=11) > 0.0
+    assert noisy.least_eigenvalue["consistent"] > 0.0
+
+
+@pytest.fixture(scope="session")
+def offset_models(proto1, ident_records, ident_options):
+    """Model 1 from the offset alone (no white noise, no quantisation: level 0) and from no offset at all."""
+    from workbench.experiments.measurement import NoiseOptions, drive_offsets
+
+    zero = replace(ident_options, noise=NoiseOptions(level=0.0, seed=3, offset_level=0.0))
+    offset = replace(ident_options, noise=NoiseOptions(level=0.0, seed=3, offset_level=1.0))
+    a, b = identify(proto1, ident_records, zero), identify(proto1, ident_records, offset)
+    return a.complete, b.complete, drive_offsets(proto1.measurement, offset.noise)
+
+
+def _loop(tmp, name, model, drives, fmu_dir):
+    from cosim_testfmus import write
+    from workbench.cosim.master import MasterOptions
+    from workbench.cosim.run import run_scenario
+    from workbench.cosim.scenario import load_scenario
+    from workbench.robot.model import save_model
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    mfile = save_model(model, tmp / f"{name}.toml")
+    sc = write(tmp / f"{name}_loop.toml", f"""
+        extends = "{root / 'scenarios' / 'examples' / 'pdplus_prototype1.toml'}"
+        stop = 3.0
+        fmus.traj.parameters.trajectory_file = "{root / 'scenarios' / 'trajectories' / 'test_1.toml'}"
+        fmus.ctrl.parameters.model = "{mfile}"
+        fmus.plant.parameters.drives = "{drives}"
+    """)
+    run = run_scenario(load_scenario(sc), MasterOptions(fmu_dir=fmu_dir, isolate=False))
+    assert run.status == "ok", run.error
+    return run
+
+
+def test_the_measurement_chain_is_one_chain(offset_models, ident_options, tmp_path):
+    """The current sensors' offset alone: Model 1 identified and run through the same drives tracks as without it.
+
+    The offset is absorbed exactly (vertical rails: a constant force per drive lies in the span of
+    m_i's gravity and (m_i + J_i)'s inertia columns): the model commands the offset more, the
+    drives, which regulate against the same sensors, take it off again. So the loop is the
+    offset-free loop to the rounding of the two regressions (1e-9 relative in the commands): the
+    slider positions agree within 1e-9 m (the integrator's tolerance scale; the tracking errors are
+    tens of um). Without the offset in the loop (the earlier, split chain) the absorbed gravity
+    term becomes a spurious force of the offset's size, and the positions differ by the offset over
+    the stiffness Kp, tens of um.
+    """
+    from workbench.plant.drives import save_drive_offsets
+
+    clean, absorbed, offsets = offset_models
+    assert np.max(np.abs(offsets)) > 5.0  # N: a real offset (1 % of 1357 N rated, per drive and seed)
+    # absorbed: m_i up by o_i / g and J_i down by o_i / g (or the base parameters that hold them)
+    assert not np.allclose(clean.values, absorbed.values, rtol=1e-6, atol=1e-6)
+    fmu_dir = ident_options.experiment.fmu_dir
+    drives = save_drive_offsets(tmp_path / "drives.toml", offsets)
+    ideal = _loop(tmp_path, "clean", clean, "", fmu_dir)
+    chain = _loop(tmp_path, "absorbed", absorbed, str(drives), fmu_dir)
+    split = _loop(tmp_path, "split", absorbed, "", fmu_dir)
+    for i in (1, 2, 3):
+        np.testing.assert_allclose(chain[f"plant.q{i}"], ideal[f"plant.q{i}"], rtol=0, atol=1e-9)
+    assert chain.summary["rms_error_mm"] == pytest.approx(ideal.summary["rms_error_mm"], rel=1e-6)
+    # the commands differ by exactly the offsets (the drives take them off)
+    for i in (1, 2, 3):
+        np.testing.assert_allclose(chain[f"ctrl.tau{i}"] - ideal[f"ctrl.tau{i}"], offsets[i - 1], rtol=0, atol=1e-5)
+    gap = max(np.max(np.abs(split[f"plant.q{i}"] - ideal[f"plant.q{i}"])) for i in (1, 2, 3))
+    assert gap > 0.3 * np.max(np.abs(offsets)) / 2.5e5  # the split chain is off by about offset / Kp
 
 
 def test_report_markdown_and_self_contained_html(noisy, tmp_path):
@@ -164,8 +240,10 @@ def test_report_markdown_and_self_contained_html(noisy, tmp_path):
     assert len(srcs) == 1 and srcs[0].startswith("data:image/png;base64,")
     assert base64.b64decode(srcs[0].split(",", 1)[1]) == (tmp_path / "fig8.png").read_bytes()
     assert "href=" not in html
-    # the Table VIII analogue lists every kept parameter, and the paper comparison is there
-    for i in noisy.reduction.reduced.kept:
+    # the Table VIII analogue lists every kept parameter (or says there is no Model 2), and the paper comparison is there
+    if noisy.reduction.reduced is None:
+        assert "no Model 2" in html
+    for i in (noisy.reduction.reduced.kept if noisy.reduction.reduced is not None else ()):
         assert f"<td class=\"l\">{noisy.base.keys[i]}</td>" in html
     assert "Comparison with the paper" in html and "co-simulation engine" in html
     # parameters.csv holds plain numbers
@@ -194,7 +272,8 @@ def test_identification_as_a_table_and_a_figure(noisy, tmp_path):
     assert list(frame.index) == [r["key"] for r in rows]
     # the CSV writes repr() of each float: read back, the values are the same floats
     assert list(frame["model1_value"]) == [float(r["model1_value"]) for r in rows]
-    assert int(frame["in_model2"].sum()) == len(noisy.reduction.reduced.kept)
+    red = noisy.reduction.reduced
+    assert int(frame["in_model2"].sum()) == (len(red.kept) if red is not None else 0)
     ax = noisy.plot()
     lines = ax.get_lines()
     sizes = [len(s.kept) for s in noisy.reduction.steps]

@@ -10,7 +10,8 @@ from workbench.batch.matrix import load_matrix
 from workbench.cli import main as cli_main
 from workbench.errors import ScenarioError
 from workbench.study.run import default_matrix, noise_sweep_matrix, study_jobs
-from workbench.study.verdict import diagnosis, verdict
+from workbench.study.paper_data import PAPER_CLAIMS, RMS_TABLES, table_difference
+from workbench.study.verdict import diagnosis, size_word, verdict
 
 
 def _rms(diffs: dict[str, list[float]]) -> dict:
@@ -36,7 +37,46 @@ def test_verdict_rule(diffs, word):
     assert v.n_seeds == len(diffs)
     # the per-seed statistic is the mean over trajectories of the relative difference, in percent
     assert v.per_seed[0] == pytest.approx(100 * sum(diffs["0"]) / 2, rel=1e-12)
-    assert v.paper == pytest.approx(-14.6)
+    assert v.paper == pytest.approx(-15.4)
+
+
+def test_paper_claims_come_from_its_tables():
+    """Table V's four trajectories give -10.9, -15.5, -18.0, -17.2 %: mean -15.4 % (not -14.6 %)."""
+    mean, per = table_difference("1")
+    t = RMS_TABLES["1"]
+    assert per[0] == pytest.approx(100 * (t["reduced"][0] - t["complete"][0]) / t["complete"][0], rel=1e-12)
+    assert [round(x, 1) for x in per] == [-10.9, -15.5, -18.0, -17.2]
+    assert mean == pytest.approx(-15.40, abs=0.005)
+    assert PAPER_CLAIMS["1"][0] == -15.4 and PAPER_CLAIMS["rig"][0] == -57.0
+    assert PAPER_CLAIMS["3"][0] == round(table_difference("3")[0], 1) == -15.1
+    assert PAPER_CLAIMS["2"][0] == -10.0  # Table VI repeats Table V: the text's number
+
+
+@pytest.mark.parametrize("low, high, paper, word", [
+    (-20.0, -10.0, -15.4, "agrees in size"),
+    (-8.0, -2.0, -15.4, "above the paper's"),   # a smaller gain than the paper's
+    (-30.0, -20.0, -15.4, "below the paper's"),  # a larger gain
+    (-20.0, -10.0, math.nan, ""),               # no value in the paper (Model 3)
+    (math.nan, math.nan, -15.4, ""),            # no interval
+])
+def test_size_verdict(low, high, paper, word):
+    assert size_word(low, high, paper) == word
+
+
+def test_three_comparisons_and_their_sizes():
+    rms = {}
+    for seed, (d2, d3) in {"0": (-0.15, -0.05), "1": (-0.16, -0.06), "2": (-0.14, -0.04)}.items():
+        for t in ("1", "2"):
+            rms[("complete", t, seed)] = 1.0
+            rms[("reduced", t, seed)] = 1.0 + d2
+            rms[("consistent", t, seed)] = 1.0 + d3
+    v = verdict("1", rms)
+    assert v.word == "confirmed" and v.size == "agrees in size" and v.low < -15.4 < v.high
+    v31 = verdict("1", rms, "complete", "consistent")
+    assert v31.word == "confirmed" and v31.size == "" and math.isnan(v31.paper)
+    assert v31.mean == pytest.approx(-5.0, abs=1e-9)
+    v32 = verdict("1", rms, "reduced", "consistent")
+    assert v32.word == "refuted" and v32.a == "reduced" and v32.b == "consistent"
 
 
 def test_verdict_ignores_incomplete_seeds():
@@ -57,17 +97,22 @@ def test_diagnosis_names_the_dominant_error():
 def test_study_matrices_and_their_identifications(tmp_path):
     variables = {"identified": str(tmp_path), "ident_noise": "1"}
     m = load_matrix(default_matrix(), variables=variables)
-    # 3 prototypes x 4 trajectories x (2 identified models x 5 seeds + 2 unsimplified models and
-    # 3 references x 1 seed)
-    assert len(m.runs) == 3 * 4 * (2 * 5 + 2 + 3)
+    # 3 prototypes x 4 trajectories x (3 identified models x 5 seeds + the 3 models with the symmetry
+    # ties and 3 references x 1 seed)
+    assert len(m.runs) == 3 * 4 * (3 * 5 + 3 + 3)
     jobs = study_jobs(m)
-    assert len([j for j in jobs if j.simplify]) == 15 and len([j for j in jobs if not j.simplify]) == 3
+    assert len([j for j in jobs if not j.simplify]) == 15 and len([j for j in jobs if j.simplify]) == 3
     run = next(r for r in m.runs if r.coord("model") == "reduced" and r.coord("seed") == "3")
     model = dict(run.overrides)["fmus.ctrl.parameters.model"]
     assert model == f"file:{tmp_path}/noise1/prototype{run.coord('prototype')}/seed3/reduced.toml"
+    # the drives that identified the model run it (one measurement chain); the references have ideal drives
+    assert dict(run.overrides)["fmus.plant.parameters.drives"] == \
+        f"file:{tmp_path}/noise1/prototype{run.coord('prototype')}/seed3/drives.toml"
+    ref = next(r for r in m.runs if r.coord("model") == "true")
+    assert "fmus.plant.parameters.drives" not in dict(ref.overrides)
     sweep = load_matrix(noise_sweep_matrix(), variables=variables)
-    # the issue's minimum: 4 noise levels x 3 prototypes x 4 trajectories x 5 seeds, for both models
-    assert len(sweep.runs) == 4 * 3 * 4 * 5 * 2
+    # 4 noise levels x 3 prototypes x 4 trajectories x 5 seeds, for the three models
+    assert len(sweep.runs) == 4 * 3 * 4 * 5 * 3
     assert {j.level for j in study_jobs(sweep)} == {"0.25", "1", "4", "16"}
 
 
@@ -104,23 +149,40 @@ def test_small_study_end_to_end(small_study):
     assert code == 0
     with open(out / "summary.csv") as fh:
         rows = list(csv.DictReader(fh))
-    # Model 1 and Model 2 for two seeds; the unsimplified models and the three references for seed 0
-    assert sorted(r["model"] for r in rows) == sorted(["complete", "complete", "reduced", "reduced",
-                                                       "complete-nosimp", "reduced-nosimp",
-                                                       "true", "true-linear", "pd"])
+    # Models 1 and 3 for two seeds, Model 2 for the seeds whose loop found a feasible set; the models
+    # with the symmetry ties and the three references for seed 0
+    import json
+
+    root = out / "identification" / "models"
+    has2 = {s: json.loads((root / f"noise1/prototype1/seed{s}/summary.json").read_text())["feasible_found"]
+            for s in ("0", "1")}
+    simp2 = json.loads((root / "simplify/prototype1/seed0/summary.json").read_text())["feasible_found"]
+    expected = ["complete", "complete", "consistent", "consistent", "complete-simp", "consistent-simp",
+                "true", "true-linear", "pd"] + ["reduced"] * sum(has2.values()) + ["reduced-simp"] * simp2
+    assert sorted(r["model"] for r in rows) == sorted(expected)
     for r in rows:
         assert r["status"] == "ok" and math.isfinite(float(r["rms_error_mm"]))
-        if r["model"] in ("complete", "reduced", "complete-nosimp", "reduced-nosimp"):
-            assert r["ident_seed"] == r["seed"] and int(r["n_parameters"]) > 0
+        if r["model"] in ("complete", "consistent"):
+            assert r["ident_seed"] == r["seed"] and int(r["n_parameters"]) == 28
+        elif r["model"] == "reduced":
+            assert r["ident_seed"] == r["seed"] and 0 < int(r["n_parameters"]) <= 28
+        elif r["model"] == "complete-simp":
+            assert int(r["n_parameters"]) == 21
         elif r["model"] == "pd":
             assert r["n_parameters"] == "0" and r["ident_seed"] == ""
+    for s, found in has2.items():  # no Model 2: no file a controller could take for one
+        assert (root / f"noise1/prototype1/seed{s}/reduced.toml").is_file() == found
+        assert (root / f"noise1/prototype1/seed{s}/consistent.toml").is_file()
     # each seed identified its own models: different values, same structure
     a = (out / "identification/models/noise1/prototype1/seed0/complete.toml").read_text()
     b = (out / "identification/models/noise1/prototype1/seed1/complete.toml").read_text()
     assert a != b
     with open(out / "verdict.csv") as fh:
         v = list(csv.DictReader(fh))
-    assert len(v) == 1 and v[0]["verdict"] in ("confirmed", "refuted", "inconclusive") and v[0]["n_seeds"] == "2"
+    # the three comparisons of the prototype
+    assert [r["comparison"] for r in v] == ["reduced vs complete", "consistent vs complete", "consistent vs reduced"]
+    assert all(r["verdict"] in ("confirmed", "refuted", "inconclusive") for r in v)
+    assert v[1]["n_seeds"] == "2" and v[0]["n_seeds"] == str(sum(has2.values()))
 
 
 def test_small_study_report_answers_first_without_machine_paths(small_study):

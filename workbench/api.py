@@ -95,7 +95,7 @@ def run_scenario(scenario: str | Path | Scenario, output: str | Path | None = No
 
 
 def identify(prototype: str, output: str | Path | None = None, **job: Any) -> IdentifiedPrototype:
-    """Identify Model 1 and Model 2 of a prototype and write them with their report.
+    """Identify Models 1, 2 (when the loop finds a feasible set) and 3 of a prototype and write them with their report.
 
     Parameters
     ----------

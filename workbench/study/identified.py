@@ -94,7 +94,7 @@ def rig_off(effects: str) -> tuple[str, ...]:
     return (effects,)
 
 
-def identification_options(prototype: str, seed: int, level: str = "1", simplify: bool = True,
+def identification_options(prototype: str, seed: int, level: str = "1", simplify: bool = False,
                            fmu_dir: str | None = None, effects: str = "all"):
     """The identification options of a study job: the default ones, seeded; on the rig, its own loop and chain.
 
@@ -114,8 +114,8 @@ def identification_options(prototype: str, seed: int, level: str = "1", simplify
         opts = replace(opts, experiment=replace(opts.experiment, engine="rig", drive_seed=seed, rig_off=rig_off(effects)))
     elif effects != "all":
         raise IdentificationError(f"prototype {prototype}: effects {effects!r}: only the rig has effects to switch off")
-    if not simplify:
-        opts = replace(opts, simplify=SimplificationOptions(symmetric_legs=False, straight_rods=False))
+    if simplify:
+        opts = replace(opts, simplify=SimplificationOptions.both())
     return opts
 
 

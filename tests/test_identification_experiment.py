@@ -160,23 +160,28 @@ def test_identify_bad_data(proto1, record):
 
 @pytest.mark.parametrize("n", [1, 2, 3, "rig"])
 def test_committed_models(n):
-    """The committed Model 2 passes the strict check again, re-run here, and is its own nearest consistent point."""
+    """The committed models, re-checked here: Model 2 passes the loop's check at its values, Model 3 is consistent."""
     from workbench.identification.base import base_parameters
-    from workbench.identification.reduction import sdp_check
+    from workbench.identification.reduction import sdp_check, sign_check
 
     proto = load_prototype(n)
     folder = models_dir() / "identified" / (n if isinstance(n, str) else f"prototype{n}")
-    complete, reduced = load_model(folder / "complete.toml"), load_model(folder / "reduced.toml")
-    assert complete.kind == "complete" and reduced.kind == "reduced"
-    assert set(reduced.keys) < set(complete.keys) or reduced.keys == complete.keys
+    complete, consistent = load_model(folder / "complete.toml"), load_model(folder / "consistent.toml")
+    assert complete.kind == "complete" and consistent.kind == "consistent"
     base = base_parameters(proto.geometry, IdentificationOptions().base, IdentificationOptions().simplify)
-    assert base.keys[: complete.size] == complete.keys  # the committed models are on today's base parameters
-    kept = [base.keys.index(k) for k in reduced.keys]
-    chk = sdp_check(base.mapping, kept, reduced.values, reduced.std, ties=base.ties)
-    assert chk.feasible, chk.violations
-    # already consistent: the nearest consistent point barely moves (solver accuracy, in standard deviations)
-    assert np.max(np.abs(chk.point.shift_std)) < 1e-3
-
+    assert base.keys == complete.keys == consistent.keys and base.rank == 28  # today's untied base parameters
+    assert complete.covariance.shape == (28, 28)
+    np.testing.assert_array_equal(consistent.covariance, complete.covariance)  # Model 1's: see its provenance
+    assert sdp_check(base.mapping, range(28), consistent.values).feasible
+    if (folder / "reduced.toml").is_file():
+        reduced = load_model(folder / "reduced.toml")
+        assert reduced.kind == "reduced" and set(reduced.keys) <= set(complete.keys)
+        kept = [base.keys.index(k) for k in reduced.keys]
+        assert sign_check(reduced.values, [base.combinations[i] for i in kept], list(reduced.keys)).feasible
+        chk = sdp_check(base.mapping, kept, reduced.values)
+        assert chk.feasible, chk.violations
+    else:
+        assert "no feasible set" in complete.provenance["reduction"]
 
 
 def test_cli_reuse_without_data(tmp_path, capsys):

@@ -111,8 +111,8 @@ def test_rig_matrix_expands_as_documented(tmp_path):
     def count(**want):
         return sum(all(r.coord(k) == v for k, v in want.items()) for r in runs)
 
-    # the whole rig: 4 trajectories x (2 models x 5 seeds + 3 references x seed 0)
-    assert count(effects="all") == 4 * (2 * 5 + 3)
+    # the whole rig: 4 trajectories x (3 models x 5 seeds + 3 references x seed 0)
+    assert count(effects="all") == 4 * (3 * 5 + 3)
     # the ablation: 8 values (7 effects and "none") x 4 trajectories x 4 models x seeds 0-2, and "true" with none
     effects = ("none", "elasticity", "lag", "saturation", "quantisation", "delay", "ripple", "payload")
     for e in effects:
@@ -121,11 +121,12 @@ def test_rig_matrix_expands_as_documented(tmp_path):
         assert {r.coord("seed") for r in runs if r.coord(ABLATION_AXIS) == e} == {"0", "1", "2"}
     assert count(effects="none", model="true") == 4 and count(effects="none", model="true", seed="0") == 4
     assert count(effects="all", model="complete-reid") == 0
-    assert len(runs) == 52 + 8 * 4 * 4 * 3 + 4
+    assert count(model="consistent") == count(effects="all", model="consistent") == 4 * 5  # Model 3: the whole rig
+    assert len(runs) == 72 + 8 * 4 * 4 * 3 + 4
     jobs = study_jobs(m)
     # five seeds on the whole rig, then one re-identification per ablation value and seed 0-2
     assert [(j.prototype, j.seed, j.level, j.simplify, j.effects) for j in jobs if j.effects == "all"] == [
-        ("rig", s, "1", True, "all") for s in range(5)]
+        ("rig", s, "1", False, "all") for s in range(5)]
     assert sorted((j.effects, j.seed) for j in jobs if j.effects != "all") == sorted(
         (e, s) for e in effects for s in range(3))
     reid = next(r for r in runs if r.coord("model") == "reduced-reid" and r.coord("effects") == "lag")
@@ -139,6 +140,8 @@ def test_rig_matrix_expands_as_documented(tmp_path):
     over = dict(run.overrides)
     assert over["fmus.ctrl.parameters.model"] == f"file:{tmp_path}/noise1/prototyperig/seed4/reduced.toml"
     assert over["fmus.ctrl.parameters.prototype"] == "3"
+    # the drives that identified the seed's models run them (one measurement chain: their offsets)
+    assert over["fmus.drive.parameters.seed"] == 4 and over["seed"] == 4
     # each ablation value switches off in the loop what the re-identification's experiments switch off
     from workbench.experiments.runs import RIG_SWITCHES
     from workbench.study.identified import rig_off

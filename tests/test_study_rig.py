@@ -32,10 +32,20 @@ def test_rig_study_runs_and_identifies_per_seed(rig_study):
     out, code = rig_study
     assert code == 0
     rows = _rows(out / "summary.csv")
-    # the whole rig: Model 1 and 2 per seed; without the lag: the four models per seed
-    assert sorted((r["effects"], r["model"], r["seed"]) for r in rows) == sorted(
-        [("all", m, s) for m in ("complete", "reduced") for s in "01"]
-        + [("lag", m, s) for m in MODELS for s in "01"])
+    # the whole rig: Model 1 and 2 per seed; without the lag: the four models per seed (Model 2 only
+    # where the loop found a feasible set)
+    import json
+
+    root = out / "identification" / "models"
+
+    def has2(folder, s):
+        return json.loads((root / folder / "prototyperig" / f"seed{s}" / "summary.json").read_text())["feasible_found"]
+
+    want = [("all", "complete", s) for s in "01"] + [("all", "reduced", s) for s in "01" if has2("noise1", s)]
+    want += [("lag", m, s) for m in ("complete", "complete-reid") for s in "01"]
+    want += [("lag", "reduced", s) for s in "01" if has2("noise1", s)]
+    want += [("lag", "reduced-reid", s) for s in "01" if has2("rig-off-lag", s)]
+    assert sorted((r["effects"], r["model"], r["seed"]) for r in rows) == sorted(want)
     for r in rows:
         assert r["status"] == "ok" and math.isfinite(float(r["rms_error_mm"]))
         assert r["ident_seed"] == r["seed"] and int(r["n_parameters"]) > 0
@@ -51,7 +61,7 @@ def test_rig_study_report_agrees_with_its_runs(rig_study):
     page = (out / "index.html").read_text()
     for text in ("Table IX", "Section V on the rig", "Effect ablation", "seeds 0, 1", "Path error"):
         assert text in page, text
-    assert "The simplification step" not in page  # no identification without it here: no empty table
+    assert "The symmetry ties (symmetric legs" not in page  # no identification with them here: no empty table
     rms = {(r["effects"], r["model"], r["seed"]): float(r["rms_error_mm"]) for r in _rows(out / "summary.csv")}
     ablation = _rows(out / "ablation.csv")
     # every cell of the ablation is a run's RMS (the whole rig's re-identified cells are the study's own runs)

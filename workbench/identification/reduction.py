@@ -352,19 +352,26 @@ def _verify(phi: np.ndarray, mapping: np.ndarray, ties, kept, values, options: S
 
 
 def _solve(problem, options: SDPOptions) -> str:
+    """Solve with Clarabel; SCS (bounded) only when Clarabel raises. Returns the cvxpy status.
+
+    A status of "infeasible_inaccurate" is kept as Clarabel's answer, not
+    handed to SCS: the set is at the margin, no consistent point was found,
+    and a point counts only once verified (an unbounded SCS retry cost
+    minutes for one such set and decides nothing the verification would
+    accept). So a set is feasible only when a verified consistent point
+    exists; "not shown feasible" is infeasible.
+    """
     import cvxpy as cp
 
     status = "error"
-    for solver in dict.fromkeys((options.solver, "SCS")):  # SCS when Clarabel fails
+    for solver, kwargs in ((options.solver, {}), ("SCS", {"max_iters": 20000})):
         try:
             with warnings.catch_warnings():  # "solution may be inaccurate": the verification decides
                 warnings.simplefilter("ignore", UserWarning)
-                problem.solve(solver=solver, warm_start=False)  # sparsity changes with the kept set
+                problem.solve(solver=solver, warm_start=False, **kwargs)  # sparsity changes with the kept set
         except cp.error.SolverError:
             continue
-        status = problem.status
-        if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE):
-            break
+        return problem.status
     return status
 
 
@@ -417,7 +424,7 @@ def sdp_check(
     status = _solve(sdp.feasibility, options)
     if status == "error":
         return FeasibilityCheck("sdp", False, ("solver failed (Clarabel and SCS)",), "error")
-    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+    if status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):  # infeasible (inaccurate or not), or no answer
         return FeasibilityCheck("sdp", False, (f"no physical parameters map to these values ({status})",), status)
     phi = np.asarray(sdp.phi.value, dtype=float)
     bad = _verify(phi, mapping, ties, kept, values, options)

@@ -144,7 +144,11 @@ def weighted_least_squares(
     for _ in range(max(1, options.passes)):
         a = a_all / sigma[joint][:, None] / norms
         y = y_all / sigma[joint]
-        u, s, vt = np.linalg.svd(a, full_matrices=False)
+        # SVD of the triangular factor of [a | y] (p x p) instead of a itself (m x p, m ~ 10^4): the same
+        # singular values and right vectors, Q^T y from the last column, about 5 times cheaper
+        r_aug = np.linalg.qr(np.column_stack([a, y]), mode="r")
+        u, s, vt = np.linalg.svd(r_aug[:p, :p])
+        qty = r_aug[:p, p]
         if s[-1] <= options.rank_tolerance * s[0]:
             j = int(np.argmax(np.abs(vt[-1])))
             name = names[j] if names is not None else f"#{j}"
@@ -152,7 +156,7 @@ def weighted_least_squares(
                 f"least squares: rank-deficient regressor (condition {s[0] / max(s[-1], 1e-300):.3g}); "
                 f"parameter {name} is not identifiable from these data"
             )
-        values = (vt.T @ ((u.T @ y) / s)) / norms
+        values = (vt.T @ ((u.T @ qty) / s)) / norms
         res = y_all - a_all @ values
         dof = np.maximum(counts - p / nj, 1.0)
         last_sigma = sigma

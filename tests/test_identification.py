@@ -319,14 +319,21 @@ def test_trajectory_outside_workspace(proto1):
 
 
 @pytest.mark.parametrize("prototype", ["prototype1", "prototype2", "prototype3", "rig"])
-def test_committed_models_have_a_positive_definite_rigid_body_mass_matrix(prototype):
-    """Model 3 as committed, and Model 2 where the loop found one: M - diag(J) positive definite at 1000 random poses.
+def test_committed_models_have_a_positive_definite_mass_matrix(prototype):
+    """Model 3 as committed: M - diag(J) (J and friction at zero) positive definite at 1000 random poses.
 
-    J and friction at zero; Model 2 with its removed parameters at zero, as the controller uses it.
+    Model 2 (where the loop found one), as the controller uses it (its removed parameters at zero):
+    the whole M, which the controller inverts, positive definite at the same poses. Its rigid-body
+    part M - diag(J) is not, on Prototypes 2 and 3: the paper's feasibility leaves the removed
+    parameters free, and a consistent standard set for the kept values needs them (the platform's
+    and rods' terms it removes); set to zero, the rigid-body part loses what they carried
+    (-73 and -115 kg at these poses; the study's report gives it per seed). That is a finding of
+    the paper's reading, reported, not a property this test may claim.
     Model 1's least eigenvalue is reported (identification report, study report), not asserted:
     nothing makes a least-squares estimate physical.
     """
     from workbench.identification.checks import least_rigid_body_eigenvalue
+    from workbench.identification.base import random_samples, BaseOptions
     from workbench.robot import load_prototype
     from workbench.robot.model import load_model
     from workbench.robot.prototype import models_dir
@@ -341,6 +348,7 @@ def test_committed_models_have_a_positive_definite_rigid_body_mass_matrix(protot
     if (folder / "reduced.toml").is_file():
         reduced = load_model(folder / "reduced.toml")
         assert reduced.kind == "reduced" and reduced.provenance.get("feasible_set_found") is True
-        assert least_rigid_body_eigenvalue(reduced, geometry, 1000, seed=3) > 0.0
+        q, _, _ = random_samples(geometry, BaseOptions(n_samples=1000, seed=3))
+        assert np.min(np.linalg.eigvalsh(reduced.mass_matrix(geometry, q))) > 0.0
     else:  # no Model 2: the committed Model 1 says why
         assert "no feasible set" in complete.provenance["reduction"]

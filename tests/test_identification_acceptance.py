@@ -131,8 +131,11 @@ def test_models_2_and_3_as_the_readings_define_them(noisy):
     consistent standard set's image is the kept estimate itself (no shift; verification tolerance
     1e-6 relative); its values are the reduced set's least-squares estimate and its covariance
     that estimate's. Model 3: consistent (its own check holds on all 28), Model 1's covariance.
-    Both have a positive definite rigid-body mass matrix at 1000 random poses (other poses than
-    the pipeline's).
+    At 1000 random poses (other poses than the pipeline's): Model 3's rigid-body mass matrix
+    M - diag(J) is positive definite; Model 2's whole M (what the controller inverts) is. Model 2's
+    rigid-body part need not be: the check leaves its removed parameters free, and zeroing them
+    takes what they carried out of the rigid body (here the platform mass term b01 among them;
+    the reports give its least eigenvalue).
     """
     from workbench.identification.checks import least_rigid_body_eigenvalue
     from workbench.identification.reduction import pseudo_inertia, sdp_check
@@ -152,7 +155,10 @@ def test_models_2_and_3_as_the_readings_define_them(noisy):
         np.testing.assert_array_equal(noisy.reduced.covariance, red.reduced.result.covariance)
         # every set before it failed the loop's check
         assert all(not s.feasible for s in red.steps[:red.reduced_index])
-        assert least_rigid_body_eigenvalue(noisy.reduced, noisy.prototype.geometry, 1000, seed=11) > 0.0
+        from workbench.identification.base import BaseOptions, random_samples
+
+        q, _, _ = random_samples(noisy.prototype.geometry, BaseOptions(n_samples=1000, seed=11))
+        assert np.min(np.linalg.eigvalsh(noisy.reduced.mass_matrix(noisy.prototype.geometry, q))) > 0.0
     m3 = noisy.consistent
     assert m3.kind == "consistent" and m3.keys == noisy.complete.keys
     assert sdp_check(noisy.base.mapping, range(noisy.base.rank), m3.values).feasible
@@ -218,7 +224,9 @@ def test_the_measurement_chain_is_one_chain(offset_models, ident_options, tmp_pa
     split = _loop(tmp_path, "split", absorbed, "", fmu_dir)
     for i in (1, 2, 3):
         np.testing.assert_allclose(chain[f"plant.q{i}"], ideal[f"plant.q{i}"], rtol=0, atol=1e-9)
-    assert chain.summary["rms_error_mm"] == pytest.approx(ideal.summary["rms_error_mm"], rel=1e-6)
+    from workbench.cosim.results import summarize
+
+    assert summarize(chain)["rms_error_mm"] == pytest.approx(summarize(ideal)["rms_error_mm"], rel=1e-6)
     # the commands differ by exactly the offsets (the drives take them off)
     for i in (1, 2, 3):
         np.testing.assert_allclose(chain[f"ctrl.tau{i}"] - ideal[f"ctrl.tau{i}"], offsets[i - 1], rtol=0, atol=1e-5)

@@ -98,9 +98,15 @@ def test_measurement_chain_against_its_definition(proto1, record):
     counts = q / chain.position_step
     assert_allclose(counts, np.round(counts), rtol=0, atol=1e-6)  # whole counts (float rounding of 2e5 counts)
     assert np.max(np.abs(q - record.q)) <= 0.5 * chain.position_step * (1 + 1e-6)
-    q0, tau0 = exp.drive_readings(record, chain, exp.NoiseOptions(level=0.0))
-    assert_allclose(q0, record.q, rtol=0, atol=0)  # level 0: exact
+    q0, tau0 = exp.drive_readings(record, chain, exp.NoiseOptions(level=0.0, offset_level=0.0))
+    assert_allclose(q0, record.q, rtol=0, atol=0)  # levels 0: exact
     assert_allclose(tau0, record.tau, rtol=0, atol=0)
+    # the offset has its own level: white noise and quantisation off, the offset alone, the seed's
+    q1, tau1 = exp.drive_readings(record, chain, exp.NoiseOptions(level=0.0, seed=2))
+    assert_allclose(q1, record.q, rtol=0, atol=0)
+    off = exp.drive_offsets(chain, exp.NoiseOptions(seed=2))
+    assert_allclose(tau1 - record.tau, np.broadcast_to(off, tau1.shape), rtol=0, atol=1e-9)
+    assert np.all(np.abs(off) > 0) and np.all(np.abs(off) < 4 * chain.current_offset * chain.rated_force)
     # force error = white noise + a constant offset per drive, the same offset in every run (stream) of a seed
     level = 4.0
     e = [exp.drive_readings(record, chain, exp.NoiseOptions(level=level, seed=7), stream=s)[1] - record.tau
@@ -108,10 +114,10 @@ def test_measurement_chain_against_its_definition(proto1, record):
     offset = [x.mean(axis=0) for x in e]
     white = level * chain.current_noise * chain.rated_force
     n = e[0].shape[0]
-    # the two runs' offsets agree within 5 standard errors of the white noise's mean, and each of the
-    # three drawn offsets lies within 4 standard deviations of the chain's offset spread
+    # the two runs' offsets agree within 5 standard errors of the white noise's mean, and they are the
+    # seed's drives' offsets (offset level 1, whatever the white noise's level)
     assert np.all(np.abs(offset[0] - offset[1]) < 5 * white * np.sqrt(2.0 / n))
-    assert np.all(np.abs(offset[0]) < 4 * level * chain.current_offset * chain.rated_force)
+    assert np.all(np.abs(offset[0] - exp.drive_offsets(chain, exp.NoiseOptions(seed=7))) < 5 * white * np.sqrt(1.0 / n))
     # the white part has the stated standard deviation: a standard deviation estimated from n = 2000
     # samples has a relative standard error of 1/sqrt(2n) = 1.6 %; 5 % is three of them
     assert_allclose((e[0] - offset[0]).std(axis=0), white, rtol=0.05)

@@ -178,7 +178,7 @@ def test_path_error_is_the_platform_displacement():
     assert path_error_mm(g, qd + 1e-3, qd) == pytest.approx(1.0, abs=1e-9)
 
 
-def test_rig_experiment_with_every_effect_off_is_the_prototype3_experiment():
+def test_rig_experiment_with_every_effect_off_is_the_prototype3_experiment(tmp_path):
     """The rig's loop with its effects off records Prototype 3's experiment: the exact states and forces.
 
     The bound is the foundation's (tests/test_rig.py, every effect off against the Prototype 3
@@ -186,11 +186,18 @@ def test_rig_experiment_with_every_effect_off_is_the_prototype3_experiment():
     """
     from workbench.study.identified import rig_off
 
+    from workbench.plant.drives import save_drive_offsets
+
     rig, p3 = load_prototype("rig"), load_prototype("3")
     traj = load_trajectories(IdentificationOptions(), rig.geometry)["ident_2"]
     periods = 1.0 / traj.period
     a = simulate(rig, traj, ExperimentOptions(engine="rig", periods=periods, rig_off=rig_off("none")), name="ident_2")
-    b = simulate(p3, traj, ExperimentOptions(engine="cosim", periods=periods), name="ident_2")
+    # the same drives on both sides (one measurement chain): the rig drive's current-sensor offsets of
+    # its seed (0), as it draws them, given to Prototype 3's plant
+    m = rig.measurement
+    offsets = m.rated_force * m.current_offset * np.random.Generator(np.random.PCG64(0)).standard_normal(3)
+    drives = save_drive_offsets(tmp_path / "drives.toml", offsets)
+    b = simulate(p3, traj, ExperimentOptions(engine="cosim", periods=periods, drives=str(drives)), name="ident_2")
     n = a.t.shape[0]  # the rig's record ends a step earlier (the encoder reading of the last step is not in it)
     assert np.allclose(a.t, b.t[:n], rtol=0, atol=1e-12)
     assert np.max(np.abs(a.exact["q"] - b.q[:n])) < 1e-9

@@ -123,6 +123,9 @@ class ExperimentOptions:
     rig_off : tuple of str
         Rig: effects switched off in the experiments (keys of
         :data:`RIG_SWITCHES`; empty: the whole rig).
+    drives : str
+        Engine mode: a drives file for the plant (its current sensors'
+        offsets, :mod:`workbench.plant.drives`); empty: ideal drives.
     """
 
     step: float = 1e-3
@@ -137,6 +140,7 @@ class ExperimentOptions:
     drive_seed: int = 0
     drive_stream: int = 0
     rig_off: tuple[str, ...] = ()
+    drives: str = ""
 
     def describe(self) -> str:
         """One line for the provenance of a model."""
@@ -203,7 +207,8 @@ def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: Expe
              f"fmus.plant.parameters.prototype = {json.dumps(ref)}\n"
              f"fmus.plant.parameters.internal_step = {h!r}\n"
              f"fmus.traj.parameters.trajectory_file = {json.dumps('file:{tmp}/' + name + '.toml')}\n"
-             f"{gains}\n")
+             + (f"fmus.plant.parameters.drives = {json.dumps(str(Path(options.drives).resolve()))}\n" if options.drives else "")
+             + f"{gains}\n")
     result = _run_generated(prototype, name, scenario_file(), lines, options, progress, trajectory=traj)
     col = {nm: j for j, nm in enumerate(result.names)}
 

@@ -98,9 +98,15 @@ def test_measurement_chain_against_its_definition(proto1, record):
     counts = q / chain.position_step
     assert_allclose(counts, np.round(counts), rtol=0, atol=1e-6)  # whole counts (float rounding of 2e5 counts)
     assert np.max(np.abs(q - record.q)) <= 0.5 * chain.position_step * (1 + 1e-6)
-    q0, tau0 = exp.drive_readings(record, chain, exp.NoiseOptions(level=0.0))
-    assert_allclose(q0, record.q, rtol=0, atol=0)  # level 0: exact
+    q0, tau0 = exp.drive_readings(record, chain, exp.NoiseOptions(level=0.0, offset_level=0.0))
+    assert_allclose(q0, record.q, rtol=0, atol=0)  # levels 0: exact
     assert_allclose(tau0, record.tau, rtol=0, atol=0)
+    # the offset has its own level: white noise and quantisation off, the offset alone, the seed's
+    q1, tau1 = exp.drive_readings(record, chain, exp.NoiseOptions(level=0.0, seed=2))
+    assert_allclose(q1, record.q, rtol=0, atol=0)
+    off = exp.drive_offsets(chain, exp.NoiseOptions(seed=2))
+    assert_allclose(tau1 - record.tau, np.broadcast_to(off, tau1.shape), rtol=0, atol=1e-9)
+    assert np.all(np.abs(off) > 0) and np.all(np.abs(off) < 4 * chain.current_offset * chain.rated_force)
     # force error = white noise + a constant offset per drive, the same offset in every run (stream) of a seed
     level = 4.0
     e = [exp.drive_readings(record, chain, exp.NoiseOptions(level=level, seed=7), stream=s)[1] - record.tau
@@ -108,10 +114,10 @@ def test_measurement_chain_against_its_definition(proto1, record):
     offset = [x.mean(axis=0) for x in e]
     white = level * chain.current_noise * chain.rated_force
     n = e[0].shape[0]
-    # the two runs' offsets agree within 5 standard errors of the white noise's mean, and each of the
-    # three drawn offsets lies within 4 standard deviations of the chain's offset spread
+    # the two runs' offsets agree within 5 standard errors of the white noise's mean, and they are the
+    # seed's drives' offsets (offset level 1, whatever the white noise's level)
     assert np.all(np.abs(offset[0] - offset[1]) < 5 * white * np.sqrt(2.0 / n))
-    assert np.all(np.abs(offset[0]) < 4 * level * chain.current_offset * chain.rated_force)
+    assert np.all(np.abs(offset[0] - exp.drive_offsets(chain, exp.NoiseOptions(seed=7))) < 5 * white * np.sqrt(1.0 / n))
     # the white part has the stated standard deviation: a standard deviation estimated from n = 2000
     # samples has a relative standard error of 1/sqrt(2n) = 1.6 %; 5 % is three of them
     assert_allclose((e[0] - offset[0]).std(axis=0), white, rtol=0.05)
@@ -160,23 +166,28 @@ def test_identify_bad_data(proto1, record):
 
 @pytest.mark.parametrize("n", [1, 2, 3, "rig"])
 def test_committed_models(n):
-    """The committed Model 2 passes the strict check again, re-run here, and is its own nearest consistent point."""
+    """The committed models, re-checked here: Model 2 passes the loop's check at its values, Model 3 is consistent."""
     from workbench.identification.base import base_parameters
-    from workbench.identification.reduction import sdp_check
+    from workbench.identification.reduction import sdp_check, sign_check
 
     proto = load_prototype(n)
     folder = models_dir() / "identified" / (n if isinstance(n, str) else f"prototype{n}")
-    complete, reduced = load_model(folder / "complete.toml"), load_model(folder / "reduced.toml")
-    assert complete.kind == "complete" and reduced.kind == "reduced"
-    assert set(reduced.keys) < set(complete.keys) or reduced.keys == complete.keys
+    complete, consistent = load_model(folder / "complete.toml"), load_model(folder / "consistent.toml")
+    assert complete.kind == "complete" and consistent.kind == "consistent"
     base = base_parameters(proto.geometry, IdentificationOptions().base, IdentificationOptions().simplify)
-    assert base.keys[: complete.size] == complete.keys  # the committed models are on today's base parameters
-    kept = [base.keys.index(k) for k in reduced.keys]
-    chk = sdp_check(base.mapping, kept, reduced.values, reduced.std, ties=base.ties)
-    assert chk.feasible, chk.violations
-    # already consistent: the nearest consistent point barely moves (solver accuracy, in standard deviations)
-    assert np.max(np.abs(chk.point.shift_std)) < 1e-3
-
+    assert base.keys == complete.keys == consistent.keys and base.rank == 28  # today's untied base parameters
+    assert complete.covariance.shape == (28, 28)
+    np.testing.assert_array_equal(consistent.covariance, complete.covariance)  # Model 1's: see its provenance
+    assert sdp_check(base.mapping, range(28), consistent.values).feasible
+    if (folder / "reduced.toml").is_file():
+        reduced = load_model(folder / "reduced.toml")
+        assert reduced.kind == "reduced" and set(reduced.keys) <= set(complete.keys)
+        kept = [base.keys.index(k) for k in reduced.keys]
+        assert sign_check(reduced.values, [base.combinations[i] for i in kept], list(reduced.keys)).feasible
+        chk = sdp_check(base.mapping, kept, reduced.values)
+        assert chk.feasible, chk.violations
+    else:
+        assert "no feasible set" in complete.provenance["reduction"]
 
 
 def test_cli_reuse_without_data(tmp_path, capsys):

@@ -141,7 +141,7 @@ class BatchInterrupted(KeyboardInterrupt):
 
 def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | Path | None = None,
                   only: dict | None = None, timeout: float | None = None, isolate: bool = True,
-                  variables: dict | None = None):
+                  variables: dict | None = None, exclude: list[dict] | None = None):
     """Load and expand a matrix, write and validate every run's scenario, build the FMUs.
 
     Returns
@@ -166,7 +166,7 @@ def prepare_batch(matrix_file: str | Path, out_dir: str | Path, fmu_dir: str | P
     from workbench.cosim.result_files import estimated_output_bytes
     from workbench.output_dirs import check_room, claim_output_dir
 
-    matrix = load_matrix(matrix_file, only=only, variables=variables)
+    matrix = load_matrix(matrix_file, only=only, variables=variables, exclude=exclude)
     out = claim_output_dir(out_dir, "batch folder").resolve()  # before anything is written there
     fdir = Path(fmu_dir).resolve() if fmu_dir else default_fmu_dir().resolve()
     written = write_run_scenarios(matrix, out / "runs")
@@ -442,7 +442,7 @@ def _run_dask(tasks: list[RunTask], scheduler: str, timeout: float, done: Callab
 
 
 def collect_batch(matrix_file: str | Path, out_dir: str | Path, only: dict | None = None,
-                  variables: dict | None = None) -> BatchResult:
+                  variables: dict | None = None, exclude: list[dict] | None = None) -> BatchResult:
     """The recorded outcomes of a matrix's runs in ``out_dir``, running nothing (for a report).
 
     Runs without a ``run.json`` for their current content are left out.
@@ -452,7 +452,7 @@ def collect_batch(matrix_file: str | Path, out_dir: str | Path, only: dict | Non
     from workbench.output_dirs import claim_output_dir
 
     t0 = time.perf_counter()
-    matrix = load_matrix(matrix_file, only=only, variables=variables)
+    matrix = load_matrix(matrix_file, only=only, variables=variables, exclude=exclude)
     claim_output_dir(out_dir, "batch folder")
     written = write_run_scenarios(matrix, Path(out_dir) / "runs")
     outcomes = []
@@ -465,7 +465,7 @@ def collect_batch(matrix_file: str | Path, out_dir: str | Path, only: dict | Non
 
 
 def run_matrix(matrix_file: str | Path, out_dir: str | Path, options: BatchOptions = BatchOptions(),
-              only: dict | None = None, variables: dict | None = None) -> BatchResult:
+              only: dict | None = None, variables: dict | None = None, exclude: list[dict] | None = None) -> BatchResult:
     """Run every run of a matrix that has no results yet; return all outcomes.
 
     Parameters
@@ -478,6 +478,8 @@ def run_matrix(matrix_file: str | Path, out_dir: str | Path, options: BatchOptio
         Axis name -> value names to keep (see :func:`~workbench.batch.matrix.load_matrix`).
     variables : dict, optional
         Values of the matrix's non-axis placeholders (see :func:`~workbench.batch.matrix.load_matrix`).
+    exclude : list of dict, optional
+        More exclusions (see :func:`~workbench.batch.matrix.load_matrix`).
 
     Returns
     -------
@@ -494,7 +496,7 @@ def run_matrix(matrix_file: str | Path, out_dir: str | Path, options: BatchOptio
     if options.scheduler:
         _connect(options.scheduler, options.connect_timeout).close()  # fail fast, before validation work
     matrix, tasks = prepare_batch(matrix_file, out_dir, options.fmu_dir, only, options.timeout, options.isolate,
-                                  variables)
+                                  variables, exclude)
     outcomes: dict[str, RunOutcome] = {}
     todo = []
     for t in tasks:

@@ -123,6 +123,9 @@ class ExperimentOptions:
     rig_off : tuple of str
         Rig: effects switched off in the experiments (keys of
         :data:`RIG_SWITCHES`; empty: the whole rig).
+    drives : str
+        Engine mode: a drives file for the plant (its current sensors'
+        offsets, :mod:`workbench.plant.drives`); empty: ideal drives.
     """
 
     step: float = 1e-3
@@ -137,6 +140,7 @@ class ExperimentOptions:
     drive_seed: int = 0
     drive_stream: int = 0
     rig_off: tuple[str, ...] = ()
+    drives: str = ""
 
     def describe(self) -> str:
         """One line for the provenance of a model."""
@@ -203,6 +207,8 @@ def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: Expe
         "fmus.plant.parameters.internal_step": h,
         **_gains(options),
     }
+    if options.drives:  # the drives of the identification seed (their current-sensor offsets)
+        overrides["fmus.plant.parameters.drives"] = str(Path(options.drives).resolve())
     result = _run_generated(prototype, name, scenario_file(), overrides, options, progress, trajectory=traj)
     col = {nm: j for j, nm in enumerate(result.names)}
 

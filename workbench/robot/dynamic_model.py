@@ -1,4 +1,4 @@
-"""Dynamic models as parameter sets on the regressor: true, complete (Model 1), reduced (Model 2).
+"""Dynamic models as parameter sets on the regressor: true, complete (Model 1), reduced (Model 2), consistent (Model 3).
 
 A :class:`DynamicModel` is a list of parameters, each multiplying one column of
 the regressor of :mod:`workbench.robot.dynamics` and each defined as a linear
@@ -8,13 +8,13 @@ them). The actuator forces it predicts are
     tau = sum_j W[:, column_j] * value_j.
 
 The true model of a prototype uses every physical parameter with its file's
-value; identification writes complete and reduced models to
-``models/identified/<prototype>/{complete,reduced}.toml``.
+value; identification writes the complete, reduced and consistent models to
+``models/identified/<prototype>/{complete,reduced,consistent}.toml``.
 
 Model file format (TOML, SI units)::
 
     name = "prototype1-reduced"
-    kind = "reduced"                 # "complete", "reduced" or "true"
+    kind = "reduced"                 # "complete", "reduced", "consistent" or "true"
     prototype = "prototype1"
     smoothing_velocity = 0.001       # regularisation of sign() in Fc columns, m/s
     covariance = [[3.84, 0.12], [0.12, 0.25]]   # optional: the estimate's covariance, rows in parameter order
@@ -61,7 +61,7 @@ from workbench.robot.prototype import Geometry, Prototype
 __all__ = ["MODEL_KINDS", "COVARIANCE_TOLERANCE", "DynamicModel", "true_model", "load_model", "save_model",
            "check_covariance", "format_combination"]
 
-MODEL_KINDS = ("true", "complete", "reduced")
+MODEL_KINDS = ("true", "complete", "reduced", "consistent")
 
 _MODEL_KEYS = ("name", "kind", "prototype", "smoothing_velocity", "covariance", "provenance", "parameters",
                "allow_nonphysical")
@@ -101,7 +101,8 @@ class DynamicModel:
     Attributes
     ----------
     name, kind : str
-        ``kind`` is ``"true"``, ``"complete"`` (Model 1) or ``"reduced"`` (Model 2).
+        ``kind`` is ``"true"``, ``"complete"`` (Model 1), ``"reduced"`` (Model 2)
+        or ``"consistent"`` (Model 3, Model 1 moved to the nearest physically consistent point).
     keys : tuple of str
         Short names of the parameters.
     columns : tuple of str
@@ -408,6 +409,7 @@ def save_model(model: DynamicModel, path: str | Path, header: str = "") -> Path:
         cov = np.asarray(model.covariance, dtype=float)
         if cov.shape != (model.size, model.size):
             raise ValueError(f"model {model.name}: covariance of shape {cov.shape}, expected {(model.size,) * 2}")
+        cov = 0.5 * (cov + cov.T)  # written exactly symmetric
         lines.append("covariance = [")
         lines += [f"  {_toml_value([float(v) for v in row])}," for row in cov]
         lines.append("]")

@@ -177,7 +177,7 @@ def fig8(idents, protos) -> tuple[bytes | None, str]:
 
     paths = {}
     for p in protos:
-        s = sorted((x for x in idents if x.prototype == p and x.level == "1" and x.simplify
+        s = sorted((x for x in idents if x.prototype == p and x.level == "1" and not x.simplify
                     and getattr(x, "effects", "all") == "all" and x.reduction_sizes), key=lambda x: x.seed)
         if s:
             paths[p] = s
@@ -192,8 +192,10 @@ def fig8(idents, protos) -> tuple[bytes | None, str]:
             sizes = np.asarray(x.reduction_sizes)
             err = 100 * np.asarray(x.reduction_errors)
             line = ax.plot(sizes, err, marker=marker, ls=ls, ms=4, lw=1.2, mfc="none",
-                           label=f"seed {x.seed}: Model 2 = {x.reduced_size}"
-                                 + ("" if x.feasible_found else " (no feasible set)"))[0]
+                           label=f"seed {x.seed}: " + (f"Model 2 = {x.reduced_size}" if x.feasible_found
+                                                           else "no feasible set (no Model 2)"))[0]
+            if not x.feasible_found:  # the loop reached its floor: no Model 2 to mark
+                continue
             at = np.flatnonzero(sizes == x.reduced_size)
             y = float(err[at[0]]) if at.size else 100 * float(x.held_out_error[1])
             ax.plot([x.reduced_size], [y], marker="*", ms=15, color=line.get_color(), mec="k", mew=0.6, ls="none")

@@ -174,16 +174,16 @@ def offset_models(proto1, ident_records, ident_options):
 
     zero = replace(ident_options, noise=NoiseOptions(level=0.0, seed=3, offset_level=0.0))
     offset = replace(ident_options, noise=NoiseOptions(level=0.0, seed=3, offset_level=1.0))
-    a, b = identify(proto1, ident_records, zero), identify(proto1, ident_records, offset)
+    a, b = identify_records(proto1, ident_records, zero), identify_records(proto1, ident_records, offset)
     return a.complete, b.complete, drive_offsets(proto1.measurement, offset.noise)
 
 
 def _loop(tmp, name, model, drives, fmu_dir):
     from cosim_testfmus import write
     from workbench.cosim.master import MasterOptions
-    from workbench.cosim.run import run_scenario
-    from workbench.cosim.scenario import load_scenario
-    from workbench.robot.model import save_model
+    from workbench.cosim.execution import simulate_scenario
+    from workbench.cosim.scenario_file import load_scenario
+    from workbench.robot.dynamic_model import save_model
 
     root = __import__("pathlib").Path(__file__).resolve().parents[1]
     mfile = save_model(model, tmp / f"{name}.toml")
@@ -194,7 +194,7 @@ def _loop(tmp, name, model, drives, fmu_dir):
         fmus.ctrl.parameters.model = "{mfile}"
         fmus.plant.parameters.drives = "{drives}"
     """)
-    run = run_scenario(load_scenario(sc), MasterOptions(fmu_dir=fmu_dir, isolate=False))
+    run = simulate_scenario(load_scenario(sc), MasterOptions(fmu_dir=fmu_dir, isolate=False))
     assert run.status == "ok", run.error
     return run
 
@@ -224,7 +224,7 @@ def test_the_measurement_chain_is_one_chain(offset_models, ident_options, tmp_pa
     split = _loop(tmp_path, "split", absorbed, "", fmu_dir)
     for i in (1, 2, 3):
         np.testing.assert_allclose(chain[f"plant.q{i}"], ideal[f"plant.q{i}"], rtol=0, atol=1e-9)
-    from workbench.cosim.results import summarize
+    from workbench.cosim.result_files import summarize
 
     assert summarize(chain)["rms_error_mm"] == pytest.approx(summarize(ideal)["rms_error_mm"], rel=1e-6)
     # the commands differ by exactly the offsets (the drives take them off)

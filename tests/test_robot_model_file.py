@@ -8,7 +8,7 @@ from numpy.testing import assert_array_equal
 
 from workbench.errors import ModelFileError
 from workbench.robot import load_prototype
-from workbench.robot.model import MODEL_KINDS, load_model, save_model, true_model
+from workbench.robot.dynamic_model import MODEL_KINDS, load_model, save_model, true_model
 
 
 @pytest.fixture(scope="module")

@@ -343,7 +343,7 @@ def identify_records(prototype: Prototype, records: dict[str, Record], options: 
                       "are zero in the model (a consistent standard set has them at up to "
                       f"{point.removed_residual:.3g} in magnitude)",
             "covariance": "the reduced set's weighted least-squares covariance",
-            "held_out_relative_error": errs[red.reduced_index]})
+            "held_out_relative_error": errs[int(red.reduced_index or 0)]})  # set: a feasible set was found
     say("Model 3: the nearest consistent point to Model 1")
     c3 = consistent_point(base.mapping, r1.values, r1.covariance, options.sdp, ties=base.ties)
     if not c3.feasible:

@@ -140,13 +140,13 @@ def weighted_least_squares(
     sigma = np.ones(nj)
     last_sigma = sigma
     values = np.zeros(p)
-    s = np.ones(1)
+    s: np.ndarray = np.ones(1)
     for _ in range(max(1, options.passes)):
         a = a_all / sigma[joint][:, None] / norms
         y = y_all / sigma[joint]
         # SVD of the triangular factor of [a | y] (p x p) instead of a itself (m x p, m ~ 10^4): the same
         # singular values and right vectors, Q^T y from the last column, about 5 times cheaper
-        r_aug = np.linalg.qr(np.column_stack([a, y]), mode="r")
+        r_aug = np.asarray(np.linalg.qr(np.column_stack([a, y]), mode="r"))
         u, s, vt = np.linalg.svd(r_aug[:p, :p])
         qty = r_aug[:p, p]
         if s[-1] <= options.rank_tolerance * s[0]:

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.batch.figures import png_bytes, pyplot
-from workbench.study.page import MODEL_LABELS, MODEL_ORDER, fmt, img, num_key, table, write_csv
-from workbench.study.run import ABLATION_AXIS, ABLATION_BASE, IDENTIFIED_MODELS, REIDENTIFIED_MODELS, model_kind
+from workbench.batch.run_figures import png_bytes, pyplot
+from workbench.study.page import MODEL_LABELS, MODEL_ORDER, fmt, img, num_key, table, write_table_csv
+from workbench.study.study_run import ABLATION_AXIS, ABLATION_BASE, IDENTIFIED_MODELS, REIDENTIFIED_MODELS, model_kind
 from workbench.study.verdict import COMPARISONS, diagnosis, verdict
 
 __all__ = ["mean_ci", "rms_index", "summary_columns", "verdicts_section", "identification_section", "rms_section",
@@ -125,7 +125,7 @@ def verdicts_section(rms, protos, levels, out: Path, idents=()) -> str:
             f"<p><b>Ours, the paper's claim:</b> Model 2 against Model 1 {v.mean:+.2f} % (mean over {v.n_seeds} "
             f"identification seeds of the mean over the test trajectories), 95 % interval {interval}: the direction "
             f"{v.word}.{size}</p>{others}{why}</div>")
-    write_csv(out / "verdict.csv", ["prototype", "comparison", "paper_percent", "mean_percent", "ci95_low", "ci95_high",
+    write_table_csv(out / "verdict.csv", ["prototype", "comparison", "paper_percent", "mean_percent", "ci95_low", "ci95_high",
                                      "n_seeds", "verdict", "size", "dominant", "model1_over_true", "class_ratio",
                                      "estimate_ratio"], rows)
     rule = ("Rule, fixed before the data (workbench/study/verdict.py): per identification seed, the mean over the "
@@ -163,7 +163,7 @@ def identification_section(idents, out: Path, rms=None) -> str:
               "Model 1 under the loop's check (sign rule; consistent set whose image is Model 1)",
               "min eig M-diag(J) Model 1 (kg)", "Model 2 (kg)", "Model 3 (kg)", "true (kg)",
               "held-out force RMS Model 1 (N)", "Model 2 (N)", "Model 3 (N)", "time (s)", "Model 2 keeps"]
-    write_csv(out / "identification.csv", header, rows)
+    write_table_csv(out / "identification.csv", header, rows)
     rms = rms or {}
     simp = {(s.prototype, s.seed) for s in idents if s.simplify and s.level == "1"}
     srows = []
@@ -315,7 +315,7 @@ def sweep_section(rms, idents, protos, levels, out: Path) -> str:
     fig.tight_layout()
     header = ["prototype", "noise level", "ratio", "seeds", "ratio mean", "ci95 low", "ci95 high", "verdict", "size",
               "Model 2 size", "sizes per seed"]
-    write_csv(out / "noise_sweep.csv", header, rows)
+    write_table_csv(out / "noise_sweep.csv", header, rows)
     return ("<h2>When does the relevant-parameter model win? (noise sweep)</h2><p class='note'>The identification "
             "is repeated at several levels of the measurement chain (encoder step and current noise scaled "
             "together; the current sensors' offset stays at level 1: it belongs to the drives, which also run the "
@@ -346,7 +346,7 @@ def _paper_rows(geometry) -> list[tuple[str, np.ndarray]]:
 
 def table_viii_section(idents, models_root: Path, protos) -> str:
     from workbench.robot import dynamics as dyn
-    from workbench.robot.model import load_model
+    from workbench.robot.dynamic_model import load_model
     from workbench.robot.prototype import load_prototype
     from workbench.study.paper_data import TABLE_VIII
     from workbench.study.identified import IdentificationJob, model_folder

@@ -249,8 +249,8 @@ def _robustness(batch, idents, models_root: Path, out: Path, options: StudyOptio
 
     from dataclasses import replace
 
-    seeds = sorted({s.seed for s in idents if s.simplify and s.effects == ABLATION_BASE and s.level == "1"})
-    protos = sorted({s.prototype for s in idents if s.simplify and not is_rig(s.prototype)})
+    seeds = sorted({s.seed for s in idents if not s.simplify and s.effects == ABLATION_BASE and s.level == "1"})
+    protos = sorted({s.prototype for s in idents if not s.simplify and not is_rig(s.prototype)})
     if seeds and protos:
         study_robustness(models_root, protos, seeds[0], out / "robustness", batch.matrix.base, options.robustness_draws,
                          replace(bopts, progress="off" if options.progress == "off" else bopts.progress), say)

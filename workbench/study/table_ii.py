@@ -150,7 +150,7 @@ def table_ii_section(idents, models_root: Path, protos, out: Path | None = None)
     costs: list[ModelCost] = []
     per_seed: dict[str, list[ModelCost]] = {}
     for p in protos:
-        seeds = sorted({s.seed for s in idents if s.prototype == p and s.level == "1" and s.simplify
+        seeds = sorted({s.seed for s in idents if s.prototype == p and s.level == "1" and not s.simplify
                         and s.effects == "all"})
         if not seeds:
             continue

@@ -15,5 +15,5 @@ DATA = {"workbench._data.models": "models", "workbench._data.scenarios": "scenar
 setup(
     packages=find_packages(include=["workbench*"]) + list(DATA),
     package_dir=DATA,
-    package_data={**{name: ["**/*"] for name in DATA}, "workbench": ["**/*.c", "**/*.h"]},
+    package_data={**{name: ["**/*"] for name in DATA}, "workbench": ["**/*.c", "**/*.h", "**/*.inc"]},
 )

@@ -112,19 +112,23 @@ def test_table_ii_section_counts_each_model_beside_the_paper(tmp_path):
             keep = list(range(2, m.size))
             m = replace(m, keys=tuple(m.keys[k] for k in keep), columns=tuple(m.columns[k] for k in keep),
                         values=m.values[keep], std=m.std[keep], combinations=tuple(m.combinations[k] for k in keep),
-                        weights=tuple(m.weights[k] for k in keep) if m.weights else ())
+                        weights=tuple(m.weights[k] for k in keep) if m.weights else (),
+                        covariance=None if m.covariance is None else m.covariance[np.ix_(keep, keep)])
         save_model(m, folder / "reduced.toml")
-        idents.append(IdentificationSummary("1", seed, "1", True, 21, m.size, list(m.keys), True, "", True, {}, [0, 0],
+        complete_size = load_model(MODELS / "prototype1" / "complete.toml").size
+        idents.append(IdentificationSummary("1", seed, "1", False, complete_size, m.size, list(m.keys), True, "", True,
+                                            {}, [0, 0],
                                             [0, 0], 1.0, [], []))
     text = table_ii_section(idents, tmp_path, ["1"], tmp_path)
     assert "5998" in text and "574" in text and "10.4" in text
     with open(tmp_path / "table_ii.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert [r["model"] for r in rows] == ["complete", "reduced"] and rows[0]["n_parameters"] == "21"
+    assert [r["model"] for r in rows] == ["complete", "reduced"] and rows[0]["n_parameters"] == str(complete_size)
     g = load_prototype(1).geometry
     small = count_regressor_form("reduced", g, load_model(model_folder(tmp_path, IdentificationJob("1", 1, "1"))
                                                           / "reduced.toml"))
     full = int(rows[1]["regressor_additions"]) + int(rows[1]["regressor_multiplications"])
     assert small.operations < full
     # the other seed's Model 2, size and count, in the sentence that follows the table
-    assert f"19: {small.operations}" in text and f"21: {full}" in text
+    reduced_size = load_model(MODELS / "prototype1" / "reduced.toml").size
+    assert f"{reduced_size - 2}: {small.operations}" in text and f"{reduced_size}: {full}" in text

@@ -40,12 +40,12 @@ def test_no_covariance_is_none(small, tmp_path):
 
 
 @pytest.mark.parametrize("cov, text", [
-    ("[[1.0, 0.0], [0.0, 1.0]]", "expected 4 rows of 4"),
-    ("[[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]", "expected 4 rows of 4"),
+    ("[[1.0, 0.0], [0.0, 1.0]]", "an array of 4 rows of 4 numbers"),
+    ("[[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]", "an array of 4 rows of 4 numbers"),
     ("[[1.0, 2.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]", "symmetric"),
-    ("[[1.0, 0.0, 0.0, 0.0], [0.0, nan, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]", "not finite"),
-    ("[[1.0, 0.0, 0.0, 0.0], [0.0, \"x\", 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]", "not a number"),
-    ("3.0", "expected 4 rows of 4"),
+    ("[[1.0, 0.0, 0.0, 0.0], [0.0, nan, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]", "finite numbers, got NaN"),
+    ("[[1.0, 0.0, 0.0, 0.0], [0.0, \"x\", 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]", "an array of 4 rows of 4 numbers"),
+    ("3.0", "an array of 4 rows of 4 numbers"),
 ])
 def test_bad_covariance_is_one_line(small, tmp_path, cov, text):
     path = save_model(replace(small, covariance=None), tmp_path / "m.toml")

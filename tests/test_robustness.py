@@ -46,6 +46,11 @@ def _with_covariance(tmp: Path, name: str, cov: np.ndarray, values=None) -> Path
                       tmp / f"{name}.toml")
 
 
+def _without_covariance(tmp: Path) -> Path:
+    """The committed model as a file without its covariance (as a user's or an older model file may be)."""
+    return save_model(replace(load_model(MODEL), covariance=None), tmp / "no_covariance.toml")
+
+
 def _key(model, physical: str) -> int:
     """Index of the parameter that is exactly one physical parameter."""
     return next(j for j, c in enumerate(model.combinations) if c == {physical: 1.0})
@@ -60,16 +65,17 @@ def test_covariance_round_trips_exactly(tmp_path):
     cov = a @ a.T
     back = load_model(_with_covariance(tmp_path, "c", cov))
     assert_array_equal(back.covariance, cov)  # repr floats: exact
-    assert load_model(MODEL).covariance is None
+    assert load_model(_without_covariance(tmp_path)).covariance is None
 
 
 @pytest.mark.parametrize("edit, expected", [
-    (lambda c: c[:-1], "an array of 21 rows of 21 numbers"),
+    (lambda c: c[:-1], "an array of {n} rows of {n} numbers"),
     (lambda c: c + np.triu(np.full_like(c, 1e-3), 1), "a symmetric matrix"),
     (lambda c: c - 2.0 * np.eye(len(c)), "a positive semidefinite matrix"),
 ])
 def test_bad_covariance_is_one_line_naming_file_and_key(tmp_path, capsys, edit, expected):
-    m = load_model(MODEL)
+    m = load_model(_without_covariance(tmp_path))
+    expected = expected.format(n=m.size)
     path = tmp_path / "bad.toml"
     save_model(m, path)
     rows = edit(np.eye(m.size))
@@ -84,9 +90,10 @@ def test_bad_covariance_is_one_line_naming_file_and_key(tmp_path, capsys, edit, 
 
 
 def test_model_without_covariance_is_refused_in_one_line(tmp_path, capsys):
-    assert cli_main(["robustness", str(MODEL), "-o", str(tmp_path / "out"), "--progress", "off"]) == 2
+    model = _without_covariance(tmp_path)
+    assert cli_main(["robustness", str(model), "-o", str(tmp_path / "out"), "--progress", "off"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and f"{MODEL}: covariance:" in err[0] and "has none" in err[0]
+    assert len(err) == 1 and f"{model}: covariance:" in err[0] and "has none" in err[0]
     assert not (tmp_path / "out").exists()
 
 

@@ -79,7 +79,7 @@ def test_describe_run_says_what_the_run_is():
 
 def test_fig8_draws_a_path_from_28(tmp_path):
     sizes = list(range(28, 0, -1))
-    idents = [IdentificationSummary(p, 0, "1", True, 28, 17, [], True, "", False, {}, [0.03, 0.03], [1.0, 1.0], 1.0,
+    idents = [IdentificationSummary(p, 0, "1", False, 28, 17, [], True, "", False, {}, [0.03, 0.03], [1.0, 1.0], 1.0,
                                     sizes, [0.03 + 0.5 * math.exp(-(s - 1) / 3) for s in sizes]) for p in ("1", "2")]
     png, caption = fig8(idents, ["1", "2"])
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and "28 parameters" in caption and "seed 0" in caption

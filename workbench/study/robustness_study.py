@@ -15,7 +15,7 @@ well will the controller track, and how often badly?
    of the sampled workspace poses is inconsistent. It is run as drawn, or
    (``inconsistent = "project"``) moved to the nearest physically consistent
    point first (:class:`ConsistentProjection`: the semidefinite programme of
-   :func:`workbench.identification.reduction.sdp_check` with no bound on the
+   :func:`workbench.identification.reduction.consistent_point` with no bound on the
    shift, the distance being the estimate's Mahalanobis one). The report says
    how many were inconsistent and what was done with them.
 3. Runs: the study's PD+ loop (``scenarios/paper/base.toml``, or a scenario
@@ -365,10 +365,9 @@ class ConsistentProjection:
     with ``R`` the base parameters of the unsimplified regressor (its row space).
     With ``B = R basis^T`` (full column rank) and ``A = [pinv(B); U_perp^T]``,
     ``A R phi`` is ``x`` on its first rows and zero on the others: the mapping
-    that :func:`~workbench.identification.reduction.sdp_check` takes, the
-    model's parameters kept and the rest removed (held at zero). Its point,
-    with no bound on the shift (``n_std = inf``) and the Mahalanobis distance
-    of the model's covariance, is the projection.
+    that :func:`~workbench.identification.reduction.consistent_point` takes, the
+    model's parameters at the least Mahalanobis distance under its covariance
+    and the rest held at zero (to the verification tolerance): the projection.
     """
 
     def __init__(self, model: DynamicModel, geometry):
@@ -399,16 +398,27 @@ class ConsistentProjection:
         WorkbenchError
             When the programme finds no consistent point (the solver's reason).
         """
-        import dataclasses
+        from workbench.identification.reduction import SDPOptions, consistent_point
 
-        from workbench.identification.reduction import SDPOptions, sdp_check
-
-        check = sdp_check(self.mapping, range(self.model.size), values, self.std,
-                          dataclasses.replace(SDPOptions(), n_std=math.inf), covariance=self.covariance)
+        tol = SDPOptions().tolerance
+        r, n = self.mapping.shape[0], self.model.size
+        target = np.zeros(r)
+        target[:n] = values
+        # the model's parameters at the least Mahalanobis distance under its covariance; the rows beyond them are
+        # zero in the model (what the controller uses), so they get a standard deviation at the verification
+        # tolerance: held at zero to that tolerance, as the consistency of the model as used requires
+        cov = np.zeros((r, r))
+        if self.covariance is not None:
+            cov[:n, :n] = self.covariance
+        elif self.std is not None:
+            cov[:n, :n] = np.diag(self.std ** 2)
+        floor = (tol * np.maximum(np.abs(target), 1.0)) ** 2
+        cov[np.diag_indices(r)] = np.maximum(np.diag(cov), floor)
+        check = consistent_point(self.mapping, target, cov, SDPOptions())
         if not check.feasible:
             raise WorkbenchError("; ".join(check.violations) or check.status)
-        shift = float(np.max(np.abs(check.point.shift_std))) if check.point.shift_std.size else 0.0
-        return np.array(check.point.values), shift
+        shift = float(np.max(np.abs(check.point.shift_std[:n]))) if n else 0.0
+        return np.array(check.point.values[:n]), shift
 
 
 def prepare_draws(model: DynamicModel, geometry, options: RobustnessOptions = RobustnessOptions()) -> list[DrawOutcome]:

@@ -141,8 +141,9 @@ class _BuildNotice(logging.Handler):
     def __init__(self):
         super().__init__(logging.INFO)
         self._logger = logging.getLogger("workbench.fmu.builder")
-        self._level = self._logger.level
+        self._level, self._propagate = self._logger.level, self._logger.propagate
         self._logger.setLevel(logging.INFO)
+        self._logger.propagate = False  # printed here once, not also by the root handler the command line sets up
         self._logger.addHandler(self)
 
     def emit(self, record: logging.LogRecord) -> None:
@@ -151,6 +152,7 @@ class _BuildNotice(logging.Handler):
     def close(self) -> None:
         self._logger.removeHandler(self)
         self._logger.setLevel(self._level)
+        self._logger.propagate = self._propagate
         super().close()
 
 

@@ -196,7 +196,7 @@ def identification_section(idents, out: Path, rms=None) -> str:
             "which check holds or fails; the least eigenvalue of the rigid-body mass matrix M - diag(J) over 1000 "
             "random workspace poses is a separate check (Model 2's with its removed parameters at zero, as the "
             "controller uses it).</p>"
-            + table(header, rows, left=3))
+            + table(header[:-1], [r[:-1] for r in rows], left=3) + _kept_list(rows))
     if srows:  # only a matrix that also identifies with the symmetry ties (the "-simp" runs) has this table
         text += ("<h3>The symmetry ties (symmetric legs, straight rods)</h3><p class='note'>Parameter counts, "
               "tracking RMS error (eq. 16, mean over the test trajectories) and the held-out force prediction "

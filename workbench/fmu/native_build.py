@@ -132,16 +132,14 @@ static const double STROKE_LO = %(stroke_lo)r, STROKE_HI = %(stroke_hi)r;
 def c_file(name: str) -> str:
     """The text of one of the hand-written C files next to this module (``native_controller.c``, ...).
 
-    A line ``#include "X.inc"`` is replaced by the text of ``X.inc`` (a fragment two native FMUs share), so that
-    the controller's generated source stays one self-contained file; the comment line above it is dropped.
+    A line ``#include "X.inc"`` (a fragment the native FMUs share, its comment on the same line) is replaced by
+    the text of ``X.inc``, so that the controller's generated source stays one self-contained file.
     """
     from importlib.resources import files
 
     out: list[str] = []
     for line in (files("workbench.fmu") / name).read_text().splitlines(keepends=True):
-        if line.startswith('#include "') and line.rstrip().endswith('.inc"'):
-            while out and (out[-1].startswith("/* the FMI 3.0 functions") or out[-1].startswith("   scheduled")):
-                out.pop()
+        if line.startswith('#include "') and '.inc"' in line:
             out.append((files("workbench.fmu") / line.split('"')[1]).read_text())
         else:
             out.append(line)

@@ -159,9 +159,7 @@ NO_VARS(fmi3UInt32, UInt32)
 NO_VARS(fmi3Int64, Int64)
 NO_VARS(fmi3UInt64, UInt64)
 NO_VARS(fmi3Boolean, Boolean)
-/* the FMI 3.0 functions this FMU does not support (binaries, clocks, FMU states, derivatives, configuration,
-   scheduled execution, model exchange): one text shared with the other native FMU (expanded by c_file) */
-#include "fmi3_unused.inc"
+#include "fmi3_unused.inc"  /* the FMI 3.0 functions this FMU does not support: one text shared by the native FMUs */
 fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noPrior,
                       fmi3Boolean *eventNeeded, fmi3Boolean *terminate, fmi3Boolean *early,
                       fmi3Float64 *lastTime) {

@@ -49,7 +49,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT_SCENARIO = ROOT / "scenarios" / "examples" / "pdplus_prototype3.toml"
 
-__all__ = ["toggle_library", "count_instructions", "inclusive_instructions", "main"]
+__all__ = ["toggle_library", "count_instructions", "inclusive_instructions", "split_rows", "main"]
 
 _TOGGLE_C = r"""
 #include <valgrind/callgrind.h>
@@ -228,11 +228,18 @@ def main(argv=None) -> None:
               f"({100 * (total - inside) / total:.1f} % of the step)")
 
 
-#: Functions whose inclusive counts split a step: pythonfmu's doStep (the plant and any Python FMU), the
-#: plant's Exudyn solver, the native FMUs' steps (fmi2DoStep: the native trajectory and controller).
-_SPLIT = (("pythonfmu doStep (plant + Python FMUs)", "PySlaveInstance::Step"),
-          ("of which Exudyn's solver", "SolveSteps"),
-          ("native FMUs' doStep", "fmi2DoStep"))
+#: Functions whose inclusive counts split a step: (label, functions summed, top level?). pythonfmu's doStep
+#: and get/set (with native trajectory and controller the plant is the only pythonfmu FMU; callgrind merges
+#: equal symbols of several FMU binaries into one), the plant's Exudyn solver and, inside it, the Jacobian
+#: policy's Python callback; the native FMUs' steps (their fmi2DoStep is a tail call into these).
+#: What the top-level rows leave is the master's share (its Python, the ctypes calls, the signal vector).
+_SPLIT = (("pythonfmu doStep (the plant; + Python FMUs)", ("PySlaveInstance::Step",), True),
+          ("  of which Exudyn's solver (SolveSteps)", ("MainSolverBase::SolveSteps",), False),
+          ("    of which the Jacobian policy (Python)", ("CSolverImplicitSecondOrderTimeIntUserFunction::InitializeStep",),
+           False),
+          ("pythonfmu setReal + getReal", ("PySlaveInstance::SetReal", "PySlaveInstance::GetReal"), True),
+          ("native controller's doStep", ("model_step",), True),
+          ("native trajectory/sensor doStep", ("signal_step",), True))
 
 
 def _inclusive_sum(callgrind_out: Path, function: str) -> int:
@@ -242,7 +249,8 @@ def _inclusive_sum(callgrind_out: Path, function: str) -> int:
     total = 0
     for line in r.stdout.splitlines():
         m = re.match(r"\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.*)", line)
-        if m and re.search(rf"[:\s]{re.escape(function)}(\s|$|\[|')", " " + m.group(2)):
+        # "file:function(args) [object]": the function itself, not a function whose arguments name it
+        if m and re.match(rf"[^:]*:{re.escape(function)}(\(|\s|$|\[|')", m.group(2)):
             total += int(m.group(1).replace(",", ""))
     return total
 
@@ -263,10 +271,18 @@ def _native_loops(tmp: Path, lib: Path, seconds: float) -> None:
         if os.environ.get("WB_KEEP_CALLGRIND"):
             shutil.copy(out, Path(os.environ["WB_KEEP_CALLGRIND"]) / out.name)
         print(f"  full loop, PD+ P3, Gauss-Seidel, {label}: whole step {total / steps / 1e3:9.1f} k")
-        for what, function in _SPLIT:
-            n = _inclusive_sum(out, function)
-            if n:
-                print(f"      {what:45s} {n / steps / 1e3:9.1f} k ({100 * n / total:5.1f} %)")
+        split_rows(out, total, steps)
+
+
+def split_rows(callgrind_out: Path, total: int, steps: int) -> None:
+    """Print the split of one counted loop (see :data:`_SPLIT`), per step, with the master's share last."""
+    rest = total
+    for what, functions, top in _SPLIT:
+        n = sum(_inclusive_sum(callgrind_out, f) for f in functions)
+        if n:
+            print(f"      {what:45s} {n / steps / 1e3:9.1f} k ({100 * n / total:5.1f} %)")
+            rest -= n if top else 0
+    print(f"      {'the master (Python, ctypes calls), the rest':45s} {rest / steps / 1e3:9.1f} k ({100 * rest / total:5.1f} %)")
 
 
 if __name__ == "__main__":

@@ -18,6 +18,10 @@ is ``scenarios/examples/pdplus_prototype3.toml``; it runs by default after the
 test loops: Gauss-Seidel (the scenario as written) and Jacobi (the scheme
 libcosim uses, so the two masters run the same FMUs the same way), plus the
 cost of the control law alone (``Controller.torque``, in-process, no FMU).
+Its trajectory and controller run as the native (C) FMUs, as the study's
+runs have them (``scenarios/paper/base.toml``; the Python FMUs where no C
+compiler is there), and a third case runs the controller with Model 1;
+``--python-fmus`` runs the Python FMUs instead.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ ROBOT_SCENARIO = ROOT / "scenarios" / "examples" / "pdplus_prototype3.toml"
 MODEL_1 = ROOT / "models" / "identified" / "prototype3" / "complete.toml"
 
 
-def robot_cases(tmp: Path, stop: float, native: bool = False) -> list[tuple[str, Path]]:
+def robot_cases(tmp: Path, stop: float, native: bool = True) -> list[tuple[str, Path]]:
     """The full robot loop as written (Gauss-Seidel) and as a Jacobi variant, ``stop`` s each.
 
     With ``native``, the trajectory and controller FMUs run in C (``implementation = "native"``),
@@ -144,6 +148,7 @@ def run_workbench(scenario_path: Path, stop: float | None, repeat: int) -> dict:
         "overhead_us_per_step": (best.loop_time_s - best.do_step_time_s) / best.steps * 1e6,
         "final": {n: float(best[n][-1]) for n in best.names[:4]},
         "rms_error_mm": _rms_mm(best),
+        "implementations": (best.metrics or {}).get("implementations") or {},
         "scenario": sc,
     }
 
@@ -252,7 +257,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-libcosim", action="store_true")
     ap.add_argument("--no-robot", action="store_true", help="skip the full robot loop")
     ap.add_argument("--robot-only", action="store_true", help="only the full robot loop")
-    ap.add_argument("--native", action="store_true", help="the robot loop with the native trajectory and controller FMUs")
+    ap.add_argument("--python-fmus", action="store_true",
+                    help="the robot loop with the Python trajectory and controller FMUs (default: the native ones, as in "
+                         "the study)")
     args = ap.parse_args(argv)
 
     from calibrate import calibration_line
@@ -279,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
         if not args.scenario:
             args.stop = None
             if not args.no_robot:
-                cases += robot_cases(tmp, robot_stop, args.native)
+                cases += robot_cases(tmp, robot_stop, not args.python_fmus)
         for label, path in cases:
             wb = run_workbench(path, args.stop, args.repeat)
             lc = None
@@ -290,6 +297,9 @@ def main(argv: list[str] | None = None) -> int:
             _print(label, wb, lc)
             if label.startswith("robot loop"):
                 print(f"    tracking RMS error (eq. 16): {wb['rms_error_mm']:.4g} mm")
+                ran = ", ".join(f"{k} {v}" for k, v in sorted(wb["implementations"].items()))
+                if ran:
+                    print(f"    FMUs that ran: {ran}")
         if not args.scenario and not args.no_robot:
             c = control_law_cost()
             print("\n== PD+ control law alone (in-process, no FMU), Prototype 3, one sample per call")

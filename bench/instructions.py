@@ -17,13 +17,14 @@ Rows:
 * the plant used directly (Prototypes 1-3), and Prototype 3 through the
   plant FMU with the master's bound FMI calls (q and dq read back);
 * the full loop (trajectory + PD+ controller + plant, Prototype 3, 1 kHz,
-  Gauss-Seidel): instructions per step of the whole step loop, and of the
-  FMUs' doStep alone (the inclusive count of pythonfmu's
-  ``PySlaveInstance::Step``, which every doStep of these FMUs runs; the FMU
-  binaries carry no symbol for ``fmi2DoStep`` that valgrind could name);
-  the rest is the share
-  outside doStep (get/set calls, which for pythonfmu slaves run Python, and
-  the master).
+  Gauss-Seidel; the trajectory and controller native, as the study runs
+  them): instructions per step of the whole step loop, split by callgrind's
+  inclusive counts into the plant's doStep (pythonfmu's
+  ``PySlaveInstance::Step``), of which Exudyn's solver and, inside it, the
+  Jacobian policy's Python callback; the plant's get/set through pythonfmu;
+  the native FMUs' steps; and what is left, the master's share (its Python,
+  the ctypes calls, the signal vector). ``--native`` counts the loop with
+  Python and with native FMUs, true model and Model 1, split the same way.
 
 Counting starts after the set-up (a small helper library, compiled here with
 ``cc``, switches callgrind's counting on and off), so imports, model
@@ -213,19 +214,20 @@ def main(argv=None) -> None:
             print(f"  plant, prototype 3, FMU (engine calls, q and dq)   {n / args.steps / 1e3:9.1f} k")
         if args.skip_loop:
             return
+        from workbench.cosim.implementation import apply_implementations
         from workbench.cosim.scenario_file import load_scenario
-
-        steps = round(args.loop_seconds / load_scenario(ROBOT_SCENARIO).step)
         from workbench.fmu.builder import build_all
 
         build_all()  # here, not inside the counted (and 50 times slower) run
+        path = loop_scenario(tmp, None, True)  # the native trajectory and controller, as the study runs them
+        sc = load_scenario(path)
+        apply_implementations(sc)  # the native FMUs built here too
+        steps = round(args.loop_seconds / sc.step)
         out = tmp / "loop.out"
-        total = count_instructions(["loop", "--seconds", str(args.loop_seconds)], lib, out)
-        inside = inclusive_instructions(out, "PySlaveInstance::Step")
-        print(f"  full loop, PD+ P3, Gauss-Seidel: whole step        {total / steps / 1e3:9.1f} k")
-        print(f"                                   in doStep         {inside / steps / 1e3:9.1f} k")
-        print(f"                                   outside doStep    {(total - inside) / steps / 1e3:9.1f} k "
-              f"({100 * (total - inside) / total:.1f} % of the step)")
+        total = count_instructions(["loop", "--seconds", str(args.loop_seconds), "--scenario", str(path)], lib, out)
+        print(f"  full loop, PD+ P3 (true model), Gauss-Seidel, native trajectory + controller: whole step "
+              f"{total / steps / 1e3:9.1f} k")
+        split_rows(out, total, steps)
 
 
 #: Functions whose inclusive counts split a step: (label, functions summed, top level?). pythonfmu's doStep

@@ -130,18 +130,25 @@ def run_workbench(scenario_path: Path, stop: float | None, repeat: int) -> dict:
     sc = load_scenario(scenario_path)
     if stop is not None:
         sc = replace(sc, stop=sc.start + stop)
-    runs = []
+    runs, cpu = [], []
     for _ in range(repeat):
-        r = simulate_scenario(sc, MasterOptions())
+        # the loop's CPU time as well (this process's, the FMUs run in it): other processes on the shared
+        # host stretch the wall time more than the CPU time, so this is the closer figure to a quiet host
+        marks = []
+        hooks = (lambda: marks.append(time.process_time()), lambda: marks.append(time.process_time()))
+        r = simulate_scenario(sc, MasterOptions(loop_hooks=hooks))
         if r.status != "ok":
             raise SystemExit(f"{scenario_path}: run failed: {r.error}")
         runs.append(r)
+        cpu.append((marks[-1] - marks[0]) / max(r.steps, 1))
     best = max(runs, key=lambda r: r.real_time_factor)
     prof = simulate_scenario(sc, MasterOptions(profile=True))  # one more run timing get/set as well
     return {
         "master_share": prof.master_share,
         "io_us_per_step": prof.io_time_s / prof.steps * 1e6,
         "rtf": best.real_time_factor,
+        "cpu_us_per_step": min(cpu) * 1e6,
+        "cpu_rtf": (sc.step / min(cpu)) if min(cpu) > 0 else float("inf"),
         "rtf_median": statistics.median(r.real_time_factor for r in runs),
         "us_per_step": best.loop_time_s / best.steps * 1e6,
         "overhead": best.overhead_share,
@@ -233,6 +240,8 @@ def _print(label: str, wb: dict, lc: dict | None) -> None:
     print(f"  workbench : real-time factor {wb['rtf']:8.1f} (median {wb['rtf_median']:.1f}), "
           f"{wb['us_per_step']:7.2f} us/step, master overhead {100 * wb['overhead']:5.1f} % "
           f"({wb['overhead_us_per_step']:.2f} us/step outside doStep)")
+    print(f"              loop CPU time {wb['cpu_us_per_step']:.2f} us/step (real-time factor {wb['cpu_rtf']:.1f} in CPU "
+          f"time, best run: less stretched by the host's other processes than the wall time)")
     print(f"              of which FMU get/set calls {wb['io_us_per_step']:.2f} us/step; "
           f"outside every FMU call (the master's own work) {100 * wb['master_share']:5.1f} %")
     if lc is None:

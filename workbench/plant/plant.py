@@ -15,7 +15,8 @@ Cost (Prototype 3, 1 ms step, PD-driven so that the forces change every
 step): about 0.6 million instructions (valgrind's count, the same on every
 run), of which ~85 % in Exudyn's solver (about 3.1 Newton iterations per
 step, each one residual and constraint evaluation plus a solve with the kept
-factorisation, and a Jacobian with its factorisation every ~8 steps) and the
+factorisation, and a Jacobian with its factorisation, Eigen's dense LU, every
+~8 steps) and the
 rest in Python and its calls into Exudyn (the actuator force update, the
 Jacobian-policy callback, reading the state, checks). :meth:`Plant.advance`
 is the lean step for callers that read only some outputs (the plant FMU);

@@ -260,6 +260,36 @@ def test_kept_jacobian_gives_the_same_motion(n):
     assert ddq_err < 1e-5
 
 
+@pytest.mark.parametrize("solver", ["EigenSparse", "EXUdense"])
+def test_linear_solvers_give_the_same_motion(solver):
+    """Another linear solver of the Newton iteration than the default (Eigen's dense LU): same motion.
+
+    Each solve is exact to rounding and Newton iterates to the same tolerance, so the states differ
+    by that tolerance's effect (as with a kept Jacobian above): measured 2-6e-16 m in q and 3e-13 m/s
+    in dq after 300 steps of a stiff PD loop (Prototype 3); the bounds leave a factor of ~30.
+    """
+    p = load_prototype(3)
+    outs = []
+    for name in ("EigenDense", solver):
+        plant = Plant(p, PlantOptions(linear_solver=name))
+        out = plant.reset()
+        g = p.geometry
+        for _ in range(300):
+            qd = g.home + 0.04 * np.sin(2 * np.pi * 2.0 * out.t + np.array([0.0, 2.1, 4.2]))
+            out = plant.step(2.5e5 * (qd - out.q) - 2.5e4 * out.dq + 130.0, 1e-3)
+        outs.append(out)
+    q_err = np.abs(outs[0].q - outs[1].q).max()
+    dq_err = np.abs(outs[0].dq - outs[1].dq).max()
+    print(f"\n{solver}: |q| {q_err:.2e} m, |dq| {dq_err:.2e} m/s")
+    assert q_err < 2e-14
+    assert dq_err < 1e-11
+
+
+def test_unknown_linear_solver_is_refused():
+    with pytest.raises(PlantInputError, match="linear_solver: expected one of EigenDense, EXUdense, EigenSparse"):
+        PlantOptions(linear_solver="LAPACK")
+
+
 def test_advance_and_lean_reads_equal_step_outputs():
     """Plant.advance + slider_states/pose (the plant FMU's path) give step()'s outputs exactly."""
     p = load_prototype(3)

@@ -11,6 +11,7 @@ Checks of issue 16 (each tolerance explained where it is used):
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import json
 import math
@@ -141,11 +142,15 @@ def _load_reference_module():
 def test_rigid_plant_is_bit_identical_to_before_the_rig_options(n):
     # tests/data/plant_reference.json was recorded with the plant of commit 79242ce (before the
     # elastic transmission and the ripple existed): without those options the model has the same
-    # objects in the same order, so the same Exudyn build must give the same floats, bit for bit
+    # objects in the same order, so the same Exudyn build with the same solver settings must give the same
+    # floats, bit for bit. That plant solved its Newton steps with Exudyn's EXUdense; today's default
+    # linear solver (Eigen's dense LU) converges to the same solution to the Newton tolerance (~3e-13
+    # here), not bit for bit, so the comparison runs with the solver the file was recorded with
     mod = _load_reference_module()
     ref = json.loads(mod.FILE.read_text())
     assert ref["commit"] == "79242ce"
-    assert mod.run(Plant, load_prototype(n)) == ref["runs"][str(n)]
+    recorded = functools.partial(Plant, options=PlantOptions(linear_solver="EXUdense"))
+    assert mod.run(recorded, load_prototype(n)) == ref["runs"][str(n)]
 
 
 def test_elastic_rig_starts_at_rest_in_equilibrium(rig):

@@ -8,7 +8,10 @@ from dataclasses import dataclass
 from workbench.plant.plant_errors import PlantInputError
 from workbench.robot.rig import Ripple, Transmission
 
-__all__ = ["PlantOptions"]
+__all__ = ["PlantOptions", "LINEAR_SOLVERS"]
+
+#: The linear solvers of Exudyn's Newton iteration a plant may use (``exudyn.LinearSolverType`` names).
+LINEAR_SOLVERS = ("EigenDense", "EXUdense", "EigenSparse")
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,12 @@ class PlantOptions:
     ripple : workbench.robot.rig.Ripple or None
         The rig's friction ripple at the screw pitch, on the motor-side
         position (a Python force function; see ``bench/plant.py`` for its cost).
+    linear_solver : str
+        Exudyn's linear solver of the Newton iteration (:data:`LINEAR_SOLVERS`):
+        ``"EigenDense"`` (the default, Eigen's dense LU), ``"EXUdense"`` (Exudyn's
+        own, which inverts the matrix; the plant's solver before, about 4 % more
+        instructions per step) or ``"EigenSparse"``. All give the converged
+        Newton solution: results agree to the Newton tolerance, not bit for bit.
     """
 
     internal_step: float = 1e-3
@@ -65,6 +74,7 @@ class PlantOptions:
     jacobian_update_iterations: int = 4
     transmission: Transmission | None = None
     ripple: Ripple | None = None
+    linear_solver: str = "EigenDense"
 
     def __post_init__(self):
         for name in ("internal_step", "newton_relative_tolerance", "newton_absolute_tolerance"):
@@ -80,6 +90,9 @@ class PlantOptions:
         if self.transmission is not None and not isinstance(self.transmission, Transmission):
             raise PlantInputError(f"plant option transmission: expected a workbench.robot.rig.Transmission or None, "
                                   f"got {type(self.transmission).__name__}")
+        if self.linear_solver not in LINEAR_SOLVERS:
+            raise PlantInputError(f"plant option linear_solver: expected one of {', '.join(LINEAR_SOLVERS)}, "
+                                  f"got {self.linear_solver!r}")
         if self.ripple is not None and not isinstance(self.ripple, Ripple):
             raise PlantInputError(f"plant option ripple: expected a workbench.robot.rig.Ripple or None, "
                                   f"got {type(self.ripple).__name__}")

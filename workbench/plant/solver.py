@@ -130,13 +130,13 @@ def implicit_solver(options: PlantOptions, mbs) -> ImplicitSolver:
     ti.adaptiveStep = True
     settings.solution.file.write = False
     settings.solution.sensors.active = False
-    # Eigen's dense LU (partial pivoting) of the Newton matrix (24 ODE2 + 21 constraint rows): its
-    # factorisation and solves cost less than those of EXUdense (which inverts the matrix explicitly);
-    # the plant step ~6 % fewer instructions and ~4 % fewer estimated cycles (callgrind with cache and
-    # branch simulation: EigenSparse counts fewer instructions still, but mispredicts more branches and
-    # ran no faster), the same converged answer to
-    # the Newton tolerance (the last digits of the state differ, ~1e-13 m/s).
-    settings.linearSolver.solverType = exu.LinearSolverType.EigenDense
+    # Default: Eigen's dense LU (partial pivoting) of the Newton matrix (24 ODE2 + 21 constraint rows):
+    # its factorisation and solves cost less than those of EXUdense (which inverts the matrix
+    # explicitly); the plant step ~6 % fewer instructions and ~4 % fewer estimated cycles (callgrind
+    # with cache and branch simulation; EigenSparse counts fewer instructions still, but mispredicts
+    # more branches and ran no faster), the same converged answer to the Newton tolerance (the state
+    # differs from EXUdense's by ~3e-13 over 300 steps, tests/data/plant_reference.py).
+    settings.linearSolver.solverType = getattr(exu.LinearSolverType, options.linear_solver)
     solver = exu.MainSolverImplicitSecondOrder()
     if options.jacobian_max_age > 1:
         solver.SetUserFunctionInitializeStep(

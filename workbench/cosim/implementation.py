@@ -12,12 +12,17 @@ the native ones, built (and cached) for the run's parameters:
 * ``sensor``: the seeded noise and quantisation in C
   (:func:`workbench.fmu.native_signals.build_native_sensor`), the same parameters;
 * ``controller``: the C controller generated for the run's model
-  (:func:`workbench.fmu.native_build.write_native_controller` with the model
-  folded in as the Python controller evaluates it,
+  (:func:`workbench.fmu.native_build.write_native_controller` with the laws
+  traced as the Python controller evaluates them,
   :mod:`workbench.fmu.native_folded`; the ``"true"`` model with the
-  prototype's own friction law included); its parameters are the gains,
-  ``variant`` and ``friction_compensation`` ("model" or "none"); the model,
-  its friction compensation, the prototype and the geometry are folded into the FMU.
+  prototype's own friction law included), parametric: the model's non-zero
+  columns, its smoothing velocity, its friction compensation, the prototype
+  and the geometry are folded into the FMU, the values of those columns are
+  its ``theta_`` parameters, set for the run with the gains, ``variant`` and
+  ``friction_compensation`` ("model" or "none"). So the runs of models with
+  the same columns (a robustness study's draws, a matrix's identification
+  seeds) share one compiled FMU: it is generated and compiled once per
+  process and cached across processes by the hash of its source.
 
 Each is equal to its Python FMU on the same inputs, bit for bit (the tests
 check it), so a run gives the same results either way. Where the native form
@@ -91,9 +96,21 @@ def _uses_report_outputs(scenario: Scenario, name: str) -> str:
     return next((r for r in refs if r.partition(".")[2] not in _CONTROLLER_SHARED), "")
 
 
+#: The native controllers this process has generated, by what their source depends on (:func:`_controller_key`).
+_CONTROLLERS: dict = {}
+
+
+def _controller_key(spec, template) -> tuple:
+    """What a parametric controller's generated source depends on: the law, its gains, the columns and the plant."""
+    laws = (spec.prototype.friction, spec.prototype.revolute_friction) if spec.friction == "prototype" else None
+    return (spec.variant, spec.kp, spec.kd, spec.friction, template.kind, template.columns,
+            float(template.smoothing_velocity), spec.prototype.geometry, laws)
+
+
 def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     from workbench.control.spec import ControllerSpec
     from workbench.fmu.native_build import native_controller_source, write_native_controller
+    from workbench.fmu.native_folded import parametric_model
     from workbench.fmu.native_signals import native_cache_dir, native_compiler
 
     p = spec.parameter_dict()
@@ -107,16 +124,26 @@ def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
                            prototype=str(p.get("prototype", "1")))
     prototype = cspec.load_prototype()
     loaded = replace(cspec, model=cspec.load_model(prototype), prototype=prototype)
-    gen = native_controller_source(loaded, prototype.geometry, fold_model=True)
-    key = hashlib.sha256((gen.c_source + "\0" + gen.model_description).encode()).hexdigest()[:16]
-    target = native_cache_dir() / f"controller-{key}.fmu"
-    if not target.is_file():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        part = target.with_name(f".{target.name}.{os.getpid()}")
-        write_native_controller(loaded, prototype.geometry, part, compiler=native_compiler(), fold_model=True)
-        part.replace(target)
+    # parametric: the model's values are the FMU's theta_ parameters, so every model of the same columns
+    # (the draws of a robustness study, a matrix's identification seeds) runs one compiled FMU
+    template, values = parametric_model(loaded.model, loaded.friction)
+    generic = replace(loaded, model=template)
+    key = _controller_key(generic, template)
+    target = _CONTROLLERS.get(key)
+    if target is None or not target.is_file():
+        gen = native_controller_source(generic, prototype.geometry, fold_model=True, parametric=True)
+        digest = hashlib.sha256((gen.c_source + "\0" + gen.model_description).encode()).hexdigest()[:16]
+        target = native_cache_dir() / f"controller-{digest}.fmu"
+        if not target.is_file():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            part = target.with_name(f".{target.name}.{os.getpid()}")
+            write_native_controller(generic, prototype.geometry, part, compiler=native_compiler(), fold_model=True,
+                                    parametric=True)
+            part.replace(target)
+        _CONTROLLERS[key] = target
     params = [(k, v) for k, v in spec.parameters if k.startswith(("Kp", "Kd"))]
     params += [("variant", cspec.variant), ("friction_compensation", "model" if friction_on else "none")]
+    params += [(f"theta_{k}", float(v)) for k, v in zip(template.keys, values)]
     return FMUSpec(spec.name, str(target), False, tuple(params), spec.order, ()), ""
 
 

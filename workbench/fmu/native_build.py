@@ -170,7 +170,8 @@ def law_program(geometry: Geometry, variant: str, columns) -> Program:
 
 
 def native_controller_source(spec, geometry: Geometry, model_identifier: str = "NativeController",
-                             fmi_version: int = 2, fold_model: bool = False) -> NativeController:
+                             fmi_version: int = 2, fold_model: bool = False,
+                             parametric: bool = False) -> NativeController:
     """Generate the C source and model description of a native controller FMU.
 
     Parameters
@@ -194,6 +195,13 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
         parameters and ``friction_compensation`` that no longer change the law.
         Folded, the prototype's own friction law (``spec.friction ==
         "prototype"``, ``spec.prototype`` a loaded prototype) has a native form too.
+    parametric : bool
+        With ``fold_model``: the folded laws with the values of ``spec.model``'s
+        columns read from its ``theta_`` parameters (``spec.model`` the template
+        of :func:`workbench.fmu.native_folded.parametric_model`): the same
+        floats as the folded form, one FMU for every model of the same non-zero
+        columns, smoothing velocity and friction compensation; the friction
+        columns are not switched by ``friction_compensation`` (folded).
 
     Raises
     ------
@@ -221,14 +229,15 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
         from workbench.fmu.native_folded import folded_law_program
 
         prototype = spec.prototype if spec.friction == "prototype" else None
-        laws = "\n".join(folded_law_program(geometry, variant, model, spec.friction, n_model, prototype)
+        cols = [int(c) for c in model.column_indices] if parametric else None
+        laws = "\n".join(folded_law_program(geometry, variant, model, spec.friction, n_model, prototype, cols)
                          .c_source(f"law_{variant}") for variant in VARIANTS)
     else:
         laws = "\n".join(law_program(geometry, variant, columns).c_source(f"law_{variant}") for variant in VARIANTS)
     ops = regressor_program(geometry, columns).count() if columns else OperationCount(0, 0, 0)
     starts = ([iface["input_starts"][k] for k in ("q", "dq", "qd", "dqd", "ddqd") for _ in range(3)]
               + [0.0] * 3 + [p["value"] for p in params])
-    friction = set(iface["friction_columns"])
+    friction = set() if fold_model and parametric else set(iface["friction_columns"])
     phi_home = home_rod_angle(geometry)
     head = _GENERATED_HEAD % dict(
         api_header=f"fmi{fmi_version}Functions.h",
@@ -259,7 +268,8 @@ def native_controller_source(spec, geometry: Geometry, model_identifier: str = "
 
 
 def write_native_controller(spec, geometry: Geometry, path: str | Path, model_identifier: str = "NativeController",
-                            compiler: str = "gcc", fmi_version: int = 2, fold_model: bool = False) -> Path:
+                            compiler: str = "gcc", fmi_version: int = 2, fold_model: bool = False,
+                            parametric: bool = False) -> Path:
     """Generate, compile and package a native controller FMU (FMI 2.0, or 3.0 with ``fmi_version=3``).
 
     The binary is compiled with ``compiler -O2 -shared -fPIC`` against the
@@ -273,7 +283,7 @@ def write_native_controller(spec, geometry: Geometry, path: str | Path, model_id
     """
     import fmpy
 
-    gen = native_controller_source(spec, geometry, model_identifier, fmi_version, fold_model)
+    gen = native_controller_source(spec, geometry, model_identifier, fmi_version, fold_model, parametric)
     platform = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
     if shutil.which(compiler) is None:
         raise FMUError(f"native controller: the C compiler {compiler!r} is not on PATH")

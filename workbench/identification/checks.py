@@ -38,7 +38,22 @@ def least_rigid_body_eigenvalue(model: DynamicModel, geometry, n_poses: int = 10
     key = (geometry, n_poses, seed)
     if key not in _POSES:
         q, _, _ = random_samples(geometry, BaseOptions(n_samples=n_poses, seed=seed))
-        _POSES[key] = (q, kin.forward_kinematics(geometry, q))
-    q, cfg = _POSES[key]
-    m = dyn.mass_matrix(geometry, model.equivalent_vector() * _RIGID_BODY, q, cfg)
+        _POSES[key] = _unit_acceleration_regressor(geometry, q, kin.forward_kinematics(geometry, q))
+    w = _POSES[key]
+    # M(q) as dyn.mass_matrix computes it (the same operations on the same regressor, computed once per
+    # pose set: a robustness study checks every draw at the same poses)
+    phi = model.equivalent_vector() * _RIGID_BODY
+    tau = (w @ phi[:73]).reshape(-1, 4, 3)
+    m = np.swapaxes(tau[:, :3] - tau[:, 3:], 1, 2)
     return float(np.min(np.linalg.eigvalsh(m)))
+
+
+def _unit_acceleration_regressor(geometry, q, config) -> np.ndarray:
+    """The rigid-body and actuator columns of the regressor at rest with unit accelerations, then gravity
+    alone, per pose (shape (4 N, 3, 73)): the samples of :func:`workbench.robot.dynamics.mass_matrix`."""
+    n = q.shape[0]
+    qq = np.repeat(q, 4, axis=0)
+    ddq = np.tile(np.vstack([np.eye(3), np.zeros(3)]), (n, 1))
+    big = kin.Configuration(*(np.repeat(getattr(config, f), 4, axis=0)
+                              for f in ("q", "phi", "joints", "centroid", "rotation", "rpy")))
+    return dyn.regressor(geometry, qq, np.zeros_like(qq), ddq, big)[..., :73]

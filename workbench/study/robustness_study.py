@@ -610,6 +610,7 @@ def run_robustness(model_file: str | Path, output: str | Path, options: Robustne
     say(f"{len(axis)} runs ({len(axis) - 2 - (2 * int(np.sum(std > 0)) if options.sensitivity else 0)} draws, "
         f"nominal, true{', sensitivity steps' if options.sensitivity else ''})")
     batch = run_matrix(matrix, out, options.run)
+    say(f"{len(batch.outcomes)} runs done ({batch.n_failed} failed); the report")
     by = {o.coords.get("draw"): o for o in batch.outcomes}
 
     def rms_of(name: str) -> float:

@@ -42,7 +42,8 @@ def plot_distribution(result, ax=None):
     ax.set_xlabel("RMS tracking error of eq. (16) (mm)")
     ax.set_ylabel("draws")
     ax.set_title(f"{result.model.name}: RMS over {len(result.draws)} draws", fontsize=10)
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:  # beside the axes: over them it hides the histogram's tallest bars
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     return ax
 
 

@@ -128,7 +128,7 @@ def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     # (the draws of a robustness study, a matrix's identification seeds) runs one compiled FMU
     template, values = parametric_model(loaded.model, loaded.friction)
     generic = replace(loaded, model=template)
-    key = _controller_key(generic, template)
+    key = (_controller_key(generic, template), native_cache_dir(), native_compiler())
     target = _CONTROLLERS.get(key)
     if target is None or not target.is_file():
         gen = native_controller_source(generic, prototype.geometry, fold_model=True, parametric=True)

@@ -115,7 +115,8 @@ def models_figure(results: list, labels: list[str], title: str) -> tuple[bytes |
     ax.set_xlabel("RMS tracking error of eq. (16) (mm)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, axis="x")
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:  # beside the axes, clear of the strips
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     return png_bytes(fig), (f"{title}: each draw's RMS (dots), the box spans 25-75 % with whiskers at 5 and 95 %, "
                             "the diamond the model as identified")
 

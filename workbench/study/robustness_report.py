@@ -87,8 +87,8 @@ def distribution_rows(result) -> list[str]:
     q = result.quantiles()
     p, lo, hi = result.exceedance()
     return [result.model.name, str(result.model.size), f"{result.n_ok} / {result.n_failed}", fmt(result.nominal_rms_mm),
-            fmt(q["median"]), f"{fmt(q['p5'])} - {fmt(q['p95'])}", fmt(q["worst"]), fmt(result.threshold_mm),
-            f"{fmt(p, 3)} ({fmt(lo, 2)} - {fmt(hi, 2)})", f"{result.n_inconsistent} ({result.n_projected} projected)"]
+            fmt(q["median"]), f"{fmt(q['p5'])} - {fmt(q['p95'])}" if result.n_ok else "-", fmt(q["worst"]),
+            fmt(result.threshold_mm), f"{fmt(p, 3)} ({fmt(lo, 2)} - {fmt(hi, 2)})" if math.isfinite(p) else "-", f"{result.n_inconsistent} ({result.n_projected} projected)"]
 
 
 DISTRIBUTION_HEADER = ["model", "parameters", "draws ok / failed", "nominal RMS (mm)", "median (mm)", "5-95 % (mm)",
@@ -178,14 +178,20 @@ def write_robustness_report(result) -> Path:
                "<a href='sensitivity.csv'>sensitivity.csv</a>, <a href='robustness.json'>robustness.json</a>.</p>"]
     parts.append("<h2>RMS tracking error over the draws</h2>")
     parts.append(table(DISTRIBUTION_HEADER, [distribution_rows(result)]))
-    parts.append(f"<p>Median {fmt(q['median'])} mm, 5-95 % {fmt(q['p5'])} - {fmt(q['p95'])} mm, worst {fmt(q['worst'])} mm "
-                 f"over {result.n_ok} successful draws; the model as identified {fmt(result.nominal_rms_mm)} mm, the "
-                 f"prototype's own parameters {fmt(result.true_rms_mm)} mm. Probability that the RMS exceeds "
-                 f"{fmt(result.threshold_mm)} mm"
-                 + (" (the threshold given)" if o.threshold_mm is not None else " (twice the true model's)")
-                 + f": {fmt(p, 3)} (95 % Wilson interval {fmt(lo, 2)} - {fmt(hi, 2)}).</p>")
+    if not result.n_ok:
+        parts.append(f"<p>No draw ran successfully (the reasons are under Failed draws below): no distribution and "
+                     f"no probability. The model as identified {fmt(result.nominal_rms_mm)} mm, the prototype's own "
+                     f"parameters {fmt(result.true_rms_mm)} mm.</p>")
+    else:
+        parts.append(f"<p>Median {fmt(q['median'])} mm, 5-95 % {fmt(q['p5'])} - {fmt(q['p95'])} mm, worst "
+                     f"{fmt(q['worst'])} mm over {result.n_ok} successful draws; the model as identified "
+                     f"{fmt(result.nominal_rms_mm)} mm, the prototype's own parameters {fmt(result.true_rms_mm)} mm. "
+                     f"Probability that the RMS exceeds {fmt(result.threshold_mm)} mm"
+                     + (" (the threshold given)" if o.threshold_mm is not None else " (twice the true model's)")
+                     + f": {fmt(p, 3)} (95 % Wilson interval {fmt(lo, 2)} - {fmt(hi, 2)}).</p>")
     parts.append(_figure("Distribution", "robustness_distribution.png", out, lambda: (
-        png_bytes(plot_distribution(result).figure), "RMS of every successful draw")))
+        (png_bytes(plot_distribution(result).figure), "RMS of every successful draw")
+        if result.n_ok else (None, "No successful draw: no distribution."))))
     parts.append(_figure("Tracking-error envelope", "robustness_envelope.png", out, lambda: (
         (plot_envelope(result), "the instantaneous error over time across the successful draws")
         if result.envelope is not None else (None, "No successful draw: no envelope."))))
@@ -264,7 +270,8 @@ def _stored_row(label: str, s) -> list[str]:
     v = {k: (math.nan if d.get(k) is None else float(d[k])) for k in ("rms_median_mm", "rms_p5_mm", "rms_p95_mm",
                                                                        "rms_worst_mm")}
     return [label, str(d.get("n_parameters", "")), f"{d.get('n_ok', 0)} / {d.get('n_failed', 0)}",
-            fmt(s.nominal_rms_mm), fmt(v["rms_median_mm"]), f"{fmt(v['rms_p5_mm'])} - {fmt(v['rms_p95_mm'])}",
+            fmt(s.nominal_rms_mm), fmt(v["rms_median_mm"]),
+            f"{fmt(v['rms_p5_mm'])} - {fmt(v['rms_p95_mm'])}" if math.isfinite(v["rms_p5_mm"]) else "-",
             fmt(v["rms_worst_mm"]), fmt(true), fmt(p2, 3), f"{d.get('n_inconsistent', 0)} of {d.get('draws', 0)}"]
 
 

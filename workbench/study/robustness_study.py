@@ -429,6 +429,7 @@ def prepare_draws(model: DynamicModel, geometry, options: RobustnessOptions = Ro
     """
     values = draw_parameters(model.values, model.covariance, options.draws, options.seed)
     projector = None
+    nominal_has_none = None  # asked once, at the first failure: whether the estimate itself has no consistent point
     draws: list[DrawOutcome] = []
     for k, v in enumerate(values):
         eig = rigid_body_eigenvalue(replace(model, values=v), geometry, options.poses)
@@ -442,8 +443,17 @@ def prepare_draws(model: DynamicModel, geometry, options: RobustnessOptions = Ro
                 pv, shift = projector(v)
                 draws.append(DrawOutcome(k, v, eig, f"projected (largest shift {shift:.3g} std)", pv, "pending"))
             except WorkbenchError as exc:
-                draws.append(DrawOutcome(k, v, eig, f"projection failed: {exc}", v, "failed",
-                                         f"no consistent point: {exc}"))
+                reason = str(exc)
+                if projector is not None and nominal_has_none is None:
+                    try:
+                        projector(model.values)
+                        nominal_has_none = False
+                    except WorkbenchError:
+                        nominal_has_none = True
+                if nominal_has_none:  # the model's form, not the draw: say so
+                    reason += "; the model as identified has none either"
+                draws.append(DrawOutcome(k, v, eig, f"projection failed: {reason}", v, "failed",
+                                         f"no consistent point: {reason}"))
     return draws
 
 

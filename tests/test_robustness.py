@@ -22,7 +22,7 @@ from numpy.testing import assert_array_equal
 from workbench.batch.execute import BatchOptions
 from workbench.batch.run_figures import read_results_csv
 from workbench.cli import main as cli_main
-from workbench.errors import ModelFileError
+from workbench.errors import ModelFileError, WorkbenchError
 from workbench.robot.dynamic_model import load_model, save_model
 from workbench.robot.prototype import load_prototype
 from workbench.study.robustness_study import (
@@ -155,6 +155,17 @@ def test_inconsistent_draws_are_run_as_drawn_or_projected(tmp_path, action):
             assert d.action.startswith("projected (largest shift")
             assert rigid_body_eigenvalue(replace(m, values=d.run_values), g, 200) > 0
 
+
+
+def test_a_model_whose_form_has_no_consistent_point_says_so():
+    # Prototype 2's committed Model 2: with its left-out parameters held at zero no physically consistent set
+    # gives its forces, at its estimate as at any draw: the failure names the model, not the draw
+    m = load_model(MODEL.with_name("reduced.toml"))
+    g = load_prototype(2).geometry
+    (d,) = prepare_draws(m, g, RobustnessOptions(draws=1, inconsistent="project", poses=200))
+    assert d.status == "failed" and d.error.endswith("; the model as identified has none either"), d.error
+    with pytest.raises(WorkbenchError, match="infeasible"):
+        ConsistentProjection(m, g)(m.values)
 
 # -- studies ---------------------------------------------------------------------------------------------
 

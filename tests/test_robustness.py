@@ -1,7 +1,7 @@
 """Robustness: model-file covariances, the draws, consistency and projection, and short studies end to end.
 
-The studies run the committed Prototype 2 Model 1 (given a covariance here: the committed file has none)
-in the study's PD+ loop for 1 s with a few draws, so that each costs a few runs of about a second.
+The studies run the committed Prototype 2 Model 1 (with a covariance made for the test where its own, committed
+in the file, would not show what the test checks) in the study's PD+ loop for 1 s with a few draws, so that each costs a few runs of about a second.
 """
 
 from __future__ import annotations

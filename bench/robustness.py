@@ -84,8 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     kids = kids1.ru_utime + kids1.ru_stime - kids0.ru_utime - kids0.ru_stime
     loop = sum(o.wall_time_s for o in runs)
     print(f"  CPU: this process {own:.1f} s, workers and their run children {kids:.1f} s "
-          f"({kids / max(len(runs), 1):.2f} s per run, of which the co-simulation loop's wall time "
-          f"{per_run:.2f} s); ({own:.1f} + {kids:.1f}) / {args.workers} cores = "
+          f"({kids / max(len(runs), 1):.2f} s per run, against a co-simulation loop's wall time of "
+          f"{per_run:.2f} s: the runs had {kids / max(len(runs), 1) / per_run:.2f} of a core each); "
+          f"({own:.1f} + {kids:.1f}) / {args.workers} cores = "
           f"{(own + kids) / args.workers:.1f} s at full use of the cores; loops alone {loop / args.workers:.1f} s")
     print(calibration_line())
     return 0

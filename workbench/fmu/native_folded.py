@@ -31,6 +31,7 @@ in one model and not in another gives another program.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -102,6 +103,7 @@ def folded_law_program(geometry: Geometry, variant: str, model, friction: str, n
     u, kp, kd = tape.inputs("u", 15), tape.inputs("kp", 3), tape.inputs("kd", 3)
     eps, phi, p = tape.input("eps"), tape.inputs("phi", 3), tape.inputs("p", n_model)
     q, dq, qd, dqd, ddqd = u[0:3], u[3:6], u[6:9], u[9:12], u[12:15]
+    value: dict[int, Any]  # a column's value: a number (folded) or the input holding it (parametric)
     if parameters is None:
         phi_m = model.equivalent_vector()
         value = {i: float(phi_m[i]) for i in range(dyn.N_PARAMETERS) if phi_m[i] != 0.0}

@@ -54,6 +54,9 @@ def _unit_acceleration_regressor(geometry, q, config) -> np.ndarray:
     n = q.shape[0]
     qq = np.repeat(q, 4, axis=0)
     ddq = np.tile(np.vstack([np.eye(3), np.zeros(3)]), (n, 1))
-    big = kin.Configuration(*(np.repeat(getattr(config, f), 4, axis=0)
-                              for f in ("q", "phi", "joints", "centroid", "rotation", "rpy")))
+    def rep(a: np.ndarray) -> np.ndarray:
+        return np.repeat(a, 4, axis=0)
+
+    big = kin.Configuration(q=rep(config.q), phi=rep(config.phi), joints=rep(config.joints),
+                            centroid=rep(config.centroid), rotation=rep(config.rotation), rpy=rep(config.rpy))
     return dyn.regressor(geometry, qq, np.zeros_like(qq), ddq, big)[..., :73]

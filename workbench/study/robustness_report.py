@@ -88,7 +88,8 @@ def distribution_rows(result) -> list[str]:
     p, lo, hi = result.exceedance()
     return [result.model.name, str(result.model.size), f"{result.n_ok} / {result.n_failed}", fmt(result.nominal_rms_mm),
             fmt(q["median"]), f"{fmt(q['p5'])} - {fmt(q['p95'])}" if result.n_ok else "-", fmt(q["worst"]),
-            fmt(result.threshold_mm), f"{fmt(p, 3)} ({fmt(lo, 2)} - {fmt(hi, 2)})" if math.isfinite(p) else "-", f"{result.n_inconsistent} ({result.n_projected} projected)"]
+            fmt(result.threshold_mm), f"{fmt(p, 3)} ({fmt(lo, 2)} - {fmt(hi, 2)})" if math.isfinite(p) else "-",
+            f"{result.n_inconsistent} ({result.n_projected} projected)"]
 
 
 DISTRIBUTION_HEADER = ["model", "parameters", "draws ok / failed", "nominal RMS (mm)", "median (mm)", "5-95 % (mm)",

@@ -57,7 +57,7 @@ MAY_IMPORT_THIRD_PARTY = {
     "termination": set(),
     "tables": {"pandas", "matplotlib"},
     "identification": {"numpy", "scipy", "cvxpy"},
-    "fmi": {"numpy", "fmpy"},
+    "fmi": {"numpy", "fmpy", "lxml"},
 }
 
 #: Modules of the engine that run a scenario once its FMU files are known: they never reach the builders.

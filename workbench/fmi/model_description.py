@@ -5,7 +5,8 @@ before it loads it: its variables with their causality, variability, kind
 (:data:`KINDS`) and unit. :func:`read_model` refuses, in one line, what a run
 depends on and fmpy's validation flags (:func:`description_problems`): two
 variables of one name, a value reference outside 0 .. 2^32 - 1, a start value
-that is not of the variable's type. The FMI type names map onto the workbench's kinds
+that is not of the variable's type; it reads the file once, in linear time
+(:mod:`workbench.fmi.description_reader`). The FMI type names map onto the workbench's kinds
 here, once; :func:`integer_range` gives the value range of an integer type.
 """
 
@@ -241,13 +242,13 @@ def read_model(path: str | os.PathLike) -> ModelInfo:
         or has a problem of :func:`description_problems` (the first named, and
         how many there are).
     """
-    from fmpy import read_model_description
+    from workbench.fmi.description_reader import read_description
 
     path = Path(path)
     if not path.is_file():
         raise FMUError(f"{path}: FMU file not found")
     try:
-        md = read_model_description(str(path), validate=False)
+        md = read_description(path)
     except Exception as exc:  # fmpy raises plain exceptions on bad archives
         raise FMUError(f"{path}: modelDescription.xml: a readable FMI model description ({one_line(exc)})") from None
     model = model_from_description(path, md)
@@ -263,28 +264,20 @@ def model_from_description(path: str | os.PathLike, md) -> ModelInfo:
     path = Path(path)
     if md.coSimulation is None:
         raise FMUError(f"{path}: coSimulation: an FMU with a co-simulation interface")
-    variables = []
+    variables: list[VariableInfo] = []
+    append = variables.append
+    kind_of = _KIND_OF_TYPE.get
     for v in md.modelVariables:
         unit = v.unit
         if unit is None and v.declaredType is not None:
             unit = getattr(v.declaredType, "unit", None)
         # FMI 3 arrays are not scalar signals: the master neither reads nor connects them
-        array = bool(getattr(v, "dimensions", None))
-        variables.append(
-            VariableInfo(
-                name=v.name,
-                value_reference=int(v.valueReference),
-                causality=v.causality or "local",
-                variability=v.variability or "continuous",
-                type=v.type,
-                kind="other" if array else _KIND_OF_TYPE.get(v.type, "other"),
-                unit=unit,
-                start=v.start,
-                initial=v.initial,
-                description=v.description,
-                array=array,
-            )
-        )
+        array = bool(v.dimensions)
+        # positional, in VariableInfo's field order (name, value_reference, causality, variability, type, kind,
+        # unit, start, initial, description, array): a model description may have 10^6 variables
+        append(VariableInfo(v.name, int(v.valueReference), v.causality or "local", v.variability or "continuous",
+                            v.type, "other" if array else kind_of(v.type, "other"), unit, v.start, v.initial,
+                            v.description, array))
     return ModelInfo(
         path=path.resolve(),
         fmi_version=md.fmiVersion,

@@ -81,9 +81,8 @@ def _static_checks(model, md, problems: list[str], notes: list[str]) -> None:
         notes.append(f"{len(no_unit)} real input(s), output(s) or parameter(s) declare no unit "
                      f"(FMI does not require one): {shown}")
     for v in model.variables:
-        where = f"{v.causality} '{v.name}'"
         if v.causality in ("input", "parameter", "structuralParameter") and v.start is None:
-            problems.append(f"{where} has no start value (inputs and parameters need one)")
+            problems.append(f"{v.causality} '{v.name}' has no start value (inputs and parameters need one)")
         if v.causality == "output":
             if v.initial in ("exact", "approx") and v.start is None:
                 problems.append(f"output '{v.name}' is declared initial={v.initial} but has no start value")
@@ -101,10 +100,17 @@ def _static_checks(model, md, problems: list[str], notes: list[str]) -> None:
         if fmi3 and v.name in aliases:
             continue
         family = "any" if fmi3 else v.type  # FMI 2: value references are unique per base type
-        by_vr.setdefault((family, v.value_reference), []).append(v.name)
-    for (family, vr), names in sorted(by_vr.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        if len(names) < 2:
-            continue
+        key = (family, v.value_reference)
+        names = by_vr.get(key)
+        if names is None:
+            by_vr[key] = v.name  # one name: no list (the usual case, kept cheap)
+        elif isinstance(names, list):
+            names.append(v.name)
+        else:
+            by_vr[key] = [names, v.name]
+    shared = sorted(((k, names) for k, names in by_vr.items() if isinstance(names, list)),
+                    key=lambda kv: (kv[0][1], kv[0][0]))
+    for (family, vr), names in shared:
         if fmi3:
             problems.append(f"value reference {vr} is used by {', '.join(names)} "
                             f"(FMI 3.0: every variable has its own value reference)")
@@ -148,14 +154,13 @@ _STAGE_WORDS = {"load": "loaded", "instantiate": "instantiated", "initialise": "
 
 
 def _run_once_here(note, model, unzip_dir: Path) -> tuple[list[str], list[str]]:
-    from fmpy import read_model_description
-
+    from workbench.fmi.description_reader import read_description
     from workbench.fmi.instance import STATUS_LABELS, open_instance
 
     problems: list[str] = []
     notes: list[str] = []
 
-    md = read_model_description(str(model.path), validate=False)
+    md = read_description(model.path)
     declared = {c.name for c in md.logCategories}
     de = md.defaultExperiment
     h = float(de.stepSize) if de is not None and de.stepSize else 1e-3
@@ -215,37 +220,40 @@ def _fmpy_validation(path: Path):
     of the model description: (the parsed description or None, fmpy's problems).
 
     fmpy's own ``validate_fmu`` parses the file once for the schema and its
-    checks, and the workbench needed it twice more; parsed once here, a model
-    description of 10^6 variables validates in linear time.
+    checks, and the workbench needed it twice more. Here the file is parsed once
+    and read into light variables (:mod:`workbench.fmi.description_reader`), on
+    which fmpy's :func:`~fmpy.validation.validate_model_description` runs
+    unchanged: linear in the number of variables, about 10 us a variable.
     """
     import os
     import zipfile
 
-    from fmpy import read_model_description
     from fmpy.validation import validate_model_description
+
+    from workbench.fmi.description_reader import parse_fmu_xml, read_description
 
     problems: list[str] = []
     try:
         with zipfile.ZipFile(path) as zf:
             problems += [f'The file path "{f.orig_filename}" contains a backslash.' for f in zf.filelist
                          if "\\" in f.orig_filename]
-            xml = zf.read("modelDescription.xml")
+        parsed = parse_fmu_xml(path)
     except (zipfile.BadZipFile, KeyError, OSError) as exc:
         return None, [f"cannot be read ({exc})"]
+    except Exception as exc:  # lxml's syntax errors
+        return None, [*problems, str(exc)]
     try:
         from lxml import etree
 
-        root = etree.fromstring(xml, parser=etree.XMLParser(huge_tree=True))
-        version = root.get("fmiVersion", "")
         folder = os.path.join(os.path.dirname(validate_model_description.__code__.co_filename), "schema")
         xsd = {"1": ("fmi1", "fmiModelDescription.xsd"), "2": ("fmi2", "fmi2ModelDescription.xsd"),
-               "3": ("fmi3", "fmi3ModelDescription.xsd")}.get(version[:1])
+               "3": ("fmi3", "fmi3ModelDescription.xsd")}.get(parsed.version[:1])
         if xsd is not None:
             schema = etree.XMLSchema(file=os.path.join(folder, *xsd))
-            if not schema.validate(root):
+            if not schema.validate(parsed.root):
                 problems += ["%s (line %d, column %d): %s" % (e.level_name, e.line, e.column, e.message)
                              for e in schema.error_log]
-        md = read_model_description(str(path), validate=False)
+        md = read_description(path, parsed)
     except Exception as exc:  # fmpy and lxml raise plain exceptions on what they cannot read
         return None, [*problems, str(exc)]
     if problems:  # fmpy stops at the schema's findings

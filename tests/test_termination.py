@@ -24,6 +24,28 @@ _CMD = [sys.executable, "-c", "import sys; from workbench.cli import main; sys.e
 
 #: The FMU's child process runs this (a marker found in /proc afterwards).
 _MARKER = "987.6543"
+#: The same for the slow FMU that starts a child (kill -9 of the workbench mid-run).
+_SLOW_MARKER = "987.6544"
+
+
+def _c_fmu(d: Path, name: str, spec: dict) -> Path:
+    fmu = d / f"{name}.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.writestr("modelDescription.xml", _model_description(name, spec))
+        z.writestr("sources/model.c", C_TEMPLATE % {k: spec[k] for k in ("nr", "start", "init", "calc", "step")})
+    subprocess.run([str(Path(sys.executable).with_name("fmpy")), "compile", str(fmu)], check=True,
+                   capture_output=True, cwd=d)
+    return fmu
+
+
+def _forking(spec: dict, marker: str) -> dict:
+    """``spec`` whose first step starts a process that never ends and holds every descriptor it inherited."""
+    out = dict(spec)
+    out["step"] = ("{ extern int fork(void); extern int execlp(const char *, const char *, ...); "
+                   "extern void _exit(int); static int started = 0; if (!started) { started = 1; "
+                   f'if (fork() == 0) {{ execlp("sleep", "sleep", "{marker}", (char *)0); _exit(1); }} }} }} '
+                   + spec["step"])
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +75,8 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
     subprocess.run([str(Path(sys.executable).with_name("fmpy")), "compile", str(fmu)], check=True,
                    capture_output=True, cwd=d)
     out["slow"] = fmu
+    # the slow one whose first step starts a process that never ends
+    out["slow_forker"] = _c_fmu(d, "CSlowForker", _forking(slow, _SLOW_MARKER))
     return out
 
 
@@ -175,3 +199,86 @@ def test_an_fmus_child_process_ends_with_its_run(fmus, tmp_path):
         os.kill(pid, signal.SIGKILL)
     assert left == []
     assert wall < 60, wall  # not the per-call watchdog: the run did not wait on the pipe (generous: a loaded host)
+
+
+def _group_of(pid: int) -> int | None:
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[2])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _group_members(pgid: int) -> list[int]:
+    return [int(p) for p in filter(str.isdigit, os.listdir("/proc")) if _group_of(int(p)) == pgid]
+
+
+@pytest.mark.parametrize("command", ["run", "batch"])
+def test_kill_9_of_the_workbench_ends_the_processes_its_fmus_started(command, fmus, tmp_path):
+    """kill -9 of ``workbench run`` or ``batch``: within a few seconds no process of a run's group is left (the
+    FMU's child included), and the next command leaves no temporary folder."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    sc = _scenario(tmp_path, fmus["slow_forker"], 60.0)
+    if command == "run":
+        args = ["run", str(sc), "-o", str(tmp_path / "out"), "--no-plots", "--progress", "off"]
+    else:
+        (tmp_path / "m.toml").write_text('scenario = "s.toml"\n[axes.seed]\nkey = "seed"\nvalues = [0, 1]\n')
+        args = ["batch", str(tmp_path / "m.toml"), "-o", str(tmp_path / "out"), "--workers", "2", "--progress", "off"]
+    proc = _start(args, tmp, tmp_path)
+    try:
+        t0 = time.monotonic()
+        while not (sleepers := _processes_with(_SLOW_MARKER)):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() - t0 < 120, "the FMU's child did not start"
+            time.sleep(0.1)
+        groups = {g for g in map(_group_of, sleepers) if g is not None}
+        assert groups and os.getpgid(proc.pid) not in groups  # the FMU's child is in its run's group
+        proc.kill()
+        proc.wait(timeout=30)  # not communicate(): a process left over would hold its pipes open
+        proc.stdout.close()
+        proc.stderr.close()
+        t0 = time.monotonic()
+        while (left := [p for g in groups for p in _group_members(g)] + _processes_with(_SLOW_MARKER)) \
+                and time.monotonic() - t0 < 5.0:
+            time.sleep(0.05)
+        assert left == [], left
+        p = _start(["selfcheck", "--poses", "1"], tmp, tmp_path)  # any command
+        p.communicate(timeout=120)
+        assert p.returncode == 0
+        assert os.listdir(tmp) == []
+    finally:
+        for pid in _processes_with(_SLOW_MARKER):  # do not leave them on the machine whatever the outcome
+            os.kill(pid, signal.SIGKILL)
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_the_next_command_ends_the_group_a_dead_runs_folder_names(tmp_path):
+    """The guard's backstop: a dead process's run folder names a process group whose leader is dead too; the
+    sweep every command starts with kills what is left of it, and leaves a group with a live leader alone."""
+    from workbench.fmi.extract import GROUP_FILE, remove_dead_folders
+
+    marker = "987.6545"
+    shell = subprocess.Popen(["sh", "-c", f"sleep {marker} & exit 0"], process_group=0)
+    shell.wait()  # the group's leader is dead; its sleep lives on in the group
+    live = subprocess.Popen(["sleep", "987.6546"], process_group=0)  # a group whose leader lives
+    dead_owner = subprocess.Popen(["true"])
+    dead_owner.wait()
+    try:
+        for pgid, tag in ((shell.pid, "a"), (live.pid, "b")):
+            d = tmp_path / f"wb_cosim_{dead_owner.pid}_{tag}"
+            d.mkdir()
+            (d / GROUP_FILE).write_text(f"{pgid}\n")
+        assert _processes_with(marker)
+        removed = remove_dead_folders(tmp_path)
+        assert len(removed) == 2 and os.listdir(tmp_path) == []
+        t0 = time.monotonic()
+        while _processes_with(marker) and time.monotonic() - t0 < 5.0:
+            time.sleep(0.05)
+        assert _processes_with(marker) == []
+        assert live.poll() is None  # not a dead run's group
+    finally:
+        for pid in _processes_with(marker):
+            os.kill(pid, signal.SIGKILL)
+        live.kill()
+        live.wait()

@@ -24,6 +24,13 @@ does, with the FMUs loaded and stepped in a forked child process:
   :data:`workbench.fmi.child.GRACE_S`.
 * The child dies with its parent (``PR_SET_PDEATHSIG``), and the FMUs'
   extraction folder is the parent's, removed whatever happened.
+* The child leads a process group of its own: what an FMU starts and leaves
+  running is killed when the run ends, and by a
+  :class:`~workbench.fmi.child.GroupGuard` when the workbench dies first
+  (``kill -9``). The extraction folder names the group (a file ``group``), so
+  that the next command, sweeping the folders of dead processes
+  (:func:`~workbench.fmi.extract.remove_dead_folders`), kills what a guard
+  killed with the workbench could not.
 
 POSIX only (``os.fork``); elsewhere the run is in-process.
 """
@@ -44,8 +51,8 @@ import numpy as np
 
 from workbench.cosim.observers import Observer, observers_from_options
 from workbench.errors import FMUError
-from workbench.fmi.child import describe_death, die_with_parent, messages, send, stop_child
-from workbench.fmi.extract import extraction_dir
+from workbench.fmi.child import GroupGuard, describe_death, die_with_parent, end_group, messages, own_group, send, stop_child
+from workbench.fmi.extract import extraction_dir, name_group
 
 __all__ = ["run_isolated", "warm_up", "enable_warm_up", "CALLS", "CALL_TIMEOUT_S", "request_stop", "stop_requested"]
 
@@ -188,7 +195,7 @@ def _child(system, watch_block: memoryview, fd: int, rows: np.ndarray) -> None:
     before = set(sys.modules)
     try:
         die_with_parent()
-        _own_group()
+        own_group()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what Ctrl-C does
 
         def stop(signum, frame):
@@ -229,29 +236,6 @@ def _child(system, watch_block: memoryview, fd: int, rows: np.ndarray) -> None:
         code = 70
     finally:
         os._exit(code)
-
-
-def _own_group() -> None:
-    """In the run's child: a process group of its own, so that the processes an FMU starts end with the run."""
-    try:
-        os.setpgid(0, 0)
-    except OSError:  # pragma: no cover - not permitted here
-        pass
-
-
-def _end_group(pid: int) -> None:
-    """Kill what is left of a finished run's process group (processes an FMU started and left running)."""
-    try:
-        if os.getpgid(pid) != pid:
-            return
-    except ProcessLookupError:
-        pass  # the child is gone; its group may live on in its descendants
-    except OSError:  # pragma: no cover
-        return
-    try:
-        os.killpg(pid, signal.SIGKILL)
-    except (ProcessLookupError, PermissionError):
-        pass
 
 
 def _exited(pid: int) -> int | None:
@@ -303,6 +287,7 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
     watch[2] = math.nan
     tmp = extraction_dir()
     system.unzip_root = tmp
+    guard = GroupGuard()
     r, w = os.pipe()
     sys.stdout.flush()
     sys.stderr.flush()
@@ -310,8 +295,11 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
     pid = os.fork()
     if pid == 0:  # pragma: no cover - the child (covered through the parent's outcomes)
         os.close(r)
+        guard.drop()
         _child(system, watch, w, rows)
     os.close(w)
+    guard.watch(pid)
+    name_group(tmp, pid)
     buf = b""
     stopped = None  # "timeout" or "interrupted"
     at = None  # the watch block when the child was stopped
@@ -365,7 +353,8 @@ def run_isolated(scenario, paths, options, timeout: float | None = None, call_ti
             status = os.waitpid(pid, 0)[1]
     finally:
         os.close(r)
-        _end_group(pid)
+        end_group(pid)
+        guard.release()
         shutil.rmtree(tmp, ignore_errors=True)
     wall = _time.perf_counter() - w0
     msgs = messages(buf)

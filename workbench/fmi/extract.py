@@ -3,6 +3,9 @@
 Every temporary folder of the workbench names its process (:func:`temp_prefix`:
 ``wb_<kind>_<pid>_...``), so that :func:`remove_dead_folders`, which every
 command calls first, removes what a process killed with SIGKILL left behind.
+A run's folder also names the process group of its FMUs' child process
+(:func:`name_group`): when the folder's process is dead, what is left of that
+group (processes an FMU started) is killed before the folder is removed.
 """
 
 from __future__ import annotations
@@ -13,7 +16,10 @@ import shutil
 import tempfile
 from pathlib import Path
 
-__all__ = ["extraction_dir", "process_alive", "temp_prefix", "remove_dead_folders"]
+__all__ = ["extraction_dir", "process_alive", "temp_prefix", "remove_dead_folders", "name_group", "GROUP_FILE"]
+
+#: The file in a run's temporary folder that names its process group.
+GROUP_FILE = "group"
 
 _DEAD = re.compile(r"^\.?wb[_-]([A-Za-z-]+)_(\d+)_")
 
@@ -60,9 +66,38 @@ def remove_dead_folders(root: str | os.PathLike | None = None) -> list[str]:
         except OSError:
             continue
         if not process_alive(int(m.group(2))):
+            _end_dead_group(Path(e.path) / GROUP_FILE)
             shutil.rmtree(e.path, ignore_errors=True)
             removed.append(e.name)
     return removed
+
+
+def name_group(folder: str | os.PathLike, pgid: int) -> None:
+    """Write into a run's temporary ``folder`` the process group ``pgid`` its FMUs run in."""
+    try:
+        (Path(folder) / GROUP_FILE).write_text(f"{int(pgid)}\n")
+    except OSError:  # pragma: no cover - the guard still ends the group
+        pass
+
+
+def _end_dead_group(file: Path) -> None:
+    """Kill the process group a dead run's folder names, if its leader (the run's child) is dead too.
+
+    A group whose leader is dead cannot be another's: a process group's id is
+    its leader's process id, which is not reused while the group has members.
+    """
+    import signal
+
+    try:
+        pgid = int(file.read_text().strip())
+    except (OSError, ValueError):
+        return
+    if pgid <= 1 or pgid == os.getpgrp() or process_alive(pgid):
+        return
+    try:
+        os.killpg(pgid, signal.SIGKILL)
+    except OSError:  # gone already, or not ours
+        pass
 
 
 def extraction_dir() -> str:

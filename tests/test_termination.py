@@ -108,14 +108,16 @@ def _rows(csv: Path) -> int:
     return sum(1 for _ in open(csv)) - 1
 
 
+@pytest.mark.parametrize("mode", ["isolated", "in-process"])
 @pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGHUP, 129), (signal.SIGINT, 130)])
-def test_a_signal_stops_a_run_as_ctrl_c(sig, status, fmus, tmp_path):
-    """The results so far are written and said, the temporary folder removed, the exit status 128 + signal."""
+def test_a_signal_stops_a_run_as_ctrl_c(sig, status, mode, fmus, tmp_path):
+    """The results so far are written and said, the temporary folder removed, the exit status 128 + signal;
+    in a child process (the default) and in the workbench's own (``--in-process``: the master's loop ends the run)."""
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     out = tmp_path / "out"
     proc = _start(["run", str(_scenario(tmp_path, fmus["slow"], 60.0)), "-o", str(out), "--no-plots",
-                   "--progress", "off"], tmp, tmp_path)
+                   "--progress", "off", *(["--in-process"] if mode == "in-process" else [])], tmp, tmp_path)
     _wait_for_rows(tmp, proc)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
@@ -125,6 +127,31 @@ def test_a_signal_stops_a_run_as_ctrl_c(sig, status, fmus, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted", err
     assert _rows(out / "results.csv") == summary["samples"] > 0, err
+    assert os.listdir(tmp) == []
+
+
+@pytest.mark.parametrize("mode, sig, status", [("isolated", signal.SIGTERM, 143), ("in-process", signal.SIGTERM, 143),
+                                               ("in-process", signal.SIGHUP, 129)])
+def test_a_signal_stops_a_batch_and_keeps_its_runs_rows(mode, sig, status, fmus, tmp_path):
+    """Both runs in progress stop, each records "interrupted" with its rows so far; the batch says so, removes
+    its temporary folders and exits 128 + signal."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    _scenario(tmp_path, fmus["slow"], 60.0)
+    (tmp_path / "m.toml").write_text('scenario = "s.toml"\n[axes.seed]\nkey = "seed"\nvalues = [0, 1]\n')
+    out = tmp_path / "out"
+    proc = _start(["batch", str(tmp_path / "m.toml"), "-o", str(out), "--workers", "2", "--progress", "off",
+                   *(["--in-process"] if mode == "in-process" else [])], tmp, tmp_path)
+    _wait_for_rows(tmp, proc)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == status, err
+    assert f"workbench batch: interrupted ({signal.Signals(sig).name})" in err and "Traceback" not in err, err
+    for seed in (0, 1):
+        run = out / "runs" / f"seed-{seed}"
+        outcome = json.loads((run / "run.json").read_text())
+        assert outcome["status"] == "interrupted", outcome
+        assert _rows(run / "results.csv") > 0, outcome
     assert os.listdir(tmp) == []
 
 

@@ -113,7 +113,7 @@ def execute_run(task: RunTask) -> RunOutcome:
     """
     out = Path(task.out_dir)
     coords = dict(task.coords)
-    from workbench.cosim.isolate import enable_warm_up, stop_requested
+    from workbench.cosim.isolate import enable_warm_up, stop_raises, stop_requested
 
     enable_warm_up()  # a worker runs many runs: keep what their children import (Exudyn, the control laws)
     if stop_requested():  # this worker got Ctrl-C: start nothing more
@@ -128,8 +128,13 @@ def execute_run(task: RunTask) -> RunOutcome:
 
         scenario = load_scenario(task.scenario_file)
         # in a child process of this worker: a crash, exit() or hang inside an FMU fails this run only
-        result = simulate_scenario(scenario, MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False,
-                                                      isolate=task.isolate, timeout=task.timeout))
+        options = MasterOptions(fmu_dir=Path(task.fmu_dir), build_missing=False, isolate=task.isolate,
+                                timeout=task.timeout)
+        if task.isolate:
+            result = simulate_scenario(scenario, options)
+        else:  # in this process: a stop request (Ctrl-C, SIGTERM, SIGHUP) ends the run as interrupted, with its rows
+            with stop_raises():
+                result = simulate_scenario(scenario, options)
         summary = write_results(result, out)
         outcome = RunOutcome(
             task.run_id, coords, task.scenario_hash, summary["status"],
@@ -139,6 +144,11 @@ def execute_run(task: RunTask) -> RunOutcome:
         )
     except WorkbenchError as exc:
         outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "failed", one_line_capped(str(exc)))
+    except KeyboardInterrupt:  # a stop request outside the master's loop (setting up or summing up): no rows
+        from workbench.termination import describe
+
+        outcome = RunOutcome(task.run_id, coords, task.scenario_hash, "interrupted",
+                             f"interrupted ({describe()}) before the run had results")
     except Exception as exc:  # a bug or a crash inside an FMU must not stop the other runs
         tb = traceback.extract_tb(exc.__traceback__)
         where = f" (at {tb[-1].filename}:{tb[-1].lineno})" if tb else ""

@@ -45,6 +45,8 @@ import shutil
 import signal
 import sys
 import time as _time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -54,7 +56,8 @@ from workbench.errors import FMUError
 from workbench.fmi.child import GroupGuard, describe_death, die_with_parent, end_group, messages, own_group, send, stop_child
 from workbench.fmi.extract import extraction_dir, name_group
 
-__all__ = ["run_isolated", "warm_up", "enable_warm_up", "CALLS", "CALL_TIMEOUT_S", "request_stop", "stop_requested"]
+__all__ = ["run_isolated", "warm_up", "enable_warm_up", "CALLS", "CALL_TIMEOUT_S", "request_stop", "stop_requested",
+           "stop_raises"]
 
 #: What the watch block can say the child is doing (index = code).
 CALLS = ("starting", "load", "instantiate", "set parameters", "initialization", "set inputs", "doStep",
@@ -73,15 +76,34 @@ _N_WATCH = 6
 CALL_TIMEOUT_S = 600.0
 
 
-_STOP = {"requested": False}
+_STOP = {"requested": False, "raise": False}
 
 
 def request_stop(signum: int | None = None, frame: Any = None) -> None:
     """Ask the runs of this process to stop as after Ctrl-C (a signal handler for batch workers).
 
     The run in progress is stopped within 0.1 s and recorded as ``"interrupted"``; see :func:`stop_requested`.
+    Inside :func:`stop_raises` (an in-process run) the request raises KeyboardInterrupt, once.
     """
     _STOP["requested"] = True
+    if _STOP["raise"]:
+        _STOP["raise"] = False
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def stop_raises() -> Iterator[None]:
+    """While an in-process run of a batch worker runs: a stop request raises KeyboardInterrupt in it.
+
+    The in-process master ends the run as ``"interrupted"`` with its rows
+    (:meth:`~workbench.cosim.master.System.run`); outside such a run the
+    request only sets the flag that :func:`stop_requested` reads.
+    """
+    _STOP["raise"] = True
+    try:
+        yield
+    finally:
+        _STOP["raise"] = False
 
 
 def stop_requested() -> bool:

@@ -235,6 +235,12 @@ class System:
     def run(self, rows: np.ndarray | None = None) -> RunResult:
         """Initialise and step to the stop time; never raises FMUError (it ends the run).
 
+        A KeyboardInterrupt (Ctrl-C, or SIGTERM and SIGHUP through
+        :mod:`workbench.termination`) ends it too: status ``"interrupted"``, with
+        the rows of every completed communication point. Python runs a signal's
+        handler when the FMU's C call in progress returns, so an FMU hung inside
+        a call is stopped only by an isolated run (:mod:`workbench.cosim.isolate`).
+
         Parameters
         ----------
         rows : numpy.ndarray, optional
@@ -308,6 +314,12 @@ class System:
                 status, error = RunStatus.FAILED, f"{req}; then {exc}"
         except FMUError as exc:
             status, error = RunStatus.FAILED, str(exc)
+        except KeyboardInterrupt:  # Ctrl-C, SIGTERM, SIGHUP (workbench.termination): the rows so far are kept
+            from workbench.termination import describe
+
+            status = RunStatus.INTERRUPTED
+            error = (f"interrupted ({describe()}) at t={start + done * h:.9g} s "
+                     f"(the last completed communication point)")
         finally:
             w1 = pc()
             for o in observers:

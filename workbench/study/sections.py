@@ -301,6 +301,8 @@ def sweep_section(rms, idents, protos, levels, out: Path) -> str:
     ax2.set_ylim(0, top + 3)
     for ax in (ax1, ax3, ax2):
         ax.set_xscale("log")
+        ax.set_xticks(lv_f, [f"{x:g}" for x in lv_f])  # the levels run, not decades
+        ax.minorticks_off()
         ax.set_xlabel("identification noise level (x encoder step and current noise)")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)

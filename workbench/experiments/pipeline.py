@@ -231,12 +231,28 @@ def identify_records(prototype: Prototype, records: dict[str, Record], options: 
              progress: Callable[[str], None] | None = None) -> Identification:
     """Identify Model 1 and Model 2 from simulated records.
 
+    The linear algebra runs on one BLAS thread: its matrices (a few
+    thousand rows by at most 29 columns, 79-column regressors) gain nothing
+    from a second thread, and on a machine whose cores are busy (the study's
+    two identification workers, a batch beside them) OpenBLAS's waiting
+    threads cost up to five times the CPU time of the whole identification.
+    Measured on Prototype 1, the models came out the same bit for bit as
+    with OpenBLAS's default threads.
+
     Raises
     ------
     IdentificationError
         Missing records, records of another prototype, too few samples, a
         rank-deficient regressor, or no feasible set.
     """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _identify_records(prototype, records, options, progress)
+
+
+def _identify_records(prototype: Prototype, records: dict[str, Record], options: IdentificationOptions,
+                      progress: Callable[[str], None] | None) -> Identification:
     say = progress or (lambda msg: None)
     g = prototype.geometry
     for name in (*options.trajectories, options.validation):

@@ -21,7 +21,8 @@ def relative_error(pred: np.ndarray, tau: np.ndarray) -> float:
     return float(np.linalg.norm(pred - tau) / np.linalg.norm(tau))
 
 
-#: Random workspace poses and their configurations, per (geometry, number, seed): drawn once per process.
+#: The regressor of ``M`` at random workspace poses, per (geometry, number, seed): evaluated once per process
+#: (every model checked at those poses is then one product with it).
 _POSES: dict = {}
 #: Keeps the 70 rigid-body parameters of a 79-vector, zeroes J and friction.
 _RIGID_BODY = np.r_[np.ones(70), np.zeros(dyn.N_PARAMETERS - 70)]
@@ -37,8 +38,9 @@ def least_rigid_body_eigenvalue(model: DynamicModel, geometry, n_poses: int = 10
     """
     key = (geometry, n_poses, seed)
     if key not in _POSES:
+        if len(_POSES) >= 4:  # a few geometries per process, each about 8 MB at 1000 poses
+            _POSES.pop(next(iter(_POSES)))
         q, _, _ = random_samples(geometry, BaseOptions(n_samples=n_poses, seed=seed))
-        _POSES[key] = (q, kin.forward_kinematics(geometry, q))
-    q, cfg = _POSES[key]
-    m = dyn.mass_matrix(geometry, model.equivalent_vector() * _RIGID_BODY, q, cfg)
+        _POSES[key] = dyn.mass_matrix_regressor(geometry, q, kin.forward_kinematics(geometry, q))
+    m = dyn.mass_matrix_from_regressor(_POSES[key], model.equivalent_vector() * _RIGID_BODY)
     return float(np.min(np.linalg.eigvalsh(m)))

@@ -51,6 +51,8 @@ __all__ = [
     "regressor_from_motion",
     "gravity_vector",
     "mass_matrix",
+    "mass_matrix_regressor",
+    "mass_matrix_from_regressor",
     "coriolis_vector",
     "friction_force",
     "inverse_dynamics",
@@ -212,7 +214,17 @@ def gravity_vector(geometry: Geometry, phi, q, config: Configuration | None = No
 
 def mass_matrix(geometry: Geometry, phi, q, config: Configuration | None = None) -> np.ndarray:
     """``M(q)`` of eqs. (8)-(11), shape (N, 3, 3), actuator inertia included."""
-    phi = np.asarray(phi, dtype=float)
+    return mass_matrix_from_regressor(mass_matrix_regressor(geometry, q, config), phi)
+
+
+def mass_matrix_regressor(geometry: Geometry, q, config: Configuration | None = None) -> np.ndarray:
+    """The regressor :func:`mass_matrix` evaluates at ``q``, shape (4 N, 3, 79): ``M`` of any parameters from it.
+
+    Rows ``4 k .. 4 k + 2`` are pose ``k`` at rest with a unit acceleration of
+    slider 1, 2, 3, row ``4 k + 3`` at rest without one (gravity only), which
+    :func:`mass_matrix_from_regressor` subtracts. Several models at the same
+    poses share it (:func:`workbench.identification.checks.least_rigid_body_eigenvalue`).
+    """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     if config is None:
         config = forward_kinematics(geometry, q)
@@ -221,7 +233,13 @@ def mass_matrix(geometry: Geometry, phi, q, config: Configuration | None = None)
     qq = np.repeat(q, 4, axis=0)
     ddq = np.tile(np.vstack([np.eye(3), np.zeros(3)]), (n, 1))
     big = Configuration(*(np.repeat(getattr(config, f), 4, axis=0) for f in ("q", "phi", "joints", "centroid", "rotation", "rpy")))
-    tau = _model_part(regressor(geometry, qq, np.zeros_like(qq), ddq, big), phi).reshape(n, 4, 3)
+    return regressor(geometry, qq, np.zeros_like(qq), ddq, big)
+
+
+def mass_matrix_from_regressor(w: np.ndarray, phi) -> np.ndarray:
+    """``M`` of parameters ``phi`` at the poses of ``w`` (from :func:`mass_matrix_regressor`), shape (N, 3, 3)."""
+    phi = np.asarray(phi, dtype=float)
+    tau = _model_part(w, phi).reshape(-1, 4, 3)
     return np.swapaxes(tau[:, :3] - tau[:, 3:], 1, 2)
 
 

@@ -37,6 +37,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import pickle
 from dataclasses import dataclass, replace
 
 from workbench.cosim.scenario_types import FMUSpec, Scenario
@@ -49,6 +50,8 @@ IMPLEMENTATIONS = ("python", "native")
 
 _LOG = logging.getLogger(__name__)
 _SAID: set[str] = set()
+#: Per process: the digest of a loaded controller (spec, model, prototype) -> the key of its generated source.
+_SOURCE_KEYS: dict[str, str] = {}
 
 
 @dataclass(frozen=True)
@@ -107,9 +110,16 @@ def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
                            prototype=str(p.get("prototype", "1")))
     prototype = cspec.load_prototype()
     loaded = replace(cspec, model=cspec.load_model(prototype), prototype=prototype)
-    gen = native_controller_source(loaded, prototype.geometry, fold_model=True)
-    key = hashlib.sha256((gen.c_source + "\0" + gen.model_description).encode()).hexdigest()[:16]
+    # the generated source is what names the FMU; generating it costs about 0.35 s, so a process remembers
+    # the name per loaded controller (a batch worker runs the same controller on several trajectories)
+    inputs = hashlib.sha256(pickle.dumps((loaded, prototype.geometry))).hexdigest()
+    key = _SOURCE_KEYS.get(inputs, "")
     target = native_cache_dir() / f"controller-{key}.fmu"
+    if not key or not target.is_file():
+        gen = native_controller_source(loaded, prototype.geometry, fold_model=True)
+        key = hashlib.sha256((gen.c_source + "\0" + gen.model_description).encode()).hexdigest()[:16]
+        _SOURCE_KEYS[inputs] = key
+        target = native_cache_dir() / f"controller-{key}.fmu"
     if not target.is_file():
         target.parent.mkdir(parents=True, exist_ok=True)
         part = target.with_name(f".{target.name}.{os.getpid()}")

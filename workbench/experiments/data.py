@@ -9,7 +9,7 @@ identification itself is :func:`workbench.experiments.pipeline.identify_records`
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
@@ -23,7 +23,8 @@ from workbench.robot.trajectory import FourierTrajectory, load_trajectory
 if TYPE_CHECKING:  # the options type only: the pipeline is not needed to make or read the data
     from workbench.experiments.pipeline import IdentificationOptions
 
-__all__ = ["trajectory_dir", "load_trajectories", "simulate_data", "load_data"]
+__all__ = ["trajectory_dir", "load_trajectories", "simulate_data", "save_records", "private_fmus", "simulation_pool",
+           "TimedRecord", "submit_runs", "load_data"]
 
 
 def trajectory_dir() -> Path:
@@ -57,16 +58,15 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     """Run every trajectory on the plant; write ``<data_dir>/<name>.npz`` when ``data_dir`` is given.
 
     In engine mode the FMUs are built (when outdated) once, then copied to a
-    private folder for all the runs: the runs use one build, and a rebuild in
-    the shared FMU folder meanwhile (another process, an edited package)
-    cannot swap an FMU under a run. With ``workers > 1`` the runs are spread
-    over that many processes (the records are the same: the runs are
-    deterministic and independent).
+    private folder for all the runs (:func:`private_fmus`): the runs use one
+    build, and a rebuild in the shared FMU folder meanwhile (another process,
+    an edited package) cannot swap an FMU under a run. With ``workers > 1``
+    the runs are spread over that many processes (:func:`simulation_pool`,
+    :func:`submit_runs`; the records are the same: the runs are deterministic
+    and independent).
     """
-    import shutil
     import tempfile
 
-    from workbench.experiments.runs import FMUS, RIG_FMUS
     from workbench.fmi.extract import temp_prefix
 
     if workers < 1:
@@ -74,29 +74,17 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     trajs = load_trajectories(options, prototype.geometry)
     records = {}
     with tempfile.TemporaryDirectory(prefix=temp_prefix("ident-fmus")) as tmp:
-        xopts = options.experiment
-        if xopts.engine in ("cosim", "rig"):
-            from workbench.fmu.builder import build_fmu, fmu_path
-
-            for fmu in (RIG_FMUS if xopts.engine == "rig" else FMUS):
-                src = build_fmu(fmu, xopts.fmu_dir) if xopts.build else fmu_path(fmu, xopts.fmu_dir)
-                try:
-                    shutil.copyfile(src, Path(tmp) / src.name)
-                except OSError as exc:
-                    raise IdentificationError(f"{src}: a built {fmu} FMU (run 'workbench build'): {exc.strerror}") from None
-            xopts = replace(xopts, fmu_dir=tmp, build=False)
+        xopts = private_fmus(options.experiment, tmp)
         if workers > 1:
             import concurrent.futures as cf
-            import multiprocessing as mp
 
-            with cf.ProcessPoolExecutor(min(workers, len(trajs)), mp_context=mp.get_context("spawn"),
-                                        initializer=_end_without_finalizers) as pool:
-                futures = {pool.submit(simulate, prototype, traj, _run_options(xopts, k), name): name
-                           for k, (name, traj) in enumerate(trajs.items())}
-                for fut in cf.as_completed(futures):
-                    records[futures[fut]] = fut.result()
+            with simulation_pool(min(workers, len(trajs))) as pool:
+                futures = submit_runs(pool, prototype, trajs, xopts)
+                for fut in cf.as_completed(futures.values()):
+                    name = next(n for n, f in futures.items() if f is fut)
+                    records[name] = fut.result().record
                     if progress:
-                        progress(futures[fut], 1.0)
+                        progress(name, 1.0)
             records = {name: records[name] for name in trajs}
         else:
             for k, (name, traj) in enumerate(trajs.items()):
@@ -105,9 +93,75 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
                 if progress:
                     progress(name, 1.0)
     if data_dir is not None:
-        for name, rec in records.items():
-            save_record(rec, Path(data_dir) / f"{name}.npz")
+        save_records(records, data_dir)
     return records
+
+
+def save_records(records: dict[str, Record], data_dir: str | Path) -> None:
+    """Write each record as ``<data_dir>/<name>.npz`` (what :func:`load_data` reads)."""
+    for name, rec in records.items():
+        save_record(rec, Path(data_dir) / f"{name}.npz")
+
+
+def private_fmus(xopts: ExperimentOptions, folder: str | Path) -> ExperimentOptions:
+    """The experiment options with the workbench FMUs its runs use copied into ``folder`` (built first when outdated).
+
+    Only the engine and rig modes use FMUs; the direct mode's options come back unchanged.
+
+    Raises
+    ------
+    IdentificationError
+        An FMU that is not built (and may not be) or cannot be copied.
+    """
+    import shutil
+
+    from workbench.experiments.runs import FMUS, RIG_FMUS
+
+    if xopts.engine not in ("cosim", "rig"):
+        return xopts
+    from workbench.fmu.builder import build_fmu, fmu_path
+
+    for fmu in (RIG_FMUS if xopts.engine == "rig" else FMUS):
+        src = build_fmu(fmu, xopts.fmu_dir) if xopts.build else fmu_path(fmu, xopts.fmu_dir)
+        try:
+            shutil.copyfile(src, Path(folder) / src.name)
+        except OSError as exc:
+            raise IdentificationError(f"{src}: a built {fmu} FMU (run 'workbench build'): {exc.strerror}") from None
+    return replace(xopts, fmu_dir=str(folder), build=False)
+
+
+def simulation_pool(workers: int):
+    """A pool of ``workers`` spawned processes for identification runs (and, in a study, the identifications).
+
+    Spawned, so each starts clean; each ends without the C libraries'
+    finalisers (:func:`_end_without_finalizers`). Use it as a context manager.
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    return cf.ProcessPoolExecutor(max(1, workers), mp_context=mp.get_context("spawn"), initializer=_end_without_finalizers)
+
+
+@dataclass(frozen=True)
+class TimedRecord:
+    """A run's record and the wall time its process spent on it (s)."""
+
+    record: Record
+    wall_time_s: float
+
+
+def submit_runs(pool, prototype: Prototype, trajs: dict[str, FourierTrajectory], xopts: ExperimentOptions) -> dict:
+    """Submit a prototype's runs to ``pool`` (options from :func:`private_fmus`); trajectory name -> future of a :class:`TimedRecord`."""
+    return {name: pool.submit(_simulate_timed, prototype, traj, _run_options(xopts, k), name)
+            for k, (name, traj) in enumerate(trajs.items())}
+
+
+def _simulate_timed(prototype: Prototype, traj: FourierTrajectory, xopts: ExperimentOptions, name: str) -> TimedRecord:
+    import time
+
+    t0 = time.perf_counter()
+    record = simulate(prototype, traj, xopts, name)
+    return TimedRecord(record, time.perf_counter() - t0)
 
 
 def _run_options(xopts: ExperimentOptions, k: int) -> ExperimentOptions:

@@ -206,6 +206,7 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
     """Simulate a prototype's identification runs once into ``data_root/prototypeN`` (kept when still valid).
 
     The rig's runs depend on the seed (its drives' noise): ``data_root/rig/seed<S>``.
+    (:func:`identify_all` submits the runs of every prototype to one pool instead.)
     """
     from workbench.errors import IdentificationError
     from workbench.experiments.data import load_data, simulate_data
@@ -221,9 +222,13 @@ def simulate_prototype_data(prototype: str, data_root: str | Path, fmu_dir: str 
         pass
     t0 = time.perf_counter()
     simulate_data(proto, opts, folder, workers=workers)
-    # what the simulation cost when made, for a later call's report (which reuses the data)
-    (folder / SIMULATION_TIME_FILE).write_text(json.dumps({"wall_time_s": time.perf_counter() - t0}) + "\n")
+    _write_simulation_time(folder, time.perf_counter() - t0)
     return folder
+
+
+def _write_simulation_time(folder: Path, seconds: float) -> None:
+    """What the simulation cost when made, for a later call's report (which reuses the data)."""
+    (folder / SIMULATION_TIME_FILE).write_text(json.dumps({"wall_time_s": seconds}) + "\n")
 
 
 def run_identification(job: IdentificationJob, data_root: str | Path, models_root: str | Path) -> IdentificationSummary:
@@ -309,44 +314,103 @@ def identify_all(jobs: list[IdentificationJob], data_root: str | Path, models_ro
                  ) -> list[IdentificationSummary]:
     """Simulate each prototype's runs once, then run every job (in ``workers`` processes); return the summaries.
 
-    A job whose models and summary already exist for the same data is not
-    run again (delete the folder to force it).
+    One pool of ``workers`` processes does it all: the runs of every
+    prototype whose data are missing or stale are submitted first, and a
+    job as soon as its data are there (at once when they were kept), so the
+    processes start once (their imports and compiled problems serve every
+    task) and neither waits while the other finishes a prototype's last run.
+    A prototype's ``simulation_time.json`` holds its runs' own wall times summed.
+    A job whose models and summary already exist is not run again (delete
+    the folder to force it).
 
     Raises
     ------
     IdentificationError
-        When an identification fails (with the job named).
+        When a run or an identification fails (with the job named).
     """
     import concurrent.futures as cf
-    import multiprocessing as mp
+    import tempfile
 
     from workbench.errors import IdentificationError, WorkbenchError
+    from workbench.experiments.data import load_data, load_trajectories, private_fmus, save_records, simulation_pool, submit_runs
+    from workbench.fmi.extract import temp_prefix
+    from workbench.robot.prototype import load_prototype
 
     say = progress or (lambda msg: None)
     models_root = Path(models_root)
-    prototypes = list(dict.fromkeys(j.prototype for j in jobs))
-    for p in prototypes:
-        runs = sorted({(j.effects, j.seed) for j in jobs if j.prototype == p}) if is_rig(p) else [("all", 0)]
-        for effects, seed in runs:
-            say(f"simulating the identification runs of prototype {p}" + (f", seed {seed}" if is_rig(p) else "")
-                + (f", {effects} off" if effects != "all" else ""))
-            simulate_prototype_data(p, data_root, fmu_dir, workers, seed=seed, effects=effects)
-        _write_true_linear(models_root, p)
+
+    def data_key(j: IdentificationJob) -> tuple:
+        return (j.prototype, j.seed, j.effects) if is_rig(j.prototype) else (j.prototype, 0, "all")
+
     todo = [j for j in jobs if read_summary(models_root, j) is None
             or not (model_folder(models_root, j) / "consistent.toml").is_file()]
     done = {j: read_summary(models_root, j) for j in jobs if j not in todo}
-    if todo:
-        say(f"identifying {len(todo)} model sets")
-        with cf.ProcessPoolExecutor(max(1, min(workers, len(todo))), mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(run_identification, j, str(data_root), str(models_root)): j for j in todo}
-            for fut in cf.as_completed(futures):
-                j = futures[fut]
+    with tempfile.TemporaryDirectory(prefix=temp_prefix("ident-fmus")) as tmp, simulation_pool(workers) as pool:
+        sims: dict[tuple, tuple[Path, dict]] = {}  # data key -> (folder, trajectory name -> future)
+        private: dict[tuple, object] = {}  # one private copy of the FMUs per engine
+        for p in dict.fromkeys(j.prototype for j in jobs):
+            runs = sorted({(j.effects, j.seed) for j in jobs if j.prototype == p}) if is_rig(p) else [("all", 0)]
+            for effects, seed in runs:
+                proto = load_prototype(p)
+                folder = data_folder(data_root, p, seed, effects)
+                opts = identification_options(p, seed if is_rig(p) else 0, fmu_dir=fmu_dir, effects=effects)
                 try:
-                    done[j] = fut.result()
-                except WorkbenchError as exc:
-                    raise IdentificationError(f"identification of prototype {j.prototype}, seed {j.seed}, noise level "
-                                              f"{j.level}" + (f", {j.effects} off" if j.effects != "all" else "")
-                                              + f": {exc}") from None
-                say(f"identified prototype {j.prototype}, seed {j.seed}, level {j.level}"
-                    + (f", {j.effects} off" if j.effects != "all" else ""))
+                    load_data(proto, opts, folder)
+                    continue
+                except IdentificationError:
+                    pass
+                say(f"simulating the identification runs of prototype {p}" + (f", seed {seed}" if is_rig(p) else "")
+                    + (f", {effects} off" if effects != "all" else ""))
+                xo = opts.experiment
+                where = (xo.engine, xo.fmu_dir, xo.build)
+                if where not in private:
+                    sub = Path(tmp) / str(len(private))
+                    sub.mkdir()
+                    private[where] = private_fmus(xo, sub)
+                xopts = replace(xo, fmu_dir=private[where].fmu_dir, build=private[where].build)
+                sims[(p, seed, effects)] = (folder, submit_runs(pool, proto, load_trajectories(opts, proto.geometry), xopts))
+            _write_true_linear(models_root, p)
+        tasks: dict = {}  # future -> ("run", data key, name) or ("job", job)
+        for key, (_, futures) in sims.items():
+            tasks.update({f: ("run", key, name) for name, f in futures.items()})
+
+        def submit(j: IdentificationJob):
+            fut = pool.submit(run_identification, j, str(data_root), str(models_root))
+            tasks[fut] = ("job", j)
+            return fut
+
+        if todo:
+            say(f"identifying {len(todo)} model sets")
+        for j in todo:
+            if data_key(j) not in sims:
+                submit(j)
+        got: dict[tuple, dict] = {key: {} for key in sims}
+        pending = set(tasks)
+        try:
+            while pending:
+                finished, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                for fut in finished:
+                    what = tasks[fut]
+                    if what[0] == "run":
+                        _, key, name = what
+                        got[key][name] = fut.result()  # a failed run raises its IdentificationError
+                        folder, futures = sims[key]
+                        if len(got[key]) == len(futures):
+                            save_records({n: got[key][n].record for n in futures}, folder)
+                            _write_simulation_time(folder, sum(got[key][n].wall_time_s for n in futures))
+                            pending |= {submit(j) for j in todo if data_key(j) == key}
+                        continue
+                    j = what[1]
+                    try:
+                        done[j] = fut.result()
+                    except WorkbenchError as exc:
+                        raise IdentificationError(f"identification of prototype {j.prototype}, seed {j.seed}, noise level "
+                                                  f"{j.level}" + (f", {j.effects} off" if j.effects != "all" else "")
+                                                  + f": {exc}") from None
+                    say(f"identified prototype {j.prototype}, seed {j.seed}, level {j.level}"
+                        + (f", {j.effects} off" if j.effects != "all" else ""))
+        except BaseException:
+            for fut in pending:  # what has not started is not started; the pool waits for what runs
+                fut.cancel()
+            raise
     return [done[j] for j in jobs]

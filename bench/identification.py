@@ -1,21 +1,25 @@
 """Benchmark of the identification: time of the data simulation and of the full identification of one prototype.
 
 Usage: ``python bench/identification.py [--prototype N] [--data DIR] [--workers 2]``. The
-target of the whole (simulation in 2 processes, fit and reduction) is 10 s. With
+target of the whole (simulation in 2 processes, fit and reduction) is 5 s on a quiet host. With
 ``--data`` pointing at a folder of runs already simulated
 (``workbench identify ... -o X`` leaves them in ``X/data``) only the
 identification is timed; otherwise the seven runs are simulated first into a
 temporary folder, by default through the co-simulation engine with PD+
 (``--engine direct`` drives the plant from Python, ``--controller pd`` uses
 the cheaper PD loop; ``--prototype rig --engine rig``: the rig's loop and
-measurement chain). The machine is shared: the reference workloads of
-``bench/calibrate.py`` are printed before and after.
+measurement chain). With 2 or more workers the runs go to a pool while this
+process prepares the identification (:func:`prepare_in_background`), as
+``workbench identify`` does. The machine is shared: the reference workloads of
+``bench/calibrate.py`` are printed before and after, and the CPU times beside
+the wall times (the runs per process, the workers' start-up, each stage).
 """
 
 from __future__ import annotations
 
 import os
 import argparse
+import resource
 import sys
 import tempfile
 import time
@@ -27,8 +31,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from calibrate import calibration_line  # noqa: E402
 
 from workbench.experiments.runs import CONTROLLERS, ENGINES, FMUS, RIG_FMUS
-from workbench.experiments.data import load_data, simulate_data
-from workbench.experiments.pipeline import IdentificationOptions, identify_records
+from workbench.experiments.data import load_data, load_trajectories, private_fmus, simulate_data, simulation_pool, submit_runs
+from workbench.experiments.pipeline import IdentificationOptions, identify_records, prepare_in_background
 from workbench.robot.prototype import load_prototype
 
 __all__ = ["main"]
@@ -58,33 +62,55 @@ def main() -> None:
             records = load_data(proto, opts, args.data)
             print(f"loading the data: {time.perf_counter() - t0:.2f} s")
         else:
-            t0 = time.perf_counter()
-            records = simulate_data(proto, opts, tmp, workers=args.workers)
+            t0, c0 = time.perf_counter(), time.process_time()
+            if args.workers > 1:  # as `workbench identify` does it: the runs in a pool, this process warms up
+                warm = prepare_in_background(proto, opts)
+                trajs = load_trajectories(opts, proto.geometry)
+                xopts = private_fmus(opts.experiment, tmp)
+                with simulation_pool(min(args.workers, len(trajs))) as pool:
+                    timed = {n: f.result() for n, f in submit_runs(pool, proto, trajs, xopts).items()}
+                warm.join()
+                records = {n: t.record for n, t in timed.items()}
+            else:
+                records, timed = simulate_data(proto, opts, tmp, workers=1), {}
             sim = time.perf_counter() - t0
+            main_cpu = time.process_time() - c0
             steps = sum(r.t.shape[0] for r in records.values())
             how = {"cosim": f"engine, {args.controller}", "rig": f"the rig's loop and measurement chain, {args.controller}",
                    "direct": "direct Plant, PD + feed-forward"}[args.engine]
             print(f"data simulation ({how}; {len(records)} runs, {steps} steps, {args.workers} processes): {sim:.1f} s "
                   f"({1e6 * sim / steps:.0f} us/step, real-time factor {steps * opts.experiment.step / sim:.2f})")
-        stages = {}
-        last = [time.perf_counter(), "start"]
+            if timed:
+                kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+                runs_cpu = sum(t.cpu_time_s for t in timed.values())
+                per = {}
+                for t in timed.values():
+                    per[t.pid] = per.get(t.pid, 0.0) + t.cpu_time_s
+                print(f"  CPU time: the runs {runs_cpu:.2f} s ({1e6 * runs_cpu / steps:.0f} us/step; per process "
+                      + ", ".join(f"{v:.2f}" for v in sorted(per.values(), reverse=True))
+                      + f" s), the workers' start-up {kids.ru_utime + kids.ru_stime - runs_cpu:.2f} s, "
+                      f"this process meanwhile {main_cpu:.2f} s (the identification's preparation)")
+        stages: dict[str, list[float]] = {}
+        last = [time.perf_counter(), time.process_time(), "start"]
 
         def mark(msg):
-            now = time.perf_counter()
-            key = last[1].split(":")[0]
-            stages[key] = stages.get(key, 0.0) + now - last[0]
-            last[:] = [now, msg]
+            now, cnow = time.perf_counter(), time.process_time()
+            key = last[2].split(":")[0]
+            wall_cpu = stages.setdefault(key, [0.0, 0.0])
+            wall_cpu[0] += now - last[0]
+            wall_cpu[1] += cnow - last[1]
+            last[:] = [now, cnow, msg]
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = identify_records(proto, records, opts, progress=mark)
         mark("end")
-        total = time.perf_counter() - t0
-    print(f"identification of {proto.name} (data simulated): {total:.1f} s")
+        total, total_cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(f"identification of {proto.name} (data simulated): {total:.1f} s ({total_cpu:.2f} s CPU)")
     if not args.data:
-        print(f"simulation, fit and reduction: {sim + total:.1f} s (target: at most 10 s)")
-    for k, v in stages.items():
+        print(f"simulation, fit and reduction: {sim + total:.1f} s (target: at most 5 s on a quiet host)")
+    for k, (v, c) in stages.items():
         if k != "start":
-            print(f"  {k:<16s} {v:6.2f} s")
+            print(f"  {k:<16s} {v:6.2f} s ({c:5.2f} s CPU)")
     print(f"Model 1: {res.complete.size} parameters, held-out error {100 * res.validation_error[0]:.3f} %; "
           f"Model 2: {res.reduced.size} parameters, {100 * res.validation_error[res.reduction.reduced_index]:.3f} %")
     print(calibration_line())

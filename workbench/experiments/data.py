@@ -144,10 +144,12 @@ def simulation_pool(workers: int):
 
 @dataclass(frozen=True)
 class TimedRecord:
-    """A run's record and the wall time its process spent on it (s)."""
+    """A run's record, the wall and CPU time its process spent on it (s), and that process's id."""
 
     record: Record
     wall_time_s: float
+    cpu_time_s: float = 0.0
+    pid: int = 0
 
 
 def submit_runs(pool, prototype: Prototype, trajs: dict[str, FourierTrajectory], xopts: ExperimentOptions) -> dict:
@@ -157,11 +159,12 @@ def submit_runs(pool, prototype: Prototype, trajs: dict[str, FourierTrajectory],
 
 
 def _simulate_timed(prototype: Prototype, traj: FourierTrajectory, xopts: ExperimentOptions, name: str) -> TimedRecord:
+    import os
     import time
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     record = simulate(prototype, traj, xopts, name)
-    return TimedRecord(record, time.perf_counter() - t0)
+    return TimedRecord(record, time.perf_counter() - t0, time.process_time() - c0, os.getpid())
 
 
 def _run_options(xopts: ExperimentOptions, k: int) -> ExperimentOptions:

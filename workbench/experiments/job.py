@@ -19,7 +19,7 @@ from typing import Callable
 
 from workbench.errors import IdentificationError
 from workbench.experiments.data import load_data, simulate_data
-from workbench.experiments.pipeline import Identification, IdentificationOptions, identify_records
+from workbench.experiments.pipeline import Identification, IdentificationOptions, identify_records, prepare_in_background
 from workbench.experiments.identification_report import write_identification_report
 from workbench.identification.simplification import SimplificationOptions
 from workbench.robot.dynamic_model import save_model
@@ -142,7 +142,11 @@ def identify_prototype(job: IdentifyJob, *, on_simulation: Callable[[str, float]
     if job.reuse_data:
         records = load_data(proto, options, out / "data")
     else:
+        # with the runs in other processes, this one meanwhile does what the identification pays once
+        warm = prepare_in_background(proto, options) if job.workers > 1 else None
         records = simulate_data(proto, options, out / "data", progress=on_simulation, workers=job.workers)
+        if warm is not None:
+            warm.join()
     t_sim = time.perf_counter() - t0
     result = identify_records(proto, records, options, progress=on_step)
     t_id = time.perf_counter() - t0 - t_sim

@@ -51,6 +51,7 @@ from workbench.identification.reduction import (
     ReductionResult,
     SDPOptions,
     consistent_point,
+    prepare_checks,
     reduce_parameters,
     sdp_check,
     sign_check,
@@ -66,6 +67,8 @@ __all__ = [
     "VALIDATION_TRAJECTORY",
     "IdentificationOptions",
     "Identification",
+    "prepare_identification",
+    "prepare_in_background",
     "identify_records",
 ]
 
@@ -225,6 +228,46 @@ def _versions() -> dict:
         except md.PackageNotFoundError:
             out[pkg] = "absent"
     return out
+
+
+def prepare_identification(prototype: Prototype, options: IdentificationOptions = IdentificationOptions()) -> None:
+    """Do now, in this process, what :func:`identify_records` pays for once per process and prototype.
+
+    The imports (scipy.signal, cvxpy), the base parameters, the
+    semidefinite programmes of the feasibility checks and the regressor of
+    the mass-matrix check (about 1.5 s of CPU time together); nothing that
+    depends on the data. A caller with the data still to simulate runs it
+    beside the simulation (a thread), so the identification that follows
+    starts warm; the results are the same either way.
+    """
+    import scipy.signal  # noqa: F401  (the measurements' filter)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        base = base_parameters(prototype.geometry, options.base, options.simplify)
+        prepare_checks(base.mapping, options.sdp, ties=base.ties)
+        least_rigid_body_eigenvalue(true_model(prototype), prototype.geometry, options.eigen_poses)
+
+
+def prepare_in_background(prototype: Prototype, options: IdentificationOptions = IdentificationOptions()):
+    """Start :func:`prepare_identification` in a thread; returns the thread (``join()`` it before identifying).
+
+    For a caller whose simulation runs in other processes. A failure in the
+    thread is left for :func:`identify_records` to meet and report (it is
+    only logged here, at debug level).
+    """
+    import logging
+    import threading
+
+    def run() -> None:
+        try:
+            prepare_identification(prototype, options)
+        except Exception as exc:  # the identification itself raises it where it is reported
+            logging.getLogger(__name__).debug("preparing the identification: %s", exc)
+
+    thread = threading.Thread(target=run, name="identification-prepare", daemon=True)
+    thread.start()
+    return thread
 
 
 def identify_records(prototype: Prototype, records: dict[str, Record], options: IdentificationOptions = IdentificationOptions(),

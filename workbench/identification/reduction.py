@@ -58,6 +58,7 @@ __all__ = [
     "pseudo_inertia",
     "sdp_check",
     "consistent_point",
+    "prepare_checks",
     "reduce_parameters",
 ]
 
@@ -323,6 +324,11 @@ def _compiled(mapping: np.ndarray, ties, options: SDPOptions) -> _SDP:
             _CACHE.pop(next(iter(_CACHE)))
         _CACHE[key] = _SDP(mapping, None if ties is None else np.asarray(ties, float), options)
     return _CACHE[key]
+
+
+def prepare_checks(mapping: np.ndarray, options: SDPOptions = SDPOptions(), ties: np.ndarray | None = None) -> None:
+    """Import cvxpy and build the semidefinite programmes of ``mapping`` now (kept per process for the checks)."""
+    _compiled(np.asarray(mapping, dtype=float), ties, options)
 
 
 def _verify(phi: np.ndarray, mapping: np.ndarray, ties, kept, values, options: SDPOptions) -> list[str]:

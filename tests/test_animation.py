@@ -246,3 +246,29 @@ def test_the_study_report_says_where_model_2_did_not_run(plant_run, tmp_path):
     frames = _frames(tmp_path / "animation_prototype1.gif")
     assert frames[0].shape[1] == 512  # one panel: Model 1's
     assert "(reused" not in page and "(reused" in animations.animations_section(batch, ["1"], tmp_path)
+
+
+def test_study_animations_rendered_in_workers_are_the_same(plant_run, tmp_path):
+    """The study report renders its animations in worker processes beside the rest: the same GIF, byte for byte."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from workbench.study import animations
+
+    proto, t, q, qd, pose = plant_run
+    examples = Path(__file__).resolve().parents[1] / "scenarios" / "examples"
+    names = [f"traj.qd{i}" for i in (1, 2, 3)] + [f"plant.q{i}" for i in (1, 2, 3)]
+    gifs = []
+    for workers in (0, 1):
+        out = tmp_path / f"workers{workers}"
+        run = out / "runs" / "p1-complete"
+        write(run / "scenario.toml", f'extends = "{examples / "pdplus_prototype1.toml"}"\n')
+        np.savetxt(run / "results.csv", np.column_stack([t, qd, q]), delimiter=",", header=",".join(["time"] + names),
+                   comments="")
+        outcomes = [SimpleNamespace(run_id="p1-complete", status="ok", error="",
+                                    coords={"prototype": "1", "trajectory": "1", "seed": "0", "model": "complete"})]
+        batch = SimpleNamespace(outcomes=outcomes, out_dir=out)
+        page = animations.start_animations(batch, ["1"], out, workers=workers).section()
+        assert "data:image/gif;base64," in page and "(reused" not in page
+        gifs.append((out / "animation_prototype1.gif").read_bytes())
+    assert gifs[0] == gifs[1]

@@ -16,14 +16,15 @@ import base64
 import hashlib
 import html
 import json
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 from workbench.batch.animation import AnimationOptions, NothingToAnimate, animate, read_run
 from workbench.study.paper_figures import pick_run
 from workbench.study.page import MODEL_LABELS, num_key
 
-__all__ = ["REPORT_ANIMATION", "TRAJECTORY", "animations_section"]
+__all__ = ["REPORT_ANIMATION", "TRAJECTORY", "AnimationsInProgress", "start_animations", "animations_section"]
 
 #: How the report's animations are made: the defaults (20 fps, the run's 10 s, a magnification chosen per prototype).
 REPORT_ANIMATION = AnimationOptions(mp4=False)
@@ -43,7 +44,29 @@ def _key(run_dirs: list[Path], labels: list[str], title: str) -> str:
     return h.hexdigest()
 
 
-def _one(batch, p: str, out: Path) -> str:
+@dataclass(frozen=True)
+class _Plan:
+    """One prototype's animation: the runs it shows, its files and the key of what it is made from."""
+
+    p: str
+    a: Any
+    b: Any
+    seed: str
+    dirs: tuple
+    labels: tuple
+    title: str
+    gif: Path
+    meta: Path
+    key: str
+
+    def reusable(self) -> dict | None:
+        """What the last report wrote for the same runs and code, or None (it is to be rendered)."""
+        old = json.loads(self.meta.read_text()) if self.meta.is_file() else {}
+        return old if old.get("key") == self.key and self.gif.is_file() else None
+
+
+def _plan(batch, p: str, out: Path) -> _Plan | str:
+    """The plan of prototype ``p``'s animation, or the note that replaces it."""
     a = pick_run(batch, prototype=p, model="complete", trajectory=TRAJECTORY)
     if a is None:
         return f"<p class='note'>Prototype {html.escape(p)}: no ok run of Model 1 on test trajectory {TRAJECTORY}.</p>"
@@ -54,19 +77,23 @@ def _one(batch, p: str, out: Path) -> str:
     dirs = [runs / o.run_id for o, _ in pairs]
     labels = [f"{label}: run {o.run_id}" for o, label in pairs]
     title = f"Prototype {p}, test trajectory {TRAJECTORY}, seed {seed}"
-    gif, meta = out / f"animation_prototype{p}.gif", out / f"animation_prototype{p}.json"
-    key = _key(dirs, labels, title)
-    old = json.loads(meta.read_text()) if meta.is_file() else {}
-    if old.get("key") == key and gif.is_file():
-        made, reused = old, True
-    else:
-        recs = [r for d, label in zip(dirs, labels) for r in read_run(d, label=label)]
-        res = animate(recs, gif, REPORT_ANIMATION, title=title)
-        made = {"key": key, "frames": res.frames, "fps": res.fps, "duration_s": res.duration_s,
-                "magnify": res.magnify, "size_bytes": res.size_bytes, "render_time_s": res.render_time_s,
-                "render_cpu_s": res.render_cpu_s, "dpi": res.dpi}
-        meta.write_text(json.dumps(made, indent=1) + "\n")
-        reused = False
+    return _Plan(p, a, b, seed, tuple(dirs), tuple(labels), title, out / f"animation_prototype{p}.gif",
+                 out / f"animation_prototype{p}.json", _key(dirs, labels, title))
+
+
+def _render(plan: _Plan) -> dict:
+    """Render a plan's GIF and write what it was made from beside it (``animation_prototypeP.json``)."""
+    recs = [r for d, label in zip(plan.dirs, plan.labels) for r in read_run(d, label=label)]
+    res = animate(recs, plan.gif, REPORT_ANIMATION, title=plan.title)
+    made = {"key": plan.key, "frames": res.frames, "fps": res.fps, "duration_s": res.duration_s,
+            "magnify": res.magnify, "size_bytes": res.size_bytes, "render_time_s": res.render_time_s,
+            "render_cpu_s": res.render_cpu_s, "dpi": res.dpi}
+    plan.meta.write_text(json.dumps(made, indent=1) + "\n")
+    return made
+
+
+def _html(batch, plan: _Plan, made: dict, reused: bool) -> str:
+    a, b, p, seed, gif, title = plan.a, plan.b, plan.p, plan.seed, plan.gif, plan.title
     data = base64.b64encode(gif.read_bytes()).decode()
     caption = (f"{title}: {MODEL_LABELS['complete']} (run {a.run_id})"
                + (f" and {MODEL_LABELS['reduced']} (run {b.run_id})" if b is not None else "")
@@ -87,16 +114,82 @@ def _one(batch, p: str, out: Path) -> str:
     return f"<h3>Prototype {html.escape(p)}</h3><figure>{img}<figcaption>{html.escape(caption)}</figcaption></figure>"
 
 
+_HEAD = ["<h2>Animations: test trajectory 1, Model 1 against Model 2</h2>",
+         "<p>The robot at its recorded pose (forward kinematics of the plant's slider positions, the drawing of "
+         "Fig. 4), the platform centre's desired path (black) and actual path (red) in a zoom, the actual path's "
+         "deviation from the desired one magnified by the factor stated, and the platform's error over the run "
+         "below.</p>"]
+
+
+class AnimationsInProgress:
+    """The report's animations rendered in worker processes while the rest of the report is written.
+
+    :func:`start_animations` makes it; :meth:`section` waits for the renders
+    and returns the section's HTML (what :func:`animations_section` returns).
+    A prototype whose animation cannot be made says why, as there.
+    """
+
+    def __init__(self, batch, protos: list[str], out: Path, workers: int):
+        import concurrent.futures as cf
+        import multiprocessing as mp
+
+        self._batch, self._pool = batch, None
+        self._items: list[Any] = []  # a note (str), or (plan, what it was made from / its future / None)
+        for p in sorted(protos, key=num_key):
+            try:
+                plan = _plan(batch, p, Path(out))
+            except NothingToAnimate as exc:
+                self._items.append(f"<p class='note'>Prototype {html.escape(p)}: {html.escape(str(exc))}.</p>")
+                continue
+            if isinstance(plan, str):
+                self._items.append(plan)
+                continue
+            made = plan.reusable()
+            if made is not None:
+                self._items.append((plan, made))
+                continue
+            if self._pool is None and workers > 0:
+                self._pool = cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"))
+            self._items.append((plan, self._pool.submit(_render, plan) if self._pool is not None else None))
+
+    def section(self) -> str:
+        """The section's HTML, once every render has finished."""
+        parts = list(_HEAD)
+        try:
+            for item in self._items:
+                if isinstance(item, str):
+                    parts.append(item)
+                    continue
+                plan, made = item
+                reused = isinstance(made, dict)
+                try:
+                    if made is None:
+                        made = _render(plan)
+                    elif not reused:
+                        made = made.result()
+                except NothingToAnimate as exc:
+                    parts.append(f"<p class='note'>Prototype {html.escape(plan.p)}: {html.escape(str(exc))}.</p>")
+                    continue
+                parts.append(_html(self._batch, plan, made, reused))
+        finally:
+            self.close()
+        return "".join(parts)
+
+    def close(self) -> None:
+        """Stop the workers (a render not started is not started)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+def start_animations(batch, protos: list[str], out: Path, workers: int = 2) -> AnimationsInProgress:
+    """Start rendering the report's animations in ``workers`` processes (0: in this one, when asked for the section).
+
+    An animation whose runs and code did not change since the last report is reused, and needs no worker.
+    """
+    return AnimationsInProgress(batch, protos, out, workers)
+
+
 def animations_section(batch, protos: list[str], out: Path) -> str:
     """The report's section of animations: one per prototype (a prototype that cannot be animated says why)."""
-    parts = ["<h2>Animations: test trajectory 1, Model 1 against Model 2</h2>",
-             "<p>The robot at its recorded pose (forward kinematics of the plant's slider positions, the drawing of "
-             "Fig. 4), the platform centre's desired path (black) and actual path (red) in a zoom, the actual path's "
-             "deviation from the desired one magnified by the factor stated, and the platform's error over the run "
-             "below.</p>"]
-    for p in sorted(protos, key=num_key):
-        try:
-            parts.append(_one(batch, p, Path(out)))
-        except NothingToAnimate as exc:
-            parts.append(f"<p class='note'>Prototype {html.escape(p)}: {html.escape(str(exc))}.</p>")
-    return "".join(parts)
+    return start_animations(batch, protos, out, workers=0).section()

@@ -53,11 +53,14 @@ class StudyReportOptions:
         Wall time of the identifications, for the report's first lines (NaN: not known).
     robustness_root : Path or None
         The robustness studies' folder (:func:`workbench.study.robustness_study.study_robustness`), if any.
+    workers : int
+        Processes that render the animations while the rest of the report is written (0: this one, in turn).
     """
 
     models_root: Path
     identification_time_s: float = math.nan
     robustness_root: Path | None = None
+    workers: int = 2
 
 
 def _section(title: str, make: Callable[[], str]) -> str:
@@ -111,8 +114,6 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
         The identifications the runs used (:mod:`workbench.study.identified`).
     options : StudyReportOptions
     """
-    from workbench.robot.prototype import load_prototype
-
     out = Path(batch.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     models_root = Path(options.models_root)
@@ -137,7 +138,36 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
              "<a href='table_ii.csv'>table_ii.csv</a>.</p>"]
     from workbench.study.implementations import implementation_paragraph
 
-    parts.append(implementation_paragraph(batch))
+    # the animations (the report's largest part) render in other processes while this one writes the rest
+    try:
+        anim: animations.AnimationsInProgress | Exception = animations.start_animations(batch, protos, out, options.workers)
+    except Exception as exc:  # said in its section, as a failure there would be
+        anim = exc
+    try:
+        parts += _sections(batch, idents, ablation_idents, options, models_root, out, rms, protos, levels, level, failed,
+                           anim, implementation_paragraph(batch))
+    finally:
+        if not isinstance(anim, Exception):
+            anim.close()
+    doc = ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>" + html.escape(m.name)
+           + " study</title><style>" + CSS + "</style></head><body>" + "\n".join(parts) + "</body></html>\n")
+    index = out / "index.html"
+    index.write_text(doc)
+    return index
+
+
+def _animations(anim) -> str:
+    if isinstance(anim, Exception):
+        raise anim
+    return anim.section()
+
+
+def _sections(batch, idents, ablation_idents, options: StudyReportOptions, models_root: Path, out: Path, rms, protos,
+              levels, level, failed, anim, implementations: str) -> list[str]:
+    """The report's parts after its first lines, in order."""
+    from workbench.robot.prototype import load_prototype
+
+    parts = [implementations]
     parts.append(_section("Verdicts", lambda: sections.verdicts_section(rms, protos, levels, out, idents)))
     parts.append(_section("Identifications", lambda: sections.identification_section(idents, out, rms)))
     parts.append(_section("Tables V-VII", lambda: sections.rms_section(rms, protos, level, out)))
@@ -160,7 +190,7 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
                          lambda: figures.fig8(idents, protos)))
     parts.append(_figure("Fig. 9: joint error, Model 1 against Model 2", "fig9.png", out,
                          lambda: figures.fig9(batch, protos)))
-    parts.append(_section("Animations", lambda: animations.animations_section(batch, protos, out)))
+    parts.append(_section("Animations", lambda: _animations(anim)))
     if "rig" in protos:
         from workbench.study.rig_report import rig_sections
 
@@ -169,8 +199,4 @@ def write_study_report(batch, idents, options: StudyReportOptions) -> Path:
     if failed:
         parts.append("<h2>Failed runs</h2>" + table(["run", "error"], [[o.run_id, o.error] for o in failed], left=2))
     parts.append(footer())
-    doc = ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>" + html.escape(m.name)
-           + " study</title><style>" + CSS + "</style></head><body>" + "\n".join(parts) + "</body></html>\n")
-    index = out / "index.html"
-    index.write_text(doc)
-    return index
+    return parts

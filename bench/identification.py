@@ -30,16 +30,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from calibrate import calibration_line  # noqa: E402
 
+# light at the top (the spawned simulation workers import this module again): the rest in main()
 from workbench.experiments.runs import CONTROLLERS, ENGINES, FMUS, RIG_FMUS
-from workbench.experiments.data import load_data, load_trajectories, private_fmus, simulate_data, simulation_pool, submit_runs
-from workbench.experiments.pipeline import IdentificationOptions, identify_records, prepare_in_background
-from workbench.robot.prototype import load_prototype
 
 __all__ = ["main"]
 
 
 def main() -> None:
     """Print the simulation and identification times."""
+    from workbench.experiments.data import load_data, load_trajectories, private_fmus, simulate_data, simulation_pool, submit_runs
+    from workbench.experiments.pipeline import IdentificationOptions, identify_records, prepare_in_background
+    from workbench.robot.prototype import load_prototype
+
     os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--prototype", default="1")

@@ -9,13 +9,13 @@ identification itself is :func:`workbench.experiments.pipeline.identify_records`
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 from workbench.errors import IdentificationError, WorkbenchError
 from workbench.experiments.measurement import Record, load_record, save_record
-from workbench.experiments.runs import ExperimentOptions, simulate
+from workbench.experiments.runs import ExperimentOptions, simulate, simulate_timed
 from workbench.identification.excitation import check_trajectory
 from workbench.robot.prototype import Prototype, scenarios_dir
 from workbench.robot.trajectory import FourierTrajectory, load_trajectory
@@ -24,7 +24,7 @@ if TYPE_CHECKING:  # the options type only: the pipeline is not needed to make o
     from workbench.experiments.pipeline import IdentificationOptions
 
 __all__ = ["trajectory_dir", "load_trajectories", "simulate_data", "save_records", "private_fmus", "simulation_pool",
-           "TimedRecord", "submit_runs", "load_data"]
+           "submit_runs", "load_data"]
 
 
 def trajectory_dir() -> Path:
@@ -142,29 +142,12 @@ def simulation_pool(workers: int):
     return cf.ProcessPoolExecutor(max(1, workers), mp_context=mp.get_context("spawn"), initializer=_end_without_finalizers)
 
 
-@dataclass(frozen=True)
-class TimedRecord:
-    """A run's record, the wall and CPU time its process spent on it (s), and that process's id."""
-
-    record: Record
-    wall_time_s: float
-    cpu_time_s: float = 0.0
-    pid: int = 0
-
-
 def submit_runs(pool, prototype: Prototype, trajs: dict[str, FourierTrajectory], xopts: ExperimentOptions) -> dict:
-    """Submit a prototype's runs to ``pool`` (options from :func:`private_fmus`); trajectory name -> future of a :class:`TimedRecord`."""
-    return {name: pool.submit(_simulate_timed, prototype, traj, _run_options(xopts, k), name)
+    """Submit a prototype's runs to ``pool`` (options from :func:`private_fmus`); trajectory name -> future of a
+    :class:`~workbench.experiments.runs.TimedRecord` (the task is :func:`~workbench.experiments.runs.simulate_timed`,
+    whose module does not import scipy: a simulation worker does not pay for it)."""
+    return {name: pool.submit(simulate_timed, prototype, traj, _run_options(xopts, k), name)
             for k, (name, traj) in enumerate(trajs.items())}
-
-
-def _simulate_timed(prototype: Prototype, traj: FourierTrajectory, xopts: ExperimentOptions, name: str) -> TimedRecord:
-    import os
-    import time
-
-    t0, c0 = time.perf_counter(), time.process_time()
-    record = simulate(prototype, traj, xopts, name)
-    return TimedRecord(record, time.perf_counter() - t0, time.process_time() - c0, os.getpid())
 
 
 def _run_options(xopts: ExperimentOptions, k: int) -> ExperimentOptions:

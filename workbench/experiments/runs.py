@@ -62,9 +62,11 @@ __all__ = [
     "RIG_FMUS",
     "RIG_SWITCHES",
     "ExperimentOptions",
+    "TimedRecord",
     "scenario_file",
     "rig_scenario_file",
     "simulate",
+    "simulate_timed",
 ]
 
 
@@ -193,6 +195,27 @@ def simulate(prototype: Prototype, traj: FourierTrajectory, options: ExperimentO
     if options.engine == "rig":
         return _simulate_rig(prototype, traj, options, name, progress)
     return _simulate_cosim(prototype, traj, options, name, progress)
+
+
+@dataclass(frozen=True)
+class TimedRecord:
+    """A run's record, the wall and CPU time its process spent on it (s), and that process's id."""
+
+    record: Record
+    wall_time_s: float
+    cpu_time_s: float = 0.0
+    pid: int = 0
+
+
+def simulate_timed(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions = ExperimentOptions(),
+                   name: str = "run") -> TimedRecord:
+    """:func:`simulate`, timed: the task a pool of simulation workers runs (:func:`workbench.experiments.data.submit_runs`)."""
+    import os
+    import time
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    record = simulate(prototype, traj, options, name)
+    return TimedRecord(record, time.perf_counter() - t0, time.process_time() - c0, os.getpid())
 
 
 def _simulate_cosim(prototype: Prototype, traj: FourierTrajectory, options: ExperimentOptions, name: str, progress) -> Record:

@@ -238,7 +238,8 @@ def run_study(options: StudyOptions = StudyOptions(), progress: Callable[[str], 
         if options.robustness_draws > 0:
             _robustness(batch, idents, models_root, out, options, bopts, say)
     say("phase 3 of 3: the report")
-    index = write_study_report(batch, idents, StudyReportOptions(models_root, t_id, out / "robustness"))
+    index = write_study_report(batch, idents, StudyReportOptions(models_root, t_id, out / "robustness",
+                                                                    workers=options.workers))
     return StudyResult(batch, idents, index, t_id, time.perf_counter() - t0)
 
 

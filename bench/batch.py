@@ -3,7 +3,9 @@
 Prints figures; asserts nothing. Run: ``python bench/batch.py [--workers 2] [--only seed=0,1] [-o DIR]``.
 Each worker count runs the whole study into a fresh folder (nothing reused:
 the identification runs are simulated, every seed identified and every run
-executed); the FMUs are built before the clock starts. The reference
+executed); the FMUs are built before the clock starts. Each phase (the
+identifications, the matrix, the report) is printed with its wall and CPU
+time (this process, and its worker processes as they end). The reference
 workloads of ``bench/calibrate.py`` are printed first: the machine is shared,
 and its speed changes over minutes.
 """
@@ -19,6 +21,14 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def _cpu() -> tuple[float, float]:
+    """CPU seconds of this process and of its ended child processes."""
+    import resource
+
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime, kids.ru_utime + kids.ru_stime
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,10 +54,20 @@ def main(argv: list[str] | None = None) -> int:
         out = root / f"workers{n}"
         shutil.rmtree(out, ignore_errors=True)
         t0 = time.perf_counter()
+        marks = [(t0, _cpu(), "start")]
+
+        def phase(msg: str) -> None:
+            if msg.startswith("phase "):
+                marks.append((time.perf_counter(), _cpu(), msg.split(":")[1].strip().split(" (")[0]))
+
         # the robustness section left out: bench/robustness.py times it
         res = run_study(StudyOptions(output=out, workers=n, force=True, progress="off", only=only,
-                                     robustness_draws=0))
+                                     robustness_draws=0), progress=phase)
         wall = time.perf_counter() - t0
+        marks.append((t0 + wall, _cpu(), "end"))
+        for (w0, c0, name), (w1, c1, _) in zip(marks[1:], marks[2:]):
+            print(f"    {name:<28s} {w1 - w0:7.1f} s wall, CPU {c1[0] - c0[0]:6.1f} s this process, "
+                  f"{c1[1] - c0[1]:6.1f} s its workers (counted when they end)")
         runs = [o for o in res.batch.outcomes if o.wall_time_s]
         rtf = [o.real_time_factor for o in runs if o.real_time_factor]
         print(f"  {n} worker(s): {len(res.identifications)} identifications in {res.identification_time_s:.1f} s, "

@@ -21,7 +21,8 @@ def relative_error(pred: np.ndarray, tau: np.ndarray) -> float:
     return float(np.linalg.norm(pred - tau) / np.linalg.norm(tau))
 
 
-#: Random workspace poses and their configurations, per (geometry, number, seed): drawn once per process.
+#: The regressor of ``M`` at random workspace poses, per (geometry, number, seed): evaluated once per process
+#: (every model checked at those poses is then one product with it).
 _POSES: dict = {}
 #: Keeps the 70 rigid-body parameters of a 79-vector, zeroes J and friction.
 _RIGID_BODY = np.r_[np.ones(70), np.zeros(dyn.N_PARAMETERS - 70)]
@@ -37,26 +38,10 @@ def least_rigid_body_eigenvalue(model: DynamicModel, geometry, n_poses: int = 10
     """
     key = (geometry, n_poses, seed)
     if key not in _POSES:
+        if len(_POSES) >= 4:  # a few geometries per process, each about 8 MB at 1000 poses
+            _POSES.pop(next(iter(_POSES)))
         q, _, _ = random_samples(geometry, BaseOptions(n_samples=n_poses, seed=seed))
-        _POSES[key] = _unit_acceleration_regressor(geometry, q, kin.forward_kinematics(geometry, q))
-    w = _POSES[key]
-    # M(q) as dyn.mass_matrix computes it (the same operations on the same regressor, computed once per
-    # pose set: a robustness study checks every draw at the same poses)
-    phi = model.equivalent_vector() * _RIGID_BODY
-    tau = (w @ phi[:73]).reshape(-1, 4, 3)
-    m = np.swapaxes(tau[:, :3] - tau[:, 3:], 1, 2)
+        _POSES[key] = dyn.mass_matrix_regressor(geometry, q, kin.forward_kinematics(geometry, q))
+    m = dyn.mass_matrix_from_regressor(_POSES[key], model.equivalent_vector() * _RIGID_BODY)
     return float(np.min(np.linalg.eigvalsh(m)))
 
-
-def _unit_acceleration_regressor(geometry, q, config) -> np.ndarray:
-    """The rigid-body and actuator columns of the regressor at rest with unit accelerations, then gravity
-    alone, per pose (shape (4 N, 3, 73)): the samples of :func:`workbench.robot.dynamics.mass_matrix`."""
-    n = q.shape[0]
-    qq = np.repeat(q, 4, axis=0)
-    ddq = np.tile(np.vstack([np.eye(3), np.zeros(3)]), (n, 1))
-    def rep(a: np.ndarray) -> np.ndarray:
-        return np.repeat(a, 4, axis=0)
-
-    big = kin.Configuration(q=rep(config.q), phi=rep(config.phi), joints=rep(config.joints),
-                            centroid=rep(config.centroid), rotation=rep(config.rotation), rpy=rep(config.rpy))
-    return dyn.regressor(geometry, qq, np.zeros_like(qq), ddq, big)[..., :73]

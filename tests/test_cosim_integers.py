@@ -123,25 +123,27 @@ def test_float64_into_float32_overflow_fails(fmus, tmp_path):
     assert "value 1e+300 for Float32 input 'f32' is outside the Float32 range" in r.error and "'ints'" in r.error
 
 
-@pytest.mark.parametrize("what, extra, record, message", [
-    ("record", "", ["ints.arr"], r"record\[0\]: a scalar variable, ints.arr is an FMI 3 array"),
-    ("connect", '[[connections]]\nfrom = "ints.arr"\nto = "ints.f32"\n', ["ints.i64"],
-     r"connections\[0\].from: a scalar variable, ints.arr is an FMI 3 array"),
-])
-def test_fmi3_arrays_refused_at_load(what, extra, record, message, fmus, tmp_path):
-    sc = load_scenario(ints_scenario(tmp_path / "a.toml", fmus, extra=extra, record=record))
+def test_fmi3_array_recorded_and_a_shape_mismatch_refused_at_load(fmus, tmp_path):
+    # a Float64 array is recorded whole (its elements, 1-based); into a scalar input it is refused
+    r = simulate_scenario(load_scenario(ints_scenario(tmp_path / "r.toml", fmus, record=["ints.arr"])),
+                          MasterOptions(build_missing=False))
+    assert r.status == "ok" and r.names == ("ints.arr[1]", "ints.arr[2]", "ints.arr[3]")
+    assert r["ints.arr"].tolist() == [[1.0, 2.0, 3.0]] * 3
+    sc = load_scenario(ints_scenario(tmp_path / "a.toml", fmus, record=["ints.i64"],
+                                     extra='[[connections]]\nfrom = "ints.arr"\nto = "ints.f32"\n'))
     from workbench.cosim.check import read_models
     from workbench.cosim.prepare import resolve_fmu_paths
 
     models = read_models(sc, resolve_fmu_paths(sc, build=False))
-    with pytest.raises(ScenarioError, match=message):
+    with pytest.raises(ScenarioError, match=r"connections\[0\]: the same shape at both ends .*ints.arr is an array "
+                                            r"of shape \(3,\) and ints.f32 is a scalar"):
         check_against_models(sc, models)
 
 
-def test_star_record_skips_arrays_and_records_the_scalars(fmus, tmp_path):
+def test_star_record_takes_arrays_whole_and_the_scalars(fmus, tmp_path):
     r = simulate_scenario(load_scenario(ints_scenario(tmp_path / "s.toml", fmus, record=["ints.*"])),
-                     MasterOptions(build_missing=False))
-    assert r.status == "ok" and "ints.arr" not in r.names and "ints.i64" in r.names and len(r.time) == 3
+                          MasterOptions(build_missing=False))
+    assert r.status == "ok" and "ints.arr[3]" in r.names and "ints.i64" in r.names and len(r.time) == 3
 
 
 def _model(*variables: VariableInfo) -> ModelInfo:

@@ -61,7 +61,7 @@ def test_third_party_fmus_raise_no_false_alarm(name, third_party):
         assert any("declare no unit (FMI does not require one): v, e" in n for n in notes)
         assert any("value reference 0 (Real) is shared by h, height: aliases, legal in FMI 2.0" in n for n in notes)
     else:
-        assert any("declare no unit (FMI does not require one): level" in n for n in notes)
+        assert any("declare no unit (FMI does not require one): gains, y, level" in n for n in notes)
         assert any("structural parameter 'n'" in n for n in notes)
         assert any("array variable 'gains' ['n']" in n for n in notes)
         assert any("array variable 'y' ['n']" in n for n in notes)

@@ -45,7 +45,7 @@ import numpy as np
 from workbench.cosim.check import check_against_models, expand_record, read_models
 from workbench.cosim.observers import Observer, ProgressObserver, observers_from_options, step_observers
 from workbench.cosim.run_result import RunResult, RunStatus
-from workbench.cosim.plan import SignalPlan, build_plan
+from workbench.cosim.plan import SignalPlan, build_plan, signal_count
 from workbench.cosim.scenario_types import Scenario, derived_seed, n_steps
 from workbench.cosim.steps import ALGORITHM_STEPS, Clock, get_outputs, put_inputs
 from workbench.errors import FMUError, ScenarioError
@@ -146,8 +146,8 @@ class System:
         self.clock = Clock()
 
     def n_signals(self) -> int:
-        """Number of values in the signal vector (connection sources and recorded variables)."""
-        return len({c.src for c in self.scenario.connections} | set(self.record_names))
+        """Number of values in the signal vector (connection sources and recorded variables, arrays whole)."""
+        return signal_count(self.scenario, self.models, self.record_names)
 
     @property
     def index(self) -> dict[str, int]:
@@ -355,7 +355,7 @@ class System:
         for name, inst in self.instances.items():
             vals: dict[str, Any] = {}
             for v in self.models[name].outputs():
-                if v.variability != "discrete" or v.kind not in ("real", "integer", "boolean"):
+                if v.variability != "discrete" or v.kind not in ("real", "integer", "boolean") or v.array:
                     continue
                 try:
                     vals[v.name] = inst.get(v)

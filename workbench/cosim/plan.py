@@ -28,10 +28,11 @@ import numpy as np
 from workbench.cosim.scenario_types import Connection, Scenario
 from workbench.errors import FMUError
 from workbench.fmi.instance import FMUInstance
-from workbench.fmi.model_description import ModelInfo, VariableInfo, integer_range
+from workbench.fmi.model_description import ModelInfo, VariableInfo, element_names, integer_range
 from workbench.fmi.status import WARNING
 
-__all__ = ["Gather", "SlowInput", "SlowOutput", "FMUPlan", "SignalPlan", "build_plan"]
+__all__ = ["Gather", "SlowInput", "SlowOutput", "FMUPlan", "SignalPlan", "build_plan", "needed_variables",
+           "signal_count"]
 
 
 @dataclass(eq=False, slots=True)
@@ -156,7 +157,7 @@ class SignalPlan:
         and there are no integer or boolean inputs; None when there are no inputs.
         """
         write, g, slow = p.write, p.gather, p.slow_in
-        if not slow and (write is None or g.direct):
+        if not slow and (write is None or g is None or g.direct):
             return write
         take = self.y.take  # the bound method: no Python-level dispatch of np.take
         mul, add = np.multiply, np.add
@@ -247,6 +248,96 @@ class SignalPlan:
                         self.exact_rows[row, s.column] = self.yi[s.index]
 
 
+def _base(models: Mapping[str, ModelInfo], fmu: str, var: str) -> tuple[VariableInfo, int | None]:
+    """The variable ``var`` names in FMU ``fmu``, and its element offset (None: the whole variable)."""
+    found = models[fmu].lookup(var)
+    if found is None:  # checked before (check_against_models)
+        raise KeyError(f"{fmu}.{var}")
+    return found
+
+
+def needed_variables(scenario: Scenario, models: Mapping[str, ModelInfo],
+                     record_names: tuple[str, ...]) -> dict[str, list[VariableInfo]]:
+    """Per FMU, the variables it delivers into ``y`` (connection sources, recorded variables), each once.
+
+    An array is needed whole when any of its elements is (FMI 3 gets an array as a whole).
+    """
+    needed: dict[str, list[VariableInfo]] = {s.name: [] for s in scenario.fmus}
+
+    def need(fmu: str, var: str) -> None:
+        v = _base(models, fmu, var)[0]
+        if v not in needed[fmu]:
+            needed[fmu].append(v)
+
+    for c in scenario.connections:
+        need(c.src_fmu, c.src_var)
+    for ref in record_names:
+        f, _, v = ref.partition(".")
+        need(f, v)
+    return needed
+
+
+def signal_count(scenario: Scenario, models: Mapping[str, ModelInfo], record_names: tuple[str, ...]) -> int:
+    """Number of values in the signal vector of :func:`build_plan` (its last, constant 1.0 not counted)."""
+    return sum(v.size for vs in needed_variables(scenario, models, record_names).values() for v in vs)
+
+
+def _chain(first: Callable[[], int] | None, second: Callable[[], int]) -> Callable[[], int]:
+    """One raw call of two (the scalar one, then the arrays'): the worse status, the second skipped after a failure."""
+    if first is None:
+        return second
+
+    def both() -> int:
+        st = first()
+        if st > WARNING:
+            return st
+        return max(st, second())
+
+    return both
+
+
+def _start_values(v: VariableInfo) -> np.ndarray:
+    """An array's start values (row major), zeros where the model description gives none."""
+    out = np.zeros(v.size)
+    if v.start is not None:
+        items = v.start.split() if isinstance(v.start, str) else list(v.start)
+        if len(items) == v.size:
+            out[:] = [float(x) for x in items]
+    return out
+
+
+def _array_writer(inst: FMUInstance, arrays: list[VariableInfo], sources: np.ndarray, targets: np.ndarray,
+                  gain: np.ndarray, offset: np.ndarray, y: np.ndarray) -> Callable[[], int]:
+    """The raw call that sets an FMU's Float64 array inputs: ``buf[targets] = gain * y[sources] + offset``, then one set.
+
+    ``buf`` holds every element of those arrays; the unconnected ones keep their start values.
+    """
+    buf = np.concatenate([_start_values(v) for v in arrays])
+    raw = inst.fast_path().array_writer([v.value_reference for v in arrays], buf)
+    take = y.take
+    scaled = bool(np.any(gain != 1.0) or np.any(offset != 0.0))
+    if not scaled and targets.size == buf.size and bool(np.all(targets == np.arange(buf.size))):
+        def write_all() -> int:  # every element connected, in order, unscaled: straight into the buffer
+            take(sources, None, buf)
+            return raw()
+
+        write_all.keep = (buf,)  # type: ignore[attr-defined]
+        return write_all
+    tmp = np.zeros(sources.size)
+    mul, add, put = np.multiply, np.add, np.put
+
+    def write() -> int:
+        take(sources, None, tmp)
+        if scaled:
+            mul(tmp, gain, out=tmp)
+            add(tmp, offset, out=tmp)
+        put(buf, targets, tmp)
+        return raw()
+
+    write.keep = (buf,)  # type: ignore[attr-defined]
+    return write
+
+
 def build_plan(scenario: Scenario, models: Mapping[str, ModelInfo], instances: Mapping[str, FMUInstance],
                record_names: tuple[str, ...]) -> SignalPlan:
     """The :class:`SignalPlan` of instantiated FMUs: the signal vector's layout and each FMU's raw calls.
@@ -259,23 +350,18 @@ def build_plan(scenario: Scenario, models: Mapping[str, ModelInfo], instances: M
         Instantiated, one per FMU of the scenario.
     record_names : tuple of str
         The recorded ``"fmu.var"`` (see :func:`~workbench.cosim.check.expand_record`).
+
+    Notes
+    -----
+    Per FMU, ``y`` holds its scalar real signals, then its FMI 3 Float64 arrays (each whole, row major;
+    ``index`` names their elements ``fmu.y[1]``, ...), read by a second raw get of their own; integer and
+    boolean signals of every FMU come after. Array inputs are set whole by a raw set of their own, from
+    a buffer of their elements gathered from ``y``. An FMU without arrays has the calls it had before.
     """
     sc = scenario
-    needed: dict[str, list[VariableInfo]] = {s.name: [] for s in sc.fmus}  # what each FMU delivers into y
-
-    def need(fmu: str, var: str) -> None:
-        v = models[fmu].variable(var)
-        if v not in needed[fmu]:
-            needed[fmu].append(v)
-
-    for c in sc.connections:
-        need(c.src_fmu, c.src_var)
-    for ref in record_names:
-        f, _, v = ref.partition(".")
-        need(f, v)
-    n_real = sum(1 for vs in needed.values() for v in vs if v.kind == "real")
-    n_slow = sum(1 for vs in needed.values() for v in vs if v.kind != "real")
-    y = np.zeros(n_real + n_slow + 1)
+    needed = needed_variables(sc, models, record_names)
+    n_values = sum(v.size for vs in needed.values() for v in vs)
+    y = np.zeros(n_values + 1)
     y[-1] = 1.0
     index: dict[str, int] = {}
     off = 0
@@ -283,19 +369,27 @@ def build_plan(scenario: Scenario, models: Mapping[str, ModelInfo], instances: M
     for spec in sc.fmus:
         inst = instances[spec.name]
         fast = inst.fast_path()
-        reals = [v for v in needed[spec.name] if v.kind == "real"]
+        reals = [v for v in needed[spec.name] if v.kind == "real" and not v.array]
         read = fast.real_reader([v.value_reference for v in reals], y[off:off + len(reals)]) if reals else None
         for j, v in enumerate(reals):
             index[f"{spec.name}.{v.name}"] = off + j
         off += len(reals)
+        arrays = [v for v in needed[spec.name] if v.array]
+        if arrays:  # the FMU's arrays after its scalar reals, read by one get of their own
+            size = sum(v.size for v in arrays)
+            read = _chain(read, fast.array_reader([v.value_reference for v in arrays], y[off:off + size]))
+            for v in arrays:
+                for j, n in enumerate(element_names(v)):
+                    index[f"{spec.name}.{n}"] = off + j
+                off += v.size
         plans.append(FMUPlan(instance=inst, step=fast.stepper(), read=read))
     # integer signals also travel as exact Python ints: the recorded ones have exact columns
-    exact_names = tuple(n for n in record_names if models[n.partition(".")[0]].variable(
-        n.partition(".")[2]).kind == "integer")
+    exact_names = tuple(n for n in record_names if _base(models, n.partition(".")[0],
+                                                         n.partition(".")[2])[0].kind == "integer")
     for spec, p in zip(sc.fmus, plans):  # slow (integer / boolean) outputs after the reals
         slow = []
         for v in needed[spec.name]:
-            if v.kind == "real":
+            if v.kind == "real" or v.array:
                 continue
             ref = f"{spec.name}.{v.name}"
             index[ref] = off
@@ -305,22 +399,50 @@ def build_plan(scenario: Scenario, models: Mapping[str, ModelInfo], instances: M
     for spec, p in zip(sc.fmus, plans):  # inputs
         model = models[spec.name]
         conns = [c for c in sc.connections if c.dst_fmu == spec.name]
+        to_array = [c for c in conns if _base(models, spec.name, c.dst_var)[0].array]
+        conns = [c for c in conns if c not in to_array]
         # in value-reference order: usually the FMU's own declaration order, which
         # lets a slave store a run of consecutive inputs at once
         real_in = sorted((c for c in conns if model.variable(c.dst_var).kind == "real"),
                          key=lambda c: model.variable(c.dst_var).value_reference)
         p.slow_in = tuple(SlowInput(model.variable(c.dst_var), index[c.src], c) for c in conns
                           if model.variable(c.dst_var).kind != "real")
-        if not real_in:
-            continue
-        idx = np.array([index[c.src] for c in real_in], dtype=np.intp)
-        gain = np.array([c.gain for c in real_in])
-        offset = np.array([c.offset for c in real_in])
-        scaled = bool(np.any(gain != 1.0) or np.any(offset != 0.0))
-        i0 = int(idx[0])
-        direct = not scaled and bool(np.all(idx == np.arange(i0, i0 + len(real_in))))
-        p.gather = Gather(idx=idx, u=np.zeros(len(real_in)), gain=gain, offset=offset, scaled=scaled, direct=direct)
-        vrs = [model.variable(c.dst_var).value_reference for c in real_in]
-        # contiguous, unscaled sources: set the inputs straight from y (no gather)
-        p.write = p.instance.fast_path().real_writer(vrs, y[i0:i0 + len(real_in)] if direct else p.gather.u)
+        if real_in:
+            idx = np.array([index[c.src] for c in real_in], dtype=np.intp)
+            gain = np.array([c.gain for c in real_in])
+            offset = np.array([c.offset for c in real_in])
+            scaled = bool(np.any(gain != 1.0) or np.any(offset != 0.0))
+            i0 = int(idx[0])
+            direct = not scaled and bool(np.all(idx == np.arange(i0, i0 + len(real_in))))
+            p.gather = Gather(idx=idx, u=np.zeros(len(real_in)), gain=gain, offset=offset, scaled=scaled,
+                              direct=direct)
+            vrs = [model.variable(c.dst_var).value_reference for c in real_in]
+            # contiguous, unscaled sources: set the inputs straight from y (no gather)
+            p.write = p.instance.fast_path().real_writer(vrs, y[i0:i0 + len(real_in)] if direct else p.gather.u)
+        if to_array:  # array inputs: their own gather and set, after the scalar ones
+            arrays = sorted({_base(models, spec.name, c.dst_var)[0] for c in to_array},
+                            key=lambda v: v.value_reference)
+            start = {}
+            at = 0
+            for v in arrays:
+                start[v.name] = at
+                at += v.size
+            src, dst, gains, offsets = [], [], [], []
+            for c in to_array:
+                d, d_el = _base(models, spec.name, c.dst_var)
+                s_var, s_el = _base(models, c.src_fmu, c.src_var)
+                if d_el is None:  # whole array to whole array, element by element
+                    src += [index[f"{c.src_fmu}.{n}"] for n in element_names(s_var)]
+                    dst += [start[d.name] + j for j in range(d.size)]
+                    k = d.size
+                else:
+                    src.append(index[c.src])
+                    dst.append(start[d.name] + d_el)
+                    k = 1
+                gains += [c.gain] * k
+                offsets += [c.offset] * k
+            order = np.argsort(dst, kind="stable")
+            p.write = _chain(p.write, _array_writer(p.instance, arrays, np.array(src, dtype=np.intp)[order],
+                                                    np.array(dst, dtype=np.intp)[order], np.array(gains)[order],
+                                                    np.array(offsets)[order], y))
     return SignalPlan(sc, y, index, plans, exact_names)

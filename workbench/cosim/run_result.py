@@ -162,11 +162,28 @@ class RunResult:
         return 1.0 - (self.do_step_time_s + self.io_time_s) / self.loop_time_s
 
     def __getitem__(self, name: str) -> np.ndarray:
-        """Recorded values of ``"fmu.var"``."""
+        """Recorded values of ``"fmu.var"``; of a recorded FMI 3 array ``"fmu.y"``: shape (points, *its shape).
+
+        An array's elements are recorded as columns ``fmu.y[1]``, ``fmu.y[2]``, ... (``fmu.A[1,1]``,
+        ``fmu.A[1,2]``, ... row major): the array is those columns, reshaped (as fmpy's results give it).
+        """
         try:
             return self.data[:, self.names.index(name)]
         except ValueError:
-            raise KeyError(name) from None
+            pass
+        cols, indices = [], []
+        for j, n in enumerate(self.names):
+            if n.startswith(name + "[") and n.endswith("]"):
+                parts = n[len(name) + 1:-1].split(",")
+                if all(p.isdigit() for p in parts):
+                    cols.append(j)
+                    indices.append(tuple(int(p) for p in parts))
+        if not cols or len({len(i) for i in indices}) != 1:
+            raise KeyError(name)
+        shape = tuple(max(i[k] for i in indices) for k in range(len(indices[0])))
+        if len(cols) != int(np.prod(shape)) or sorted(indices) != indices:
+            raise KeyError(f"{name} (not all of its elements are recorded, in order)")
+        return self.data[:, cols].reshape((len(self.time),) + shape)
 
     @property
     def values(self) -> dict[str, np.ndarray]:

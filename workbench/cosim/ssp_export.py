@@ -106,6 +106,11 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
     paths = resolve_fmu_paths(sc, fmu_dir=Path(fmu_dir) if fmu_dir else None)
     models = read_models(sc, paths)
     check_against_models(sc, models)
+    for c in sc.connections:  # SSP 1.0 connectors are scalars: an FMI 3 array (or its element) has none
+        for fmu, var, end in ((c.src_fmu, c.src_var, "from"), (c.dst_fmu, c.dst_var, "to")):
+            if models[fmu].lookup(var)[0].array:
+                raise WorkbenchError(f"{scenario_file}: {c.key}.{end}: a scalar variable (SSP 1.0 connectors are "
+                                     f"scalars), {fmu}.{var} is an FMI 3 array or an element of one")
 
     from fmpy import read_model_description
 
@@ -156,7 +161,7 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
             "name": spec.name, "source": source, "type": "application/x-fmu-sharedlibrary"})
         conns = ET.SubElement(comp, q("ssd:Connectors"))
         for v in model.variables:
-            if v.causality not in ("input", "output", "parameter") or v.kind not in KIND_TAG:
+            if v.causality not in ("input", "output", "parameter") or v.kind not in KIND_TAG or v.array:
                 continue
             c = ET.SubElement(conns, q("ssd:Connector"), {"name": v.name, "kind": v.causality})
             enum = _enumeration_type(md_vars.get(v.name), types)

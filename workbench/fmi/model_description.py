@@ -6,7 +6,9 @@ before it loads it: its variables with their causality, variability, kind
 depends on and fmpy's validation flags (:func:`description_problems`): two
 variables of one name, a value reference outside 0 .. 2^32 - 1, a start value
 that is not of the variable's type. The FMI type names map onto the workbench's kinds
-here, once; :func:`integer_range` gives the value range of an integer type.
+here, once; :func:`integer_range` gives the value range of an integer type. An FMI 3
+array variable has a ``shape``; its elements are named ``y[2]``, ``A[1,2]`` (1-based,
+row major: :func:`element_names`, :meth:`ModelInfo.lookup`).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from workbench.errors import FMUError
 from workbench.fmi.log import one_line
 
 __all__ = ["KINDS", "VariableInfo", "ModelInfo", "read_model", "model_from_description", "description_problems",
-           "integer_range", "access_type", "MAX_VALUE_REFERENCE"]
+           "integer_range", "access_type", "MAX_VALUE_REFERENCE", "element_names", "split_element"]
 
 #: Largest value reference (``fmi2ValueReference`` and ``fmi3ValueReference`` are unsigned 32-bit integers).
 MAX_VALUE_REFERENCE = 2**32 - 1
@@ -94,7 +96,11 @@ class VariableInfo:
         ``exact``, ``approx``, ``calculated`` or None.
     description : str or None
     array : bool
-        An FMI 3 array variable (it has dimensions): not a scalar signal.
+        An FMI 3 array variable (it has dimensions); its kind is that of its elements.
+    shape : tuple of int
+        The array's shape (its ``Dimension`` elements, in order: a fixed ``start`` or the start
+        value of the structural parameter it refers to); ``()`` for a scalar. Values are
+        serialized row major (FMI 3.0, 2.2.6.1).
     """
 
     name: str
@@ -108,6 +114,15 @@ class VariableInfo:
     initial: str | None = None
     description: str | None = None
     array: bool = False
+    shape: tuple[int, ...] = ()
+
+    @property
+    def size(self) -> int:
+        """Number of values: 1 for a scalar, the product of the shape for an array."""
+        n = 1
+        for d in self.shape:
+            n *= d
+        return n
 
     @property
     def settable(self) -> bool:
@@ -163,6 +178,32 @@ class ModelInfo:
         """Return the variable called ``name``, or None."""
         return self._by_name.get(name)
 
+    def lookup(self, name: str) -> tuple[VariableInfo, int | None] | None:
+        """``(variable, None)`` of a variable's name, ``(array, flat offset)`` of an array element's, else None."""
+        v = self._by_name.get(name)
+        if v is not None:
+            return v, None
+        return self.element(name)
+
+    def element(self, name: str) -> tuple[VariableInfo, int] | None:
+        """``(array, flat offset)`` of an element name ``a[i]`` / ``a[i,j]`` of an array ``a`` (1-based), or None.
+
+        None also for an index outside the shape or of the wrong rank (:func:`split_element` says which).
+        A variable of that very name (an FMI 2 FMU's scalarised ``y[2]``) is :meth:`variable`'s, not an element.
+        """
+        split = split_element(name)
+        if split is None:
+            return None
+        v = self._by_name.get(split[0])
+        if v is None or not v.array or len(split[1]) != len(v.shape):
+            return None
+        offset = 0
+        for i, d in zip(split[1], v.shape):
+            if not 1 <= i <= d:
+                return None
+            offset = offset * d + (i - 1)
+        return v, offset
+
     def outputs(self) -> list[VariableInfo]:
         """Return the variables with causality ``output``."""
         return [v for v in self.variables if v.causality == "output"]
@@ -176,6 +217,25 @@ class ModelInfo:
     def inputs(self) -> list[VariableInfo]:
         """Return the variables with causality ``input``."""
         return [v for v in self.variables if v.causality == "input"]
+
+
+def split_element(name: str) -> tuple[str, tuple[int, ...]] | None:
+    """``("y", (2,))`` of ``"y[2]"``, ``("A", (1, 2))`` of ``"A[1,2]"``; None when ``name`` is not of that form."""
+    if not name.endswith("]") or "[" not in name:
+        return None
+    base, _, rest = name[:-1].rpartition("[")
+    parts = rest.split(",")
+    if not base or not all(p.strip().isdigit() for p in parts):
+        return None
+    return base, tuple(int(p) for p in parts)
+
+
+def element_names(v: VariableInfo) -> list[str]:
+    """The names of an array's elements in serialization order (row major, 1-based): ``A[1,1]``, ``A[1,2]``, ..."""
+    names = [""]
+    for d in v.shape:
+        names = [f"{n},{i}" if n else str(i) for n in names for i in range(1, d + 1)]
+    return [f"{v.name}[{n}]" for n in names]
 
 
 def _start_problem(v: VariableInfo) -> str | None:
@@ -268,8 +328,9 @@ def model_from_description(path: str | os.PathLike, md) -> ModelInfo:
         unit = v.unit
         if unit is None and v.declaredType is not None:
             unit = getattr(v.declaredType, "unit", None)
-        # FMI 3 arrays are not scalar signals: the master neither reads nor connects them
+        # FMI 3 arrays: their shape as fmpy resolved it (fixed sizes, or structural parameters' start values)
         array = bool(getattr(v, "dimensions", None))
+        shape = tuple(int(d) for d in (getattr(v, "shape", None) or ())) if array else ()
         variables.append(
             VariableInfo(
                 name=v.name,
@@ -277,12 +338,13 @@ def model_from_description(path: str | os.PathLike, md) -> ModelInfo:
                 causality=v.causality or "local",
                 variability=v.variability or "continuous",
                 type=v.type,
-                kind="other" if array else _KIND_OF_TYPE.get(v.type, "other"),
+                kind=_KIND_OF_TYPE.get(v.type, "other"),
                 unit=unit,
                 start=v.start,
                 initial=v.initial,
                 description=v.description,
                 array=array,
+                shape=shape,
             )
         )
     return ModelInfo(

@@ -3,7 +3,9 @@
 :meth:`RawCalls.real_reader` and :meth:`RawCalls.real_writer` return
 no-argument calls that read real variables into a numpy buffer, or write them
 from one, in place (value references resolved once); :meth:`RawCalls.stepper`
-returns a doStep call without Python checks. Each returns the FMI status
+returns a doStep call without Python checks; :meth:`RawCalls3.array_reader` and
+:meth:`RawCalls3.array_writer` do the same for FMI 3 Float64 arrays (one call for
+all of an FMU's arrays, ``nValues`` their total size). Each returns the FMI status
 code; the caller checks it (:meth:`workbench.fmi.instance.FMUInstance.check`).
 
 This is the one module that uses fmpy's internals, and it uses them because
@@ -197,6 +199,27 @@ class RawCalls3(RawCalls):
 
         call.keep = (vr32, b32, a32, b64, f64, buf)
         return call
+
+    def array_call(self, fname: str, vrs: Sequence[int], buf: np.ndarray) -> Callable[[], int]:
+        """``fname(handle, vrs, len(vrs), buf, buf.size)``: Float64 arrays (and scalars) whose values, one
+        variable after the other in row major order, fill all of ``buf`` (FMI 3's ``nValues``)."""
+        if buf.dtype != np.float64 or not buf.flags["C_CONTIGUOUS"]:
+            raise ValueError("buffer must be a contiguous float64 array")
+        n = len(vrs)
+        vr_arr = (ctypes.c_uint32 * n)(*vrs)
+        ptr = buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        call = functools.partial(self.raw_symbol(fname), ctypes.c_void_p(self.handle), vr_arr, ctypes.c_size_t(n),
+                                 ptr, ctypes.c_size_t(buf.size))
+        call.keep = (vr_arr, buf)  # keep the ctypes array and the numpy buffer alive
+        return call
+
+    def array_reader(self, vrs: Sequence[int], out: np.ndarray) -> Callable[[], int]:
+        """A no-argument call that reads the Float64 arrays ``vrs`` into ``out`` (their total size) in place."""
+        return self.array_call(self.GET_REAL, vrs, out)
+
+    def array_writer(self, vrs: Sequence[int], values: np.ndarray) -> Callable[[], int]:
+        """A no-argument call that sets the Float64 arrays ``vrs`` from ``values`` (their total size)."""
+        return self.array_call(self.SET_REAL, vrs, values)
 
     def stepper(self) -> Callable[[float, float, int], int]:
         """Return ``step(t, h, 1) -> status`` (``fmi3DoStep``); :data:`STATUS_TERMINATE` when the FMU asks to stop.

@@ -115,8 +115,12 @@ def _static_checks(model, md, problems: list[str], notes: list[str]) -> None:
         if dims:
             sizes = ["?" if d.start is None and d.variable is None else
                      (str(d.start) if d.start is not None else f"'{d.variable.name}'") for d in dims]
-            notes.append(f"array variable '{v.name}' [{' x '.join(sizes)}]: checked here, not connected or "
-                         f"recorded by the workbench's master (scalar signals only)")
+            if v.type == "Float64":
+                notes.append(f"array variable '{v.name}' [{' x '.join(sizes)}]: the master records and connects it "
+                             f"whole or by element ('{v.name}[1]', 1-based, row major)")
+            else:
+                notes.append(f"array variable '{v.name}' [{' x '.join(sizes)}]: checked here, not connected or "
+                             f"recorded by the workbench's master (Float64 arrays only)")
 
 
 def _run_once(model, problems: list[str], notes: list[str]) -> None:
@@ -174,7 +178,7 @@ def _run_once_here(note, model, unzip_dir: Path) -> tuple[list[str], list[str]]:
         inst.enter_initialization_mode()
         inst.exit_initialization_mode()
         for v in model.outputs():  # an exact start value is the value at the end of initialisation
-            if v.kind == "real" and v.initial == "exact" and v.start is not None:
+            if v.kind == "real" and not v.array and v.initial == "exact" and v.start is not None:
                 x, start = inst.get(v), float(v.start)
                 if not (x == start or abs(x - start) <= 1e-9 * max(abs(x), abs(start))):
                     problems.append(f"output '{v.name}' is declared initial=exact with start {v.start} but is {x!r} "
@@ -183,7 +187,7 @@ def _run_once_here(note, model, unzip_dir: Path) -> tuple[list[str], list[str]]:
         note(stage)
         inst.do_step(t0, h)
         for v in model.outputs():
-            if v.kind == "real":
+            if v.kind == "real" and not v.array:
                 x = inst.get(v)
                 if x != x or x in (float("inf"), float("-inf")):
                     problems.append(f"output '{v.name}' is {x} after one step with default parameters")

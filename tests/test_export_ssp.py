@@ -18,6 +18,7 @@ from cosim_testfmus import build_test_fmus
 from workbench.cosim.execution import simulate_scenario
 from workbench.cosim.scenario_file import load_scenario
 from workbench.errors import ScenarioError
+from workbench.fmi import read_model
 from workbench.cosim.ssp_export import export_ssp
 from workbench.cosim.ssp_import import extract_ssp, load_ssp
 
@@ -252,7 +253,7 @@ parameters = {{ mode = {mode}, e = 0.5 }}
     return p
 
 
-def test_enumerations_are_exported_as_enumerations(ball_fmu, tmp_path):
+def test_enumerations_are_exported_as_integers_with_their_items(ball_fmu, tmp_path):
     import xml.etree.ElementTree as ET
 
     from workbench.cosim.ssp_format import NS
@@ -263,16 +264,48 @@ def test_enumerations_are_exported_as_enumerations(ball_fmu, tmp_path):
         root = ET.fromstring(z.read("SystemStructure.ssd"))
     items = {i.get("name"): i.get("value") for i in root.findall("ssd:Enumerations/ssc:Enumeration[@name='BallMode']/ssc:Item", NS)}
     assert items == {"elastic": "1", "damped": "2"}
+    # an Integer connector and an Integer value, as FMI accesses an enumeration (libcosim aborts on
+    # ssc:Enumeration connectors and ssv:Enumeration values)
     conn = root.find(".//ssd:Connector[@name='mode']", NS)
-    assert conn.find("ssc:Enumeration", NS).get("name") == "BallMode"
-    value = root.find(".//ssv:Parameter[@name='mode']/ssv:Enumeration", NS)
-    assert value.get("value") == "elastic"
+    assert [c.tag.rpartition("}")[2] for c in conn] == ["Integer"]
+    assert root.find(".//ssv:Parameter[@name='mode']/ssv:Integer", NS).get("value") == "1"
+    assert root.find(".//ssd:Connector/ssc:Enumeration", NS) is None
+    # the connectors are what a host needs: the inputs, outputs and parameters, not every variable
+    needed = {v.name for v in read_model(ball_fmu).variables if v.causality in ("input", "output", "parameter")}
+    assert {c.get("name") for c in root.findall(".//ssd:Connector", NS)} == needed
     back = load_scenario(ssp)
     assert dict(back.fmu("ball").parameters)["mode"] == 1
     a, b = simulate_scenario(sc), simulate_scenario(back)
     assert a.ok and b.ok
     assert a["ball.bounces"][-1] >= 2  # it bounces (the elastic mode keeps the speed)
     assert_allclose(b.data, a.data, rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("mode", [1, 2])
+def test_libcosim_loads_and_runs_an_exported_ssp_with_an_enumeration(ball_fmu, mode, tmp_path):
+    """An FMU with an enumeration variable: the exported archive loads and runs in libcosim (in a child
+    process: libcosim aborts with SIGABRT on what it cannot load, which an Enumeration connector was).
+
+    libcosim ignores FMI 2 enumeration variables altogether (it logs "FMI 2.0 Enumeration variable type
+    not supported, variable with name mode will be ignored"), so the parameter ``mode`` reaches the FMU
+    only in the workbench: with ``mode`` at its start value (2) both give the same heights (atol 1e-12:
+    libcosim counts time in integer nanoseconds, so its step is 0.01 s to an ulp); with mode 1 libcosim
+    runs the start value's mode, which the test shows too, so that a libcosim that learns enumerations
+    is noticed.
+    """
+    sc = load_scenario(ball_scenario(tmp_path, ball_fmu, mode))
+    ssp = export_ssp(sc.path, tmp_path / "ball.ssp")
+    lc = run_libcosim(ssp, ["ball.h", "ball.v"], tmp_path)
+    ours = simulate_scenario(sc)
+    assert ours.ok
+    n = round((sc.stop - sc.start) / sc.step)
+    assert lc.shape == (n, 2) and np.all(np.isfinite(lc))
+    assert np.ptp(lc[:, 0]) > 0.5  # it ran: the ball fell and bounced
+    (tmp_path / "start").mkdir()
+    start_mode = simulate_scenario(load_scenario(ball_scenario(tmp_path / "start", ball_fmu, 2)))
+    assert_allclose(lc[:, 0], start_mode["ball.h"][1:], rtol=0, atol=1e-12)
+    if mode == 1:  # the elastic mode in the workbench differs from libcosim's (start value) run
+        assert np.abs(lc[:, 0] - ours["ball.h"][1:]).max() > 0.1
 
 
 def test_an_enumeration_value_outside_its_items_is_refused_in_one_line(ball_fmu, tmp_path):

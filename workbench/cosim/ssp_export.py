@@ -22,11 +22,16 @@
 * ``ssd:Units`` defines every unit a connector names, with its SI base-unit
   exponents (``ssc:BaseUnit``, from the FMU's own ``UnitDefinitions``; a
   unit an FMU uses without defining it is left off its connector).
-* Enumerations are exported as enumerations: an ``ssc:Enumeration``
-  connector naming a type defined in ``ssd:Enumerations`` (the FMU's items),
-  and a parameter value as ``ssv:Enumeration`` with the item's name; the
-  importer maps it back to the item's value. A value that is no item of its
-  type is refused in one line.
+* The connectors are the variables a host needs: inputs, outputs and
+  parameters (no locals, no calculated parameters, no FMI 3 arrays, which
+  SSP 1.0 has no connector for). An enumeration variable is an
+  ``ssc:Integer`` connector and its parameter value an ``ssv:Integer`` (the
+  item's value), as FMI accesses it: libcosim aborts on an
+  ``ssc:Enumeration`` connector or an ``ssv:Enumeration`` value ("Don't know
+  how to handle Enumeration type!", its ssp_parser.cpp), so an archive with
+  them loads nowhere there. The types and their items are kept in
+  ``ssd:Enumerations`` for the reader. A value that is no item of its type is
+  refused in one line.
 
 **Model files inside the archive, relative to the archive.** A pythonfmu FMU
 receives a file parameter as a path string, so the archive cannot embed the
@@ -170,7 +175,7 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
                 if enums.setdefault(enum.name, (items, fmu_path.name))[0] != items:
                     raise WorkbenchError(f"{scenario_file}: fmus.{spec.name}: enumeration type '{enum.name}' "
                                          f"with the items of {enums[enum.name][1]}, got other items in {fmu_path.name}")
-                ET.SubElement(c, q("ssc:Enumeration"), {"name": enum.name})
+                ET.SubElement(c, q("ssc:Integer"))  # as FMI accesses it; libcosim has no Enumeration connector
                 continue
             attrib = {}
             if v.kind == "real" and v.unit and defined.get(v.unit) is not None:
@@ -198,7 +203,7 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
                         raise WorkbenchError(f"{scenario_file}: fmus.{spec.name}.parameters.{pname}: an item of "
                                              f"enumeration '{enum.name}' "
                                              f"({', '.join(f'{it.value} {it.name}' for it in enum.items)}), got {value!r}")
-                    ET.SubElement(e, q("ssv:Enumeration"), {"value": item, "name": enum.name})
+                    ET.SubElement(e, q("ssv:Integer"), {"value": str(int(value))})  # the item's value (see above)
                     continue
                 if pname in own_files:
                     src = own_files[pname]

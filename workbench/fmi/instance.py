@@ -31,7 +31,7 @@ from workbench.fmi.model_description import ModelInfo, VariableInfo
 from workbench.fmi.raw import RawCalls
 from workbench.fmi.status import WARNING, FMIStatus
 
-__all__ = ["STATUS_LABELS", "TerminationRequest", "FMUInstance", "open_instance"]
+__all__ = ["STATUS_LABELS", "TerminationRequest", "FMUInstance", "open_instance", "release_pythonfmu_state"]
 
 #: Labels of the FMI status codes 0..5 (:class:`~workbench.fmi.status.FMIStatus` by name, in lower case).
 STATUS_LABELS = tuple(s.name.lower() for s in FMIStatus if s <= FMIStatus.PENDING)
@@ -188,13 +188,21 @@ class FMUInstance(ABC):
             self.state = "terminated"
 
     def free(self) -> None:
-        """Free the instance, unload its library and remove its own extraction folder; never raises."""
+        """Free the instance, unload its library and remove its own extraction folder; never raises.
+
+        A pythonfmu library's process-wide Python state is released too (:func:`release_pythonfmu_state`),
+        while the library is surely loaded and the interpreter alive.
+        """
         if self.slave is not None:
             try:
                 if self.state != "fatal" and self.slave.component is not None:
-                    self.slave.freeInstance()
-                else:
-                    self.slave.freeLibrary()
+                    free = self.slave.fmi3FreeInstance if self.model.fmi3 else self.slave.fmi2FreeInstance
+                    free(self.slave.component)
+                release_pythonfmu_state(self.slave.dll)
+            except Exception:
+                pass
+            try:
+                self.slave.freeLibrary()
             except Exception:
                 pass
             self.slave = None
@@ -294,6 +302,28 @@ class FMUInstance(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r}, {self.model.path.name!r}, state={self.state!r})"
+
+
+def release_pythonfmu_state(dll) -> None:
+    """Drop a pythonfmu library's process-wide ``PyState`` now, not at the process's exit (a no-op for other FMUs).
+
+    pythonfmu 0.7's runtime keeps a global ``std::shared_ptr<PyState>`` and resets it from an
+    ``__attribute__((destructor))`` function (``onLibraryUnload``, which calls the exported
+    ``finalizePythonInterpreter``). A library that stays loaded until the process exits (the
+    first pythonfmu binary a process loads does: its C++ unique symbols keep it) has that
+    shared_ptr destroyed first, by the C++ exit handlers, and then reset by the destructor
+    function, which writes to the freed control block: valgrind shows the invalid access
+    in ``finalizePythonInterpreter`` from ``_dl_fini``, and about one process in forty aborted
+    later in ``free()`` ("corrupted double-linked list", SIGABRT, after all its work). Resetting
+    it here, after the instance is freed, leaves an empty shared_ptr for both to find; instances
+    still alive hold their own reference, and a new instance makes a new state.
+    """
+    try:
+        release = dll.finalizePythonInterpreter
+    except (AttributeError, ValueError):  # not a pythonfmu FMU
+        return
+    release.restype = None
+    release()
 
 
 def open_instance(model: ModelInfo, instance_name: str, unzip_dir: str | os.PathLike | None = None) -> FMUInstance:

@@ -22,11 +22,16 @@
 * ``ssd:Units`` defines every unit a connector names, with its SI base-unit
   exponents (``ssc:BaseUnit``, from the FMU's own ``UnitDefinitions``; a
   unit an FMU uses without defining it is left off its connector).
-* Enumerations are exported as enumerations: an ``ssc:Enumeration``
-  connector naming a type defined in ``ssd:Enumerations`` (the FMU's items),
-  and a parameter value as ``ssv:Enumeration`` with the item's name; the
-  importer maps it back to the item's value. A value that is no item of its
-  type is refused in one line.
+* The connectors are the variables a host needs: inputs, outputs and
+  parameters (no locals, no calculated parameters, no FMI 3 arrays, which
+  SSP 1.0 has no connector for). An enumeration variable is an
+  ``ssc:Integer`` connector and its parameter value an ``ssv:Integer`` (the
+  item's value), as FMI accesses it: libcosim aborts on an
+  ``ssc:Enumeration`` connector or an ``ssv:Enumeration`` value ("Don't know
+  how to handle Enumeration type!", its ssp_parser.cpp), so an archive with
+  them loads nowhere there. The types and their items are kept in
+  ``ssd:Enumerations`` for the reader. A value that is no item of its type is
+  refused in one line.
 
 **Model files inside the archive, relative to the archive.** A pythonfmu FMU
 receives a file parameter as a path string, so the archive cannot embed the
@@ -106,6 +111,11 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
     paths = resolve_fmu_paths(sc, fmu_dir=Path(fmu_dir) if fmu_dir else None)
     models = read_models(sc, paths)
     check_against_models(sc, models)
+    for c in sc.connections:  # SSP 1.0 connectors are scalars: an FMI 3 array (or its element) has none
+        for fmu, var, end in ((c.src_fmu, c.src_var, "from"), (c.dst_fmu, c.dst_var, "to")):
+            if models[fmu].lookup(var)[0].array:
+                raise WorkbenchError(f"{scenario_file}: {c.key}.{end}: a scalar variable (SSP 1.0 connectors are "
+                                     f"scalars), {fmu}.{var} is an FMI 3 array or an element of one")
 
     from fmpy import read_model_description
 
@@ -156,7 +166,7 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
             "name": spec.name, "source": source, "type": "application/x-fmu-sharedlibrary"})
         conns = ET.SubElement(comp, q("ssd:Connectors"))
         for v in model.variables:
-            if v.causality not in ("input", "output", "parameter") or v.kind not in KIND_TAG:
+            if v.causality not in ("input", "output", "parameter") or v.kind not in KIND_TAG or v.array:
                 continue
             c = ET.SubElement(conns, q("ssd:Connector"), {"name": v.name, "kind": v.causality})
             enum = _enumeration_type(md_vars.get(v.name), types)
@@ -165,7 +175,7 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
                 if enums.setdefault(enum.name, (items, fmu_path.name))[0] != items:
                     raise WorkbenchError(f"{scenario_file}: fmus.{spec.name}: enumeration type '{enum.name}' "
                                          f"with the items of {enums[enum.name][1]}, got other items in {fmu_path.name}")
-                ET.SubElement(c, q("ssc:Enumeration"), {"name": enum.name})
+                ET.SubElement(c, q("ssc:Integer"))  # as FMI accesses it; libcosim has no Enumeration connector
                 continue
             attrib = {}
             if v.kind == "real" and v.unit and defined.get(v.unit) is not None:
@@ -193,7 +203,7 @@ def export_ssp(scenario_file: str | Path, output: str | Path, *, fmu_dir: str | 
                         raise WorkbenchError(f"{scenario_file}: fmus.{spec.name}.parameters.{pname}: an item of "
                                              f"enumeration '{enum.name}' "
                                              f"({', '.join(f'{it.value} {it.name}' for it in enum.items)}), got {value!r}")
-                    ET.SubElement(e, q("ssv:Enumeration"), {"value": item, "name": enum.name})
+                    ET.SubElement(e, q("ssv:Integer"), {"value": str(int(value))})  # the item's value (see above)
                     continue
                 if pname in own_files:
                     src = own_files[pname]

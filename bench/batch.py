@@ -1,6 +1,7 @@
 """Benchmark of the paper's study: identification per seed and the runs, with 2 (or N) local workers.
 
-Prints figures; asserts nothing. Run: ``python bench/batch.py [--workers 2] [--only seed=0,1] [-o DIR]``.
+Prints figures; asserts nothing. Run: ``python bench/batch.py [--workers 2] [--only seed=0,1] [--sweep] [-o DIR]``
+(``--sweep``: the identification noise sweep, scenarios/paper/noise_sweep.toml, instead of the default study).
 Each worker count runs the whole study into a fresh folder (nothing reused:
 the identification runs are simulated, every seed identified and every run
 executed); the FMUs are built before the clock starts. Each phase (the
@@ -37,11 +38,12 @@ def main(argv: list[str] | None = None) -> int:
 
     from workbench.cli.batch import parse_only
     from workbench.fmu.builder import build_fmu
-    from workbench.study.study_run import StudyOptions, default_matrix, run_study
+    from workbench.study.study_run import StudyOptions, default_matrix, noise_sweep_matrix, run_study
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, nargs="+", default=[2])
     ap.add_argument("--only", action="append", default=[], metavar="AXIS=V1,V2", help="a selection of the matrix")
+    ap.add_argument("--sweep", action="store_true", help="the noise sweep instead of the default study")
     ap.add_argument("-o", "--output", default=None, help="keep the studies here (default: a temporary folder)")
     args = ap.parse_args(argv)
     print(calibration_line())
@@ -49,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
         build_fmu(name)
     root = Path(args.output) if args.output else Path(tempfile.mkdtemp(prefix="wb_bench_study_"))
     only = parse_only(args.only)
-    print(f"study matrix {default_matrix().name} with {only or 'every run'}")
+    matrix = noise_sweep_matrix() if args.sweep else default_matrix()
+    print(f"study matrix {matrix.parent.name}/{matrix.name} with {only or 'every run'}")
     for n in args.workers:
         out = root / f"workers{n}"
         shutil.rmtree(out, ignore_errors=True)
@@ -61,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
                 marks.append((time.perf_counter(), _cpu(), msg.split(":")[1].strip().split(" (")[0]))
 
         # the robustness section left out: bench/robustness.py times it
-        res = run_study(StudyOptions(output=out, workers=n, force=True, progress="off", only=only,
+        res = run_study(StudyOptions(output=out, matrix=matrix, workers=n, force=True, progress="off", only=only,
                                      robustness_draws=0), progress=phase)
         wall = time.perf_counter() - t0
         marks.append((t0 + wall, _cpu(), "end"))

@@ -231,10 +231,23 @@ class SDPOptions:
         to the size of the values.
     solver : str
         cvxpy solver name (an open one: ``CLARABEL``, else ``SCS``).
+    projection_margin : float
+        How far inside every constraint :func:`consistent_point` puts its
+        point (absolute: kg, kg m, kg m^2 on the pseudo-inertias' eigenvalues
+        and the mass bound, N, N s/m, kg on the drive parameters). A point on
+        the boundary is consistent, but its image is then the image of
+        consistent sets of no interior, and the check's interior-point solver
+        answers "infeasible" for it: Model 3 would fail :func:`sdp_check` by
+        rounding. 1e-6: the solver's point misses a constraint by up to
+        about 3e-7 on a 16 kg body (1e-8 relative, its tolerance), so a
+        smaller margin does not keep the point inside; 1e-6 is far below
+        any parameter's standard deviation (the smallest, a slider's J, is
+        about 1e-3 kg).
     """
 
     min_mass: float = 0.1
     tolerance: float = 1e-6
+    projection_margin: float = 1e-6
     solver: str = "CLARABEL"
 
 
@@ -307,18 +320,24 @@ class _SDP:
                       s[1, 1] + s[2, 2], -s[0, 1], -s[0, 2], s[0, 0] + s[2, 2], -s[1, 2], s[0, 0] + s[1, 1]]
         self.phi = cp.hstack(parts + [extra])
         beta = mapping @ self.phi
+        tied = [ties @ self.phi == 0] if ties is not None and len(ties) else []
         cons = [p >> 0 for p in self.blocks] + [p[3, 3] >= options.min_mass for p in self.blocks] + [extra >= 0]
-        if ties is not None and len(ties):
-            cons.append(ties @ self.phi == 0)
-        self.feasibility = cp.Problem(cp.Minimize(0), cons + [cp.multiply(self.keep_mask, beta - self.target) == 0])
-        self.projection = cp.Problem(cp.Minimize(cp.sum_squares(self.whiten @ beta - self.whiten_target)), cons)
+        self.feasibility = cp.Problem(cp.Minimize(0),
+                                      cons + tied + [cp.multiply(self.keep_mask, beta - self.target) == 0])
+        # the projection's point a margin inside (SDPOptions.projection_margin): its image passes the check
+        eps = options.projection_margin
+        inner = ([p >> eps * np.eye(4) for p in self.blocks] + [p[3, 3] >= options.min_mass + eps for p in self.blocks]
+                 + [extra >= eps])
+        self.projection = cp.Problem(cp.Minimize(cp.sum_squares(self.whiten @ beta - self.whiten_target)),
+                                     inner + tied)
 
 
 _CACHE: dict = {}
 
 
 def _compiled(mapping: np.ndarray, ties, options: SDPOptions) -> _SDP:
-    key = (mapping.tobytes(), None if ties is None else np.asarray(ties).tobytes(), options.min_mass)
+    key = (mapping.tobytes(), None if ties is None else np.asarray(ties).tobytes(), options.min_mass,
+           options.projection_margin)
     if key not in _CACHE:
         if len(_CACHE) >= 8:  # a few mappings (prototypes, simplifications) per process
             _CACHE.pop(next(iter(_CACHE)))

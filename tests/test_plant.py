@@ -233,6 +233,17 @@ def test_absurd_forces_fail_cleanly(p1):
     assert plant.step([130.0, 130.0, 130.0], 1e-3).t == pytest.approx(1e-3)
 
 
+def _stiff_pd_final_output(prototype, options: PlantOptions, steps: int = 300):
+    """The plant's output after ``steps`` 1 ms steps of a stiff PD loop around a 2 Hz motion of the legs."""
+    plant = Plant(prototype, options)
+    out = plant.reset()
+    g = prototype.geometry
+    for _ in range(steps):
+        qd = g.home + 0.04 * np.sin(2 * np.pi * 2.0 * out.t + np.array([0.0, 2.1, 4.2]))
+        out = plant.step(2.5e5 * (qd - out.q) - 2.5e4 * out.dq + 130.0, 1e-3)
+    return out
+
+
 @pytest.mark.parametrize("n", [1, 3])
 def test_kept_jacobian_gives_the_same_motion(n):
     """Keeping the Newton Jacobian across steps (the default) vs a new one every step: same motion.
@@ -244,15 +255,7 @@ def test_kept_jacobian_gives_the_same_motion(n):
     leave a factor of ~30.
     """
     p = load_prototype(n)
-    outs = []
-    for age in (1, 20):
-        plant = Plant(p, PlantOptions(jacobian_max_age=age))
-        out = plant.reset()
-        g = p.geometry
-        for _ in range(300):
-            qd = g.home + 0.04 * np.sin(2 * np.pi * 2.0 * out.t + np.array([0.0, 2.1, 4.2]))
-            out = plant.step(2.5e5 * (qd - out.q) - 2.5e4 * out.dq + 130.0, 1e-3)
-        outs.append(out)
+    outs = [_stiff_pd_final_output(p, PlantOptions(jacobian_max_age=age)) for age in (1, 20)]
     dq_err = np.abs(outs[0].q - outs[1].q).max()
     ddq_err = np.abs(outs[0].ddq - outs[1].ddq).max()
     print(f"\nprototype {n}: |dq| {dq_err:.2e} m, |dddq| {ddq_err:.2e} m/s^2")
@@ -269,15 +272,7 @@ def test_linear_solvers_give_the_same_motion(solver):
     in dq after 300 steps of a stiff PD loop (Prototype 3); the bounds leave a factor of ~30.
     """
     p = load_prototype(3)
-    outs = []
-    for name in ("EigenDense", solver):
-        plant = Plant(p, PlantOptions(linear_solver=name))
-        out = plant.reset()
-        g = p.geometry
-        for _ in range(300):
-            qd = g.home + 0.04 * np.sin(2 * np.pi * 2.0 * out.t + np.array([0.0, 2.1, 4.2]))
-            out = plant.step(2.5e5 * (qd - out.q) - 2.5e4 * out.dq + 130.0, 1e-3)
-        outs.append(out)
+    outs = [_stiff_pd_final_output(p, PlantOptions(linear_solver=name)) for name in ("EigenDense", solver)]
     q_err = np.abs(outs[0].q - outs[1].q).max()
     dq_err = np.abs(outs[0].dq - outs[1].dq).max()
     print(f"\n{solver}: |q| {q_err:.2e} m, |dq| {dq_err:.2e} m/s")

@@ -86,10 +86,21 @@ def _scenario(d: Path, fmu: Path, stop: float, name: str = "s.toml") -> Path:
     return p
 
 
+def _default_signals() -> None:
+    """In the command's process before it starts: the signals the tests send at their default dispositions.
+
+    The workbench leaves a signal alone that whoever started it ignores (nohup ignores SIGHUP; a
+    non-interactive shell starts its background jobs with SIGINT ignored), as Python does; a suite run
+    from such a shell or under nohup would otherwise hand the commands those ignored signals.
+    """
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, signal.SIG_DFL)
+
+
 def _start(args: list[str], tmp: Path, cwd: Path) -> subprocess.Popen:
     env = {**os.environ, "TMPDIR": str(tmp)}
     return subprocess.Popen([*_CMD, *args], cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_default_signals)
 
 
 def _wait_for_rows(tmp: Path, proc: subprocess.Popen, timeout: float = 60.0) -> None:

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from workbench.control.controller import Controller
 from workbench.control.spec import ControllerSpec
 from workbench.errors import FMUError
 from workbench.fmu.c_host import build_c_host
 from workbench.fmu.native_build import native_controller_source, write_native_controller
 from workbench.robot.kinematics import inverse_kinematics
 from workbench.robot.dynamic_model import true_model
+from controller_forces import fmu_forces, python_forces
 
 GAINS = {"pd": (2.5e5, 2.5e4), "pdplus": (2.5e5, 2.5e4), "computed_torque": (900.0, 60.0)}
 
@@ -33,34 +33,6 @@ def _inputs(proto, n=400):
     return np.hstack([q, dq, qd, dqd, ddqd])
 
 
-def _python_forces(spec, proto, u):
-    ctrl = Controller(spec, proto.geometry, proto)
-    return np.array([ctrl.torque(*(tuple(row[3 * k:3 * k + 3]) for k in range(5))) for row in u])
-
-
-def _fmpy_forces(path, u, params=None):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(path))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="native")
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    for name, value in (params or {}).items():
-        fmu.setReal([vr[name]], [value])
-    fmu.exitInitializationMode()
-    names = [f"{n}{i}" for n in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
-    out = []
-    for k, row in enumerate(u):
-        fmu.setReal([vr[n] for n in names], list(row))
-        fmu.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
-        out.append(fmu.getReal([vr["tau1"], vr["tau2"], vr["tau3"]]))
-    fmu.terminate()
-    fmu.freeInstance()
-    return np.array(out)
 
 
 @pytest.mark.parametrize("variant", ["pd", "pdplus", "computed_torque"])
@@ -74,8 +46,8 @@ def test_native_equals_python_controller(proto1, tmp_path, variant):
 
     assert validate_fmu(str(path)) == []
     u = _inputs(proto1)
-    want = _python_forces(spec, proto1, u)
-    got = _fmpy_forces(path, u)
+    want = python_forces(spec, proto1, u)
+    got = fmu_forces(path, u)
     assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
 
 
@@ -96,7 +68,7 @@ def test_native_runs_from_a_plain_c_host_without_python(proto1, tmp_path):
                           str(tmp_path / "out.csv")], capture_output=True, text=True, env={})
     assert run.returncode == 0, run.stderr
     got = np.loadtxt(tmp_path / "out.csv", delimiter=",")
-    want = _python_forces(spec, proto1, u)
+    want = python_forces(spec, proto1, u)
     assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
 
 

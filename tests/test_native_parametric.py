@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from workbench.control.controller import Controller
 from workbench.control.spec import ControllerSpec
 from workbench.fmu.native_build import native_controller_source, write_native_controller
 from workbench.fmu.native_folded import parametric_model
@@ -26,6 +25,7 @@ from workbench.robot.dynamic_model import load_model, true_model
 from workbench.robot.kinematics import inverse_kinematics
 from workbench.robot.prototype import load_prototype
 from workbench.study.robustness_study import draw_parameters
+from controller_forces import fmu_forces, python_forces
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models" / "identified" / "prototype2"
@@ -52,33 +52,6 @@ def _inputs(proto, n=300):
     return np.hstack([q, dq, qd, dqd, ddqd])
 
 
-def _python_forces(spec, proto, u):
-    ctrl = Controller(spec, proto.geometry, proto)
-    return np.array([ctrl.torque(*(tuple(row[3 * k:3 * k + 3]) for k in range(5))) for row in u])
-
-
-def _fmu_forces(path, u, params):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(path))
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="parametric")
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu.instantiate()
-    fmu.setupExperiment(startTime=0.0)
-    fmu.enterInitializationMode()
-    fmu.setReal([vr[k] for k in params], list(params.values()))
-    fmu.exitInitializationMode()
-    names = [f"{n}{i}" for n in ("q", "dq", "qd", "dqd", "ddqd") for i in (1, 2, 3)]
-    out = []
-    for k, row in enumerate(u):
-        fmu.setReal([vr[n] for n in names], list(row))
-        fmu.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
-        out.append(fmu.getReal([vr["tau1"], vr["tau2"], vr["tau3"]]))
-    fmu.terminate()
-    fmu.freeInstance()
-    return np.array(out)
 
 
 def _models(proto):
@@ -107,7 +80,7 @@ def test_parametric_native_equals_python_controller_bit_for_bit(proto2, tmp_path
                                    fold_model=True, parametric=True)
     u = _inputs(proto2)
     params = {f"theta_{k}": float(v) for k, v in zip(template.keys, values)}
-    assert_array_equal(_fmu_forces(path, u, params), _python_forces(spec, proto2, u))
+    assert_array_equal(fmu_forces(path, u, params), python_forces(spec, proto2, u))
 
 
 def test_draws_share_one_source_and_the_folded_form_does_not(proto2):

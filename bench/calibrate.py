@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-__all__ = ["reference_workloads_us", "calibration_line"]
+__all__ = ["reference_workloads_us", "calibration_line", "exudyn_note"]
 
 _BIG = np.arange(2_000_000, dtype=np.float64)  # 16 MB
 _IDX = np.random.default_rng(0).integers(0, _BIG.size, 200_000)
@@ -62,7 +62,19 @@ def calibration_line() -> str:
     """One line for a benchmark's header."""
     r = reference_workloads_us()
     return (f"reference workloads (bench/calibrate.py, CPU us, lower = faster machine right now): "
-            f"python {r['python']:.0f}, numpy {r['numpy']:.0f}, memory {r['memory']:.0f}")
+            f"python {r['python']:.0f}, numpy {r['numpy']:.0f}, memory {r['memory']:.0f}; {exudyn_note()}")
+
+
+def exudyn_note() -> str:
+    """Which of Exudyn's compiled modules the plant runs on (loaded in this process, or asked for by the environment)."""
+    import os
+
+    from workbench.plant.exudyn_import import EXUDYN_CHOICE_VARIABLE, exudyn_module
+
+    loaded = exudyn_module()
+    if loaded:
+        return f"Exudyn module {loaded}"
+    return f"Exudyn module: {os.environ.get(EXUDYN_CHOICE_VARIABLE, '') or 'fast'} ({EXUDYN_CHOICE_VARIABLE})"
 
 
 if __name__ == "__main__":

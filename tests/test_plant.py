@@ -5,7 +5,11 @@ import math
 import numpy as np
 import pytest
 
-import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
+from workbench.plant.exudyn_import import exudyn_module, load_exudyn
+
+# a required dependency: a broken install fails, it does not skip; imported as the plant imports it (the
+# fast module where the CPU has AVX2), so that the tests in this process run on the plant's default module
+load_exudyn()
 
 from workbench.errors import WorkbenchError, WorkspaceError
 from workbench.plant import Plant, PlantError, PlantInputError, PlantOptions
@@ -311,3 +315,46 @@ def test_leaving_the_stroke_names_the_slider(p1):
             plant.step([130.0, 2000.0, 130.0], 1e-3)  # slider 2 accelerates up; the others roughly hold
     with pytest.raises(WorkbenchError, match="slider 2 left its stroke"):
         plant.step([130.0, 130.0, 130.0], 1e-3)
+
+
+_WHICH_MODULE = ("from workbench.plant import Plant; from workbench.robot import load_prototype; "
+                 "from workbench.plant.exudyn_import import exudyn_module; "
+                 "Plant(load_prototype(1)).reset(); print(exudyn_module())")
+
+
+def _cpu_has_avx2() -> bool:
+    with open("/proc/cpuinfo") as f:
+        return any("avx2" in line.split() for line in f if line.startswith("flags"))
+
+
+@pytest.mark.parametrize("choice, expected", [("checked", "exudynCPP"), ("fast", None), ("", None)])
+def test_exudyn_module_choice(choice, expected):
+    # WORKBENCH_EXUDYN chooses Exudyn's compiled module in a process that has not imported it yet; the
+    # default is the fast one, which Exudyn itself loads only where the CPU reports AVX2
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "WORKBENCH_EXUDYN": choice}
+    env.pop("EXUDYN_MODULE", None)
+    proc = subprocess.run([sys.executable, "-c", _WHICH_MODULE], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    if expected is None:
+        expected = "exudynCPPfast" if _cpu_has_avx2() else "exudynCPP"
+    # the module's name is the only line: what Exudyn prints on import is not the caller's output
+    assert proc.stdout.splitlines() == [expected]
+
+
+def test_exudyn_module_of_this_process_and_a_bad_choice():
+    import os
+    import subprocess
+    import sys
+
+    # this process loaded Exudyn through load_exudyn at the top of this file, as its environment chose
+    checked = os.environ.get("WORKBENCH_EXUDYN", "").strip().lower() == "checked" or not _cpu_has_avx2()
+    assert exudyn_module() == ("exudynCPP" if checked else "exudynCPPfast")
+    env = {**os.environ, "WORKBENCH_EXUDYN": "quick"}
+    env.pop("EXUDYN_MODULE", None)
+    proc = subprocess.run([sys.executable, "-c", _WHICH_MODULE], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode != 0
+    assert "environment variable WORKBENCH_EXUDYN='quick': expected one of fast, checked" in proc.stderr

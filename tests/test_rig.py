@@ -11,7 +11,6 @@ Checks of issue 16 (each tolerance explained where it is used):
 
 from __future__ import annotations
 
-import functools
 import importlib.util
 import json
 import math
@@ -138,19 +137,70 @@ def _load_reference_module():
     return mod
 
 
+#: Runs the reference module's PD-driven runs for Prototypes 1-3 with the EXUdense linear solver and prints
+#: them as JSON: in a process of its own, because which Exudyn module a process uses is fixed at its first import.
+_REFERENCE_RUNS = """
+import functools, importlib.util, json, sys
+from workbench.plant import Plant, PlantOptions
+from workbench.plant.exudyn_import import exudyn_module
+from workbench.robot import load_prototype
+spec = importlib.util.spec_from_file_location("plant_reference", sys.argv[1])
+mod = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(mod)
+recorded = functools.partial(Plant, options=PlantOptions(linear_solver="EXUdense"))
+runs = {str(n): mod.run(recorded, load_prototype(n)) for n in (1, 2, 3)}
+print(json.dumps({"module": exudyn_module(), "runs": runs}))
+"""
+
+
+@pytest.fixture(scope="module")
+def reference_runs():
+    """The reference runs of today's rigid plant on each of Exudyn's modules: {"checked": ..., "fast": ...}."""
+    import os
+    import subprocess
+    import sys
+
+    out = {}
+    for choice in ("checked", "fast"):
+        env = {**os.environ, "WORKBENCH_EXUDYN": choice}
+        env.pop("EXUDYN_MODULE", None)
+        proc = subprocess.run([sys.executable, "-c", _REFERENCE_RUNS, str(ROOT / "tests" / "data" / "plant_reference.py")],
+                              capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        out[choice] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return out
+
+
 @pytest.mark.parametrize("n", [1, 2, 3])
-def test_rigid_plant_is_bit_identical_to_before_the_rig_options(n):
+def test_rigid_plant_is_bit_identical_to_before_the_rig_options(n, reference_runs):
     # tests/data/plant_reference.json was recorded with the plant of commit 79242ce (before the
     # elastic transmission and the ripple existed): without those options the model has the same
     # objects in the same order, so the same Exudyn build with the same solver settings must give the same
-    # floats, bit for bit. That plant solved its Newton steps with Exudyn's EXUdense; today's default
-    # linear solver (Eigen's dense LU) converges to the same solution to the Newton tolerance (~3e-13
-    # here), not bit for bit, so the comparison runs with the solver the file was recorded with
-    mod = _load_reference_module()
-    ref = json.loads(mod.FILE.read_text())
+    # floats, bit for bit. That plant solved its Newton steps with Exudyn's EXUdense in Exudyn's checked
+    # module (exudynCPP); today's default linear solver (Eigen's dense LU) converges to the same solution
+    # to the Newton tolerance (~3e-13 here), not bit for bit, and the plant's default module
+    # (exudynCPPfast, AVX2) rounds its vectorised sums differently; so the comparison runs with the solver
+    # and the module the file was recorded with (a process of its own, WORKBENCH_EXUDYN=checked)
+    ref = json.loads(_load_reference_module().FILE.read_text())
     assert ref["commit"] == "79242ce"
-    recorded = functools.partial(Plant, options=PlantOptions(linear_solver="EXUdense"))
-    assert mod.run(recorded, load_prototype(n)) == ref["runs"][str(n)]
+    assert reference_runs["checked"]["module"] == "exudynCPP"
+    assert reference_runs["checked"]["runs"][str(n)] == ref["runs"][str(n)]
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_fast_exudyn_module_agrees_with_the_checked_one_to_rounding(n, reference_runs):
+    # the same model and algorithms without range checks and with AVX2 (where the CPU reports it, as
+    # Exudyn decides; elsewhere both runs load exudynCPP and are equal): the 300 PD-driven steps agree to
+    # rounding that the feedback carries along, far below the Newton tolerance of the step (1e-8 relative
+    # on states of ~0.25 m and ~0.1 m/s); measured at most 1.1e-15 m in the sliders, 3.1e-13 m/s in their
+    # rates, 3e-15 in the pose
+    fast = reference_runs["fast"]
+    assert fast["module"] in ("exudynCPPfast", "exudynCPP")
+    a = np.array([[float.fromhex(x) for x in row] for row in fast["runs"][str(n)]])
+    b = np.array([[float.fromhex(x) for x in row] for row in reference_runs["checked"]["runs"][str(n)]])
+    np.testing.assert_allclose(a[:, 0:3], b[:, 0:3], rtol=0, atol=1e-12)  # q (m)
+    np.testing.assert_allclose(a[:, 3:6], b[:, 3:6], rtol=0, atol=1e-10)  # dq (m/s)
+    np.testing.assert_allclose(a[:, 6:], b[:, 6:], rtol=0, atol=1e-12)  # pose (m, rad)
 
 
 def test_elastic_rig_starts_at_rest_in_equilibrium(rig):

@@ -1,16 +1,62 @@
-"""The first import of Exudyn, made safe for any calling thread (see :func:`load_exudyn`)."""
+"""The first import of Exudyn: which of its two compiled modules, made safe for any calling thread.
+
+Exudyn ships two builds of its solver: ``exudynCPP``, for the baseline
+x86-64 instruction set and with range checks on every vector and matrix
+access, and ``exudynCPPfast``, without those checks and compiled for AVX2.
+The plant uses the fast one where the processor reports AVX2 (Exudyn falls
+back to the checked one otherwise): the same model and the same algorithms,
+about 10 % fewer instructions per plant step (``bench/instructions.py``,
+Prototype 3: 626 k to 566 k). The two agree to rounding, not bit for bit
+(vectorised sums are added in another order; over 300 PD-driven steps,
+tests/test_rig.py: at most 1.1e-15 m in the sliders and 3.1e-13 m/s in
+their rates, below the Newton tolerance of a step). The plant's model is
+unchanged, and a range error, which the checked build would raise, is a
+bug of the model, not of a user's input: the plant's inputs are checked in
+Python before they reach the solver.
+
+``WORKBENCH_EXUDYN=checked`` in the environment selects the checked build
+(to look for such a bug, or to compare); ``fast`` (or nothing) the fast one.
+Code that imports Exudyn itself before the plant does, or sets Exudyn's own
+``sys.exudynFast`` or ``EXUDYN_MODULE``, keeps its choice.
+:func:`exudyn_module` names the module that was loaded.
+"""
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import io
+import logging
+import os
 import sys
 import threading
 
-__all__ = ["load_exudyn"]
+__all__ = ["load_exudyn", "exudyn_module", "EXUDYN_CHOICE_VARIABLE", "EXUDYN_CHOICES"]
+
+#: The environment variable that chooses Exudyn's compiled module for the plant.
+EXUDYN_CHOICE_VARIABLE = "WORKBENCH_EXUDYN"
+#: What it may say: ``"fast"`` (the default: exudynCPPfast where the processor has AVX2) or ``"checked"`` (exudynCPP).
+EXUDYN_CHOICES = ("fast", "checked")
+
+
+def _wants_fast() -> bool:
+    """Whether this process asks Exudyn for its fast module (see the module's docstring)."""
+    from workbench.errors import WorkbenchError
+
+    choice = os.environ.get(EXUDYN_CHOICE_VARIABLE, "").strip().lower() or "fast"
+    if choice not in EXUDYN_CHOICES:
+        raise WorkbenchError(f"environment variable {EXUDYN_CHOICE_VARIABLE}={os.environ[EXUDYN_CHOICE_VARIABLE]!r}: "
+                             f"expected one of {', '.join(EXUDYN_CHOICES)}")
+    return choice == "fast"
 
 
 def load_exudyn():
     """Import Exudyn, the first time on a short-lived Python thread, and return the module.
+
+    The first time, the compiled module is chosen as the module's docstring
+    says, and what Exudyn prints on importing it (a line saying the fast
+    module has no range checks) goes to this module's logger at debug level
+    instead of the caller's standard output, which may be an FMU host's.
 
     Exudyn is a pybind11 extension. The first pybind11 extension imported in
     a process creates pybind11's shared "internals", and with them stores the
@@ -32,21 +78,38 @@ def load_exudyn():
     -------
     module
         The ``exudyn`` module.
+
+    Raises
+    ------
+    WorkbenchError
+        ``WORKBENCH_EXUDYN`` says something other than ``fast`` or ``checked``.
     """
     module = sys.modules.get("exudyn")
     if module is not None:
         return module
+    if not hasattr(sys, "exudynFast") and not os.environ.get("EXUDYN_MODULE", "").strip():
+        sys.exudynFast = _wants_fast()  # type: ignore[attr-defined]  # Exudyn's own switch, read on import
     failure: list[BaseException] = []
+    said = io.StringIO()
 
     def load() -> None:
         try:
-            importlib.import_module("exudyn")
+            with contextlib.redirect_stdout(said):
+                importlib.import_module("exudyn")
         except BaseException as exc:  # re-raised in the caller's thread
             failure.append(exc)
 
     worker = threading.Thread(target=load, name="workbench-exudyn-import", daemon=True)
     worker.start()
     worker.join()
+    if said.getvalue().strip():
+        logging.getLogger(__name__).debug("importing Exudyn: %s", said.getvalue().strip())
     if failure:
         raise failure[0]
     return sys.modules["exudyn"]
+
+
+def exudyn_module() -> str | None:
+    """The name of Exudyn's compiled module this process loaded (``"exudynCPPfast"`` or ``"exudynCPP"``), None before."""
+    module = sys.modules.get("exudyn")
+    return None if module is None else getattr(module, "_compiledModuleName", "exudynCPP")

@@ -195,3 +195,14 @@ def test_cli_reuse_without_data(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2
     assert "data file not found" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_simulation_worker_imports_neither_scipy_nor_cvxpy():
+    # a spawned simulation worker imports its initializer's module and its task's
+    # (workbench.experiments.worker, workbench.experiments.runs), neither of which needs scipy or cvxpy:
+    # importing them costs each worker ~0.25 s of CPU time at start-up, beside the runs (bench/identification.py)
+    from workbench.experiments.data import simulation_pool
+
+    with simulation_pool(1) as pool:
+        loaded = pool.submit(eval, "sorted(m for m in __import__('sys').modules if m.split('.')[0] in ('scipy', 'cvxpy'))")
+        assert loaded.result(timeout=120) == []

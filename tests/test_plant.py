@@ -5,18 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from workbench.plant.exudyn_import import exudyn_module, load_exudyn
-
-# a required dependency: a broken install fails, it does not skip; imported as the plant imports it (the
-# fast module where the CPU has AVX2), so that the tests in this process run on the plant's default module
-load_exudyn()
-
 from workbench.errors import WorkbenchError, WorkspaceError
 from workbench.plant import Plant, PlantError, PlantInputError, PlantOptions
 from workbench.robot import dynamics as dyn
 from workbench.robot import friction as fr
 from workbench.robot import kinematics as kin
 from workbench.robot import load_prototype
+from workbench.plant.exudyn_import import exudyn_module, load_exudyn
+
+# a required dependency: a broken install fails, it does not skip; imported as the plant imports it (the
+# fast module where the CPU has AVX2), so that the tests in this process run on the plant's default module
+load_exudyn()
 
 
 @pytest.fixture(scope="module")

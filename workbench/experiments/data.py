@@ -134,12 +134,15 @@ def simulation_pool(workers: int):
     """A pool of ``workers`` spawned processes for identification runs (and, in a study, the identifications).
 
     Spawned, so each starts clean; each ends without the C libraries'
-    finalisers (:func:`_end_without_finalizers`). Use it as a context manager.
+    finalisers (:func:`~workbench.experiments.worker.end_without_finalizers`, whose module
+    imports nothing else: a worker that only simulates does not import scipy). Use it as a context manager.
     """
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    return cf.ProcessPoolExecutor(max(1, workers), mp_context=mp.get_context("spawn"), initializer=_end_without_finalizers)
+    from workbench.experiments.worker import end_without_finalizers
+
+    return cf.ProcessPoolExecutor(max(1, workers), mp_context=mp.get_context("spawn"), initializer=end_without_finalizers)
 
 
 def submit_runs(pool, prototype: Prototype, trajs: dict[str, FourierTrajectory], xopts: ExperimentOptions) -> dict:
@@ -155,18 +158,6 @@ def _run_options(xopts: ExperimentOptions, k: int) -> ExperimentOptions:
     return replace(xopts, drive_stream=k + 1) if xopts.engine == "rig" else xopts
 
 
-def _end_without_finalizers() -> None:
-    """A simulation worker ends with ``os._exit`` once its interpreter has shut down its Python side.
-
-    pythonfmu 0.7's binary reads memory it already freed when the process's C
-    libraries are finalised (it aborts about one exit in ten to twenty, with
-    "corrupted double-linked list"); the worker's results are sent by then,
-    so skipping the C finalisers loses nothing and keeps the message away.
-    """
-    import atexit
-    import os
-
-    atexit.register(os._exit, 0)
 
 
 def load_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path) -> dict[str, Record]:

@@ -30,6 +30,7 @@ import logging
 import os
 import sys
 import threading
+from types import ModuleType
 
 __all__ = ["load_exudyn", "exudyn_module", "EXUDYN_CHOICE_VARIABLE", "EXUDYN_CHOICES"]
 
@@ -50,7 +51,7 @@ def _wants_fast() -> bool:
     return choice == "fast"
 
 
-def load_exudyn():
+def load_exudyn() -> ModuleType:
     """Import Exudyn, the first time on a short-lived Python thread, and return the module.
 
     The first time, the compiled module is chosen as the module's docstring
@@ -88,7 +89,7 @@ def load_exudyn():
     if module is not None:
         return module
     if not hasattr(sys, "exudynFast") and not os.environ.get("EXUDYN_MODULE", "").strip():
-        sys.exudynFast = _wants_fast()  # type: ignore[attr-defined]  # Exudyn's own switch, read on import
+        sys.exudynFast = _wants_fast()  # Exudyn's own switch, read on import
     failure: list[BaseException] = []
     said = io.StringIO()
 

@@ -89,7 +89,7 @@ def load_exudyn() -> ModuleType:
     if module is not None:
         return module
     if not hasattr(sys, "exudynFast") and not os.environ.get("EXUDYN_MODULE", "").strip():
-        sys.exudynFast = _wants_fast()  # Exudyn's own switch, read on import
+        setattr(sys, "exudynFast", _wants_fast())  # Exudyn's own switch (sys.exudynFast), read on its import
     failure: list[BaseException] = []
     said = io.StringIO()
 

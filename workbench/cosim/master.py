@@ -45,6 +45,7 @@ import numpy as np
 from workbench.cosim.check import check_against_models, expand_record, read_models
 from workbench.cosim.observers import Observer, ProgressObserver, observers_from_options, step_observers
 from workbench.cosim.run_result import RunResult, RunStatus
+from workbench.cosim.native_sweep import CALLS, CHUNK, native_sweep
 from workbench.cosim.plan import SignalPlan, build_plan, signal_count
 from workbench.cosim.scenario_types import Scenario, derived_seed, n_steps
 from workbench.cosim.steps import ALGORITHM_STEPS, Clock, get_outputs, put_inputs
@@ -144,6 +145,8 @@ class System:
         self.observers: list[Observer] = observers_from_options(options)
         self.signals: SignalPlan | None = None
         self.clock = Clock()
+        #: Which step loop ran (``"native"``: :mod:`workbench.cosim.native_sweep`, ``"python"``); set by :meth:`run`.
+        self.loop = "python"
 
     def n_signals(self) -> int:
         """Number of values in the signal vector (connection sources and recorded variables, arrays whole)."""
@@ -290,15 +293,31 @@ class System:
             self.clock.step = self.clock.io = 0.0
             for o in observers:
                 o.started(self)
+            sweep = native_sweep(plans, y, full, sc.algorithm)
+            self.loop = "native" if sweep is not None else "python"
             loop_start = pc()
-            for i in range(n):
-                step(plans, start + i * h, h, clock)
-                done = i + 1
-                if done % every == 0:
-                    copyto(row[filled], y)
-                    filled += 1
-                if done == next_call:
-                    next_call = _notify(stepping, done, start + done * h)
+            if sweep is not None:  # the same steps in C, CHUNK at a time (workbench.cosim.native_sweep)
+                progress = sweep.progress
+                try:
+                    while done < n:
+                        ok = sweep.run(done, min(n, next_call, done + CHUNK), start, h, full, every, filled)
+                        done, filled = progress.done, progress.filled
+                        clock.step += progress.step_time
+                        if not ok:
+                            _raise_failed_call(plans[progress.fmu], progress.call, progress.status, start + done * h, h)
+                        if done == next_call:
+                            next_call = _notify(stepping, done, start + done * h)
+                finally:  # a signal's KeyboardInterrupt may come between the C call's return and the counts' update
+                    done, filled = progress.done, progress.filled
+            else:
+                for i in range(n):
+                    step(plans, start + i * h, h, clock)
+                    done = i + 1
+                    if done % every == 0:
+                        copyto(row[filled], y)
+                        filled += 1
+                    if done == next_call:
+                        next_call = _notify(stepping, done, start + done * h)
         except TerminationRequest as req:
             status, termination = RunStatus.TERMINATED, req
             try:
@@ -355,7 +374,7 @@ class System:
             if rows_exact is not None else {},
             terminated_by=termination.instance.name if termination is not None else None,
             termination=str(termination) if termination is not None else None,
-            warnings=tuple(warnings),
+            warnings=tuple(warnings), loop=self.loop,
         )
 
     def final_discrete_outputs(self) -> dict[str, dict[str, Any]]:
@@ -403,6 +422,14 @@ class System:
         if self.own_unzip is not None:
             shutil.rmtree(self.own_unzip, ignore_errors=True)
             self.own_unzip = None
+
+
+def _raise_failed_call(p, call: int, status: int, t: float, h: float) -> None:
+    """Raise as the Python step functions do for the C loop's failing call (0 setReal, 1 doStep, 2 getReal)."""
+    if call == 1:
+        p.instance.check_step(status, t, h)
+    p.instance.check(status, CALLS[call])
+    raise AssertionError(f"the C step loop stopped at a call of status {status}")  # pragma: no cover (check raised)
 
 
 def _notify(stepping: list[Observer], done: int, t: float) -> int:

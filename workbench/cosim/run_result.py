@@ -82,6 +82,9 @@ class RunResult:
         Wall time inside the FMUs' get/set calls (only with ``MasterOptions.profile``).
     output : Path or None
         The folder ``results.csv`` and ``summary.json`` were written to, if any.
+    loop : str
+        Which step loop ran: ``"native"`` (C, :mod:`workbench.cosim.native_sweep`) or ``"python"``
+        (:mod:`workbench.cosim.steps`); the results are the same either way.
     summary : dict
         What ``summary.json`` holds (status, timings, eq. (16)'s ``rms_error_mm``
         when the scenario has metrics); computed on first use when not written.
@@ -106,6 +109,7 @@ class RunResult:
     exact: dict[str, np.ndarray] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     output: Path | None = None
+    loop: str = "python"
 
     def __post_init__(self) -> None:
         self.status = RunStatus(self.status)

@@ -14,6 +14,11 @@ on the real-signal path; what it calls is each plan's ``put``, ``step`` and
 doStep wall time to a :class:`Clock` (``RunResult.do_step_time_s``). The
 optional profile of the gets and sets is not in the step: :func:`timed_io`
 wraps the raw calls.
+
+Where every plan holds its raw calls unwrapped (FMI 2, reals only), the
+master runs :mod:`workbench.cosim.native_sweep` instead: these steps in C, the
+same calls with the same floats; these functions are the definition it is
+tested against, and the loop of every other run.
 """
 
 from __future__ import annotations

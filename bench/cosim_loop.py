@@ -156,6 +156,7 @@ def run_workbench(scenario_path: Path, stop: float | None, repeat: int) -> dict:
         "final": {n: float(best[n][-1]) for n in best.names[:4]},
         "rms_error_mm": _rms_mm(best),
         "implementations": (best.metrics or {}).get("implementations") or {},
+        "loop": best.loop,
         "scenario": sc,
     }
 
@@ -308,7 +309,9 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"    tracking RMS error (eq. 16): {wb['rms_error_mm']:.4g} mm")
                 ran = ", ".join(f"{k} {v}" for k, v in sorted(wb["implementations"].items()))
                 if ran:
-                    print(f"    FMUs that ran: {ran}")
+                    print(f"    FMUs that ran: {ran}; the master's step loop: {wb['loop']} (workbench/cosim/native_sweep.py)")
+                else:
+                    print(f"    the master's step loop: {wb['loop']} (workbench/cosim/native_sweep.py)")
         if not args.scenario and not args.no_robot:
             c = control_law_cost()
             print("\n== PD+ control law alone (in-process, no FMU), Prototype 3, one sample per call")

@@ -22,8 +22,10 @@ Rows:
   inclusive counts into the plant's doStep (pythonfmu's
   ``PySlaveInstance::Step``), of which Exudyn's solver and, inside it, the
   Jacobian policy's Python callback; the plant's get/set through pythonfmu;
-  the native FMUs' steps; and what is left, the master's share (its Python,
-  the ctypes calls, the signal vector). ``--native`` counts the loop with
+  the native FMUs' steps; and what is left, the master's share (its step
+  loop, the recording, the signal vector): once with the master's step loop
+  in C (``workbench/cosim/native_sweep.c``, the default) and once with its
+  Python loop (``WORKBENCH_MASTER_LOOP=python``). ``--native`` counts the loop with
   Python and with native FMUs, true model and Model 1, split the same way.
 
 Counting starts after the set-up (a small helper library, compiled here with
@@ -195,6 +197,7 @@ def main(argv=None) -> None:
     if shutil.which("valgrind") is None:
         raise SystemExit("bench/instructions.py: valgrind not found (Debian: apt install valgrind)")
 
+    from workbench.cosim.native_sweep import LOOP_VARIABLE
     from workbench.fmu.builder import build_fmu
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -223,11 +226,14 @@ def main(argv=None) -> None:
         sc = load_scenario(path)
         apply_implementations(sc)  # the native FMUs built here too
         steps = round(args.loop_seconds / sc.step)
-        out = tmp / "loop.out"
-        total = count_instructions(["loop", "--seconds", str(args.loop_seconds), "--scenario", str(path)], lib, out)
-        print(f"  full loop, PD+ P3 (true model), Gauss-Seidel, native trajectory + controller: whole step "
-              f"{total / steps / 1e3:9.1f} k")
-        split_rows(out, total, steps)
+        for loop in ("native", "python"):  # the master's step loop in C (the default), then its Python loop
+            out = tmp / f"loop-{loop}.out"
+            os.environ[LOOP_VARIABLE] = loop  # the counted child inherits it
+            total = count_instructions(["loop", "--seconds", str(args.loop_seconds), "--scenario", str(path)], lib, out)
+            print(f"  full loop, PD+ P3 (true model), Gauss-Seidel, native trajectory + controller, the master's "
+                  f"{'C' if loop == 'native' else 'Python'} step loop: whole step {total / steps / 1e3:9.1f} k")
+            split_rows(out, total, steps)
+        os.environ.pop(LOOP_VARIABLE)
 
 
 #: Functions whose inclusive counts split a step: (label, functions summed, top level?). pythonfmu's doStep
@@ -284,7 +290,7 @@ def split_rows(callgrind_out: Path, total: int, steps: int) -> None:
         if n:
             print(f"      {what:45s} {n / steps / 1e3:9.1f} k ({100 * n / total:5.1f} %)")
             rest -= n if top else 0
-    print(f"      {'the master (Python, ctypes calls), the rest':45s} {rest / steps / 1e3:9.1f} k ({100 * rest / total:5.1f} %)")
+    print(f"      {'the master (its step loop, recording), the rest':45s} {rest / steps / 1e3:9.1f} k ({100 * rest / total:5.1f} %)")
 
 
 if __name__ == "__main__":

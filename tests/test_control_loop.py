@@ -8,11 +8,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from cosim_testfmus import write
+from workbench.plant.exudyn_import import load_exudyn
+
+# a required dependency: a broken install fails, it does not skip; imported as the plant imports it
+# (its fast module where the CPU has AVX2), so that this process runs the plant's default module
+load_exudyn()
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "scenarios" / "examples"
 

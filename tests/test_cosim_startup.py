@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
@@ -30,6 +29,11 @@ from workbench.fmu.native_export import export_native_controller
 from workbench.fmu.portable_export import export_controller
 from workbench.robot import load_prototype
 from workbench.robot.dynamic_model import load_model, save_model, true_model
+from workbench.plant.exudyn_import import load_exudyn
+
+# a required dependency: a broken install fails, it does not skip; imported as the plant imports it
+# (its fast module where the CPU has AVX2), so that this process runs the plant's default module
+load_exudyn()
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAJECTORY = ROOT / "scenarios" / "trajectories" / "demo_slow.toml"

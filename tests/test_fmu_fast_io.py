@@ -79,8 +79,10 @@ def test_non_real_variables_keep_pythonfmus_errors():
 
 def test_lazy_outputs_are_current_when_read():
     """The plant slave's pose (computed only when read) is current in a read that mixes it with the sliders."""
-    import exudyn  # noqa: F401  (required: fails, never skips)
     from workbench.fmu.plant_slave import Plant3PRS
+    from workbench.plant.exudyn_import import load_exudyn
+
+    load_exudyn()  # required: fails, never skips
 
     s = Plant3PRS(instance_name="plant", resources="/tmp", visible=False)
     s.prototype = "1"

@@ -32,7 +32,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import cvxpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
@@ -40,6 +39,11 @@ import cvxpy  # noqa: F401  (a required dependency: a broken install fails, it d
 from workbench.experiments import runs
 from workbench.experiments.data import load_trajectories
 from workbench.experiments.pipeline import IdentificationOptions, identify_records
+from workbench.plant.exudyn_import import load_exudyn
+
+# a required dependency: a broken install fails, it does not skip; imported as the plant imports it
+# (its fast module where the CPU has AVX2), so that this process runs the plant's default module
+load_exudyn()
 
 TRAJECTORIES = ("ident_1", "ident_2")
 

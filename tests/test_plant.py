@@ -357,3 +357,30 @@ def test_exudyn_module_of_this_process_and_a_bad_choice():
     proc = subprocess.run([sys.executable, "-c", _WHICH_MODULE], capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode != 0
     assert "environment variable WORKBENCH_EXUDYN='quick': expected one of fast, checked" in proc.stderr
+
+
+_IMPORTED_FIRST = """
+import os, subprocess, sys
+import exudyn  # the caller's own import, before the plant: Exudyn's checked module
+from workbench.plant import Plant
+from workbench.robot import load_prototype
+Plant(load_prototype(1)).reset()
+child = subprocess.run([sys.executable, "-c", sys.argv[1]], capture_output=True, text=True)
+print(exudyn._compiledModuleName, os.environ.get("WORKBENCH_EXUDYN"), child.stdout.strip())
+"""
+
+
+def test_child_processes_load_the_module_this_process_runs():
+    # a program that imported Exudyn itself runs the checked module; its workers and isolated FMUs
+    # must too, or the same run would differ in the last bits between in-process and isolated modes
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    env.pop("WORKBENCH_EXUDYN", None)
+    env.pop("EXUDYN_MODULE", None)
+    proc = subprocess.run([sys.executable, "-c", _IMPORTED_FIRST, _WHICH_MODULE], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["exudynCPP", "checked", "exudynCPP"]

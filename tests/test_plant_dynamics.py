@@ -12,13 +12,17 @@ motion at the end of the step, with the step's constant force).
 import numpy as np
 import pytest
 
-import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
 from workbench.plant import Plant
 from workbench.robot import dynamics as dyn
 from workbench.robot import friction as fr
 from workbench.robot import kinematics as kin
 from workbench.robot import load_prototype
+from workbench.plant.exudyn_import import load_exudyn
+
+# a required dependency: a broken install fails, it does not skip; imported as the plant imports it
+# (its fast module where the CPU has AVX2), so that this process runs the plant's default module
+load_exudyn()
 
 
 def _drive(prototype, seconds=1.5, h=1e-3):

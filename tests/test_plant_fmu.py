@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-import exudyn  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import pythonfmu  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 import fmpy  # noqa: F401  (a required dependency: a broken install fails, it does not skip)
 
@@ -14,6 +13,11 @@ from fmpy.fmi2 import FMU2Slave
 
 from workbench.plant import Plant, PlantOptions
 from workbench.robot import load_prototype
+from workbench.plant.exudyn_import import load_exudyn
+
+# a required dependency: a broken install fails, it does not skip; imported as the plant imports it
+# (its fast module where the CPU has AVX2), so that this process runs the plant's default module
+load_exudyn()
 
 
 @pytest.fixture(scope="module")

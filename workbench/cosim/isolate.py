@@ -202,6 +202,15 @@ def warm_up(modules: list[str]) -> None:
     control laws again (about 2 s a run). Modules that fail to import are left out."""
     import importlib
 
+    if "exudyn" in modules and "exudyn" not in sys.modules:
+        # as the plant imports it: the same compiled module as the child chose (a plain import would
+        # load Exudyn's checked module, and the next children, forked from here, would run on it)
+        from workbench.plant.exudyn_import import load_exudyn
+
+        try:
+            load_exudyn()
+        except BaseException:  # noqa: BLE001 - not warmed; the child imports it itself
+            pass
     for name in sorted(modules, key=lambda n: n.count(".")):
         if name in sys.modules:
             continue

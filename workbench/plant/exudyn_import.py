@@ -17,8 +17,11 @@ Python before they reach the solver.
 ``WORKBENCH_EXUDYN=checked`` in the environment selects the checked build
 (to look for such a bug, or to compare); ``fast`` (or nothing) the fast one.
 Code that imports Exudyn itself before the plant does, or sets Exudyn's own
-``sys.exudynFast`` or ``EXUDYN_MODULE``, keeps its choice.
-:func:`exudyn_module` names the module that was loaded.
+``sys.exudynFast`` or ``EXUDYN_MODULE``, keeps its choice; the process then
+sets ``WORKBENCH_EXUDYN`` (where it is not set) to the module it runs, so that
+its child processes (simulation workers, isolated FMUs) load the same one and
+a run gives the same floats in every mode. :func:`exudyn_module` names the
+module that was loaded.
 """
 
 from __future__ import annotations
@@ -87,6 +90,7 @@ def load_exudyn() -> ModuleType:
     """
     module = sys.modules.get("exudyn")
     if module is not None:
+        _tell_children()
         return module
     if not hasattr(sys, "exudynFast") and not os.environ.get("EXUDYN_MODULE", "").strip():
         setattr(sys, "exudynFast", _wants_fast())  # Exudyn's own switch (sys.exudynFast), read on its import
@@ -107,7 +111,18 @@ def load_exudyn() -> ModuleType:
         logging.getLogger(__name__).debug("importing Exudyn: %s", said.getvalue().strip())
     if failure:
         raise failure[0]
+    _tell_children()
     return sys.modules["exudyn"]
+
+
+def _tell_children() -> None:
+    """Let this process's child processes load the module it loaded (unless the environment already says).
+
+    A plant in this process and plants in its workers and isolated FMUs then
+    run on the same module and give the same floats, also when the caller
+    imported Exudyn itself before the plant (which loads the checked module).
+    """
+    os.environ.setdefault(EXUDYN_CHOICE_VARIABLE, "fast" if exudyn_module() == "exudynCPPfast" else "checked")
 
 
 def exudyn_module() -> str | None:

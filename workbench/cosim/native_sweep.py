@@ -91,11 +91,11 @@ def sweep_library():
         if cc is not None:
             from workbench.robot.kernels import kernel_cache_dir
 
-            source = _SOURCE.read_text()
-            digest = hashlib.sha256("\0".join((source, cc, *_FLAGS)).encode()).hexdigest()[:24]
-            directory = kernel_cache_dir()
-            path = directory / f"native_sweep-{digest}.so"
             try:
+                source = _SOURCE.read_text()
+                digest = hashlib.sha256("\0".join((source, cc, *_FLAGS)).encode()).hexdigest()[:24]
+                directory = kernel_cache_dir()
+                path = directory / f"native_sweep-{digest}.so"
                 if not path.exists():
                     directory.mkdir(parents=True, exist_ok=True)
                     with tempfile.TemporaryDirectory(dir=directory) as tmp:

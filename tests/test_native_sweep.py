@@ -156,3 +156,40 @@ def test_a_plan_off_the_raw_path_runs_the_python_loop(tmp_path, monkeypatch, fau
     monkeypatch.delenv(LOOP_VARIABLE, raising=False)
     result = simulate_scenario(load_scenario(path), MasterOptions())
     assert result.status == "ok" and result.loop == "python"
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_an_isolated_run_takes_the_c_loop_with_its_watch_marks(tmp_path, monkeypatch, fmus, algorithm):
+    # in an isolated run's child the watch wrappers are taken apart and the C loop makes their marks;
+    # the results are those of the Python loop in the child
+    native, python = both_loops(monkeypatch, loop_file(tmp_path, fmus, ("C", "Py"), algorithm, 0.37, 0.011, 3),
+                                lambda loop: MasterOptions(isolate=True))
+    assert native.status == "ok" and native.steps == 500
+    assert_same(native, python)
+
+
+def test_a_hung_call_is_named_from_the_c_loops_marks(tmp_path, monkeypatch, fault_fmus, fmus):
+    # the fault FMU hangs in doStep from t = 0.1 s; the parent names the call from the watch block,
+    # which the C loop wrote before the call
+    path = write(tmp_path / "hang.toml", f"""
+        name = "hang"
+        stop = 0.5
+        step = 0.01
+        record = ["dahl.x", "f.y"]
+        [fmus.dahl]
+        fmu = "{fmus['CDahlquist']}"
+        [fmus.f]
+        fmu = "{fault_fmus['Fault']}"
+        parameters = {{ mode = 3, t_fault = 0.1 }}
+        [[connections]]
+        from = "dahl.x"
+        to = "f.u"
+    """)
+    out = {}
+    for loop in ("native", "python"):
+        monkeypatch.setenv(LOOP_VARIABLE, loop)
+        out[loop] = simulate_scenario(load_scenario(path), MasterOptions(isolate=True, timeout=3.0))
+    for r in out.values():
+        assert r.status == "failed" and "FMU 'f' (Fault.fmu): fmi2DoStep at t=0.1 s: no answer" in r.error, r.error
+    np.testing.assert_array_equal(out["native"].data, out["python"].data)
+    assert out["native"].error == out["python"].error

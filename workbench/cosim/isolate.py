@@ -112,7 +112,11 @@ def stop_requested() -> bool:
 
 
 class _Watch(Observer):
-    """The child's side of the watch block, an observer of the run: marks phases and wraps the plan's raw FMI calls."""
+    """The child's side of the watch block, an observer of the run: marks phases and wraps the plan's raw FMI calls.
+
+    Each wrapper carries ``watched``: the raw call, the block and the codes of the set, doStep and get,
+    from which :mod:`workbench.cosim.native_sweep` makes the same marks in its C step loop.
+    """
 
     def __init__(self, block: memoryview):
         self.m = block
@@ -145,6 +149,7 @@ class _Watch(Observer):
             _m[5] += 1.0
             return _s(t, h, flag)
 
+        stepw.watched = (step, m, (c_set, c_step, c_get))  # type: ignore[attr-defined]  # for native_sweep
         pl.step = stepw
         for attr, code in (("write", c_set), ("read", c_get)):
             fn = getattr(pl, attr)
@@ -157,6 +162,7 @@ class _Watch(Observer):
                 _m[5] += 1.0
                 return _f()
 
+            callw.watched = (fn, m, (c_set, c_step, c_get))  # type: ignore[attr-defined]
             setattr(pl, attr, callw)
 
 
@@ -254,7 +260,7 @@ def _child(system, watch_block: memoryview, fd: int, rows: np.ndarray) -> None:
         result = system.run(rows)
         fields = {k: getattr(result, k) for k in (
             "status", "error", "wall_time_s", "simulated_time_s", "real_time_factor", "steps", "do_step_time_s",
-            "loop_time_s", "io_time_s", "metrics", "terminated_by", "termination", "exact", "warnings")}
+            "loop_time_s", "io_time_s", "metrics", "terminated_by", "termination", "exact", "warnings", "loop")}
         fields["time"] = result.time
         if _WARM["enabled"]:
             fields["warm"] = _new_library_modules(before)

@@ -6,7 +6,8 @@
  * they go). wb_sweep_steps then does exactly what workbench/cosim/steps.py does in Python, call for
  * call and in the same order, for a range of steps, recording y every `every` steps, and stops at
  * the first call whose status is above fmi2Warning, saying which FMU, which call and which status:
- * the Python master then raises from there as its own step functions would.
+ * the Python master then raises from there as its own step functions would. In an isolated run's
+ * child it also writes the watch block before each call, as the Python loop's wrappers do.
  */
 
 #define _POSIX_C_SOURCE 199309L
@@ -53,25 +54,52 @@ static double wb_now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static int wb_put(const wb_fmu *f, const double *y)
+/* The isolated child's watch block (workbench/cosim/isolate.py): which call of which FMU runs now, at what
+ * time, and a counter of calls; written before each call, as the Python loop's wrappers do. NULL: none. */
+static void wb_mark(double *watch, const double *codes, int call, int k, double t)
 {
-    size_t k;
+    if (watch == NULL)
+        return;
+    watch[0] = codes[call];
+    watch[1] = (double)k;
+    if (call == 1)
+        watch[2] = t;
+    watch[5] += 1.0;
+}
+
+static int wb_put(const wb_fmu *f, const double *y, double *watch, const double *codes, int k)
+{
+    size_t i;
     if (f->set_real == NULL)
         return 0;
     if (f->gain != NULL) {
-        for (k = 0; k < f->n_in; k++)
-            f->u[k] = y[f->in_index[k]] * f->gain[k] + f->offset[k];
+        for (i = 0; i < f->n_in; i++)
+            f->u[i] = y[f->in_index[i]] * f->gain[i] + f->offset[i];
     } else {
-        for (k = 0; k < f->n_in; k++)
-            f->u[k] = y[f->in_index[k]];
+        for (i = 0; i < f->n_in; i++)
+            f->u[i] = y[f->in_index[i]];
     }
+    wb_mark(watch, codes, 0, k, 0.0);
     return f->set_real(f->component, f->in_vr, f->n_in, f->u);
 }
 
-static int wb_get(const wb_fmu *f)
+static int wb_step(const wb_fmu *f, double t, double h, double *watch, const double *codes, int k,
+                   wb_progress *progress)
+{
+    int st;
+    double t0;
+    wb_mark(watch, codes, 1, k, t);
+    t0 = wb_now();
+    st = f->do_step(f->component, t, h, 1);
+    progress->step_time += wb_now() - t0;
+    return st;
+}
+
+static int wb_get(const wb_fmu *f, double *watch, const double *codes, int k)
 {
     if (f->get_real == NULL)
         return 0;
+    wb_mark(watch, codes, 2, k, 0.0);
     return f->get_real(f->component, f->out_vr, f->n_out, f->out);
 }
 
@@ -85,47 +113,44 @@ static int wb_fail(wb_progress *p, int fmu, int call, int status)
 
 /* Steps first .. last - 1 (step i goes from start + i h). algorithm 0: Gauss-Seidel, 1: Jacobi.
  * After each completed step, when (done % every) == 0, y (ny values) is copied to rows[filled].
+ * watch: the watch block or NULL; codes: its codes of the set, the doStep and the get.
  * Returns 0, or 1 when a call returned a status above fmi2Warning (progress says which). */
 int wb_sweep_steps(int algorithm, int n_fmus, const wb_fmu *fmus, double start, double h, long first,
-                   long last, double *y, long ny, double *rows, long every, wb_progress *progress)
+                   long last, double *y, long ny, double *rows, long every, double *watch, const double *codes,
+                   wb_progress *progress)
 {
     long i;
     int k, st;
-    double t, t0;
+    double t;
     progress->fmu = -1;
     for (i = first; i < last; i++) {
         t = start + (double)i * h;
         if (algorithm == 0) {
             for (k = 0; k < n_fmus; k++) {
                 const wb_fmu *f = &fmus[k];
-                st = wb_put(f, y);
+                st = wb_put(f, y, watch, codes, k);
                 if (st > WB_WARNING)
                     return wb_fail(progress, k, 0, st);
-                t0 = wb_now();
-                st = f->do_step(f->component, t, h, 1);
-                progress->step_time += wb_now() - t0;
+                st = wb_step(f, t, h, watch, codes, k, progress);
                 if (st > WB_WARNING)
                     return wb_fail(progress, k, 1, st);
-                st = wb_get(f);
+                st = wb_get(f, watch, codes, k);
                 if (st > WB_WARNING)
                     return wb_fail(progress, k, 2, st);
             }
         } else {
             for (k = 0; k < n_fmus; k++) {
-                st = wb_put(&fmus[k], y);
+                st = wb_put(&fmus[k], y, watch, codes, k);
                 if (st > WB_WARNING)
                     return wb_fail(progress, k, 0, st);
             }
             for (k = 0; k < n_fmus; k++) {
-                const wb_fmu *f = &fmus[k];
-                t0 = wb_now();
-                st = f->do_step(f->component, t, h, 1);
-                progress->step_time += wb_now() - t0;
+                st = wb_step(&fmus[k], t, h, watch, codes, k, progress);
                 if (st > WB_WARNING)
                     return wb_fail(progress, k, 1, st);
             }
             for (k = 0; k < n_fmus; k++) {
-                st = wb_get(&fmus[k]);
+                st = wb_get(&fmus[k], watch, codes, k);
                 if (st > WB_WARNING)
                     return wb_fail(progress, k, 2, st);
             }

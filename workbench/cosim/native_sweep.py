@@ -17,8 +17,10 @@ are the same floats (the whole test suite runs on it; ``tests/test_native_sweep.
 compares both loops).
 
 A run uses it when every FMU is FMI 2 and its plan holds the raw calls of
-:class:`~workbench.fmi.raw.RawCalls2` unwrapped (no integer or boolean
-signals, no timing or watching wrapper of an observer, no FMI 3 arrays), a C
+:class:`~workbench.fmi.raw.RawCalls2` (no integer or boolean signals, no
+FMI 3 arrays, no timing wrapper of the profile; an isolated run's watch
+wrappers are taken apart, and the C loop writes the watch block before each
+call as they do, so that a hung call is named the same way), a C
 compiler is there (``$CC``, else ``cc``; the library is compiled once into
 ``$WORKBENCH_CACHE/kernels``) and ``WORKBENCH_MASTER_LOOP`` is not ``python``.
 Otherwise the Python loop runs, with the same results.
@@ -109,7 +111,7 @@ def sweep_library():
                     fn.restype = ctypes.c_int
                     fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                                    ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p,
-                                   ctypes.c_long, ctypes.POINTER(_Progress)]
+                                   ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Progress)]
             except (OSError, subprocess.SubprocessError):
                 fn = None
         _LIBRARY.append(fn)
@@ -122,6 +124,16 @@ def _address(fn) -> int | None:
         return ctypes.cast(fn, ctypes.c_void_p).value
     except (TypeError, ctypes.ArgumentError):
         return None
+
+
+def _unwatched(call, watch: list):
+    """The raw call inside an isolated child's watch wrapper (its block and codes appended to ``watch``); else ``call``."""
+    watched = getattr(call, "watched", None)
+    if watched is None:
+        return call
+    raw, block, codes = watched
+    watch.append((block, codes))
+    return raw
 
 
 def _raw_bound(call) -> tuple[int, int, ctypes.Array, int, int] | None:
@@ -145,8 +157,10 @@ class NativeSweep:
         (doStep wall time of the last call, s) and, after a failure, ``fmu``, ``call`` and ``status``.
     """
 
-    def __init__(self, fn, algorithm: int, fmus, keep: list, y: np.ndarray):
+    def __init__(self, fn, algorithm: int, fmus, keep: list, y: np.ndarray, watch: tuple[int, int] | None = None):
         self._fn, self._algorithm, self._fmus, self._keep, self._y = fn, algorithm, fmus, keep, y
+        self._watch: int | None = watch[0] if watch is not None else None
+        self._codes: int | None = watch[1] if watch is not None else None
         self.progress = _Progress()
         self._progress_ref = ctypes.byref(self.progress)
 
@@ -155,7 +169,8 @@ class NativeSweep:
         p = self.progress
         p.done, p.filled, p.step_time = first, filled, 0.0
         failed = self._fn(self._algorithm, len(self._fmus), self._fmus, start, h, first, last,
-                          self._y.ctypes.data, self._y.size, rows.ctypes.data, every, self._progress_ref)
+                          self._y.ctypes.data, self._y.size, rows.ctypes.data, every, self._watch, self._codes,
+                          self._progress_ref)
         return not failed
 
 
@@ -183,10 +198,11 @@ def native_sweep(plans: Sequence, y: np.ndarray, rows: np.ndarray, algorithm: st
     fmus = (_FMU * len(plans))()
     keep: list = [fmus]
     base = y.ctypes.data
+    watch: list = []
     for k, p in enumerate(plans):
         if p.slow_in or p.slow_out or not isinstance(p.instance.raw, RawCalls2):
             return None
-        step = p.step
+        step = _unwatched(p.step, watch)
         if not isinstance(step, functools.partial) or len(step.args) != 1:
             return None
         f = fmus[k]
@@ -194,7 +210,7 @@ def native_sweep(plans: Sequence, y: np.ndarray, rows: np.ndarray, algorithm: st
         if f.do_step is None:
             return None
         if p.write is not None:
-            raw = _raw_bound(p.write)
+            raw = _raw_bound(_unwatched(p.write, watch))
             g = p.gather
             if raw is None or g is None or raw[1] != f.component or raw[3] != g.idx.size:
                 return None
@@ -210,7 +226,7 @@ def native_sweep(plans: Sequence, y: np.ndarray, rows: np.ndarray, algorithm: st
         elif p.put is not None:
             return None
         if p.read is not None:
-            raw = _raw_bound(p.read)
+            raw = _raw_bound(_unwatched(p.read, watch))
             # the outputs' buffer must be the plan's slice of y (the bound reader writes there)
             if raw is None or raw[1] != f.component or not base <= raw[4] < base + y.nbytes:
                 return None
@@ -218,7 +234,20 @@ def native_sweep(plans: Sequence, y: np.ndarray, rows: np.ndarray, algorithm: st
             f.get_real, f.out_vr, f.n_out, f.out = raw[0], ctypes.cast(raw[2], ctypes.c_void_p).value, raw[3], raw[4]
         elif p.get is not None:
             return None
+    marks: tuple[int, int] | None = None
+    if watch:  # an isolated child: every call watched, through one block
+        calls = sum(1 + (p.write is not None) + (p.read is not None) for p in plans)
+        if len(watch) != calls or len({id(b) for b, _ in watch}) != 1 or len({c for _, c in watch}) != 1:
+            return None
+        mem, codes = watch[0]
+        try:
+            block = (ctypes.c_double * len(mem)).from_buffer(mem)
+        except (TypeError, ValueError):
+            return None
+        code_arr = (ctypes.c_double * 3)(*codes)
+        keep += [block, code_arr]
+        marks = (ctypes.addressof(block), ctypes.addressof(code_arr))
     fn = sweep_library()
     if fn is None:
         return None
-    return NativeSweep(fn, 0 if algorithm == "gauss-seidel" else 1, fmus, keep, y)
+    return NativeSweep(fn, 0 if algorithm == "gauss-seidel" else 1, fmus, keep, y, marks)

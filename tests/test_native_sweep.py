@@ -72,6 +72,24 @@ def loop_file(tmp_path, fmus, impl, algorithm, c, d, every, stop=0.5):
     """)
 
 
+def fault_file(tmp_path, fmus, fault_fmus, mode: int, t_fault: float):
+    """A Dahlquist FMU feeding the fault FMU, which from ``t_fault`` does what ``mode`` says (tests/cosim_faultfmus.py)."""
+    return write(tmp_path / f"fault{mode}.toml", f"""
+        name = "fault"
+        stop = 0.5
+        step = 0.01
+        record = ["dahl.x", "f.y"]
+        [fmus.dahl]
+        fmu = "{fmus['CDahlquist']}"
+        [fmus.f]
+        fmu = "{fault_fmus['Fault']}"
+        parameters = {{ mode = {mode}, t_fault = {t_fault} }}
+        [[connections]]
+        from = "dahl.x"
+        to = "f.u"
+    """)
+
+
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("impl", [("C", "C"), ("Py", "C"), ("C", "Py")], ids=["C-C", "Py-C", "C-Py"])
 @pytest.mark.parametrize("c, d, every", [(1.0, 0.0, 1), (0.37, 0.011, 3), (-1.3, 2.5e-3, 7)])
@@ -101,20 +119,7 @@ def test_observers_are_called_at_the_same_steps(tmp_path, monkeypatch, fmus):
 def test_a_failing_fmu_fails_both_loops_at_the_same_call(tmp_path, monkeypatch, fault_fmus, fmus):
     # the fault FMU's doStep returns fmi2Discard from t = 0.2 s without asking to end: a failed run
     # that keeps the rows before, with the same message
-    path = write(tmp_path / "fault.toml", f"""
-        name = "fault"
-        stop = 0.5
-        step = 0.01
-        record = ["dahl.x", "f.y"]
-        [fmus.dahl]
-        fmu = "{fmus['CDahlquist']}"
-        [fmus.f]
-        fmu = "{fault_fmus['Fault']}"
-        parameters = {{ mode = 6, t_fault = 0.2 }}
-        [[connections]]
-        from = "dahl.x"
-        to = "f.u"
-    """)
+    path = fault_file(tmp_path, fmus, fault_fmus, mode=6, t_fault=0.2)
     native, python = both_loops(monkeypatch, path)
     assert native.status == "failed" and "doStep" in native.error
     assert_same(native, python)
@@ -171,20 +176,7 @@ def test_an_isolated_run_takes_the_c_loop_with_its_watch_marks(tmp_path, monkeyp
 def test_a_hung_call_is_named_from_the_c_loops_marks(tmp_path, monkeypatch, fault_fmus, fmus):
     # the fault FMU hangs in doStep from t = 0.1 s; the parent names the call from the watch block,
     # which the C loop wrote before the call
-    path = write(tmp_path / "hang.toml", f"""
-        name = "hang"
-        stop = 0.5
-        step = 0.01
-        record = ["dahl.x", "f.y"]
-        [fmus.dahl]
-        fmu = "{fmus['CDahlquist']}"
-        [fmus.f]
-        fmu = "{fault_fmus['Fault']}"
-        parameters = {{ mode = 3, t_fault = 0.1 }}
-        [[connections]]
-        from = "dahl.x"
-        to = "f.u"
-    """)
+    path = fault_file(tmp_path, fmus, fault_fmus, mode=3, t_fault=0.1)
     out = {}
     for loop in ("native", "python"):
         monkeypatch.setenv(LOOP_VARIABLE, loop)

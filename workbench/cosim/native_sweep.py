@@ -22,7 +22,7 @@ FMI 3 arrays, no timing wrapper of the profile; an isolated run's watch
 wrappers are taken apart, and the C loop writes the watch block before each
 call as they do, so that a hung call is named the same way), a C
 compiler is there (``$CC``, else ``cc``; the library is compiled once into
-``$WORKBENCH_CACHE/kernels``) and ``WORKBENCH_MASTER_LOOP`` is not ``python``.
+the native kernels' cache, :func:`workbench.robot.kernels.compiled_library`) and ``WORKBENCH_MASTER_LOOP`` is not ``python``.
 Otherwise the Python loop runs, with the same results.
 
 Steps run in chunks of at most :data:`CHUNK` between returns to Python, so
@@ -34,11 +34,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import os
-import shutil
-import subprocess
-import tempfile
 import threading
 from pathlib import Path
 from typing import Sequence
@@ -55,7 +51,6 @@ LOOP_VARIABLE = "WORKBENCH_MASTER_LOOP"
 CALLS = ("setReal", "doStep", "getReal")
 
 _SOURCE = Path(__file__).with_name("native_sweep.c")
-_FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 _LOCK = threading.Lock()
 _LIBRARY: list = []  # [ctypes function or None], once per process
 
@@ -88,32 +83,19 @@ def sweep_library():
     with _LOCK:
         if _LIBRARY:
             return _LIBRARY[0]
-        fn = None
-        cc = shutil.which(os.environ.get("CC", "cc"))
-        if cc is not None:
-            from workbench.robot.kernels import kernel_cache_dir
+        from workbench.robot.kernels import compiled_library
 
-            try:
-                source = _SOURCE.read_text()
-                digest = hashlib.sha256("\0".join((source, cc, *_FLAGS)).encode()).hexdigest()[:24]
-                directory = kernel_cache_dir()
-                path = directory / f"native_sweep-{digest}.so"
-                if not path.exists():
-                    directory.mkdir(parents=True, exist_ok=True)
-                    with tempfile.TemporaryDirectory(dir=directory) as tmp:
-                        lib = Path(tmp) / "native_sweep.so"
-                        run = subprocess.run([cc, *_FLAGS, "-o", str(lib), str(_SOURCE)], capture_output=True,
-                                             text=True, timeout=300)
-                        if run.returncode == 0 and lib.exists():
-                            os.replace(lib, path)  # atomic: a parallel worker sees the whole file or none
-                if path.exists():
-                    fn = ctypes.CDLL(str(path)).wb_sweep_steps
-                    fn.restype = ctypes.c_int
-                    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
-                                   ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p,
-                                   ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Progress)]
-            except (OSError, subprocess.SubprocessError):
-                fn = None
+        fn = None
+        try:
+            path = compiled_library(_SOURCE.read_text(), "native_sweep")
+            if path is not None:
+                fn = ctypes.CDLL(str(path)).wb_sweep_steps
+                fn.restype = ctypes.c_int
+                fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                               ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p,
+                               ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Progress)]
+        except OSError:  # the source missing from an install, or a library that does not load
+            fn = None
         _LIBRARY.append(fn)
         return fn
 

@@ -50,7 +50,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["NativeKernel", "native_kernel", "compile_kernel", "native_enabled", "set_native", "kernel_cache_dir"]
+__all__ = ["NativeKernel", "native_kernel", "compile_kernel", "compiled_library", "native_enabled", "set_native",
+           "kernel_cache_dir"]
 
 _FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 _LOCK = threading.Lock()
@@ -172,8 +173,27 @@ def compile_kernel(source: str, name: str, n_inputs: int, n_outputs: int) -> Nat
     """
     if not native_enabled():
         return None
+    path = compiled_library(source, name, ("-lm",))
+    if path is None:
+        return None
+    try:
+        return _load(str(path), name, n_inputs, n_outputs)
+    except OSError:
+        return None
+
+
+def compiled_library(source: str, name: str, libraries: tuple[str, ...] = ()) -> Path | None:
+    """The shared library of C ``source`` in :func:`kernel_cache_dir`, compiled there on first use; None without it.
+
+    Keyed by a digest of the source, the compiler and its flags; compiled into a temporary
+    folder and moved into place atomically, so that parallel workers see the whole file or
+    none. None when no compiler is found or compiling fails (nothing is raised). Not gated
+    by :func:`native_enabled`: callers that need the switch check it themselves.
+    """
     cc = _compiler()
-    digest = hashlib.sha256("\0".join((source, cc, *_FLAGS)).encode()).hexdigest()[:24]
+    if cc is None:
+        return None
+    digest = hashlib.sha256("\0".join((source, cc, *_FLAGS, *libraries)).encode()).hexdigest()[:24]
     directory = kernel_cache_dir()
     path = directory / f"{name}-{digest}.so"
     with _LOCK:
@@ -184,14 +204,11 @@ def compile_kernel(source: str, name: str, n_inputs: int, n_outputs: int) -> Nat
                     src = Path(tmp) / f"{name}.c"
                     src.write_text(source)
                     lib = Path(tmp) / f"{name}.so"
-                    run = subprocess.run([cc, *_FLAGS, "-o", str(lib), str(src), "-lm"],
+                    run = subprocess.run([cc, *_FLAGS, "-o", str(lib), str(src), *libraries],
                                          capture_output=True, text=True, timeout=300)
                     if run.returncode != 0 or not lib.exists():
                         return None
                     os.replace(lib, path)  # atomic: a parallel worker sees the whole file or none
             except (OSError, subprocess.SubprocessError):
                 return None
-        try:
-            return _load(str(path), name, n_inputs, n_outputs)
-        except OSError:
-            return None
+    return path

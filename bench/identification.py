@@ -9,10 +9,11 @@ temporary folder, by default through the co-simulation engine with PD+
 (``--engine direct`` drives the plant from Python, ``--controller pd`` uses
 the cheaper PD loop; ``--prototype rig --engine rig``: the rig's loop and
 measurement chain). With 2 or more workers the runs go to a pool while this
-process prepares the identification (:func:`prepare_in_background`), as
-``workbench identify`` does. The machine is shared: the reference workloads of
+process prepares the identification and computes each record's equations as it
+arrives (:func:`workbench.experiments.job.simulate_and_identify`, what
+``workbench identify`` runs). The machine is shared: the reference workloads of
 ``bench/calibrate.py`` are printed before and after, and the CPU times beside
-the wall times (the runs per process, the workers' start-up, each stage).
+the wall times (the workers, this process, each stage), and when each record came in.
 """
 
 from __future__ import annotations
@@ -38,8 +39,9 @@ __all__ = ["main"]
 
 def main() -> None:
     """Print the simulation and identification times."""
-    from workbench.experiments.data import load_data, load_trajectories, private_fmus, simulate_data, simulation_pool, submit_runs
-    from workbench.experiments.pipeline import IdentificationOptions, identify_records, prepare_in_background
+    from workbench.experiments.data import load_data, simulate_data
+    from workbench.experiments.job import simulate_and_identify
+    from workbench.experiments.pipeline import IdentificationOptions, identify_records
     from workbench.robot.prototype import load_prototype
 
     os.environ.setdefault("WORKBENCH_NATIVE", "1")  # native kernels on, as the command line has them
@@ -58,63 +60,67 @@ def main() -> None:
     proto = load_prototype(args.prototype)
     opts = IdentificationOptions()
     opts = replace(opts, experiment=replace(opts.experiment, engine=args.engine, controller=args.controller))
-    with tempfile.TemporaryDirectory() as tmp:
-        if args.data:
-            t0 = time.perf_counter()
-            records = load_data(proto, opts, args.data)
-            print(f"loading the data: {time.perf_counter() - t0:.2f} s")
-        else:
-            t0, c0 = time.perf_counter(), time.process_time()
-            if args.workers > 1:  # as `workbench identify` does it: the runs in a pool, this process warms up
-                warm = prepare_in_background(proto, opts)
-                trajs = load_trajectories(opts, proto.geometry)
-                xopts = private_fmus(opts.experiment, tmp)
-                with simulation_pool(min(args.workers, len(trajs))) as pool:
-                    timed = {n: f.result() for n, f in submit_runs(pool, proto, trajs, xopts).items()}
-                warm.join()
-                records = {n: t.record for n, t in timed.items()}
-            else:
-                records, timed = simulate_data(proto, opts, tmp, workers=1), {}
-            sim = time.perf_counter() - t0
-            main_cpu = time.process_time() - c0
-            steps = sum(r.t.shape[0] for r in records.values())
-            how = {"cosim": f"engine, {args.controller}", "rig": f"the rig's loop and measurement chain, {args.controller}",
-                   "direct": "direct Plant, PD + feed-forward"}[args.engine]
-            print(f"data simulation ({how}; {len(records)} runs, {steps} steps, {args.workers} processes): {sim:.1f} s "
-                  f"({1e6 * sim / steps:.0f} us/step, real-time factor {steps * opts.experiment.step / sim:.2f})")
-            if timed:
-                kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-                runs_cpu = sum(t.cpu_time_s for t in timed.values())
-                per = {}
-                for t in timed.values():
-                    per[t.pid] = per.get(t.pid, 0.0) + t.cpu_time_s
-                print(f"  CPU time: the runs {runs_cpu:.2f} s ({1e6 * runs_cpu / steps:.0f} us/step; per process "
-                      + ", ".join(f"{v:.2f}" for v in sorted(per.values(), reverse=True))
-                      + f" s), the workers' start-up {kids.ru_utime + kids.ru_stime - runs_cpu:.2f} s, "
-                      f"this process meanwhile {main_cpu:.2f} s (the identification's preparation)")
-        stages: dict[str, list[float]] = {}
-        last = [time.perf_counter(), time.process_time(), "start"]
+    stages: dict[str, list[float]] = {}
+    last = [time.perf_counter(), time.process_time(), "start"]
 
-        def mark(msg):
-            now, cnow = time.perf_counter(), time.process_time()
-            key = last[2].split(":")[0]
-            wall_cpu = stages.setdefault(key, [0.0, 0.0])
-            wall_cpu[0] += now - last[0]
-            wall_cpu[1] += cnow - last[1]
-            last[:] = [now, cnow, msg]
+    def mark(msg):
+        now, cnow = time.perf_counter(), time.process_time()
+        key = last[2].split(":")[0]
+        wall_cpu = stages.setdefault(key, [0.0, 0.0])
+        wall_cpu[0] += now - last[0]
+        wall_cpu[1] += cnow - last[1]
+        last[:] = [now, cnow, msg]
 
+    arrived: dict[str, float] = {}
+    if args.data:
+        t0 = time.perf_counter()
+        records = load_data(proto, opts, args.data)
+        print(f"loading the data: {time.perf_counter() - t0:.2f} s")
         t0, c0 = time.perf_counter(), time.process_time()
+        last[:2] = [t0, c0]
         res = identify_records(proto, records, opts, progress=mark)
         mark("end")
         total, total_cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(f"identification of {proto.name} (data simulated): {total:.1f} s ({total_cpu:.2f} s CPU)")
-    if not args.data:
-        print(f"simulation, fit and reduction: {sim + total:.1f} s (target: at most 5 s on a quiet host)")
+        print(f"identification of {proto.name} (data loaded): {total:.2f} s ({total_cpu:.2f} s CPU)")
+    else:
+        t0, c0 = time.perf_counter(), time.process_time()
+
+        def arrive(name: str, fraction: float) -> None:
+            if fraction >= 1.0:
+                arrived[name] = time.perf_counter() - t0
+
+        if args.workers > 1:  # as `workbench identify` does it
+            run = simulate_and_identify(proto, opts, None, args.workers, on_simulation=arrive, on_step=mark)
+            records, res, sim = run.records, run.identification, run.simulation_time_s
+            total = run.identification_time_s
+        else:
+            records = simulate_data(proto, opts, None, progress=arrive, workers=1)
+            sim = time.perf_counter() - t0
+            last[:2] = [time.perf_counter(), time.process_time()]
+            res = identify_records(proto, records, opts, progress=mark)
+            total = time.perf_counter() - t0 - sim
+        mark("end")
+        main_cpu = time.process_time() - c0
+        kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+        steps = sum(r.t.shape[0] for r in records.values())
+        how = {"cosim": f"engine, {args.controller}", "rig": f"the rig's loop and measurement chain, {args.controller}",
+               "direct": "direct Plant, PD + feed-forward"}[args.engine]
+        print(f"data simulation ({how}; {len(records)} runs, {steps} steps, {args.workers} processes): {sim:.2f} s "
+              f"({1e6 * sim / steps:.0f} us/step, real-time factor {steps * opts.experiment.step / sim:.2f}), "
+              "each record's equations computed as it arrived")
+        print("  records in at " + ", ".join(f"{n} {t:.2f}" for n, t in arrived.items()) + " s")
+        if args.workers > 1:
+            print(f"  CPU time: the workers {kids.ru_utime + kids.ru_stime:.2f} s (start-up and runs; "
+                  f"{1e6 * (kids.ru_utime + kids.ru_stime) / steps:.0f} us/step), this process {main_cpu:.2f} s "
+                  "(the identification's preparation, the records' equations, the fit)")
+        print(f"identification of {proto.name} after the last record: {total:.2f} s")
+        print(f"simulation, fit and reduction: {sim + total:.2f} s (target: at most 5 s on a quiet host)")
     for k, (v, c) in stages.items():
         if k != "start":
-            print(f"  {k:<16s} {v:6.2f} s ({c:5.2f} s CPU)")
+            print(f"  {k:<26s} {v:6.2f} s ({c:5.2f} s CPU)")
     print(f"Model 1: {res.complete.size} parameters, held-out error {100 * res.validation_error[0]:.3f} %; "
-          f"Model 2: {res.reduced.size} parameters, {100 * res.validation_error[res.reduction.reduced_index]:.3f} %")
+          f"Model 2: {res.reduced.size if res.reduced is not None else 0} parameters, "
+          f"{100 * res.validation_error[res.reduction.reduced_index or 0]:.3f} %")
     print(calibration_line())
 
 

@@ -291,3 +291,35 @@ def test_identification_as_a_table_and_a_figure(noisy, tmp_path):
     sizes = [len(s.kept) for s in noisy.reduction.steps]
     assert list(lines[0].get_xdata()) == sizes
     np.testing.assert_array_equal(lines[0].get_ydata(), 100 * noisy.validation_error)
+
+
+def test_identified_as_the_records_arrive_is_identified_alike(proto1, ident_options):
+    """What ``workbench identify`` runs (:func:`simulate_and_identify`: the runs in two processes, this
+    one preparing beside them and computing each record's equations as it arrives) gives the models
+    :func:`identify_records` gives on the same records, bit for bit: the regressor is computed sample by
+    sample, so the records' equations computed apart and stacked are the stacked records' equations."""
+    from workbench.experiments.job import simulate_and_identify
+    from workbench.experiments.pipeline import record_equations
+
+    run = simulate_and_identify(proto1, ident_options, workers=2)
+    again = identify_records(proto1, run.records, ident_options)
+    for kind in ("complete", "reduced", "consistent"):
+        a, b = getattr(run.identification, kind), getattr(again, kind)
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert a.keys == b.keys
+            for field in ("values", "std", "covariance"):
+                np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=f"{kind}.{field}")
+    np.testing.assert_array_equal(run.identification.validation_error, again.validation_error)
+    np.testing.assert_array_equal(run.identification.validation_error_exact, again.validation_error_exact)
+    # and each record's equations are rows of the stacked regressor
+    eq = [record_equations(proto1, n, run.records[n], ident_options) for n in ident_options.trajectories]
+    from workbench.experiments.measurement import concatenate
+    from workbench.experiments.pipeline import SMOOTHING_VELOCITY
+    from workbench.identification.base import base_parameters
+    from workbench.robot import dynamics as dyn
+
+    s = concatenate([e.samples for e in eq])
+    base = base_parameters(proto1.geometry, ident_options.base, ident_options.simplify)
+    w = base.regressor(dyn.regressor(proto1.geometry, s.q, s.dq, s.ddq, smoothing_velocity=SMOOTHING_VELOCITY))
+    np.testing.assert_array_equal(np.concatenate([e.regressor for e in eq]), w)

@@ -206,3 +206,41 @@ def test_a_simulation_worker_imports_neither_scipy_nor_cvxpy():
     with simulation_pool(1) as pool:
         loaded = pool.submit(eval, "sorted(m for m in __import__('sys').modules if m.split('.')[0] in ('scipy', 'cvxpy'))")
         assert loaded.result(timeout=120) == []
+
+
+def test_simulate_data_work_beside_the_runs_and_records_as_they_arrive(proto1):
+    """``meanwhile`` runs in a thread once the runs are submitted; ``on_record`` gets every record, in this
+    thread, after ``meanwhile`` ended; the records are those of one process; a failing ``on_record``
+    stops the data and raises."""
+    import threading
+    import time
+
+    from workbench.experiments.data import simulate_data
+
+    opts = IdentificationOptions(trajectories=("ident_1", "ident_2"),
+                                 experiment=runs.ExperimentOptions(engine="direct", periods=0.05))
+    seen: list = []
+    side: dict = {}
+
+    def meanwhile():
+        time.sleep(3.0)  # longer than the three 0.5 s runs and the pool's start (~1.5 s): on_record must wait
+        side.update(thread=threading.current_thread().name, ended=time.perf_counter())
+
+    def on_record(name, record):
+        seen.append((name, time.perf_counter(), threading.current_thread() is threading.main_thread(), record))
+
+    records = simulate_data(proto1, opts, workers=2, meanwhile=meanwhile, on_record=on_record)
+    assert sorted(n for n, *_ in seen) == sorted(records) == ["ident_1", "ident_2", "ident_validation"]
+    assert side["thread"] != threading.main_thread().name
+    assert all(main and t >= side["ended"] for _, t, main, _ in seen)
+    assert all(rec is records[n] for n, _, _, rec in seen)
+    alone = simulate_data(proto1, opts, workers=1)
+    for n in records:
+        for field in ("t", "q", "dq", "ddq", "tau"):
+            np.testing.assert_array_equal(getattr(records[n], field), getattr(alone[n], field))
+
+    def failing(name, record):
+        raise IdentificationError(f"cannot take {name}")
+
+    with pytest.raises(IdentificationError, match="cannot take"):
+        simulate_data(proto1, opts, workers=2, on_record=failing)

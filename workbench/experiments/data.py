@@ -54,7 +54,9 @@ def load_trajectories(options: IdentificationOptions, geometry) -> dict[str, Fou
 
 
 def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir: str | Path | None = None,
-                  progress: Callable[[str, float], None] | None = None, workers: int = 1) -> dict[str, Record]:
+                  progress: Callable[[str, float], None] | None = None, workers: int = 1,
+                  meanwhile: Callable[[], None] | None = None,
+                  on_record: Callable[[str, Record], None] | None = None) -> dict[str, Record]:
     """Run every trajectory on the plant; write ``<data_dir>/<name>.npz`` when ``data_dir`` is given.
 
     In engine mode the FMUs are built (when outdated) once, then copied to a
@@ -64,6 +66,23 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     the runs are spread over that many processes (:func:`simulation_pool`,
     :func:`submit_runs`; the records are the same: the runs are deterministic
     and independent).
+
+    Parameters
+    ----------
+    progress : callable, optional
+        ``progress(name, fraction done)``.
+    workers : int
+        Processes for the runs; 1 runs them here, one after the other.
+    meanwhile : callable, optional
+        Work of this process that does not need the records (the
+        identification's preparation): with ``workers > 1`` it runs in a
+        thread started once the runs are submitted, so that the pool's
+        processes start first; otherwise before the runs. Its exceptions are
+        its own to report: one that escapes is logged at debug level.
+    on_record : callable, optional
+        ``on_record(name, record)``, in this thread, as each record arrives
+        (in the order the runs finish), after ``meanwhile`` has ended: a
+        caller processes the records while the last runs simulate.
     """
     import tempfile
 
@@ -80,21 +99,53 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
 
             with simulation_pool(min(workers, len(trajs))) as pool:
                 futures = submit_runs(pool, prototype, trajs, xopts)
-                for fut in cf.as_completed(futures.values()):
-                    name = next(n for n, f in futures.items() if f is fut)
-                    records[name] = fut.result().record
-                    if progress:
-                        progress(name, 1.0)
+                side = _start_beside(meanwhile)
+                try:
+                    for fut in cf.as_completed(futures.values()):
+                        name = next(n for n, f in futures.items() if f is fut)
+                        records[name] = fut.result().record
+                        if progress:
+                            progress(name, 1.0)
+                        if on_record:
+                            side.join()
+                            on_record(name, records[name])
+                except BaseException:
+                    for fut in futures.values():  # what has not started is not started; the pool waits for what runs
+                        fut.cancel()
+                    raise
+                finally:
+                    side.join()
             records = {name: records[name] for name in trajs}
         else:
+            if meanwhile:
+                _start_beside(meanwhile).join()
             for k, (name, traj) in enumerate(trajs.items()):
                 cb = (lambda f, n=name: progress(n, f)) if progress else None
                 records[name] = simulate(prototype, traj, _run_options(xopts, k), name=name, progress=cb)
                 if progress:
                     progress(name, 1.0)
+                if on_record:
+                    on_record(name, records[name])
     if data_dir is not None:
         save_records(records, data_dir)
     return records
+
+
+def _start_beside(work: Callable[[], None] | None):
+    """``work`` started in a daemon thread (a no-op one when there is none); the thread, to ``join()``."""
+    import logging
+    import threading
+
+    def run() -> None:
+        try:
+            if work is not None:
+                work()
+        except Exception as exc:  # the work's own caller meets it again where it is reported
+            logging.getLogger(__name__).debug("beside the runs: %s", exc)
+
+    thread = threading.Thread(target=run, name="beside-the-runs", daemon=True)
+    thread.start()
+    return thread
 
 
 def save_records(records: dict[str, Record], data_dir: str | Path) -> None:

@@ -17,15 +17,24 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
-from workbench.errors import IdentificationError
+from workbench.errors import IdentificationError, WorkbenchError
 from workbench.experiments.data import load_data, simulate_data
-from workbench.experiments.pipeline import Identification, IdentificationOptions, identify_records, prepare_in_background
+from workbench.experiments.measurement import Record
+from workbench.experiments.pipeline import (
+    Identification,
+    IdentificationOptions,
+    RecordEquations,
+    identify_records,
+    prepare_identification,
+    record_equations,
+)
 from workbench.experiments.identification_report import write_identification_report
 from workbench.identification.simplification import SimplificationOptions
 from workbench.robot.dynamic_model import save_model
-from workbench.robot.prototype import load_prototype, models_dir, prototype_path
+from workbench.robot.prototype import Prototype, load_prototype, models_dir, prototype_path
 
-__all__ = ["IdentifyJob", "IdentifiedPrototype", "identify_prototype", "is_rig_file"]
+__all__ = ["IdentifyJob", "IdentifiedPrototype", "SimulatedIdentification", "identify_prototype", "simulate_and_identify",
+           "is_rig_file"]
 
 
 @dataclass(frozen=True)
@@ -138,23 +147,92 @@ def identify_prototype(job: IdentifyJob, *, on_simulation: Callable[[str, float]
     proto = load_prototype(job.prototype)
     options = job.options()
     out = Path(job.output or f"identify-{proto.name}")
-    t0 = time.perf_counter()
     if job.reuse_data:
+        t0 = time.perf_counter()
         records = load_data(proto, options, out / "data")
+        t_sim = time.perf_counter() - t0
+        result = identify_records(proto, records, options, progress=on_step)
+        t_id = time.perf_counter() - t0 - t_sim
     else:
-        # with the runs in other processes, this one meanwhile does what the identification pays once
-        warm = prepare_in_background(proto, options) if job.workers > 1 else None
-        records = simulate_data(proto, options, out / "data", progress=on_simulation, workers=job.workers)
-        if warm is not None:
-            warm.join()
-    t_sim = time.perf_counter() - t0
-    result = identify_records(proto, records, options, progress=on_step)
-    t_id = time.perf_counter() - t0 - t_sim
+        run = simulate_and_identify(proto, options, out / "data", job.workers, on_simulation, on_step)
+        result, t_sim, t_id = run.identification, run.simulation_time_s, run.identification_time_s
     header = job.header()
     report = _write_models(result, out, header)
     if job.install:
         _write_models(result, models_dir() / "identified" / proto.name, header)
     return IdentifiedPrototype(result, out, report, t_sim, t_id)
+
+
+@dataclass(frozen=True)
+class SimulatedIdentification:
+    """What :func:`simulate_and_identify` returns.
+
+    Attributes
+    ----------
+    records : dict of str to Record
+        The runs' records, by trajectory name.
+    identification : Identification
+        Models 1, 2 and 3.
+    simulation_time_s : float
+        Wall time until the last record was in, its equations computed (those
+        of the others were computed while the last runs simulated).
+    identification_time_s : float
+        Wall time of the fit, the reduction and the checks that followed.
+    """
+
+    records: dict[str, Record]
+    identification: Identification
+    simulation_time_s: float
+    identification_time_s: float
+
+
+def simulate_and_identify(prototype: Prototype, options: IdentificationOptions = IdentificationOptions(),
+                          data_dir: str | Path | None = None, workers: int = 2,
+                          on_simulation: Callable[[str, float], None] | None = None,
+                          on_step: Callable[[str], None] | None = None) -> SimulatedIdentification:
+    """Simulate a prototype's identification runs and identify it, the work spread over the machine's cores.
+
+    With ``workers > 1`` the runs go to a pool of that many processes
+    (:func:`~workbench.experiments.data.simulate_data`); this process
+    meanwhile prepares the identification (imports, base parameters,
+    semidefinite programmes: :func:`~workbench.experiments.pipeline.prepare_identification`)
+    and computes each record's equations as the record arrives
+    (:func:`~workbench.experiments.pipeline.record_equations`), so that after
+    the last run only its own equations and the fit are left. The models are
+    the same bit for bit as :func:`~workbench.experiments.pipeline.identify_records`
+    on the same records (tested).
+
+    Parameters
+    ----------
+    prototype : Prototype
+    options : IdentificationOptions
+    data_dir : path, optional
+        Where the records are written (``<name>.npz``); not written without it.
+    workers : int
+        Processes for the runs.
+    on_simulation, on_step : callable, optional
+        As in :func:`identify_prototype`.
+
+    Raises
+    ------
+    IdentificationError
+        A run or the identification fails.
+    """
+    equations: dict[str, RecordEquations] = {}
+
+    def take(name: str, record: Record) -> None:
+        try:
+            equations[name] = record_equations(prototype, name, record, options)
+        except WorkbenchError:  # left for identify_records, which meets the record again and says what is wrong
+            pass
+
+    t0 = time.perf_counter()
+    prepare = (lambda: prepare_identification(prototype, options)) if workers > 1 else None
+    records = simulate_data(prototype, options, data_dir, progress=on_simulation, workers=workers, meanwhile=prepare,
+                            on_record=take)
+    t_sim = time.perf_counter() - t0
+    result = identify_records(prototype, records, options, progress=on_step, equations=equations)
+    return SimulatedIdentification(records, result, t_sim, time.perf_counter() - t0 - t_sim)
 
 
 def _write_models(result: Identification, folder: Path, header: str) -> Path:

@@ -67,8 +67,9 @@ __all__ = [
     "VALIDATION_TRAJECTORY",
     "IdentificationOptions",
     "Identification",
+    "RecordEquations",
+    "record_equations",
     "prepare_identification",
-    "prepare_in_background",
     "identify_records",
 ]
 
@@ -209,6 +210,71 @@ class Identification:
         return plot_fig8(self, ax)
 
 
+@dataclass(frozen=True)
+class RecordEquations:
+    """The equations one record gives the identification: its samples and their base regressor.
+
+    What :func:`identify_records` computes from each record before it fits.
+    A caller that gets the records one by one (the runs of a pool finishing)
+    computes each as it comes (:func:`record_equations`) and passes them in;
+    the models are the same bit for bit, since the regressor is computed
+    sample by sample (tested).
+
+    Attributes
+    ----------
+    name : str
+        The trajectory's name.
+    samples : Samples
+        The measured (or, noise-free, the exact filtered) samples.
+    regressor : ndarray, shape (N, 3, n_base)
+        Their base regressor.
+    exact, exact_regressor : Samples and ndarray, or None
+        The held-out trajectory only: the plant's exact samples and their
+        base regressor (the error against the true forces).
+    """
+
+    name: str
+    samples: Samples
+    regressor: np.ndarray
+    exact: Samples | None = None
+    exact_regressor: np.ndarray | None = None
+
+
+def record_equations(prototype: Prototype, name: str, record: Record,
+                     options: IdentificationOptions = IdentificationOptions()) -> RecordEquations:
+    """The equations of the record of trajectory ``name`` (one of ``options.trajectories`` or its validation).
+
+    Raises
+    ------
+    IdentificationError
+        A name the options do not list, a record of another prototype, or a
+        prototype without a measurement chain (measured data).
+    """
+    from threadpoolctl import threadpool_limits
+
+    if name in options.trajectories:
+        stream = options.trajectories.index(name)
+    elif name == options.validation:
+        stream = len(options.trajectories)
+    else:
+        raise IdentificationError(f"identification data: {name!r} is not one of the trajectories "
+                                  f"{', '.join((*options.trajectories, options.validation))}")
+    if record.meta.get("prototype") != prototype.name:
+        raise IdentificationError(f"identification data {name}: recorded on {record.meta.get('prototype')!r}, not {prototype.name!r}")
+    g = prototype.geometry
+    with threadpool_limits(limits=1, user_api="blas"):
+        base = base_parameters(g, options.base, options.simplify)
+
+        def rows(s: Samples) -> np.ndarray:
+            return base.regressor(dyn.regressor(g, s.q, s.dq, s.ddq, smoothing_velocity=SMOOTHING_VELOCITY))
+
+        samples = _samples(record, prototype, options, stream)
+        if name != options.validation:
+            return RecordEquations(name, samples, rows(samples))
+        exact = exact_samples(record, options.filter)
+        return RecordEquations(name, samples, rows(samples), exact, rows(exact))
+
+
 def _samples(record: Record, prototype: Prototype, options: IdentificationOptions, stream: int) -> Samples:
     if options.noise_free:
         return exact_samples(record, options.filter, filtered=True)
@@ -237,8 +303,9 @@ def prepare_identification(prototype: Prototype, options: IdentificationOptions 
     semidefinite programmes of the feasibility checks and the regressor of
     the mass-matrix check (about 1.5 s of CPU time together); nothing that
     depends on the data. A caller with the data still to simulate runs it
-    beside the simulation (a thread), so the identification that follows
-    starts warm; the results are the same either way.
+    beside the simulation (:func:`workbench.experiments.job.simulate_and_identify`:
+    a thread), so the identification that follows starts warm; the results
+    are the same either way.
     """
     import scipy.signal  # noqa: F401  (the measurements' filter)
     from threadpoolctl import threadpool_limits
@@ -249,30 +316,14 @@ def prepare_identification(prototype: Prototype, options: IdentificationOptions 
         least_rigid_body_eigenvalue(true_model(prototype), prototype.geometry, options.eigen_poses)
 
 
-def prepare_in_background(prototype: Prototype, options: IdentificationOptions = IdentificationOptions()):
-    """Start :func:`prepare_identification` in a thread; returns the thread (``join()`` it before identifying).
-
-    For a caller whose simulation runs in other processes. A failure in the
-    thread is left for :func:`identify_records` to meet and report (it is
-    only logged here, at debug level).
-    """
-    import logging
-    import threading
-
-    def run() -> None:
-        try:
-            prepare_identification(prototype, options)
-        except Exception as exc:  # the identification itself raises it where it is reported
-            logging.getLogger(__name__).debug("preparing the identification: %s", exc)
-
-    thread = threading.Thread(target=run, name="identification-prepare", daemon=True)
-    thread.start()
-    return thread
-
-
 def identify_records(prototype: Prototype, records: dict[str, Record], options: IdentificationOptions = IdentificationOptions(),
-             progress: Callable[[str], None] | None = None) -> Identification:
+             progress: Callable[[str], None] | None = None,
+             equations: dict[str, RecordEquations] | None = None) -> Identification:
     """Identify Model 1 and Model 2 from simulated records.
+
+    ``equations`` may hold the :func:`record_equations` of some records,
+    computed while the others were still simulating; the rest are computed
+    here. The models are the same either way.
 
     The linear algebra runs on one BLAS thread: its matrices (a few
     thousand rows by at most 29 columns, 79-column regressors) gain nothing
@@ -291,11 +342,11 @@ def identify_records(prototype: Prototype, records: dict[str, Record], options: 
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
-        return _identify_records(prototype, records, options, progress)
+        return _identify_records(prototype, records, options, progress, dict(equations or {}))
 
 
 def _identify_records(prototype: Prototype, records: dict[str, Record], options: IdentificationOptions,
-                      progress: Callable[[str], None] | None) -> Identification:
+                      progress: Callable[[str], None] | None, equations: dict[str, RecordEquations]) -> Identification:
     say = progress or (lambda msg: None)
     g = prototype.geometry
     for name in (*options.trajectories, options.validation):
@@ -305,16 +356,16 @@ def _identify_records(prototype: Prototype, records: dict[str, Record], options:
             raise IdentificationError(f"identification data {name}: recorded on {records[name].meta.get('prototype')!r}, not {prototype.name!r}")
     say("base parameters")
     base = base_parameters(g, options.base, options.simplify)
-    say("measurements")
-    ident = concatenate([_samples(records[n], prototype, options, k) for k, n in enumerate(options.trajectories)])
-    held = _samples(records[options.validation], prototype, options, len(options.trajectories))
-    held_exact = exact_samples(records[options.validation], options.filter)
+    say("measurements and regressor")
+    for n in (*options.trajectories, options.validation):
+        if n not in equations:
+            equations[n] = record_equations(prototype, n, records[n], options)
+    ident = concatenate([equations[n].samples for n in options.trajectories])
+    held, held_exact = equations[options.validation].samples, equations[options.validation].exact
     if ident.size * 3 < 2 * base.rank:
         raise IdentificationError(f"identification data: {ident.size} samples for {base.rank} base parameters; need at least {-(-2 * base.rank // 3)}")
-    say("regressor")
-    w = base.regressor(dyn.regressor(g, ident.q, ident.dq, ident.ddq, smoothing_velocity=SMOOTHING_VELOCITY))
-    w_val = base.regressor(dyn.regressor(g, held.q, held.dq, held.ddq, smoothing_velocity=SMOOTHING_VELOCITY))
-    w_val_x = base.regressor(dyn.regressor(g, held_exact.q, held_exact.dq, held_exact.ddq, smoothing_velocity=SMOOTHING_VELOCITY))
+    w = np.concatenate([equations[n].regressor for n in options.trajectories])
+    w_val, w_val_x = equations[options.validation].regressor, equations[options.validation].exact_regressor
     keys, combos = base.keys, base.combinations
 
     def check(kept, res) -> list[FeasibilityCheck]:

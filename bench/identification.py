@@ -22,7 +22,6 @@ import os
 import argparse
 import resource
 import sys
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path

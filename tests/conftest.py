@@ -35,6 +35,44 @@ def random_task_poses(n: int, seed: int = 0):
     return z, roll, pitch
 
 
+def pytest_configure(config):
+    """The test process ends without the C libraries' finalisers, with the session's exit status.
+
+    The tests load pythonfmu FMUs into this process; pythonfmu 0.7's binary
+    reads memory it already freed when the process's C libraries are
+    finalised, and the process then aborts after its last test ("corrupted
+    double-linked list", exit status 134: seen about one run in four of the
+    FMU tests). The simulation workers end the same way
+    (:func:`workbench.experiments.worker.end_without_finalizers`). Registered
+    here, first, the handler runs after every exit handler registered later
+    (pools, temporary folders, the modules the tests import); it flushes the
+    standard streams and the log handlers, then ends with the status pytest
+    returns (``session.exitstatus``, as the hooks left it).
+    """
+    import atexit
+    import logging
+    import sys
+
+    def end() -> None:
+        session = getattr(config, "_workbench_session", None)
+        if session is None:  # pytest ended before a session: let it exit its own way
+            return
+        status = int(session.exitstatus)
+        logging.shutdown()
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(status)
+
+    atexit.register(end)
+
+
+def pytest_sessionstart(session):
+    session.config._workbench_session = session
+
+
 def pytest_sessionfinish(session, exitstatus):
     """With ``WORKBENCH_NO_SKIPS=1`` (as ``.ci/run`` sets it) a skipped test fails the session.
 

@@ -352,3 +352,15 @@ def test_committed_models_have_a_positive_definite_mass_matrix(prototype):
         assert np.min(np.linalg.eigvalsh(reduced.mass_matrix(geometry, q))) > 0.0
     else:  # no Model 2: the committed Model 1 says why
         assert "no feasible set" in complete.provenance["reduction"]
+
+
+def test_the_checks_programmes_are_compiled_once(base1):
+    """Both semidefinite programmes are DPP, so cvxpy compiles each once (prepare_checks) and a check only
+    substitutes its parameters; a programme that is not DPP is compiled again at every check (about 70 ms
+    each: Prototype 3's loop runs ten)."""
+    from workbench.identification.reduction import SDPOptions, _compiled, prepare_checks
+
+    prepare_checks(base1.mapping, SDPOptions())
+    sdp = _compiled(np.asarray(base1.mapping, dtype=float), None, SDPOptions())
+    assert sdp.feasibility.is_dpp() and sdp.projection.is_dpp()
+    assert sdp.feasibility._cache.param_prog is not None and sdp.projection._cache.param_prog is not None

@@ -273,3 +273,61 @@ def test_controller_stays_python_when_its_report_outputs_are_used(tmp_path, reco
     chosen = apply_implementations(load_scenario(f))
     assert chosen.used["ctrl"] == ("native" if native else "python")
     assert native or "report output" in chosen.notes[0]
+
+
+def test_native_controller_found_again_by_its_index_in_another_process(tmp_path, monkeypatch):
+    """A process that generated a native controller leaves an index entry; a process that finds it takes
+    the FMU without tracing the laws again, and an edited workbench source misses it (the key holds the
+    digest of the sources)."""
+    import workbench.fmu.native_build as nb
+    from workbench.cosim import implementation as impl
+    from workbench.cosim.scenario_file import load_scenario
+    from workbench.fmu import builder
+
+    monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(impl, "_CONTROLLERS", {})
+    f = tmp_path / "s.toml"
+    f.write_text(f'extends = "{ROOT / "scenarios" / "paper" / "base.toml"}"\n'
+                 '[fmus.ctrl]\nimplementation = "native"\n[fmus.ctrl.parameters]\nprototype = "3"\n'
+                 f'model = "{ROOT / "models/identified/prototype3/complete.toml"}"\n')
+    first = impl.apply_implementations(load_scenario(f))
+    assert first.used["ctrl"] == "native"
+    target = Path(next(s.source for s in first.scenario.fmus if s.name == "ctrl"))
+    entries = list((tmp_path / "cache" / "native-fmus" / "index").iterdir())
+    assert len(entries) == 1 and entries[0].read_text().strip() == target.name
+
+    calls = []
+    real = nb.native_controller_source
+    monkeypatch.setattr(nb, "native_controller_source", lambda *a, **k: calls.append(1) or real(*a, **k))
+    monkeypatch.setattr(impl, "_CONTROLLERS", {})  # as a new process: nothing generated here yet
+    again = impl.apply_implementations(load_scenario(f))
+    assert Path(next(s.source for s in again.scenario.fmus if s.name == "ctrl")) == target and calls == []
+
+    monkeypatch.setattr(impl, "_CONTROLLERS", {})
+    monkeypatch.setattr(builder, "package_digest", lambda: "an edited workbench")
+    impl.apply_implementations(load_scenario(f))
+    assert calls == [1]  # generated again (the same source: the same FMU file, a second index entry)
+    assert len(list((tmp_path / "cache" / "native-fmus" / "index").iterdir())) == 2
+
+
+def test_the_python_fmus_carry_their_bytecode(fmu_dir):
+    """Every Python source in a built FMU's resources has its bytecode beside it, hash-checked (valid however
+    the FMU is unpacked; recompiled when the source is edited), so a process loading the FMU compiles nothing."""
+    import importlib.util
+    import sys
+    import zipfile
+
+    from workbench.fmu.builder import build_fmu
+
+    path = build_fmu("plant", fmu_dir)
+    with zipfile.ZipFile(path) as z:
+        names = set(z.namelist())
+        sources = sorted(n for n in names if n.startswith("resources/") and n.endswith(".py"))
+        assert len(sources) > 20  # the slave, the bundled workbench modules, pythonfmu's own
+        for src in sources:
+            pyc = importlib.util.cache_from_source(src)
+            assert pyc in names and sys.implementation.cache_tag in pyc, src
+            data = z.read(pyc)
+            assert data[:4] == importlib.util.MAGIC_NUMBER
+            assert int.from_bytes(data[4:8], "little") == 0b11, src  # hash-based, checked (PEP 552)
+            assert data[8:16] == importlib.util.source_hash(z.read(src)), src

@@ -43,6 +43,7 @@ import hashlib
 import logging
 import os
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 from workbench.cosim.scenario_types import FMUSpec, Scenario
 from workbench.errors import FMUError, WorkbenchError
@@ -97,6 +98,8 @@ def _uses_report_outputs(scenario: Scenario, name: str) -> str:
 
 
 #: The native controllers this process has generated, by what their source depends on (:func:`_controller_key`).
+#: Across processes, ``native-fmus/index/controller-<digest>`` names the FMU of a key (:func:`_key_digest`): a
+#: process that finds it does not trace and generate the source again (about 0.15 s of CPU time per process).
 _CONTROLLERS: dict = {}
 
 
@@ -105,6 +108,40 @@ def _controller_key(spec, template) -> tuple:
     laws = (spec.prototype.friction, spec.prototype.revolute_friction) if spec.friction == "prototype" else None
     return (spec.variant, spec.kp, spec.kd, spec.friction, template.kind, template.columns,
             float(template.smoothing_velocity), spec.prototype.geometry, laws)
+
+
+def _key_digest(key: tuple) -> str:
+    """A digest of a controller's key and of the workbench's sources that generate its code.
+
+    The key's values are pickled (exact: floats as their bits); the same key
+    and sources give the same digest in every process, and an edited source
+    (the laws, the tracer, the generator) another one.
+    """
+    import pickle
+
+    from workbench.fmu.builder import package_digest
+
+    return hashlib.sha256(pickle.dumps(key, protocol=4) + package_digest().encode()).hexdigest()[:32]
+
+
+def _indexed(index: Path) -> Path | None:
+    """The native FMU an index entry names, when both exist."""
+    try:
+        target = index.parent.parent / index.read_text().strip()
+    except OSError:
+        return None
+    return target if target.name and target.is_file() else None
+
+
+def _index(index: Path, target: Path) -> None:
+    """Write an index entry naming ``target`` (atomically; a cache that cannot be written is only slower)."""
+    try:
+        index.parent.mkdir(parents=True, exist_ok=True)
+        part = index.with_name(f".{index.name}.{os.getpid()}")
+        part.write_text(target.name + "\n")
+        part.replace(index)
+    except OSError as exc:
+        _LOG.debug("native controller index %s not written: %s", index, exc)
 
 
 def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
@@ -131,15 +168,19 @@ def _native_controller(spec: FMUSpec) -> tuple[FMUSpec | None, str]:
     key = (_controller_key(generic, template), native_cache_dir(), native_compiler())
     target = _CONTROLLERS.get(key)
     if target is None or not target.is_file():
-        gen = native_controller_source(generic, prototype.geometry, fold_model=True, parametric=True)
-        digest = hashlib.sha256((gen.c_source + "\0" + gen.model_description).encode()).hexdigest()[:16]
-        target = native_cache_dir() / f"controller-{digest}.fmu"
-        if not target.is_file():
-            target.parent.mkdir(parents=True, exist_ok=True)
-            part = target.with_name(f".{target.name}.{os.getpid()}")
-            write_native_controller(generic, prototype.geometry, part, compiler=native_compiler(), fold_model=True,
-                                    parametric=True)
-            part.replace(target)
+        index = native_cache_dir() / "index" / f"controller-{_key_digest(key)}"
+        target = _indexed(index)
+        if target is None:
+            gen = native_controller_source(generic, prototype.geometry, fold_model=True, parametric=True)
+            digest = hashlib.sha256((gen.c_source + "\0" + gen.model_description).encode()).hexdigest()[:16]
+            target = native_cache_dir() / f"controller-{digest}.fmu"
+            if not target.is_file():
+                target.parent.mkdir(parents=True, exist_ok=True)
+                part = target.with_name(f".{target.name}.{os.getpid()}")
+                write_native_controller(generic, prototype.geometry, part, compiler=native_compiler(), fold_model=True,
+                                        parametric=True)
+                part.replace(target)
+            _index(index, target)
         _CONTROLLERS[key] = target
     params = [(k, v) for k, v in spec.parameters if k.startswith(("Kp", "Kd"))]
     params += [("variant", cspec.variant), ("friction_compensation", "model" if friction_on else "none")]

@@ -361,11 +361,13 @@ def _identify_records(prototype: Prototype, records: dict[str, Record], options:
         if n not in equations:
             equations[n] = record_equations(prototype, n, records[n], options)
     ident = concatenate([equations[n].samples for n in options.trajectories])
-    held, held_exact = equations[options.validation].samples, equations[options.validation].exact
+    val = equations[options.validation]
+    assert val.exact is not None and val.exact_regressor is not None  # record_equations gives them to the held-out run
+    held, held_exact = val.samples, val.exact
     if ident.size * 3 < 2 * base.rank:
         raise IdentificationError(f"identification data: {ident.size} samples for {base.rank} base parameters; need at least {-(-2 * base.rank // 3)}")
     w = np.concatenate([equations[n].regressor for n in options.trajectories])
-    w_val, w_val_x = equations[options.validation].regressor, equations[options.validation].exact_regressor
+    w_val, w_val_x = val.regressor, val.exact_regressor
     keys, combos = base.keys, base.combinations
 
     def check(kept, res) -> list[FeasibilityCheck]:

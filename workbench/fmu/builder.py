@@ -24,6 +24,7 @@ To add an FMU, add one line to the registry block below::
 from __future__ import annotations
 
 import fcntl
+import functools
 import hashlib
 import logging
 import os
@@ -41,6 +42,7 @@ __all__ = [
     "register",
     "registry_names",
     "default_fmu_dir",
+    "package_digest",
     "source_hash",
     "build_fmu",
     "build_all",
@@ -150,13 +152,28 @@ def _entry(name: str) -> FMUEntry:
     return entry
 
 
+@functools.lru_cache(maxsize=None)
+def package_digest() -> str:
+    """SHA-256 over the workbench's own .py files (paths and contents), computed once per process.
+
+    What generated code depends on: a cache keyed by it (the native
+    controllers' index, :mod:`workbench.cosim.implementation`) misses when any
+    source changed.
+    """
+    h = hashlib.sha256()
+    for f in sorted(_PACKAGE_DIR.rglob("*.py")):
+        h.update(str(f.relative_to(_PACKAGE_DIR)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 def source_hash(name: str) -> str:
-    """SHA-256 over the FMU's script, project files, the workbench's .py files and pythonfmu's version."""
+    """SHA-256 over the FMU's script, project files, the workbench's .py files, pythonfmu's version and the
+    interpreter's bytecode tag (the FMU carries this interpreter's bytecode: :func:`_finish_archive`)."""
     entry = _entry(name)
     from importlib.metadata import version
 
     h = hashlib.sha256()
-    h.update(f"pythonfmu {version('pythonfmu')}\n".encode())
+    h.update(f"pythonfmu {version('pythonfmu')}\n{sys.implementation.cache_tag}\n".encode())
     files = [entry.script, *sorted(_PACKAGE_DIR.rglob("*.py")), *_carried_data()]
     for p in entry.project_files:
         files.extend(sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p])
@@ -247,7 +264,7 @@ def _build(entry, name: str, out: Path, target: Path, hash_file: Path, digest: s
                 raise FMUError(f"{entry.script}: {name}: a pythonfmu slave script that builds "
                                f"({lines[-1] if lines else 'pythonfmu build failed'})")
         _check_built(built, entry, name)
-        _document_host_needs(built, name)
+        _finish_archive(built, name)
         os.replace(built, target)  # atomic: a concurrent reader never sees half an FMU
     tmp_hash = hash_file.with_suffix(f".hash.{os.getpid()}")
     tmp_hash.write_text(digest + "\n")
@@ -320,15 +337,29 @@ def host_note(name: str) -> str:
             "itself need not be installed.")
 
 
-def _document_host_needs(path: Path, name: str) -> None:
-    """Write :func:`host_note` into the FMU's model description and ``documentation/index.html``, in place."""
+def _finish_archive(path: Path, name: str) -> None:
+    """Complete a built FMU in place: the host note and the bytecode of its Python sources.
+
+    :func:`host_note` goes into the model description and
+    ``documentation/index.html``. Every ``.py`` file of the resources gets its
+    bytecode beside it (``__pycache__/<name>.cpython-311.pyc``, this
+    interpreter's tag, checked against the source's hash: an edited source is
+    compiled again, and an unpacking that does not keep file times does not
+    invalidate it). pythonfmu leaves bytecode out, so every process that
+    loaded the FMU compiled its ~70 modules again: about 0.15 s of CPU time
+    per process (bench/identification.py's workers); another Python ignores
+    the files (their tag is not its own).
+    """
     import html
+    import importlib.util
+    import py_compile
     import xml.etree.ElementTree as ET
     import zipfile
 
     note = host_note(name)
     rewritten = path.with_suffix(".doc.fmu")
-    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as zout:
+    with (zipfile.ZipFile(path) as zin, zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as zout,
+          tempfile.TemporaryDirectory(prefix="wb_pyc_") as tmp):
         for item in zin.infolist():
             data = zin.read(item.filename)
             if item.filename == "modelDescription.xml":
@@ -337,6 +368,15 @@ def _document_host_needs(path: Path, name: str) -> None:
                 root.set("description", f"{text}. {note}" if text else note)
                 data = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
             zout.writestr(item, data)
+            if item.filename.startswith("resources/") and item.filename.endswith(".py"):
+                source, compiled = Path(tmp) / "module.py", Path(tmp) / "module.pyc"
+                source.write_bytes(data)
+                try:
+                    py_compile.compile(str(source), cfile=str(compiled), dfile=item.filename, doraise=True,
+                                       invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+                except py_compile.PyCompileError as exc:
+                    raise FMUError(f"{name}: {item.filename} does not compile ({exc.msg.strip()})") from None
+                zout.writestr(importlib.util.cache_from_source(item.filename), compiled.read_bytes())
         body = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(name)}</title></head>"
                 f"<body><h1>{html.escape(name)}: the 3-PRS workbench's FMU</h1><p>{html.escape(note)}</p>"
                 "</body></html>\n")

@@ -37,6 +37,7 @@ matrix ``M - diag(J)`` is positive definite at every pose.
 
 from __future__ import annotations
 
+import logging
 import warnings
 from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
@@ -298,6 +299,11 @@ class _SDP:
     * ``feasibility``: no objective; the kept rows equal their targets
       (``keep_mask``), the removed rows are free. Feasibility in the
       paper's sense, cheap (a pure feasibility problem).
+
+    Both are DPP (disciplined parametrised programmes: every product has a
+    parameter-free side), so cvxpy compiles each once and a solve only
+    substitutes the parameters: about 5 ms a check instead of the 70 ms a
+    new compilation costs (Prototype 3's loop runs ten).
     * ``projection``: every row free, the Mahalanobis distance of the image
       from the estimate minimised (``whiten``: the estimate's precision):
       the consistent point that loses the least fit to the data (Model 3).
@@ -307,7 +313,7 @@ class _SDP:
         import cvxpy as cp
 
         r = mapping.shape[0]
-        self.target = cp.Parameter(r)
+        self.target = cp.Parameter(r)  # keep_mask * the kept values: a product of parameters is not DPP
         self.keep_mask = cp.Parameter(r, nonneg=True)
         self.whiten = cp.Parameter((r, r))  # L^T with L L^T the estimate's precision
         self.whiten_target = cp.Parameter(r)  # L^T @ target
@@ -323,7 +329,7 @@ class _SDP:
         tied = [ties @ self.phi == 0] if ties is not None and len(ties) else []
         cons = [p >> 0 for p in self.blocks] + [p[3, 3] >= options.min_mass for p in self.blocks] + [extra >= 0]
         self.feasibility = cp.Problem(cp.Minimize(0),
-                                      cons + tied + [cp.multiply(self.keep_mask, beta - self.target) == 0])
+                                      cons + tied + [cp.multiply(self.keep_mask, beta) == self.target])
         # the projection's point a margin inside (SDPOptions.projection_margin): its image passes the check
         eps = options.projection_margin
         inner = ([p >> eps * np.eye(4) for p in self.blocks] + [p[3, 3] >= options.min_mass + eps for p in self.blocks]
@@ -332,6 +338,7 @@ class _SDP:
                                      inner + tied)
 
 
+_log = logging.getLogger(__name__)
 _CACHE: dict = {}
 
 
@@ -346,8 +353,25 @@ def _compiled(mapping: np.ndarray, ties, options: SDPOptions) -> _SDP:
 
 
 def prepare_checks(mapping: np.ndarray, options: SDPOptions = SDPOptions(), ties: np.ndarray | None = None) -> None:
-    """Import cvxpy and build the semidefinite programmes of ``mapping`` now (kept per process for the checks)."""
-    _compiled(np.asarray(mapping, dtype=float), ties, options)
+    """Import cvxpy, build the semidefinite programmes of ``mapping`` and compile them for the solver now.
+
+    Kept per process for the checks: a check then only substitutes its
+    parameters (the compilation, about 0.1 s per programme, is paid here,
+    where :func:`workbench.experiments.job.simulate_and_identify` runs it
+    beside the simulation). Nothing is solved; the checks' answers do not
+    depend on it.
+    """
+    mapping = np.asarray(mapping, dtype=float)
+    sdp = _compiled(mapping, ties, options)
+    r = mapping.shape[0]
+    if sdp.target.value is None:  # the parameters' values only shape nothing: compilation needs some
+        sdp.target.value, sdp.keep_mask.value = np.zeros(r), np.zeros(r)
+        sdp.whiten.value, sdp.whiten_target.value = np.eye(r), np.zeros(r)
+    for problem in (sdp.feasibility, sdp.projection):
+        try:
+            problem.get_problem_data(options.solver)
+        except Exception as exc:  # noqa: BLE001  (a solver missing here is met again, and reported, by the check)
+            _log.debug("compiling the semidefinite programme for %s: %s", options.solver, exc)
 
 
 def _verify(phi: np.ndarray, mapping: np.ndarray, ties, kept, values, options: SDPOptions) -> list[str]:
@@ -442,7 +466,7 @@ def sdp_check(
     kept = np.asarray(list(kept), dtype=int)
     values = np.asarray(values, dtype=float)
     target = np.zeros(r)
-    target[kept] = values
+    target[kept] = values  # keep_mask * values: zero on the removed rows
     mask = np.zeros(r)
     mask[kept] = 1.0
     sdp.target.value, sdp.keep_mask.value = target, mask

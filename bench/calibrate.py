@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-__all__ = ["reference_workloads_us", "calibration_line", "exudyn_note"]
+__all__ = ["reference_workloads_us", "calibration_line", "exudyn_note", "bytecode_note"]
 
 _BIG = np.arange(2_000_000, dtype=np.float64)  # 16 MB
 _IDX = np.random.default_rng(0).integers(0, _BIG.size, 200_000)
@@ -62,7 +62,28 @@ def calibration_line() -> str:
     """One line for a benchmark's header."""
     r = reference_workloads_us()
     return (f"reference workloads (bench/calibrate.py, CPU us, lower = faster machine right now): "
-            f"python {r['python']:.0f}, numpy {r['numpy']:.0f}, memory {r['memory']:.0f}; {exudyn_note()}")
+            f"python {r['python']:.0f}, numpy {r['numpy']:.0f}, memory {r['memory']:.0f}; {exudyn_note()}"
+            f"{bytecode_note()}")
+
+
+def bytecode_note() -> str:
+    """A warning when the workbench's modules have no cached bytecode and none will be written.
+
+    With ``PYTHONDONTWRITEBYTECODE`` set and no ``__pycache__`` beside the
+    sources, every process a benchmark starts (the simulation workers, the
+    isolated runs) compiles the workbench's ~150 modules again: about 0.15 s
+    of CPU time each, which a user's installation does not pay.
+    """
+    import sys
+    from pathlib import Path
+
+    import workbench
+
+    root = Path(workbench.__file__).resolve().parent
+    if sys.flags.dont_write_bytecode and not any(root.glob("__pycache__/*.pyc")):
+        return ("; no cached bytecode (PYTHONDONTWRITEBYTECODE is set): every process compiles the workbench's "
+                "modules, unset it for a user's figures")
+    return ""
 
 
 def exudyn_note() -> str:

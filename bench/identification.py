@@ -90,7 +90,7 @@ def main() -> None:
 
         import workbench.experiments.job as job
 
-        split = {"preparation": 0.0, "records' equations": 0.0}
+        split = {"preparation": 0.0, "records' equations": 0.0, "fit beside the held-out run": 0.0}
 
         def timed(fn, key):  # this process's CPU time in each part (the thread's own, not the workers')
             def call(*a, **k):
@@ -103,6 +103,7 @@ def main() -> None:
 
         job.prepare_identification = timed(job.prepare_identification, "preparation")
         job.record_equations = timed(job.record_equations, "records' equations")
+        job.fit_equations = timed(job.fit_equations, "fit beside the held-out run")
         if args.workers > 1:  # as `workbench identify` does it
             run = simulate_and_identify(proto, opts, None, args.workers, on_simulation=arrive, on_step=mark)
             records, res, sim = run.records, run.identification, run.simulation_time_s
@@ -126,7 +127,7 @@ def main() -> None:
         if args.workers > 1:
             print(f"  CPU time: the workers {kids.ru_utime + kids.ru_stime:.2f} s (start-up and runs; "
                   f"{1e6 * (kids.ru_utime + kids.ru_stime) / steps:.0f} us/step), this process {main_cpu:.2f} s ("
-                  + ", ".join(f"{k} {v:.2f} s" for k, v in split.items()) + ", the fit and the pool's traffic)")
+                  + ", ".join(f"{k} {v:.2f} s" for k, v in split.items()) + ", the rest and the pool's traffic)")
         print(f"identification of {proto.name} after the last record: {total:.2f} s")
         print(f"simulation, fit and reduction: {sim + total:.2f} s (target: at most 5 s on a quiet host)")
     for k, (v, c) in stages.items():

@@ -293,27 +293,33 @@ def test_identification_as_a_table_and_a_figure(noisy, tmp_path):
     np.testing.assert_array_equal(lines[0].get_ydata(), 100 * noisy.validation_error)
 
 
-def test_identified_as_the_records_arrive_is_identified_alike(proto1, ident_options):
+def test_identified_as_the_records_arrive_is_identified_alike(proto1, ident_options, monkeypatch):
     """What ``workbench identify`` runs (:func:`simulate_and_identify`: the runs in two processes, this
-    one preparing beside them and computing each record's equations as it arrives) gives the models
-    :func:`identify_records` gives on the same records, bit for bit: the regressor is computed sample by
+    one preparing beside them, computing each record's equations as it arrives and fitting the excitation
+    records while the held-out run simulates) gives the models :func:`identify_records` gives on the same
+    records, bit for bit, and says the same steps in the same order: the regressor is computed sample by
     sample, so the records' equations computed apart and stacked are the stacked records' equations."""
-    from workbench.experiments.job import simulate_and_identify
+    import workbench.experiments.job as job
     from workbench.experiments.pipeline import record_equations
 
-    run = simulate_and_identify(proto1, ident_options, workers=2)
-    again = identify_records(proto1, run.records, ident_options)
-    for kind in ("complete", "reduced", "consistent"):
-        a, b = getattr(run.identification, kind), getattr(again, kind)
-        assert (a is None) == (b is None)
-        if a is not None:
-            assert a.keys == b.keys
-            for field in ("values", "std", "covariance"):
-                np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=f"{kind}.{field}")
-    np.testing.assert_array_equal(run.identification.validation_error, again.validation_error)
-    np.testing.assert_array_equal(run.identification.validation_error_exact, again.validation_error_exact)
+    fits = []
+    real_fit = job.fit_equations
+    monkeypatch.setattr(job, "fit_equations", lambda *a, **k: fits.append(1) or real_fit(*a, **k))
+    said, said_again, arrived = [], [], []
+    run = job.simulate_and_identify(proto1, ident_options, workers=2, on_step=said.append,
+                                    on_simulation=lambda name, f: arrived.append(name) if f >= 1.0 else None)
+    # three runs on two processes: the held-out run starts last and (nearly always) ends last; the fit comes
+    # before it exactly when it does
+    assert fits == ([1] if arrived[-1] == ident_options.validation else [])
+    again = identify_records(proto1, run.records, ident_options, progress=said_again.append)
+    assert said == said_again and any(m.startswith("reduction") for m in said)
+    _assert_same_models(run.identification, again)
+    # the early fit itself, whatever the order of the runs above
+    eqs = {n: record_equations(proto1, n, run.records[n], ident_options) for n in run.records}
+    early = job.fit_equations(proto1, {n: eqs[n] for n in ident_options.trajectories}, ident_options)
+    _assert_same_models(identify_records(proto1, run.records, ident_options, equations=eqs, fit=early), again)
     # and each record's equations are rows of the stacked regressor
-    eq = [record_equations(proto1, n, run.records[n], ident_options) for n in ident_options.trajectories]
+    eq = [eqs[n] for n in ident_options.trajectories]
     from workbench.experiments.measurement import concatenate
     from workbench.experiments.pipeline import SMOOTHING_VELOCITY
     from workbench.identification.base import base_parameters
@@ -323,3 +329,17 @@ def test_identified_as_the_records_arrive_is_identified_alike(proto1, ident_opti
     base = base_parameters(proto1.geometry, ident_options.base, ident_options.simplify)
     w = base.regressor(dyn.regressor(proto1.geometry, s.q, s.dq, s.ddq, smoothing_velocity=SMOOTHING_VELOCITY))
     np.testing.assert_array_equal(np.concatenate([e.regressor for e in eq]), w)
+
+
+def _assert_same_models(a, b):
+    """Two identifications give the same models, checks and errors, bit for bit."""
+    for kind in ("complete", "reduced", "consistent"):
+        ma, mb = getattr(a, kind), getattr(b, kind)
+        assert (ma is None) == (mb is None)
+        if ma is not None:
+            assert ma.keys == mb.keys and ma.provenance == mb.provenance
+            for field in ("values", "std", "covariance"):
+                np.testing.assert_array_equal(getattr(ma, field), getattr(mb, field), err_msg=f"{kind}.{field}")
+    np.testing.assert_array_equal(a.validation_error, b.validation_error)
+    np.testing.assert_array_equal(a.validation_error_exact, b.validation_error_exact)
+    assert a.consistent_error == b.consistent_error and a.least_eigenvalue == b.least_eigenvalue

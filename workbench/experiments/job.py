@@ -22,8 +22,10 @@ from workbench.experiments.data import load_data, simulate_data
 from workbench.experiments.measurement import Record
 from workbench.experiments.pipeline import (
     Identification,
+    IdentificationFit,
     IdentificationOptions,
     RecordEquations,
+    fit_equations,
     identify_records,
     prepare_identification,
     record_equations,
@@ -175,9 +177,11 @@ class SimulatedIdentification:
         Models 1, 2 and 3.
     simulation_time_s : float
         Wall time until the last record was in, its equations computed (those
-        of the others were computed while the last runs simulated).
+        of the others, and the fit when the held-out record came last, were
+        computed while the last runs simulated).
     identification_time_s : float
-        Wall time of the fit, the reduction and the checks that followed.
+        Wall time of what followed: the validation errors and the models (the
+        fit and the reduction too when they could not start earlier).
     """
 
     records: dict[str, Record]
@@ -197,8 +201,11 @@ def simulate_and_identify(prototype: Prototype, options: IdentificationOptions =
     meanwhile prepares the identification (imports, base parameters,
     semidefinite programmes: :func:`~workbench.experiments.pipeline.prepare_identification`)
     and computes each record's equations as the record arrives
-    (:func:`~workbench.experiments.pipeline.record_equations`), so that after
-    the last run only its own equations and the fit are left. The models are
+    (:func:`~workbench.experiments.pipeline.record_equations`); once the six
+    excitation records are in, it fits Model 1 and runs the Fig. 1 loop
+    (:func:`~workbench.experiments.pipeline.fit_equations`) while the
+    held-out run still simulates (the pool starts it last), so that after the
+    last run only its equations and the validation errors are left. The models are
     the same bit for bit as :func:`~workbench.experiments.pipeline.identify_records`
     on the same records (tested).
 
@@ -219,10 +226,14 @@ def simulate_and_identify(prototype: Prototype, options: IdentificationOptions =
         A run or the identification fails.
     """
     equations: dict[str, RecordEquations] = {}
+    fitted: list[IdentificationFit] = []
 
     def take(name: str, record: Record) -> None:
         try:
             equations[name] = record_equations(prototype, name, record, options)
+            if (not fitted and options.validation not in equations
+                    and all(n in equations for n in options.trajectories)):
+                fitted.append(fit_equations(prototype, equations, options))  # while the held-out run simulates
         except WorkbenchError:  # left for identify_records, which meets the record again and says what is wrong
             pass
 
@@ -231,7 +242,8 @@ def simulate_and_identify(prototype: Prototype, options: IdentificationOptions =
     records = simulate_data(prototype, options, data_dir, progress=on_simulation, workers=workers, meanwhile=prepare,
                             on_record=take)
     t_sim = time.perf_counter() - t0
-    result = identify_records(prototype, records, options, progress=on_step, equations=equations)
+    result = identify_records(prototype, records, options, progress=on_step, equations=equations,
+                              fit=fitted[0] if fitted else None)
     return SimulatedIdentification(records, result, t_sim, time.perf_counter() - t0 - t_sim)
 
 

@@ -69,6 +69,8 @@ __all__ = [
     "Identification",
     "RecordEquations",
     "record_equations",
+    "IdentificationFit",
+    "fit_equations",
     "prepare_identification",
     "identify_records",
 ]
@@ -318,12 +320,15 @@ def prepare_identification(prototype: Prototype, options: IdentificationOptions 
 
 def identify_records(prototype: Prototype, records: dict[str, Record], options: IdentificationOptions = IdentificationOptions(),
              progress: Callable[[str], None] | None = None,
-             equations: dict[str, RecordEquations] | None = None) -> Identification:
+             equations: dict[str, RecordEquations] | None = None,
+             fit: IdentificationFit | None = None) -> Identification:
     """Identify Model 1 and Model 2 from simulated records.
 
     ``equations`` may hold the :func:`record_equations` of some records,
     computed while the others were still simulating; the rest are computed
-    here. The models are the same either way.
+    here. ``fit`` may be the :func:`fit_equations` of the excitation records,
+    computed while the held-out run simulated (with the same ``equations``).
+    The models are the same either way.
 
     The linear algebra runs on one BLAS thread: its matrices (a few
     thousand rows by at most 29 columns, 79-column regressors) gain nothing
@@ -342,11 +347,92 @@ def identify_records(prototype: Prototype, records: dict[str, Record], options: 
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
-        return _identify_records(prototype, records, options, progress, dict(equations or {}))
+        return _identify_records(prototype, records, options, progress, dict(equations or {}), fit)
+
+
+@dataclass(frozen=True)
+class IdentificationFit:
+    """What the identification computes from the excitation records alone, before the held-out one enters.
+
+    Model 1, the Fig. 1 loop (every step's estimate and checks) and Model 3's
+    consistent point; the held-out record adds only the validation errors
+    (:func:`identify_records`). A caller whose held-out run is still
+    simulating computes this meanwhile (:func:`fit_equations`).
+
+    Attributes
+    ----------
+    base : BaseParameters
+    samples : Samples
+        The excitation records' samples, stacked.
+    reduction : ReductionResult
+    consistent_check : FeasibilityCheck
+        The projection that gives Model 3.
+    messages : tuple of str
+        The progress messages of the fit, said again by :func:`identify_records`.
+    """
+
+    base: BaseParameters
+    samples: Samples
+    reduction: ReductionResult
+    consistent_check: FeasibilityCheck
+    messages: tuple[str, ...] = ()
+
+
+def fit_equations(prototype: Prototype, equations: dict[str, RecordEquations],
+                  options: IdentificationOptions = IdentificationOptions()) -> IdentificationFit:
+    """Model 1, the Fig. 1 loop and Model 3's point from the :func:`record_equations` of the excitation records.
+
+    Raises
+    ------
+    IdentificationError
+        A missing record, too few samples, a rank-deficient regressor, or no feasible set.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fit(prototype, equations, options, [])
+
+
+def _fit(prototype: Prototype, equations: dict[str, RecordEquations], options: IdentificationOptions,
+         messages: list[str], say: Callable[[str], None] | None = None) -> IdentificationFit:
+    def tell(msg: str) -> None:
+        messages.append(msg)
+        if say is not None:
+            say(msg)
+
+    missing = [n for n in options.trajectories if n not in equations]
+    if missing:
+        raise IdentificationError(f"identification data: no record of trajectory {missing[0]!r}")
+    base = base_parameters(prototype.geometry, options.base, options.simplify)
+    ident = concatenate([equations[n].samples for n in options.trajectories])
+    if ident.size * 3 < 2 * base.rank:
+        raise IdentificationError(f"identification data: {ident.size} samples for {base.rank} base parameters; need at least {-(-2 * base.rank // 3)}")
+    w = np.concatenate([equations[n].regressor for n in options.trajectories])
+    keys, combos = base.keys, base.combinations
+
+    def check(kept, res) -> list[FeasibilityCheck]:
+        # The paper's reading, on the kept estimate as identified: the sign rule first (cheap); only when it
+        # holds, the semidefinite check (a consistent standard set whose image equals the kept values, the
+        # removed parameters free). No slack and no zero for the removed ones (see SDPOptions for why).
+        sign = sign_check(res.values, [combos[i] for i in kept], [keys[i] for i in kept])
+        if not sign.feasible:
+            return [sign, FeasibilityCheck("sdp", False, ("not run: the sign rule fails",), "skipped")]
+        return [sign, sdp_check(base.mapping, kept, res.values, options.sdp, ties=base.ties)]
+
+    def on_step(step):
+        tell(f"reduction: {len(step.kept)} parameters" + (" (feasible)" if step.feasible else ""))
+
+    mask = equation_mask(ident, options.filter)
+    red = reduce_parameters(w, ident.tau, keys, check, options.reduction, options.wls, progress=on_step, mask=mask)
+    tell("Model 3: the nearest consistent point to Model 1")
+    r1 = red.complete.result
+    c3 = consistent_point(base.mapping, r1.values, r1.covariance, options.sdp, ties=base.ties)
+    return IdentificationFit(base, ident, red, c3, tuple(messages))
 
 
 def _identify_records(prototype: Prototype, records: dict[str, Record], options: IdentificationOptions,
-                      progress: Callable[[str], None] | None, equations: dict[str, RecordEquations]) -> Identification:
+                      progress: Callable[[str], None] | None, equations: dict[str, RecordEquations],
+                      fit: IdentificationFit | None) -> Identification:
     say = progress or (lambda msg: None)
     g = prototype.geometry
     for name in (*options.trajectories, options.validation):
@@ -360,31 +446,18 @@ def _identify_records(prototype: Prototype, records: dict[str, Record], options:
     for n in (*options.trajectories, options.validation):
         if n not in equations:
             equations[n] = record_equations(prototype, n, records[n], options)
-    ident = concatenate([equations[n].samples for n in options.trajectories])
+    if fit is None:
+        fit = _fit(prototype, equations, options, [], say)
+    else:  # computed while the held-out run simulated: its messages said now, in their place
+        for msg in fit.messages:
+            say(msg)
+    ident, red, c3 = fit.samples, fit.reduction, fit.consistent_check
+    keys, combos = base.keys, base.combinations
     val = equations[options.validation]
     assert val.exact is not None and val.exact_regressor is not None  # record_equations gives them to the held-out run
     held, held_exact = val.samples, val.exact
-    if ident.size * 3 < 2 * base.rank:
-        raise IdentificationError(f"identification data: {ident.size} samples for {base.rank} base parameters; need at least {-(-2 * base.rank // 3)}")
-    w = np.concatenate([equations[n].regressor for n in options.trajectories])
     w_val, w_val_x = val.regressor, val.exact_regressor
-    keys, combos = base.keys, base.combinations
-
-    def check(kept, res) -> list[FeasibilityCheck]:
-        # The paper's reading, on the kept estimate as identified: the sign rule first (cheap); only when it
-        # holds, the semidefinite check (a consistent standard set whose image equals the kept values, the
-        # removed parameters free). No slack and no zero for the removed ones (see SDPOptions for why).
-        sign = sign_check(res.values, [combos[i] for i in kept], [keys[i] for i in kept])
-        if not sign.feasible:
-            return [sign, FeasibilityCheck("sdp", False, ("not run: the sign rule fails",), "skipped")]
-        return [sign, sdp_check(base.mapping, kept, res.values, options.sdp, ties=base.ties)]
-
-    def on_step(step):
-        say(f"reduction: {len(step.kept)} parameters" + (" (feasible)" if step.feasible else ""))
-
-    mask = equation_mask(ident, options.filter)
     mask_val = equation_mask(held, options.filter)
-    red = reduce_parameters(w, ident.tau, keys, check, options.reduction, options.wls, progress=on_step, mask=mask)
     errs, errs_x = [], []
     for step in red.steps:
         idx = list(step.kept)
@@ -456,8 +529,6 @@ def _identify_records(prototype: Prototype, records: dict[str, Record], options:
                       f"{point.removed_residual:.3g} in magnitude)",
             "covariance": "the reduced set's weighted least-squares covariance",
             "held_out_relative_error": errs[int(red.reduced_index or 0)]})  # set: a feasible set was found
-    say("Model 3: the nearest consistent point to Model 1")
-    c3 = consistent_point(base.mapping, r1.values, r1.covariance, options.sdp, ties=base.ties)
     if not c3.feasible:
         raise IdentificationError(f"Model 3: {'; '.join(c3.violations)}")
     shift = float(np.max(np.abs(c3.point.shift_std)))

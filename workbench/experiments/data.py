@@ -112,9 +112,8 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
                 except BaseException:
                     for fut in futures.values():  # what has not started is not started; the pool waits for what runs
                         fut.cancel()
-                    raise
-                finally:
-                    side.join()
+                    raise  # the daemon thread beside is not waited for
+                side.join()
             records = {name: records[name] for name in trajs}
         else:
             if meanwhile:

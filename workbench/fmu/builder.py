@@ -346,9 +346,9 @@ def _finish_archive(path: Path, name: str) -> None:
     interpreter's tag, checked against the source's hash: an edited source is
     compiled again, and an unpacking that does not keep file times does not
     invalidate it). pythonfmu leaves bytecode out, so every process that
-    loaded the FMU compiled its ~70 modules again: about 0.15 s of CPU time
-    per process (bench/identification.py's workers); another Python ignores
-    the files (their tag is not its own).
+    loaded the plant FMU compiled its 45 Python files again: its import took
+    0.12 s of CPU time, 0.06 s with the bytecode (bench/identification.py's
+    workers); another Python ignores the files (their tag is not its own).
     """
     import html
     import importlib.util

@@ -282,8 +282,6 @@ def test_native_controller_found_again_by_its_index_in_another_process(tmp_path,
     import workbench.fmu.native_build as nb
     from workbench.cosim import implementation as impl
     from workbench.cosim.scenario_file import load_scenario
-    from workbench.fmu import builder
-
     monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path / "cache"))
     monkeypatch.setattr(impl, "_CONTROLLERS", {})
     f = tmp_path / "s.toml"
@@ -304,7 +302,7 @@ def test_native_controller_found_again_by_its_index_in_another_process(tmp_path,
     assert Path(next(s.source for s in again.scenario.fmus if s.name == "ctrl")) == target and calls == []
 
     monkeypatch.setattr(impl, "_CONTROLLERS", {})
-    monkeypatch.setattr(builder, "package_digest", lambda: "an edited workbench")
+    monkeypatch.setattr(impl, "_sources_digest", lambda: b"an edited workbench")
     impl.apply_implementations(load_scenario(f))
     assert calls == [1]  # generated again (the same source: the same FMU file, a second index entry)
     assert len(list((tmp_path / "cache" / "native-fmus" / "index").iterdir())) == 2

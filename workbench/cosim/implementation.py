@@ -39,6 +39,7 @@ summary (``implementations``).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
@@ -110,6 +111,14 @@ def _controller_key(spec, template) -> tuple:
             float(template.smoothing_velocity), spec.prototype.geometry, laws)
 
 
+@functools.lru_cache(maxsize=None)
+def _sources_digest() -> bytes:
+    """:func:`workbench.fmu.structure.package_digest`, once per process (the index is looked up once per run)."""
+    from workbench.fmu.structure import package_digest
+
+    return package_digest()
+
+
 def _key_digest(key: tuple) -> str:
     """A digest of a controller's key and of the workbench's sources that generate its code.
 
@@ -119,9 +128,7 @@ def _key_digest(key: tuple) -> str:
     """
     import pickle
 
-    from workbench.fmu.builder import package_digest
-
-    return hashlib.sha256(pickle.dumps(key, protocol=4) + package_digest().encode()).hexdigest()[:32]
+    return hashlib.sha256(pickle.dumps(key, protocol=4) + _sources_digest()).hexdigest()[:32]
 
 
 def _indexed(index: Path) -> Path | None:

@@ -116,8 +116,7 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
                 side.join()
             records = {name: records[name] for name in trajs}
         else:
-            if meanwhile:
-                _start_beside(meanwhile).join()
+            _beside(meanwhile)
             for k, (name, traj) in enumerate(trajs.items()):
                 cb = (lambda f, n=name: progress(n, f)) if progress else None
                 records[name] = simulate(prototype, traj, _run_options(xopts, k), name=name, progress=cb)
@@ -130,19 +129,22 @@ def simulate_data(prototype: Prototype, options: IdentificationOptions, data_dir
     return records
 
 
-def _start_beside(work: Callable[[], None] | None):
-    """``work`` started in a daemon thread (a no-op one when there is none); the thread, to ``join()``."""
+def _beside(work: Callable[[], None] | None) -> None:
+    """Run ``work`` (if any); an exception is logged at debug level: its own caller meets it again where it is reported."""
     import logging
+
+    try:
+        if work is not None:
+            work()
+    except Exception as exc:
+        logging.getLogger(__name__).debug("beside the runs: %s", exc)
+
+
+def _start_beside(work: Callable[[], None] | None):
+    """:func:`_beside` in a daemon thread; the thread, to ``join()``."""
     import threading
 
-    def run() -> None:
-        try:
-            if work is not None:
-                work()
-        except Exception as exc:  # the work's own caller meets it again where it is reported
-            logging.getLogger(__name__).debug("beside the runs: %s", exc)
-
-    thread = threading.Thread(target=run, name="beside-the-runs", daemon=True)
+    thread = threading.Thread(target=_beside, args=(work,), name="beside-the-runs", daemon=True)
     thread.start()
     return thread
 

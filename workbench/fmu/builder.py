@@ -24,7 +24,6 @@ To add an FMU, add one line to the registry block below::
 from __future__ import annotations
 
 import fcntl
-import functools
 import hashlib
 import logging
 import os
@@ -42,7 +41,6 @@ __all__ = [
     "register",
     "registry_names",
     "default_fmu_dir",
-    "package_digest",
     "source_hash",
     "build_fmu",
     "build_all",
@@ -152,29 +150,18 @@ def _entry(name: str) -> FMUEntry:
     return entry
 
 
-@functools.lru_cache(maxsize=None)
-def package_digest() -> str:
-    """SHA-256 over the workbench's own .py files (paths and contents), computed once per process.
-
-    What generated code depends on: a cache keyed by it (the native
-    controllers' index, :mod:`workbench.cosim.implementation`) misses when any
-    source changed.
-    """
-    h = hashlib.sha256()
-    for f in sorted(_PACKAGE_DIR.rglob("*.py")):
-        h.update(str(f.relative_to(_PACKAGE_DIR)).encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()
-
-
 def source_hash(name: str) -> str:
     """SHA-256 over the FMU's script, project files, the workbench's .py files, pythonfmu's version and the
     interpreter's bytecode tag (the FMU carries this interpreter's bytecode: :func:`_finish_archive`)."""
     entry = _entry(name)
     from importlib.metadata import version
 
+    from workbench.fmu.structure import package_digest
+
     h = hashlib.sha256()
     h.update(f"pythonfmu {version('pythonfmu')}\n{sys.implementation.cache_tag}\n".encode())
-    files = [entry.script, *sorted(_PACKAGE_DIR.rglob("*.py")), *_carried_data()]
+    h.update(package_digest())  # the workbench's .py files
+    files = [entry.script, *_carried_data()]
     for p in entry.project_files:
         files.extend(sorted(q for q in p.rglob("*") if q.is_file()) if p.is_dir() else [p])
     for f in files:

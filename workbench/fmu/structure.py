@@ -42,7 +42,8 @@ import uuid
 from collections.abc import Iterable, Mapping
 from xml.etree.ElementTree import Element, SubElement, tostring
 
-__all__ = ["GUID_NAMESPACE", "InitialOutputsMixin", "StructureMixin", "content_guid", "set_model_structure"]
+__all__ = ["GUID_NAMESPACE", "InitialOutputsMixin", "StructureMixin", "content_guid", "package_digest",
+           "set_model_structure"]
 
 #: Namespace of the workbench's content-derived GUIDs (a fixed UUID, so that they are reproducible).
 GUID_NAMESPACE = uuid.UUID("6b1f0d3e-3a5c-5d0e-9c1e-3f2a7c9b8d41")
@@ -141,13 +142,18 @@ class StructureMixin:
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options if model_options is not None else {})
         set_model_structure(root, self._output_dependencies, self._initial_dependencies)
-        guid = content_guid(root, _package_digest())
+        guid = content_guid(root, package_digest())
         self.guid = guid.strip("{}")
         return root
 
 
-def _package_digest() -> bytes:
-    """SHA-256 of the workbench package's Python sources (relative path and content of each)."""
+def package_digest() -> bytes:
+    """SHA-256 of the workbench package's Python sources (relative path and content of each).
+
+    What code generated from the workbench depends on: a built FMU's GUID,
+    its build's source hash (:func:`workbench.fmu.builder.source_hash`), the
+    native controllers' index (:mod:`workbench.cosim.implementation`).
+    """
     from pathlib import Path
 
     pkg = Path(__file__).resolve().parents[1]

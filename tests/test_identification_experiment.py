@@ -244,3 +244,14 @@ def test_simulate_data_work_beside_the_runs_and_records_as_they_arrive(proto1):
 
     with pytest.raises(IdentificationError, match="cannot take"):
         simulate_data(proto1, opts, workers=2, on_record=failing)
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["--prototype", "9"], "prototype file not found"),
+    (["--prototype", "1", "--noise-level", "-1"], "--noise-level -1.0: expected a finite number >= 0"),
+])
+def test_cli_bad_prototype_or_level_is_one_line_before_any_progress(tmp_path, capsys, argv, text):
+    code = cli_main(["identify", *argv, "-o", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert text in err and len(err.strip().splitlines()) == 1, err

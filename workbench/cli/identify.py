@@ -67,6 +67,10 @@ def run_identify(args: argparse.Namespace) -> int:
     job = IdentifyJob(prototype=args.prototype, output=Path(args.output) if args.output else None, seed=args.seed,
                       noise_level=args.noise_level, noise_free=args.noise_free, simplify=args.simplify,
                       reuse_data=args.reuse_data, workers=args.workers, install=args.install)
+    from workbench.robot.prototype import load_prototype
+
+    load_prototype(job.prototype)  # a bad prototype or noise level: its one line before any progress is shown
+    job.options()
     if args.progress == "off" or (args.progress == "auto" and not sys.stderr.isatty()):
         res = _identify_with_lines(job, args, quiet=args.progress == "off")
         return _report(res, args)
